@@ -51,6 +51,10 @@ _ROUNDOFF = re.compile(r"\b\d(?:\.\d+)?e-(?:09|[1-9]\d)\b")
 NOISE_FACTOR = 100.0
 #: relative tolerance of every other number (the CSVs hold 10 significant digits)
 RTOL = 1e-9
+#: absolute floor of every comparison: a difference this small is round-off of an SI quantity of
+#: order one (a position in m, a force in N) whatever the column's own scale (e.g. a coordinate
+#: that is zero to 1e-17 m in every frame)
+ATOL = 1e-14
 
 
 def scenario_paths() -> list[Path]:
@@ -139,16 +143,17 @@ def _close(new: Any, old: Any, key: str, noise: bool) -> bool:
         return new == old
     if noise or max(abs(new), abs(old)) <= NOISE_FLOOR:
         return abs(new) <= max(NOISE_FLOOR, NOISE_FACTOR * abs(old))
-    return abs(new - old) <= RTOL * max(abs(old), abs(new)) + 1e-300
+    return abs(new - old) <= RTOL * max(abs(old), abs(new)) + ATOL
 
 
 def compare(new: Mapping[str, Any], old: Mapping[str, Any], *, scale_atol: float = RTOL
             ) -> list[str]:
     """Differences between two digests, one line each (empty: the same numbers).
 
-    Numbers agree when ``|new - old| <= RTOL max(|new|, |old|) + scale_atol * s`` with ``s`` the
-    largest finite |value| of the column's golden statistics (so that a value at round-off from
-    zero, e.g. an activation of 1e-17, compares with the column's scale and not with itself);
+    Numbers agree when ``|new - old| <= RTOL max(|new|, |old|) + scale_atol s + ATOL`` with
+    ``s`` the largest finite |value| of the column's golden statistics (so that a value at
+    round-off from zero, e.g. an activation of 1e-17, compares with the column's scale and not
+    with itself);
     :data:`NOISE` columns and keys only have to stay small.
     """
     out: list[str] = []
@@ -181,7 +186,7 @@ def compare(new: Mapping[str, Any], old: Mapping[str, Any], *, scale_atol: float
                     out.append(f"{name} {col} {what}: {a} != {b}")
                 elif a is not None:
                     ok = (abs(a) <= max(NOISE_FLOOR, NOISE_FACTOR * abs(b))) if noise else (
-                        abs(a - b) <= RTOL * max(abs(a), abs(b)) + scale_atol * s)
+                        abs(a - b) <= RTOL * max(abs(a), abs(b)) + scale_atol * s + ATOL)
                     if not ok:
                         out.append(f"{name} {col} {what}: {a!r} != {b!r}")
     for key, ov in old["summary"].items():

@@ -20,8 +20,8 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
-from scipy.interpolate import make_interp_spline
 
+from fccf.engine.splines import interpolating_spline
 from fccf.exceptions import ModelError
 
 __all__ = [
@@ -174,7 +174,7 @@ class SampledTrajectory(TimeFunction):
             bad = np.unique(np.nonzero(~np.isfinite(values))[0])
             raise ModelError(f"sampled trajectory: non-finite values at samples {bad.tolist()}")
         k = int(min(degree, len(time) - 1))
-        self._spline = make_interp_spline(time, values, k=k)
+        self._spline = interpolating_spline(time, values, k=k)
         self._d1 = self._spline.derivative(1)
         self._d2 = self._spline.derivative(2) if k >= 2 else None
         self.time = time

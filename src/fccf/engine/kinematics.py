@@ -19,9 +19,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from fccf.engine.constraints import AngleDriver
+from fccf.engine.graphs import maximum_matching, strong_components
 from fccf.engine.model import Jacobian, Model
 from fccf.exceptions import ConvergenceError, ModelError
 
@@ -98,16 +98,12 @@ class _BlockPlan:
     coordinates ``coupling (k, m)`` (``others (m,)`` those coordinates; −1: no entry)."""
 
     def __init__(self, rows: np.ndarray, cols: np.ndarray, n: int) -> None:
-        from scipy.sparse.csgraph import connected_components, maximum_bipartite_matching
-
-        pattern = sp.csr_matrix((np.ones(rows.size), (rows, cols)), shape=(n, n))
-        match = maximum_bipartite_matching(pattern, perm_type="column")
+        match = maximum_matching(rows, cols, n)  # the coordinate matched to each equation
         if np.any(match < 0):
             raise ValueError("structurally singular")
         eq_of = np.empty(n, dtype=int)
         eq_of[match] = np.arange(n)  # the equation matched to each coordinate
-        graph = sp.csr_matrix((np.ones(rows.size), (rows, eq_of[cols])), shape=(n, n))
-        n_blocks, label = connected_components(graph, directed=True, connection="strong")
+        n_blocks, label = strong_components(rows, eq_of[cols], n)
         if np.bincount(label).max() > _MAX_BLOCK:
             raise ValueError("blocks too large")
         # dependency order: block A before B when an equation of B uses a coordinate of A
@@ -195,6 +191,8 @@ class FrameFactor:
                 self._plan = None  # a singular frame: the sparse LU names it
         if self._plan is None:
             try:
+                import scipy.sparse.linalg as spla  # only here: ~0.2 s to import
+
                 self._lu = spla.splu(self.matrix)
             except RuntimeError as exc:
                 bad = _first_singular_frame(jac)

@@ -28,7 +28,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-from scipy.interpolate import BSpline
 
 from fccf.engine.body import Body, perp
 from fccf.engine.constraints import (
@@ -51,6 +50,7 @@ from fccf.engine.constraints import (
     coupled_phi,
 )
 from fccf.engine.functions import Constant, SampledTrajectory, TimeFunction, as_time_function
+from fccf.engine.splines import Spline
 from fccf.exceptions import ModelError
 
 __all__ = ["Model", "Jacobian", "GROUND_NAME"]
@@ -617,12 +617,12 @@ def _spline_group_key(f: SampledTrajectory) -> tuple | None:
     """Key under which sampled trajectories can be evaluated as one spline (same samples times,
     knots, degree and extrapolation; the coefficients are stacked), or None."""
     sp1, d1, d2 = getattr(f, "_spline", None), getattr(f, "_d1", None), getattr(f, "_d2", None)
-    if not all(isinstance(s, BSpline) and s.axis == 0 for s in (sp1, d1, d2)):
+    if not all(isinstance(s, Spline) for s in (sp1, d1, d2)):
         return None
     return (
         f.time.tobytes(),
         tuple(f.sample_shape),
-        tuple((s.k, s.extrapolate, s.t.tobytes(), s.c.shape) for s in (sp1, d1, d2)),
+        tuple((s.k, s.t.tobytes(), s.c.shape) for s in (sp1, d1, d2)),
     )
 
 
@@ -643,19 +643,14 @@ class _FunctionPlan:
                 singles.append(k)
             else:
                 by_key.setdefault(key, []).append(k)
-        self.groups: list[tuple[np.ndarray, SampledTrajectory, tuple[BSpline, ...]]] = []
+        self.groups: list[tuple[np.ndarray, SampledTrajectory, tuple[Spline, ...]]] = []
         for pos in by_key.values():
             if len(pos) == 1:
                 singles.append(pos[0])
                 continue
             members = [fns[k] for k in pos]
             splines = tuple(
-                BSpline.construct_fast(
-                    s0.t,
-                    np.stack([getattr(f, attr).c for f in members], axis=1),
-                    s0.k,
-                    extrapolate=s0.extrapolate,
-                )
+                Spline(s0.t, np.stack([getattr(f, attr).c for f in members], axis=1), s0.k)
                 for attr in ("_spline", "_d1", "_d2")
                 for s0 in (getattr(members[0], attr),)
             )

@@ -33,8 +33,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 import pandas as pd
-from scipy import interpolate
 
+from fccf.engine.splines import interpolating_spline
 from fccf.exceptions import DataError
 
 __all__ = [
@@ -539,7 +539,9 @@ def _fill_array(
         if good.sum() < 2:
             raise DataError(f"{who}: column {c} has fewer than 2 valid frames")
         if method == "cubic" and good.sum() >= 4:
-            spline = interpolate.CubicSpline(frames[good], col[good], extrapolate=False)
+            from scipy.interpolate import CubicSpline
+
+            spline = CubicSpline(frames[good], col[good], extrapolate=False)
             filled = spline(frames[bad])
         else:
             filled = np.interp(frames[bad], frames[good], col[good])
@@ -645,7 +647,9 @@ def _interp_columns(
 ) -> np.ndarray:
     flat = values.reshape(values.shape[0], -1)
     if method == "cubic" and len(t_old) >= 4:
-        out = interpolate.CubicSpline(t_old, flat, axis=0)(t_new)
+        from scipy.interpolate import CubicSpline
+
+        out = CubicSpline(t_old, flat, axis=0)(t_new)
     else:
         out = np.column_stack([np.interp(t_new, t_old, flat[:, c]) for c in range(flat.shape[1])])
     return out.reshape((len(t_new),) + values.shape[1:])
@@ -880,7 +884,8 @@ def differentiate(
     ``method="central"``: central differences in the interior, ``(x[i+1] - x[i-1]) / (2Δt)`` and
     ``(x[i+1] - 2x[i] + x[i-1]) / Δt²`` (Winter's finite differences), with second-order one-sided
     differences at the first and last frames. ``method="spline"``: derivative of the quintic
-    interpolating spline (:func:`scipy.interpolate.make_interp_spline`, ``k=5``).
+    interpolating spline (:func:`fccf.engine.splines.interpolating_spline`, ``k=5``: the
+    not-a-knot spline :func:`scipy.interpolate.make_interp_spline` also makes).
 
     Args:
         x: ``(n_frames, ...)`` finite samples (filter first: differences amplify noise).
@@ -917,7 +922,7 @@ def differentiate(
     dt = 1.0 / rate
     if method == "spline":
         t = np.arange(arr.shape[0]) * dt
-        return interpolate.make_interp_spline(t, arr, k=5, axis=0).derivative(order)(t)
+        return interpolating_spline(t, arr, k=5).derivative(order)(t)
     if order == 1:
         return np.gradient(arr, dt, axis=0, edge_order=2)
     out = np.empty_like(arr)

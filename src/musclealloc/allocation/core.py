@@ -63,7 +63,6 @@ from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 
 from musclealloc.allocation.criteria import Criterion, make_criterion, normalization_forces
 from musclealloc.allocation.native import (
@@ -213,6 +212,8 @@ def _reduce(problem: AllocationProblem) -> tuple[np.ndarray, np.ndarray, np.ndar
         sol = np.full((n_f, n_q, 1 + n_m), np.nan)
         res = np.zeros(n_f)
         scale = np.ones(n_f)
+        import scipy.sparse.linalg as spla  # only here: ~0.2 s to import
+
         for k in range(n_f):
             phi_t = problem.phi_q[k].T.tocsc()
             try:

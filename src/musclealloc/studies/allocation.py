@@ -22,6 +22,7 @@ from musclealloc.studies.base import (
     StudyError,
     first_line,
     frame_ranges,
+    largest_column,
     nanmax,
     setting,
     stage,
@@ -329,7 +330,7 @@ def allocation_summary(
     forces = np.asarray(res.forces, float)
     if f0 is not None and forces.size and np.any(np.isfinite(forces)):
         ratio = forces / np.asarray(f0, float)[None, :]
-        j = int(np.nanargmax(np.nanmax(np.where(np.isfinite(ratio), ratio, -np.inf), axis=0)))
+        j = largest_column(ratio)
         names = list(res.muscle_names or [f"muscle{k}" for k in range(forces.shape[1])])
         out["max_force_over_f0"] = nanmax(ratio)
         out["max_force_muscle"] = names[j]

@@ -335,6 +335,19 @@ def nanmax(x: Any) -> float:
     return float(np.nanmax(x)) if x.size and np.any(np.isfinite(x)) else float("nan")
 
 
+def largest_column(x: Any, *, rtol: float = 1e-9) -> int:
+    """The column of ``x: (n_frames, n_columns)`` holding the largest finite value; columns whose
+    largest value is within ``rtol`` of it count as tied and the first of them is returned (a
+    min/max allocation brings many muscles to the same level, equal only to round-off, so the
+    plain argmax would name whichever round-off favours)."""
+    import numpy as np
+
+    x = np.asarray(x, float)
+    col = np.max(np.where(np.isfinite(x), x, -np.inf), axis=0)
+    top = col.max()
+    return int(np.flatnonzero(col >= top - rtol * abs(top))[0])
+
+
 def frame_ranges(frames: Sequence[int] | Any) -> str:
     """Frame indices as ranges, ``[3, 4, 5, 9]`` -> ``"3-5, 9"``."""
     idx = sorted(int(i) for i in frames)

@@ -38,6 +38,8 @@ as a dict (keyword names of the backend: e.g. ``{"tol_gap_abs": 1e-10}`` for CLA
 from __future__ import annotations
 
 import importlib
+import importlib.metadata
+import importlib.util
 import time
 import warnings
 from collections.abc import Callable, Mapping
@@ -96,7 +98,7 @@ class SolverInfo:
         package: the Python module it needs.
         install: how to install it.
         classes: problem classes it can take (``LP``, ``QP``, ``POW``).
-        available: whether the package imported.
+        available: whether the package is installed (found on the path; imported on first use).
         version: the package version when available.
         backend: ``backend(form, settings) -> SolveOutcome``.
         structured: True for the native solver, which takes the reduced allocation problem
@@ -139,22 +141,66 @@ _SPECS: tuple[tuple[str, str, str, frozenset[str], Callable[..., SolveOutcome]],
 )
 
 
+#: distribution names (for the version) of the registered packages
+_DISTRIBUTIONS = {"clarabel": "clarabel", "osqp": "osqp", "highspy": "highspy", "scs": "scs",
+                  "ecos": "ecos"}
+
+
 def _build_registry() -> dict[str, SolverInfo]:
+    """The registry, from what is installed: a package counts as available when Python can find
+    it (:func:`importlib.util.find_spec`); it is imported on first use (:func:`get_solver`), so
+    importing the package does not load every solver (cvxpy alone takes ~0.2 s)."""
     registry: dict[str, SolverInfo] = {}
     for name, package, install, classes, backend in _SPECS:
-        try:
-            module = importlib.import_module(package)
-            available = True
-            version = str(getattr(module, "__version__", None) or "") or None
-            if name == "ECOS":
-                import cvxpy as cp
-
-                available = "ECOS" in cp.installed_solvers()
-        except ImportError:
-            available, version = False, None
+        if name == "NATIVE":
+            available, version = True, None
+        else:
+            needs = (package, "cvxpy") if name == "ECOS" else (package,)
+            available = all(_installed(p) for p in needs)
+            version = _version(package) if available else None
         registry[name] = SolverInfo(name, package, install, classes, available, version, backend,
                                     structured=name == "NATIVE")
     return registry
+
+
+def _installed(package: str) -> bool:
+    try:
+        return importlib.util.find_spec(package) is not None
+    except (ImportError, ValueError):  # a blocked import, or a module without a spec
+        return False
+
+
+def _version(package: str) -> str | None:
+    try:
+        return importlib.metadata.version(_DISTRIBUTIONS.get(package, package))
+    except importlib.metadata.PackageNotFoundError:
+        return None
+
+
+#: solvers whose package imported on first use (a found but broken package is reported then)
+_IMPORTED: set[str] = {"NATIVE"}
+
+
+def _ensure_imported(info: SolverInfo) -> None:
+    """Import the solver's package the first time it is asked for.
+
+    Raises:
+        SolverError: the package is installed but does not import (or, for ECOS, cvxpy does not
+            list it).
+    """
+    if info.name in _IMPORTED:
+        return
+    try:
+        importlib.import_module(info.package)
+        if info.name == "ECOS":
+            import cvxpy as cp
+
+            if "ECOS" not in cp.installed_solvers():
+                raise ImportError("cvxpy does not list ECOS among its installed solvers")
+    except ImportError as exc:
+        raise SolverError(f"solver {info.name}: package {info.package!r} is installed but does "
+                          f"not import ({exc}); {info.install}") from exc
+    _IMPORTED.add(info.name)
 
 
 _REGISTRY: dict[str, SolverInfo] = _build_registry()
@@ -194,6 +240,7 @@ def get_solver(name: str) -> SolverInfo:
         raise SolverError(
             f"solver {info.name} is not installed ({info.install}); installed solvers: {installed}"
         )
+    _ensure_imported(info)
     return info
 
 
