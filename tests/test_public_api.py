@@ -99,22 +99,6 @@ def _undocumented_arguments(modname):
 #: musclealloc.allocation, muscles.osim/paths/moment_arms/millard, studies.osim_so, app.report);
 #: the rest are in modules whose docstrings are yet to be brought to the Args: style.
 UNDOCUMENTED_ARGUMENTS: dict[str, tuple[str, ...]] = {
-    "fccf.atomic": ("atomic_write_text",),
-    "fccf.bodies.human": ("posture", "set_motion", "standing_posture"),
-    "fccf.bodies.modelik": ("coordinates_from_ik_mot", "read_ik_task_weights"),
-    "fccf.bodies.osim": (
-        "build_fccf_model", "inverse_dynamics_from_ik", "opensim_coordinate_splines",
-        "parse_function", "parse_osim", "read_osim", "write_inverse_dynamics_sto",
-    ),
-    "fccf.engine.body": ("body_mass_matrix", "wrap_angle"),
-    "fccf.engine.forward": ("mechanical_energy", "project_state", "simulate"),
-    "fccf.engine.inverse": ("inverse_dynamics",),
-    "fccf.engine.kinematics": (
-        "analyse_kinematics", "solve_accelerations", "solve_frames", "solve_positions",
-        "solve_velocities",
-    ),
-    "fccf.engine.loads": ("generalized_forces", "gravity_forces"),
-    "fccf.engine.modelfile": ("load_model", "model_from_dict"),
     "fccf.gait.lab": ("foot_loads", "segment_parameters_from_osim"),
     "fccf.gait.pipeline": ("gait_inverse_dynamics",),
     "fccf.motion.io": ("read_c3d_force_plates", "read_sto"),
@@ -128,9 +112,7 @@ UNDOCUMENTED_ARGUMENTS: dict[str, tuple[str, ...]] = {
         "certify_separable", "certify_shortfall", "minmax_beta", "minmax_dual_value",
         "minmax_row_beta", "solve_active_set_p2", "solve_minmax", "stationary_multipliers",
     ),
-    "musclealloc.allocation.solvers": (
-        "check_capability", "default_solver", "normalize_status",
-    ),
+    "musclealloc.allocation.solvers": ("check_capability", "default_solver", "normalize_status"),
     "musclealloc.allocation.solvers.cvxpy_": ("solve_with_cvxpy",),
     "musclealloc.app.cli": ("main",),
     "musclealloc.app.health": ("checks", "warning_lines", "warning_notices"),
@@ -164,8 +146,8 @@ UNDOCUMENTED_ARGUMENTS: dict[str, tuple[str, ...]] = {
     "musclealloc.studies.mtu": ("run_mtu",),
     "musclealloc.studies.osim": ("run_osim",),
     "musclealloc.studies.osim_so": (
-        "actuator_generalized_forces", "build_static_optimization",
-        "read_actuators", "solve_static_optimization", "write_static_optimization",
+        "actuator_generalized_forces", "build_static_optimization", "read_actuators",
+        "solve_static_optimization", "write_static_optimization",
     ),
 }
 

@@ -39,7 +39,18 @@ def atomic_write(path: str | os.PathLike[str], write: Callable[[str], None]) -> 
 def atomic_write_text(
     path: str | os.PathLike[str], text: str, *, encoding: str = "utf-8", newline: str | None = None
 ) -> Path:
-    """Write ``text`` to ``path`` atomically."""
+    """Write ``text`` to ``path`` atomically (a temporary file in the same directory, then
+    renamed over ``path``).
+
+    Args:
+        path: the file to write.
+        text: its content.
+        encoding: text encoding of the file.
+        newline: passed to :func:`open` (None: ``\\n`` written as the platform's line ending).
+
+    Returns:
+        ``path`` as a :class:`~pathlib.Path`.
+    """
 
     def write(tmp: str) -> None:
         with open(tmp, "w", encoding=encoding, newline=newline) as handle:

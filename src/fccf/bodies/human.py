@@ -774,9 +774,21 @@ def posture(
 ) -> np.ndarray:
     """Coordinates ``q: (n_q,)`` of one posture, by forward kinematics (exactly on the joints).
 
-    ``root_position`` (m) is the position of the root point (default: standing), ``root_angle``
-    (rad) the absolute angle of the root's u (default: standing), ``joint_angles`` anatomical
-    angles (rad) by joint name (missing joints: 0, standing).
+    Args:
+        hm:
+            The model, from :func:`build_human_model`.
+        root_position:
+            ``(2,)`` position (m) of the root point (default: standing).
+        root_angle:
+            Absolute angle (rad) of the root's u (default: standing).
+        joint_angles:
+            Joint name -> anatomical angle (rad); missing joints: 0, standing.
+
+    Returns:
+        ``q``, ``(n_q,)``: per body ``[x, y, u_x, u_y]`` (point in m, unit vector).
+
+    Raises:
+        ModelError: a joint name that is not in the model.
     """
     pos = hm.standing_root_position if root_position is None else root_position
     ang = hm.standing_root_angle if root_angle is None else float(root_angle)
@@ -793,7 +805,12 @@ def posture(
 
 def standing_posture(hm: HumanModel) -> np.ndarray:
     """Coordinates ``q: (n_q,)`` of the standing reference posture (all anatomical angles 0,
-    segments vertical, feet flat with the soles on y = 0 when the table allows)."""
+    segments vertical, feet flat with the soles on y = 0 when the table allows).
+
+    Args:
+        hm:
+            The model, from :func:`build_human_model`.
+    """
     return posture(hm)
 
 
@@ -812,6 +829,8 @@ def set_motion(
     drivers' values there) so that position analysis starts on the solution.
 
     Args:
+        hm:
+            The model, from :func:`build_human_model` (built with drivers); changed in place.
         time:
             Sample times ``(n,)`` in s, strictly increasing.
         root_position:

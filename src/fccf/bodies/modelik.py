@@ -190,6 +190,9 @@ def read_ik_task_weights(path: str | os.PathLike[str]) -> dict[str, float]:
     """Marker weights of an OpenSim IK setup file: ``{marker: weight}`` from its
     ``IKMarkerTask`` elements (``<apply>false</apply>`` gives weight 0).
 
+    Args:
+        path: the IK setup XML file.
+
     Raises:
         DataError: unreadable XML, a task without a numeric weight.
     """
@@ -216,6 +219,13 @@ def coordinates_from_ik_mot(path: str | os.PathLike[str], kinematics: ModelKinem
                             ) -> tuple[np.ndarray, dict[str, np.ndarray]]:
     """``(time (n,), {coordinate: (n,)})`` from an OpenSim IK ``.mot`` (angles in rad: a file
     with ``inDegrees=yes`` is converted for the model's rotational coordinates only).
+
+    Args:
+        path: the ``.mot`` file (time in s; coordinates in rad or deg, m).
+        kinematics: the model (:meth:`ModelKinematics.from_osim`); its free coordinates are read.
+
+    Returns:
+        Time ``(n,)`` s, and free coordinate -> ``(n,)`` values (rad or m).
 
     Raises:
         DataError: no ``time`` column, a free coordinate of the model missing from the file.

@@ -442,7 +442,12 @@ def _parse_function(el: ET.Element, where: str) -> OsimFunction:
 
 def parse_function(el: ET.Element, where: str) -> OsimFunction:
     """An OpenSim function from its XML element (``Constant``, ``LinearFunction``, ...); an
-    unknown type raises :class:`~fccf.exceptions.ModelFileError` prefixed with ``where``."""
+    unknown type raises :class:`~fccf.exceptions.ModelFileError` prefixed with ``where``.
+
+    Args:
+        el: the function's element (its tag is the function type).
+        where: prefix of error messages (file and owner of the function).
+    """
     return _parse_function(el, where)
 
 
@@ -485,7 +490,23 @@ def read_osim(
     :class:`OsimProjection`): ``hold`` names coordinates to hold (at their default values, or at
     the values of a mapping) besides those held by the rule, ``max_axis_tilt_deg`` (default
     :data:`PROJECT_MAX_AXIS_TILT_DEG`) bounds the tilt from z of a rotation axis that is folded
-    onto z."""
+    onto z.
+
+    Args:
+        path: the ``.osim`` file (UTF-8).
+        planar: ``"strict"`` or ``"project"`` (above).
+        hold: coordinates to hold (``planar="project"`` only): names (held at their default
+            values) or name -> value (rad or m).
+        max_axis_tilt_deg: largest tilt (deg) of a rotation axis from z folded onto z
+            (``planar="project"`` only).
+
+    Returns:
+        The parsed model.
+
+    Raises:
+        ModelFileError: unreadable file, invalid XML, not OpenSim 4, not planar (with
+            ``"strict"``), an invalid option.
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
@@ -564,7 +585,14 @@ def parse_osim(
     hold: Mapping[str, float] | Sequence[str] | None = None,
     max_axis_tilt_deg: float | None = None,
 ) -> OsimModel:
-    """Parse ``.osim`` XML text (see :func:`read_osim`)."""
+    """Parse ``.osim`` XML text (see :func:`read_osim`).
+
+    Args:
+        text: the XML document.
+        source: name of the document in error messages (and the model name when ``<Model>`` has
+            none).
+        planar, hold, max_axis_tilt_deg: as :func:`read_osim`.
+    """
     proj = _projection_options(source, planar, hold, max_axis_tilt_deg)
     try:
         # comments dropped before parsing (a third of the time of ElementTree's parse of an
@@ -1168,7 +1196,11 @@ def _translation_function(parts: list[tuple[OsimFunction, np.ndarray]]):
 
 def build_fccf_model(osim: OsimModel) -> OsimFccfModel:
     """The FCCF model of a planar OpenSim model (see the module docs). Raises
-    :class:`~fccf.exceptions.ModelFileError` naming the joint for structures not representable."""
+    :class:`~fccf.exceptions.ModelFileError` naming the joint for structures not representable.
+
+    Args:
+        osim: the model read by :func:`read_osim` or :func:`parse_osim`.
+    """
     src = osim.source
     # tree order: parents before children
     children: dict[str, list[OsimJoint]] = {}
@@ -1623,6 +1655,13 @@ def opensim_coordinate_splines(
 
     Without ``cutoff_hz`` (None or < 0) steps 1-3 are skipped. Returns the processed times
     ``(n',)`` and one spline of all columns (``(n', m)`` values).
+
+    Args:
+        time: sample times ``(n,)``, s.
+        values: samples ``(n, m)`` (the file's units).
+        cutoff_hz: cut-off of the IIR filter, Hz; None or < 0: no padding nor filtering.
+        in_degrees_columns: not used (the values are processed in the units given; converting
+            degrees is the caller's).
     """
     t = np.asarray(time, float)
     y = np.asarray(values, float)
@@ -1679,7 +1718,16 @@ class OsimInverseDynamics:
 
 def write_inverse_dynamics_sto(path: str | os.PathLike[str], table: pd.DataFrame) -> Path:
     """Write generalized forces as an OpenSim storage file (``inDegrees=no``), table name
-    ``Inverse Dynamics Generalized Forces`` as OpenSim's tool writes it."""
+    ``Inverse Dynamics Generalized Forces`` as OpenSim's tool writes it.
+
+    Args:
+        path: the ``.sto`` file to write.
+        table: ``time`` column (s) then the generalized forces (N·m or N), as
+            :attr:`OsimInverseDynamics.generalized_forces`.
+
+    Returns:
+        The path written.
+    """
     from fccf.motion.io import write_sto
 
     return write_sto(path, table, in_degrees=False, name="Inverse Dynamics Generalized Forces")
@@ -1734,6 +1782,21 @@ def inverse_dynamics_from_ik(
     OpenSim's AnalyzeTool prepares the states for StaticOptimization (``formCompleteStorages``
     builds q̇ from ``GCVSplineSet(5, q)``, ``StaticOptimization::begin`` differentiates
     ``GCVSplineSet(5, states)``).
+
+    Args:
+        model_path: the ``.osim`` file (read with :func:`read_osim`, strict), or a model already
+            built by :func:`build_fccf_model` (its motion is replaced).
+        ik_path: the IK coordinates ``.mot`` (time s; angles rad, or deg with ``inDegrees=yes``;
+            translations m); every unlocked coordinate of the model must be a column.
+        external_loads_path: OpenSim ExternalLoads ``.xml`` (its GRF data file is read from
+            it), or None for no external loads.
+        lowpass_hz: cut-off, Hz, or None (above).
+        filter: ``"opensim"`` or ``"fccf"`` (above).
+        time_range: ``(start, end)`` s of the frames, or None for the whole ``.mot``.
+        accelerations: ``"spline"`` or ``"speeds_spline"`` (above).
+
+    Returns:
+        The generalized forces per frame, the processed coordinates and the FCCF result.
 
     Raises:
         DataError: a model coordinate missing from the ``.mot``, a GRF column missing, a body of the

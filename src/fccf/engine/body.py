@@ -51,7 +51,13 @@ def perp(u: np.ndarray) -> np.ndarray:
 
 
 def body_mass_matrix(mass: float, inertia: float) -> np.ndarray:
-    """Return the constant 4×4 mass matrix ``diag(m, m, J, J)`` of one body."""
+    """Return the constant 4×4 mass matrix ``diag(m, m, J, J)`` of one body.
+
+    Args:
+        mass: ``m``, kg.
+        inertia: ``J``, kg·m², the moment of inertia about the centre of mass (it multiplies
+            the unit-vector coordinates ``u_x, u_y``).
+    """
     return np.diag([mass, mass, inertia, inertia]).astype(float)
 
 
@@ -62,7 +68,11 @@ def angle_of(u: np.ndarray) -> np.ndarray:
 
 
 def wrap_angle(a: np.ndarray) -> np.ndarray:
-    """Angles (rad) wrapped to [−π, π)."""
+    """Angles (rad) wrapped to [−π, π).
+
+    Args:
+        a: angles, rad, any shape (the result has the same shape).
+    """
     return (np.asarray(a, dtype=float) + np.pi) % (2.0 * np.pi) - np.pi
 
 

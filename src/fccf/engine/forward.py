@@ -62,7 +62,13 @@ class ForwardDynamicsResult:
 
 
 def mechanical_energy(model: Model, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-    """Kinetic + gravitational potential energy (J), ``(n_frames,)``: ½ q̇ᵀMq̇ − Σ m g·r."""
+    """Kinetic + gravitational potential energy (J), ``(n_frames,)``: ½ q̇ᵀMq̇ − Σ m g·r.
+
+    Args:
+        model: the model (masses, inertias and gravity).
+        q: coordinates ``(n_frames, n_q)`` or ``(n_q,)`` (m; unit vectors).
+        qd: velocities, the shape of ``q`` (m/s; 1/s).
+    """
     q, qd = np.atleast_2d(q), np.atleast_2d(qd)
     m = model.mass_diagonal()
     ke = 0.5 * np.sum(m[None, :] * qd * qd, axis=1)
@@ -101,7 +107,19 @@ def _accelerations(
 def project_state(
     model: Model, t: float, q: np.ndarray, qd: np.ndarray, *, tol: float = 1e-12, max_iter: int = 20
 ) -> tuple[np.ndarray, np.ndarray]:
-    """Project ``q`` onto Φ(q, t) = 0 and ``qd`` onto Φ_q q̇ = −Φ_t (minimum-norm corrections)."""
+    """Project ``q`` onto Φ(q, t) = 0 and ``qd`` onto Φ_q q̇ = −Φ_t (minimum-norm corrections).
+
+    Args:
+        model: the model.
+        t: time, s.
+        q: coordinates ``(n_q,)`` (m; unit vectors).
+        qd: velocities ``(n_q,)`` (m/s; 1/s).
+        tol: stop the Gauss–Newton position iterations when max |Φ| < ``tol``.
+        max_iter: at most this many position iterations (no error when reached).
+
+    Returns:
+        The projected ``(q, qd)``, ``(n_q,)`` each.
+    """
     tt = np.array([t])
     q = q.copy()
     for _ in range(max_iter):
@@ -263,6 +281,26 @@ def simulate(
     constraints where the index-1 matrix is singular (e.g. the IFToMM N-four-bar).
     ``loads(t, q, qd)`` returns extra generalized forces ``(n_q,)``. The initial state is
     projected onto the constraints first.
+
+    Args:
+        model: the model (gravity included).
+        q0: initial coordinates ``(n_q,)`` (m; unit vectors).
+        qd0: initial velocities ``(n_q,)`` (m/s; 1/s).
+        t_span: ``(start, end)`` time, s.
+        t_eval: output times ``(n_frames,)`` s (default: 201 from start to end).
+        loads: ``loads(t, q, qd) -> (n_q,)`` extra generalized forces (N; N·m), or None.
+        method: ``"baumgarte"``, ``"index1"``, ``"projection"`` or ``"ali3p"`` (above).
+        alpha: Baumgarte velocity gain α, 1/s (``"baumgarte"`` only): the constraint
+            accelerations are corrected by ``−2α Φ̇ − β² Φ``.
+        beta: Baumgarte position gain β, 1/s (``"baumgarte"`` only).
+        integrator: :func:`scipy.integrate.solve_ivp` method.
+        rtol: relative tolerance of ``solve_ivp``.
+        atol: absolute tolerance of ``solve_ivp``.
+        dt: fixed step of ``"ali3p"``, s.
+        penalty: penalty factor of ``"ali3p"``.
+
+    Raises:
+        ModelError: unknown method, ``q0``/``qd0`` not ``(n_q,)``.
     """
     if method not in ("baumgarte", "index1", "projection", "ali3p"):
         raise ModelError(

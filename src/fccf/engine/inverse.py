@@ -12,6 +12,34 @@ The multipliers are reported in physical terms (see :mod:`fccf.engine.constraint
 - angle drivers: the moment (N·m, CCW positive) that the driver applies to its body j
   (``−λ``), i.e. for a relative driver the net joint moment of the proximal body on the distal one;
 - point drivers: the force on the body (``−λ``, N).
+
+Examples:
+    A uniform rod (m = 2 kg, L = 1 m) pinned at one end, horizontal and at rest at t = 0 and
+    driven with the angular acceleration α = 3 rad/s² (angle ``1.5 t²``). About the pin the
+    driver moment is τ = J_O α + m g (L/2) sin θ with J_O = m L²/3 and θ = 90° from the vertical:
+    τ = 2 + 9.81 = 11.81 N·m (2 N·m without gravity). The pin pushes the rod up with
+    m g + m (L/2) α = 19.62 + 3 = 22.62 N.
+
+    >>> import numpy as np
+    >>> from fccf.engine.functions import Polynomial
+    >>> from fccf.engine.inverse import inverse_dynamics
+    >>> from fccf.engine.kinematics import analyse_kinematics
+    >>> from fccf.engine.model import Model
+    >>> model = Model("rod")                          # gravity (0, −9.81) m/s²
+    >>> rod = model.add_body("rod", mass=2.0, inertia=2.0 / 12, points={"pivot": (-0.5, 0.0)},
+    ...                      pose=(0.5, 0.0, 0.0))
+    >>> pin = model.add_revolute("pin", body_i="rod", point_i="pivot", ground=(0.0, 0.0))
+    >>> drive = model.add_absolute_angle_driver("drive", body="rod",
+    ...                                         angle=Polynomial((0.0, 0.0, 1.5)))
+    >>> t = np.zeros(1)
+    >>> kin = analyse_kinematics(model, t)
+    >>> res = inverse_dynamics(model, kin.q, kin.qd, kin.qdd, t, kinematics=kin)
+    >>> res.driver_moments["drive"]                   # N·m, (n_frames,)
+    array([11.81])
+    >>> res.reactions["pin"].force_on_i[:, 1]         # N, vertical force on the rod
+    array([22.62])
+    >>> inverse_dynamics(model, kin.q, kin.qd, kin.qdd, t, gravity=False).driver_moments["drive"]
+    array([2.])
 """
 
 from __future__ import annotations
@@ -100,6 +128,20 @@ def inverse_dynamics(
     ``kinematics``: the :func:`~fccf.engine.kinematics.analyse_kinematics` result these
     positions come from; its Φ_q and LU are reused for the transposed solve when its ``q`` and
     ``t`` are these (otherwise Φ_q is built and factored here).
+
+    Args:
+        model: a fully driven model (``n_c == n_q``).
+        q: positions ``(n_frames, n_q)`` (m; unit vectors).
+        qd: velocities ``(n_frames, n_q)`` (not used, above).
+        qdd: accelerations ``(n_frames, n_q)`` (m/s²; 1/s²).
+        t: times ``(n_frames,)``, s.
+        loads: external loads (above).
+        gravity: add the model's gravity.
+        kinematics: the kinematics of ``q`` (above), or None.
+
+    Returns:
+        The multipliers ``(n_frames, n_c)`` with the driver moments (N·m), driver forces and
+        joint reactions (N) they stand for.
     """
     q = np.atleast_2d(np.asarray(q, float))
     qdd = np.atleast_2d(np.asarray(qdd, float))

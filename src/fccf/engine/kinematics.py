@@ -11,6 +11,31 @@ Velocity and acceleration solves are done for all frames at once with one sparse
 block-diagonal Jacobian (shared by both). The driver functions of time are evaluated once per set
 of frames and shared by Φ, Φ_q, Φ_t and γ.
 Arrays: ``t: (n_frames,)`` s, ``q, qd, qdd: (n_frames, n_q)``.
+
+Examples:
+    A rod (L = 1 m) pinned at one end and driven at a constant ω = 2 rad/s (angle ``2 t``):
+    its centre of mass, at L/2 from the pin, moves at (L/2) ω = 1 m/s with the centripetal
+    acceleration (L/2) ω² = 2 m/s², and its angle at t = 0, 0.5, 1 s is 0, 1, 2 rad.
+
+    >>> import numpy as np
+    >>> from fccf.engine.functions import Polynomial
+    >>> from fccf.engine.kinematics import analyse_kinematics
+    >>> from fccf.engine.model import Model
+    >>> model = Model("spinning rod")
+    >>> rod = model.add_body("rod", mass=2.0, inertia=2.0 / 12, points={"pivot": (-0.5, 0.0)},
+    ...                      pose=(0.5, 0.0, 0.0))
+    >>> pin = model.add_revolute("pin", body_i="rod", point_i="pivot", ground=(0.0, 0.0))
+    >>> spin = model.add_absolute_angle_driver("spin", body="rod", angle=Polynomial((0.0, 2.0)))
+    >>> t = np.array([0.0, 0.5, 1.0])                 # s
+    >>> kin = analyse_kinematics(model, t)
+    >>> kin.q.shape                                   # (n_frames, n_q): x, y, u_x, u_y
+    (3, 4)
+    >>> model.body_angle(kin.q, "rod")                # rad
+    array([0., 1., 2.])
+    >>> np.linalg.norm(kin.qd[:, 0:2], axis=1)        # centre-of-mass speed, m/s
+    array([1., 1., 1.])
+    >>> np.linalg.norm(kin.qdd[:, 0:2], axis=1)       # its acceleration, m/s²
+    array([2., 2., 2.])
 """
 
 from __future__ import annotations
@@ -74,6 +99,11 @@ def solve_frames(jac: Jacobian, rhs: np.ndarray, *, transpose: bool = False) -> 
 
     ``rhs: (n_frames, n)`` -> ``(n_frames, n)``. Raises :class:`ModelError` if Φ_q is singular
     in some frame (redundant or conflicting constraints), naming the first such frame.
+
+    Args:
+        jac: Φ_q over frames (square, ``n × n`` per frame).
+        rhs: right-hand sides ``(n_frames, n)``.
+        transpose: solve with Φ_qᵀ instead of Φ_q.
     """
     return factor_frames(jac).solve(rhs, transpose=transpose)
 
@@ -426,6 +456,17 @@ def solve_positions(
     does not converge are re-solved one by one from their predecessor with a damped Newton method.
     Raises :class:`~fccf.exceptions.ConvergenceError` naming the frame, time and the constraint
     with the largest residual when a frame does not converge.
+
+    Args:
+        model: a fully driven model (``n_c == n_q``).
+        t: times ``(n_frames,)``, s.
+        q0: starting guess ``(n_q,)`` of the first frame (above).
+        q_guess: guesses ``(n_frames, n_q)``, one per frame (above).
+        tol: Newton stops when max |Φ| < ``tol`` (m for the position equations).
+        max_iter: Newton iterations per frame before a frame is declared not converged.
+
+    Returns:
+        ``q: (n_frames, n_q)`` and the Newton iterations per frame ``(n_frames,)``.
     """
     _require_square(model)
     t = np.atleast_1d(np.asarray(t, dtype=float))
@@ -464,7 +505,16 @@ def solve_positions(
 
 
 def solve_velocities(model: Model, q: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Velocities from Φ_q q̇ = −Φ_t, ``(n_frames, n_q)``."""
+    """Velocities from Φ_q q̇ = −Φ_t, ``(n_frames, n_q)``.
+
+    Args:
+        model: a fully driven model (``n_c == n_q``).
+        q: positions ``(n_frames, n_q)`` satisfying Φ(q, t) = 0 (m; unit vectors).
+        t: times ``(n_frames,)``, s.
+
+    Returns:
+        ``qd: (n_frames, n_q)`` (m/s; 1/s).
+    """
     _require_square(model)
     q, t = model._frames(q, t)
     model._check_q(q)
@@ -474,7 +524,17 @@ def solve_velocities(model: Model, q: np.ndarray, t: np.ndarray) -> np.ndarray:
 
 
 def solve_accelerations(model: Model, q: np.ndarray, qd: np.ndarray, t: np.ndarray) -> np.ndarray:
-    """Accelerations from Φ_q q̈ = γ, ``(n_frames, n_q)``."""
+    """Accelerations from Φ_q q̈ = γ, ``(n_frames, n_q)``.
+
+    Args:
+        model: a fully driven model (``n_c == n_q``).
+        q: positions ``(n_frames, n_q)`` (m; unit vectors).
+        qd: velocities ``(n_frames, n_q)`` (m/s; 1/s).
+        t: times ``(n_frames,)``, s.
+
+    Returns:
+        ``qdd: (n_frames, n_q)`` (m/s²; 1/s²).
+    """
     _require_square(model)
     q, t = model._frames(q, t)
     model._check_q(q)
@@ -494,7 +554,21 @@ def analyse_kinematics(
     tol: float = 1e-12,
     max_iter: int = 30,
 ) -> KinematicsResult:
-    """Positions, velocities and accelerations of a fully driven model at times ``t``."""
+    """Positions, velocities and accelerations of a fully driven model at times ``t``.
+
+    Args:
+        model: a fully driven model (``n_c == n_q``).
+        t: times ``(n_frames,)``, s.
+        q0, q_guess, tol, max_iter: as :func:`solve_positions`.
+
+    Returns:
+        ``q, qd, qdd: (n_frames, n_q)``, the largest residuals and the Φ_q LU (reused by
+        :func:`~fccf.engine.inverse.inverse_dynamics`).
+
+    Raises:
+        ModelError: the model is not fully driven; ConvergenceError: a frame whose positions do
+            not converge.
+    """
     t = np.atleast_1d(np.asarray(t, dtype=float))
     _require_square(model)
     asm = model._assembly()

@@ -113,7 +113,16 @@ class PureMoment:
 def gravity_forces(
     model: Model, n_frames: int, *, gravity: tuple[float, float] | None = None
 ) -> np.ndarray:
-    """Generalized gravity forces ``(n_frames, n_q)``: ``m g`` on each body's CoM."""
+    """Generalized gravity forces ``(n_frames, n_q)``: ``m g`` on each body's CoM.
+
+    Args:
+        model: the model (body masses, kg).
+        n_frames: rows of the result.
+        gravity: gravitational acceleration ``(g_x, g_y)``, m/s² (default: the model's).
+
+    Returns:
+        ``(n_frames, n_q)``: ``m g`` (N) in each body's ``x, y`` columns, 0 elsewhere.
+    """
     g = model.gravity if gravity is None else gravity
     row = np.zeros(model.n_q)
     for i, b in enumerate(model.bodies):
@@ -130,7 +139,19 @@ def generalized_forces(
     *,
     gravity: bool = True,
 ) -> np.ndarray:
-    """Gravity (if ``gravity``) plus the ``loads``' generalized forces, ``(n_frames, n_q)``."""
+    """Gravity (if ``gravity``) plus the ``loads``' generalized forces, ``(n_frames, n_q)``.
+
+    Args:
+        model: the model.
+        q: positions ``(n_frames, n_q)`` (m; unit vectors).
+        t: times ``(n_frames,)``, s (time-dependent loads are evaluated there).
+        loads: load objects of this module (each with ``generalized(model, q, t)``).
+        gravity: include the model's gravity.
+
+    Returns:
+        ``(n_frames, n_q)`` generalized forces (N on the point coordinates, N·m on the unit
+        vectors).
+    """
     q = np.atleast_2d(np.asarray(q, float))
     t = np.atleast_1d(np.asarray(t, float))
     g = gravity_forces(model, q.shape[0]) if gravity else np.zeros((q.shape[0], model.n_q))

@@ -19,6 +19,27 @@ joints) are evaluated together, one set of numpy operations over frames and cons
 internal ``_Assembly`` built with the Jacobian pattern (rebuilt whenever a body or constraint is
 added or removed or a driver function replaced); it returns exactly what concatenating each
 constraint's own methods returns. Other constraint classes go through their own methods.
+
+Examples:
+    A rod (m = 2 kg, L = 1 m, J = m L²/12 about its centre of mass) pinned at one end to the
+    ground has 4 coordinates and 3 constraint equations (its unit vector, the pin's two), so
+    1 degree of freedom; its mass matrix is ``diag(m, m, J, J)`` = (2, 2, 1/6, 1/6). Hanging
+    30° from the vertical, its free end is at (L sin 30°, −L cos 30°) = (0.5, −0.866025) m.
+
+    >>> import numpy as np
+    >>> from fccf.engine.model import Model
+    >>> L, phi = 1.0, np.radians(30.0) - np.pi / 2   # the rod's axis u, from +x, CCW
+    >>> model = Model("pendulum")
+    >>> rod = model.add_body("rod", mass=2.0, inertia=2.0 * L**2 / 12,
+    ...                      points={"pivot": (-L / 2, 0.0), "tip": (L / 2, 0.0)})
+    >>> pin = model.add_revolute("pin", body_i="rod", point_i="pivot", ground=(0.0, 0.0))
+    >>> model.n_q, model.n_c, model.dof
+    (4, 3, 1)
+    >>> model.mass_diagonal()                        # kg, kg, kg·m², kg·m²
+    array([2.      , 2.      , 0.166667, 0.166667])
+    >>> q = model.q_from_poses({"rod": (L / 2 * np.cos(phi), L / 2 * np.sin(phi), phi)})
+    >>> model.point_position(q, "rod", "tip")        # m, (n_frames, 2)
+    array([[ 0.5     , -0.866025]])
 """
 
 from __future__ import annotations

@@ -74,7 +74,15 @@ def _check_keys(
 
 
 def model_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Model:
-    """Build a model from the parsed contents of a model file; ``source`` names it in errors."""
+    """Build a model from the parsed contents of a model file; ``source`` names it in errors.
+
+    Args:
+        data: the parsed TOML (sections ``model``, ``bodies``, ``joints``, ``drivers``).
+        source: name of the data in error messages.
+
+    Raises:
+        ModelFileError: an unknown section or key, an invalid entry (named).
+    """
     try:
         return _build(data)
     except ModelFileError:
@@ -174,7 +182,14 @@ def _pt(p: Any) -> Any:
 
 
 def load_model(path: str | Path) -> Model:
-    """Read a TOML model description file; errors name the file and the entry."""
+    """Read a TOML model description file; errors name the file and the entry.
+
+    Args:
+        path: the TOML model file (see the module docstring for its format).
+
+    Raises:
+        ModelFileError: unreadable file, invalid TOML, an invalid entry.
+    """
     path = Path(path)
     try:
         text = path.read_text(encoding="utf-8")
