@@ -99,15 +99,6 @@ def _undocumented_arguments(modname):
 #: musclealloc.allocation, muscles.osim/paths/moment_arms/millard, studies.osim_so, app.report);
 #: the rest are in modules whose docstrings are yet to be brought to the Args: style.
 UNDOCUMENTED_ARGUMENTS: dict[str, tuple[str, ...]] = {
-    "fccf.gait.lab": ("foot_loads", "segment_parameters_from_osim"),
-    "fccf.gait.pipeline": ("gait_inverse_dynamics",),
-    "fccf.motion.io": ("read_c3d_force_plates", "read_sto"),
-    "fccf.motion.jointcentres": (
-        "check_centre_gaps", "chord_point", "hip_centre_in_pelvis", "hip_joint_centres", "midpoint",
-        "model_static_centres", "pelvis_dimensions", "pelvis_frame",
-    ),
-    "fccf.motion.signal": ("filter_edge_frames", "stride_percent"),
-    "fccf.motion.strides": ("plate_contacts",),
     "musclealloc.allocation.native": (
         "certify_separable", "certify_shortfall", "minmax_beta", "minmax_dual_value",
         "minmax_row_beta", "solve_active_set_p2", "solve_minmax", "stationary_multipliers",

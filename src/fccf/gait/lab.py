@@ -118,6 +118,12 @@ def segment_parameters_from_osim(
       normal (up) to the model's heel → toe marker line (markers ``heel_marker``, ``toe_marker``;
       default ``R.Heel``/``R.Toe.Tip`` or ``L.…``), i.e. the FCCF foot frame.
 
+    Args:
+        path: the ``.osim`` model file.
+        side: ``"right"`` (bodies ``*_r``) or ``"left"`` (``*_l``).
+        heel_marker: the model's heel marker (default above).
+        toe_marker: the model's toe marker (default above).
+
     Raises:
         DataError: body, joint or marker missing, rotated foot frames (and
         :class:`~fccf.exceptions.ModelFileError` from the reader for an unreadable file).
@@ -251,6 +257,22 @@ def foot_loads(
     (if given; :func:`fccf.motion.signal.resample`). The CoP is interpolated without filtering (it
     is only a point on the line of action; the moment is exact with the free moment
     ``M − p × F``).
+
+    Args:
+        plates: the force plates (same sample times), e.g. :func:`fccf.motion.io.read_grf_mot`.
+        contacts: the plate contacts with their foot assigned (``foot`` ``"right"``/``"left"``).
+        marker_time: times ``(n_frames,)`` s of the result.
+        forward: the plates' file axis of progression, optionally signed (``"X"``, ``"-Z"``).
+        up: the plates' file axis pointing up (``"Y"``; most C3D labs ``"Z"``).
+        grf_cutoff_hz: low-pass cut-off of ``F`` and ``M``, Hz, or None (no filter).
+        antialias_hz: anti-alias cut-off before resampling, Hz, or None.
+        filter_order: order of each pass of the GRF low-pass.
+        correct_dual_pass: raise the GRF filter's design cut-off so that the overall -3 dB point
+            is ``grf_cutoff_hz`` (:func:`fccf.motion.signal.lowpass`).
+
+    Returns:
+        ``{"right": FootLoad, "left": FootLoad}``: force ``(n_frames, 2)`` N, moment about the
+        origin ``(n_frames,)`` N·m and CoP ``(n_frames, 2)`` m at ``marker_time``.
 
     Raises:
         DataError: plates with different times; NaN channels (via the contacts).

@@ -616,6 +616,9 @@ def gait_inverse_dynamics(
             ``settings["cutoff_hz_by_marker"]``); ``None``: markers used as given
             (already filtered).
         filter_order: order of each pass of the zero-lag Butterworth (2: the paper's).
+        correct_dual_pass: raise the markers' filter design cut-off so that the overall -3 dB
+            point is ``cutoff_hz`` (:func:`fccf.motion.signal.lowpass`); default False: the
+            cut-off is the design cut-off of each pass.
         sex: ``"male"`` (default) or ``"female"``, for ``"deleva"``/``"default"`` only. Winter does
             not give his subject's sex in the Appendix A data; male is an assumption.
         height: body height (m) passed to ``segment_table`` for ``"deleva"``/``"default"``

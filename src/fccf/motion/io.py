@@ -750,7 +750,13 @@ def read_sto(
     to_radians: bool = False,
     angle_columns: list[str] | None = None,
 ) -> pd.DataFrame:
-    """Read an OpenSim ``.sto`` storage file; same format and arguments as :func:`read_mot`."""
+    """Read an OpenSim ``.sto`` storage file; same format and arguments as :func:`read_mot`.
+
+    Args:
+        path: the ``.sto`` file.
+        to_radians: convert the angle columns to rad when the file says ``inDegrees=yes``.
+        angle_columns: the columns that are angles (default: :func:`read_mot`'s rule).
+    """
     return read_mot(path, to_radians=to_radians, angle_columns=angle_columns)
 
 
@@ -1222,6 +1228,9 @@ def read_c3d_force_plates(path: str | os.PathLike[str]) -> list[ForcePlateData]:
     ``N`` or empty; ``V`` for a type with a ``CAL_MATRIX``, whose output is then N and
     N·``POINT:UNITS``), moments in ``Nmm``/``Nm`` (empty: N·``POINT:UNITS``). NaN samples stay
     NaN.
+
+    Args:
+        path: the ``.c3d`` file (read with ``ezc3d``).
 
     Raises:
         OptionalDependencyError: ezc3d is not installed.

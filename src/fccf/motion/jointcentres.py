@@ -418,6 +418,11 @@ def pelvis_frame(
     Origin = mid-ASIS; ``z`` = left → right ASIS; ``x`` = the component of mid-PSIS → mid-ASIS
     perpendicular to ``z`` (anterior); ``y = z × x`` (superior). ``(3,)`` inputs give ``(1, ...)``.
 
+    Args:
+        rasis: right ASIS marker ``(n, 3)`` or ``(3,)``, m.
+        lasis: left ASIS marker, the same shape, m.
+        mid_psis: sacral marker or mid-point of the PSIS markers, the same shape, m.
+
     Raises:
         DataError: coincident ASIS, or a mid-PSIS point on the ASIS line.
     """
@@ -447,7 +452,16 @@ def pelvis_frame(
 def pelvis_dimensions(
     rasis: np.ndarray, lasis: np.ndarray, mid_psis: np.ndarray
 ) -> tuple[float, float]:
-    """``(pelvic width, pelvic depth)`` m: mean |RASIS − LASIS| and mean |mid-ASIS − mid-PSIS|."""
+    """``(pelvic width, pelvic depth)`` m: mean |RASIS − LASIS| and mean |mid-ASIS − mid-PSIS|.
+
+    Args:
+        rasis: right ASIS marker ``(n, 3)`` or ``(3,)``, m.
+        lasis: left ASIS marker, the same shape, m.
+        mid_psis: sacral marker or mid-point of the PSIS markers, the same shape, m.
+
+    Returns:
+        The means over the frames (NaN frames ignored), m.
+    """
     r = np.atleast_2d(np.asarray(rasis, dtype=float))
     left = np.atleast_2d(np.asarray(lasis, dtype=float))
     p = np.atleast_2d(np.asarray(mid_psis, dtype=float))
@@ -500,6 +514,17 @@ def hip_centre_in_pelvis(
 
       ``asis_trochanter_distance=None`` takes Vicon Plug-in Gait's default
       ``x_dis = 0.1288 LL - 48.56`` (Plug-in Gait reference guide; not from Davis et al.).
+
+    Args:
+        method: ``"harrington"``, ``"bell"`` or ``"davis"`` (above).
+        pelvic_width: PW, m (every method).
+        pelvic_depth: PD, m (``"harrington"``).
+        leg_length: LL, m (``"davis"``; optional for ``"harrington"``).
+        asis_trochanter_distance: x_dis, m (``"davis"``; default above).
+        marker_radius: r, m (``"davis"``).
+
+    Returns:
+        ``(right, left)``, ``(3,)`` each, m.
 
     Raises:
         DataError: unknown method, a required measure missing, or a non-positive one.
@@ -561,6 +586,14 @@ def hip_joint_centres(
     ``mid_psis``: the sacral marker or the mid-point of the PSIS markers. Pelvic width and depth
     are the means over the frames (:func:`pelvis_dimensions`); the centres are placed by
     :func:`hip_centre_in_pelvis` in each frame's :func:`pelvis_frame`. All m.
+
+    Args:
+        rasis: right ASIS marker ``(n, 3)``, m.
+        lasis: left ASIS marker ``(n, 3)``, m.
+        mid_psis: ``(n, 3)``, m (above).
+        method: the regression of :func:`hip_centre_in_pelvis`.
+        leg_length, asis_trochanter_distance, marker_radius: m, as
+            :func:`hip_centre_in_pelvis`.
     """
     pw, pd_ = pelvis_dimensions(rasis, lasis, mid_psis)
     right, left = hip_centre_in_pelvis(
@@ -579,7 +612,12 @@ def hip_joint_centres(
 
 
 def midpoint(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Mid-point of two point trajectories (knee: epicondyles; ankle: malleoli)."""
+    """Mid-point of two point trajectories (knee: epicondyles; ankle: malleoli).
+
+    Args:
+        a: one trajectory, ``(n, 3)`` m (any shape that broadcasts with ``b``).
+        b: the other, the same shape.
+    """
     return 0.5 * (np.asarray(a, dtype=float) + np.asarray(b, dtype=float))
 
 
@@ -603,6 +641,12 @@ def chord_point(
 
     Not checked against Vicon Nexus output; Plug-in Gait's knee alignment device, thigh/shank
     rotation offsets and tibial torsion are not implemented.
+
+    Args:
+        offset: distance |P − I|, m.
+        joint_marker: ``I``, ``(n, 3)`` or ``(3,)`` m.
+        proximal_centre: ``J``, the same shape, m.
+        wand_marker: ``K``, the same shape, m.
 
     Raises:
         DataError: ``offset`` not in (0, |J − I|), or ``K`` on the line ``IJ`` in some frame.
@@ -966,6 +1010,7 @@ def model_static_centres(
             X forward, Y up, Z right).
         model: ``.osim`` path or :class:`fccf.bodies.modelik.ModelKinematics`.
         centres: which centres.
+        source: name of the static trial in error messages.
 
     Raises:
         DataError: a body with fewer than 3 of its model markers in the static trial, a joint the
@@ -1081,6 +1126,11 @@ def check_centre_gaps(
     source: str = "walking trial",
 ) -> None:
     """Raise when a centre's median :func:`centre_gaps` exceeds ``max_gap_m``.
+
+    Args:
+        gaps: :func:`centre_gaps`: one column per centre, ``(n_frames,)`` distances, m.
+        max_gap_m: the largest median gap accepted, m.
+        source: name of the walking trial in error messages.
 
     Raises:
         DataError: naming the centre, its median and the two clusters (labels swapped or a marker

@@ -275,6 +275,15 @@ def filter_edge_frames(
     Example: 2nd order, 6 Hz at 69.9 Hz (Winter's trial), no dual-pass correction: 12 frames
     for accelerations at 1 %; 10 for positions (``derivative=0``).
 
+    Args:
+        rate_hz: sampling rate, Hz.
+        cutoff_hz: the filter's cut-off, Hz (as given to :func:`lowpass`).
+        order: order of each pass.
+        correct_dual_pass: the filter was designed with the dual-pass correction
+            (:func:`dual_pass_cutoff`), as :func:`lowpass` by default.
+        derivative: 0 (positions), 1 (velocities) or 2 (accelerations).
+        tolerance: the largest share of the kernel allowed beyond frame 0 (above).
+
     Raises:
         DataError: bad rate, cut-off, order, derivative or tolerance.
     """
@@ -842,6 +851,11 @@ def stride_percent(
     100–200, ... (take ``% 100`` for the phase within each stride). Times before the first or after
     the last heel strike are NaN, or with ``extrapolate=True`` extended with the first/last stride's
     duration (negative before the first heel strike).
+
+    Args:
+        time: times ``(n,)``, s.
+        heel_strike_times: heel strikes of one foot, s, increasing (at least two).
+        extrapolate: extend before the first and after the last heel strike instead of NaN.
 
     Raises:
         DataError: fewer than two heel strikes, heel strikes not increasing.

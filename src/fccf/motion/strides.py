@@ -116,6 +116,13 @@ def plate_contacts(
     Intervals shorter than ``min_duration_s`` are dropped unless they touch the first or last
     sample (a heel strike just before the record ends is kept).
 
+    Args:
+        plate: the plate's force ``(n, 3)`` N and CoP ``(n, 3)`` m.
+        threshold_n: vertical force of a loaded sample, N.
+        min_duration_s: shortest interval kept, s (above).
+        up: the plate's axis pointing up, ``"X"``, ``"Y"`` or ``"Z"``, optionally signed
+            (``"-Z"``).
+
     Raises:
         DataError: NaN in the force or (while loaded) the CoP channels, naming plate and samples.
     """
