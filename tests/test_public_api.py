@@ -99,20 +99,6 @@ def _undocumented_arguments(modname):
 #: musclealloc.allocation, muscles.osim/paths/moment_arms/millard, studies.osim_so, app.report);
 #: the rest are in modules whose docstrings are yet to be brought to the Args: style.
 UNDOCUMENTED_ARGUMENTS: dict[str, tuple[str, ...]] = {
-    "musclealloc.allocation.native": (
-        "certify_separable", "certify_shortfall", "minmax_beta", "minmax_dual_value",
-        "minmax_row_beta", "solve_active_set_p2", "solve_minmax", "stationary_multipliers",
-    ),
-    "musclealloc.allocation.solvers": ("check_capability", "default_solver", "normalize_status"),
-    "musclealloc.allocation.solvers.cvxpy_": ("solve_with_cvxpy",),
-    "musclealloc.app.cli": ("main",),
-    "musclealloc.app.health": ("checks", "warning_lines", "warning_notices"),
-    "musclealloc.app.report": ("compare_runs",),
-    "musclealloc.app.runner": ("is_finished", "read_summary", "run_scenario"),
-    "musclealloc.app.scenario": (
-        "apply_overrides", "expand_paths", "is_suite_file", "load_scenario", "load_suite",
-        "parse_override",
-    ),
     "musclealloc.muscles.millard": (
         "active_force_length_curve", "fiber_force_length_curve", "force_velocity_curve",
     ),

@@ -653,7 +653,14 @@ class _Sub:
 
 
 def certify_shortfall(prob: SeparableProblem, bad: np.ndarray, cert: Certificate) -> None:
-    """Name the row each infeasible frame cannot meet, by how much (single rows first)."""
+    """Name the row each infeasible frame cannot meet, by how much (single rows first).
+
+    Args:
+        prob: the frames.
+        bad: ``(n_f,)`` bool, the infeasible frames.
+        cert: their certificate, filled in place (``shortfall_joint``, ``shortfall_direction``,
+            ``required``, ``capacity`` N·m) for the frames where one row alone cannot be met.
+    """
     if not bad.any():
         return
     lo, hi = prob.lo[bad], prob.hi[bad]
@@ -674,7 +681,14 @@ def certify_shortfall(prob: SeparableProblem, bad: np.ndarray, cert: Certificate
 
 def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho: np.ndarray
                       ) -> Certificate:
-    """The certificate of ``(a, ρ)`` with dual ``y`` (all frames of ``prob``)."""
+    """The certificate of ``(a, ρ)`` with dual ``y`` (all frames of ``prob``).
+
+    Args:
+        prob: the frames.
+        a: ``(n_f, n)`` activations.
+        y: ``(n_f, m)`` balance multipliers (per N·m).
+        rho: ``(n_f, m)`` reserves, N·m (zeros without reserves).
+    """
     n_f, m, n = prob.shape
     p, w = prob.p, prob.w
     c = _bty(prob.B, y)
@@ -819,6 +833,11 @@ def solve_active_set_p2(prob: SeparableProblem, a0: np.ndarray, *, max_iter: int
     no set changes, which is an exact KKT point. Used where the dual Newton's start is poor (the
     min/max tie-break with several balanced rows, whose feasible set is thin). Frames whose sets
     still change after ``max_iter`` iterations get ``solver_error``.
+
+    Args:
+        prob: the frames; ``prob.p`` must be 2 (else :class:`AllocationError`).
+        a0: ``(n_f, n)`` start activations (NaN entries start at ``lb``).
+        max_iter: active-set iterations.
     """
     if prob.p != 2.0:
         raise AllocationError("solve_active_set_p2 takes p = 2 only")
@@ -962,7 +981,15 @@ def _newton_fixed_sides(prob: SeparableProblem, y: np.ndarray, side: np.ndarray,
 
 def stationary_multipliers(prob: SeparableProblem, a: np.ndarray) -> np.ndarray:
     """Least-squares balance multipliers from the stationarity of the free muscles of ``a``:
-    ``p w sign(a)|a|^{p−1} = (Bᵀy)_i`` for ``lb < a_i < ub``."""
+    ``p w sign(a)|a|^{p−1} = (Bᵀy)_i`` for ``lb < a_i < ub``.
+
+    Args:
+        prob: the frames.
+        a: ``(n_f, n)`` activations.
+
+    Returns:
+        ``y: (n_f, m)``, per N·m.
+    """
     free = (a > prob.lb + 1e-6) & (a < prob.ub - 1e-6)
     g = prob.p * prob.w * np.sign(a) * np.abs(a) ** (prob.p - 1.0)
     Bm = prob.B * free[:, None, :]
@@ -1038,6 +1065,13 @@ def minmax_beta(B: np.ndarray, lo: np.ndarray, hi: np.ndarray, alpha: np.ndarray
     ``lo, hi: (n_f,)``, ``α = f_ce/N >= 0``, ``π = f_pe/N >= 0`` (``(n_f, n)``). Muscles with
     ``α = 0`` cannot be activated. With ``u_i(β) = clip((β − π_i)/α_i, 0, 1)`` the largest moment
     in the needed direction, ``Σ σB_i u_i(β)``, is piecewise linear and non-decreasing in β.
+
+    Args:
+        B: ``(n_f, n)`` the balanced row, N·m per unit activation.
+        lo: ``(n_f,)`` lower side of the band, N·m.
+        hi: ``(n_f,)`` upper side, N·m.
+        alpha: ``(n_f, n)`` ``α = f_ce/N`` (dimensionless, >= 0).
+        pi: ``(n_f, n)`` ``π = f_pe/N`` (dimensionless, >= 0).
 
     Returns:
         ``beta: (n_f,)`` (NaN where infeasible), ``y: (n_f,)`` the band multiplier and
@@ -1218,6 +1252,11 @@ def minmax_row_beta(prob: MinMaxProblem, c: np.ndarray, ell: np.ndarray
     ``f(β) = Σ_{sat} |c|U + Σ_R |c_i| (β − π_i)/α_i``, so the root on its segment is
     ``β = (ell − Σ_sat |c|U + Σ_R |c|π/α) / Σ_R |c|/α``, evaluated from the sums themselves.
 
+    Args:
+        prob: the frames (their ``alpha``, ``pi``, ``lb``, ``ub``; of ``B`` only the shape).
+        c: ``(n_f, n)`` the row's coefficients, N·m per unit activation.
+        ell: ``(n_f,)`` the moment to reach, N·m.
+
     Returns:
         ``beta: (n_f,)`` (NaN where even ``f(∞) < ell``: infeasible), ``t: (n_f,)`` the LP
         multiplier of the constraint ``cᵀa >= ell`` (``1/Σ_R |c|/α``; 0 where β0 already
@@ -1265,7 +1304,15 @@ def minmax_dual_value(prob: MinMaxProblem, y: np.ndarray) -> np.ndarray:
     """The LP dual function at ``y: (n_f, m)``, exactly: ``g(y) = ℓ(y) + min_{β >= β0} (β −
     max_{a ∈ box(β)} cᵀa)``, ``c = Bᵀy``. A lower bound on β* for every ``y`` (weak duality),
     equal to it at a dual optimum. The inner function is convex piecewise linear with slope
-    ``1 − Σ_R |c_i|/α_i``; its minimum is at the first breakpoint where that slope turns >= 0."""
+    ``1 − Σ_R |c_i|/α_i``; its minimum is at the first breakpoint where that slope turns >= 0.
+
+    Args:
+        prob: the frames.
+        y: ``(n_f, m)`` row multipliers (per N·m).
+
+    Returns:
+        ``(n_f,)`` the dual value (dimensionless, as β).
+    """
     n_f, _, n = prob.shape
     c = _bty(prob.B, y)
     b0 = prob.beta0()
@@ -1527,6 +1574,9 @@ def solve_minmax(prob: MinMaxProblem) -> NativeOutcome:
        (:func:`minmax_dual_value`, computed anew) equals its β* to the same tolerance: then β*
        is optimal by weak duality, and the tie-break's own KKT certificate makes it the least
        Σa². Otherwise the frame is ``solver_error`` (the caller falls back to an LP solver).
+
+    Args:
+        prob: the frames.
 
     Returns:
         A :class:`NativeOutcome` with ``beta``; ``certificate.primal`` is β*, ``dual`` the LP dual

@@ -132,7 +132,11 @@ def _normalise_argv(argv: Sequence[str]) -> list[str]:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Entry point of the ``musclealloc`` console script; returns the exit code."""
+    """Entry point of the ``musclealloc`` console script; returns the exit code.
+
+    Args:
+        argv: the command-line arguments without the program name (default ``sys.argv[1:]``).
+    """
     raw = list(sys.argv[1:] if argv is None else argv)
     debug = "--debug" in raw  # any position, any command (`musclealloc --debug` runs too)
     args_list = _normalise_argv([a for a in raw if a != "--debug"])

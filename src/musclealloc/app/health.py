@@ -71,7 +71,11 @@ class Checks:
 
 
 def warning_lines(caught: Sequence[warnings.WarningMessage]) -> list[str]:
-    """Distinct warnings, one line each, in the order first seen (RuntimeWarnings name where)."""
+    """Distinct warnings, one line each, in the order first seen (RuntimeWarnings name where).
+
+    Args:
+        caught: the warnings recorded (``warnings.catch_warnings(record=True)``).
+    """
     out: dict[str, None] = {}
     for w in caught:
         text = _first_line(str(w.message))
@@ -115,6 +119,13 @@ def checks(th: Checks, result: Mapping[str, Any]) -> list[dict[str, Any]]:
 
     ``result`` holds the study's summary entries (``allocations``, ``gait``, ``lab_gait``,
     ``inverse_dynamics_residual``).
+
+    Args:
+        th: the thresholds (the scenario's ``[checks]``).
+        result: the summary entries (above).
+
+    Returns:
+        One dict per check: ``name``, ``value``, ``threshold``, ``pass``, ``message``.
     """
     out: list[dict[str, Any]] = []
     for key, a in (result.get("allocations") or {}).items():
@@ -229,7 +240,14 @@ def _lab_gait_checks(th: Checks, result: Mapping[str, Any]) -> list[dict[str, An
 
 
 def warning_notices(lines: Sequence[str]) -> list[dict[str, str]]:
-    """The resamplings and unit guesses among the warnings of a run."""
+    """The resamplings and unit guesses among the warnings of a run.
+
+    Args:
+        lines: the run's warning lines (:func:`warning_lines`, :func:`logged_warnings`).
+
+    Returns:
+        ``{"kind": "resampling" | "units", "message": line}`` for each such line.
+    """
     out = []
     for w in lines:
         low = w.lower()

@@ -1022,6 +1022,11 @@ def compare_runs(run_dirs: Sequence[Path], *, out: Path, title: str | None = Non
     table with one row per run × criterion × solver. Runs are labelled by scenario name; runs
     that share one by the settings that differ between them (else their folder). ``out`` is
     written atomically.
+
+    Args:
+        run_dirs: the run folders (each with its ``summary.json``); at least one.
+        out: the HTML file to write.
+        title: the page title (default ``"Comparison: "`` and the run labels).
     """
     if not run_dirs:
         raise MuscleallocError(f"{out}: compare_runs needs at least one run folder")

@@ -308,7 +308,11 @@ def _write_csv(frame: pd.DataFrame, path: Path, float_format: str) -> None:
 
 
 def read_summary(run_dir: Path | str) -> dict[str, Any] | None:
-    """The parsed ``summary.json`` of a run folder, or None if missing/unreadable."""
+    """The parsed ``summary.json`` of a run folder, or None if missing/unreadable.
+
+    Args:
+        run_dir: the run folder (``out/<scenario name>``).
+    """
     try:
         return json.loads((Path(run_dir) / SUMMARY).read_text(encoding="utf-8"))
     except (OSError, ValueError):
@@ -316,7 +320,12 @@ def read_summary(run_dir: Path | str) -> dict[str, Any] | None:
 
 
 def is_finished(run_dir: Path | str, settings_hash: str) -> bool:
-    """True if ``run_dir/summary.json`` has status complete and this settings hash."""
+    """True if ``run_dir/summary.json`` has status complete and this settings hash.
+
+    Args:
+        run_dir: the run folder.
+        settings_hash: the scenario's :attr:`Scenario.settings_hash`.
+    """
     s = read_summary(run_dir)
     return bool(s) and s.get("status") == "complete" and s.get("settings_hash") == settings_hash
 
@@ -390,6 +399,13 @@ def run_scenario(
     progress: Progress | None = None,
 ) -> ScenarioOutcome:
     """Run one scenario into ``out/<name>/`` (atomically); never raises for a scenario error.
+
+    Args:
+        scn: the scenario, or a suite's scenario that failed validation (reported as failed).
+        out: the output root folder.
+        force: re-run even when ``out/<name>`` holds a complete run of the same settings hash
+            (else it is ``skipped``).
+        progress: a progress indicator (default: none).
 
     Returns:
         :class:`ScenarioOutcome` (``complete``, ``skipped`` or ``failed`` with a one-line

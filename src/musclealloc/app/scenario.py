@@ -1146,7 +1146,11 @@ def _read_toml(path: Path) -> dict[str, Any]:
 
 
 def is_suite_file(path: Path | str) -> bool:
-    """True if the TOML file has a top-level ``[suite]`` table (a suite, not a scenario)."""
+    """True if the TOML file has a top-level ``[suite]`` table (a suite, not a scenario).
+
+    Args:
+        path: the TOML file (unreadable or invalid: False).
+    """
     try:
         return "suite" in _read_toml(Path(path))
     except ScenarioError:
@@ -1155,7 +1159,14 @@ def is_suite_file(path: Path | str) -> bool:
 
 def parse_override(text: str) -> tuple[str, Any]:
     """``"section.key=VALUE"`` -> ``(key, value)``; VALUE is read as a TOML value, else as a
-    plain string (``--set allocation.solver=SCS``)."""
+    plain string (``--set allocation.solver=SCS``).
+
+    Args:
+        text: the ``--set`` argument.
+
+    Raises:
+        ScenarioError: no ``=`` or no ``section.`` in the key.
+    """
     key, sep, raw = text.partition("=")
     key = key.strip()
     if not sep or not key or "." not in key:
@@ -1168,7 +1179,15 @@ def parse_override(text: str) -> tuple[str, Any]:
 
 
 def apply_overrides(doc: Mapping[str, Any], overrides: Mapping[str, Any] | None) -> dict[str, Any]:
-    """A deep copy of ``doc`` with ``{"section.key[.sub...]": value}`` set (tables created)."""
+    """A deep copy of ``doc`` with ``{"section.key[.sub...]": value}`` set (tables created).
+
+    Args:
+        doc: the parsed scenario TOML.
+        overrides: dotted key -> value (e.g. from :func:`parse_override`), or None.
+
+    Raises:
+        ScenarioError: a key without a section.
+    """
     out = copy.deepcopy(dict(doc))
     for dotted, value in (overrides or {}).items():
         parts = str(dotted).split(".")
@@ -1193,6 +1212,12 @@ def load_scenario(
     origin: str = "file",
 ) -> Scenario:
     """Read and validate a scenario file (``overrides`` as in :func:`apply_overrides`).
+
+    Args:
+        path: the scenario TOML file (relative paths in it are from its folder).
+        overrides: dotted key -> value, applied before validation.
+        name: name overriding ``scenario.name`` and the file stem.
+        origin: provenance text stored on the scenario.
 
     Raises:
         ScenarioError: unreadable file, invalid TOML, a suite file, or an invalid key/value.
@@ -1256,6 +1281,10 @@ def load_suite(
     sweep values. A scenario that fails validation becomes an :class:`InvalidScenario` entry
     (reported by the runner; the others still run). Errors in the suite file itself raise
     :class:`ScenarioError`.
+
+    Args:
+        path: the suite TOML file (with a ``[suite]`` table).
+        overrides: dotted key -> value (above).
     """
     p = Path(path)
     ctx = _Ctx(str(p))
@@ -1379,6 +1408,11 @@ def expand_paths(
     exist raises :class:`ScenarioError`; an invalid scenario becomes an :class:`InvalidScenario`.
     Duplicate names: the first one wins if identical, later different ones become invalid.
     ``on_suite`` is called with every suite loaded (e.g. to read its ``[run]`` table).
+
+    Args:
+        paths: scenario files, suite files and folders.
+        overrides: dotted key -> value for every scenario (above).
+        on_suite: the callback (above), or None.
     """
     out: list[Scenario | InvalidScenario] = []
     for raw in paths:

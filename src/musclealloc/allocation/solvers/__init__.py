@@ -221,6 +221,14 @@ def _cvxpy_solver(inner: str, installed: str) -> SolverInfo:
 def check_capability(name: str, problem_class: str, *, what: str | None = None) -> SolverInfo:
     """:func:`get_solver`, then check it can take ``problem_class``.
 
+    Args:
+        name: a registered solver name (e.g. ``"HIGHS"``, ``"cvxpy:ECOS"``).
+        problem_class: ``"LP"``, ``"QP"`` or ``"POW"``.
+        what: the problem in the error message (default: ``"<class> problems"``).
+
+    Returns:
+        The solver's :class:`SolverInfo`.
+
     Raises:
         SolverError: unknown/missing solver, or it cannot take the class (the message names the
             installed solvers that can).
@@ -251,6 +259,13 @@ def default_solver(problem_class: str, *, structured: bool = True) -> str:
     LP and CLARABEL for QP and POW (``structured=False``: the default for a generic
     :class:`StandardForm`).
 
+    Args:
+        problem_class: ``"LP"``, ``"QP"`` or ``"POW"``.
+        structured: allow the solvers that take only the allocation criteria (NATIVE).
+
+    Returns:
+        The first installed solver of the preference list.
+
     Raises:
         SolverError: no installed solver can take the class.
     """
@@ -269,6 +284,11 @@ def normalize_status(solver: str, raw: object) -> str:
     """Map a backend's own status (string name or int code) onto :data:`STATUSES`.
 
     Unknown statuses map to ``"solver_error"``.
+
+    Args:
+        solver: the backend (``CLARABEL``, ``SCS``, ``OSQP``, ``HIGHS``; any other name: cvxpy's
+            status strings).
+        raw: the backend's status.
     """
     key = str(solver).upper()
     table: Mapping[Any, str] = {

@@ -36,6 +36,14 @@ def solve_with_cvxpy(
 
     Used for solvers without a direct backend (ECOS) and to cross-check the direct backends.
     Power cones are written ``power(x, 1/alpha) <= t`` (cvxpy picks the cone representation).
+
+    Args:
+        form: the problem.
+        solver: a cvxpy solver name (``"ECOS"``, ``"CLARABEL"``, ...).
+        settings: keyword arguments of cvxpy's ``Problem.solve``.
+
+    Raises:
+        SolverError: invalid settings.
     """
     import cvxpy as cp
 
