@@ -99,15 +99,6 @@ def _undocumented_arguments(modname):
 #: musclealloc.allocation, muscles.osim/paths/moment_arms/millard, studies.osim_so, app.report);
 #: the rest are in modules whose docstrings are yet to be brought to the Args: style.
 UNDOCUMENTED_ARGUMENTS: dict[str, tuple[str, ...]] = {
-    "musclealloc.muscles.millard": (
-        "active_force_length_curve", "fiber_force_length_curve", "force_velocity_curve",
-    ),
-    "musclealloc.muscles.mtu": ("rigid_tendon_kinematics",),
-    "musclealloc.muscles.paths": ("generalized_muscle_force", "muscle_point_forces"),
-    "musclealloc.muscles.sets": (
-        "generic_segment_lengths", "muscle_set_from_osim", "read_muscle_set", "register_muscle_set",
-        "scale_muscle_set", "segment_scale_factors",
-    ),
     "musclealloc.studies.allocation": (
         "allocate_all", "allocation_summary", "allocation_tables", "plan_runs",
     ),

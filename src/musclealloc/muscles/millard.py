@@ -174,7 +174,23 @@ def active_force_length_curve(min_norm_active_fiber_length: float = 0.4441,
                               max_norm_active_fiber_length: float = 1.8123,
                               shallow_ascending_slope: float = 0.8616,
                               minimum_value: float = 0.1) -> SmoothSegmentedFunction:
-    """OpenSim's ``ActiveForceLengthCurve`` (plateau at l̃ = 1, curviness 1)."""
+    """OpenSim's ``ActiveForceLengthCurve`` (plateau at l̃ = 1, curviness 1).
+
+    Lengths are fibre lengths normalised by the optimal fibre length (l̃), forces by the
+    maximum isometric force.
+
+    Args:
+        min_norm_active_fiber_length: l̃ where the curve reaches ``minimum_value`` on the
+            ascending limb.
+        transition_norm_fiber_length: l̃ where the steep ascending limb meets the shallow one.
+        max_norm_active_fiber_length: l̃ where the descending limb reaches ``minimum_value``.
+        shallow_ascending_slope: slope of the shallow ascending limb (per unit l̃).
+        minimum_value: the curve's value below ``min_…`` and above ``max_…`` (normalised force).
+
+    Raises:
+        MuscleError: lengths not ``0 <= min < transition < 1 < max``, or ``minimum_value`` /
+            ``shallow_ascending_slope`` out of range.
+    """
     x0, x1, x2, x3 = (min_norm_active_fiber_length, transition_norm_fiber_length, 1.0,
                       max_norm_active_fiber_length)
     ylow, dydx = minimum_value, shallow_ascending_slope
@@ -215,7 +231,24 @@ def force_velocity_curve(concentric_slope_at_vmax: float = 0.0,
                          max_eccentric_velocity_force_multiplier: float = 1.4,
                          concentric_curviness: float = 0.6,
                          eccentric_curviness: float = 0.9) -> SmoothSegmentedFunction:
-    """OpenSim's ``ForceVelocityCurve`` (ṽ negative = shortening)."""
+    """OpenSim's ``ForceVelocityCurve`` (ṽ negative = shortening).
+
+    ṽ is the fibre velocity normalised by the maximum contraction velocity (knots at ṽ = −1,
+    −0.9, 0, 0.9, 1); the value is the force multiplier (1 at ṽ = 0).
+
+    Args:
+        concentric_slope_at_vmax: slope at ṽ = −1.
+        concentric_slope_near_vmax: slope at ṽ = −0.9.
+        isometric_slope: slope at ṽ = 0.
+        eccentric_slope_at_vmax: slope at ṽ = 1.
+        eccentric_slope_near_vmax: slope at ṽ = 0.9.
+        max_eccentric_velocity_force_multiplier: the value at ṽ = 1 (> 1).
+        concentric_curviness: curviness in [0, 1] of the segments with ṽ < 0.
+        eccentric_curviness: curviness in [0, 1] of the segments with ṽ > 0.
+
+    Raises:
+        MuscleError: ``max_eccentric_velocity_force_multiplier <= 1``, a curviness outside [0, 1].
+    """
     fmax_e = max_eccentric_velocity_force_multiplier
     if fmax_e <= 1.0:
         raise MuscleError("force-velocity: max_eccentric_velocity_force_multiplier must be > 1")
@@ -243,7 +276,22 @@ def fiber_force_length_curve(strain_at_zero_force: float = 0.0,
                              stiffness_at_low_force: float | None = None,
                              stiffness_at_one_norm_force: float | None = None,
                              curviness: float | None = None) -> SmoothSegmentedFunction:
-    """OpenSim's ``FiberForceLengthCurve`` (passive fibre force over normalised length)."""
+    """OpenSim's ``FiberForceLengthCurve`` (passive fibre force over normalised length).
+
+    The curve is 0 up to l̃ = 1 + ``strain_at_zero_force`` and 1 (normalised force) at
+    l̃ = 1 + ``strain_at_one_norm_force``.
+
+    Args:
+        strain_at_zero_force: fibre strain ``e0`` where the passive force starts.
+        strain_at_one_norm_force: fibre strain ``e1`` of one normalised force.
+        stiffness_at_low_force: slope at the toe (per unit l̃); with the next two, or None.
+        stiffness_at_one_norm_force: slope at ``e1``; None: ``2/(e1 − e0)``.
+        curviness: in [0, 1]; None: 0.75 (and the low-force stiffness 0.2).
+
+    Raises:
+        MuscleError: only some of the three optional values given, strains or stiffnesses out
+            of range.
+    """
     e0, e1 = strain_at_zero_force, strain_at_one_norm_force
     given = [v is not None for v in (stiffness_at_low_force, stiffness_at_one_norm_force,
                                      curviness)]

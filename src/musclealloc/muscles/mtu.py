@@ -234,6 +234,18 @@ def rigid_tendon_kinematics(
 
     ``l_m = sqrt((l_mt − l_ts)² + (l_o sin α_o)²)``, ``cos α = (l_mt − l_ts)/l_m``,
     ``v_m = v_mt cos α`` (derivation in the module docstring). Shapes as in the module docstring.
+
+    Args:
+        params: one :class:`MuscleParameters` (then ``l_mt, v_mt: (n_frames,)``) or a sequence of
+            them (then ``(n_frames, n_muscles)``).
+        l_mt: musculotendon length, m.
+        v_mt: musculotendon lengthening velocity, m/s (broadcast with ``l_mt``).
+        on_slack: ``"raise"``: :class:`MuscleError` naming the muscles and frames where
+            l_mt ≤ l_ts; ``"zero"``: those entries get l_m = l_o sin α_o, cos α = 0, v_m = 0 and
+            are flagged in the mask.
+
+    Returns:
+        ``(l_m, cos α, v_m, slack)``, each the shape of ``l_mt``.
     """
     if on_slack not in ("raise", "zero"):
         raise MuscleError(f"on_slack must be 'raise' or 'zero', got {on_slack!r}")

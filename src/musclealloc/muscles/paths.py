@@ -726,7 +726,13 @@ def muscle_generalized_forces(
 
 def generalized_muscle_force(paths: MusclePaths, q: ArrayLike, forces: ArrayLike) -> np.ndarray:
     """``Σ_m F_m G_m``, ``(n_frames, n_q)``, for given muscle tensions ``forces`` (N,
-    ``(n_frames, n_m)`` or ``(n_m,)``)."""
+    ``(n_frames, n_m)`` or ``(n_m,)``).
+
+    Args:
+        paths: from :func:`attach_muscles`.
+        q: coordinates ``(n_frames, n_q)`` (m; unit vectors).
+        forces: tensions, N, ``(n_frames, n_m)`` or ``(n_m,)`` (the same every frame).
+    """
     geo = path_geometry(paths, q)
     f = _forces_array(paths, forces, geo.n_frames, "forces")
     return np.einsum("fm,fmq->fq", f, geo.unit_forces)
@@ -756,7 +762,13 @@ def muscle_point_forces(
     paths: MusclePaths, q: ArrayLike, forces: ArrayLike
 ) -> dict[str, MusclePointForces]:
     """Point forces ``F_m (d_{j,j+1} − d_{j−1,j})`` of every muscle for tensions ``forces``
-    (N, ``(n_frames, n_m)`` or ``(n_m,)``); muscle name -> :class:`MusclePointForces`."""
+    (N, ``(n_frames, n_m)`` or ``(n_m,)``); muscle name -> :class:`MusclePointForces`.
+
+    Args:
+        paths: from :func:`attach_muscles`.
+        q: coordinates ``(n_frames, n_q)`` (m; unit vectors).
+        forces: tensions, N, ``(n_frames, n_m)`` or ``(n_m,)``.
+    """
     geo = path_geometry(paths, q)
     f = _forces_array(paths, forces, geo.n_frames, "forces")
     out: dict[str, MusclePointForces] = {}

@@ -343,7 +343,11 @@ class MuscleSet:
 
 
 def generic_segment_lengths(muscle_set: MuscleSet) -> dict[str, float]:
-    """Generic (unscaled) segment lengths (m) of the set, e.g. ``{"thigh": …, "leg": …, …}``."""
+    """Generic (unscaled) segment lengths (m) of the set, e.g. ``{"thigh": …, "leg": …, …}``.
+
+    Args:
+        muscle_set: the set.
+    """
     return dict(muscle_set.generic_lengths)
 
 
@@ -354,6 +358,13 @@ def segment_scale_factors(
 
     ``subject_lengths`` must be measured like the generic ones (thigh: hip–knee centres; leg:
     knee–ankle centres; foot: heel–toe tip; see the set's ``SOURCES.md``).
+
+    Args:
+        muscle_set: the set (its generic lengths, m, and the segments its paths use).
+        subject_lengths: segment -> the subject's length, m (> 0).
+
+    Raises:
+        MuscleSetError: a segment without a generic or subject length, a length not > 0.
     """
     out: dict[str, float] = {}
     for seg in muscle_set.segments:
@@ -391,6 +402,11 @@ def scale_muscle_set(
     tendon). With ``scale_lengths=True`` l_o and l_ts are also multiplied by the **leg** factor
     (a first-order length scaling that keeps l̃ roughly invariant for the leg muscles; F0 and α_o
     stay). Every segment used by a path must have a factor; factors must be finite and > 0.
+
+    Args:
+        muscle_set: the set to scale (not changed).
+        segment_scales: segment -> factor (dimensionless), e.g. :func:`segment_scale_factors`.
+        scale_lengths: also scale l_o and l_ts by the leg factor (above).
     """
     factors: dict[str, float] = {}
     for seg, value in segment_scales.items():
@@ -698,6 +714,12 @@ def read_muscle_set(
 
     Keyword arguments override the file's ``name``, ``side`` and segment lengths. Errors raise
     :class:`~musclealloc.exceptions.MuscleSetError` naming the file, the muscle and the field.
+
+    Args:
+        path: the ``.toml`` or ``.csv`` file.
+        name: set name (default: the file's).
+        side: ``"r"`` or ``"l"`` (default: the file's).
+        segment_lengths: segment -> generic length, m, updating the file's.
     """
     p = Path(path)
     ctx = _Ctx(p)
@@ -843,7 +865,14 @@ def _normalise_side(side: str) -> str:
 def register_muscle_set(
     name: str, loader: Callable[[str], MuscleSet], *, overwrite: bool = False
 ) -> None:
-    """Make ``load_muscle_set(name, side=...)`` call ``loader(side)`` (side ``"r"`` or ``"l"``)."""
+    """Make ``load_muscle_set(name, side=...)`` call ``loader(side)`` (side ``"r"`` or ``"l"``).
+
+    Args:
+        name: the set's name (non-empty).
+        loader: ``loader(side) -> MuscleSet``.
+        overwrite: replace a set already registered under ``name`` (else
+            :class:`MuscleSetError`).
+    """
     if not isinstance(name, str) or not name.strip():
         raise MuscleSetError(f"muscle set name must be a non-empty string, got {name!r}")
     if not callable(loader):
@@ -979,9 +1008,14 @@ def muscle_set_from_osim(
         path: the ``.osim`` (default: the packaged trimmed gait2392, :data:`GAIT2392_OSIM`).
         muscles: muscle names to take (default: every muscle of the ForceSet), in that order.
         segments: planar segment -> OpenSim bodies, proximal segment first.
+        conditions: OpenSim coordinate -> (planar joint, sign), for the ConditionalPathPoints
+            (above).
         groups: muscle name (without suffix) -> group label.
         segment_lengths: generic lengths (m) to store; default: origin-to-origin distances
             (the last segment has none unless given).
+        suffix: removed from the muscle names (``"_r"``: gait2392's right leg).
+        name: name of the set.
+        source: provenance text stored on the set.
         decimals: round d, n, w to this many decimals (the packaged file: 6, µm).
 
     Raises:
