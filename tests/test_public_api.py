@@ -93,40 +93,8 @@ def _undocumented_arguments(modname):
     return out
 
 
-#: Public functions whose docstrings do not yet name every argument, for the lead to clear
-#: (the test fails when one is fixed and still listed, so the list only shrinks). Most are in
-#: modules other helpers were editing when this test was written (fccf.engine, fccf.bodies.osim,
-#: musclealloc.allocation, muscles.osim/paths/moment_arms/millard, studies.osim_so, app.report);
-#: the rest are in modules whose docstrings are yet to be brought to the Args: style.
-UNDOCUMENTED_ARGUMENTS: dict[str, tuple[str, ...]] = {
-    "musclealloc.studies.allocation": (
-        "allocate_all", "allocation_summary", "allocation_tables", "plan_runs",
-    ),
-    "musclealloc.studies.analysis": (
-        "analyse_gait", "build_allocation_problem", "gait_muscle_problem", "scale_muscles_to_model",
-    ),
-    "musclealloc.studies.base": (
-        "frame_ranges", "muscle_table", "section", "setting", "stage", "toml_key",
-    ),
-    "musclealloc.studies.gait": ("analyse_gait", "run_gait"),
-    "musclealloc.studies.lab_gait": ("run_lab_gait",),
-    "musclealloc.studies.model": ("run_model",),
-    "musclealloc.studies.mtu": ("run_mtu",),
-    "musclealloc.studies.osim": ("run_osim",),
-    "musclealloc.studies.osim_so": (
-        "actuator_generalized_forces", "build_static_optimization", "read_actuators",
-        "solve_static_optimization", "write_static_optimization",
-    ),
-}
-
-
 @pytest.mark.parametrize("modname", sorted(set(_modules())))
 def test_public_functions_document_their_arguments(modname):
-    """Every argument of a public function is named in its docstring (its ``Args:``), except
-    the functions of the allow-list above."""
-    found = dict(_undocumented_arguments(modname))
-    allowed = set(UNDOCUMENTED_ARGUMENTS.get(modname, ()))
-    new = {f: a for f, a in found.items() if f not in allowed}
-    assert not new, f"{modname}: arguments missing from the docstring: {new}"
-    fixed = sorted(allowed - set(found))
-    assert not fixed, f"{modname}: documented now, remove from UNDOCUMENTED_ARGUMENTS: {fixed}"
+    """Every argument of every public function is named in its docstring (its ``Args:``)."""
+    missing = dict(_undocumented_arguments(modname))
+    assert not missing, f"{modname}: arguments missing from the docstring: {missing}"

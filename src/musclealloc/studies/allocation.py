@@ -100,6 +100,9 @@ def plan_runs(spec: AllocationSpec) -> list[tuple[str, str]]:
     """The ``(criterion, solver)`` pairs to run: per criterion the solvers of ``solvers``, else
     ``solver``, else the default solver of its problem class (NATIVE where it applies).
 
+    Args:
+        spec: the ``[allocation]`` settings (``criteria``, ``solver``, ``solvers``).
+
     Raises:
         StudyError: an unknown criterion or solver (naming ``allocation.<key>``).
         IncapableSolver: a solver that cannot take its criterion.
@@ -171,6 +174,12 @@ def allocate_all(
 
     Every warning a run raises is recorded (first lines, sorted, distinct), none silenced.
 
+    Args:
+        solve: ``solve(criterion, solver, settings) -> result``, one allocation.
+        spec: the ``[allocation]`` settings (its planned runs and per-solver settings).
+        n_frames: frames of each allocation (for the progress text).
+        progress: ``progress(text)``, called before and after each run.
+
     Returns:
         ``[(criterion, solver asked for, result, warnings)]`` in plan order.
 
@@ -226,6 +235,15 @@ def allocation_tables(
     or block-diagonal solve, :attr:`AllocationResult.solve_time_shared`): then each row holds its
     share of that joint solve (its time / its frames), not a time of its own. The certificate
     columns follow (:func:`certificate_columns`).
+
+    Args:
+        res: the :class:`~musclealloc.allocation.solution.AllocationResult`.
+        time_s: ``(n_frames,)`` time of each frame, s.
+        stride_pct: ``(n_frames,)`` % of stride of each frame (NaN where none).
+        lambdas: also the multipliers table ``lambdas.csv``.
+
+    Returns:
+        File name -> table (one row per frame; activations dimensionless, forces N).
     """
     names = list(res.muscle_names or [f"muscle{j}" for j in range(res.activations.shape[1])])
     lead = {"time_s": time_s, "stride_pct": stride_pct}
@@ -291,7 +309,17 @@ def allocation_summary(
     f_pe: np.ndarray | None = None,
     joint_peaks: Mapping[str, float] | None = None,
 ) -> dict[str, Any]:
-    """``summary.json`` ``allocations.<criterion>__<solver>`` of one allocation result."""
+    """``summary.json`` ``allocations.<criterion>__<solver>`` of one allocation result.
+
+    Args:
+        res: the :class:`~musclealloc.allocation.solution.AllocationResult`.
+        notes: the warnings of the run (stored as ``warnings``).
+        settings: the solver settings used (stored as ``solver_settings``).
+        f0: ``(n_m,)`` maximum isometric forces, N: adds the largest force / F0 and its muscle.
+        f_pe: ``(n_frames, n_m)`` passive forces, N (with ``f0``): adds the passive share.
+        joint_peaks: balanced joint -> peak |joint moment|, N·m: adds each reserve's peak
+            against it (with reserves only).
+    """
     s = res.summary()
     n = max(res.n_frames, 1)
     status = np.asarray(res.status, dtype=object)

@@ -75,6 +75,25 @@ def build_allocation_problem(
     ``balanced`` names the angle drivers whose multipliers the muscles must balance (e.g. the
     ankle driver); an unknown or non-scalar driver raises :class:`AllocationError` listing the
     drivers.
+
+    Args:
+        model: the fully driven FCCF model.
+        paths: the muscles attached to ``model``
+            (:func:`~musclealloc.muscles.paths.attach_muscles`).
+        q: positions ``(n_frames, n_q)`` (m; unit vectors).
+        qd: velocities ``(n_frames, n_q)`` (m/s; 1/s).
+        qdd: accelerations ``(n_frames, n_q)`` (m/s²; 1/s²).
+        t: times ``(n_frames,)``, s.
+        balanced: the balanced angle drivers (above).
+        loads: external loads (:mod:`fccf.engine.loads` objects), e.g. the ground reaction.
+        gravity: include the model's gravity.
+        curves: the muscles' normalised curves, or a curve-set name.
+        on_slack: ``"raise"`` or ``"zero"`` for slack MTUs
+            (:func:`~musclealloc.muscles.mtu.mtu_forces`).
+
+    Returns:
+        The :class:`~musclealloc.allocation.problem.AllocationProblem` (``b = g + g_pe − M q̈``,
+        N and N·m) and the muscles' :class:`~musclealloc.muscles.paths.MuscleForces`.
     """
     if isinstance(curves, str):
         curves = get_curve_set(curves)
@@ -130,6 +149,12 @@ def scale_muscles_to_model(
     paths) as its main limitation; pass ``False`` to reproduce it.
 
     Returns the paths and the scale factors used.
+
+    Args:
+        muscle_set: the generic set.
+        hm: the human model (its points ``hip``, ``knee``, ``ankle``, ``heel``, ``toe``).
+        side: ``"r"`` or ``"l"``: the model's bodies ``<segment>_<side>`` carry the muscles.
+        scale_lengths: scale l_o and l_ts by the leg factor too (above).
     """
     model = hm.model
     q0 = model.q_from_poses()
@@ -197,6 +222,15 @@ def gait_muscle_problem(
     ``balanced`` are joint names of the leg model (``ankle`` → the driver ``ankle_<side>``);
     ``frames="stride"`` keeps the frames of the stride (0–100 %), ``"all"`` every frame. The
     ground reaction is applied to the foot as in the inverse dynamics.
+
+    Args:
+        gait: the gait inverse dynamics result.
+        muscle_set: the generic muscle set.
+        side: ``"r"`` or ``"l"``.
+        balanced: joints to balance (above).
+        curves: the muscles' normalised curves, or a curve-set name.
+        on_slack: ``"zero"`` (default: slack MTUs get zero force) or ``"raise"``.
+        frames: ``"stride"`` or ``"all"`` (above).
     """
     hm = gait.model
     paths, scales = scale_muscles_to_model(muscle_set, hm, side=side)
@@ -221,7 +255,11 @@ def gait_muscle_problem(
 
 def analyse_gait(**options: Any) -> GaitMuscleAnalysis:
     """The paper's gait analysis (kept for compatibility): :func:`musclealloc.studies.gait.
-    analyse_gait`, which runs :class:`musclealloc.studies.GaitStudy`; same keywords."""
+    analyse_gait`, which runs :class:`musclealloc.studies.GaitStudy`; same keywords.
+
+    Args:
+        options: the keywords of :func:`musclealloc.studies.gait.analyse_gait`.
+    """
     from musclealloc.studies.gait import (
         analyse_gait as _analyse_gait,  # compatibility alias (layers.md)
     )

@@ -84,7 +84,12 @@ class StudyError(ScenarioError):
 
 @contextlib.contextmanager
 def stage(key: str | None, what: str | None = None) -> Iterator[None]:
-    """Turn any error inside into a one-line :class:`StudyError` naming ``key``."""
+    """Turn any error inside into a one-line :class:`StudyError` naming ``key``.
+
+    Args:
+        key: the scenario key to name (``"motion.markers"``), or None.
+        what: prefix of the message (what was being done), or None.
+    """
     try:
         yield
     except ScenarioError:
@@ -122,6 +127,16 @@ def toml_key(
     ``kinds`` restricts a nested spec's field to some kinds of study; ``file_default`` is the
     key's default as written in a file when it differs in form from the field's (``reserves =
     false`` for ``reserve_weight = None``).
+
+    Args:
+        key: the scenario key (above).
+        type: the value's type in the file.
+        doc: one-line description of the key.
+        allowed: the allowed values, or None.
+        minimum: inclusive lower bound of a number, or None.
+        positive: a number must be strictly > 0.
+        kinds: the kinds of study the key applies to (above), or None for all.
+        file_default: the key's default in a file (above).
     """
     return {"toml": key, "type": type, "doc": doc,
             "allowed": None if allowed is None else tuple(allowed), "minimum": minimum,
@@ -130,7 +145,12 @@ def toml_key(
 
 
 def section(name: str, *, kinds: Sequence[str] | None = None) -> dict[str, Any]:
-    """Metadata of a nested spec field: its keys live in ``[name]`` of the scenario file."""
+    """Metadata of a nested spec field: its keys live in ``[name]`` of the scenario file.
+
+    Args:
+        name: the section.
+        kinds: the kinds of study the section applies to, or None for all.
+    """
     return {"section": name, "kinds": None if kinds is None else tuple(kinds)}
 
 
@@ -227,7 +247,13 @@ class OutputOptions:
 
 def muscle_table(names: Sequence[str], groups: Mapping[str, str], f0: Sequence[float]
                  ) -> list[dict[str, Any]]:
-    """``summary.json`` ``muscles``: ``[{name, group, f0 (N)}]``."""
+    """``summary.json`` ``muscles``: ``[{name, group, f0 (N)}]``.
+
+    Args:
+        names: the muscle names.
+        groups: muscle name -> group label (missing or empty: None).
+        f0: maximum isometric force of each muscle of ``names``, N.
+    """
     return [{"name": n, "group": groups.get(n) or None, "f0": float(f)}
             for n, f in zip(names, f0, strict=True)]
 
@@ -336,7 +362,11 @@ def nanmax(x: Any) -> float:
 
 
 def frame_ranges(frames: Sequence[int] | Any) -> str:
-    """Frame indices as ranges, ``[3, 4, 5, 9]`` -> ``"3-5, 9"``."""
+    """Frame indices as ranges, ``[3, 4, 5, 9]`` -> ``"3-5, 9"``.
+
+    Args:
+        frames: frame indices (any order; sorted here).
+    """
     idx = sorted(int(i) for i in frames)
     out: list[str] = []
     start = prev = None
@@ -355,7 +385,12 @@ def frame_ranges(frames: Sequence[int] | Any) -> str:
 # ---------------------------------------------------------------------------------------------
 def setting(path: str, convert: Callable[[Any], Any] | None = None) -> dict[str, Any]:
     """Metadata of a field read from the resolved settings at ``path`` (dotted; relative to the
-    section for a nested spec) but not a key of its own (``allocation.runs``, ``loads``)."""
+    section for a nested spec) but not a key of its own (``allocation.runs``, ``loads``).
+
+    Args:
+        path: the dotted settings path.
+        convert: applied to the value found, or None to take it as it is.
+    """
     return {"setting": path, "convert": convert}
 
 

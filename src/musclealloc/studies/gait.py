@@ -296,7 +296,12 @@ def _gait_notices(gait: Any, ga: Any) -> list[dict[str, str]]:
 
 @register_study("gait", GaitStudy)
 def run_gait(spec: GaitStudy, *, progress: Step | None = None) -> GaitResult:
-    """Run a gait study (see the module docstring); errors name the scenario key."""
+    """Run a gait study (see the module docstring); errors name the scenario key.
+
+    Args:
+        spec: the study.
+        progress: ``progress(text)`` called at each stage, or None.
+    """
     from fccf.gait.pipeline import gait_inverse_dynamics
     from musclealloc.studies.analysis import gait_muscle_problem
 
@@ -393,7 +398,27 @@ def analyse_gait(
     """The paper's gait analysis as one call (the keywords of the earlier API): runs a
     :class:`GaitStudy` and returns its :class:`musclealloc.studies.analysis.GaitMuscleAnalysis`
     (``.allocations`` by ``(criterion, solver)``). ``solvers``: criterion -> solver name(s),
-    ``None``: the default solver; ``gait_options``: ``sex``, ``height``, ``body_mass_kg``."""
+    ``None``: the default solver; ``gait_options``: ``sex``, ``height``, ``body_mass_kg``.
+
+    Args:
+        trial: a :class:`fccf.motion.trials.GaitTrial`, or None for Winter's (2009) trial.
+        anthropometry: ``"winter"``, ``"deleva"`` or ``"default"`` (segment parameters).
+        cutoff_hz: marker low-pass cut-off, Hz, or None (no filtering).
+        muscle_set: a registered muscle-set name or a :class:`~musclealloc.muscles.sets.MuscleSet`.
+        side: ``"r"`` (the right leg) or ``"l"``.
+        balanced: the joints the muscles balance (``"ankle"``).
+        criteria: the criteria to run (``"cubic"``, ``"minmax"``, ...).
+        solvers: criterion -> solver name(s) (above).
+        epsilon: bound on the balanced multipliers, N·m.
+        normalization: ``"F0"`` or ``"strength"`` (min/max).
+        p: exponent of the ``polynomial`` criterion.
+        reserves: None/False: no reserves; True: the default reserve weight; a number: the weight.
+        curves: the curve set of the muscles (``"thelen2003"``, ...).
+        solver_settings: solver name -> backend settings.
+        frames: ``"stride"`` or ``"all"`` (the frames allocated).
+        on_slack: ``"zero"`` or ``"raise"`` for slack MTUs.
+        gait_options: the subject (above).
+    """
     from musclealloc.allocation.core import DEFAULT_RESERVE_WEIGHT
 
     go = dict(gait_options or {})

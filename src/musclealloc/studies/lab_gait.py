@@ -194,7 +194,12 @@ def _segment_rows(table: pd.DataFrame) -> list[dict[str, Any]]:
 
 @register_study("lab_gait", LabGaitStudy)
 def run_lab_gait(spec: LabGaitStudy, *, progress: Step | None = None) -> LabGaitResult:
-    """Run a lab gait study (see the module docstring)."""
+    """Run a lab gait study (see the module docstring).
+
+    Args:
+        spec: the study.
+        progress: ``progress(text)`` called at each stage, or None.
+    """
     from fccf.gait.lab import lab_gait_inverse_dynamics
 
     step = progress or (lambda text: None)

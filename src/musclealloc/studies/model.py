@@ -314,7 +314,12 @@ def _loads(spec: ModelStudy, model: Any, n: int) -> list[Any]:
 
 @register_study("model", ModelStudy)
 def run_model(spec: ModelStudy, *, progress: Step | None = None) -> ModelResult:
-    """Run a model study (see the module docstring)."""
+    """Run a model study (see the module docstring).
+
+    Args:
+        spec: the study.
+        progress: ``progress(text)`` called at each stage, or None.
+    """
     from fccf.engine.inverse import inverse_dynamics
     from musclealloc.muscles.paths import attach_muscles, muscle_generalized_forces
     from musclealloc.studies.analysis import build_allocation_problem

@@ -116,7 +116,13 @@ def _series(value: Any) -> np.ndarray:
 
 @register_study("mtu", MtuStudy)
 def run_mtu(spec: MtuStudy, *, progress: Step | None = None) -> MtuResult:
-    """Run an MTU curve study (see the module docstring)."""
+    """Run an MTU curve study (see the module docstring).
+
+    Args:
+        spec: the study.
+        progress: accepted for the common signature of the studies; not called (the study has
+            no stages to report).
+    """
     from musclealloc.muscles.curves import get_curve_set
     from musclealloc.muscles.mtu import mtu_forces
 

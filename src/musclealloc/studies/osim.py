@@ -111,7 +111,12 @@ class OsimResult(StudyResult):
 
 @register_study("osim", OsimStudy)
 def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
-    """Run an OpenSim-model study (see the module docstring)."""
+    """Run an OpenSim-model study (see the module docstring).
+
+    Args:
+        spec: the study.
+        progress: ``progress(text)`` called at each stage, or None.
+    """
     from musclealloc.studies.osim_so import build_static_optimization, solve_static_optimization
 
     step = progress or (lambda text: None)

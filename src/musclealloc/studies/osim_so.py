@@ -175,7 +175,11 @@ _ACTUATOR_TAGS = ("CoordinateActuator", "PointActuator", "TorqueActuator")
 def read_actuators(path: str | os.PathLike[str]) -> list[OsimActuator]:
     """The enabled actuators of an OpenSim force-set file (``<ForceSet><objects>``), in file
     order. Other force types (muscles, springs, ...) raise :class:`MuscleError` naming the file
-    and the element; so does a missing coordinate or body."""
+    and the element; so does a missing coordinate or body.
+
+    Args:
+        path: the force-set XML file (e.g. a reserve-actuators file).
+    """
     path = Path(path)
     try:
         root = ET.parse(path).getroot()
@@ -248,7 +252,20 @@ def actuator_generalized_forces(fm: OsimFccfModel, actuators: list[OsimActuator]
     (``optimal_force`` times: a CoordinateActuator's unit on its coordinate; a PointActuator's
     ``(∂p/∂q)ᵀ d`` with ``p`` the application point and ``d`` the unit direction in ground; a
     TorqueActuator's ``a_z (∂θ_A/∂q − ∂θ_B/∂q)``). ``kinematics``: ``fm.body_jacobians(values)``
-    when already computed."""
+    when already computed.
+
+    Args:
+        fm: the model.
+        actuators: the actuators (:func:`read_actuators`).
+        values: coordinate -> ``(n,)`` values (rad or m), every coordinate of the model.
+        coords: the coordinates of the last axis, in that order.
+        source: name of the force set in error messages.
+        kinematics: the body Jacobians (above), or None.
+
+    Returns:
+        ``(n, n_act, len(coords))``: N·m on rotational, N on translational coordinates, per
+        unit control.
+    """
     n = len(next(iter(values.values())))
     out = np.zeros((n, len(actuators), len(coords)))
     bodies = sorted({b for a in actuators if a.kind != "CoordinateActuator"
@@ -567,6 +584,18 @@ def build_static_optimization(
     (module docstring); ``mode="package"`` keeps the passive fibre force, uses the physical
     pennation cosine and the InverseDynamicsTool's accelerations.
 
+    Args:
+        model: the ``.osim`` file or a model built by :func:`fccf.bodies.osim.build_fccf_model`.
+        ik: the IK coordinates ``.mot``.
+        external_loads: the ExternalLoads ``.xml``, or None.
+        actuators: a force-set file of actuators, the actuators (:func:`read_actuators`), or
+            None.
+        mode: ``"opensim"`` or ``"package"`` (above).
+        lowpass_hz: coordinate low-pass cut-off, Hz, or None
+            (:func:`fccf.bodies.osim.inverse_dynamics_from_ik`).
+        filter: ``"opensim"`` or ``"fccf"`` (the same).
+        time_range: ``(start, end)`` s, or None for the whole ``.mot``.
+
     Raises:
         MuscleError: a non-Millard muscle, an unsupported actuator, a coordinate or body of the
             force set absent from the model; DataError / ModelFileError from the readers.
@@ -797,7 +826,16 @@ def solve_static_optimization(study: StaticOptimizationStudy, *, p: float = 2.0,
     ``criterion="minmax"``: min max(F/N) over the muscles of the optimised block, activations in
     [0, 1] (the min/max criterion takes no other bounds, so Millard's 0.01 minimum is not
     applied), the block's coordinate reserves as the allocation's L1-penalised reserves
-    (``reserves=`` weight, default 1e3 per N·m) — not as min/max columns."""
+    (``reserves=`` weight, default 1e3 per N·m) — not as min/max columns.
+
+    Args:
+        study: from :func:`build_static_optimization`.
+        p: the exponent when ``criterion`` is None.
+        criterion: None or a criterion of ``allocate`` (above).
+        solver: the solver of the optimised block.
+        kwargs: passed to :func:`~musclealloc.allocation.core.allocate` (``epsilon``,
+            ``solver_settings``, ...; ``reserves`` with ``"minmax"``, above).
+    """
     import time as _time
 
     t0 = _time.perf_counter()
@@ -886,7 +924,15 @@ def write_static_optimization(study: StaticOptimizationStudy,
     """Write ``activations.csv`` and ``forces.csv`` (``time_s`` then the muscle and actuator
     names) in ``out_dir`` and, with ``sto``, ``<name>_StaticOptimization_activation.sto`` and
     ``<name>_StaticOptimization_force.sto`` (OpenSim's names; ``time`` column, table names
-    ``Static Optimization`` and ``Forces`` as OpenSim writes them) that OpenSim can load."""
+    ``Static Optimization`` and ``Forces`` as OpenSim writes them) that OpenSim can load.
+
+    Args:
+        study: from :func:`build_static_optimization`.
+        result: from :func:`solve_static_optimization`.
+        out_dir: the folder (created if needed).
+        name: the model name in the ``.sto`` file names.
+        sto: also write the ``.sto`` files.
+    """
     from fccf.motion.io import write_sto
 
     out = Path(out_dir)
