@@ -40,6 +40,42 @@ Inverse dynamics from an IK ``.mot`` (:func:`inverse_dynamics_from_ik`) with Ope
 ExternalLoads and either OpenSim's coordinate processing (``filter="opensim"``; see
 :func:`opensim_coordinate_splines`) or the package's (``filter="fccf"``). Arrays are frames first:
 ``(n_frames,)`` per coordinate, ``q: (n_frames, n_q)``; SI units (rad, m, N, N·m).
+
+Examples:
+    A pendulum as an OpenSim model: one body (m = 2 kg, its mass centre l = 0.5 m below the pin,
+    no inertia of its own) on a PinJoint to the ground with coordinate ``theta``. Held still at
+    θ = 30° (an IK file in degrees), the pin's generalized force balances the weight's moment
+    about the pin, m g l sin θ = 2 · 9.81 · 0.5 · 0.5 = 4.905 N·m.
+
+    >>> import numpy as np
+    >>> from fccf.bodies.osim import build_fccf_model, inverse_dynamics_from_ik, parse_osim
+    >>> from fccf.motion.io import write_sto
+    >>> osim = parse_osim('''<OpenSimDocument Version="40000"><Model name="pendulum">
+    ...   <gravity>0 -9.81 0</gravity>
+    ...   <BodySet><objects><Body name="rod"><mass>2</mass><mass_center>0 -0.5 0</mass_center>
+    ...     <inertia>0 0 0 0 0 0</inertia></Body></objects></BodySet>
+    ...   <JointSet><objects><PinJoint name="pin">
+    ...     <socket_parent_frame>ground_offset</socket_parent_frame>
+    ...     <socket_child_frame>rod_offset</socket_child_frame>
+    ...     <coordinates><Coordinate name="theta"/></coordinates>
+    ...     <frames>
+    ...       <PhysicalOffsetFrame name="ground_offset"><socket_parent>/ground</socket_parent>
+    ...       </PhysicalOffsetFrame>
+    ...       <PhysicalOffsetFrame name="rod_offset"><socket_parent>/bodyset/rod</socket_parent>
+    ...       </PhysicalOffsetFrame>
+    ...     </frames></PinJoint></objects></JointSet>
+    ... </Model></OpenSimDocument>''', source="pendulum.osim")
+    >>> osim.coordinate_names(), osim.bodies["rod"].mass
+    (['theta'], 2.0)
+    >>> fm = build_fccf_model(osim)
+    >>> t = np.linspace(0.0, 0.1, 11)                  # s
+    >>> ik = write_sto("pendulum_ik.mot", {"time": t, "theta": np.full(11, 30.0)},
+    ...                in_degrees=True)
+    >>> res = inverse_dynamics_from_ik(fm, ik, lowpass_hz=None, filter="fccf")
+    >>> list(res.generalized_forces.columns)
+    ['time', 'theta_moment']
+    >>> res.generalized_forces["theta_moment"].to_numpy()[:3]   # N·m, one per frame
+    array([4.905, 4.905, 4.905])
 """
 
 from __future__ import annotations

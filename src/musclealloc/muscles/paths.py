@@ -47,6 +47,43 @@ angles rad. Per muscle ``m`` with ``n_p`` candidate points: positions ``(n_frame
 activity ``(n_frames, n_p)``. Over the set: ``l_mt, v_mt, f_ce, f_pe: (n_frames, n_muscles)``,
 ``G`` and ``χ``: ``(n_frames, n_muscles, n_q)``, ``g_pe: (n_frames, n_q)``. Muscles are in the
 set's order. Everything is vectorised over frames (loops run over muscles and points only).
+
+Examples:
+    A vertical shank with the ankle at the origin and a horizontal foot; a muscle from the shank
+    0.08 m above the ankle to the heel 0.06 m behind it. Its length is the hypotenuse,
+    √(0.06² + 0.08²) = 0.1 m, and a tension of 1000 N pulls the two points toward each other
+    along the unit direction (0.6, 0.8): (∓600, ∓800) N. About the ankle the heel's force makes
+    (−0.06)(800) − 0 · 600 = −48 N·m (a moment arm of 0.06 · 0.08 / 0.1 = 0.048 m; clockwise:
+    it lifts the heel).
+
+    >>> import numpy as np
+    >>> from fccf.engine.model import Model
+    >>> from musclealloc.muscles.mtu import MuscleParameters
+    >>> from musclealloc.muscles.paths import attach_muscles, muscle_point_forces, path_geometry
+    >>> from musclealloc.muscles.sets import MuscleDefinition, MuscleSet, PathPointDef
+    >>> model = Model("ankle")
+    >>> shank = model.add_body("shank", mass=3.0, inertia=0.05,
+    ...                        points={"knee": (-0.25, 0.0), "ankle": (0.25, 0.0)})
+    >>> foot = model.add_body("foot", mass=1.0, inertia=0.01, points={"ankle": (-0.05, 0.0)})
+    >>> q = model.q_from_poses({"shank": (0.0, 0.25, -np.pi / 2), "foot": (0.05, 0.0, 0.0)})
+    >>> soleus = MuscleDefinition(
+    ...     params=MuscleParameters("soleus", max_isometric_force=1000.0,
+    ...                             optimal_fiber_length=0.05, tendon_slack_length=0.03,
+    ...                             pennation_at_optimal=0.0),
+    ...     path=[PathPointDef("leg", d=0.42, n=0.0),       # 0.42 m below the knee
+    ...           PathPointDef("foot", d=-0.06, n=0.0)])    # 0.06 m behind the ankle
+    >>> paths = attach_muscles(MuscleSet("example", [soleus]), model,
+    ...                        bodies={"leg": "shank", "foot": "foot"})
+    >>> geo = path_geometry(paths, q)
+    >>> geo.l_mt                                    # m, (n_frames, n_muscles)
+    array([[0.1]])
+    >>> pf = muscle_point_forces(paths, q, [1000.0])["soleus"]
+    >>> pf.forces                                   # N, (n_frames, n_points, 2)
+    array([[[-600., -800.],
+            [ 600.,  800.]]])
+    >>> heel, force = pf.positions[0, 1], pf.forces[0, 1]
+    >>> round(float(heel[0] * force[1] - heel[1] * force[0]), 6)   # N·m about the ankle
+    -48.0
 """
 
 from __future__ import annotations
