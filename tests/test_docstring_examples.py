@@ -52,6 +52,7 @@ KEY_MODULES = (
     "fccf.motion.jointcentres",
     "fccf.gait.pipeline",
     "musclealloc",
+    "musclealloc.allocation",
     "musclealloc.muscles.paths",
     "musclealloc.studies.gait",
     "musclealloc.studies.mtu",
