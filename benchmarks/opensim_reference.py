@@ -36,6 +36,11 @@ OpenSim's moments; see its SOURCES.md), unless ``--no-fixture``. ``--q-ref Q`` p
 point (and the frozen OpenSim knee) at the knee centre of knee angle ``Q`` rad instead (outputs
 suffixed ``_qref<Q>``, no fixture). Numbers and discussion: ``docs/opensim.md``.
 
+The FCCF leg and its drive (:func:`fccf_leg`, :func:`drive_with_derivatives`,
+:func:`fccf_moments`, :func:`moving_knee_term`) are built here only: ``tests/
+test_opensim_crosscheck.py`` imports them and feeds them the fixture (importing this module
+reads no data).
+
 Run::
 
     pip install -e ".[opensim]"

@@ -29,21 +29,22 @@ the OpenSim API from the same fixture files — femur on a PlanarJoint at the hi
 original CustomJoint (translation splines from ``knee_r_translation.csv``) or frozen, the ankle a
 PinJoint, the GRF an ExternalForce — and recomputes the moments with OpenSim's
 InverseDynamicsSolver.
+
+The FCCF leg is the benchmark's (``opensim_reference.fccf_leg`` and its drive, one builder);
+this file reads only ``tests/data/opensim/``.
 """
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
 
-from fccf.bodies.human import HumanModel, build_human_model, posture
-from fccf.engine.functions import Analytic
-from fccf.engine.inverse import inverse_dynamics
-from fccf.engine.kinematics import analyse_kinematics
-from fccf.engine.loads import GlobalPointForce, PureMoment
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import opensim_reference as ref  # noqa: E402 - the benchmark builds the leg (one builder)
 
 DATA = Path(__file__).parent / "data" / "opensim"
 JOINTS = ("hip_flexion_r", "knee_angle_r", "ankle_angle_r")
@@ -70,87 +71,30 @@ def frames() -> pd.DataFrame:
 
 
 # ------------------------------------------------------------------------------ FCCF side
-def build_leg(segments: pd.DataFrame) -> HumanModel:
-    """The planar right leg from the OpenSim body parameters (body frames: x anterior, y up).
-
-    Thigh and leg: ``u`` = body −y (proximal → distal), ``u⊥`` = +x, so a body-frame point
-    ``(x, y)`` is at segment coordinates ``(d, n) = (−y, x)`` from the body origin (hip, knee).
-    Foot (talus frame, origin = ankle): ``u`` = +x, ``(d, n) = (x, y)``; heel and toe are
-    construction points on the line through the CoM (the model puts the foot CoM on it).
-    """
-    s = segments
-    foot_d, foot_n = float(s.loc["foot", "com_x_m"]), float(s.loc["foot", "com_y_m"])
-    heel_back, foot_len = 0.10, 0.25
-    table = pd.DataFrame(
-        {
-            "length_m": [-s.loc["thigh", "distal_y_m"], -s.loc["leg", "distal_y_m"], foot_len],
-            "mass_kg": [s.loc[k, "mass_kg"] for k in ("thigh", "leg", "foot")],
-            "com_from_proximal_m": [-s.loc["thigh", "com_y_m"], -s.loc["leg", "com_y_m"],
-                                    heel_back],
-            "inertia_kgm2": [s.loc[k, "izz_kgm2"] for k in ("thigh", "leg", "foot")],
-        },
-        index=["thigh", "leg", "foot"],
-    ).astype(float)
-    landmarks = {
-        "thigh_r": {"knee": (-s.loc["thigh", "distal_y_m"], s.loc["thigh", "distal_x_m"])},
-        "leg_r": {"ankle": (-s.loc["leg", "distal_y_m"], s.loc["leg", "distal_x_m"])},
-        "foot_r": {"heel": (foot_d - heel_back, foot_n),
-                   "toe": (foot_d - heel_back + foot_len, foot_n),
-                   "met5": (foot_d, foot_n)},
-    }
-    hm = build_human_model(table, segments=["thigh_r", "leg_r", "foot_r"], landmarks=landmarks)
-    hm.model.gravity = (0.0, -GRAVITY)
-    return hm
-
-
-def _lookup(times: np.ndarray, values: np.ndarray):
-    """Values of the nearest sample time: the drivers are evaluated at the fixture times only."""
-    mid = 0.5 * (times[1:] + times[:-1])
-    return lambda t: values[np.searchsorted(mid, np.atleast_1d(np.asarray(t, float)))]
-
-
-def _series(frames: pd.DataFrame, stem: str, unit: str) -> tuple[np.ndarray, ...]:
-    return tuple(frames[c].to_numpy() for c in (f"{stem}_{unit}", f"{stem}_dot_{unit}_per_s",
-                                                 f"{stem}_ddot_{unit}_per_s2"))
+def _series(frames: pd.DataFrame, stem: str, unit: str) -> np.ndarray:
+    """``(n, 3)``: value, first and second time derivative of a fixture column."""
+    return np.stack([frames[c].to_numpy() for c in (
+        f"{stem}_{unit}", f"{stem}_dot_{unit}_per_s", f"{stem}_ddot_{unit}_per_s2")], axis=1)
 
 
 def fccf_moments(segments: pd.DataFrame, frames: pd.DataFrame) -> dict[str, np.ndarray]:
     """FCCF moments in OpenSim's coordinate senses (hip flexion +, knee extension +, ankle
-    dorsiflexion +), N·m, and the knee moment with the moving-centre term added."""
-    hm = build_leg(segments)
-    m = hm.model
+    dorsiflexion +), N·m, and the knee moment with the moving-centre term added: the leg, its
+    drivers and the moving-knee term of ``benchmarks/opensim_reference.py`` (one builder)."""
+    hm = ref.fccf_leg(segments, gravity=GRAVITY)
     t = frames["time_s"].to_numpy()
-    hx, hy = _series(frames, "hip_x", "m"), _series(frames, "hip_y", "m")
-    hip = [np.stack([a, b], axis=1) for a, b in zip(hx, hy, strict=True)]
-    m.set_driver_function("root_position", Analytic(*(_lookup(t, v) for v in hip)))
-    # relative angles: knee θ_rel = knee_angle_r (flexion = −θ_rel); ankle θ_rel = π/2 + angle
-    for driver, stem, offset in (("root_angle", "thigh_angle", 0.0),
-                                 ("knee_r", "knee_angle_r", 0.0),
-                                 ("ankle_r", "ankle_angle_r", np.pi / 2)):
-        v, vd, vdd = _series(frames, stem, "rad")
-        m.set_driver_function(driver, Analytic(_lookup(t, v + offset), _lookup(t, vd),
-                                               _lookup(t, vdd)))
-    q0 = posture(hm, root_position=hip[0][0], root_angle=frames["thigh_angle_rad"].iloc[0],
-                 joint_angles={"knee_r": -frames["knee_angle_r_rad"].iloc[0],
-                               "ankle_r": frames["ankle_angle_r_rad"].iloc[0]})
-    kin = analyse_kinematics(m, t, q0=q0)
-    grf = frames[["grf_x_N", "grf_y_N"]].to_numpy()
-    cop = frames[["cop_x_m", "cop_y_m"]].to_numpy()
-    loads = [GlobalPointForce("foot_r", position=cop, force=grf),
-             PureMoment("foot_r", moment=frames["free_moment_z_Nm"].to_numpy())]
-    res = inverse_dynamics(m, kin.q, kin.qd, kin.qdd, t, loads=loads)
-    out = {"hip_flexion_r": res.driver_moments["root_angle"],
-           "knee_angle_r": res.driver_moments["knee_r"],
-           "ankle_angle_r": res.driver_moments["ankle_r"]}
-    # OpenSim's knee generalized force includes F · R_femur dp/dq (tibia origin moving on the
-    # femur); femur x = thigh u⊥, femur y = −u; F = force of the thigh on the leg
-    th = m.q_slice("thigh_r")
-    u = kin.q[:, th.start + 2 : th.start + 4]
-    u_perp = np.stack([-u[:, 1], u[:, 0]], axis=1)
-    dp = (frames[["knee_dtx_dq_m_per_rad"]].to_numpy() * u_perp
-          - frames[["knee_dty_dq_m_per_rad"]].to_numpy() * u)
-    force = res.reactions["knee_r_joint"].force_on_j
-    out["knee_angle_r_corrected"] = out["knee_angle_r"] + np.sum(force * dp, axis=1)
+    drv = {"hip_x": _series(frames, "hip_x", "m"), "hip_y": _series(frames, "hip_y", "m"),
+           "thigh": _series(frames, "thigh_angle", "rad"),
+           "knee": _series(frames, "knee_angle_r", "rad"),
+           "ankle": _series(frames, "ankle_angle_r", "rad")}
+    q0 = ref.drive_with_derivatives(hm, t, drv)
+    res = ref.fccf_moments(hm, t, frames[["grf_x_N", "grf_y_N"]].to_numpy(),
+                           frames[["cop_x_m", "cop_y_m"]].to_numpy(),
+                           frames["free_moment_z_Nm"].to_numpy(), q0=q0)
+    out = {j: res[j] for j in JOINTS}
+    dp_dq = frames[["knee_dtx_dq_m_per_rad", "knee_dty_dq_m_per_rad"]].to_numpy()
+    out["knee_angle_r_corrected"] = out["knee_angle_r"] + ref.moving_knee_term(
+        res["knee_force"], res["thigh_u"], dp_dq)
     return out
 
 
@@ -287,9 +231,8 @@ def _opensim_moments(osim, segments, frames, knots, tmp_path: Path) -> dict[str,
     # coordinates in joint order: hip (rz, tx, ty), knee, ankle; the femur frame's angle rz is
     # the thigh u angle + π/2 (u = femur −y)
     rz, tx, ty, knee_name, ankle_name = names
-    thigh, thigh_d, thigh_dd = _series(frames, "thigh_angle", "rad")
-    series = {
-        rz: (thigh + np.pi / 2, thigh_d, thigh_dd),
+    series = {  # (n, 3): value, first and second derivative
+        rz: _series(frames, "thigh_angle", "rad") + np.array([np.pi / 2, 0.0, 0.0]),
         tx: _series(frames, "hip_x", "m"),
         ty: _series(frames, "hip_y", "m"),
         knee_name: _series(frames, "knee_angle_r", "rad"),
@@ -301,7 +244,7 @@ def _opensim_moments(osim, segments, frames, knots, tmp_path: Path) -> dict[str,
         state.setTime(float(frames["time_s"].iloc[k]))
         udot = osim.Vector(state.getNU(), 0.0)
         for name in names:
-            q, qd, qdd = (float(v[k]) for v in series[name])
+            q, qd, qdd = (float(v) for v in series[name][k])
             cs.get(name).setValue(state, q, False)
             cs.get(name).setSpeedValue(state, qd)
             udot.set(u_index[name], qdd)
