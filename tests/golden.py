@@ -13,7 +13,10 @@ A *digest* of a run folder ``OUT/<name>/`` is a small JSON-able dict:
 
 Columns and summary keys named in :data:`TIMING` are left out (wall-clock times); those in
 :data:`NOISE` are round-off quantities (residuals, duality gaps, KKT errors near 1e-15) and are
-compared as "still small" (:func:`compare`), not digit for digit.
+compared as "still small" (:func:`compare`), not digit for digit. A number that is compared
+with a threshold in the run (a check's ``value`` beside its ``threshold``) is compared at the
+threshold's scale, as a table column is at its largest value: a residual check's value is the
+KKT band edge ε plus round-off (``1e-4 + 3e-14``), whose last digits carry no meaning.
 
 The scenarios are those of ``scenarios/`` (its sub-folders included, ``scenarios/models/`` holds
 model and muscle-set files, not scenarios): :func:`scenario_paths`.
@@ -129,17 +132,27 @@ def _leaf(key: str) -> str:
     return key.rsplit(".", 1)[-1].split("[")[0]
 
 
-def _close(new: Any, old: Any, key: str, noise: bool) -> bool:
+def _scale(summary: Mapping[str, Any], key: str) -> float:
+    """The scale a summary number is read at: a value's threshold (``<x>.value`` beside a
+    numeric ``<x>.threshold``, e.g. a run-health check), else 0 (the number itself)."""
+    if not key.endswith(".value"):
+        return 0.0
+    threshold = summary.get(key[: -len("value")] + "threshold")
+    ok = isinstance(threshold, int | float) and not isinstance(threshold, bool)
+    return abs(float(threshold)) if ok else 0.0
+
+
+def _close(new: Any, old: Any, key: str, noise: bool, scale: float = 0.0) -> bool:
     if isinstance(old, bool) or isinstance(new, bool) or not (
             isinstance(old, int | float) and isinstance(new, int | float)):
         if isinstance(old, list) and isinstance(new, list) and len(old) == len(new):
-            return all(_close(a, b, key, noise) for a, b in zip(new, old, strict=True))
+            return all(_close(a, b, key, noise, scale) for a, b in zip(new, old, strict=True))
         if isinstance(old, str) and isinstance(new, str):
             return _ROUNDOFF.sub("~0", new) == _ROUNDOFF.sub("~0", old)
         return new == old
     if noise or max(abs(new), abs(old)) <= NOISE_FLOOR:
         return abs(new) <= max(NOISE_FLOOR, NOISE_FACTOR * abs(old))
-    return abs(new - old) <= RTOL * max(abs(old), abs(new)) + 1e-300
+    return abs(new - old) <= RTOL * max(abs(old), abs(new), scale) + 1e-300
 
 
 def compare(new: Mapping[str, Any], old: Mapping[str, Any], *, scale_atol: float = RTOL
@@ -189,14 +202,7 @@ def compare(new: Mapping[str, Any], old: Mapping[str, Any], *, scale_atol: float
             out.append(f"summary {key}: missing")
             continue
         nv = new["summary"][key]
-        name = old["summary"].get(key.rsplit(".", 1)[0] + ".name", "")
-        if (key.startswith("checks[") and key.endswith(".value") and "residual" in str(name)
-                and isinstance(nv, float) and isinstance(ov, float)):
-            # a residual check's value: the band edge ε plus round-off, compared as such
-            if abs(nv - ov) > NOISE_FLOOR:
-                out.append(f"summary {key}: {nv!r} != {ov!r}")
-            continue
-        if not _close(nv, ov, key, _leaf(key) in NOISE):
+        if not _close(nv, ov, key, _leaf(key) in NOISE, _scale(old["summary"], key)):
             out.append(f"summary {key}: {nv!r} != {ov!r}")
     for key in new["summary"]:
         if key not in old["summary"]:

@@ -45,3 +45,24 @@ def test_compare_sees_a_change(runs):
     stats = d["tables"]["joint_moments.csv"]["stats"]["ankle_Nm"]
     stats[2] *= 1 + 1e-7
     assert golden.compare(d, _DIGESTS["winter_gait"])
+
+
+def test_check_values_compare_at_their_threshold_scale():
+    """A check's value is compared at the scale of its threshold (a residual check: ε plus
+    round-off): a last-digit round-off change passes, a change of 1e-7 of the threshold fails;
+    a value with no numeric threshold beside it is compared digit for digit (RTOL)."""
+    old = _DIGESTS["gait10dof18musc_walk"]
+    key = next(k for k, v in old["summary"].items()
+               if k.endswith(".name") and str(v).endswith(": residual"))[: -len("name")] + "value"
+    assert old["summary"][key] > 1e-5  # the band edge ε = 1e-4 plus round-off
+    threshold = old["summary"][key[: -len("value")] + "threshold"]
+
+    def moved(by: float) -> dict:
+        new = json.loads(json.dumps(old))
+        new["summary"][key] += by
+        return new
+
+    assert not golden.compare(moved(2e-12), old)
+    assert golden.compare(moved(1e-7 * threshold), old)
+    assert not golden._close(1.0 + 2e-9, 1.0, "x.value", False, 0.0)  # on its own scale
+    assert golden._close(1.0 + 2e-9, 1.0, "x.value", False, 10.0)  # at a threshold 10
