@@ -35,31 +35,31 @@ class Checks:
     """Thresholds of the run-health checks (``[checks]``)."""
 
     max_non_optimal_frames: int = field(default=0, metadata=toml_key(
-        "max_non_optimal_frames", "int", "allocated frames allowed to be not optimal",
+        "max_non_optimal_frames", "allocated frames allowed to be not optimal",
         minimum=0, kinds=_GMO))
     max_force_f0: float = field(default=1.5, metadata=toml_key(
-        "max_force_f0", "float", "largest muscle force allowed, in F0", positive=True,
+        "max_force_f0", "largest muscle force allowed, in F0", positive=True,
         kinds=_GMO))
     grf_bw_range: tuple[float, float] = field(default=(0.5, 3.0), metadata=toml_key(
-        "grf_bw_range", "numbers", "[low, high] peak vertical GRF in body weights",
+        "grf_bw_range", "[low, high] peak vertical GRF in body weights",
         positive=True, kinds=("gait", "lab_gait")))
     max_residual: float = field(default=10.0, metadata=toml_key(
-        "max_residual", "float", "largest unbalanced generalized force, N or N·m (OpenSim)",
+        "max_residual", "largest unbalanced generalized force, N or N·m (OpenSim)",
         positive=True, kinds=_GM))
     max_reserve_fraction: float = field(default=0.10, metadata=toml_key(
-        "max_reserve_fraction", "float", "peak reserve / peak joint moment (OpenSim: 10 %)",
+        "max_reserve_fraction", "peak reserve / peak joint moment (OpenSim: 10 %)",
         positive=True, kinds=_GM))
     max_passive_f0: float = field(default=0.5, metadata=toml_key(
-        "max_passive_f0", "float", "largest passive muscle force, in F0", positive=True,
+        "max_passive_f0", "largest passive muscle force, in F0", positive=True,
         kinds=_GM))
     segment_length_tolerance: float = field(default=0.35, metadata=toml_key(
-        "segment_length_tolerance", "float", "allowed |measured/anthropometric - 1|",
+        "segment_length_tolerance", "allowed |measured/anthropometric - 1|",
         positive=True, kinds=("gait",)))
     max_fit_residual_m: float = field(default=0.003, metadata=toml_key(
-        "max_fit_residual_m", "float", "largest per-segment median cluster-fit residual (m)",
+        "max_fit_residual_m", "largest per-segment median cluster-fit residual (m)",
         positive=True, kinds=_LAB))
     min_strides: int = field(default=1, metadata=toml_key(
-        "min_strides", "int", "clean strides required per analysed leg", minimum=1,
+        "min_strides", "clean strides required per analysed leg", minimum=1,
         kinds=_LAB))
 
     @classmethod

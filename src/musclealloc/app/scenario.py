@@ -62,21 +62,41 @@ import glob as _glob
 import hashlib
 import itertools
 import json
-import math
 import re
 import tomllib
-from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
+import typing
+from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
 from typing import Any
 
 from musclealloc.exceptions import ScenarioError
+from musclealloc.studies.allocation import IncapableSolver
+from musclealloc.studies.base import (
+    NO_FILE_DEFAULT,
+    FilePath,
+    OutputOptions,
+    StudyError,
+    field_type,
+    spec_from_settings,
+    study_kinds,
+)
+from musclealloc.studies.keys import (
+    FileSettings,
+    allowed_text,
+    check_value,
+    is_file_path,
+    type_name,
+    type_text,
+    unknown_text,
+)
 
 __all__ = [
     "KINDS",
     "SCHEMA",
     "LOAD_KEYS",
+    "TABLE_ARRAYS",
     "SUITE_SCHEMA",
     "DEFAULT_SCENARIO",
     "Key",
@@ -102,7 +122,6 @@ KINDS: tuple[str, ...] = ("gait", "model", "mtu", "osim", "lab_gait")
 DEFAULT_SCENARIO = "winter_gait.toml"
 
 _NAME_RE = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.+=-]*$")
-_ALL = KINDS
 
 
 # ---------------------------------------------------------------------------------------------
@@ -113,10 +132,9 @@ class Key:
     """One key of the schema.
 
     Attributes:
-        type: ``str``, ``bool``, ``int``, ``float``, ``str_list``, ``path``, ``path_list``,
-            ``numbers`` (number, array or range table), ``table`` (free-form, checked by the
-            section's resolver), ``float_or_bool``, ``int_or_str``, ``point`` (name or [ξ, η]),
-            ``vectors`` ([fx, fy] or an array of them), ``str_or_list``.
+        type: the value's type, a typing form: the spec field's type annotation (``float``,
+            ``tuple[str, ...]``, ``FilePath | None``, ``OrFalse[float]``, ...; how each is
+            written in a file: :mod:`musclealloc.studies.keys`).
         default: value when absent (``None``: no default / decided by the kind).
         allowed: allowed values (strings compared case-sensitively), or None.
         kinds: scenario kinds the key applies to.
@@ -125,10 +143,10 @@ class Key:
         kind_defaults: kind -> default, for the kinds whose default differs from ``default``.
     """
 
-    type: str
+    type: Any
     default: Any = None
     allowed: tuple[Any, ...] | None = None
-    kinds: tuple[str, ...] = _ALL
+    kinds: tuple[str, ...] = KINDS
     doc: str = ""
     minimum: float | None = None
     positive: bool = False
@@ -140,11 +158,10 @@ class Key:
             return self.kind_defaults[kind]
         return self.default
 
-
-def _solver_names() -> tuple[str, ...]:
-    from musclealloc.allocation.solvers import SOLVER_NAMES
-
-    return SOLVER_NAMES
+    def check(self, key: str, value: Any, base_dir: Path) -> Any:
+        """``value`` checked and normalised (:func:`musclealloc.studies.keys.check_value`)."""
+        return check_value(key, value, self.type, base_dir=base_dir, allowed=self.allowed,
+                           minimum=self.minimum, positive=self.positive)
 
 
 #: Sections of a scenario file, in the order of the file layout (and of the documentation).
@@ -155,19 +172,15 @@ _KIND_ORDER: tuple[str, ...] = KINDS
 
 #: The keys of ``[scenario]``, the file's own (every other key is a field of a spec).
 _HEADER: dict[str, Key] = {
-    "name": Key("str", None, doc="output folder name (default: the file stem)"),
-    "description": Key("str", "", doc="free text, copied to summary.json"),
-    "kind": Key("str", None, doc="kind of study (default: inferred)"),
+    "name": Key(str, None, doc="output folder name (default: the file stem)"),
+    "description": Key(str, "", doc="free text, copied to summary.json"),
+    "kind": Key(str, None, doc="kind of study (default: inferred)"),
 }
 
 
 def _field_keys(cls: type, kind: str, sec: str | None, out: dict[tuple[str, str], list]
                 ) -> None:
-    """(section, key) -> [(kind, field metadata, default)] of the spec class ``cls``."""
-    import dataclasses
-
-    from musclealloc.studies.base import NO_FILE_DEFAULT
-
+    """(section, key) -> [(kind, field type, field metadata, default)] of the spec ``cls``."""
     for i, f in enumerate(dataclasses.fields(cls)):
         md = f.metadata
         if "section" in md:
@@ -181,20 +194,26 @@ def _field_keys(cls: type, kind: str, sec: str | None, out: dict[tuple[str, str]
         default = f.default if md["file_default"] is NO_FILE_DEFAULT else md["file_default"]
         # a nested spec's keys in its field order; a study spec's in the order first seen
         order = i if sec is not None else len(out)
-        out.setdefault((section, key), [(order, None, None)]).append((kind, md, default))
+        out.setdefault((section, key), [(order, None, None, None)]).append(
+            (kind, field_type(cls, f), md, default))
+
+
+def _kinds() -> list[str]:
+    kinds = study_kinds()
+    return [*_KIND_ORDER, *(k for k in kinds if k not in _KIND_ORDER)]
 
 
 def _schema_from_specs() -> dict[str, dict[str, Key]]:
     """:data:`SCHEMA` from the fields of the study specs (:func:`musclealloc.studies.
     study_kinds`), of :class:`musclealloc.studies.base.OutputOptions` and of
-    :class:`musclealloc.app.health.Checks`: a key's kinds are the specs that have it, its default
-    the field's (per kind where they differ), its allowed values the union."""
+    :class:`musclealloc.app.health.Checks`: a key's type is the field's annotation, its kinds
+    the specs that have it, its default the field's (per kind where they differ), its allowed
+    values the union."""
     from musclealloc.app.health import Checks
-    from musclealloc.studies.base import OutputOptions, study_kinds
 
     kinds = study_kinds()
     found: dict[tuple[str, str], list] = {}
-    order = [*_KIND_ORDER, *(k for k in kinds if k not in _KIND_ORDER)]
+    order = _kinds()
     for kind in order:
         _field_keys(kinds[kind], kind, None, found)
     for kind in order:
@@ -207,71 +226,91 @@ def _schema_from_specs() -> dict[str, dict[str, Key]]:
         _HEADER["kind"], allowed=tuple(order), doc=" | ".join(order) + " (default: inferred)")}
     for (sec, key), (_, *uses) in sorted(found.items(), key=lambda kv: (
             sections.index(kv[0][0]), kv[1][0][0])):
-        md = uses[0][1]
+        _, tp, md, first = uses[0]
         allowed: list[Any] = []
-        for _, m, _ in uses:
-            if m["type"] != md["type"]:  # pragma: no cover - a spec error
-                raise AssertionError(f"{sec}.{key}: types {m['type']} and {md['type']}")
+        for _, t, m, _ in uses:
+            if type_text(t) != type_text(tp):  # pragma: no cover - a spec error
+                raise AssertionError(f"{sec}.{key}: types {t} and {tp}")
             allowed += [a for a in (m["allowed"] or ()) if a not in allowed]
-        defaults = {k: d for k, _, d in uses}
-        first = uses[0][2]
+        defaults = {k: d for k, _, _, d in uses}
         schema[sec][key] = Key(
-            md["type"], first, tuple(allowed) if md["allowed"] is not None else None,
-            tuple(k for k, _, _ in uses), md["doc"], md["minimum"], md["positive"],
+            tp, first, tuple(allowed) if md["allowed"] is not None else None,
+            tuple(k for k, _, _, _ in uses), md["doc"], md["minimum"], md["positive"],
             kind_defaults={k: d for k, d in defaults.items() if d != first} or None)
     return schema
 
 
-#: Sections -> keys of a scenario file, derived from the spec fields (:func:`_schema_from_specs`).
-SCHEMA: dict[str, dict[str, Key]] = _schema_from_specs()
-
-#: Keys of one ``[[loads]]`` entry (model scenarios).
-LOAD_KEYS: dict[str, Key] = {}
-
-
-def _load_keys() -> dict[str, Key]:
-    """:data:`LOAD_KEYS` from the fields of :class:`musclealloc.studies.model.Load`."""
-    from musclealloc.studies.model import Load
-
-    out = {}
-    for f in dataclasses.fields(Load):
-        md = f.metadata
-        default = None if f.default is dataclasses.MISSING else f.default
-        out[md["toml"]] = Key(md["type"], default, md["allowed"], ("model",), doc=md["doc"])
+def _table_arrays() -> dict[str, tuple[tuple[str, ...], type]]:
+    """Arrays of tables of a scenario file (``[[loads]]``): the spec fields read from a
+    top-level setting whose annotation is ``tuple[<dataclass with toml_key fields>, ...]``;
+    name -> (the kinds that have it, the dataclass of one entry)."""
+    out: dict[str, tuple[tuple[str, ...], type]] = {}
+    for kind in _kinds():
+        cls = study_kinds()[kind]
+        for f in dataclasses.fields(cls):
+            name = f.metadata.get("setting")
+            args = typing.get_args(field_type(cls, f))
+            if name is None or "." in name or len(args) != 2 or args[1] is not Ellipsis:
+                continue
+            if dataclasses.is_dataclass(args[0]):
+                kinds, _ = out.get(name, ((), args[0]))
+                out[name] = ((*kinds, kind), args[0])
     return out
 
 
-LOAD_KEYS.update(_load_keys())
+#: Sections -> keys of a scenario file, derived from the spec fields (:func:`_schema_from_specs`).
+SCHEMA: dict[str, dict[str, Key]] = _schema_from_specs()
+#: Arrays of tables of a scenario file (``[[loads]]``) -> the keys of one entry.
+TABLE_ARRAYS: dict[str, dict[str, Key]] = {}
+for _name, (_kinds_of, _cls) in _table_arrays().items():
+    TABLE_ARRAYS[_name] = {
+        f.metadata["toml"]: Key(field_type(_cls, f),
+                                None if f.default is dataclasses.MISSING else f.default,
+                                f.metadata["allowed"], _kinds_of, doc=f.metadata["doc"])
+        for f in dataclasses.fields(_cls) if "toml" in f.metadata}
+#: Keys of one ``[[loads]]`` entry (model scenarios).
+LOAD_KEYS: dict[str, Key] = TABLE_ARRAYS.get("loads", {})
 
 #: Sections -> keys of a suite file.
 SUITE_SCHEMA: dict[str, dict[str, Key]] = {
     "suite": {
-        "name": Key("str", None, doc="suite name (default: the file stem)"),
-        "description": Key("str", "", doc="free text"),
-        "scenarios": Key("path_list", (), doc="scenario (or suite) files"),
-        "glob": Key("str_or_list", (), doc="glob pattern(s) relative to the suite's folder"),
-        "base": Key("path", None, doc="base scenario of the sweep"),
+        "name": Key(str, None, doc="suite name (default: the file stem)"),
+        "description": Key(str, "", doc="free text"),
+        "scenarios": Key(tuple[FilePath, ...], (), doc="scenario (or suite) files"),
+        "glob": Key(tuple[str, ...], (), doc="glob pattern(s) relative to the suite's folder"),
+        "base": Key(FilePath, None, doc="base scenario of the sweep"),
     },
     "overrides": {},  # free: "section.key" = value
     "sweep": {
-        "mode": Key("str", "product", ("product", "zip"), doc="combine the parameters"),
-        "skip_incapable": Key("bool", True, doc="drop points whose solver cannot take the "
-                                                "criterion"),
-        "parameters": Key("table", None, doc='"section.key" = [values]'),
+        "mode": Key(str, "product", ("product", "zip"), doc="combine the parameters"),
+        "skip_incapable": Key(bool, True, doc="drop points whose solver cannot take the "
+                                              "criterion"),
+        "parameters": Key(Mapping[str, Any], None, doc='"section.key" = [values]'),
     },
     "run": {
-        "jobs": Key("int", None, doc="parallel processes (default 1)", minimum=1),
-        "dask": Key("str", None, doc='Dask scheduler address, or "local"'),
+        "jobs": Key(int, None, doc="parallel processes (default 1)", minimum=1),
+        "dask": Key(str, None, doc='Dask scheduler address, or "local"'),
     },
 }
 
-
-
-#: A lab's static + walking marker trials and force plates, both legs, every clean stride.
-LAB_GAIT = "lab_gait"
 #: every kind of study (a kind registered in musclealloc.studies beyond these comes last)
 KINDS = tuple(SCHEMA["scenario"]["kind"].allowed)
 _SECTION_ORDER = tuple(SCHEMA)
+
+
+def _own_sections() -> dict[str, str]:
+    """Section (or array of tables) -> the one kind whose spec has every key of it (``[model]``
+    -> model): a file with it is of that kind, and it does not apply to another."""
+    out = {}
+    for sec, keys in (*SCHEMA.items(), *TABLE_ARRAYS.items()):
+        kinds = {k for key in keys.values() for k in key.kinds}
+        if len(kinds) == 1 and sec not in ("scenario", "checks", "output"):
+            out[sec] = kinds.pop()
+    return out
+
+
+#: section -> the kind it belongs to alone (``[model]``, ``[mtu]``, ``[osim]``, ``[[loads]]``)
+_OWN_SECTIONS: dict[str, str] = _own_sections()
 
 
 # ---------------------------------------------------------------------------------------------
@@ -283,7 +322,7 @@ class Scenario:
 
     Attributes:
         name: output folder name.
-        kind: ``gait``, ``model`` or ``mtu``.
+        kind: one of :data:`KINDS`.
         source: the scenario file (None when built from a dict without one).
         settings: resolved settings, ``{section: {key: value}}`` (JSON-serialisable; paths as
             absolute strings; ``loads`` a list of tables; ``allocation.runs`` the list of
@@ -311,11 +350,13 @@ class Scenario:
         """
         section, _, rest = dotted.partition(".")
         key = rest.split(".")[0]
-        if section == "loads" and not rest:
+        if section in TABLE_ARRAYS and not rest:
             pass
         elif section not in SCHEMA:
-            raise KeyError(_suggest(f"no section {section!r}", section, [*SCHEMA, "loads"]))
-        elif key and key not in SCHEMA[section] and key not in _RESOLVED_KEYS.get(section, ()):
+            raise KeyError(_suggest(f"no section {section!r}", section,
+                                    [*SCHEMA, *TABLE_ARRAYS]))
+        elif key and key not in SCHEMA[section] and key not in self.settings.get(section, ()):
+            # a key the kind's rules add (allocation.runs, motion.n_frames) is a key too
             raise KeyError(_suggest(f"no key {dotted!r}", key, list(SCHEMA[section])))
         node: Any = self.settings
         for part in dotted.split("."):
@@ -345,10 +386,6 @@ class Scenario:
             except OSError:
                 h.update(b"<unreadable>")
         return h.hexdigest()
-
-
-#: Keys the resolution adds to the settings (not written in a file).
-_RESOLVED_KEYS: dict[str, tuple[str, ...]] = {"allocation": ("runs",), "motion": ("n_frames",)}
 
 
 def _suggest(text: str, name: str, allowed: Sequence[str]) -> str:
@@ -392,7 +429,7 @@ class Suite:
 
 
 # ---------------------------------------------------------------------------------------------
-# Messages and generic checks
+# Messages
 # ---------------------------------------------------------------------------------------------
 def _message(label: str, key: str | None, problem: str) -> str:
     if key is None:
@@ -416,11 +453,26 @@ class _Ctx:
     def error(self, key: str | None, problem: str, cls: type[ScenarioError] = ScenarioError):
         return cls(_message(self.label, key, problem))
 
+    def labelled(self, exc: StudyError) -> ScenarioError:
+        """A spec's :class:`StudyError` (naming a key) as this file's error."""
+        return self.error(exc.key, exc.problem,
+                          _Incapable if isinstance(exc, IncapableSolver) else ScenarioError)
+
+    @contextlib.contextmanager
+    def checking(self) -> Iterator[None]:
+        """Raise a :class:`StudyError` raised inside as this file's error."""
+        try:
+            yield
+        except StudyError as exc:
+            raise self.labelled(exc) from None
+
     @contextlib.contextmanager
     def collect(self) -> Iterator[None]:
         """Record a :class:`ScenarioError` raised inside instead of propagating it."""
         try:
             yield
+        except StudyError as exc:
+            self.errors.append(self.labelled(exc))
         except ScenarioError as exc:
             self.errors.append(exc)
 
@@ -434,177 +486,32 @@ class _Ctx:
         raise ScenarioError("\n".join(str(e) for e in unique))
 
 
-def _allowed_text(values: Iterable[Any]) -> str:
-    return ", ".join(str(v) for v in values)
-
-
 def _unknown(ctx: _Ctx, key: str, name: str, allowed: Sequence[str], what: str = "key"):
-    hint = difflib.get_close_matches(name, list(allowed), n=1)
-    more = f"; did you mean {hint[0]!r}?" if hint else ""
-    return ctx.error(key, f"unknown {what} {name!r} (allowed: {_allowed_text(allowed)}){more}")
-
-
-def _type_name(value: Any) -> str:
-    return {bool: "a boolean", int: "an integer", float: "a number", str: "a string",
-            list: "an array", dict: "a table"}.get(type(value), type(value).__name__)
-
-
-def _is_number(value: Any) -> bool:
-    return isinstance(value, int | float) and not isinstance(value, bool)
-
-
-def _finite_number(ctx: _Ctx, key: str, value: Any, spec: Key | None = None) -> float:
-    if not _is_number(value):
-        raise ctx.error(key, f"must be a number, got {_type_name(value)} {value!r}")
-    v = float(value)
-    if not math.isfinite(v):
-        raise ctx.error(key, f"must be finite, got {value!r}")
-    if spec is not None:
-        if spec.positive and not v > 0:
-            raise ctx.error(key, f"must be > 0, got {value!r}")
-        if spec.minimum is not None and v < spec.minimum:
-            raise ctx.error(key, f"must be >= {spec.minimum:g}, got {value!r}")
-    return v
-
-
-def _numbers(ctx: _Ctx, key: str, value: Any, spec: Key | None = None) -> list[float]:
-    """A number, an array of numbers or a range table -> list of floats."""
-    if isinstance(value, Mapping):
-        extra = sorted(set(value) - {"start", "stop", "num"})
-        if extra or not {"start", "stop", "num"} <= set(value):
-            raise ctx.error(key, "a range table needs exactly start, stop and num "
-                                 f"(got keys {', '.join(sorted(value)) or 'none'})")
-        a = _finite_number(ctx, f"{key}.start", value["start"])
-        b = _finite_number(ctx, f"{key}.stop", value["stop"])
-        n = value["num"]
-        if not isinstance(n, int) or isinstance(n, bool) or n < 1:
-            raise ctx.error(f"{key}.num", f"must be an integer >= 1, got {n!r}")
-        out = [a] if n == 1 else [a + (b - a) * i / (n - 1) for i in range(n)]
-    elif isinstance(value, list):
-        if not value:
-            raise ctx.error(key, "must not be empty")
-        out = [_finite_number(ctx, f"{key}[{i}]", v) for i, v in enumerate(value)]
-    else:
-        out = [_finite_number(ctx, key, value)]
-    if spec is not None:
-        for v in out:
-            if spec.positive and not v > 0:
-                raise ctx.error(key, f"values must be > 0, got {v!r}")
-            if spec.minimum is not None and v < spec.minimum:
-                raise ctx.error(key, f"values must be >= {spec.minimum:g}, got {v!r}")
-    return out
-
-
-def _check_value(ctx: _Ctx, key: str, spec: Key, value: Any, base_dir: Path) -> Any:
-    """Type-check and normalise one value (paths resolved, existence checked)."""
-    t = spec.type
-    if t == "str":
-        if not isinstance(value, str):
-            raise ctx.error(key, f"must be a string, got {_type_name(value)} {value!r}")
-        out: Any = value
-    elif t == "bool":
-        if not isinstance(value, bool):
-            raise ctx.error(key, f"must be true or false, got {_type_name(value)} {value!r}")
-        out = value
-    elif t == "int":
-        if not isinstance(value, int) or isinstance(value, bool):
-            raise ctx.error(key, f"must be an integer, got {_type_name(value)} {value!r}")
-        if spec.minimum is not None and value < spec.minimum:
-            raise ctx.error(key, f"must be >= {spec.minimum:g}, got {value!r}")
-        out = value
-    elif t == "float":
-        out = _finite_number(ctx, key, value, spec)
-    elif t == "float_or_bool":
-        out = value if isinstance(value, bool) else _finite_number(ctx, key, value, spec)
-    elif t == "float_str_or_bool":
-        out = value if isinstance(value, bool | str) else _finite_number(ctx, key, value, spec)
-    elif t == "int_or_str":
-        if not (isinstance(value, str) or (isinstance(value, int) and not isinstance(value, bool))):
-            raise ctx.error(key, f"must be an integer or a string, got {_type_name(value)}")
-        out = value
-    elif t in ("str_list", "str_or_list"):
-        items = [value] if isinstance(value, str) else value
-        if not isinstance(items, list) or not all(isinstance(v, str) for v in items):
-            raise ctx.error(key, f"must be a string or an array of strings, got {value!r}")
-        out = list(items)
-    elif t == "path":
-        out = _path(ctx, key, value, base_dir)
-    elif t == "path_list":
-        items = [value] if isinstance(value, str) else value
-        if not isinstance(items, list):
-            raise ctx.error(key, f"must be an array of file paths, got {_type_name(value)}")
-        out = [_path(ctx, f"{key}[{i}]", v, base_dir) for i, v in enumerate(items)]
-    elif t == "numbers":
-        out = _numbers(ctx, key, value, spec)
-    elif t == "table":
-        if not isinstance(value, Mapping):
-            raise ctx.error(key, f"must be a table, got {_type_name(value)} {value!r}")
-        out = copy.deepcopy(dict(value))
-    elif t == "point":
-        if isinstance(value, str):
-            out = value
-        elif (isinstance(value, list) and len(value) == 2):
-            out = [_finite_number(ctx, f"{key}[{i}]", v) for i, v in enumerate(value)]
-        else:
-            raise ctx.error(key, f"must be a point name or [xi, eta] (m), got {value!r}")
-    elif t == "vectors":
-        if (isinstance(value, list) and len(value) == 2 and all(_is_number(v) for v in value)):
-            out = [_finite_number(ctx, key, v) for v in value]
-        elif isinstance(value, list) and value and all(isinstance(v, list) for v in value):
-            out = []
-            for i, v in enumerate(value):
-                if len(v) != 2:
-                    raise ctx.error(f"{key}[{i}]", f"must be [fx, fy], got {v!r}")
-                out.append([_finite_number(ctx, f"{key}[{i}]", c) for c in v])
-        else:
-            raise ctx.error(key, f"must be [fx, fy] or an array of [fx, fy], got {value!r}")
-    else:  # pragma: no cover - schema error
-        raise AssertionError(t)
-    if spec.allowed is not None:
-        vals = out if isinstance(out, list) else [out]
-        for v in vals:
-            if v not in spec.allowed:
-                raise _unknown(ctx, key, v, [str(a) for a in spec.allowed], "value")
-    return out
-
-
-def _path(ctx: _Ctx, key: str, value: Any, base_dir: Path) -> str:
-    if not isinstance(value, str) or not value.strip():
-        raise ctx.error(key, f"must be a file path (string), got {value!r}")
-    p = Path(value).expanduser()
-    if not p.is_absolute():
-        p = base_dir / p
-    p = Path(_normpath(p))
-    if not p.is_file():
-        what = "is a folder, not a file" if p.is_dir() else "file not found"
-        raise ctx.error(key, f"{what}: {p}")
-    return str(p)
-
-
-def _normpath(p: Path) -> str:
-    import os
-
-    return os.path.normpath(str(p))
+    return ctx.error(key, unknown_text(name, allowed, what))
 
 
 # ---------------------------------------------------------------------------------------------
 # Scenario validation
 # ---------------------------------------------------------------------------------------------
 def _infer_kind(doc: Mapping[str, Any]) -> str:
-    if "osim" in doc:
-        return "osim"
-    if "mtu" in doc:
-        return "mtu"
-    if "model" in doc or "loads" in doc:
-        return "model"
-    motion = doc.get("motion")
-    if isinstance(motion, Mapping) and "static_markers" in motion:
-        return LAB_GAIT
-    return "gait"
+    """The kind of a file without ``[scenario] kind``: that of its first section of one kind
+    alone (``[osim]``, ``[mtu]``, ``[model]``, ``[[loads]]``), else the first kind whose spec's
+    ``file_marks`` (dotted keys, ``motion.static_markers``) the file has, else the first kind."""
+    for section in doc:
+        if section in _OWN_SECTIONS:
+            return _OWN_SECTIONS[section]
+    kinds = study_kinds()
+    for kind in _kinds():
+        for mark in getattr(kinds[kind], "file_marks", ()):
+            sec, _, key = mark.partition(".")
+            body = doc.get(sec)
+            if isinstance(body, Mapping) and (not key or key in body):
+                return kind
+    return _kinds()[0]
 
 
 def _check_sections(ctx: _Ctx, doc: Mapping[str, Any]) -> None:
-    allowed = [*_SECTION_ORDER, "loads"]
+    allowed = [*_SECTION_ORDER, *TABLE_ARRAYS]
     for section, body in doc.items():
         with ctx.collect():
             _check_section(ctx, section, body, allowed)
@@ -615,11 +522,11 @@ def _check_section(ctx: _Ctx, section: str, body: Any, allowed: Sequence[str]) -
         raise ctx.error(None, "has a [suite] table: it is a suite file, not a scenario")
     if section not in allowed:
         raise _unknown(ctx, section, section, allowed, "section")
-    if section == "loads":
+    if section in TABLE_ARRAYS:
         if not isinstance(body, list) or not all(isinstance(b, Mapping) for b in body):
-            raise ctx.error("loads", "must be an array of tables ([[loads]])")
+            raise ctx.error(section, f"must be an array of tables ([[{section}]])")
     elif not isinstance(body, Mapping):
-        raise ctx.error(section, f"must be a table ([{section}]), got {_type_name(body)}")
+        raise ctx.error(section, f"must be a table ([{section}]), got {type_name(body)}")
 
 
 def _resolve_section(
@@ -635,7 +542,7 @@ def _resolve_section(
                 raise ctx.error(
                     f"{section}.{key}",
                     f"does not apply to {kind!r} scenarios (it applies to: "
-                    f"{_allowed_text(schema[key].kinds)})",
+                    f"{allowed_text(schema[key].kinds)})",
                 )
     out: dict[str, Any] = {}
     for key, spec in schema.items():
@@ -644,11 +551,26 @@ def _resolve_section(
         if key in body:
             out[key] = None
             with ctx.collect():
-                out[key] = _check_value(ctx, f"{section}.{key}", spec, body[key], base_dir)
+                out[key] = spec.check(f"{section}.{key}", body[key], base_dir)
         else:
             d = spec.default_for(kind)
             out[key] = list(d) if isinstance(d, tuple) else d
     return out, set(body)
+
+
+def _rules(kind: str) -> list[tuple[str | None, Callable[[FileSettings], None]]]:
+    """The cross-key rules of ``kind``: its spec's ``check_file``, then those of its nested
+    specs (``[allocation]``), with the section each needs (None: always run)."""
+    cls = study_kinds()[kind]
+    out: list[tuple[str | None, Callable[[FileSettings], None]]] = []
+    if hasattr(cls, "check_file"):
+        out.append((None, cls.check_file))
+    for f in dataclasses.fields(cls):
+        if "section" in f.metadata:
+            nested = field_type(cls, f)
+            if hasattr(nested, "check_file"):
+                out.append((f.metadata["section"], nested.check_file))
+    return out
 
 
 def scenario_from_dict(
@@ -670,7 +592,8 @@ def scenario_from_dict(
 
     Raises:
         ScenarioError: one line naming the file and the key per problem; every problem of the
-            file's keys is reported at once (one line each), then those of their combinations.
+            file's keys is reported at once (one line each), then those of their combinations
+            (the kind's rules: ``check_file`` of its spec, :mod:`musclealloc.studies.keys`).
     """
     src = None if source is None else Path(source)
     label = str(src) if src is not None else f"<scenario {name or 'dict'}>"
@@ -687,19 +610,17 @@ def scenario_from_dict(
     kind = given_kind if isinstance(given_kind, str) and given_kind in KINDS else None
     if given_kind is not None and kind is None:
         with ctx.collect():
-            _check_value(ctx, "scenario.kind", SCHEMA["scenario"]["kind"], given_kind, base)
+            SCHEMA["scenario"]["kind"].check("scenario.kind", given_kind, base)
     kind = kind or _infer_kind(doc)
     for section in doc:
         with ctx.collect():
-            if section == "loads" and kind != "model":
-                raise ctx.error("loads", f"does not apply to {kind!r} scenarios (model only)")
-            if section in ("model", "mtu", "osim") and section != kind:
-                raise ctx.error(section, f"does not apply to {kind!r} scenarios ({section} "
-                                         "only)")
+            owner = _OWN_SECTIONS.get(section, kind)
+            if owner != kind:
+                raise ctx.error(section, f"does not apply to {kind!r} scenarios ({owner} only)")
     settings: dict[str, Any] = {}
     given: dict[str, set[str]] = {}
     for section in _SECTION_ORDER:
-        if section in ("model", "mtu", "osim") and section != kind:
+        if _OWN_SECTIONS.get(section, kind) != kind:
             continue
         body = doc.get(section, {})
         settings[section], given[section] = _resolve_section(
@@ -720,39 +641,28 @@ def scenario_from_dict(
     files: dict[str, Path] = {}
     for section, body in settings.items():
         for key, spec in SCHEMA[section].items():
-            if spec.type == "path" and body.get(key):
+            if is_file_path(spec.type) and body.get(key):
                 files[f"{section}.{key}"] = Path(body[key])
-    with ctx.collect():
-        resolve = {"gait": _resolve_gait, "model": _resolve_model, "mtu": _resolve_mtu,
-                   LAB_GAIT: _resolve_lab_gait, "osim": _resolve_osim}.get(kind)
-        if resolve is not None:  # a kind without cross-key rules needs none
-            resolve(ctx, settings, given, doc, base)
-    if kind == LAB_GAIT and Path(settings["motion"].get("marker_set") or "").is_absolute():
-        files["motion.marker_set"] = Path(settings["motion"]["marker_set"])
-    if settings.get("allocation"):
-        with ctx.collect():
-            _resolve_allocation(ctx, settings, given)
+    checked = FileSettings(settings, given, doc, base)
+    for section, rule in _rules(kind):
+        if section is None or settings.get(section):
+            with ctx.collect():
+                rule(checked)
+    files.update(checked.files)
     ctx.raise_errors()
     settings = {k: v for k, v in settings.items() if v or k in ("scenario", "output")}
     with ctx.collect():
-        spec = _spec(ctx, kind, settings)
+        spec = _spec(kind, settings)
     ctx.raise_errors()
     return Scenario(name=sc["name"], kind=kind, source=src, settings=settings, files=files,
                     origin=origin, spec=spec)
 
 
-def _spec(ctx: _Ctx, kind: str, settings: Mapping[str, Any]) -> Any:
+def _spec(kind: str, settings: Mapping[str, Any]) -> Any:
     """The study spec of resolved settings, with a registered muscle set loaded into it."""
-    import dataclasses
-
-    from musclealloc.studies.base import StudyError, spec_from_settings
-
     spec = spec_from_settings(kind, settings)
     if hasattr(spec, "muscles"):
-        try:
-            spec = dataclasses.replace(spec, muscles=spec.muscles.resolved())
-        except StudyError as exc:
-            raise ctx.error(exc.key, exc.problem) from None
+        spec = dataclasses.replace(spec, muscles=spec.muscles.resolved())
     return spec
 
 
@@ -764,369 +674,6 @@ def _check_float_format(ctx: _Ctx, fmt: str) -> None:
     if not text or "1" not in text:
         raise ctx.error("output.float_format", f"{fmt!r} is not a printf number format "
                                                "(e.g. '%.10g')")
-
-
-def _muscle_source(ctx: _Ctx, mus: dict[str, Any], given: set[str], kind: str) -> None:
-    sources = [k for k in ("set", "file", "parameters") if k in given]
-    if len(sources) > 1:
-        raise ctx.error(f"muscles.{sources[1]}", f"give only one of set, file or parameters "
-                                                 f"(got {', '.join(sources)})")
-    if mus.get("set") is not None:
-        from musclealloc.muscles.sets import available_muscle_sets
-
-        sets = available_muscle_sets()
-        if mus["set"] not in sets:
-            raise _unknown(ctx, "muscles.set", mus["set"], sets, "muscle set")
-    if mus.get("file") is not None and Path(mus["file"]).suffix.lower() not in (".toml", ".csv"):
-        raise ctx.error("muscles.file", f"must be a .toml or .csv muscle-set file: {mus['file']}")
-
-
-def _resolve_gait(
-    ctx: _Ctx, s: dict[str, Any], given: dict[str, set[str]], doc: Mapping[str, Any], base: Path
-) -> None:
-    mo = s["motion"]
-    user = [k for k in ("markers", "grf") if mo.get(k) is not None]
-    if user:
-        if len(user) == 1:
-            missing = "grf" if user == ["markers"] else "markers"
-            raise ctx.error(f"motion.{missing}", "is missing: a user trial needs markers (.trc) "
-                                                 "and grf (.mot)")
-        if "trial" in given["motion"]:
-            raise ctx.error("motion.trial", "give either a shipped trial or markers + grf")
-        mo["trial"] = None
-    else:
-        for key in ("plate", "side", "marker_names", "units", "forward", "up"):
-            if key in given["motion"]:
-                raise ctx.error(f"motion.{key}", "applies to a user trial (markers + grf) only")
-    if mo["side"] == "both":
-        raise ctx.error("motion.side", "'both' needs kind = \"lab_gait\" (a gait scenario "
-                                       "analyses one leg: right, left)")
-    if mo.get("marker_names") is not None:
-        for role, label in mo["marker_names"].items():
-            if not isinstance(label, str):
-                raise ctx.error(f"motion.marker_names.{role}", f"must be a string, got {label!r}")
-    mus = s["muscles"]
-    _muscle_source(ctx, mus, given["muscles"], "gait")
-    from musclealloc.studies.gait import DEFAULT_BALANCED, DEFAULT_MUSCLE_SET
-
-    if mus["set"] is None and mus["file"] is None:
-        mus["set"] = DEFAULT_MUSCLE_SET
-    side = "r" if mo["side"] == "right" else "l"
-    if mus["side"] is None:
-        mus["side"] = side
-    elif mus["side"] != side:
-        raise ctx.error("muscles.side", f"{mus['side']!r} does not match the trial's side "
-                                        f"{mo['side']!r}")
-    al = s["allocation"]
-    if al["balanced"] is None:
-        al["balanced"] = list(DEFAULT_BALANCED)
-    for j in al["balanced"]:
-        if j not in ("hip", "knee", "ankle"):
-            raise _unknown(ctx, "allocation.balanced", j, ["hip", "knee", "ankle"], "joint")
-    rng = s["checks"]["grf_bw_range"]
-    if len(rng) != 2 or not rng[0] < rng[1]:
-        raise ctx.error("checks.grf_bw_range", f"must be [low, high] with low < high, got {rng}")
-    an = s["analysis"]
-    if an["cutoff_hz"] is True:
-        raise ctx.error("analysis.cutoff_hz", "must be a frequency (Hz) or false")
-    if an["cutoff_hz"] is False:
-        an["cutoff_hz"] = None
-
-
-def _resolve_lab_gait(
-    ctx: _Ctx, s: dict[str, Any], given: dict[str, set[str]], doc: Mapping[str, Any], base: Path
-) -> None:
-    """Kind ``lab_gait``: required files, the marker set, lab defaults, filter choices."""
-    mo, an, sub = s["motion"], s["analysis"], s["subject"]
-    for key in ("static_markers", "markers", "grf"):
-        if mo.get(key) is None:
-            raise ctx.error(f"motion.{key}", "is missing: a lab_gait scenario needs "
-                                             "static_markers, markers and grf")
-    if sub.get("mass_kg") is None:
-        raise ctx.error("subject.mass_kg", "is missing: a lab_gait scenario needs the body "
-                                           "mass (kg)")
-    name = mo["marker_set"]
-    from fccf.motion.markersets import PRESETS
-
-    if name not in PRESETS:
-        p = Path(name).expanduser()
-        if p.suffix.lower() != ".toml":
-            raise _unknown(ctx, "motion.marker_set", name, list(PRESETS),
-                           "marker-set preset (or give a .toml file)")
-        mo["marker_set"] = _path(ctx, "motion.marker_set", name, base)
-    if an.get("segment_parameters") is not None:
-        if Path(an["segment_parameters"]).suffix.lower() != ".osim":
-            raise ctx.error("analysis.segment_parameters",
-                            f"must be an OpenSim .osim model: {an['segment_parameters']}")
-        if "anthropometry" in given["analysis"] or "age_group" in given["subject"]:
-            key = ("analysis.anthropometry" if "anthropometry" in given["analysis"]
-                   else "subject.age_group")
-            raise ctx.error(key, "does not apply with analysis.segment_parameters (the segments "
-                                 "are the model's)")
-    if an["cutoff_hz"] is True:
-        raise ctx.error("analysis.cutoff_hz", "must be a frequency (Hz) or false")
-    if an["cutoff_hz"] is False:
-        an["cutoff_hz"] = None
-    for key, word in (("grf_cutoff_hz", "markers"), ("antialias_hz", "auto")):
-        v = an[key]
-        if v is True or (isinstance(v, str) and v != word):
-            raise ctx.error(f"analysis.{key}", f'must be a frequency (Hz), "{word}" or false, '
-                                               f"got {v!r}")
-        if v is False:
-            an[key] = None
-    if an["grf_cutoff_hz"] == "markers" and an["cutoff_hz"] is None:
-        raise ctx.error("analysis.grf_cutoff_hz", '"markers" needs analysis.cutoff_hz (the '
-                                                  "markers are not filtered)")
-    for key in ("max_length_change_m", "max_centre_gap_m"):
-        if an[key] is True:
-            raise ctx.error(f"analysis.{key}", "must be a length (m) or false")
-        if an[key] is False:
-            an[key] = None
-    rng = s["checks"]["grf_bw_range"]
-    if len(rng) != 2 or not rng[0] < rng[1]:
-        raise ctx.error("checks.grf_bw_range", f"must be [low, high] with low < high, got {rng}")
-
-
-def _series_value(ctx: _Ctx, key: str, value: Any) -> Any:
-    """A driver value: number, array, range table, or a function table (model-file syntax)."""
-    if isinstance(value, Mapping) and set(value) <= {"start", "stop", "num"}:
-        return _numbers(ctx, key, value)
-    if isinstance(value, Mapping):
-        fkeys = ({"constant"}, {"polynomial"}, {"sine"}, {"time", "values"},
-                 {"time", "values", "degree"})
-        if set(value) not in fkeys:
-            raise ctx.error(key, "a function table needs one of: constant, polynomial, sine, "
-                                 f"time + values (got keys {', '.join(sorted(value))})")
-        from fccf.engine.functions import as_time_function
-        from fccf.exceptions import FccfError
-
-        try:
-            as_time_function(dict(value), where=key)
-        except (FccfError, TypeError, ValueError) as exc:
-            raise ctx.error(key, f"invalid function: {exc}") from None
-        return {"function": copy.deepcopy(dict(value))}
-    return _numbers(ctx, key, value)
-
-
-def _resolve_model(
-    ctx: _Ctx, s: dict[str, Any], given: dict[str, set[str]], doc: Mapping[str, Any], base: Path
-) -> None:
-    md = s["model"]
-    if (md["file"] is None) == (md["segments"] is None):
-        raise ctx.error("model.file", "give exactly one of file (fccf model file) or segments "
-                                      "(human sub-model built from [subject])")
-    if md["file"] is not None:
-        for key in given["subject"]:
-            raise ctx.error(f"subject.{key}", "applies only with model.segments (a human model "
-                                              "built from the subject)")
-    else:
-        from fccf.bodies.human import SEGMENT_NAMES
-
-        for seg in md["segments"]:
-            if seg not in SEGMENT_NAMES:
-                raise _unknown(ctx, "model.segments", seg, list(SEGMENT_NAMES), "segment")
-        if s["subject"]["mass_kg"] is None:
-            raise ctx.error("subject.mass_kg", "is required to build a model from the subject")
-    mo = s["motion"]
-    drivers = mo["drivers"] or {}
-    resolved: dict[str, Any] = {}
-    lengths = set()
-    for dname, value in drivers.items():
-        v = _series_value(ctx, f"motion.drivers.{dname}", value)
-        resolved[dname] = v
-        if isinstance(v, list) and len(v) > 1:
-            lengths.add(len(v))
-    times = mo["time_s"]
-    if times is not None:
-        if any(b <= a for a, b in itertools.pairwise(times)):
-            raise ctx.error("motion.time_s", "must be strictly increasing")
-        lengths.add(len(times))
-    loads_raw = doc.get("loads", [])
-    loads = [_resolve_load(ctx, k, item) for k, item in enumerate(loads_raw)]
-    for ld in loads:
-        v = ld.get("force_N") if ld["type"] == "point_force" else ld.get("moment_Nm")
-        if ld["type"] == "point_force" and v and isinstance(v[0], list) and len(v) > 1:
-            lengths.add(len(v))
-        if ld["type"] == "moment" and isinstance(v, list) and len(v) > 1:
-            lengths.add(len(v))
-    if len(lengths) > 1:
-        raise ctx.error("motion.drivers", f"per-frame arrays have different lengths "
-                                          f"({', '.join(str(n) for n in sorted(lengths))}); "
-                                          "give one value or one per frame")
-    n = lengths.pop() if lengths else (len(times) if times else 1)
-    if times is None:
-        times = [float(k) for k in range(n)]
-    if mo["static"] is None:
-        mo["static"] = mo["time_s"] is None
-    if not mo["static"]:
-        if mo["time_s"] is None:
-            raise ctx.error("motion.time_s", "is required when static = false (sampled motion)")
-        if n < 2:
-            raise ctx.error("motion.time_s", "a sampled motion needs >= 2 frames")
-    mo["drivers"] = resolved
-    mo["time_s"] = times
-    mo["n_frames"] = n
-    s["loads"] = loads
-    mus = s["muscles"]
-    _muscle_source(ctx, mus, given["muscles"], "model")
-    if s["analysis"]["allocation"] or s["analysis"]["moment_arms"]:
-        if mus["set"] is None and mus["file"] is None:
-            raise ctx.error("muscles.file", "is missing: give a muscle-set file or a set name")
-    for key in ("bodies", "origins"):
-        for seg, val in (mus[key] or {}).items():
-            if not isinstance(val, str):
-                raise ctx.error(f"muscles.{key}.{seg}", f"must be a string, got {val!r}")
-    if s["analysis"]["allocation"] and not s["allocation"]["balanced"]:
-        raise ctx.error("allocation.balanced", "is required: the drivers the muscles balance")
-
-
-def _resolve_load(ctx: _Ctx, k: int, item: Mapping[str, Any]) -> dict[str, Any]:
-    pre = f"loads[{k}]"
-    for key in item:
-        if key not in LOAD_KEYS:
-            raise _unknown(ctx, f"{pre}.{key}", key, list(LOAD_KEYS))
-    out: dict[str, Any] = {}
-    for key, spec in LOAD_KEYS.items():
-        if key in item:
-            out[key] = _check_value(ctx, f"{pre}.{key}", spec, item[key], Path.cwd())
-    for key in ("type", "body"):
-        if key not in out:
-            raise ctx.error(f"{pre}.{key}", "is missing")
-    need = ("point", "force_N") if out["type"] == "point_force" else ("moment_Nm",)
-    other = ("moment_Nm",) if out["type"] == "point_force" else ("point", "force_N")
-    for key in need:
-        if key not in out:
-            raise ctx.error(f"{pre}.{key}", f"is missing (type {out['type']!r})")
-    for key in other:
-        if key in out:
-            raise ctx.error(f"{pre}.{key}", f"does not apply to type {out['type']!r}")
-    out.setdefault("name", f"load{k}")
-    return out
-
-
-def _resolve_mtu(
-    ctx: _Ctx, s: dict[str, Any], given: dict[str, set[str]], doc: Mapping[str, Any], base: Path
-) -> None:
-    m = s["mtu"]
-    if m["sweep"] is None:
-        raise ctx.error("mtu.sweep", "is missing (allowed: force_length, force_velocity, "
-                                     "passive)")
-    from musclealloc.studies.mtu import SWEEP_DEFAULTS
-
-    defaults = SWEEP_DEFAULTS[m["sweep"]]
-    for key in ("activations", "lm_norm", "vm_norm"):
-        if m[key] is None:
-            m[key] = _numbers(ctx, f"mtu.{key}", defaults[key])
-    for a in m["activations"]:
-        if not 0.0 <= a <= 1.0:
-            raise ctx.error("mtu.activations", f"must lie in [0, 1], got {a!r}")
-    swept = "vm_norm" if m["sweep"] == "force_velocity" else "lm_norm"
-    fixed = "lm_norm" if swept == "vm_norm" else "vm_norm"
-    if len(m[fixed]) != 1:
-        raise ctx.error(f"mtu.{fixed}", f"must be one number for a {m['sweep']} sweep "
-                                        f"(the swept variable is {swept})")
-    if any(v <= 0 for v in m["lm_norm"]):
-        raise ctx.error("mtu.lm_norm", "values must be > 0")
-    mus = s["muscles"]
-    _muscle_source(ctx, mus, given["muscles"], "mtu")
-    if mus["parameters"] is not None:
-        params = mus["parameters"]
-        items = params if isinstance(params, list) else [params]
-        mus["parameters"] = [_resolve_params(ctx, i, p) for i, p in enumerate(items)]
-    elif mus["set"] is None and mus["file"] is None:
-        raise ctx.error("muscles.set", "is missing: give set, file or parameters")
-    if mus["set"] is not None and mus["side"] is None:
-        mus["side"] = "r"
-
-
-def _resolve_osim(
-    ctx: _Ctx, s: dict[str, Any], given: dict[str, set[str]], doc: Mapping[str, Any], base: Path
-) -> None:
-    o = s["osim"]
-    for key in ("model", "ik"):
-        if o[key] is None:
-            raise ctx.error(f"osim.{key}", "is missing")
-    tr = o["time_range_s"]
-    if tr is not None and (len(tr) != 2 or tr[0] > tr[1]):
-        raise ctx.error("osim.time_range_s", f"must be [start, end] with start <= end, got {tr}")
-    if o["lowpass_hz"] is True:
-        raise ctx.error("osim.lowpass_hz", "must be a cut-off in Hz or false")
-    if s["allocation"]["reserves"] not in (False, None):
-        raise ctx.error("allocation.reserves", "does not apply to 'osim' scenarios: the "
-                                               "reserve actuators come from [osim] actuators")
-
-
-def _resolve_params(ctx: _Ctx, i: int, p: Any) -> dict[str, Any]:
-    from musclealloc.exceptions import MuscleError
-    from musclealloc.studies.mtu import PARAMETER_FIELDS, muscle_parameters
-
-    fields = list(PARAMETER_FIELDS)
-    key = f"muscles.parameters[{i}]"
-    if not isinstance(p, Mapping):
-        raise ctx.error(key, "must be a table of muscle parameters")
-    for k in p:
-        if k not in PARAMETER_FIELDS:
-            raise _unknown(ctx, f"{key}.{k}", k, fields)
-    for k in fields[:5]:
-        if k not in p:
-            raise ctx.error(f"{key}.{k}", "is missing")
-    out = {"name": p["name"]}
-    if not isinstance(p["name"], str):
-        raise ctx.error(f"{key}.name", "must be a string")
-    for k in fields[1:]:
-        if k in p:
-            out[k] = _finite_number(ctx, f"{key}.{k}", p[k])
-    try:
-        muscle_parameters(out)
-    except MuscleError as exc:
-        raise ctx.error(key, str(exc)) from None
-    return out
-
-
-def _resolve_allocation(ctx: _Ctx, s: dict[str, Any], given: dict[str, set[str]]) -> None:
-    from musclealloc.allocation.solvers import get_solver
-
-    al = s["allocation"]
-    if not al["criteria"]:
-        raise ctx.error("allocation.criteria", "must name at least one criterion")
-    if len(set(al["criteria"])) != len(al["criteria"]):
-        raise ctx.error("allocation.criteria", f"has duplicates: {al['criteria']}")
-    if al["reserves"] is True:
-        from musclealloc.allocation.core import DEFAULT_RESERVE_WEIGHT
-
-        al["reserves"] = DEFAULT_RESERVE_WEIGHT
-    elif al["reserves"] is False:
-        al["reserves"] = None
-    if "solver" in given["allocation"] and "solvers" in given["allocation"]:
-        raise ctx.error("allocation.solvers", "give either solver (all criteria) or solvers "
-                                              "(per criterion)")
-
-    from musclealloc.studies.allocation import AllocationSpec, IncapableSolver, plan_runs
-    from musclealloc.studies.base import StudyError
-
-    spec = AllocationSpec(criteria=tuple(al["criteria"]), solver=al["solver"],
-                          solvers=al["solvers"], p=al["p"], normalization=al["normalization"],
-                          method=al["method"])
-    try:
-        runs = [{"criterion": c, "solver": n} for c, n in plan_runs(spec)]
-    except IncapableSolver as exc:
-        raise ctx.error(exc.key, exc.problem, _Incapable) from None
-    except StudyError as exc:
-        raise ctx.error(exc.key, exc.problem) from None
-    per = {c: [get_solver(n).name for n in (v if isinstance(v, list) else [v])]
-           for c, v in (al["solvers"] or {}).items()}
-    if al["solver"] is not None:
-        al["solver"] = get_solver(al["solver"]).name
-    al["solvers"] = {k: v for k, v in per.items()} or None
-    settings = al["solver_settings"] or {}
-    for sname, opts in settings.items():
-        key = f"allocation.solver_settings.{sname}"
-        if sname.upper() not in _solver_names():
-            raise _unknown(ctx, key, sname, list(_solver_names()), "solver")
-        if not isinstance(opts, Mapping):
-            raise ctx.error(key, f"must be a table of settings, got {opts!r}")
-    al["solver_settings"] = {k.upper(): dict(v) for k, v in settings.items()} or None
-    al["runs"] = runs
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1218,7 +765,7 @@ def default_scenario_path(cwd: Path | str | None = None) -> Path:
 def _suite_section(ctx: _Ctx, doc: Mapping[str, Any], section: str, base: Path) -> dict:
     body = doc.get(section, {})
     if not isinstance(body, Mapping):
-        raise ctx.error(section, f"must be a table, got {_type_name(body)}")
+        raise ctx.error(section, f"must be a table, got {type_name(body)}")
     schema = SUITE_SCHEMA[section]
     out: dict[str, Any] = {}
     for key in body:
@@ -1226,7 +773,8 @@ def _suite_section(ctx: _Ctx, doc: Mapping[str, Any], section: str, base: Path) 
             raise _unknown(ctx, f"{section}.{key}", key, list(schema))
     for key, spec in schema.items():
         if key in body:
-            out[key] = _check_value(ctx, f"{section}.{key}", spec, body[key], base)
+            with ctx.checking():
+                out[key] = spec.check(f"{section}.{key}", body[key], base)
         else:
             out[key] = list(spec.default) if isinstance(spec.default, tuple) else spec.default
     return out
@@ -1273,9 +821,9 @@ def load_suite(
         raise ctx.error("overrides", "must be a table of \"section.key\" = value")
     for key in overrides:
         section = str(key).split(".")[0]
-        if "." not in str(key) or section not in (*_SECTION_ORDER, "loads"):
+        if "." not in str(key) or section not in (*_SECTION_ORDER, *TABLE_ARRAYS):
             raise ctx.error(f"overrides.{key}", "must be a dotted key 'section.key' of a "
-                                                f"scenario (sections: {_allowed_text(SCHEMA)})")
+                                                f"scenario (sections: {allowed_text(SCHEMA)})")
     sweep = _suite_section(ctx, doc, "sweep", base_dir) if "sweep" in doc else None
     run = _suite_section(ctx, doc, "run", base_dir)
     name = head["name"] or p.stem
@@ -1336,7 +884,7 @@ def _expand_sweep(
     keys = list(params)
     for key in keys:
         vals = params[key]
-        if "." not in key or key.split(".")[0] not in (*_SECTION_ORDER, "loads"):
+        if "." not in key or key.split(".")[0] not in (*_SECTION_ORDER, *TABLE_ARRAYS):
             raise ctx.error(f"sweep.parameters.{key}", "must be a dotted key 'section.key'")
         if not isinstance(vals, list) or not vals:
             raise ctx.error(f"sweep.parameters.{key}", "must be a non-empty array of values")
@@ -1428,15 +976,6 @@ def _dedupe(entries: list[Scenario | InvalidScenario]) -> list[Scenario | Invali
 # ---------------------------------------------------------------------------------------------
 # The key tables of docs/scenarios.md, generated from the schema (i.e. from the spec fields)
 # ---------------------------------------------------------------------------------------------
-_TYPE_TEXT = {"str": "string", "bool": "boolean", "int": "integer", "float": "number",
-              "float_or_bool": "number or `false`", "float_str_or_bool":
-              "number, string or `false`", "int_or_str": "integer or string",
-              "str_list": "array of strings", "str_or_list": "string or array of strings",
-              "path": "path", "path_list": "array of paths", "numbers": "series",
-              "table": "table", "point": "string or `[ξ, η]`",
-              "vectors": "`[fx, fy]` or array of them"}
-
-
 def _value_text(value: Any) -> str:
     if value is None:
         return "—"
@@ -1452,10 +991,10 @@ def _value_text(value: Any) -> str:
 def key_table(section: str) -> str:
     """The markdown table of one section's keys: key, type (with its bounds), default (per kind
     where it differs), the kinds it applies to, meaning (with the allowed values)."""
-    keys = LOAD_KEYS if section == "loads" else SCHEMA[section]
+    keys = TABLE_ARRAYS[section] if section in TABLE_ARRAYS else SCHEMA[section]
     rows = ["| key | type | default | kinds | meaning |", "|---|---|---|---|---|"]
     for name, k in keys.items():
-        typ = _TYPE_TEXT[k.type]
+        typ = type_text(k.type)
         if k.positive:
             typ += " (> 0)"
         elif k.minimum is not None:
@@ -1474,4 +1013,4 @@ def key_table(section: str) -> str:
 
 def doc_tables() -> dict[str, str]:
     """Section -> :func:`key_table`, every section of a scenario file and ``loads``."""
-    return {**{sec: key_table(sec) for sec in SECTIONS}, "loads": key_table("loads")}
+    return {**{sec: key_table(sec) for sec in SECTIONS}, **{a: key_table(a) for a in TABLE_ARRAYS}}

@@ -18,6 +18,7 @@ import numpy as np
 import pandas as pd
 
 from musclealloc.studies.base import (
+    OrFalse,
     Step,
     StudyError,
     first_line,
@@ -27,6 +28,7 @@ from musclealloc.studies.base import (
     stage,
     toml_key,
 )
+from musclealloc.studies.keys import FileSettings, unknown
 
 __all__ = [
     "AllocationSpec",
@@ -50,36 +52,83 @@ class AllocationSpec:
     """
 
     criteria: tuple[str, ...] = field(default=("cubic", "minmax"), metadata=toml_key(
-        "criteria", "str_list", "criteria to run",
+        "criteria", "criteria to run",
         allowed=("cubic", "quadratic", "polynomial", "minmax"), kinds=_GMO))
     solver: str | None = field(default=None, metadata=toml_key(
-        "solver", "str", "one solver for every criterion", kinds=_GMO))
+        "solver", "one solver for every criterion", kinds=_GMO))
     solvers: Mapping[str, Any] | None = field(default=None, metadata=toml_key(
-        "solvers", "table", "criterion -> solver or [solvers]", kinds=_GMO))
+        "solvers", "criterion -> solver or [solvers]", kinds=_GMO))
     solver_settings: Mapping[str, Mapping[str, Any]] | None = field(default=None, metadata=toml_key(
-        "solver_settings", "table", "solver -> {setting = value}", kinds=_GMO))
+        "solver_settings", "solver -> {setting = value}", kinds=_GMO))
     balanced: tuple[str, ...] | None = field(default=None, metadata=toml_key(
-        "balanced", "str_list", "joints/drivers the muscles balance (gait default: [ankle])",
+        "balanced", "joints/drivers the muscles balance (gait default: [ankle])",
         kinds=("gait", "model")))
     epsilon_Nm: float = field(default=1e-4, metadata=toml_key(
-        "epsilon", "float", "|λ*| <= ε (N·m)", minimum=0.0, kinds=_GMO))
+        "epsilon", "|λ*| <= ε (N·m)", minimum=0.0, kinds=_GMO))
     normalization: str = field(default="F0", metadata=toml_key(
-        "normalization", "str", "minmax normalisation", allowed=("F0", "strength"), kinds=_GMO))
+        "normalization", "minmax normalisation", allowed=("F0", "strength"), kinds=_GMO))
     p: float = field(default=3.0, metadata=toml_key(
-        "p", "float", "exponent of 'polynomial'", minimum=1.0, kinds=_GMO))
-    reserve_weight: float | None = field(default=None, metadata=toml_key(
-        "reserves", "float_or_bool", "reserve actuators: false | true | penalty weight",
+        "p", "exponent of 'polynomial'", minimum=1.0, kinds=_GMO))
+    reserve_weight: OrFalse[float] = field(default=None, metadata=toml_key(
+        "reserves", "reserve actuators: false | true | penalty weight",
         positive=True, kinds=_GMO, file_default=False))
     reserve_penalty: str = field(default="L1", metadata=toml_key(
-        "reserve_penalty", "str", "reserve penalty: L1 (w Σ|ρ|) or quadratic (w Σρ²)",
+        "reserve_penalty", "reserve penalty: L1 (w Σ|ρ|) or quadratic (w Σρ²)",
         allowed=("L1", "quadratic"), kinds=_GMO))
     method: str = field(default="auto", metadata=toml_key(
-        "method", "str", "formulation", allowed=("auto", "reduced", "full", "cvxpy"),
+        "method", "formulation", allowed=("auto", "reduced", "full", "cvxpy"),
         kinds=_GMO))
     batch: bool = field(default=True, metadata=toml_key(
-        "batch", "bool", "one block-diagonal solve over frames", kinds=_GMO))
+        "batch", "one block-diagonal solve over frames", kinds=_GMO))
     runs: tuple[tuple[str, str], ...] = field(default=(), metadata=setting(
         "runs", lambda runs: tuple((r["criterion"], r["solver"]) for r in runs)))
+
+    @classmethod
+    def check_file(cls, f: FileSettings) -> None:
+        """Scenario-file rules of ``[allocation]`` (after the kind's): criteria, solver or
+        solvers, the plan of runs (``allocation.runs``: :func:`plan_runs`; a solver that cannot
+        take its criterion raises :class:`IncapableSolver`), the solver settings; ``reserves =
+        true`` -> the default weight, ``false`` -> None.
+
+        Args:
+            f: the file's settings (every key checked on its own), completed in place.
+
+        Raises:
+            StudyError: naming the key at fault.
+        """
+        from musclealloc.allocation.solvers import SOLVER_NAMES, get_solver
+
+        al = f["allocation"]
+        if not al["criteria"]:
+            raise StudyError("allocation.criteria", "must name at least one criterion")
+        if len(set(al["criteria"])) != len(al["criteria"]):
+            raise StudyError("allocation.criteria", f"has duplicates: {al['criteria']}")
+        if al["reserves"] is True:
+            from musclealloc.allocation.core import DEFAULT_RESERVE_WEIGHT
+
+            al["reserves"] = DEFAULT_RESERVE_WEIGHT
+        elif al["reserves"] is False:
+            al["reserves"] = None
+        if {"solver", "solvers"} <= f.given_in("allocation"):
+            raise StudyError("allocation.solvers", "give either solver (all criteria) or "
+                                                   "solvers (per criterion)")
+        spec = cls(criteria=tuple(al["criteria"]), solver=al["solver"], solvers=al["solvers"],
+                   p=al["p"], normalization=al["normalization"], method=al["method"])
+        runs = [{"criterion": c, "solver": n} for c, n in plan_runs(spec)]
+        per = {c: [get_solver(n).name for n in (v if isinstance(v, list) else [v])]
+               for c, v in (al["solvers"] or {}).items()}
+        if al["solver"] is not None:
+            al["solver"] = get_solver(al["solver"]).name
+        al["solvers"] = per or None
+        settings = al["solver_settings"] or {}
+        for sname, opts in settings.items():
+            key = f"allocation.solver_settings.{sname}"
+            if sname.upper() not in SOLVER_NAMES:
+                raise unknown(key, sname, list(SOLVER_NAMES), "solver")
+            if not isinstance(opts, Mapping):
+                raise StudyError(key, f"must be a table of settings, got {opts!r}")
+        al["solver_settings"] = {k.upper(): dict(v) for k, v in settings.items()} or None
+        al["runs"] = runs
 
     def planned(self) -> AllocationSpec:
         """This spec with :attr:`runs` filled in (:func:`plan_runs`) when empty."""

@@ -9,11 +9,13 @@ function in a module of :mod:`musclealloc.studies`: the scenario parser (its key
 documentation come from the spec fields, :func:`toml_key`) and the runner (which only writes
 :meth:`StudyResult.tables` and :meth:`StudyResult.write_files`) need no change.
 
-Field metadata (:func:`toml_key`) ties a field to its scenario key ``section.key``: the key's
-type in the file (``str``, ``float``, ``path``, ``numbers``, ...), allowed values, bounds and a
-one-line doc. A nested spec (:class:`Subject`, :class:`MuscleSource`,
+Field metadata (:func:`toml_key`) ties a field to its scenario key ``section.key``: allowed
+values, bounds and a one-line doc; the key's type in the file is the field's type annotation
+(``float``, ``tuple[str, ...]``, :data:`FilePath`, ``OrFalse[float]``, ...;
+:mod:`musclealloc.studies.keys`). A nested spec (:class:`Subject`, :class:`MuscleSource`,
 :class:`~musclealloc.studies.allocation.AllocationSpec`) carries its section; its fields may
-name the kinds they apply to (``kinds=``).
+name the kinds they apply to (``kinds=``). A kind's cross-key rules of a scenario file are a
+classmethod ``check_file`` of its spec.
 """
 
 from __future__ import annotations
@@ -23,7 +25,7 @@ import dataclasses
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Annotated, Any, TypeVar
 
 import pandas as pd
 
@@ -37,6 +39,9 @@ __all__ = [
     "OutputOptions",
     "Step",
     "toml_key",
+    "FilePath",
+    "OrFalse",
+    "field_type",
     "section",
     "register_study",
     "study_kinds",
@@ -104,9 +109,23 @@ def stage(key: str | None, what: str | None = None) -> Iterator[None]:
 NO_FILE_DEFAULT = object()
 
 
+@dataclass(frozen=True)
+class FileForm:
+    """A mark in a field's :data:`typing.Annotated` type: how the value is written in a file."""
+
+    name: str
+
+
+#: a file path (``str`` in the spec): relative paths are relative to the scenario's folder, the
+#: file must exist (the scenario parser makes it absolute)
+FilePath = Annotated[str, FileForm("file path")]
+_T = TypeVar("_T")
+#: a value, or ``false`` in the file for None (off): ``OrFalse[float]``, ``OrFalse[float | str]``
+OrFalse = Annotated[_T | None, FileForm("or false")]
+
+
 def toml_key(
     key: str,
-    type: str,
     doc: str,
     *,
     allowed: Sequence[Any] | None = None,
@@ -118,15 +137,40 @@ def toml_key(
     """Metadata of a spec field read from the scenario key ``key`` (``section.key`` for a field
     of a study spec, ``key`` for a field of a nested spec, whose section is the nested spec's).
 
-    ``type`` is the value's type in the file (see :class:`musclealloc.app.scenario.Key`);
-    ``kinds`` restricts a nested spec's field to some kinds of study; ``file_default`` is the
-    key's default as written in a file when it differs in form from the field's (``reserves =
-    false`` for ``reserve_weight = None``).
+    The value's type in the file is the field's type annotation (:func:`field_type`; the forms
+    are those of :func:`musclealloc.studies.keys.check_value`); ``kinds`` restricts a nested
+    spec's field to some kinds of study; ``file_default`` is the key's default as written in a
+    file when it differs in form from the field's (``reserves = false`` for ``reserve_weight =
+    None``).
     """
-    return {"toml": key, "type": type, "doc": doc,
+    return {"toml": key, "doc": doc,
             "allowed": None if allowed is None else tuple(allowed), "minimum": minimum,
             "positive": positive, "kinds": None if kinds is None else tuple(kinds),
             "file_default": file_default}
+
+
+def field_type(cls: type, f: dataclasses.Field) -> Any:
+    """The type annotation of field ``f`` of the dataclass ``cls`` as a typing form (a string
+    annotation, ``from __future__ import annotations``, evaluated in the class's module).
+
+    Args:
+        cls: a spec dataclass.
+        f: one of its fields (:func:`dataclasses.fields`).
+    """
+    tp = f.type
+    if isinstance(tp, str):
+        key = (cls, f.name)
+        if key not in _FIELD_TYPES:
+            import sys
+            import typing
+
+            scope = {**vars(typing), **vars(sys.modules[cls.__module__])}
+            _FIELD_TYPES[key] = eval(tp, scope)  # the class's own annotation
+        tp = _FIELD_TYPES[key]
+    return tp
+
+
+_FIELD_TYPES: dict[tuple[type, str], Any] = {}
 
 
 def section(name: str, *, kinds: Sequence[str] | None = None) -> dict[str, Any]:
@@ -142,13 +186,13 @@ class Subject:
     """The subject (``[subject]``): anthropometry inputs."""
 
     sex: str = field(default="male", metadata=toml_key(
-        "sex", "str", "anthropometry sex", allowed=("female", "male")))
+        "sex", "anthropometry sex", allowed=("female", "male")))
     age_group: str = field(default="adult", metadata=toml_key(
-        "age_group", "str", "age group", allowed=("child", "adult", "elderly")))
+        "age_group", "age group", allowed=("child", "adult", "elderly")))
     height_m: float = field(default=1.70, metadata=toml_key(
-        "height_m", "float", "body height (m)", positive=True))
+        "height_m", "body height (m)", positive=True))
     mass_kg: float | None = field(default=None, metadata=toml_key(
-        "mass_kg", "float", "body mass (kg); gait default: the trial's", positive=True))
+        "mass_kg", "body mass (kg); gait default: the trial's", positive=True))
 
 
 @dataclass(frozen=True)
@@ -162,22 +206,48 @@ class MuscleSource:
     """
 
     set: str | None = field(default=None, metadata=toml_key(
-        "set", "str", "registered muscle set (gait default: gait2392_ankle)"))
-    file: str | None = field(default=None, metadata=toml_key(
-        "file", "path", "muscle-set file (.toml or .csv)"))
+        "set", "registered muscle set (gait default: gait2392_ankle)"))
+    file: FilePath | None = field(default=None, metadata=toml_key(
+        "file", "muscle-set file (.toml or .csv)"))
     parameters: tuple[Mapping[str, Any], ...] | None = field(default=None, metadata=toml_key(
-        "parameters", "table", "inline MTU parameters", kinds=("mtu",)))
+        "parameters", "inline MTU parameters", kinds=("mtu",)))
     select: tuple[str, ...] | None = field(default=None, metadata=toml_key(
-        "select", "str_list", "muscles to keep, in this order"))
+        "select", "muscles to keep, in this order"))
     side: str | None = field(default=None, metadata=toml_key(
-        "side", "str", "side of a registered set", allowed=("r", "l")))
+        "side", "side of a registered set", allowed=("r", "l")))
     curves: str = field(default="thelen2003", metadata=toml_key(
-        "curves", "str", "curve set", allowed=("thelen2003", "degroote2016")))
+        "curves", "curve set", allowed=("thelen2003", "degroote2016")))
     bodies: Mapping[str, str] | None = field(default=None, metadata=toml_key(
-        "bodies", "table", "segment -> model body", kinds=("model",)))
+        "bodies", "segment -> model body", kinds=("model",)))
     origins: Mapping[str, str] | None = field(default=None, metadata=toml_key(
-        "origins", "table", "segment -> reference-origin point", kinds=("model",)))
+        "origins", "segment -> reference-origin point", kinds=("model",)))
     muscle_set: Any = None
+
+    @staticmethod
+    def check_source(f: Any) -> None:
+        """Scenario-file rules of ``[muscles]`` (run by the kinds' rules): one source at most,
+        a registered set's name, a ``.toml`` or ``.csv`` file.
+
+        Args:
+            f: the file's settings (:class:`~musclealloc.studies.keys.FileSettings`).
+        """
+        from musclealloc.studies.keys import unknown
+
+        mus = f["muscles"]
+        sources = [k for k in ("set", "file", "parameters") if k in f.given_in("muscles")]
+        if len(sources) > 1:
+            raise StudyError(f"muscles.{sources[1]}", "give only one of set, file or "
+                                                      f"parameters (got {', '.join(sources)})")
+        if mus.get("set") is not None:
+            from musclealloc.muscles.sets import available_muscle_sets
+
+            sets = available_muscle_sets()
+            if mus["set"] not in sets:
+                raise unknown("muscles.set", mus["set"], sets, "muscle set")
+        if mus.get("file") is not None and Path(mus["file"]).suffix.lower() not in (".toml",
+                                                                                    ".csv"):
+            raise StudyError("muscles.file",
+                             f"must be a .toml or .csv muscle-set file: {mus['file']}")
 
     def resolved(self) -> MuscleSource:
         """This source with ``muscle_set`` loaded when ``set`` names a registered set (in this
@@ -218,11 +288,11 @@ class OutputOptions:
     """How a run writes its outputs (``[output]``): not part of the study, read by the runner."""
 
     report: bool = field(default=True, metadata=toml_key(
-        "report", "bool", "write report.html (musclealloc.app.report)"))
+        "report", "write report.html (musclealloc.app.report)"))
     float_format: str = field(default="%.10g", metadata=toml_key(
-        "float_format", "str", "printf format of CSV numbers"))
+        "float_format", "printf format of CSV numbers"))
     lambdas: bool = field(default=False, metadata=toml_key(
-        "lambdas", "bool", "also write lambdas.csv per allocation", kinds=("gait", "model")))
+        "lambdas", "also write lambdas.csv per allocation", kinds=("gait", "model")))
 
 
 def muscle_table(names: Sequence[str], groups: Mapping[str, str], f0: Sequence[float]
@@ -391,9 +461,12 @@ def _build(cls: type, settings: Mapping[str, Any], sec: str | None) -> Any:
             found, value = _lookup(settings, path)
             if not found:
                 continue
-            if md["type"] in ("float_or_bool", "float_str_or_bool") and value is False:
+            from musclealloc.studies.keys import is_or_false, is_table
+
+            tp = field_type(cls, f)
+            if is_or_false(tp) and value is False:
                 value = None
-            kwargs[f.name] = value if md["type"] == "table" else _frozen(value)
+            kwargs[f.name] = value if is_table(tp) else _frozen(value)
         elif "setting" in md:
             found, value = _lookup(settings, md["setting"])
             if found:

@@ -26,7 +26,9 @@ import pandas as pd
 
 from musclealloc.studies.allocation import AllocationOutputs, AllocationSpec, allocate_problem
 from musclealloc.studies.base import (
+    FilePath,
     MuscleSource,
+    OrFalse,
     Step,
     StudyError,
     StudyResult,
@@ -40,6 +42,7 @@ from musclealloc.studies.base import (
     stage,
     toml_key,
 )
+from musclealloc.studies.keys import FileSettings, unknown
 
 __all__ = ["GaitStudy", "GaitResult", "run_gait", "analyse_gait", "DEFAULT_MUSCLE_SET",
            "DEFAULT_BALANCED"]
@@ -81,39 +84,39 @@ class GaitStudy:
 
     subject: Subject = field(default_factory=Subject, metadata=section("subject"))
     trial: str | None = field(default="winter2009", metadata=toml_key(
-        "motion.trial", "str", "shipped trial", allowed=("winter2009",)))
-    markers_file: str | None = field(default=None, metadata=toml_key(
-        "motion.markers", "path", "user .trc marker file"))
-    grf_file: str | None = field(default=None, metadata=toml_key(
-        "motion.grf", "path", "user GRF .mot file"))
+        "motion.trial", "shipped trial", allowed=("winter2009",)))
+    markers_file: FilePath | None = field(default=None, metadata=toml_key(
+        "motion.markers", "user .trc marker file"))
+    grf_file: FilePath | None = field(default=None, metadata=toml_key(
+        "motion.grf", "user GRF .mot file"))
     plate: int | str = field(default=0, metadata=toml_key(
-        "motion.plate", "int_or_str", "force plate index or prefix"))
+        "motion.plate", "force plate index or prefix"))
     side: str = field(default="right", metadata=toml_key(
-        "motion.side", "str", "leg of the plate", allowed=("right", "left")))
+        "motion.side", "leg of the plate", allowed=("right", "left")))
     marker_names: Mapping[str, str] | None = field(default=None, metadata=toml_key(
-        "motion.marker_names", "table", "role -> file marker label"))
+        "motion.marker_names", "role -> file marker label"))
     marker_units: str | None = field(default=None, metadata=toml_key(
-        "motion.units", "str", "marker unit override", allowed=("m", "cm", "mm", "auto")))
+        "motion.units", "marker unit override", allowed=("m", "cm", "mm", "auto")))
     forward_axis: str = field(default="X", metadata=toml_key(
-        "motion.forward", "str", "file axis of progression", allowed=_AXES))
+        "motion.forward", "file axis of progression", allowed=_AXES))
     up_axis: str = field(default="Y", metadata=toml_key(
-        "motion.up", "str", "file vertical axis", allowed=_AXES))
+        "motion.up", "file vertical axis", allowed=_AXES))
     write_kinematics: bool = field(default=True, metadata=toml_key(
-        "analysis.kinematics", "bool", "write kinematics.csv"))
+        "analysis.kinematics", "write kinematics.csv"))
     write_joint_moments: bool = field(default=True, metadata=toml_key(
-        "analysis.inverse_dynamics", "bool", "write joint_moments.csv"))
+        "analysis.inverse_dynamics", "write joint_moments.csv"))
     allocate: bool = field(default=True, metadata=toml_key(
-        "analysis.allocation", "bool", "allocate the muscle forces"))
+        "analysis.allocation", "allocate the muscle forces"))
     anthropometry: str = field(default="winter", metadata=toml_key(
-        "analysis.anthropometry", "str", "segment parameters of the leg",
+        "analysis.anthropometry", "segment parameters of the leg",
         allowed=("winter", "deleva", "default")))
-    cutoff_hz: float | None = field(default=6.0, metadata=toml_key(
-        "analysis.cutoff_hz", "float_or_bool", "marker low-pass cut-off (Hz); false: no "
+    cutoff_hz: OrFalse[float] = field(default=6.0, metadata=toml_key(
+        "analysis.cutoff_hz", "marker low-pass cut-off (Hz); false: no "
         "filtering", positive=True))
     frames: str = field(default="stride", metadata=toml_key(
-        "analysis.frames", "str", "frames to allocate", allowed=("stride", "all")))
+        "analysis.frames", "frames to allocate", allowed=("stride", "all")))
     on_slack: str = field(default="zero", metadata=toml_key(
-        "analysis.on_slack", "str", "slack MTU: zero force | error", allowed=("zero", "raise")))
+        "analysis.on_slack", "slack MTU: zero force | error", allowed=("zero", "raise")))
     muscles: MuscleSource = field(default_factory=MuscleSource, metadata=section("muscles"))
     allocation: AllocationSpec = field(default_factory=AllocationSpec,
                                        metadata=section("allocation"))
@@ -123,6 +126,59 @@ class GaitStudy:
     def leg(self) -> str:
         """``"r"`` or ``"l"``."""
         return "r" if self.side == "right" else "l"
+
+    @classmethod
+    def check_file(cls, f: FileSettings) -> None:
+        """Cross-key rules of a ``gait`` scenario file: a user trial needs markers and grf (and
+        only it takes plate, side, marker_names, units, forward, up); one leg; the muscles' side
+        is the trial's. Fills in the default muscle set and balanced joints, ``cutoff_hz =
+        false`` -> None.
+
+        Args:
+            f: the file's settings (every key checked on its own), completed in place.
+
+        Raises:
+            StudyError: naming the key at fault.
+        """
+        mo, given = f["motion"], f.given_in("motion")
+        user = [k for k in ("markers", "grf") if mo.get(k) is not None]
+        if user:
+            if len(user) == 1:
+                missing = "grf" if user == ["markers"] else "markers"
+                raise StudyError(f"motion.{missing}", "is missing: a user trial needs markers "
+                                                      "(.trc) and grf (.mot)")
+            if "trial" in given:
+                raise StudyError("motion.trial", "give either a shipped trial or markers + grf")
+            mo["trial"] = None
+        else:
+            for key in ("plate", "side", "marker_names", "units", "forward", "up"):
+                if key in given:
+                    raise StudyError(f"motion.{key}", "applies to a user trial (markers + grf) "
+                                                      "only")
+        if mo["side"] == "both":
+            raise StudyError("motion.side", "'both' needs kind = \"lab_gait\" (a gait scenario "
+                                            "analyses one leg: right, left)")
+        for role, label in (mo.get("marker_names") or {}).items():
+            if not isinstance(label, str):
+                raise StudyError(f"motion.marker_names.{role}", f"must be a string, got {label!r}")
+        mus = f["muscles"]
+        MuscleSource.check_source(f)
+        if mus["set"] is None and mus["file"] is None:
+            mus["set"] = DEFAULT_MUSCLE_SET
+        side = "r" if mo["side"] == "right" else "l"
+        if mus["side"] is None:
+            mus["side"] = side
+        elif mus["side"] != side:
+            raise StudyError("muscles.side", f"{mus['side']!r} does not match the trial's side "
+                                             f"{mo['side']!r}")
+        al = f["allocation"]
+        if al["balanced"] is None:
+            al["balanced"] = list(DEFAULT_BALANCED)
+        for j in al["balanced"]:
+            if j not in ("hip", "knee", "ankle"):
+                raise unknown("allocation.balanced", j, ["hip", "knee", "ankle"], "joint")
+        f.low_high("checks.grf_bw_range")
+        f.off("analysis.cutoff_hz", "must be a frequency (Hz) or false")
 
 
 @dataclass

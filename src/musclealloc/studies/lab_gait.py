@@ -15,12 +15,14 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import pandas as pd
 
 from musclealloc.studies.base import (
+    FilePath,
+    OrFalse,
     Step,
     StudyError,
     StudyResult,
@@ -32,6 +34,7 @@ from musclealloc.studies.base import (
     stage,
     toml_key,
 )
+from musclealloc.studies.keys import FileSettings, file_path, unknown
 
 __all__ = ["LabGaitStudy", "LabGaitResult", "run_lab_gait"]
 
@@ -44,75 +47,131 @@ class LabGaitStudy:
     """A lab gait study (kind ``lab_gait``): static and walking trials (``.trc`` or C3D), the
     plates (GRF ``.mot`` or the C3D's analog channels), the marker set, the filters."""
 
-    static_markers_file: str | None = field(default=None, metadata=toml_key(
-        "motion.static_markers", "path", "static calibration trial (.trc or .c3d)"))
-    markers_file: str | None = field(default=None, metadata=toml_key(
-        "motion.markers", "path", "user .trc marker file"))
-    grf_file: str | None = field(default=None, metadata=toml_key(
-        "motion.grf", "path", "user GRF .mot file"))
+    static_markers_file: FilePath | None = field(default=None, metadata=toml_key(
+        "motion.static_markers", "static calibration trial (.trc or .c3d)"))
+    markers_file: FilePath | None = field(default=None, metadata=toml_key(
+        "motion.markers", "user .trc marker file"))
+    grf_file: FilePath | None = field(default=None, metadata=toml_key(
+        "motion.grf", "user GRF .mot file"))
     marker_set: str = field(default="opensim_gait10dof18musc", metadata=toml_key(
-        "motion.marker_set", "str", "fccf.motion.markersets preset name or a marker-set TOML file"))
+        "motion.marker_set", "fccf.motion.markersets preset name or a marker-set TOML file"))
     side: str = field(default="both", metadata=toml_key(
-        "motion.side", "str", "leg of the plate", allowed=("right", "left", "both")))
+        "motion.side", "leg of the plate", allowed=("right", "left", "both")))
     forward_axis: str = field(default="X", metadata=toml_key(
-        "motion.forward", "str", "file axis of progression", allowed=_AXES))
+        "motion.forward", "file axis of progression", allowed=_AXES))
     up_axis: str = field(default="Y", metadata=toml_key(
-        "motion.up", "str", "file vertical axis", allowed=_AXES))
+        "motion.up", "file vertical axis", allowed=_AXES))
     subject: Subject = field(default_factory=Subject, metadata=section("subject"))
     anthropometry: str = field(default="default", metadata=toml_key(
-        "analysis.anthropometry", "str", "segment parameters of the leg",
+        "analysis.anthropometry", "segment parameters of the leg",
         allowed=("winter", "deleva", "default")))
-    cutoff_hz: float | None = field(default=6.0, metadata=toml_key(
-        "analysis.cutoff_hz", "float_or_bool", "marker low-pass cut-off (Hz); false: no "
+    cutoff_hz: OrFalse[float] = field(default=6.0, metadata=toml_key(
+        "analysis.cutoff_hz", "marker low-pass cut-off (Hz); false: no "
         "filtering", positive=True))
-    segment_parameters_file: str | None = field(default=None, metadata=toml_key(
-        "analysis.segment_parameters", "path",
+    segment_parameters_file: FilePath | None = field(default=None, metadata=toml_key(
+        "analysis.segment_parameters",
         "OpenSim .osim model whose thigh, leg, foot are used"))
     hip_method: str | None = field(default=None, metadata=toml_key(
-        "analysis.hip_method", "str", "hip regression (default: the marker set's)",
+        "analysis.hip_method", "hip regression (default: the marker set's)",
         allowed=("harrington", "bell", "davis")))
-    grf_cutoff_hz: float | str | None = field(default=None, metadata=toml_key(
-        "analysis.grf_cutoff_hz", "float_str_or_bool",
+    grf_cutoff_hz: OrFalse[float | str] = field(default=None, metadata=toml_key(
+        "analysis.grf_cutoff_hz",
         'GRF low-pass (Hz), "markers" (= cutoff_hz) or false', positive=True,
         file_default=False))
-    antialias_hz: float | str | None = field(default="auto", metadata=toml_key(
-        "analysis.antialias_hz", "float_str_or_bool",
+    antialias_hz: OrFalse[float | str] = field(default="auto", metadata=toml_key(
+        "analysis.antialias_hz",
         'anti-alias before resampling the plates (Hz), "auto" or false', positive=True))
     filter_order: int = field(default=2, metadata=toml_key(
-        "analysis.filter_order", "int", "Butterworth order of the marker and GRF low-pass",
+        "analysis.filter_order", "Butterworth order of the marker and GRF low-pass",
         minimum=1))
     contact_threshold_n: float = field(default=20.0, metadata=toml_key(
-        "analysis.contact_threshold_n", "float", "vertical force of a plate contact (N)",
+        "analysis.contact_threshold_n", "vertical force of a plate contact (N)",
         positive=True))
     max_plate_distance_m: float = field(default=0.10, metadata=toml_key(
-        "analysis.max_plate_distance_m", "float",
+        "analysis.max_plate_distance_m",
         "a contact's CoP this close to its foot's heel-toe line", positive=True))
-    max_length_change_m: float | None = field(default=0.015, metadata=toml_key(
-        "analysis.max_length_change_m", "float_or_bool",
+    max_length_change_m: OrFalse[float] = field(default=0.015, metadata=toml_key(
+        "analysis.max_length_change_m",
         "thigh/leg length, walking vs static (m); false: off", positive=True))
-    max_centre_gap_m: float | None = field(default=0.040, metadata=toml_key(
-        "analysis.max_centre_gap_m", "float_or_bool",
+    max_centre_gap_m: OrFalse[float] = field(default=0.040, metadata=toml_key(
+        "analysis.max_centre_gap_m",
         "joint centre from both adjacent clusters (m); false: off", positive=True))
     kinematics: str = field(default="markers", metadata=toml_key(
-        "analysis.kinematics_from", "str", "joint centres and segment poses: from the markers, the "
+        "analysis.kinematics_from", "joint centres and segment poses: from the markers, the "
         "scaled model calibrated on the static trial, the model posed by an IK on the walking "
         "markers, or by an OpenSim IK .mot (fccf.gait.lab)",
         allowed=("markers", "model_calibration", "model_ik", "ik_mot")))
-    model_file: str | None = field(default=None, metadata=toml_key(
-        "motion.model", "path", "the subject's scaled OpenSim model (.osim) for kinematics "
+    model_file: FilePath | None = field(default=None, metadata=toml_key(
+        "motion.model", "the subject's scaled OpenSim model (.osim) for kinematics "
         "model_calibration, model_ik, ik_mot"))
-    ik_mot_file: str | None = field(default=None, metadata=toml_key(
-        "motion.ik_mot", "path", "OpenSim IK result (.mot) for kinematics = \"ik_mot\""))
-    ik_setup_file: str | None = field(default=None, metadata=toml_key(
-        "motion.ik_setup", "path", "OpenSim IK setup (.xml) whose IKMarkerTask weights "
+    ik_mot_file: FilePath | None = field(default=None, metadata=toml_key(
+        "motion.ik_mot", "OpenSim IK result (.mot) for kinematics = \"ik_mot\""))
+    ik_setup_file: FilePath | None = field(default=None, metadata=toml_key(
+        "motion.ik_setup", "OpenSim IK setup (.xml) whose IKMarkerTask weights "
         "model_ik uses (default: 1 for every model marker)"))
     foot_markers: str = field(default="auto", metadata=toml_key(
-        "analysis.foot_markers", "str", "heel/toe markers for the contacts: the marker set's or "
+        "analysis.foot_markers", "heel/toe markers for the contacts: the marker set's or "
         "the model's (fccf.gait.lab)", allowed=("auto", "measured", "model")))
     knee_moment: str = field(default="centre", metadata=toml_key(
-        "analysis.knee_moment", "str", "knee moment about the joint centre, or the generalized "
+        "analysis.knee_moment", "knee moment about the joint centre, or the generalized "
         "force of the model's moving knee (OpenSim's knee_angle moment)",
         allowed=("centre", "generalized")))
+
+    #: a scenario file with ``[motion] static_markers`` is of this kind
+    file_marks: ClassVar[tuple[str, ...]] = ("motion.static_markers",)
+
+    @classmethod
+    def check_file(cls, f: FileSettings) -> None:
+        """Cross-key rules of a ``lab_gait`` scenario file: the required files and body mass,
+        the marker set (a preset or a ``.toml`` file), the segment parameters' model, the
+        filter choices (``false`` -> None).
+
+        Args:
+            f: the file's settings (every key checked on its own), completed in place.
+
+        Raises:
+            StudyError: naming the key at fault.
+        """
+        mo, an, sub = f["motion"], f["analysis"], f["subject"]
+        for key in ("static_markers", "markers", "grf"):
+            if mo.get(key) is None:
+                raise StudyError(f"motion.{key}", "is missing: a lab_gait scenario needs "
+                                                  "static_markers, markers and grf")
+        if sub.get("mass_kg") is None:
+            raise StudyError("subject.mass_kg", "is missing: a lab_gait scenario needs the body "
+                                                "mass (kg)")
+        name = mo["marker_set"]
+        from fccf.motion.markersets import PRESETS
+
+        if name not in PRESETS:
+            if Path(name).expanduser().suffix.lower() != ".toml":
+                raise unknown("motion.marker_set", name, list(PRESETS),
+                              "marker-set preset (or give a .toml file)")
+            mo["marker_set"] = file_path("motion.marker_set", name, f.base_dir)
+            f.files["motion.marker_set"] = Path(mo["marker_set"])
+        if an.get("segment_parameters") is not None:
+            if Path(an["segment_parameters"]).suffix.lower() != ".osim":
+                raise StudyError("analysis.segment_parameters",
+                                 f"must be an OpenSim .osim model: {an['segment_parameters']}")
+            if "anthropometry" in f.given_in("analysis") or "age_group" in f.given_in("subject"):
+                key = ("analysis.anthropometry" if "anthropometry" in f.given_in("analysis")
+                       else "subject.age_group")
+                raise StudyError(key, "does not apply with analysis.segment_parameters (the "
+                                      "segments are the model's)")
+        f.off("analysis.cutoff_hz", "must be a frequency (Hz) or false")
+        for key, word in (("grf_cutoff_hz", "markers"), ("antialias_hz", "auto")):
+            v = an[key]
+            if v is True or (isinstance(v, str) and v != word):
+                raise StudyError(f"analysis.{key}", f'must be a frequency (Hz), "{word}" or '
+                                                    f"false, got {v!r}")
+            if v is False:
+                an[key] = None
+        if an["grf_cutoff_hz"] == "markers" and an["cutoff_hz"] is None:
+            raise StudyError("analysis.grf_cutoff_hz", '"markers" needs analysis.cutoff_hz (the '
+                                                       "markers are not filtered)")
+        for key in ("max_length_change_m", "max_centre_gap_m"):
+            f.off(f"analysis.{key}", "must be a length (m) or false")
+        f.low_high("checks.grf_bw_range")
 
 
 @dataclass

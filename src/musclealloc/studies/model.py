@@ -12,10 +12,14 @@ first: ``q, qd, qdd: (n_frames, n_q)``.
 
 from __future__ import annotations
 
+import copy
+import dataclasses
+import itertools
 import math
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -24,11 +28,13 @@ import pandas as pd
 from musclealloc.exceptions import MuscleallocError
 from musclealloc.studies.allocation import AllocationOutputs, AllocationSpec, allocate_problem
 from musclealloc.studies.base import (
+    FilePath,
     MuscleSource,
     Step,
     StudyError,
     StudyResult,
     Subject,
+    field_type,
     first_line,
     muscle_table,
     nanmax,
@@ -38,10 +44,13 @@ from musclealloc.studies.base import (
     stage,
     toml_key,
 )
+from musclealloc.studies.keys import FileSettings, check_value, numbers, unknown
 
 __all__ = ["ModelStudy", "Load", "ModelResult", "run_model"]
 
 _M = ("model",)
+#: a force [fx, fy] (N), or one per frame
+_Forces = tuple[float, float] | tuple[tuple[float, float], ...]
 _MOMENT_ARM_ERRORS = (MuscleallocError, ValueError)
 
 
@@ -51,16 +60,16 @@ class Load:
     pure moment (N·m, CCW); a value, or one per frame. ``type`` and ``body`` are required."""
 
     type: str = field(metadata=toml_key(
-        "type", "str", "load type", allowed=("point_force", "moment")))
+        "type", "load type", allowed=("point_force", "moment")))
     name: str | None = field(default=None, metadata=toml_key(
-        "name", "str", "label (default: load<k>)"))
-    body: str = field(metadata=toml_key("body", "str", "body the load acts on"))
-    point: Any = field(default=None, metadata=toml_key(
-        "point", "point", "point_force: body point name or local [ξ, η] (m)"))
-    force_N: Any = field(default=None, metadata=toml_key(
-        "force_N", "vectors", "point_force: [fx, fy] (N, global) or one per frame"))
-    moment_Nm: Any = field(default=None, metadata=toml_key(
-        "moment_Nm", "numbers", "moment: N·m CCW, a number or one per frame"))
+        "name", "label (default: load<k>)"))
+    body: str = field(metadata=toml_key("body", "body the load acts on"))
+    point: str | tuple[float, float] | None = field(default=None, metadata=toml_key(
+        "point", "point_force: body point name or local [ξ, η] (m)"))
+    force_N: _Forces | None = field(default=None, metadata=toml_key(
+        "force_N", "point_force: [fx, fy] (N, global) or one per frame"))
+    moment_Nm: tuple[float, ...] | None = field(default=None, metadata=toml_key(
+        "moment_Nm", "moment: N·m CCW, a number or one per frame"))
 
 
 @dataclass(frozen=True)
@@ -74,35 +83,35 @@ class ModelStudy:
     ``time_s``: frame times (default ``0, 1, ..., n-1`` with ``static``).
     """
 
-    model_file: str | None = field(default=None, metadata=toml_key(
-        "model.file", "path", "fccf TOML model file"))
+    model_file: FilePath | None = field(default=None, metadata=toml_key(
+        "model.file", "fccf TOML model file"))
     segments: tuple[str, ...] | None = field(default=None, metadata=toml_key(
-        "model.segments", "str_list",
+        "model.segments",
         "human sub-model bodies built from [subject] (e.g. forearm_r)"))
     gravity: bool = field(default=True, metadata=toml_key(
-        "model.gravity", "bool", "apply the model's gravity"))
+        "model.gravity", "apply the model's gravity"))
     subject: Subject = field(default_factory=Subject, metadata=section("subject"))
     time_s: tuple[float, ...] | None = field(default=None, metadata=toml_key(
-        "motion.time_s", "numbers", "frame times (s)"))
+        "motion.time_s", "frame times (s)"))
     static: bool | None = field(default=None, metadata=toml_key(
-        "motion.static", "bool", "static postures, q' = q'' = 0 (default: true without time_s)"))
+        "motion.static", "static postures, q' = q'' = 0 (default: true without time_s)"))
     angle_unit: str = field(default="rad", metadata=toml_key(
-        "motion.angle_unit", "str", "unit of driver angles", allowed=("rad", "deg")))
+        "motion.angle_unit", "unit of driver angles", allowed=("rad", "deg")))
     drivers: Mapping[str, Any] | None = field(default=None, metadata=toml_key(
-        "motion.drivers", "table",
+        "motion.drivers",
         "driver (or human joint) -> value(s) per frame or a function"))
     loads: tuple[Load, ...] = field(default=(), metadata=setting(
         "loads", lambda loads: tuple(Load(**dict(ld)) for ld in loads)))
     write_kinematics: bool = field(default=True, metadata=toml_key(
-        "analysis.kinematics", "bool", "write kinematics.csv"))
+        "analysis.kinematics", "write kinematics.csv"))
     write_joint_moments: bool = field(default=True, metadata=toml_key(
-        "analysis.inverse_dynamics", "bool", "write joint_moments.csv"))
+        "analysis.inverse_dynamics", "write joint_moments.csv"))
     allocate: bool = field(default=True, metadata=toml_key(
-        "analysis.allocation", "bool", "allocate the muscle forces"))
+        "analysis.allocation", "allocate the muscle forces"))
     on_slack: str = field(default="zero", metadata=toml_key(
-        "analysis.on_slack", "str", "slack MTU: zero force | error", allowed=("zero", "raise")))
+        "analysis.on_slack", "slack MTU: zero force | error", allowed=("zero", "raise")))
     write_muscle_geometry: bool = field(default=True, metadata=toml_key(
-        "analysis.moment_arms", "bool", "write muscle_geometry.csv"))
+        "analysis.moment_arms", "write muscle_geometry.csv"))
     muscles: MuscleSource = field(default_factory=MuscleSource, metadata=section("muscles"))
     allocation: AllocationSpec = field(default_factory=AllocationSpec,
                                        metadata=section("allocation"))
@@ -125,6 +134,141 @@ class ModelStudy:
             if ld.type == "moment" and np.ndim(v) == 1 and len(v) > 1:
                 n = max(n, len(v))
         return np.arange(n, dtype=float)
+
+    @classmethod
+    def check_file(cls, f: FileSettings) -> None:
+        """Cross-key rules of a ``model`` scenario file: one of model.file and model.segments
+        (with the subject's mass), the drivers' values and functions, the ``[[loads]]``, one
+        frame count for every per-frame series, the muscles and balanced drivers an allocation
+        needs. Fills in ``motion.time_s``, ``static``, ``n_frames`` and ``loads``.
+
+        Args:
+            f: the file's settings (every key checked on its own), completed in place.
+
+        Raises:
+            StudyError: naming the key at fault.
+        """
+        s = f.settings
+        md = s["model"]
+        if (md["file"] is None) == (md["segments"] is None):
+            raise StudyError("model.file", "give exactly one of file (fccf model file) or "
+                                           "segments (human sub-model built from [subject])")
+        if md["file"] is not None:
+            for key in f.given_in("subject"):
+                raise StudyError(f"subject.{key}", "applies only with model.segments (a human "
+                                                   "model built from the subject)")
+        else:
+            from fccf.bodies.human import SEGMENT_NAMES
+
+            for seg in md["segments"]:
+                if seg not in SEGMENT_NAMES:
+                    raise unknown("model.segments", seg, list(SEGMENT_NAMES), "segment")
+            if s["subject"]["mass_kg"] is None:
+                raise StudyError("subject.mass_kg", "is required to build a model from the "
+                                                    "subject")
+        mo = s["motion"]
+        resolved: dict[str, Any] = {}
+        lengths = set()
+        for dname, value in (mo["drivers"] or {}).items():
+            v = _driver_value(f"motion.drivers.{dname}", value)
+            resolved[dname] = v
+            if isinstance(v, list) and len(v) > 1:
+                lengths.add(len(v))
+        times = mo["time_s"]
+        if times is not None:
+            if any(b <= a for a, b in itertools.pairwise(times)):
+                raise StudyError("motion.time_s", "must be strictly increasing")
+            lengths.add(len(times))
+        loads = [_file_load(k, item) for k, item in enumerate(f.doc.get("loads", []))]
+        for ld in loads:
+            v = ld.get("force_N") if ld["type"] == "point_force" else ld.get("moment_Nm")
+            if ld["type"] == "point_force" and v and isinstance(v[0], list) and len(v) > 1:
+                lengths.add(len(v))
+            if ld["type"] == "moment" and isinstance(v, list) and len(v) > 1:
+                lengths.add(len(v))
+        if len(lengths) > 1:
+            raise StudyError("motion.drivers", "per-frame arrays have different lengths "
+                                               f"({', '.join(str(n) for n in sorted(lengths))}); "
+                                               "give one value or one per frame")
+        n = lengths.pop() if lengths else (len(times) if times else 1)
+        if times is None:
+            times = [float(k) for k in range(n)]
+        if mo["static"] is None:
+            mo["static"] = mo["time_s"] is None
+        if not mo["static"]:
+            if mo["time_s"] is None:
+                raise StudyError("motion.time_s", "is required when static = false (sampled "
+                                                  "motion)")
+            if n < 2:
+                raise StudyError("motion.time_s", "a sampled motion needs >= 2 frames")
+        mo["drivers"] = resolved
+        mo["time_s"] = times
+        mo["n_frames"] = n
+        s["loads"] = loads
+        mus = s["muscles"]
+        MuscleSource.check_source(f)
+        if s["analysis"]["allocation"] or s["analysis"]["moment_arms"]:
+            if mus["set"] is None and mus["file"] is None:
+                raise StudyError("muscles.file", "is missing: give a muscle-set file or a set "
+                                                 "name")
+        for key in ("bodies", "origins"):
+            for seg, val in (mus[key] or {}).items():
+                if not isinstance(val, str):
+                    raise StudyError(f"muscles.{key}.{seg}", f"must be a string, got {val!r}")
+        if s["analysis"]["allocation"] and not s["allocation"]["balanced"]:
+            raise StudyError("allocation.balanced", "is required: the drivers the muscles "
+                                                    "balance")
+
+
+def _driver_value(key: str, value: Any) -> Any:
+    """A driver value of a scenario file: a number, an array, a range table, or a function
+    table (model-file syntax, kept as ``{"function": table}``)."""
+    if isinstance(value, Mapping) and set(value) <= {"start", "stop", "num"}:
+        return numbers(key, value)
+    if isinstance(value, Mapping):
+        fkeys = ({"constant"}, {"polynomial"}, {"sine"}, {"time", "values"},
+                 {"time", "values", "degree"})
+        if set(value) not in fkeys:
+            raise StudyError(key, "a function table needs one of: constant, polynomial, sine, "
+                                  f"time + values (got keys {', '.join(sorted(value))})")
+        from fccf.engine.functions import as_time_function
+        from fccf.exceptions import FccfError
+
+        try:
+            as_time_function(dict(value), where=key)
+        except (FccfError, TypeError, ValueError) as exc:
+            raise StudyError(key, f"invalid function: {exc}") from None
+        return {"function": copy.deepcopy(dict(value))}
+    return numbers(key, value)
+
+
+def _file_load(k: int, item: Mapping[str, Any]) -> dict[str, Any]:
+    """Entry ``k`` of a scenario file's ``[[loads]]``, checked against :class:`Load`'s fields."""
+    pre = f"loads[{k}]"
+    fields = {f.metadata["toml"]: f for f in dataclasses.fields(Load)}
+    for key in item:
+        if key not in fields:
+            raise unknown(f"{pre}.{key}", key, list(fields))
+    out: dict[str, Any] = {}
+    for key, fd in fields.items():
+        if key in item:
+            md = fd.metadata
+            out[key] = check_value(f"{pre}.{key}", item[key], field_type(Load, fd),
+                                   base_dir=Path.cwd(), allowed=md["allowed"],
+                                   minimum=md["minimum"], positive=md["positive"])
+    for key in ("type", "body"):
+        if key not in out:
+            raise StudyError(f"{pre}.{key}", "is missing")
+    need = ("point", "force_N") if out["type"] == "point_force" else ("moment_Nm",)
+    other = ("moment_Nm",) if out["type"] == "point_force" else ("point", "force_N")
+    for key in need:
+        if key not in out:
+            raise StudyError(f"{pre}.{key}", f"is missing (type {out['type']!r})")
+    for key in other:
+        if key in out:
+            raise StudyError(f"{pre}.{key}", f"does not apply to type {out['type']!r}")
+    out.setdefault("name", f"load{k}")
+    return out
 
 
 @dataclass

@@ -46,6 +46,7 @@ from musclealloc.studies.base import (
     stage,
     toml_key,
 )
+from musclealloc.studies.keys import FileSettings, finite_number, numbers, unknown
 
 __all__ = ["MtuStudy", "MtuResult", "run_mtu", "SWEEP_DEFAULTS", "PARAMETER_FIELDS",
            "muscle_parameters"]
@@ -86,15 +87,83 @@ class MtuStudy:
     normalised fibre length / velocity, and the muscles (a set, a file or inline parameters)."""
 
     sweep: str | None = field(default=None, metadata=toml_key(
-        "mtu.sweep", "str", "which curve to sweep",
+        "mtu.sweep", "which curve to sweep",
         allowed=("force_length", "force_velocity", "passive")))
     activations: tuple[float, ...] | None = field(default=None, metadata=toml_key(
-        "mtu.activations", "numbers", "activations in [0, 1]"))
+        "mtu.activations", "activations in [0, 1]"))
     lm_norm: tuple[float, ...] | None = field(default=None, metadata=toml_key(
-        "mtu.lm_norm", "numbers", "normalised fibre lengths l/l_o"))
+        "mtu.lm_norm", "normalised fibre lengths l/l_o"))
     vm_norm: tuple[float, ...] | None = field(default=None, metadata=toml_key(
-        "mtu.vm_norm", "numbers", "normalised fibre velocities v/(v_max l_o), < 0 shortening"))
+        "mtu.vm_norm", "normalised fibre velocities v/(v_max l_o), < 0 shortening"))
     muscles: MuscleSource = field(default_factory=MuscleSource, metadata=section("muscles"))
+
+    @classmethod
+    def check_file(cls, f: FileSettings) -> None:
+        """Cross-key rules of an ``mtu`` scenario file: the sweep and its defaults
+        (:data:`SWEEP_DEFAULTS`), activations in [0, 1], one fixed value of the variable not
+        swept, one muscle source (inline parameters checked).
+
+        Args:
+            f: the file's settings (every key checked on its own), completed in place.
+
+        Raises:
+            StudyError: naming the key at fault.
+        """
+        m = f["mtu"]
+        if m["sweep"] is None:
+            raise StudyError("mtu.sweep", "is missing (allowed: force_length, force_velocity, "
+                                          "passive)")
+        defaults = SWEEP_DEFAULTS[m["sweep"]]
+        for key in ("activations", "lm_norm", "vm_norm"):
+            if m[key] is None:
+                m[key] = numbers(f"mtu.{key}", defaults[key])
+        for a in m["activations"]:
+            if not 0.0 <= a <= 1.0:
+                raise StudyError("mtu.activations", f"must lie in [0, 1], got {a!r}")
+        swept = "vm_norm" if m["sweep"] == "force_velocity" else "lm_norm"
+        fixed = "lm_norm" if swept == "vm_norm" else "vm_norm"
+        if len(m[fixed]) != 1:
+            raise StudyError(f"mtu.{fixed}", f"must be one number for a {m['sweep']} sweep "
+                                             f"(the swept variable is {swept})")
+        if any(v <= 0 for v in m["lm_norm"]):
+            raise StudyError("mtu.lm_norm", "values must be > 0")
+        mus = f["muscles"]
+        MuscleSource.check_source(f)
+        if mus["parameters"] is not None:
+            params = mus["parameters"]
+            items = params if isinstance(params, list) else [params]
+            mus["parameters"] = [_file_parameters(i, p) for i, p in enumerate(items)]
+        elif mus["set"] is None and mus["file"] is None:
+            raise StudyError("muscles.set", "is missing: give set, file or parameters")
+        if mus["set"] is not None and mus["side"] is None:
+            mus["side"] = "r"
+
+
+def _file_parameters(i: int, p: Any) -> dict[str, Any]:
+    """Inline MTU parameters ``i`` of a scenario file (:data:`PARAMETER_FIELDS`), checked."""
+    from musclealloc.exceptions import MuscleError
+
+    fields = list(PARAMETER_FIELDS)
+    key = f"muscles.parameters[{i}]"
+    if not isinstance(p, Mapping):
+        raise StudyError(key, "must be a table of muscle parameters")
+    for k in p:
+        if k not in PARAMETER_FIELDS:
+            raise unknown(f"{key}.{k}", k, fields)
+    for k in fields[:5]:
+        if k not in p:
+            raise StudyError(f"{key}.{k}", "is missing")
+    out = {"name": p["name"]}
+    if not isinstance(p["name"], str):
+        raise StudyError(f"{key}.name", "must be a string")
+    for k in fields[1:]:
+        if k in p:
+            out[k] = finite_number(f"{key}.{k}", p[k])
+    try:
+        muscle_parameters(out)
+    except MuscleError as exc:
+        raise StudyError(key, str(exc)) from None
+    return out
 
 
 @dataclass

@@ -20,7 +20,10 @@ import pandas as pd
 
 from musclealloc.studies.allocation import AllocationSpec, allocate_all, allocation_key
 from musclealloc.studies.base import (
+    FilePath,
+    OrFalse,
     Step,
+    StudyError,
     StudyResult,
     frame_ranges,
     muscle_table,
@@ -30,6 +33,7 @@ from musclealloc.studies.base import (
     stage,
     toml_key,
 )
+from musclealloc.studies.keys import FileSettings
 
 __all__ = ["OsimStudy", "OsimResult", "run_osim"]
 
@@ -39,29 +43,53 @@ class OsimStudy:
     """An OpenSim-model study (kind ``osim``): the model, IK coordinates, external loads and
     reserve actuators; the coordinate filter; the static optimisation's mode and criteria."""
 
-    model_file: str | None = field(default=None, metadata=toml_key(
-        "osim.model", "path", "OpenSim .osim model (planar)"))
-    ik_file: str | None = field(default=None, metadata=toml_key(
-        "osim.ik", "path", "IK coordinates .mot"))
-    external_loads_file: str | None = field(default=None, metadata=toml_key(
-        "osim.external_loads", "path", "ExternalLoads .xml"))
-    actuators_file: str | None = field(default=None, metadata=toml_key(
-        "osim.actuators", "path",
+    model_file: FilePath | None = field(default=None, metadata=toml_key(
+        "osim.model", "OpenSim .osim model (planar)"))
+    ik_file: FilePath | None = field(default=None, metadata=toml_key(
+        "osim.ik", "IK coordinates .mot"))
+    external_loads_file: FilePath | None = field(default=None, metadata=toml_key(
+        "osim.external_loads", "ExternalLoads .xml"))
+    actuators_file: FilePath | None = field(default=None, metadata=toml_key(
+        "osim.actuators",
         "force-set .xml of reserve/residual actuators (allocation columns)"))
-    lowpass_hz: float | None = field(default=6.0, metadata=toml_key(
-        "osim.lowpass_hz", "float_or_bool", "coordinate low-pass cut-off (Hz); false: none",
+    lowpass_hz: OrFalse[float] = field(default=6.0, metadata=toml_key(
+        "osim.lowpass_hz", "coordinate low-pass cut-off (Hz); false: none",
         positive=True))
     filter: str = field(default="opensim", metadata=toml_key(
-        "osim.filter", "str", "coordinate filter", allowed=("opensim", "fccf")))
+        "osim.filter", "coordinate filter", allowed=("opensim", "fccf")))
     time_range_s: tuple[float, float] | None = field(default=None, metadata=toml_key(
-        "osim.time_range_s", "numbers", "[start, end] (s)"))
+        "osim.time_range_s", "[start, end] (s)"))
     mode: str = field(default="package", metadata=toml_key(
-        "osim.mode", "str", "static optimisation as the package (passive force) or as OpenSim",
+        "osim.mode", "static optimisation as the package (passive force) or as OpenSim",
         allowed=("package", "opensim")))
     sto_name: str | None = field(default=None, metadata=toml_key(
-        "osim.sto_name", "str", "base name of the .sto files (default: the model file's stem)"))
+        "osim.sto_name", "base name of the .sto files (default: the model file's stem)"))
     allocation: AllocationSpec = field(default_factory=AllocationSpec,
                                        metadata=section("allocation"))
+
+    @classmethod
+    def check_file(cls, f: FileSettings) -> None:
+        """Cross-key rules of an ``osim`` scenario file: the model and IK files, the time range,
+        the reserves (the actuators file's, not ``allocation.reserves``).
+
+        Args:
+            f: the file's settings (every key checked on its own), completed in place.
+
+        Raises:
+            StudyError: naming the key at fault.
+        """
+        o = f["osim"]
+        for key in ("model", "ik"):
+            if o[key] is None:
+                raise StudyError(f"osim.{key}", "is missing")
+        tr = o["time_range_s"]
+        if tr is not None and (len(tr) != 2 or tr[0] > tr[1]):
+            raise StudyError("osim.time_range_s",
+                             f"must be [start, end] with start <= end, got {tr}")
+        f.off("osim.lowpass_hz", "must be a cut-off in Hz or false", false_is_none=False)
+        if f["allocation"]["reserves"] not in (False, None):
+            raise StudyError("allocation.reserves", "does not apply to 'osim' scenarios: the "
+                                                    "reserve actuators come from [osim] actuators")
 
 
 @dataclass
