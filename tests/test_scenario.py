@@ -365,3 +365,87 @@ def test_doc_key_tables_are_generated_from_the_specs():
     blocks = dict(re.findall(r"<!-- keys: ([a-z_]+) [^\n]*-->\n(.*?)<!-- /keys -->", doc,
                              flags=re.S))
     assert blocks == doc_tables()
+
+
+# --------------------------------------------------------------------------------------------
+# a new kind of study: one spec (with its rules) and one run, no scenario.py change
+# --------------------------------------------------------------------------------------------
+_NEW_KIND = '''
+import dataclasses, json, sys
+from dataclasses import dataclass, field
+from musclealloc.studies.base import (OrFalse, StudyError, StudyResult, register_study,
+                                      section, Subject, toml_key)
+
+@dataclass(frozen=True)
+class TreadmillStudy:
+    speed_m_per_s: float = field(default=1.2, metadata=toml_key(
+        "treadmill.speed_m_per_s", "belt speed (m/s)", positive=True))
+    speeds_m_per_s: tuple[float, ...] | None = field(default=None, metadata=toml_key(
+        "treadmill.speeds_m_per_s", "belt speeds (m/s), default [speed_m_per_s]"))
+    cutoff_hz: OrFalse[float] = field(default=6.0, metadata=toml_key(
+        "treadmill.cutoff_hz", "low-pass cut-off (Hz); false: none", positive=True))
+    subject: Subject = field(default_factory=Subject, metadata=section("subject"))
+
+    @classmethod
+    def check_file(cls, f):
+        tm = f["treadmill"]
+        if tm["speeds_m_per_s"] is None:
+            tm["speeds_m_per_s"] = [tm["speed_m_per_s"]]
+        if max(tm["speeds_m_per_s"]) > 5.0:
+            raise StudyError("treadmill.speeds_m_per_s", "must be walking speeds (<= 5 m/s)")
+
+@register_study("treadmill", TreadmillStudy)
+def run_treadmill(spec, *, progress=None):
+    return StudyResult(summary={"speeds": list(spec.speeds_m_per_s)})
+
+from musclealloc.app import scenario as S
+from musclealloc.exceptions import ScenarioError
+
+def parse(doc):
+    try:
+        return S.scenario_from_dict(doc, name="t")
+    except ScenarioError as exc:
+        return str(exc)
+
+ok = parse({"treadmill": {"speeds_m_per_s": {"start": 1.0, "stop": 2.0, "num": 3},
+                          "cutoff_hz": False}, "subject": {"mass_kg": 70.0}})
+out = {
+    "kinds": list(S.KINDS),
+    "spec": [list(ok.spec.speeds_m_per_s), ok.spec.cutoff_hz, ok.spec.subject.mass_kg],
+    "default": list(parse({"treadmill": {}}).spec.speeds_m_per_s),
+    "rule": parse({"treadmill": {"speeds_m_per_s": [1.0, 9.0]}}),
+    "type": parse({"treadmill": {"speed_m_per_s": "fast", "cutoff_hz": True}}),
+    "other": parse({"treadmill": {}, "allocation": {"criteria": ["cubic"]}}),
+    "gait": parse({"treadmill": {}, "scenario": {"kind": "gait"}}),
+    "table": S.key_table("treadmill"),
+}
+print(json.dumps(out))
+'''
+
+
+def test_a_new_kind_needs_no_scenario_change():
+    """A kind registered with one spec (its keys, types from the annotations, and its rules in
+    ``check_file``) and one run is a kind of scenario file: its section, inference, checks,
+    defaults, rules and key table, with no change to musclealloc.app.scenario (in a fresh
+    process, as a module of musclealloc.studies would register it before the parser's import)."""
+    import json
+    import os
+    import subprocess
+    import sys
+
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join(
+        [str(ROOT / "src"), os.environ.get("PYTHONPATH", "")])}
+    proc = subprocess.run([sys.executable, "-c", _NEW_KIND], capture_output=True, text=True,
+                          env=env, timeout=120, check=False)
+    assert proc.returncode == 0, proc.stderr
+    out = json.loads(proc.stdout)
+    assert out["kinds"][-1] == "treadmill"
+    assert out["spec"] == [[1.0, 1.5, 2.0], None, 70.0]
+    assert out["default"] == [1.2]
+    assert out["rule"].endswith("[treadmill] speeds_m_per_s: must be walking speeds (<= 5 m/s)")
+    assert "[treadmill] speed_m_per_s: must be a number, got a string 'fast'" in out["type"]
+    assert "[treadmill] cutoff_hz" not in out["type"]  # true passes the type; no rule here
+    assert "[allocation] criteria: does not apply to 'treadmill' scenarios" in out["other"]
+    assert "[treadmill]: does not apply to 'gait' scenarios (treadmill only)" in out["gait"]
+    assert "| `cutoff_hz` | number or `false` (> 0) | `6.0` | treadmill |" in out["table"]
+    assert "| `speed_m_per_s` | number (> 0) | `1.2` | treadmill |" in out["table"]

@@ -3,7 +3,9 @@
 A *scenario* is one TOML file describing one analysis; a *suite* is a TOML file with a
 ``[suite]`` table that lists scenario files, globs a folder, or sweeps parameters of a base
 scenario. Every key, type, default and allowed value is documented in ``docs/scenarios.md``;
-:data:`SCHEMA` is the machine-readable version.
+:data:`SCHEMA` is the machine-readable version, derived from the study specs' fields (a key's
+type is its field's annotation, checked by :mod:`musclealloc.studies.keys`); the rules that
+combine keys are each kind's spec's ``check_file``. Nothing here names a kind of study.
 
 Scenario file layout (sections, all optional except what the kind needs)::
 
@@ -1013,4 +1015,4 @@ def key_table(section: str) -> str:
 
 def doc_tables() -> dict[str, str]:
     """Section -> :func:`key_table`, every section of a scenario file and ``loads``."""
-    return {**{sec: key_table(sec) for sec in SECTIONS}, **{a: key_table(a) for a in TABLE_ARRAYS}}
+    return {**{sec: key_table(sec) for sec in SCHEMA}, **{a: key_table(a) for a in TABLE_ARRAYS}}
