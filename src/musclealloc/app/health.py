@@ -25,42 +25,45 @@ from musclealloc.studies.base import toml_key
 __all__ = ["Checks", "checks", "problems", "warning_lines", "logged_warnings",
            "warning_notices"]
 
-_GMO = ("gait", "model", "osim")
-_GM = ("gait", "model")
-_LAB = ("lab_gait",)
-
 
 @dataclass(frozen=True)
 class Checks:
-    """Thresholds of the run-health checks (``[checks]``)."""
+    """Thresholds of the run-health checks (``[checks]``).
+
+    Each key ``needs`` the quantities its check reads from a run's summary (their names in
+    ``summary.json``); it applies to the kinds whose results provide one of them
+    (:func:`musclealloc.studies.base.provided`: the ``provides`` of the kind's result class
+    and of its nested specs, e.g. every allocation's ``non_optimal_frames``), so a new kind of
+    study gets the checks of what it reports with no change here.
+    """
 
     max_non_optimal_frames: int = field(default=0, metadata=toml_key(
         "max_non_optimal_frames", "allocated frames allowed to be not optimal",
-        minimum=0, kinds=_GMO))
+        minimum=0, needs=("non_optimal_frames",)))
     max_force_f0: float = field(default=1.5, metadata=toml_key(
         "max_force_f0", "largest muscle force allowed, in F0", positive=True,
-        kinds=_GMO))
+        needs=("max_force_over_f0",)))
     grf_bw_range: tuple[float, float] = field(default=(0.5, 3.0), metadata=toml_key(
         "grf_bw_range", "[low, high] peak vertical GRF in body weights",
-        positive=True, kinds=("gait", "lab_gait")))
+        positive=True, needs=("peak_vertical_grf_bw",)))
     max_residual: float = field(default=10.0, metadata=toml_key(
         "max_residual", "largest unbalanced generalized force, N or N·m (OpenSim)",
-        positive=True, kinds=_GM))
+        positive=True, needs=("max_eom_residual", "inverse_dynamics_residual")))
     max_reserve_fraction: float = field(default=0.10, metadata=toml_key(
         "max_reserve_fraction", "peak reserve / peak joint moment (OpenSim: 10 %)",
-        positive=True, kinds=_GM))
+        positive=True, needs=("reserve_use",)))
     max_passive_f0: float = field(default=0.5, metadata=toml_key(
         "max_passive_f0", "largest passive muscle force, in F0", positive=True,
-        kinds=_GM))
+        needs=("max_passive_over_f0",)))
     segment_length_tolerance: float = field(default=0.35, metadata=toml_key(
         "segment_length_tolerance", "allowed |measured/anthropometric - 1|",
-        positive=True, kinds=("gait",)))
+        positive=True, needs=("segment_lengths",)))
     max_fit_residual_m: float = field(default=0.003, metadata=toml_key(
         "max_fit_residual_m", "largest per-segment median cluster-fit residual (m)",
-        positive=True, kinds=_LAB))
+        positive=True, needs=("fit_residual_median_m",)))
     min_strides: int = field(default=1, metadata=toml_key(
         "min_strides", "clean strides required per analysed leg", minimum=1,
-        kinds=_LAB))
+        needs=("strides",)))
 
     @classmethod
     def from_settings(cls, table: Mapping[str, Any] | None) -> Checks:
@@ -118,7 +121,12 @@ def checks(th: Checks, result: Mapping[str, Any]) -> list[dict[str, Any]]:
     """The run-health checks of a finished analysis (``summary.json`` ``checks``).
 
     ``result`` holds the study's summary entries (``allocations``, ``gait``, ``lab_gait``,
-    ``inverse_dynamics_residual``).
+    ``inverse_dynamics_residual``): each allocation's ``non_optimal_frames``,
+    ``max_force_over_f0``, ``max_eom_residual``, ``reserve_use``, ``max_passive_over_f0``; the
+    study's ``inverse_dynamics_residual``, ``segment_lengths`` and ``peak_vertical_grf_bw``
+    (in its ``gait`` entry or at the top level); lab gait's legs (``strides``,
+    ``peak_vertical_grf_bw``) and ``fit_residual_median_m``. A check runs on what the summary
+    holds; the names are the :class:`Checks` keys' ``needs``.
 
     Args:
         th: the thresholds (the scenario's ``[checks]``).
@@ -171,22 +179,26 @@ def checks(th: Checks, result: Mapping[str, Any]) -> list[dict[str, Any]]:
                 + f"at frame {a.get('max_passive_frame')} (threshold {limit_p:g} F0: fibres "
                 "stretched far beyond optimal length; check the scaling and the marker mapping)"))
     gait = result.get("gait") or {}
+
+    def study_level(name: str) -> Any:  # the gait entry's, else the summary's own
+        return gait.get(name, result.get(name))
+
     max_res = float(th.max_residual)
-    id_res = gait.get("inverse_dynamics_residual", result.get("inverse_dynamics_residual"))
+    id_res = study_level("inverse_dynamics_residual")
     if id_res is not None and math.isfinite(id_res):
         out.append(_check(
             "inverse dynamics residual", id_res, max_res, id_res <= max_res,
             f"inverse dynamics leaves {id_res:.3g} N or N·m unbalanced (threshold {max_res:g}; "
             "OpenSim: peak residual forces below 10-20 N)"))
     tol = float(th.segment_length_tolerance)
-    for seg, sl in (gait.get("segment_lengths") or {}).items():
+    for seg, sl in (study_level("segment_lengths") or {}).items():
         r = sl["ratio"]
         out.append(_check(
             f"{seg} length / anthropometric", r, [1.0 - tol, 1.0 + tol], abs(r - 1.0) <= tol,
             f"{seg}: {sl['measured']} {sl['measured_m']:.3g} m is {r:.2f} x {sl['expected_m']:.3g}"
             f" m ({sl['table']}; allowed {1 - tol:g}-{1 + tol:g}: check [subject] height_m, "
             "the marker mapping and the units)"))
-    grf = gait.get("peak_vertical_grf_bw")
+    grf = study_level("peak_vertical_grf_bw")
     if grf is not None and math.isfinite(grf):
         lo, hi = th.grf_bw_range
         out.append(_check(

@@ -106,7 +106,9 @@ __all__ = [
 DASK_INSTALL_HINT = 'pip install "musclealloc[dask]"'
 
 SUMMARY = "summary.json"
-_MOMENT_ARM_ERRORS = (MuscleallocError, ValueError)
+#: entries of summary.json the runner writes after the study's (a study's ``notices`` are
+#: merged into them); every other entry of :attr:`StudyResult.summary` is copied as it is
+_RUN_ENTRIES = frozenset({"warnings", "checks", "notices", "timings_s", "report"})
 
 
 # ---------------------------------------------------------------------------------------------
@@ -457,10 +459,9 @@ def run_scenario(
             "muscles": result.get("muscles", []),
             "allocations": result.get("allocations", {}),
         }
-        for extra in ("gait", "curves", "scales", "notes", "inverse_dynamics_residual",
-                      "lab_gait"):
-            if extra in result:
-                summary[extra] = result[extra]
+        for extra, value in result.items():  # the study's own entries (gait, curves, ...)
+            if extra not in summary and extra not in _RUN_ENTRIES:
+                summary[extra] = value
         summary["warnings"] = list(dict.fromkeys([*warning_lines(caught), *logged]))
         summary["checks"] = checks(Checks.from_settings(scn.settings.get("checks")), result)
         summary["notices"] = [*(result.get("notices") or []),

@@ -78,9 +78,11 @@ from musclealloc.studies.allocation import IncapableSolver
 from musclealloc.studies.base import (
     NO_FILE_DEFAULT,
     FilePath,
+    MuscleSource,
     OutputOptions,
     StudyError,
     field_type,
+    provided,
     spec_from_settings,
     study_kinds,
 )
@@ -118,8 +120,8 @@ __all__ = [
     "doc_tables",
 ]
 
-#: Kinds of scenario (one per study spec, :mod:`musclealloc.studies`).
-KINDS: tuple[str, ...] = ("gait", "model", "mtu", "osim", "lab_gait")
+#: Kinds of scenario: one per study spec (:func:`musclealloc.studies.study_kinds`, in its order).
+KINDS: tuple[str, ...] = tuple(study_kinds())
 #: File name of the default scenario (``scenarios/`` in the current directory, else packaged).
 DEFAULT_SCENARIO = "winter_gait.toml"
 
@@ -169,8 +171,6 @@ class Key:
 #: Sections of a scenario file, in the order of the file layout (and of the documentation).
 SECTIONS: tuple[str, ...] = ("scenario", "subject", "model", "motion", "osim", "analysis",
                              "muscles", "allocation", "mtu", "checks", "output")
-#: Kinds in the order their keys are listed (``Key.kinds``); a kind added later comes last.
-_KIND_ORDER: tuple[str, ...] = KINDS
 
 #: The keys of ``[scenario]``, the file's own (every other key is a field of a spec).
 _HEADER: dict[str, Key] = {
@@ -180,17 +180,21 @@ _HEADER: dict[str, Key] = {
 }
 
 
-def _field_keys(cls: type, kind: str, sec: str | None, out: dict[tuple[str, str], list]
-                ) -> None:
-    """(section, key) -> [(kind, field type, field metadata, default)] of the spec ``cls``."""
+def _field_keys(cls: type, kind: str, sec: str | None, out: dict[tuple[str, str], list],
+                opt_in: Sequence[str] = ()) -> None:
+    """(section, key) -> [(kind, field type, field metadata, default)] of the spec ``cls``: the
+    keys of its fields and of its nested specs' (a nested spec's ``opt_in`` keys when its
+    field names them); a key that ``needs`` a quantity only if ``kind`` provides one."""
     for i, f in enumerate(dataclasses.fields(cls)):
         md = f.metadata
         if "section" in md:
             nested = (f.default_factory() if f.default_factory is not dataclasses.MISSING
                       else f.default)
-            _field_keys(type(nested), kind, md["section"], out)
+            _field_keys(type(nested), kind, md["section"], out, md["opt_in"])
             continue
-        if "toml" not in md or (md["kinds"] is not None and kind not in md["kinds"]):
+        if "toml" not in md or (md["opt_in"] and md["toml"] not in opt_in):
+            continue
+        if md["needs"] is not None and not provided(kind) & set(md["needs"]):
             continue
         section, key = (sec, md["toml"]) if sec is not None else md["toml"].split(".", 1)
         default = f.default if md["file_default"] is NO_FILE_DEFAULT else md["file_default"]
@@ -201,16 +205,16 @@ def _field_keys(cls: type, kind: str, sec: str | None, out: dict[tuple[str, str]
 
 
 def _kinds() -> list[str]:
-    kinds = study_kinds()
-    return [*_KIND_ORDER, *(k for k in kinds if k not in _KIND_ORDER)]
+    return list(study_kinds())
 
 
 def _schema_from_specs() -> dict[str, dict[str, Key]]:
     """:data:`SCHEMA` from the fields of the study specs (:func:`musclealloc.studies.
     study_kinds`), of :class:`musclealloc.studies.base.OutputOptions` and of
     :class:`musclealloc.app.health.Checks`: a key's type is the field's annotation, its kinds
-    the specs that have it, its default the field's (per kind where they differ), its allowed
-    values the union."""
+    the specs that have it (a nested spec's: the specs with a field of its type; a ``[checks]``
+    or ``[output]`` key's: the kinds that provide what it needs), its default the field's (per
+    kind where they differ), its allowed values the union."""
     from musclealloc.app.health import Checks
 
     kinds = study_kinds()
@@ -661,11 +665,12 @@ def scenario_from_dict(
 
 
 def _spec(kind: str, settings: Mapping[str, Any]) -> Any:
-    """The study spec of resolved settings, with a registered muscle set loaded into it."""
+    """The study spec of resolved settings, with a registered muscle set loaded into each of its
+    :class:`~musclealloc.studies.base.MuscleSource` fields."""
     spec = spec_from_settings(kind, settings)
-    if hasattr(spec, "muscles"):
-        spec = dataclasses.replace(spec, muscles=spec.muscles.resolved())
-    return spec
+    loaded = {f.name: getattr(spec, f.name).resolved() for f in dataclasses.fields(spec)
+              if isinstance(getattr(spec, f.name), MuscleSource)}
+    return dataclasses.replace(spec, **loaded) if loaded else spec
 
 
 def _check_float_format(ctx: _Ctx, fmt: str) -> None:

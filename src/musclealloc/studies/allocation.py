@@ -12,7 +12,7 @@ import math
 import warnings
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import pandas as pd
@@ -41,46 +41,52 @@ __all__ = [
     "allocation_summary",
 ]
 
-_GMO = ("gait", "model", "osim")
-
-
 @dataclass(frozen=True)
 class AllocationSpec:
     """The muscle allocation (``[allocation]``): criteria, solvers and the problem's options.
 
     ``runs`` is the plan of ``(criterion, solver)`` pairs; empty: :func:`plan_runs` (the
     scenario parser fills it in, so ``summary.json`` names the solvers chosen).
+
+    A kind whose spec has a field of this type (``section("allocation")``) takes the
+    ``[allocation]`` keys (``balanced`` only when the field names it: ``opt_in``), its rules
+    (:meth:`check_file`), and the run-health checks of what every allocation's summary reports
+    (:attr:`provides`).
     """
+
+    #: the quantities of every allocation's ``summary.json`` entry that the run-health checks
+    #: read (:func:`allocation_summary`): a kind with this spec provides them
+    provides: ClassVar[tuple[str, ...]] = ("non_optimal_frames", "max_force_over_f0",
+                                           "max_eom_residual")
 
     criteria: tuple[str, ...] = field(default=("cubic", "minmax"), metadata=toml_key(
         "criteria", "criteria to run",
-        allowed=("cubic", "quadratic", "polynomial", "minmax"), kinds=_GMO))
+        allowed=("cubic", "quadratic", "polynomial", "minmax")))
     solver: str | None = field(default=None, metadata=toml_key(
-        "solver", "one solver for every criterion", kinds=_GMO))
+        "solver", "one solver for every criterion"))
     solvers: Mapping[str, Any] | None = field(default=None, metadata=toml_key(
-        "solvers", "criterion -> solver or [solvers]", kinds=_GMO))
+        "solvers", "criterion -> solver or [solvers]"))
     solver_settings: Mapping[str, Mapping[str, Any]] | None = field(default=None, metadata=toml_key(
-        "solver_settings", "solver -> {setting = value}", kinds=_GMO))
+        "solver_settings", "solver -> {setting = value}"))
     balanced: tuple[str, ...] | None = field(default=None, metadata=toml_key(
         "balanced", "joints/drivers the muscles balance (gait default: [ankle])",
-        kinds=("gait", "model")))
+        opt_in=True))
     epsilon_Nm: float = field(default=1e-4, metadata=toml_key(
-        "epsilon", "|λ*| <= ε (N·m)", minimum=0.0, kinds=_GMO))
+        "epsilon", "|λ*| <= ε (N·m)", minimum=0.0))
     normalization: str = field(default="F0", metadata=toml_key(
-        "normalization", "minmax normalisation", allowed=("F0", "strength"), kinds=_GMO))
+        "normalization", "minmax normalisation", allowed=("F0", "strength")))
     p: float = field(default=3.0, metadata=toml_key(
-        "p", "exponent of 'polynomial'", minimum=1.0, kinds=_GMO))
+        "p", "exponent of 'polynomial'", minimum=1.0))
     reserve_weight: OrFalse[float] = field(default=None, metadata=toml_key(
         "reserves", "reserve actuators: false | true | penalty weight",
-        positive=True, kinds=_GMO, file_default=False))
+        positive=True, file_default=False))
     reserve_penalty: str = field(default="L1", metadata=toml_key(
         "reserve_penalty", "reserve penalty: L1 (w Σ|ρ|) or quadratic (w Σρ²)",
-        allowed=("L1", "quadratic"), kinds=_GMO))
+        allowed=("L1", "quadratic")))
     method: str = field(default="auto", metadata=toml_key(
-        "method", "formulation", allowed=("auto", "reduced", "full", "cvxpy"),
-        kinds=_GMO))
+        "method", "formulation", allowed=("auto", "reduced", "full", "cvxpy")))
     batch: bool = field(default=True, metadata=toml_key(
-        "batch", "one block-diagonal solve over frames", kinds=_GMO))
+        "batch", "one block-diagonal solve over frames"))
     runs: tuple[tuple[str, str], ...] = field(default=(), metadata=setting(
         "runs", lambda runs: tuple((r["criterion"], r["solver"]) for r in runs)))
 

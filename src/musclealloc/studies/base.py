@@ -13,9 +13,13 @@ Field metadata (:func:`toml_key`) ties a field to its scenario key ``section.key
 values, bounds and a one-line doc; the key's type in the file is the field's type annotation
 (``float``, ``tuple[str, ...]``, :data:`FilePath`, ``OrFalse[float]``, ...;
 :mod:`musclealloc.studies.keys`). A nested spec (:class:`Subject`, :class:`MuscleSource`,
-:class:`~musclealloc.studies.allocation.AllocationSpec`) carries its section; its fields may
-name the kinds they apply to (``kinds=``). A kind's cross-key rules of a scenario file are a
-classmethod ``check_file`` of its spec.
+:class:`~musclealloc.studies.allocation.AllocationSpec`) carries its section: a kind takes the
+section's keys because its spec has a field of that type (:func:`section`), and an ``opt_in``
+key of it only when that field names it. A key of a section every kind shares (``[checks]``,
+``[output]``) may ``need`` a quantity: it applies to the kinds that provide it
+(:func:`provided`: the ``provides`` of the kind's result class and of its nested specs). No
+module names a kind of study but the kind's own. A kind's cross-key rules of a scenario file
+are a classmethod ``check_file`` of its spec.
 """
 
 from __future__ import annotations
@@ -25,7 +29,7 @@ import dataclasses
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Annotated, Any, TypeVar
+from typing import Annotated, Any, ClassVar, TypeVar
 
 import pandas as pd
 
@@ -46,6 +50,8 @@ __all__ = [
     "register_study",
     "study_kinds",
     "spec_class",
+    "result_class",
+    "provided",
     "run",
     "spec_from_settings",
     "setting",
@@ -136,15 +142,20 @@ def toml_key(
     allowed: Sequence[Any] | None = None,
     minimum: float | None = None,
     positive: bool = False,
-    kinds: Sequence[str] | None = None,
+    opt_in: bool = False,
+    needs: Sequence[str] | None = None,
     file_default: Any = NO_FILE_DEFAULT,
 ) -> dict[str, Any]:
     """Metadata of a spec field read from the scenario key ``key`` (``section.key`` for a field
     of a study spec, ``key`` for a field of a nested spec, whose section is the nested spec's).
 
     The value's type in the file is the field's type annotation (:func:`field_type`; the forms
-    are those of :func:`musclealloc.studies.keys.check_value`); ``kinds`` restricts a nested
-    spec's field to some kinds of study; ``file_default`` is the key's default as written in a
+    are those of :func:`musclealloc.studies.keys.check_value`). The kinds a key applies to come
+    from the specs: a study spec's key is its kind's; a nested spec's key is every kind whose
+    spec has a field of the nested type (:func:`section`), an ``opt_in`` one only of the kinds
+    whose field names it (``section("muscles", opt_in=("bodies",))``); a key of a section every
+    kind shares (``[checks]``, ``[output]``) with ``needs`` is of the kinds that provide one of
+    those quantities (:func:`provided`). ``file_default`` is the key's default as written in a
     file when it differs in form from the field's (``reserves = false`` for ``reserve_weight =
     None``).
 
@@ -154,13 +165,15 @@ def toml_key(
         allowed: the allowed values, or None.
         minimum: inclusive lower bound of a number, or None.
         positive: a number must be strictly > 0.
-        kinds: the kinds of study the key applies to (above), or None for all.
+        opt_in: a nested spec's key that a kind takes only when its field names it (above).
+        needs: the quantities a kind's results must provide (one of them) for the key to
+            apply (above), or None: every kind.
         file_default: the key's default in a file (above).
     """
     return {"toml": key, "doc": doc,
             "allowed": None if allowed is None else tuple(allowed), "minimum": minimum,
-            "positive": positive, "kinds": None if kinds is None else tuple(kinds),
-            "file_default": file_default}
+            "positive": positive, "opt_in": bool(opt_in),
+            "needs": None if needs is None else tuple(needs), "file_default": file_default}
 
 
 def field_type(cls: type, f: dataclasses.Field) -> Any:
@@ -187,14 +200,16 @@ def field_type(cls: type, f: dataclasses.Field) -> Any:
 _FIELD_TYPES: dict[tuple[type, str], Any] = {}
 
 
-def section(name: str, *, kinds: Sequence[str] | None = None) -> dict[str, Any]:
-    """Metadata of a nested spec field: its keys live in ``[name]`` of the scenario file.
+def section(name: str, *, opt_in: Sequence[str] = ()) -> dict[str, Any]:
+    """Metadata of a nested spec field: its keys live in ``[name]`` of the scenario file, and
+    apply to the kind whose spec has the field (a kind takes ``[allocation]`` because its spec
+    has an :class:`~musclealloc.studies.allocation.AllocationSpec` field).
 
     Args:
         name: the section.
-        kinds: the kinds of study the section applies to, or None for all.
+        opt_in: the nested spec's ``opt_in`` keys this kind takes too (``("balanced",)``).
     """
-    return {"section": name, "kinds": None if kinds is None else tuple(kinds)}
+    return {"section": name, "opt_in": tuple(opt_in)}
 
 
 # ---------------------------------------------------------------------------------------------
@@ -229,7 +244,7 @@ class MuscleSource:
     file: FilePath | None = field(default=None, metadata=toml_key(
         "file", "muscle-set file (.toml or .csv)"))
     parameters: tuple[Mapping[str, Any], ...] | None = field(default=None, metadata=toml_key(
-        "parameters", "inline MTU parameters", kinds=("mtu",)))
+        "parameters", "inline MTU parameters", opt_in=True))
     select: tuple[str, ...] | None = field(default=None, metadata=toml_key(
         "select", "muscles to keep, in this order"))
     side: str | None = field(default=None, metadata=toml_key(
@@ -237,9 +252,9 @@ class MuscleSource:
     curves: str = field(default="thelen2003", metadata=toml_key(
         "curves", "curve set", allowed=("thelen2003", "degroote2016")))
     bodies: Mapping[str, str] | None = field(default=None, metadata=toml_key(
-        "bodies", "segment -> model body", kinds=("model",)))
+        "bodies", "segment -> model body", opt_in=True))
     origins: Mapping[str, str] | None = field(default=None, metadata=toml_key(
-        "origins", "segment -> reference-origin point", kinds=("model",)))
+        "origins", "segment -> reference-origin point", opt_in=True))
     muscle_set: Any = None
 
     @staticmethod
@@ -311,7 +326,7 @@ class OutputOptions:
     float_format: str = field(default="%.10g", metadata=toml_key(
         "float_format", "printf format of CSV numbers"))
     lambdas: bool = field(default=False, metadata=toml_key(
-        "lambdas", "also write lambdas.csv per allocation", kinds=("gait", "model")))
+        "lambdas", "also write lambdas.csv per allocation", needs=("lambdas",)))
 
 
 def muscle_table(names: Sequence[str], groups: Mapping[str, str], f0: Sequence[float]
@@ -334,14 +349,24 @@ def muscle_table(names: Sequence[str], groups: Mapping[str, str], f0: Sequence[f
 class StudyResult:
     """What a study returns: arrays and tables, and the pieces of ``summary.json``.
 
+    A result class names in ``provides`` the quantities its summary reports for the run-health
+    checks and the optional outputs it writes (``"segment_lengths"``, ``"lambdas"``; the
+    ``needs`` of :class:`musclealloc.app.health.Checks` and :class:`OutputOptions` fields):
+    a ``[checks]`` or ``[output]`` key applies to the kinds that provide what it needs. Those
+    of the allocation come with an :class:`~musclealloc.studies.allocation.AllocationSpec`
+    field (its ``provides``).
+
     Attributes:
         kind: the kind of study.
         n_frames: frames analysed (allocated frames when there is an allocation).
         summary: the study's entries of ``summary.json`` (``muscles``, ``allocations``,
-            ``gait``, ``curves``, ``notes``, ``notices``, ...), JSON-serialisable.
+            ``gait``, ``curves``, ``notes``, ``notices``, ...), JSON-serialisable; every entry
+            is written to ``summary.json``.
         allocations: ``(criterion, solver) ->`` the allocation result.
         timings_s: wall time per stage (s).
     """
+
+    provides: ClassVar[tuple[str, ...]] = ()
 
     kind: str
     n_frames: int = 0
@@ -379,22 +404,70 @@ def register_study(kind: str, spec: type) -> Callable[[Callable[..., StudyResult
     return deco
 
 
+#: The modules of :mod:`musclealloc.studies` holding the shipped kinds (each registers its own),
+#: in the order the kinds are listed (the scenario keys' ``kinds``, ``docs/scenarios.md``).
+_KIND_MODULES: tuple[str, ...] = ("gait", "model", "mtu", "osim", "lab_gait")
+
+
 def _load_kinds() -> None:
-    from musclealloc.studies import gait, lab_gait, model, mtu, osim  # noqa: F401 - they register themselves
+    import importlib
+
+    for name in _KIND_MODULES:
+        importlib.import_module(f"musclealloc.studies.{name}")
 
 
 def study_kinds() -> dict[str, type]:
-    """Kind -> spec class, in registration order."""
+    """Kind -> spec class: the shipped kinds in the order of ``_KIND_MODULES``, then any other
+    in registration order."""
     _load_kinds()
-    return {k: v[0] for k, v in _STUDIES.items()}
+    mods = [f"musclealloc.studies.{m}" for m in _KIND_MODULES]
+
+    def rank(item: tuple[int, str]) -> tuple[int, int]:
+        mod = _STUDIES[item[1]][0].__module__
+        return (mods.index(mod) if mod in mods else len(mods), item[0])
+
+    return {k: _STUDIES[k][0] for _, k in sorted(enumerate(_STUDIES), key=rank)}
 
 
 def spec_class(kind: str) -> type:
     """The spec class of ``kind`` (``KeyError`` naming the kinds if unknown)."""
-    kinds = study_kinds()
-    if kind not in kinds:
-        raise KeyError(f"unknown study kind {kind!r} (kinds: {', '.join(kinds)})")
-    return kinds[kind]
+    _load_kinds()
+    if kind not in _STUDIES:
+        raise KeyError(f"unknown study kind {kind!r} (kinds: {', '.join(_STUDIES)})")
+    return _STUDIES[kind][0]
+
+
+def result_class(kind: str) -> type:
+    """The result class of ``kind``: the return annotation of its run function
+    (:class:`StudyResult` when it has none).
+
+    Args:
+        kind: a registered kind of study.
+    """
+    spec_class(kind)
+    fn = _STUDIES[kind][1]
+    tp = getattr(fn, "__annotations__", {}).get("return")
+    if isinstance(tp, str):
+        import typing
+
+        tp = eval(tp, {**vars(typing), **getattr(fn, "__globals__", {})})  # its own annotation
+    return tp if isinstance(tp, type) and issubclass(tp, StudyResult) else StudyResult
+
+
+def provided(kind: str) -> frozenset[str]:
+    """The quantities the results of ``kind`` provide (:attr:`StudyResult.provides`): those of
+    its result class (:func:`result_class`) and of the nested specs of its spec's sections
+    (``AllocationSpec.provides``: what every allocation's summary reports).
+
+    Args:
+        kind: a registered kind of study.
+    """
+    cls = spec_class(kind)
+    out = set(result_class(kind).provides)
+    for f in dataclasses.fields(cls):
+        if "section" in f.metadata:
+            out.update(getattr(field_type(cls, f), "provides", ()))
+    return frozenset(out)
 
 
 def run(spec: Any, *, progress: Step | None = None) -> StudyResult:

@@ -19,7 +19,7 @@ import dataclasses
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import pandas as pd
@@ -52,7 +52,6 @@ DEFAULT_MUSCLE_SET = "gait2392_ankle"
 #: The joints the muscles balance when none are named.
 DEFAULT_BALANCED: tuple[str, ...] = ("ankle",)
 _AXES = ("X", "Y", "Z", "-X", "-Y", "-Z")
-_G = ("gait",)
 
 
 @dataclass(frozen=True)
@@ -119,7 +118,7 @@ class GaitStudy:
         "analysis.on_slack", "slack MTU: zero force | error", allowed=("zero", "raise")))
     muscles: MuscleSource = field(default_factory=MuscleSource, metadata=section("muscles"))
     allocation: AllocationSpec = field(default_factory=AllocationSpec,
-                                       metadata=section("allocation"))
+                                       metadata=section("allocation", opt_in=("balanced",)))
     trial_data: Any = None
 
     @property
@@ -192,6 +191,11 @@ class GaitResult(StudyResult):
             or None without allocation.
         outputs: the allocations' time axis and warnings (None without allocation).
     """
+
+    #: summary quantities and optional outputs (:attr:`StudyResult.provides`)
+    provides: ClassVar[tuple[str, ...]] = (
+        "inverse_dynamics_residual", "segment_lengths", "peak_vertical_grf_bw", "reserve_use",
+        "max_passive_over_f0", "lambdas")
 
     gait: Any = None
     analysis: Any = None

@@ -38,7 +38,6 @@ from musclealloc.studies.keys import FileSettings, file_path, unknown
 
 __all__ = ["LabGaitStudy", "LabGaitResult", "run_lab_gait"]
 
-_L = ("lab_gait",)
 _AXES = ("X", "Y", "Z", "-X", "-Y", "-Z")
 
 
@@ -178,6 +177,10 @@ class LabGaitStudy:
 class LabGaitResult(StudyResult):
     """A lab gait study's result: ``lab`` is :class:`fccf.gait.lab.LabGaitResult` (legs,
     strides, joint centres, contacts)."""
+
+    #: summary quantities (:attr:`StudyResult.provides`): per leg, in ``lab_gait``
+    provides: ClassVar[tuple[str, ...]] = ("strides", "peak_vertical_grf_bw",
+                                           "fit_residual_median_m")
 
     lab: Any = None
 

@@ -20,7 +20,7 @@ import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import pandas as pd
@@ -112,9 +112,10 @@ class ModelStudy:
         "analysis.on_slack", "slack MTU: zero force | error", allowed=("zero", "raise")))
     write_muscle_geometry: bool = field(default=True, metadata=toml_key(
         "analysis.moment_arms", "write muscle_geometry.csv"))
-    muscles: MuscleSource = field(default_factory=MuscleSource, metadata=section("muscles"))
+    muscles: MuscleSource = field(default_factory=MuscleSource, metadata=section(
+        "muscles", opt_in=("bodies", "origins")))
     allocation: AllocationSpec = field(default_factory=AllocationSpec,
-                                       metadata=section("allocation"))
+                                       metadata=section("allocation", opt_in=("balanced",)))
     model: Any = None
     name: str = field(default="model", metadata=setting("scenario.name"))
 
@@ -276,6 +277,10 @@ class ModelResult(StudyResult):
     """A model study's result: the motion (``q, qd, qdd: (n, n_q)``, ``time_s: (n,)``), the
     inverse dynamics (:class:`fccf.engine.inverse.InverseDynamicsResult` or None), the muscle paths
     and forces data, the allocation problem and results."""
+
+    #: summary quantities and optional outputs (:attr:`StudyResult.provides`)
+    provides: ClassVar[tuple[str, ...]] = (
+        "inverse_dynamics_residual", "reserve_use", "max_passive_over_f0", "lambdas")
 
     model: Any = None
     time_s: np.ndarray | None = None

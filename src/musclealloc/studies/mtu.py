@@ -95,7 +95,8 @@ class MtuStudy:
         "mtu.lm_norm", "normalised fibre lengths l/l_o"))
     vm_norm: tuple[float, ...] | None = field(default=None, metadata=toml_key(
         "mtu.vm_norm", "normalised fibre velocities v/(v_max l_o), < 0 shortening"))
-    muscles: MuscleSource = field(default_factory=MuscleSource, metadata=section("muscles"))
+    muscles: MuscleSource = field(default_factory=MuscleSource, metadata=section(
+        "muscles", opt_in=("parameters",)))
 
     @classmethod
     def check_file(cls, f: FileSettings) -> None:
