@@ -368,11 +368,18 @@ def test_doc_key_tables_are_generated_from_the_specs():
 
 
 # --------------------------------------------------------------------------------------------
-# a new kind of study: one spec (with its rules) and one run, no scenario.py change
+# a new kind of study: one spec (with its rules) and one run, no change to the shared modules
 # --------------------------------------------------------------------------------------------
-_NEW_KIND = '''
+_NEW_KIND = """
 import dataclasses, json, sys
 from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, ClassVar
+
+import numpy as np
+
+from musclealloc.allocation.problem import AllocationProblem
+from musclealloc.studies.allocation import AllocationOutputs, AllocationSpec, allocate_problem
 from musclealloc.studies.base import (OrFalse, StudyError, StudyResult, register_study,
                                       section, Subject, toml_key)
 
@@ -385,6 +392,8 @@ class TreadmillStudy:
     cutoff_hz: OrFalse[float] = field(default=6.0, metadata=toml_key(
         "treadmill.cutoff_hz", "low-pass cut-off (Hz); false: none", positive=True))
     subject: Subject = field(default_factory=Subject, metadata=section("subject"))
+    allocation: AllocationSpec = field(default_factory=AllocationSpec,
+                                       metadata=section("allocation"))
 
     @classmethod
     def check_file(cls, f):
@@ -394,11 +403,34 @@ class TreadmillStudy:
         if max(tm["speeds_m_per_s"]) > 5.0:
             raise StudyError("treadmill.speeds_m_per_s", "must be walking speeds (<= 5 m/s)")
 
+@dataclass
+class TreadmillResult(StudyResult):
+    provides: ClassVar[tuple[str, ...]] = ("peak_vertical_grf_bw",)
+    outputs: Any = None
+
+    def tables(self, *, lambdas=False):
+        return self.outputs.tables(lambdas=lambdas)
+
 @register_study("treadmill", TreadmillStudy)
-def run_treadmill(spec, *, progress=None):
-    return StudyResult(summary={"speeds": list(spec.speeds_m_per_s)})
+def run_treadmill(spec, *, progress=None) -> TreadmillResult:
+    # one knee, two equal flexors (moment arm 0.05 m, F0 = 1000 N, f_ce = F0, no passive
+    # force) holding 20 N·m per m/s of belt speed: lambda - 50 (a1 + a2) = -20 v
+    v = np.asarray(spec.speeds_m_per_s, float)
+    n = v.size
+    problem = AllocationProblem(
+        phi_q=np.ones((n, 1, 1)), chi=np.full((n, 2, 1), 0.05 * 1000.0),
+        b=(-20.0 * v)[:, None], f_ce=np.full((n, 2), 1000.0), f_pe=np.zeros((n, 2)),
+        f0=np.full(2, 1000.0), balanced=[0], muscle_names=["flexor_a", "flexor_b"],
+        multiplier_names=["knee"])
+    results, notes = allocate_problem(problem, spec.allocation, progress)
+    outputs = AllocationOutputs(results, notes, v, np.full(n, np.nan))
+    return TreadmillResult(kind="treadmill", n_frames=n, allocations=results, outputs=outputs,
+                           summary={"allocations": outputs.summaries(spec.allocation, problem.f0),
+                                    "treadmill": {"speeds": v.tolist()},
+                                    "peak_vertical_grf_bw": float(1.0 + 0.1 * v.max())})
 
 from musclealloc.app import scenario as S
+from musclealloc.app.runner import run_scenario
 from musclealloc.exceptions import ScenarioError
 
 def parse(doc):
@@ -408,26 +440,55 @@ def parse(doc):
         return str(exc)
 
 ok = parse({"treadmill": {"speeds_m_per_s": {"start": 1.0, "stop": 2.0, "num": 3},
-                          "cutoff_hz": False}, "subject": {"mass_kg": 70.0}})
+                          "cutoff_hz": False}, "subject": {"mass_kg": 70.0},
+            "allocation": {"criteria": "cubic", "epsilon": 1e-6}})
+walk = parse({"treadmill": {"speeds_m_per_s": [1.0, 1.5, 2.0]},
+              "allocation": {"criteria": ["cubic", "minmax"]},
+              "checks": {"max_force_f0": 0.3, "grf_bw_range": [0.5, 1.1]},
+              "output": {"report": False}})
+outcome = run_scenario(walk, sys.argv[1])
+folder = Path(sys.argv[1]) / "t"
+summary = json.loads((folder / "summary.json").read_text())
 out = {
     "kinds": list(S.KINDS),
     "spec": [list(ok.spec.speeds_m_per_s), ok.spec.cutoff_hz, ok.spec.subject.mass_kg],
+    "allocation": [list(ok.spec.allocation.criteria), ok.spec.allocation.epsilon_Nm,
+                   [list(r) for r in ok.spec.allocation.runs]],
     "default": list(parse({"treadmill": {}}).spec.speeds_m_per_s),
     "rule": parse({"treadmill": {"speeds_m_per_s": [1.0, 9.0]}}),
     "type": parse({"treadmill": {"speed_m_per_s": "fast", "cutoff_hz": True}}),
-    "other": parse({"treadmill": {}, "allocation": {"criteria": ["cubic"]}}),
+    "other": parse({"treadmill": {}, "muscles": {"set": "gait2392_ankle"}}),
+    "opt_in": parse({"treadmill": {}, "allocation": {"balanced": ["knee"]}}),
+    "alloc_rule": parse({"treadmill": {}, "allocation": {"criteria": []}}),
+    "not_provided": parse({"treadmill": {}, "checks": {"segment_length_tolerance": 0.2},
+                           "output": {"lambdas": True}}),
     "gait": parse({"treadmill": {}, "scenario": {"kind": "gait"}}),
     "table": S.key_table("treadmill"),
+    "tables": {sec: S.key_table(sec) for sec in ("allocation", "checks")},
+    "run": {"status": outcome.status, "message": outcome.message,
+            "checks": {c["name"]: [c["value"], c["threshold"], c["pass"]]
+                       for c in summary["checks"]},
+            "treadmill": summary.get("treadmill"),
+            "csv": sorted(str(p.relative_to(folder)) for p in folder.rglob("*.csv"))},
 }
 print(json.dumps(out))
-'''
+"""
 
 
-def test_a_new_kind_needs_no_scenario_change():
-    """A kind registered with one spec (its keys, types from the annotations, and its rules in
-    ``check_file``) and one run is a kind of scenario file: its section, inference, checks,
-    defaults, rules and key table, with no change to musclealloc.app.scenario (in a fresh
-    process, as a module of musclealloc.studies would register it before the parser's import)."""
+def test_a_new_kind_needs_no_change_of_the_shared_modules(tmp_path):
+    """A kind registered with one spec (its keys, types from the annotations, its rules in
+    ``check_file``, an ``AllocationSpec`` field) and one run whose result names what it
+    provides is a kind of scenario file — its section, inference, checks, defaults, rules and
+    key table, the ``[allocation]`` keys and rules, the ``[checks]`` of what it reports — and
+    runs through the runner into its tables and ``summary.json`` with its run-health checks,
+    with no change to studies.allocation, studies.base, app.health, app.scenario or app.runner
+    (in a fresh process, as a module of musclealloc.studies would register it before the
+    parser's import).
+
+    The run: two equal flexors (moment arm r = 0.05 m, F0 = 1000 N) balance 20 v N·m at belt
+    speeds v = 1, 1.5, 2 m/s, so by symmetry (min Σa³ and min max a alike) a = 20 v / (2 r F0)
+    = 0.2 v, largest F/F0 = 0.4 at 2 m/s (to |λ| <= ε = 1e-4 N·m: ± 1e-6); its peak vertical
+    GRF, 1 + 0.1 max v = 1.2 body weights, is checked against the file's [checks] range."""
     import json
     import os
     import subprocess
@@ -435,17 +496,47 @@ def test_a_new_kind_needs_no_scenario_change():
 
     env = {**os.environ, "PYTHONPATH": os.pathsep.join(
         [str(ROOT / "src"), os.environ.get("PYTHONPATH", "")])}
-    proc = subprocess.run([sys.executable, "-c", _NEW_KIND], capture_output=True, text=True,
-                          env=env, timeout=120, check=False)
+    proc = subprocess.run([sys.executable, "-c", _NEW_KIND, str(tmp_path)], capture_output=True,
+                          text=True, env=env, timeout=300, check=False)
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout)
     assert out["kinds"][-1] == "treadmill"
     assert out["spec"] == [[1.0, 1.5, 2.0], None, 70.0]
+    assert out["allocation"] == [["cubic"], 1e-6, [["cubic", "NATIVE"]]]
     assert out["default"] == [1.2]
     assert out["rule"].endswith("[treadmill] speeds_m_per_s: must be walking speeds (<= 5 m/s)")
     assert "[treadmill] speed_m_per_s: must be a number, got a string 'fast'" in out["type"]
     assert "[treadmill] cutoff_hz" not in out["type"]  # true passes the type; no rule here
-    assert "[allocation] criteria: does not apply to 'treadmill' scenarios" in out["other"]
+    assert "[muscles] set: does not apply to 'treadmill' scenarios" in out["other"]
+    assert out["opt_in"].endswith("[allocation] balanced: does not apply to 'treadmill' "
+                                  "scenarios (it applies to: gait, model)")
+    assert out["alloc_rule"].endswith("[allocation] criteria: must name at least one criterion")
+    assert ("[checks] segment_length_tolerance: does not apply to 'treadmill' scenarios (it "
+            "applies to: gait)") in out["not_provided"]
+    assert "[output] lambdas: does not apply to 'treadmill' scenarios" in out["not_provided"]
     assert "[treadmill]: does not apply to 'gait' scenarios (treadmill only)" in out["gait"]
     assert "| `cutoff_hz` | number or `false` (> 0) | `6.0` | treadmill |" in out["table"]
     assert "| `speed_m_per_s` | number (> 0) | `1.2` | treadmill |" in out["table"]
+    tables = out["tables"]
+    assert "| `epsilon` | number (≥ 0) | `0.0001` | gait, model, osim, treadmill |" in (
+        tables["allocation"])
+    assert "| gait, model |" in next(r for r in tables["allocation"].splitlines()
+                                     if r.startswith("| `balanced`"))
+    assert "| gait, model, osim, treadmill |" in next(
+        r for r in tables["checks"].splitlines() if r.startswith("| `max_force_f0`"))
+    assert "| gait, lab_gait, treadmill |" in next(
+        r for r in tables["checks"].splitlines() if r.startswith("| `grf_bw_range`"))
+    run = out["run"]
+    assert run["status"] == "complete", run["message"]
+    assert run["treadmill"] == {"speeds": [1.0, 1.5, 2.0]}
+    assert run["csv"] == [f"allocation/{k}__NATIVE/{t}.csv" for k in ("cubic", "minmax")
+                          for t in ("activations", "forces", "frames")]
+    checks = run["checks"]
+    for crit in ("cubic", "minmax"):
+        value, threshold, passed = checks[f"{crit}__NATIVE: max F/F0"]
+        assert value == pytest.approx(0.4, abs=1e-5) and threshold == 0.3 and not passed
+        assert checks[f"{crit}__NATIVE: non-optimal frames"] == [0, 0, True]
+        value, threshold, passed = checks[f"{crit}__NATIVE: residual"]
+        assert value < 1e-6 and threshold == 10.0 and passed
+    assert checks["peak vertical GRF / body weight"] == [pytest.approx(1.2), [0.5, 1.1], False]
+    assert len(checks) == 7

@@ -258,3 +258,31 @@ def test_python_built_model_runs_in_a_spawned_process():
         moments = pool.submit(_elbow_moments, spec).result()
     expected = 1.5 * 9.81 * 0.15 * np.sin(np.deg2rad([60.0, 90.0, 120.0]))
     np.testing.assert_allclose(moments, expected, rtol=1e-12)
+
+
+def test_each_kind_provides_what_its_checks_read():
+    """A ``[checks]`` key applies to the kinds that provide a quantity it needs
+    (``studies.base.provided``): every such quantity a saved run's ``summary.json`` holds (the
+    golden digests of every scenario of ``scenarios/``, tests/data/golden) is one its kind
+    provides, so no run-health check of a run uses a threshold its file cannot set. (The osim
+    kind's allocations report ``max_eom_residual``, checked against ``max_residual``: it takes
+    that key.)"""
+    import re
+
+    import golden
+
+    from musclealloc.app.health import Checks
+    from musclealloc.studies.base import provided
+
+    needs = {q for f in dataclasses.fields(Checks) for q in f.metadata["needs"]}
+    digests = json.loads(golden.golden_file().read_text(encoding="utf-8"))
+    seen: dict[str, set[str]] = {}
+    for d in digests.values():
+        s = d["summary"]
+        parts = {re.sub(r"\[\d+\]$", "", p) for key in s
+                 if not key.startswith(("checks", "settings")) for p in key.split(".")}
+        seen.setdefault(s["kind"], set()).update(parts & needs)
+    assert set(seen) == set(musclealloc.studies.study_kinds())  # every kind has a run
+    assert seen["gait"] >= {"non_optimal_frames", "segment_lengths", "peak_vertical_grf_bw"}
+    for kind, found in seen.items():
+        assert found <= provided(kind), f"{kind}: {sorted(found - provided(kind))}"
