@@ -404,8 +404,9 @@ def register_study(kind: str, spec: type) -> Callable[[Callable[..., StudyResult
     return deco
 
 
-#: The modules of :mod:`musclealloc.studies` holding the shipped kinds (each registers its own),
-#: in the order the kinds are listed (the scenario keys' ``kinds``, ``docs/scenarios.md``).
+#: The modules of :mod:`musclealloc.studies` holding the shipped kinds (each registers its own
+#: on import), in the order the kinds are listed (``scenario.kind``'s allowed values, the keys'
+#: ``kinds``, ``docs/scenarios.md``); any other registered kind is listed after them.
 _KIND_MODULES: tuple[str, ...] = ("gait", "model", "mtu", "osim", "lab_gait")
 
 
