@@ -36,6 +36,7 @@ Run (needs ``pip install -e ".[opensim]"``)::
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import tempfile
 import time
@@ -449,6 +450,16 @@ def compare(ours: pd.DataFrame, ref: pd.DataFrame) -> dict[str, dict[str, float]
     return out
 
 
+def _fresh() -> None:
+    """Before every timed run, of either tool: the garbage of the runs before collected, so that
+    a run does not pay for a full (generation-2) collection of what the earlier ones left. Such a
+    collection walks every object of the process (OpenSim's SWIG wrappers, scipy, pandas: ~150k
+    here) and took 60-130 ms when the count of survivors happened to trigger it inside a timed
+    run: the occasional stall of the from-files runs. OpenSim's run() is C++ and allocates no
+    Python objects, so this changes nothing for it."""
+    gc.collect()
+
+
 def _stats(walls: list[float], n: int) -> dict[str, float]:
     ms = np.array(walls) * 1e3 / n
     return {"min": float(ms.min()), "median": float(np.median(ms)), "max": float(ms.max())}
@@ -484,6 +495,7 @@ def so_timing(runs: int, so_runs: int) -> dict:
         solve_static_optimization(build_static_optimization(
             DATA / MODEL, *files, mode="opensim", lowpass_hz=CUTOFF_HZ, time_range=T_RANGE), p=p)
         for _ in range(runs):
+            _fresh()
             t0 = time.perf_counter()
             st = build_static_optimization(DATA / MODEL, *files, mode="opensim",
                                            lowpass_hz=CUTOFF_HZ, time_range=T_RANGE)
@@ -491,6 +503,7 @@ def so_timing(runs: int, so_runs: int) -> dict:
             walls.append(time.perf_counter() - t0)
             solves.append(res.solve_s)
             bad = int(np.count_nonzero(res.status != "optimal"))
+            _fresh()
             t0 = time.perf_counter()  # the model read once, reused (several trials of a subject)
             st = build_static_optimization(fm, *files, mode="opensim", lowpass_hz=CUTOFF_HZ,
                                            time_range=T_RANGE)
@@ -538,7 +551,10 @@ def main() -> None:
     OUT.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory() as tmp:
         ref, _ = run_opensim_id(osim, Path(tmp))
-        walls_os = [run_opensim_id(osim, Path(tmp), f"r{k}")[1] for k in range(args.runs)]
+        walls_os = []
+        for k in range(args.runs):
+            _fresh()
+            walls_os.append(run_opensim_id(osim, Path(tmp), f"r{k}")[1])
     n = len(ref)
     fm = build_fccf_model(read_osim(DATA / MODEL))
     results = {}
@@ -548,6 +564,7 @@ def main() -> None:
                                        filter=mode, time_range=T_RANGE)
         walls = []
         for _ in range(args.runs):
+            _fresh()
             t0 = time.perf_counter()
             inverse_dynamics_from_ik(DATA / MODEL, DATA / IK, DATA / GRF_XML,
                                      lowpass_hz=CUTOFF_HZ, filter=mode, time_range=T_RANGE)
@@ -562,6 +579,7 @@ def main() -> None:
             results[mode] = compare(gf.reset_index(drop=True), ref)
     walls = []
     for _ in range(args.runs):  # the model read once, reused (several trials of one subject)
+        _fresh()
         t0 = time.perf_counter()
         inverse_dynamics_from_ik(fm, DATA / IK, DATA / GRF_XML, lowpass_hz=CUTOFF_HZ,
                                  filter="opensim", time_range=T_RANGE)

@@ -1078,7 +1078,10 @@ class OsimFccfModel:
 
     def q_from_coordinates(self, values: Mapping[str, np.ndarray]) -> np.ndarray:
         """FCCF coordinates ``(n, n_q)`` from OpenSim coordinate values (forward kinematics)."""
-        tf = self.body_transforms(values)
+        return self._q_from_transforms(self.body_transforms(values))
+
+    def _q_from_transforms(self, tf: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+        """FCCF coordinates from the bodies' transforms (:meth:`body_transforms`)."""
         n = next(iter(tf.values()))[0].shape[0]
         q = np.zeros((n, self.model.n_q))
         for b in self.model.bodies:
@@ -1478,6 +1481,7 @@ def _natural_cubic_at(x: np.ndarray, y: np.ndarray, t: np.ndarray) -> np.ndarray
 def _external_loads(
     fccf: OsimFccfModel, xml_path: Path, t: np.ndarray,
     coordinates: Mapping[str, np.ndarray] | None = None,
+    poses: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> list[object]:
     """FCCF loads (GlobalPointForce at the point, PureMoment of the torque's z) of every external
     force, interpolated at ``t`` by natural cubic splines (OpenSim's GCVSpline of degree 3 with
@@ -1488,7 +1492,8 @@ def _external_loads(
     unchanged by a rotation about z); a point expressed in body B is the material point of B
     at ``p`` in B's frame (in ground ``o_B + R(θ_B) p``); without a point the force acts at the
     applied body's origin. Body poses from the forward kinematics at ``coordinates`` (the
-    frames' coordinate values), needed only when something is expressed in a body."""
+    frames' coordinate values), needed only when something is expressed in a body; ``poses``:
+    ``fccf.body_transforms(coordinates)`` when already computed."""
     from fccf.motion.io import read_mot
 
     specs, data_path = read_external_loads(xml_path)
@@ -1521,9 +1526,9 @@ def _external_loads(
     if used:
         data = table.to_numpy(float)[:, table.columns.get_indexer(used)]  # no frame copy
         values = _natural_cubic_at(tt, data, t)
-    poses = None
-    if any(s.force_expressed_in != "ground" or s.point_expressed_in != "ground"
-           or s.point_identifier is None for s in specs):
+    if poses is None and any(s.force_expressed_in != "ground"
+                             or s.point_expressed_in != "ground"
+                             or s.point_identifier is None for s in specs):
         if coordinates is None:
             raise DataError(f"{xml_path}: loads expressed in a body need the coordinates")
         poses = fccf.body_transforms(coordinates)
@@ -1671,6 +1676,9 @@ class OsimInverseDynamics:
     filter: str
     lowpass_hz: float | None
     timings_s: dict[str, float]
+    #: the bodies' forward kinematics at the frames: ``(tf, dtf)`` as
+    #: :meth:`OsimFccfModel.body_jacobians` (``dtf`` empty unless ``jacobians=True``)
+    body_kinematics: tuple[dict, dict] | None = field(default=None, repr=False)
 
     def to_sto(self, path: str | os.PathLike[str]) -> Path:
         """Write the generalized forces as OpenSim's ``.sto`` (see write_inverse_dynamics_sto)."""
@@ -1716,6 +1724,7 @@ def inverse_dynamics_from_ik(
     filter: str = "opensim",
     time_range: tuple[float, float] | None = None,
     accelerations: str = "spline",
+    jacobians: bool = False,
 ) -> OsimInverseDynamics:
     """Inverse dynamics of an OpenSim model on its IK coordinates and external loads.
 
@@ -1734,6 +1743,10 @@ def inverse_dynamics_from_ik(
     OpenSim's AnalyzeTool prepares the states for StaticOptimization (``formCompleteStorages``
     builds q̇ from ``GCVSplineSet(5, q)``, ``StaticOptimization::begin`` differentiates
     ``GCVSplineSet(5, states)``).
+
+    ``jacobians=True`` also keeps the bodies' forward-kinematics derivatives about every
+    coordinate in ``body_kinematics`` (:meth:`OsimFccfModel.body_jacobians` at the frames; the
+    static optimisation's muscle paths and actuators reuse them).
 
     Raises:
         DataError: a model coordinate missing from the ``.mot``, a GRF column missing, a body of the
@@ -1809,12 +1822,14 @@ def inverse_dynamics_from_ik(
     coord = {c: qv[:, k] for k, c in enumerate(needed)}
     for c in osim.coordinates:
         coord.setdefault(c, np.full(t.shape[0], osim.coordinates[c].default_value))
-    guess = fm.q_from_coordinates(coord)
+    # one forward pass: the FCCF guess and the poses of loads expressed in bodies
+    body_kin = fm.body_jacobians(coord) if jacobians else (fm.body_transforms(coord), {})
+    guess = fm._q_from_transforms(body_kin[0])
     kin = analyse_kinematics(fm.model, t, q_guess=guess)
     tm["kinematics"] = _time.perf_counter() - t2
     t3 = _time.perf_counter()
     loads = [] if external_loads_path is None else _external_loads(
-        fm, Path(external_loads_path), t, coord
+        fm, Path(external_loads_path), t, coord, body_kin[0]
     )
     tm["loads"] = _time.perf_counter() - t3
     t4 = _time.perf_counter()
@@ -1838,4 +1853,5 @@ def inverse_dynamics_from_ik(
         filter=filter,
         lowpass_hz=lowpass_hz,
         timings_s=tm,
+        body_kinematics=body_kin,
     )

@@ -576,7 +576,7 @@ def build_static_optimization(
     fm = model if isinstance(model, OsimFccfModel) else build_fccf_model(read_osim(model))
     acc = "speeds_spline" if mode == "opensim" else "spline"
     idr = inverse_dynamics_from_ik(fm, ik, external_loads, lowpass_hz=lowpass_hz, filter=filter,
-                                   time_range=time_range, accelerations=acc)
+                                   time_range=time_range, accelerations=acc, jacobians=True)
     t = idr.t
     n = t.shape[0]
     coords = list(fm.tree_coordinates)
@@ -594,7 +594,7 @@ def build_static_optimization(
     if paths is None:
         paths = fm.cache["osim_muscle_paths"] = OsimMusclePaths(fm)
     settings = muscle_settings(fm)
-    kin = fm.body_jacobians(val)  # shared by the muscle paths and the actuators
+    kin = idr.body_kinematics  # at ``val``: shared by the muscle paths and the actuators
     L, arms_file = paths.evaluate(val, kinematics=kin)  # file order
     order = [paths.coordinates.index(c) for c in coords]
     arms_file = np.where(np.abs(arms_file) < ARM_ZERO, 0.0, arms_file)
