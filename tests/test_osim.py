@@ -289,6 +289,23 @@ def test_deferred_sets_give_the_whole_document():
         broken.root  # noqa: B018
 
 
+def test_model_set_parses_one_deferred_set():
+    """``model_set("ForceSet")`` parses that set alone (the MarkerSet stays deferred) and gives
+    the element the whole parse gives; ``root`` then completes the same whole document."""
+    text = (DATA / "subject01_scaled.osim").read_text(encoding="utf-8")
+    whole = ET.fromstring(text)
+    om = parse_osim(text)
+    fs = om.model_set("ForceSet")
+    assert ET.tostring(fs) == ET.tostring(whole.find("Model/ForceSet"))
+    assert om._deferred is not None and len(om._deferred[1]) == 1  # the MarkerSet left
+    assert om.model_set("ForceSet") is fs and om.model_set("NoSuchSet") is None
+    assert ET.tostring(om.root) == ET.tostring(whole) and om._deferred is None
+    # a ForceSet that does not parse alone (a tag broken inside it): the whole file decides
+    broken = parse_osim(text.replace("</PathPoint>", "</PathPont>", 1), source="b.osim")
+    with pytest.raises(ModelFileError, match="b.osim: not valid XML"):
+        broken.model_set("ForceSet")
+
+
 # ----------------------------------------------------------------------------- FCCF model
 def test_fccf_model_structure(scaled, scaled_fccf):
     m = scaled_fccf.model

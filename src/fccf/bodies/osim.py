@@ -190,14 +190,25 @@ class _CubicKnots(OsimFunction):
         s_end = float(3.0 * c0 * h * h + 2.0 * c1 * h + c2)
         self._ends = ((self.x[0], self.y[0], float(self.c[2, 0])),
                       (self.x[-1], self.y[-1], s_end))
+        #: the last argument's pieces: (x, d, c0, c1, c2, c3, beyond the ends); the value and
+        #: derivatives are asked at the same points one after the other
+        self._last: tuple | None = None
+
+    def _pieces(self, x: np.ndarray) -> tuple:
+        last = self._last
+        if last is not None and last[0].shape == x.shape and np.array_equal(last[0], x):
+            return last
+        k = np.minimum(np.maximum(np.searchsorted(self.x, x, side="right") - 1, 0),
+                       self.x.size - 2)
+        xa, xb = self._ends[0][0], self._ends[1][0]
+        beyond = bool(x.size) and bool(x.min() < xa or x.max() > xb)
+        last = self._last = (x.copy(), x - self.x[k], *self.c[:, k], beyond)
+        return last
 
     def evaluate(self, x: np.ndarray, order: int = 0) -> np.ndarray:
         """Value or derivative (linear beyond the end knots)."""
         x = np.asarray(x, float)
-        k = np.minimum(np.maximum(np.searchsorted(self.x, x, side="right") - 1, 0),
-                       self.x.size - 2)
-        d = x - self.x[k]
-        c0, c1, c2, c3 = self.c[:, k]
+        _, d, c0, c1, c2, c3, beyond = self._pieces(x)
         if order == 0:
             out = ((c0 * d + c1) * d + c2) * d + c3
         elif order == 1:
@@ -207,7 +218,7 @@ class _CubicKnots(OsimFunction):
         else:
             out = 6.0 * c0 if order == 3 else np.zeros_like(d)
         (xa, ya, sa), (xb, yb, sb) = self._ends
-        if x.size and (x.min() < xa or x.max() > xb):  # beyond the end knots: linear
+        if beyond:  # beyond the end knots: linear
             for x0, y0, s0, m in ((xa, ya, sa, x < xa), (xb, yb, sb, x > xb)):
                 if m.any():
                     out = np.where(m, (y0 + s0 * (x - x0), s0, 0.0, 0.0)[min(order, 3)], out)
@@ -370,6 +381,26 @@ class OsimModel:
             self._root = _complete_root(self._root, *self._deferred, self.source)
             self._deferred = None
         return self._root
+
+    def model_set(self, tag: str) -> ET.Element | None:
+        """The first ``<tag>`` child of ``<Model>`` (e.g. ``ForceSet``), None if there is none
+        or the XML is not available. A deferred set is parsed alone; the others stay deferred
+        until :attr:`root` is asked for."""
+        if self._deferred is not None:
+            text, frags = self._deferred
+            mine = {k: v for k, v in frags.items()
+                    if v.startswith(f"<{tag}") and v[len(tag) + 1 : len(tag) + 2] in " \t\r\n>"}
+            if mine:
+                root = _complete_root(self._root, text, mine, self.source)
+                rest = {k: v for k, v in frags.items() if k not in mine}
+                # the whole document parsed (a set that is not one element), or nothing left
+                self._deferred = None if root is not self._root or not rest else (text, rest)
+                self._root = root
+        root = self._root
+        if root is None:
+            return None
+        model_el = root.find("Model") if root.tag == "OpenSimDocument" else root
+        return None if model_el is None else model_el.find(tag)
 
     def coordinate_names(self) -> list[str]:
         """Coordinates in file order."""

@@ -127,11 +127,10 @@ def read_osim_muscles(
 
 def _read_muscles(fccf: OsimFccfModel, names: Sequence[str] | None) -> list[OsimMuscle]:
     osim = fccf.osim
-    root = osim.root
-    if root is None:
+    if osim._root is None:
         raise MuscleError(f"{osim.source}: the model's XML is not available")
-    model_el = root.find("Model") if root.tag == "OpenSimDocument" else root
-    forces = model_el.find("ForceSet/objects") if model_el is not None else None
+    force_set = osim.model_set("ForceSet")  # parsed alone (not the MarkerSet)
+    forces = force_set.find("objects") if force_set is not None else None
     out: list[OsimMuscle] = []
     for el in forces if forces is not None else []:
         if not isinstance(el.tag, str) or el.tag not in _MUSCLE_TAGS:

@@ -374,10 +374,8 @@ millard_settings = muscle_settings
 
 def _millard_settings(fm: OsimFccfModel) -> list[MillardMuscleSettings]:
     osim = fm.osim
-    root = osim.root
-    model_el = root.find("Model") if root.tag == "OpenSimDocument" else root
     muscles = read_osim_muscles(fm)
-    by_name = {el.get("name"): el for el in model_el.find("ForceSet/objects")
+    by_name = {el.get("name"): el for el in osim.model_set("ForceSet").find("objects")
                if isinstance(el.tag, str)}
     out = []
     cache = _CURVES  # one curve object per distinct set of properties, shared by models
