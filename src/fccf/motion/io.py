@@ -297,6 +297,10 @@ def _resolve_units(
 
 
 def _read_lines(path: Path) -> list[str]:
+    return _read_text(path).splitlines()
+
+
+def _read_text(path: Path) -> str:
     try:
         raw = path.read_bytes()
     except FileNotFoundError:
@@ -307,7 +311,7 @@ def _read_lines(path: Path) -> list[str]:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         text = raw.decode("latin-1")
-    return text.splitlines()
+    return text
 
 
 def _to_float(cell: str, *, path: Path, line_no: int, column: str) -> float:
@@ -612,6 +616,56 @@ def _fast_rows(lines: list[str], n_labels: int) -> np.ndarray | None:
         return None
 
 
+#: line breaks of str.splitlines besides "\n" (a text with any of them takes the general path)
+_OTHER_BREAKS = "\r\x0b\x0c\x1c\x1d\x1e\x85\u2028\u2029"
+
+
+def _storage_head(text: str) -> tuple[list[str], str] | None:
+    """The lines of a storage file up to and including its column labels (the first non-blank
+    line after ``endheader``) and the text after them, when those lines end in ``\n`` only;
+    None otherwise (then the whole text is split into lines)."""
+    lines: list[str] = []
+    pos, n, after_end = 0, len(text), False
+    while pos < n:
+        j = text.find("\n", pos)
+        if j < 0:
+            j = n
+        line = text[pos:j]
+        if any(c in line for c in _OTHER_BREAKS):
+            return None
+        lines.append(line)
+        pos = j + 1
+        stripped = line.strip()
+        if after_end:
+            if stripped:
+                return lines, text[pos:]
+        elif stripped.lower() == "endheader":
+            after_end = True
+    return None
+
+
+def _fast_text(rest: str, n_labels: int) -> np.ndarray | None:
+    """The data rows of a storage file from the text after its column labels, without splitting
+    it into lines: taken when the rows are tab-separated, ``\n`` the only line break and the
+    parse gives ``n_labels`` numbers on every line (an empty line, which the parser skips, makes
+    the counts differ: the general way then decides); None otherwise."""
+    if not rest or not rest.isascii() or any(c in rest for c in _OTHER_BREAKS[:6]):
+        return None
+    j = rest.find("\n")
+    first = rest if j < 0 else rest[:j]
+    if not first.strip() or "\t" not in first:
+        return None
+    n_rows = rest.count("\n") + (0 if rest.endswith("\n") else 1)
+    try:
+        data = pd.read_csv(io.StringIO(rest), sep="\t", header=None, dtype=np.float64,
+                           na_filter=False, low_memory=False).to_numpy()
+    except (ValueError, pd.errors.ParserError):
+        return None
+    if data.shape == (n_rows, n_labels) and not np.isnan(data).any():
+        return data
+    return None
+
+
 def read_mot(
     path: str | os.PathLike[str],
     *,
@@ -660,7 +714,10 @@ def read_mot(
         (array([0.5 , 0.51]), ['knee_angle_r'])
     """
     path = Path(path)
-    lines = _read_lines(path)
+    content = _read_text(path)
+    # the header and labels as lines; the rows, when plain, parsed from the text at once
+    head = _storage_head(content)
+    lines, rest = head if head is not None else (content.splitlines(), None)
     end = next((i for i, ln in enumerate(lines) if ln.strip().lower() == "endheader"), None)
     if end is None:
         raise DataError(f"{path}: no 'endheader' line: not an OpenSim storage file")
@@ -681,7 +738,11 @@ def read_mot(
         dup = sorted({c for c in labels if labels.count(c) > 1})
         raise DataError(f"{path}, line {label_index + 1}: duplicate column labels {dup}")
     rows: list[list[float]] = []
-    data = _fast_rows(lines[label_index + 1 :], len(labels))
+    data = None if rest is None else _fast_text(rest, len(labels))
+    if data is None:
+        if rest is not None:  # the general way: every line
+            lines = content.splitlines()
+        data = _fast_rows(lines[label_index + 1 :], len(labels))
     for line_no, line in enumerate(lines[label_index + 1 :], start=label_index + 2):
         if data is not None:
             break
