@@ -309,3 +309,29 @@ def test_synthetic_model_matches_opensim():
     assert list(ref.columns) == ["time", "rz_moment", "tx_force", "ty_force", "bend_force",
                                  "flex_moment"]
     np.testing.assert_allclose(gf.to_numpy(), ref.to_numpy(), rtol=0, atol=2e-7)
+
+
+def test_read_mot_plain_rows_and_general_way_agree(tmp_path):
+    """The GRF file's rows parsed from the text at once (tab-separated, ``\\n`` only) give the
+    table the line-by-line way gives: the same file with CRLF line ends, an empty line among the
+    rows, or a blank-separated row (each sends the reader the general way) reads the same."""
+    text = (DATA / "subject01_walk_grf.mot").read_text()
+    plain = read_mot(DATA / "subject01_walk_grf.mot")
+    lines = text.split("\n")
+    k = next(i for i, ln in enumerate(lines) if ln.startswith("time")) + 5
+    variants = {
+        "crlf": text.replace("\n", "\r\n"),
+        "empty_line": "\n".join(lines[:k] + [""] + lines[k:]),
+        "blanks": "\n".join(lines[:k] + [lines[k].replace("\t", "  ")] + lines[k + 1:]),
+    }
+    for name, body in variants.items():
+        path = tmp_path / f"{name}.mot"
+        path.write_bytes(body.encode())
+        other = read_mot(path)
+        assert list(other.columns) == list(plain.columns), name
+        assert np.array_equal(other.to_numpy(), plain.to_numpy()), name
+    bad = tmp_path / "bad.mot"
+    bad.write_text("\n".join(lines[:k] + [lines[k].replace("\t", "\tx", 1)] + lines[k + 1:]))
+    with pytest.raises(DataError, match=rf"bad.mot, line {k + 1}, column 'ground_force_vx': "
+                                        "not a number: 'x"):
+        read_mot(bad)
