@@ -335,3 +335,25 @@ def test_read_mot_plain_rows_and_general_way_agree(tmp_path):
     with pytest.raises(DataError, match=rf"bad.mot, line {k + 1}, column 'ground_force_vx': "
                                         "not a number: 'x"):
         read_mot(bad)
+
+
+def test_with_accelerations_equals_a_new_run():
+    """``with_accelerations`` (positions, velocities, the factorisation and the loads reused)
+    gives the numbers of a new inverse_dynamics_from_ik call with those accelerations, both
+    ways round."""
+    args = (DATA / "subject01_scaled.osim", DATA / "subject01_walk_IK.mot",
+            DATA / "subject01_walk_grf.xml")
+    kw = dict(lowpass_hz=6.0, time_range=(0.4, 1.6))
+    by = {a: inverse_dynamics_from_ik(*args, accelerations=a, **kw)
+          for a in ("spline", "speeds_spline")}
+    for a, b in (("speeds_spline", "spline"), ("spline", "speeds_spline")):
+        other = by[a].with_accelerations(b)
+        assert other.accelerations_from == b
+        for name in ("generalized_forces", "coordinates", "speeds", "accelerations"):
+            assert np.array_equal(getattr(other, name).to_numpy(),
+                                  getattr(by[b], name).to_numpy()), (a, b, name)
+        assert not np.array_equal(other.generalized_forces.to_numpy(),
+                                  by[a].generalized_forces.to_numpy())
+    assert by["spline"].with_accelerations("spline") is by["spline"]
+    with pytest.raises(DataError, match="unknown accelerations 'x'"):
+        by["spline"].with_accelerations("x")

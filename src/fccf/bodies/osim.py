@@ -59,7 +59,7 @@ from scipy.interpolate import BSpline, make_interp_spline
 
 from fccf.engine.functions import Analytic, TimeFunction
 from fccf.engine.inverse import InverseDynamicsResult, inverse_dynamics
-from fccf.engine.kinematics import analyse_kinematics
+from fccf.engine.kinematics import analyse_kinematics, solve_accelerations
 from fccf.engine.loads import GlobalPointForce, PureMoment
 from fccf.engine.model import Model
 from fccf.exceptions import DataError, ModelFileError
@@ -1710,6 +1710,39 @@ class OsimInverseDynamics:
     #: the bodies' forward kinematics at the frames: ``(tf, dtf)`` as
     #: :meth:`OsimFccfModel.body_jacobians` (``dtf`` empty unless ``jacobians=True``)
     body_kinematics: tuple[dict, dict] | None = field(default=None, repr=False)
+    #: how q̈ was taken (``accelerations`` of :func:`inverse_dynamics_from_ik`)
+    accelerations_from: str = "spline"
+    _reuse: tuple | None = field(default=None, repr=False, compare=False)
+
+    def with_accelerations(self, accelerations: str) -> OsimInverseDynamics:
+        """The same frames' inverse dynamics with q̈ taken the other way (``"spline"`` or
+        ``"speeds_spline"``, see :func:`inverse_dynamics_from_ik`): the positions, velocities,
+        the factorisation of Φ_q and the external loads reused, only q̈ and the multipliers
+        computed again — the numbers a new call with these ``accelerations`` gives. Leaves the
+        model's motion prescribed with the new q̈."""
+        if accelerations not in ("spline", "speeds_spline"):
+            raise DataError(f"unknown accelerations {accelerations!r} (use 'spline' or "
+                            "'speeds_spline')")
+        if accelerations == self.accelerations_from or self._reuse is None:
+            if accelerations == self.accelerations_from:
+                return self
+            raise DataError("this inverse dynamics result keeps nothing to reuse")
+        needed, coord, spline, d1, ts, kin, loads = self._reuse
+        fm, t = self.fccf, self.t
+        tm: dict[str, float] = {}
+        t0 = _time.perf_counter()
+        d2 = _second_derivative(spline, d1, ts, accelerations)
+        _set_motion(fm, needed, spline, d1, d2)
+        qdd_fccf = solve_accelerations(fm.model, kin.q, kin.qd, t)
+        tm["kinematics"] = _time.perf_counter() - t0
+        t1 = _time.perf_counter()
+        res = inverse_dynamics(fm.model, kin.q, kin.qd, qdd_fccf, t, loads=loads,
+                               kinematics=kin)
+        tm["inverse_dynamics"] = _time.perf_counter() - t1
+        qv, qd = spline(t), d1(t)
+        return _id_result(fm, t, needed, coord, qv, qd, d2(t), res, self.filter,
+                          self.lowpass_hz, tm, self.body_kinematics, accelerations,
+                          (spline, d1, ts, kin, loads))
 
     def to_sto(self, path: str | os.PathLike[str]) -> Path:
         """Write the generalized forces as OpenSim's ``.sto`` (see write_inverse_dynamics_sto)."""
@@ -1837,16 +1870,8 @@ def inverse_dynamics_from_ik(
     if t.size == 0:
         raise DataError(f"{ik_path}: no frames in time_range {time_range}")
     d1 = spline.derivative(1)
-    if accelerations == "spline":
-        d2 = spline.derivative(2)
-    else:
-        d2 = _natural_quintic(ts, d1(ts)).derivative(1)
-    cache = _SplineCache((spline, d1, d2))
-    motion = {
-        c: tuple((lambda tt, k=k, o=o: cache(tt, o)[:, k]) for o in range(3))
-        for k, c in enumerate(needed)
-    }
-    fm.set_motion(motion)
+    d2 = _second_derivative(spline, d1, ts, accelerations)
+    _set_motion(fm, needed, spline, d1, d2)
     tm["coordinates"] = _time.perf_counter() - t1
     t2 = _time.perf_counter()
     qv, qd, qdd = spline(t), d1(t), d2(t)
@@ -1865,8 +1890,35 @@ def inverse_dynamics_from_ik(
     tm["loads"] = _time.perf_counter() - t3
     t4 = _time.perf_counter()
     res = inverse_dynamics(fm.model, kin.q, kin.qd, kin.qdd, t, loads=loads, kinematics=kin)
-    gf = fm.generalized_forces(res, coord)
     tm["inverse_dynamics"] = _time.perf_counter() - t4
+    return _id_result(fm, t, needed, coord, qv, qd, qdd, res, filter, lowpass_hz, tm, body_kin,
+                      accelerations, (spline, d1, ts, kin, loads))
+
+
+def _second_derivative(spline: BSpline, d1: BSpline, ts: np.ndarray, accelerations: str
+                       ) -> BSpline:
+    """q̈ as :func:`inverse_dynamics_from_ik` takes it (``accelerations``)."""
+    if accelerations == "spline":
+        return spline.derivative(2)
+    return _natural_quintic(ts, d1(ts)).derivative(1)
+
+
+def _set_motion(fm: OsimFccfModel, needed: list[str], spline: BSpline, d1: BSpline,
+                d2: BSpline) -> None:
+    cache = _SplineCache((spline, d1, d2))
+    fm.set_motion({
+        c: tuple((lambda tt, k=k, o=o: cache(tt, o)[:, k]) for o in range(3))
+        for k, c in enumerate(needed)
+    })
+
+
+def _id_result(fm: OsimFccfModel, t: np.ndarray, needed: list[str],
+               coord: dict[str, np.ndarray], qv: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+               res: InverseDynamicsResult, filter: str, lowpass_hz: float | None,
+               tm: dict[str, float], body_kin: tuple, accelerations: str, reuse: tuple
+               ) -> OsimInverseDynamics:
+    osim = fm.osim
+    gf = fm.generalized_forces(res, coord)
     labels = ["time"] + [_id_label(osim.coordinates[c]) for c in fm.tree_coordinates]
     gf_table = np.column_stack([t] + [gf[c] for c in fm.tree_coordinates])
 
@@ -1885,4 +1937,6 @@ def inverse_dynamics_from_ik(
         lowpass_hz=lowpass_hz,
         timings_s=tm,
         body_kinematics=body_kin,
+        accelerations_from=accelerations,
+        _reuse=(needed, coord, *reuse),
     )

@@ -130,14 +130,10 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
     idr = study.inverse_dynamics
     if spec.mode == "opensim":
         # the SO's accelerations are AnalyzeTool's (speeds spline); inverse_dynamics.sto is the
-        # InverseDynamicsTool's (the coordinates' spline), as OpenSim writes it
-        from fccf.bodies.osim import inverse_dynamics_from_ik
-
+        # InverseDynamicsTool's (the coordinates' spline), as OpenSim writes it: the same
+        # positions, velocities and loads, only q̈ and the multipliers again
         with stage("osim", "inverse dynamics"):
-            idr = inverse_dynamics_from_ik(
-                idr.fccf, spec.ik_file, spec.external_loads_file,
-                lowpass_hz=None if lp is None else float(lp), filter=spec.filter,
-                time_range=tr)
+            idr = idr.with_accelerations("spline")
     t = study.time
     n = int(t.shape[0])
     n_m = study.n_muscles
