@@ -505,7 +505,8 @@ def muscle_forces(settings: list[MillardMuscleSettings], muscles: list, lengths:
         cv = settings[cols[0]].curves
         fl_all[:, cols] = cv.active_force_length(lmn_all[:, cols])
         fv_all[:, cols] = cv.force_velocity(vm[:, cols] / (lo[cols] * vmax[cols]))
-        fpe_all[:, cols] = cv.passive_force_length(lmn_all[:, cols])
+        if mode != "opensim":  # OpenSim's static optimisation has no passive force
+            fpe_all[:, cols] = cv.passive_force_length(lmn_all[:, cols])
     for j, s in enumerate(settings):
         lmn = lmn_all[:, j]
         fl = fl_all[:, j]
