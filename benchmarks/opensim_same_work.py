@@ -482,11 +482,6 @@ def so_timing(runs: int, so_runs: int) -> dict:
     out: dict = {}
     for p in (2.0, 3.0):
         walls_os, text = [], ""
-        for _ in range(so_runs):
-            wall, text = run_worker(p, T_RANGE[1], DATA, None)
-            walls_os.append(wall)
-        stats = parse_log(text)
-        n = stats["frames"]
         files = (DATA / IK, DATA / GRF_XML, DATA / "gait10dof_Reserve_Actuators.xml")
         walls, walls_read, solves, bad = [], [], [], 0
         fm = build_fccf_model(read_osim(DATA / MODEL))
@@ -494,7 +489,12 @@ def so_timing(runs: int, so_runs: int) -> dict:
         # the timing, as OpenSim's worker imports and loads before its timed run()
         solve_static_optimization(build_static_optimization(
             DATA / MODEL, *files, mode="opensim", lowpass_hz=CUTOFF_HZ, time_range=T_RANGE), p=p)
-        for _ in range(runs):
+        # interleaved: each OpenSim run followed by ``runs`` fccf runs (both sample the same
+        # load of the shared machine)
+        for _ in range(so_runs * runs):
+            if len(walls) % runs == 0:
+                wall, text = run_worker(p, T_RANGE[1], DATA, None)
+                walls_os.append(wall)
             _fresh()
             t0 = time.perf_counter()
             st = build_static_optimization(DATA / MODEL, *files, mode="opensim",
@@ -509,6 +509,8 @@ def so_timing(runs: int, so_runs: int) -> dict:
                                            time_range=T_RANGE)
             res = solve_static_optimization(st, p=p)
             walls_read.append(time.perf_counter() - t0)
+        stats = parse_log(text)
+        n = stats["frames"]
         nf = int(st.problem.n_frames)
         r = {"frames_opensim": n, "frames_fccf": nf,
              "opensim_failed": stats["failed"], "opensim_failure_reasons":
@@ -536,7 +538,9 @@ def so_timing(runs: int, so_runs: int) -> dict:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs", type=int, default=7)
+    ap.add_argument("--runs", type=int, default=7,
+                    help="ID: runs of each tool (interleaved); SO: fccf runs after each OpenSim "
+                         "run")
     ap.add_argument("--no-fixture", action="store_true")
     ap.add_argument("--so-runs", type=int, default=3,
                     help="OpenSim StaticOptimization runs per exponent (0: skip the SO part)")
@@ -549,42 +553,37 @@ def main() -> None:
         return
     osim = _opensim()
     OUT.mkdir(parents=True, exist_ok=True)
+    fm = build_fccf_model(read_osim(DATA / MODEL))
+    results = {}
+    labels = {"opensim": ("opensim", True), "fccf": ("fccf", True),
+              "opensim, model already read": ("opensim", False)}
+    walls_fccf: dict[str, list[float]] = {m: [] for m in labels}
+    walls_os: list[float] = []
+    for mode in ("opensim", "fccf"):  # untimed: the first use's imports; the comparisons
+        res = inverse_dynamics_from_ik(fm, DATA / IK, DATA / GRF_XML, lowpass_hz=CUTOFF_HZ,
+                                       filter=mode, time_range=T_RANGE)
+        results[mode] = res.generalized_forces
     with tempfile.TemporaryDirectory() as tmp:
         ref, _ = run_opensim_id(osim, Path(tmp))
-        walls_os = []
+        # interleaved: each OpenSim run followed by one run of each fccf variant, so that both
+        # sample the same load of the (shared) machine
         for k in range(args.runs):
             _fresh()
             walls_os.append(run_opensim_id(osim, Path(tmp), f"r{k}")[1])
+            for label, (mode, from_files) in labels.items():
+                _fresh()
+                t0 = time.perf_counter()
+                inverse_dynamics_from_ik(DATA / MODEL if from_files else fm, DATA / IK,
+                                         DATA / GRF_XML, lowpass_hz=CUTOFF_HZ, filter=mode,
+                                         time_range=T_RANGE)
+                walls_fccf[label].append(time.perf_counter() - t0)
     n = len(ref)
-    fm = build_fccf_model(read_osim(DATA / MODEL))
-    results = {}
-    walls_fccf: dict[str, list[float]] = {}
-    for mode in ("opensim", "fccf"):
-        res = inverse_dynamics_from_ik(fm, DATA / IK, DATA / GRF_XML, lowpass_hz=CUTOFF_HZ,
-                                       filter=mode, time_range=T_RANGE)
-        walls = []
-        for _ in range(args.runs):
-            _fresh()
-            t0 = time.perf_counter()
-            inverse_dynamics_from_ik(DATA / MODEL, DATA / IK, DATA / GRF_XML,
-                                     lowpass_hz=CUTOFF_HZ, filter=mode, time_range=T_RANGE)
-            walls.append(time.perf_counter() - t0)
-        walls_fccf[mode] = walls
-        gf = res.generalized_forces
-        if mode == "opensim":
-            dt = float(np.max(np.abs(gf["time"].to_numpy() - ref["time"].to_numpy())))
-            print(f"frames: fccf {len(gf)}, OpenSim {n}; largest time difference {dt:.2e} s")
-            results[mode] = compare(gf, ref)
-        else:  # frames at the IK samples: compare at OpenSim's nearest frames
-            results[mode] = compare(gf.reset_index(drop=True), ref)
-    walls = []
-    for _ in range(args.runs):  # the model read once, reused (several trials of one subject)
-        _fresh()
-        t0 = time.perf_counter()
-        inverse_dynamics_from_ik(fm, DATA / IK, DATA / GRF_XML, lowpass_hz=CUTOFF_HZ,
-                                 filter="opensim", time_range=T_RANGE)
-        walls.append(time.perf_counter() - t0)
-    walls_fccf["opensim, model already read"] = walls
+    gf = results["opensim"]
+    dt = float(np.max(np.abs(gf["time"].to_numpy() - ref["time"].to_numpy())))
+    print(f"frames: fccf {len(gf)}, OpenSim {n}; largest time difference {dt:.2e} s")
+    results["opensim"] = compare(gf, ref)
+    # filter fccf: frames at the IK samples, compared at OpenSim's nearest frames
+    results["fccf"] = compare(results["fccf"].reset_index(drop=True), ref)
     phases = pd.DataFrame([
         inverse_dynamics_from_ik(DATA / MODEL, DATA / IK, DATA / GRF_XML, lowpass_hz=CUTOFF_HZ,
                                  filter="opensim", time_range=T_RANGE).timings_s

@@ -1525,12 +1525,12 @@ def _external_loads(
     applied body's origin. Body poses from the forward kinematics at ``coordinates`` (the
     frames' coordinate values), needed only when something is expressed in a body; ``poses``:
     ``fccf.body_transforms(coordinates)`` when already computed."""
-    from fccf.motion.io import read_mot
+    from fccf.motion.io import read_storage
 
     specs, data_path = read_external_loads(xml_path)
-    table = read_mot(data_path)
-    cols = set(table.columns)
-    tt = table["time"].to_numpy(float) if "time" in cols else None
+    table = read_storage(data_path)
+    cols = table.index()
+    tt = table.data[:, cols["time"]] if "time" in cols else None
     if tt is None:
         raise DataError(f"{data_path}: no 'time' column")
     # every column the forces use, splined at once (natural cubic, as OpenSim's GCVSpline(3))
@@ -1555,7 +1555,7 @@ def _external_loads(
     index = {c: k for k, c in enumerate(used)}
     values = np.zeros((t.shape[0], 0))
     if used:
-        data = table.to_numpy(float)[:, table.columns.get_indexer(used)]  # no frame copy
+        data = table.data[:, [cols[c] for c in used]]
         values = _natural_cubic_at(tt, data, t)
     if poses is None and any(s.force_expressed_in != "ground"
                              or s.point_expressed_in != "ground"
@@ -1817,7 +1817,7 @@ def inverse_dynamics_from_ik(
             ExternalLoads absent from the model, an unknown filter; ModelFileError: see
             :func:`read_osim`.
     """
-    from fccf.motion.io import read_mot
+    from fccf.motion.io import read_storage
     from fccf.motion.signal import lowpass
 
     tm: dict[str, float] = {}
@@ -1832,20 +1832,21 @@ def inverse_dynamics_from_ik(
         raise DataError(f"unknown accelerations {accelerations!r} (use 'spline' or "
                         "'speeds_spline')")
     t1 = _time.perf_counter()
-    table = read_mot(ik_path)
+    table = read_storage(ik_path)
     ik_path = Path(ik_path)
-    if "time" not in table.columns:
+    cols = table.index()
+    if "time" not in cols:
         raise DataError(f"{ik_path}: no 'time' column")
     osim = fm.osim
     needed = [c for c in osim.coordinates if not osim.coordinates[c].locked]
-    missing = [c for c in needed if c not in table.columns]
+    missing = [c for c in needed if c not in cols]
     if missing:
         raise DataError(f"{ik_path}: coordinate {missing[0]!r} of model {osim.source} is missing"
                         f" (missing: {missing})")
-    raw_t = table["time"].to_numpy(float)
-    vals = (table.to_numpy(float)[:, table.columns.get_indexer(needed)] if needed
+    raw_t = table.data[:, cols["time"]]
+    vals = (table.data[:, [cols[c] for c in needed]] if needed
             else (0.0 * raw_t)[:, None])
-    deg = bool(table.attrs.get("in_degrees"))
+    deg = table.in_degrees
     rot = np.array([osim.coordinates[c].motion == "rotational" for c in needed] or [False])
     lo, hi = (raw_t[0], raw_t[-1]) if time_range is None else map(float, time_range)
     if lo > hi:

@@ -55,6 +55,8 @@ __all__ = [
     "read_trc",
     "read_mot",
     "read_sto",
+    "read_storage",
+    "StorageData",
     "write_sto",
     "read_grf_mot",
     "read_c3d",
@@ -666,53 +668,33 @@ def _fast_text(rest: str, n_labels: int) -> np.ndarray | None:
     return None
 
 
-def read_mot(
-    path: str | os.PathLike[str],
-    *,
-    to_radians: bool = False,
-    angle_columns: list[str] | None = None,
-) -> pd.DataFrame:
-    r"""Read an OpenSim storage file (``.mot`` or ``.sto``) into a DataFrame.
+@dataclass(frozen=True)
+class StorageData:
+    """An OpenSim storage file (``.mot``/``.sto``) as read by :func:`read_storage`: the column
+    ``labels``, the rows ``data (n_rows, n_columns)`` in the file's units, the table's ``name``,
+    the ``header`` ``key=value`` fields, ``in_degrees`` (the header's ``inDegrees``) and the
+    ``source`` path."""
 
-    The header runs up to a line ``endheader``: an optional first line with the table's name,
-    then ``key=value`` lines (``version``, ``nRows``, ``nColumns``, ``inDegrees``, ...) and free
-    text. The next line holds the column labels; rows are whitespace- or tab-separated numbers.
+    labels: list[str]
+    data: np.ndarray
+    name: str
+    header: dict[str, str]
+    in_degrees: bool
+    source: str
 
-    Angles: OpenSim writes ``inDegrees=yes`` when its rotational columns are in degrees (the IK
-    output ``*_IK.mot`` does). With ``to_radians=True`` and ``inDegrees=yes`` the angle columns are
-    converted to rad; otherwise values are returned as stored. Which columns are angles is not in
-    the file (OpenSim takes it from the model): pass ``angle_columns``, or by default every column
-    is taken as an angle except ``time`` and names that denote translations or loads
-    (``*_tx/_ty/_tz``, ``*force*``, ``*torque*``, ``*moment*``, ``*_px/_py/_pz``, ``*_vx/_vy/_vz``,
-    ``*activation*``, ``*length*``).
+    def index(self) -> dict[str, int]:
+        """Column label -> column of ``data``."""
+        return {c: k for k, c in enumerate(self.labels)}
 
-    Returns:
-        The table; ``df.attrs`` holds ``name``, ``header`` (dict of the ``key=value`` fields),
-        ``source``, ``in_degrees`` (whether the returned angle columns are in degrees) and
-        ``converted_columns`` (the columns converted to rad).
 
-    Raises:
-        DataError: missing ``endheader``, ragged or non-numeric rows (naming line and column), an
-            unknown column in ``angle_columns``.
+def read_storage(path: str | os.PathLike[str]) -> StorageData:
+    """The numbers of an OpenSim storage file without a DataFrame (for code that works on the
+    arrays): the format, checks and errors of :func:`read_mot`, values as stored (no angle
+    conversion)."""
+    return _read_storage(Path(path), stacklevel=3)
 
-    Examples:
-        An IK result in degrees: the knee angle is converted (90° = π/2 rad), the pelvis
-        translation (``*_tx``) is not:
 
-        >>> import tempfile
-        >>> from pathlib import Path
-        >>> import numpy as np
-        >>> from fccf.motion.io import read_mot
-        >>> path = Path(tempfile.mkdtemp()) / "ik.mot"
-        >>> _ = path.write_text("ik\nversion=1\nnRows=2\nnColumns=3\ninDegrees=yes\n"
-        ...                     "endheader\ntime\tknee_angle_r\tpelvis_tx\n"
-        ...                     "0.0\t90\t0.5\n0.01\t45\t0.51\n")
-        >>> ik = read_mot(path, to_radians=True)
-        >>> ik["knee_angle_r"].to_numpy() / np.pi
-        array([0.5 , 0.25])
-        >>> ik["pelvis_tx"].to_numpy(), ik.attrs["converted_columns"]
-        (array([0.5 , 0.51]), ['knee_angle_r'])
-    """
+def _read_storage(path: Path, *, stacklevel: int) -> StorageData:
     path = Path(path)
     content = _read_text(path)
     # the header and labels as lines; the rows, when plain, parsed from the text at once
@@ -763,7 +745,6 @@ def read_mot(
         )
     if data is None:
         data = np.asarray(rows, dtype=float).reshape(len(rows), len(labels))
-    table = pd.DataFrame(data, columns=labels)
     for key, actual in (("nRows", data.shape[0]), ("nColumns", len(labels))):
         if key in header:
             try:
@@ -780,9 +761,63 @@ def read_mot(
                 warnings.warn(
                     f"{path}: header {key}={declared} but the file has {actual}",
                     UserWarning,
-                    stacklevel=2,
+                    stacklevel=stacklevel,
                 )
     in_degrees = header.get("inDegrees", "no").strip().lower() in ("yes", "true", "1")
+    return StorageData(labels, data, name, header, in_degrees, str(path))
+
+
+def read_mot(
+    path: str | os.PathLike[str],
+    *,
+    to_radians: bool = False,
+    angle_columns: list[str] | None = None,
+) -> pd.DataFrame:
+    r"""Read an OpenSim storage file (``.mot`` or ``.sto``) into a DataFrame.
+
+    The header runs up to a line ``endheader``: an optional first line with the table's name,
+    then ``key=value`` lines (``version``, ``nRows``, ``nColumns``, ``inDegrees``, ...) and free
+    text. The next line holds the column labels; rows are whitespace- or tab-separated numbers.
+
+    Angles: OpenSim writes ``inDegrees=yes`` when its rotational columns are in degrees (the IK
+    output ``*_IK.mot`` does). With ``to_radians=True`` and ``inDegrees=yes`` the angle columns are
+    converted to rad; otherwise values are returned as stored. Which columns are angles is not in
+    the file (OpenSim takes it from the model): pass ``angle_columns``, or by default every column
+    is taken as an angle except ``time`` and names that denote translations or loads
+    (``*_tx/_ty/_tz``, ``*force*``, ``*torque*``, ``*moment*``, ``*_px/_py/_pz``, ``*_vx/_vy/_vz``,
+    ``*activation*``, ``*length*``).
+
+    Returns:
+        The table; ``df.attrs`` holds ``name``, ``header`` (dict of the ``key=value`` fields),
+        ``source``, ``in_degrees`` (whether the returned angle columns are in degrees) and
+        ``converted_columns`` (the columns converted to rad).
+
+    Raises:
+        DataError: missing ``endheader``, ragged or non-numeric rows (naming line and column), an
+            unknown column in ``angle_columns``.
+
+    Examples:
+        An IK result in degrees: the knee angle is converted (90° = π/2 rad), the pelvis
+        translation (``*_tx``) is not:
+
+        >>> import tempfile
+        >>> from pathlib import Path
+        >>> import numpy as np
+        >>> from fccf.motion.io import read_mot
+        >>> path = Path(tempfile.mkdtemp()) / "ik.mot"
+        >>> _ = path.write_text("ik\nversion=1\nnRows=2\nnColumns=3\ninDegrees=yes\n"
+        ...                     "endheader\ntime\tknee_angle_r\tpelvis_tx\n"
+        ...                     "0.0\t90\t0.5\n0.01\t45\t0.51\n")
+        >>> ik = read_mot(path, to_radians=True)
+        >>> ik["knee_angle_r"].to_numpy() / np.pi
+        array([0.5 , 0.25])
+        >>> ik["pelvis_tx"].to_numpy(), ik.attrs["converted_columns"]
+        (array([0.5 , 0.51]), ['knee_angle_r'])
+    """
+    st = _read_storage(Path(path), stacklevel=3)
+    path, labels, header = Path(st.source), st.labels, st.header
+    table = pd.DataFrame(st.data, columns=labels)
+    in_degrees = st.in_degrees
     converted: list[str] = []
     if angle_columns is not None:
         missing = [c for c in angle_columns if c not in table.columns]
@@ -796,14 +831,13 @@ def read_mot(
         converted = list(angle_columns)
         in_degrees = False
     table.attrs.update(
-        name=name,
+        name=st.name,
         header=header,
         source=str(path),
         in_degrees=in_degrees,
         converted_columns=converted,
     )
     return table
-
 
 def read_sto(
     path: str | os.PathLike[str],
