@@ -279,6 +279,16 @@ class NaturalCubicSpline(SimmSpline):
     first and second derivatives, inside and beyond the knots) in ``tests/test_osim.py``."""
 
 
+def _at_zero(f: OsimFunction) -> float:
+    """``f(0)`` as a float (a constant axis of a joint), without arrays for the common types
+    (the same IEEE operations as their ``evaluate``)."""
+    if type(f) is ConstantFunction:
+        return float(f.value)
+    if type(f) is LinearFunction:
+        return f.slope * 0.0 + f.intercept
+    return float(f.evaluate(np.zeros(1), 0)[0])
+
+
 def _divided_difference(x: np.ndarray, y: np.ndarray) -> float:
     d = np.array(y, float)
     for k in range(1, len(x)):
@@ -894,7 +904,7 @@ def _parse_joint(
         driven = ax.coordinate is not None
         if ax.kind == "rotation":
             if _is_z(ax.axis) == 0.0:
-                const = ax.function.evaluate(np.zeros(1))[0] if not driven else None
+                const = _at_zero(ax.function) if not driven else None
                 if driven:
                     raise ModelFileError(
                         f"{aw()}: rotation driven by coordinate {ax.coordinate!r} about an axis "
@@ -1045,13 +1055,13 @@ class OsimFccfModel:
                         if ax.coordinate:
                             rot_t.append((col[ax.coordinate], ax.coordinate, ax.function, z))
                         else:
-                            rot_c += z * float(ax.function.evaluate(np.zeros(1), 0)[0])
+                            rot_c += z * _at_zero(ax.function)
                     else:
                         d = complex(ax.axis[0], ax.axis[1])
                         if ax.coordinate:
                             tr_t.append((col[ax.coordinate], ax.coordinate, ax.function, d))
                         else:
-                            tr_c += d * float(ax.function.evaluate(np.zeros(1), 0)[0])
+                            tr_c += d * _at_zero(ax.function)
                 plan.append((j.parent.body, j.child.body,
                              complex(j.parent.translation[0], j.parent.translation[1]),
                              float(j.parent.orientation[2]),
@@ -1242,11 +1252,11 @@ def build_fccf_model(osim: OsimModel) -> OsimFccfModel:
                     f"{src}: joint {j.name!r}: a body welded to the ground is not supported"
                 )
             rot_c = sum(
-                _is_z(a.axis) * a.function.evaluate(np.zeros(1))[0]
+                _is_z(a.axis) * _at_zero(a.function)
                 for a in j.axes if a.kind == "rotation"
             )
             tr_c = sum(
-                (a.function.evaluate(np.zeros(1))[0] * np.asarray(a.axis[:2])
+                (_at_zero(a.function) * np.asarray(a.axis[:2])
                  for a in j.axes if a.kind == "translation"),
                 np.zeros(2),
             )
@@ -1325,14 +1335,14 @@ def _add_joint(out: OsimFccfModel, j: OsimJoint) -> None:
     rot_axes = [a for a in j.axes if a.kind == "rotation"]
     tr_axes = [a for a in j.axes if a.kind == "translation"]
     rot_const = sum(
-        _is_z(a.axis) * a.function.evaluate(np.zeros(1))[0]
+        _is_z(a.axis) * _at_zero(a.function)
         for a in rot_axes if a.coordinate is None
     )
     rot_driven = [a for a in rot_axes if a.coordinate is not None]
     if len({a.coordinate for a in rot_driven}) > 1:
         raise ModelFileError(f"{where}: rotations about z by several coordinates")
     tr_const = sum(
-        (a.function.evaluate(np.zeros(1))[0] * np.asarray(a.axis[:2], float)
+        (_at_zero(a.function) * np.asarray(a.axis[:2], float)
          for a in tr_axes if a.coordinate is None),
         np.zeros(2),
     )
