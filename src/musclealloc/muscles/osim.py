@@ -39,7 +39,6 @@ from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse as sp
 
 from fccf.bodies.osim import OsimFccfModel, OsimFunction, parse_function
 from fccf.exceptions import ModelFileError
@@ -271,11 +270,13 @@ class OsimMusclePaths:
                       if p.kind == "conditional"]
         self._moving = [(i, p) for i, p in enumerate(pts) if p.kind == "moving"]
         self._col = {c: k for k, c in enumerate(self.coordinates)}
-        # one-hot (muscle, body) <- point: sums a muscle's point weights per body
-        nm, nb = len(sizes), len(bodies)
-        self._gather = sp.csr_matrix(
-            (np.ones(len(pts)), (self._muscle_of * nb + self._pbody, np.arange(len(pts)))),
-            shape=(nm * nb, len(pts)))
+        # a muscle's point weights summed per body: the points ordered by (muscle, body), in
+        # file order within each pair, and each pair's first point (np.add.reduceat segments)
+        nb = len(bodies)
+        pair = self._muscle_of * nb + self._pbody
+        self._pair_order = np.argsort(pair, kind="stable")
+        pairs, first = np.unique(pair[self._pair_order], return_index=True)
+        self._pairs, self._pair_first = pairs, first
 
     def _evaluate(self, values: Mapping[str, np.ndarray], derivative: bool,
                   kinematics: tuple | None = None):
@@ -340,8 +341,11 @@ class OsimMusclePaths:
         coef = np.stack([w[..., 0], w[..., 1], rl[..., 0] * w[..., 1] - rl[..., 1] * w[..., 0]],
                         -1)  # against (∂o_x, ∂o_y, ∂θ) of the point's body
         nm, nb = len(self.muscles), len(bodies)
-        wb = (self._gather @ coef.transpose(1, 0, 2).reshape(n_p, n * 3))  # (M B, n 3)
-        wb = wb.reshape(nm, nb, n, 3).transpose(2, 0, 1, 3).reshape(n, nm, nb * 3)
+        # the weights summed per muscle and body (the pairs of the muscle's points' bodies)
+        wb = np.zeros((n, nm * nb, 3))
+        wb[:, self._pairs] = np.add.reduceat(coef[:, self._pair_order], self._pair_first,
+                                             axis=1)
+        wb = wb.reshape(n, nm, nb * 3)
         jb = np.empty((n, nb, 3, nc))
         for k, b in enumerate(bodies):
             jb[:, k, :2] = dtf[b][0]
