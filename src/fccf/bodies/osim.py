@@ -290,10 +290,14 @@ def _at_zero(f: OsimFunction) -> float:
 
 
 def _divided_difference(x: np.ndarray, y: np.ndarray) -> float:
-    d = np.array(y, float)
-    for k in range(1, len(x)):
-        d[k:] = (d[k:] - d[k - 1 : -1]) / (x[k:] - x[: -k])
-    return float(d[-1])
+    """The highest divided difference of the points (in floats: the same IEEE operations as
+    the table's vectorised columns, each column from the previous one)."""
+    xs = [float(v) for v in x]
+    d = [float(v) for v in y]
+    for k in range(1, len(xs)):
+        for i in range(len(xs) - 1, k - 1, -1):  # downwards: d[i - 1] still of column k - 1
+            d[i] = (d[i] - d[i - 1]) / (xs[i] - xs[i - k])
+    return d[-1]
 
 
 # ============================================================================ model spec
