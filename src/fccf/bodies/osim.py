@@ -1937,12 +1937,15 @@ def _id_result(fm: OsimFccfModel, t: np.ndarray, needed: list[str],
     labels = ["time"] + [_id_label(osim.coordinates[c]) for c in fm.tree_coordinates]
     gf_table = np.column_stack([t] + [gf[c] for c in fm.tree_coordinates])
 
+    columns = pd.Index(["time", *needed])  # one Index for the three tables
+
     def frame(a: np.ndarray) -> pd.DataFrame:  # one block: cheaper than a dict of columns
-        return pd.DataFrame(np.column_stack([t, a[:, : len(needed)]]), columns=["time", *needed])
+        return pd.DataFrame(np.column_stack([t, a[:, : len(needed)]]), columns=columns,
+                            copy=False)
 
     return OsimInverseDynamics(
         t=t,
-        generalized_forces=pd.DataFrame(gf_table, columns=labels),
+        generalized_forces=pd.DataFrame(gf_table, columns=pd.Index(labels), copy=False),
         coordinates=frame(qv),
         speeds=frame(qd),
         accelerations=frame(qdd),
