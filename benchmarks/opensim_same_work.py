@@ -9,7 +9,9 @@ low-passed at 6 Hz, muscles excluded.
 1. OpenSim's ``InverseDynamicsTool.run()`` and ``fccf.bodies.osim.inverse_dynamics_from_ik`` (filter
    ``"opensim"`` and ``"fccf"``) on all frames; per coordinate RMS difference, RMS in % of the
    coordinate's peak |OpenSim| and the largest difference; wall time of several runs (ms/frame:
-   min / median / max) and the ratio OpenSim / fccf.
+   min / median / max) and the ratio OpenSim / fccf. The runs are interleaved (each OpenSim run
+   followed by one of each fccf variant) and every timed run starts after ``gc.collect()``
+   (:func:`_fresh`), so that neither side pays for the other's or earlier runs' garbage.
 2. Writes the CI fixtures ``tests/data/opensim/`` (unless ``--no-fixture``):
    ``osim_id_opensim.csv`` (OpenSim's generalized forces, all frames, columns as OpenSim names
    them), ``osim_body_poses.csv`` (every body's origin x, y and angle about z in ground from
@@ -26,7 +28,8 @@ low-passed at 6 Hz, muscles excluded.
 3. OpenSim's StaticOptimization (AnalyzeTool ``run()``, p = 2 and p = 3, with the reserve
    actuators) against the package's ID + static optimisation from the same files
    (``musclealloc.studies.osim_so``, ``mode="opensim"``, NATIVE): ms/frame, ratios, failed frames
-   (``--so-only`` runs just this part; ``--so-runs 0`` skips it).
+   (``--so-only`` runs just this part; ``--so-runs 0`` skips it); each OpenSim run is followed by
+   ``--runs`` package runs.
 
 Run (needs ``pip install -e ".[opensim]"``)::
 
