@@ -690,7 +690,18 @@ class StorageData:
 def read_storage(path: str | os.PathLike[str]) -> StorageData:
     """The numbers of an OpenSim storage file without a DataFrame (for code that works on the
     arrays): the format, checks and errors of :func:`read_mot`, values as stored (no angle
-    conversion)."""
+    conversion).
+
+    Args:
+        path: the ``.mot`` / ``.sto`` file.
+
+    Returns:
+        The :class:`StorageData` (labels, rows ``(n_rows, n_columns)``, name, header,
+        ``in_degrees``, source).
+
+    Raises:
+        DataError: as :func:`read_mot`.
+    """
     return _read_storage(Path(path), stacklevel=3)
 
 
