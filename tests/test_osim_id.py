@@ -309,3 +309,51 @@ def test_synthetic_model_matches_opensim():
     assert list(ref.columns) == ["time", "rz_moment", "tx_force", "ty_force", "bend_force",
                                  "flex_moment"]
     np.testing.assert_allclose(gf.to_numpy(), ref.to_numpy(), rtol=0, atol=2e-7)
+
+
+def test_read_mot_plain_rows_and_general_way_agree(tmp_path):
+    """The GRF file's rows parsed from the text at once (tab-separated, ``\\n`` only) give the
+    table the line-by-line way gives: the same file with CRLF line ends, an empty line among the
+    rows, or a blank-separated row (each sends the reader the general way) reads the same."""
+    text = (DATA / "subject01_walk_grf.mot").read_text()
+    plain = read_mot(DATA / "subject01_walk_grf.mot")
+    lines = text.split("\n")
+    k = next(i for i, ln in enumerate(lines) if ln.startswith("time")) + 5
+    variants = {
+        "crlf": text.replace("\n", "\r\n"),
+        "empty_line": "\n".join(lines[:k] + [""] + lines[k:]),
+        "blanks": "\n".join(lines[:k] + [lines[k].replace("\t", "  ")] + lines[k + 1:]),
+    }
+    for name, body in variants.items():
+        path = tmp_path / f"{name}.mot"
+        path.write_bytes(body.encode())
+        other = read_mot(path)
+        assert list(other.columns) == list(plain.columns), name
+        assert np.array_equal(other.to_numpy(), plain.to_numpy()), name
+    bad = tmp_path / "bad.mot"
+    bad.write_text("\n".join(lines[:k] + [lines[k].replace("\t", "\tx", 1)] + lines[k + 1:]))
+    with pytest.raises(DataError, match=rf"bad.mot, line {k + 1}, column 'ground_force_vx': "
+                                        "not a number: 'x"):
+        read_mot(bad)
+
+
+def test_with_accelerations_equals_a_new_run():
+    """``with_accelerations`` (positions, velocities, the factorisation and the loads reused)
+    gives the numbers of a new inverse_dynamics_from_ik call with those accelerations, both
+    ways round."""
+    args = (DATA / "subject01_scaled.osim", DATA / "subject01_walk_IK.mot",
+            DATA / "subject01_walk_grf.xml")
+    kw = dict(lowpass_hz=6.0, time_range=(0.4, 1.6))
+    by = {a: inverse_dynamics_from_ik(*args, accelerations=a, **kw)
+          for a in ("spline", "speeds_spline")}
+    for a, b in (("speeds_spline", "spline"), ("spline", "speeds_spline")):
+        other = by[a].with_accelerations(b)
+        assert other.accelerations_from == b
+        for name in ("generalized_forces", "coordinates", "speeds", "accelerations"):
+            assert np.array_equal(getattr(other, name).to_numpy(),
+                                  getattr(by[b], name).to_numpy()), (a, b, name)
+        assert not np.array_equal(other.generalized_forces.to_numpy(),
+                                  by[a].generalized_forces.to_numpy())
+    assert by["spline"].with_accelerations("spline") is by["spline"]
+    with pytest.raises(DataError, match="unknown accelerations 'x'"):
+        by["spline"].with_accelerations("x")

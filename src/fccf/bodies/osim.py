@@ -95,7 +95,7 @@ from scipy.interpolate import BSpline, make_interp_spline
 
 from fccf.engine.functions import Analytic, TimeFunction
 from fccf.engine.inverse import InverseDynamicsResult, inverse_dynamics
-from fccf.engine.kinematics import analyse_kinematics
+from fccf.engine.kinematics import analyse_kinematics, solve_accelerations
 from fccf.engine.loads import GlobalPointForce, PureMoment
 from fccf.engine.model import Model
 from fccf.exceptions import DataError, ModelFileError
@@ -226,14 +226,25 @@ class _CubicKnots(OsimFunction):
         s_end = float(3.0 * c0 * h * h + 2.0 * c1 * h + c2)
         self._ends = ((self.x[0], self.y[0], float(self.c[2, 0])),
                       (self.x[-1], self.y[-1], s_end))
+        #: the last argument's pieces: (x, d, c0, c1, c2, c3, beyond the ends); the value and
+        #: derivatives are asked at the same points one after the other
+        self._last: tuple | None = None
+
+    def _pieces(self, x: np.ndarray) -> tuple:
+        last = self._last
+        if last is not None and last[0].shape == x.shape and np.array_equal(last[0], x):
+            return last
+        k = np.minimum(np.maximum(np.searchsorted(self.x, x, side="right") - 1, 0),
+                       self.x.size - 2)
+        xa, xb = self._ends[0][0], self._ends[1][0]
+        beyond = bool(x.size) and bool(x.min() < xa or x.max() > xb)
+        last = self._last = (x.copy(), x - self.x[k], *self.c[:, k], beyond)
+        return last
 
     def evaluate(self, x: np.ndarray, order: int = 0) -> np.ndarray:
         """Value or derivative (linear beyond the end knots)."""
         x = np.asarray(x, float)
-        k = np.minimum(np.maximum(np.searchsorted(self.x, x, side="right") - 1, 0),
-                       self.x.size - 2)
-        d = x - self.x[k]
-        c0, c1, c2, c3 = self.c[:, k]
+        _, d, c0, c1, c2, c3, beyond = self._pieces(x)
         if order == 0:
             out = ((c0 * d + c1) * d + c2) * d + c3
         elif order == 1:
@@ -243,7 +254,7 @@ class _CubicKnots(OsimFunction):
         else:
             out = 6.0 * c0 if order == 3 else np.zeros_like(d)
         (xa, ya, sa), (xb, yb, sb) = self._ends
-        if x.size and (x.min() < xa or x.max() > xb):  # beyond the end knots: linear
+        if beyond:  # beyond the end knots: linear
             for x0, y0, s0, m in ((xa, ya, sa, x < xa), (xb, yb, sb, x > xb)):
                 if m.any():
                     out = np.where(m, (y0 + s0 * (x - x0), s0, 0.0, 0.0)[min(order, 3)], out)
@@ -304,11 +315,25 @@ class NaturalCubicSpline(SimmSpline):
     first and second derivatives, inside and beyond the knots) in ``tests/test_osim.py``."""
 
 
+def _at_zero(f: OsimFunction) -> float:
+    """``f(0)`` as a float (a constant axis of a joint), without arrays for the common types
+    (the same IEEE operations as their ``evaluate``)."""
+    if type(f) is ConstantFunction:
+        return float(f.value)
+    if type(f) is LinearFunction:
+        return f.slope * 0.0 + f.intercept
+    return float(f.evaluate(np.zeros(1), 0)[0])
+
+
 def _divided_difference(x: np.ndarray, y: np.ndarray) -> float:
-    d = np.array(y, float)
-    for k in range(1, len(x)):
-        d[k:] = (d[k:] - d[k - 1 : -1]) / (x[k:] - x[: -k])
-    return float(d[-1])
+    """The highest divided difference of the points (in floats: the same IEEE operations as
+    the table's vectorised columns, each column from the previous one)."""
+    xs = [float(v) for v in x]
+    d = [float(v) for v in y]
+    for k in range(1, len(xs)):
+        for i in range(len(xs) - 1, k - 1, -1):  # downwards: d[i - 1] still of column k - 1
+            d[i] = (d[i] - d[i - 1]) / (xs[i] - xs[i - k])
+    return d[-1]
 
 
 # ============================================================================ model spec
@@ -406,6 +431,26 @@ class OsimModel:
             self._root = _complete_root(self._root, *self._deferred, self.source)
             self._deferred = None
         return self._root
+
+    def model_set(self, tag: str) -> ET.Element | None:
+        """The first ``<tag>`` child of ``<Model>`` (e.g. ``ForceSet``), None if there is none
+        or the XML is not available. A deferred set is parsed alone; the others stay deferred
+        until :attr:`root` is asked for."""
+        if self._deferred is not None:
+            text, frags = self._deferred
+            mine = {k: v for k, v in frags.items()
+                    if v.startswith(f"<{tag}") and v[len(tag) + 1 : len(tag) + 2] in " \t\r\n>"}
+            if mine:
+                root = _complete_root(self._root, text, mine, self.source)
+                rest = {k: v for k, v in frags.items() if k not in mine}
+                # the whole document parsed (a set that is not one element), or nothing left
+                self._deferred = None if root is not self._root or not rest else (text, rest)
+                self._root = root
+        root = self._root
+        if root is None:
+            return None
+        model_el = root.find("Model") if root.tag == "OpenSimDocument" else root
+        return None if model_el is None else model_el.find(tag)
 
     def coordinate_names(self) -> list[str]:
         """Coordinates in file order."""
@@ -927,7 +972,7 @@ def _parse_joint(
         driven = ax.coordinate is not None
         if ax.kind == "rotation":
             if _is_z(ax.axis) == 0.0:
-                const = ax.function.evaluate(np.zeros(1))[0] if not driven else None
+                const = _at_zero(ax.function) if not driven else None
                 if driven:
                     raise ModelFileError(
                         f"{aw()}: rotation driven by coordinate {ax.coordinate!r} about an axis "
@@ -1078,13 +1123,13 @@ class OsimFccfModel:
                         if ax.coordinate:
                             rot_t.append((col[ax.coordinate], ax.coordinate, ax.function, z))
                         else:
-                            rot_c += z * float(ax.function.evaluate(np.zeros(1), 0)[0])
+                            rot_c += z * _at_zero(ax.function)
                     else:
                         d = complex(ax.axis[0], ax.axis[1])
                         if ax.coordinate:
                             tr_t.append((col[ax.coordinate], ax.coordinate, ax.function, d))
                         else:
-                            tr_c += d * float(ax.function.evaluate(np.zeros(1), 0)[0])
+                            tr_c += d * _at_zero(ax.function)
                 plan.append((j.parent.body, j.child.body,
                              complex(j.parent.translation[0], j.parent.translation[1]),
                              float(j.parent.orientation[2]),
@@ -1142,7 +1187,10 @@ class OsimFccfModel:
 
     def q_from_coordinates(self, values: Mapping[str, np.ndarray]) -> np.ndarray:
         """FCCF coordinates ``(n, n_q)`` from OpenSim coordinate values (forward kinematics)."""
-        tf = self.body_transforms(values)
+        return self._q_from_transforms(self.body_transforms(values))
+
+    def _q_from_transforms(self, tf: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
+        """FCCF coordinates from the bodies' transforms (:meth:`body_transforms`)."""
         n = next(iter(tf.values()))[0].shape[0]
         q = np.zeros((n, self.model.n_q))
         for b in self.model.bodies:
@@ -1276,11 +1324,11 @@ def build_fccf_model(osim: OsimModel) -> OsimFccfModel:
                     f"{src}: joint {j.name!r}: a body welded to the ground is not supported"
                 )
             rot_c = sum(
-                _is_z(a.axis) * a.function.evaluate(np.zeros(1))[0]
+                _is_z(a.axis) * _at_zero(a.function)
                 for a in j.axes if a.kind == "rotation"
             )
             tr_c = sum(
-                (a.function.evaluate(np.zeros(1))[0] * np.asarray(a.axis[:2])
+                (_at_zero(a.function) * np.asarray(a.axis[:2])
                  for a in j.axes if a.kind == "translation"),
                 np.zeros(2),
             )
@@ -1359,14 +1407,14 @@ def _add_joint(out: OsimFccfModel, j: OsimJoint) -> None:
     rot_axes = [a for a in j.axes if a.kind == "rotation"]
     tr_axes = [a for a in j.axes if a.kind == "translation"]
     rot_const = sum(
-        _is_z(a.axis) * a.function.evaluate(np.zeros(1))[0]
+        _is_z(a.axis) * _at_zero(a.function)
         for a in rot_axes if a.coordinate is None
     )
     rot_driven = [a for a in rot_axes if a.coordinate is not None]
     if len({a.coordinate for a in rot_driven}) > 1:
         raise ModelFileError(f"{where}: rotations about z by several coordinates")
     tr_const = sum(
-        (a.function.evaluate(np.zeros(1))[0] * np.asarray(a.axis[:2], float)
+        (_at_zero(a.function) * np.asarray(a.axis[:2], float)
          for a in tr_axes if a.coordinate is None),
         np.zeros(2),
     )
@@ -1546,6 +1594,7 @@ def _natural_cubic_at(x: np.ndarray, y: np.ndarray, t: np.ndarray) -> np.ndarray
 def _external_loads(
     fccf: OsimFccfModel, xml_path: Path, t: np.ndarray,
     coordinates: Mapping[str, np.ndarray] | None = None,
+    poses: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> list[object]:
     """FCCF loads (GlobalPointForce at the point, PureMoment of the torque's z) of every external
     force, interpolated at ``t`` by natural cubic splines (OpenSim's GCVSpline of degree 3 with
@@ -1556,13 +1605,14 @@ def _external_loads(
     unchanged by a rotation about z); a point expressed in body B is the material point of B
     at ``p`` in B's frame (in ground ``o_B + R(θ_B) p``); without a point the force acts at the
     applied body's origin. Body poses from the forward kinematics at ``coordinates`` (the
-    frames' coordinate values), needed only when something is expressed in a body."""
-    from fccf.motion.io import read_mot
+    frames' coordinate values), needed only when something is expressed in a body; ``poses``:
+    ``fccf.body_transforms(coordinates)`` when already computed."""
+    from fccf.motion.io import read_storage
 
     specs, data_path = read_external_loads(xml_path)
-    table = read_mot(data_path)
-    cols = set(table.columns)
-    tt = table["time"].to_numpy(float) if "time" in cols else None
+    table = read_storage(data_path)
+    cols = table.index()
+    tt = table.data[:, cols["time"]] if "time" in cols else None
     if tt is None:
         raise DataError(f"{data_path}: no 'time' column")
     # every column the forces use, splined at once (natural cubic, as OpenSim's GCVSpline(3))
@@ -1587,11 +1637,11 @@ def _external_loads(
     index = {c: k for k, c in enumerate(used)}
     values = np.zeros((t.shape[0], 0))
     if used:
-        data = table.to_numpy(float)[:, table.columns.get_indexer(used)]  # no frame copy
+        data = table.data[:, [cols[c] for c in used]]
         values = _natural_cubic_at(tt, data, t)
-    poses = None
-    if any(s.force_expressed_in != "ground" or s.point_expressed_in != "ground"
-           or s.point_identifier is None for s in specs):
+    if poses is None and any(s.force_expressed_in != "ground"
+                             or s.point_expressed_in != "ground"
+                             or s.point_identifier is None for s in specs):
         if coordinates is None:
             raise DataError(f"{xml_path}: loads expressed in a body need the coordinates")
         poses = fccf.body_transforms(coordinates)
@@ -1746,6 +1796,42 @@ class OsimInverseDynamics:
     filter: str
     lowpass_hz: float | None
     timings_s: dict[str, float]
+    #: the bodies' forward kinematics at the frames: ``(tf, dtf)`` as
+    #: :meth:`OsimFccfModel.body_jacobians` (``dtf`` empty unless ``jacobians=True``)
+    body_kinematics: tuple[dict, dict] | None = field(default=None, repr=False)
+    #: how q̈ was taken (``accelerations`` of :func:`inverse_dynamics_from_ik`)
+    accelerations_from: str = "spline"
+    _reuse: tuple | None = field(default=None, repr=False, compare=False)
+
+    def with_accelerations(self, accelerations: str) -> OsimInverseDynamics:
+        """The same frames' inverse dynamics with q̈ taken the other way (``"spline"`` or
+        ``"speeds_spline"``, see :func:`inverse_dynamics_from_ik`): the positions, velocities,
+        the factorisation of Φ_q and the external loads reused, only q̈ and the multipliers
+        computed again — the numbers a new call with these ``accelerations`` gives. Leaves the
+        model's motion prescribed with the new q̈."""
+        if accelerations not in ("spline", "speeds_spline"):
+            raise DataError(f"unknown accelerations {accelerations!r} (use 'spline' or "
+                            "'speeds_spline')")
+        if accelerations == self.accelerations_from or self._reuse is None:
+            if accelerations == self.accelerations_from:
+                return self
+            raise DataError("this inverse dynamics result keeps nothing to reuse")
+        needed, coord, spline, d1, ts, kin, loads = self._reuse
+        fm, t = self.fccf, self.t
+        tm: dict[str, float] = {}
+        t0 = _time.perf_counter()
+        d2 = _second_derivative(spline, d1, ts, accelerations)
+        _set_motion(fm, needed, spline, d1, d2)
+        qdd_fccf = solve_accelerations(fm.model, kin.q, kin.qd, t)
+        tm["kinematics"] = _time.perf_counter() - t0
+        t1 = _time.perf_counter()
+        res = inverse_dynamics(fm.model, kin.q, kin.qd, qdd_fccf, t, loads=loads,
+                               kinematics=kin)
+        tm["inverse_dynamics"] = _time.perf_counter() - t1
+        qv, qd = spline(t), d1(t)
+        return _id_result(fm, t, needed, coord, qv, qd, d2(t), res, self.filter,
+                          self.lowpass_hz, tm, self.body_kinematics, accelerations,
+                          (spline, d1, ts, kin, loads))
 
     def to_sto(self, path: str | os.PathLike[str]) -> Path:
         """Write the generalized forces as OpenSim's ``.sto`` (see write_inverse_dynamics_sto)."""
@@ -1800,6 +1886,7 @@ def inverse_dynamics_from_ik(
     filter: str = "opensim",
     time_range: tuple[float, float] | None = None,
     accelerations: str = "spline",
+    jacobians: bool = False,
 ) -> OsimInverseDynamics:
     """Inverse dynamics of an OpenSim model on its IK coordinates and external loads.
 
@@ -1819,6 +1906,10 @@ def inverse_dynamics_from_ik(
     builds q̇ from ``GCVSplineSet(5, q)``, ``StaticOptimization::begin`` differentiates
     ``GCVSplineSet(5, states)``).
 
+    ``jacobians=True`` also keeps the bodies' forward-kinematics derivatives about every
+    coordinate in ``body_kinematics`` (:meth:`OsimFccfModel.body_jacobians` at the frames; the
+    static optimisation's muscle paths and actuators reuse them).
+
     Args:
         model_path: the ``.osim`` file (read with :func:`read_osim`, strict), or a model already
             built by :func:`build_fccf_model` (its motion is replaced).
@@ -1830,6 +1921,7 @@ def inverse_dynamics_from_ik(
         filter: ``"opensim"`` or ``"fccf"`` (above).
         time_range: ``(start, end)`` s of the frames, or None for the whole ``.mot``.
         accelerations: ``"spline"`` or ``"speeds_spline"`` (above).
+        jacobians: also keep the bodies' forward-kinematics derivatives (above).
 
     Returns:
         The generalized forces per frame, the processed coordinates and the FCCF result.
@@ -1839,7 +1931,7 @@ def inverse_dynamics_from_ik(
             ExternalLoads absent from the model, an unknown filter; ModelFileError: see
             :func:`read_osim`.
     """
-    from fccf.motion.io import read_mot
+    from fccf.motion.io import read_storage
     from fccf.motion.signal import lowpass
 
     tm: dict[str, float] = {}
@@ -1854,20 +1946,21 @@ def inverse_dynamics_from_ik(
         raise DataError(f"unknown accelerations {accelerations!r} (use 'spline' or "
                         "'speeds_spline')")
     t1 = _time.perf_counter()
-    table = read_mot(ik_path)
+    table = read_storage(ik_path)
     ik_path = Path(ik_path)
-    if "time" not in table.columns:
+    cols = table.index()
+    if "time" not in cols:
         raise DataError(f"{ik_path}: no 'time' column")
     osim = fm.osim
     needed = [c for c in osim.coordinates if not osim.coordinates[c].locked]
-    missing = [c for c in needed if c not in table.columns]
+    missing = [c for c in needed if c not in cols]
     if missing:
         raise DataError(f"{ik_path}: coordinate {missing[0]!r} of model {osim.source} is missing"
                         f" (missing: {missing})")
-    raw_t = table["time"].to_numpy(float)
-    vals = (table.to_numpy(float)[:, table.columns.get_indexer(needed)] if needed
+    raw_t = table.data[:, cols["time"]]
+    vals = (table.data[:, [cols[c] for c in needed]] if needed
             else (0.0 * raw_t)[:, None])
-    deg = bool(table.attrs.get("in_degrees"))
+    deg = table.in_degrees
     rot = np.array([osim.coordinates[c].motion == "rotational" for c in needed] or [False])
     lo, hi = (raw_t[0], raw_t[-1]) if time_range is None else map(float, time_range)
     if lo > hi:
@@ -1892,43 +1985,67 @@ def inverse_dynamics_from_ik(
     if t.size == 0:
         raise DataError(f"{ik_path}: no frames in time_range {time_range}")
     d1 = spline.derivative(1)
-    if accelerations == "spline":
-        d2 = spline.derivative(2)
-    else:
-        d2 = _natural_quintic(ts, d1(ts)).derivative(1)
-    cache = _SplineCache((spline, d1, d2))
-    motion = {
-        c: tuple((lambda tt, k=k, o=o: cache(tt, o)[:, k]) for o in range(3))
-        for k, c in enumerate(needed)
-    }
-    fm.set_motion(motion)
+    d2 = _second_derivative(spline, d1, ts, accelerations)
+    _set_motion(fm, needed, spline, d1, d2)
     tm["coordinates"] = _time.perf_counter() - t1
     t2 = _time.perf_counter()
     qv, qd, qdd = spline(t), d1(t), d2(t)
     coord = {c: qv[:, k] for k, c in enumerate(needed)}
     for c in osim.coordinates:
         coord.setdefault(c, np.full(t.shape[0], osim.coordinates[c].default_value))
-    guess = fm.q_from_coordinates(coord)
+    # one forward pass: the FCCF guess and the poses of loads expressed in bodies
+    body_kin = fm.body_jacobians(coord) if jacobians else (fm.body_transforms(coord), {})
+    guess = fm._q_from_transforms(body_kin[0])
     kin = analyse_kinematics(fm.model, t, q_guess=guess)
     tm["kinematics"] = _time.perf_counter() - t2
     t3 = _time.perf_counter()
     loads = [] if external_loads_path is None else _external_loads(
-        fm, Path(external_loads_path), t, coord
+        fm, Path(external_loads_path), t, coord, body_kin[0]
     )
     tm["loads"] = _time.perf_counter() - t3
     t4 = _time.perf_counter()
     res = inverse_dynamics(fm.model, kin.q, kin.qd, kin.qdd, t, loads=loads, kinematics=kin)
-    gf = fm.generalized_forces(res, coord)
     tm["inverse_dynamics"] = _time.perf_counter() - t4
+    return _id_result(fm, t, needed, coord, qv, qd, qdd, res, filter, lowpass_hz, tm, body_kin,
+                      accelerations, (spline, d1, ts, kin, loads))
+
+
+def _second_derivative(spline: BSpline, d1: BSpline, ts: np.ndarray, accelerations: str
+                       ) -> BSpline:
+    """q̈ as :func:`inverse_dynamics_from_ik` takes it (``accelerations``)."""
+    if accelerations == "spline":
+        return spline.derivative(2)
+    return _natural_quintic(ts, d1(ts)).derivative(1)
+
+
+def _set_motion(fm: OsimFccfModel, needed: list[str], spline: BSpline, d1: BSpline,
+                d2: BSpline) -> None:
+    cache = _SplineCache((spline, d1, d2))
+    fm.set_motion({
+        c: tuple((lambda tt, k=k, o=o: cache(tt, o)[:, k]) for o in range(3))
+        for k, c in enumerate(needed)
+    })
+
+
+def _id_result(fm: OsimFccfModel, t: np.ndarray, needed: list[str],
+               coord: dict[str, np.ndarray], qv: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+               res: InverseDynamicsResult, filter: str, lowpass_hz: float | None,
+               tm: dict[str, float], body_kin: tuple, accelerations: str, reuse: tuple
+               ) -> OsimInverseDynamics:
+    osim = fm.osim
+    gf = fm.generalized_forces(res, coord)
     labels = ["time"] + [_id_label(osim.coordinates[c]) for c in fm.tree_coordinates]
     gf_table = np.column_stack([t] + [gf[c] for c in fm.tree_coordinates])
 
+    columns = pd.Index(["time", *needed])  # one Index for the three tables
+
     def frame(a: np.ndarray) -> pd.DataFrame:  # one block: cheaper than a dict of columns
-        return pd.DataFrame(np.column_stack([t, a[:, : len(needed)]]), columns=["time", *needed])
+        return pd.DataFrame(np.column_stack([t, a[:, : len(needed)]]), columns=columns,
+                            copy=False)
 
     return OsimInverseDynamics(
         t=t,
-        generalized_forces=pd.DataFrame(gf_table, columns=labels),
+        generalized_forces=pd.DataFrame(gf_table, columns=pd.Index(labels), copy=False),
         coordinates=frame(qv),
         speeds=frame(qd),
         accelerations=frame(qdd),
@@ -1937,4 +2054,7 @@ def inverse_dynamics_from_ik(
         filter=filter,
         lowpass_hz=lowpass_hz,
         timings_s=tm,
+        body_kinematics=body_kin,
+        accelerations_from=accelerations,
+        _reuse=(needed, coord, *reuse),
     )

@@ -55,6 +55,8 @@ __all__ = [
     "read_trc",
     "read_mot",
     "read_sto",
+    "read_storage",
+    "StorageData",
     "write_sto",
     "read_grf_mot",
     "read_c3d",
@@ -297,6 +299,10 @@ def _resolve_units(
 
 
 def _read_lines(path: Path) -> list[str]:
+    return _read_text(path).splitlines()
+
+
+def _read_text(path: Path) -> str:
     try:
         raw = path.read_bytes()
     except FileNotFoundError:
@@ -307,7 +313,7 @@ def _read_lines(path: Path) -> list[str]:
         text = raw.decode("utf-8")
     except UnicodeDecodeError:
         text = raw.decode("latin-1")
-    return text.splitlines()
+    return text
 
 
 def _to_float(cell: str, *, path: Path, line_no: int, column: str) -> float:
@@ -612,6 +618,166 @@ def _fast_rows(lines: list[str], n_labels: int) -> np.ndarray | None:
         return None
 
 
+#: line breaks of str.splitlines besides "\n" (a text with any of them takes the general path)
+_OTHER_BREAKS = "\r\x0b\x0c\x1c\x1d\x1e\x85\u2028\u2029"
+
+
+def _storage_head(text: str) -> tuple[list[str], str] | None:
+    """The lines of a storage file up to and including its column labels (the first non-blank
+    line after ``endheader``) and the text after them, when those lines end in ``\n`` only;
+    None otherwise (then the whole text is split into lines)."""
+    lines: list[str] = []
+    pos, n, after_end = 0, len(text), False
+    while pos < n:
+        j = text.find("\n", pos)
+        if j < 0:
+            j = n
+        line = text[pos:j]
+        if any(c in line for c in _OTHER_BREAKS):
+            return None
+        lines.append(line)
+        pos = j + 1
+        stripped = line.strip()
+        if after_end:
+            if stripped:
+                return lines, text[pos:]
+        elif stripped.lower() == "endheader":
+            after_end = True
+    return None
+
+
+def _fast_text(rest: str, n_labels: int) -> np.ndarray | None:
+    """The data rows of a storage file from the text after its column labels, without splitting
+    it into lines: taken when the rows are tab-separated, ``\n`` the only line break and the
+    parse gives ``n_labels`` numbers on every line (an empty line, which the parser skips, makes
+    the counts differ: the general way then decides); None otherwise."""
+    if not rest or not rest.isascii() or any(c in rest for c in _OTHER_BREAKS[:6]):
+        return None
+    j = rest.find("\n")
+    first = rest if j < 0 else rest[:j]
+    if not first.strip() or "\t" not in first:
+        return None
+    n_rows = rest.count("\n") + (0 if rest.endswith("\n") else 1)
+    try:
+        data = pd.read_csv(io.StringIO(rest), sep="\t", header=None, dtype=np.float64,
+                           na_filter=False, low_memory=False).to_numpy()
+    except (ValueError, pd.errors.ParserError):
+        return None
+    if data.shape == (n_rows, n_labels) and not np.isnan(data).any():
+        return data
+    return None
+
+
+@dataclass(frozen=True)
+class StorageData:
+    """An OpenSim storage file (``.mot``/``.sto``) as read by :func:`read_storage`: the column
+    ``labels``, the rows ``data (n_rows, n_columns)`` in the file's units, the table's ``name``,
+    the ``header`` ``key=value`` fields, ``in_degrees`` (the header's ``inDegrees``) and the
+    ``source`` path."""
+
+    labels: list[str]
+    data: np.ndarray
+    name: str
+    header: dict[str, str]
+    in_degrees: bool
+    source: str
+
+    def index(self) -> dict[str, int]:
+        """Column label -> column of ``data``."""
+        return {c: k for k, c in enumerate(self.labels)}
+
+
+def read_storage(path: str | os.PathLike[str]) -> StorageData:
+    """The numbers of an OpenSim storage file without a DataFrame (for code that works on the
+    arrays): the format, checks and errors of :func:`read_mot`, values as stored (no angle
+    conversion).
+
+    Args:
+        path: the ``.mot`` / ``.sto`` file.
+
+    Returns:
+        The :class:`StorageData` (labels, rows ``(n_rows, n_columns)``, name, header,
+        ``in_degrees``, source).
+
+    Raises:
+        DataError: as :func:`read_mot`.
+    """
+    return _read_storage(Path(path), stacklevel=3)
+
+
+def _read_storage(path: Path, *, stacklevel: int) -> StorageData:
+    path = Path(path)
+    content = _read_text(path)
+    # the header and labels as lines; the rows, when plain, parsed from the text at once
+    head = _storage_head(content)
+    lines, rest = head if head is not None else (content.splitlines(), None)
+    end = next((i for i, ln in enumerate(lines) if ln.strip().lower() == "endheader"), None)
+    if end is None:
+        raise DataError(f"{path}: no 'endheader' line: not an OpenSim storage file")
+    header: dict[str, str] = {}
+    name = ""
+    for i, line in enumerate(lines[:end]):
+        text = line.strip()
+        if "=" in text:
+            key, _, value = text.partition("=")
+            header[key.strip()] = value.strip()
+        elif i == 0 and text:
+            name = text
+    label_index = next((i for i in range(end + 1, len(lines)) if lines[i].strip()), None)
+    if label_index is None:
+        raise DataError(f"{path}: no column labels after 'endheader'")
+    labels = [c for c in _split_cells(lines[label_index]) if c]
+    if len(set(labels)) != len(labels):
+        dup = sorted({c for c in labels if labels.count(c) > 1})
+        raise DataError(f"{path}, line {label_index + 1}: duplicate column labels {dup}")
+    rows: list[list[float]] = []
+    data = None if rest is None else _fast_text(rest, len(labels))
+    if data is None:
+        if rest is not None:  # the general way: every line
+            lines = content.splitlines()
+        data = _fast_rows(lines[label_index + 1 :], len(labels))
+    for line_no, line in enumerate(lines[label_index + 1 :], start=label_index + 2):
+        if data is not None:
+            break
+        if not line.strip():
+            continue
+        cells = _split_cells(line)
+        while len(cells) > len(labels) and not cells[-1]:
+            cells.pop()
+        if len(cells) != len(labels):
+            raise DataError(
+                f"{path}, line {line_no}: {len(cells)} values but {len(labels)} column labels"
+            )
+        rows.append(
+            [
+                _to_float(c, path=path, line_no=line_no, column=lab)
+                for c, lab in zip(cells, labels, strict=True)
+            ]
+        )
+    if data is None:
+        data = np.asarray(rows, dtype=float).reshape(len(rows), len(labels))
+    for key, actual in (("nRows", data.shape[0]), ("nColumns", len(labels))):
+        if key in header:
+            try:
+                declared = int(float(header[key]))
+            except ValueError:
+                continue
+            if key == "nRows" and declared > actual:
+                raise DataError(
+                    f"{path}: the file ends after {actual} data rows but its header declares "
+                    f"nRows={declared}: the file is cut short (re-export it, or correct nRows if "
+                    "the rows are complete)"
+                )
+            if declared != actual:
+                warnings.warn(
+                    f"{path}: header {key}={declared} but the file has {actual}",
+                    UserWarning,
+                    stacklevel=stacklevel,
+                )
+    in_degrees = header.get("inDegrees", "no").strip().lower() in ("yes", "true", "1")
+    return StorageData(labels, data, name, header, in_degrees, str(path))
+
+
 def read_mot(
     path: str | os.PathLike[str],
     *,
@@ -659,69 +825,10 @@ def read_mot(
         >>> ik["pelvis_tx"].to_numpy(), ik.attrs["converted_columns"]
         (array([0.5 , 0.51]), ['knee_angle_r'])
     """
-    path = Path(path)
-    lines = _read_lines(path)
-    end = next((i for i, ln in enumerate(lines) if ln.strip().lower() == "endheader"), None)
-    if end is None:
-        raise DataError(f"{path}: no 'endheader' line: not an OpenSim storage file")
-    header: dict[str, str] = {}
-    name = ""
-    for i, line in enumerate(lines[:end]):
-        text = line.strip()
-        if "=" in text:
-            key, _, value = text.partition("=")
-            header[key.strip()] = value.strip()
-        elif i == 0 and text:
-            name = text
-    label_index = next((i for i in range(end + 1, len(lines)) if lines[i].strip()), None)
-    if label_index is None:
-        raise DataError(f"{path}: no column labels after 'endheader'")
-    labels = [c for c in _split_cells(lines[label_index]) if c]
-    if len(set(labels)) != len(labels):
-        dup = sorted({c for c in labels if labels.count(c) > 1})
-        raise DataError(f"{path}, line {label_index + 1}: duplicate column labels {dup}")
-    rows: list[list[float]] = []
-    data = _fast_rows(lines[label_index + 1 :], len(labels))
-    for line_no, line in enumerate(lines[label_index + 1 :], start=label_index + 2):
-        if data is not None:
-            break
-        if not line.strip():
-            continue
-        cells = _split_cells(line)
-        while len(cells) > len(labels) and not cells[-1]:
-            cells.pop()
-        if len(cells) != len(labels):
-            raise DataError(
-                f"{path}, line {line_no}: {len(cells)} values but {len(labels)} column labels"
-            )
-        rows.append(
-            [
-                _to_float(c, path=path, line_no=line_no, column=lab)
-                for c, lab in zip(cells, labels, strict=True)
-            ]
-        )
-    if data is None:
-        data = np.asarray(rows, dtype=float).reshape(len(rows), len(labels))
-    table = pd.DataFrame(data, columns=labels)
-    for key, actual in (("nRows", data.shape[0]), ("nColumns", len(labels))):
-        if key in header:
-            try:
-                declared = int(float(header[key]))
-            except ValueError:
-                continue
-            if key == "nRows" and declared > actual:
-                raise DataError(
-                    f"{path}: the file ends after {actual} data rows but its header declares "
-                    f"nRows={declared}: the file is cut short (re-export it, or correct nRows if "
-                    "the rows are complete)"
-                )
-            if declared != actual:
-                warnings.warn(
-                    f"{path}: header {key}={declared} but the file has {actual}",
-                    UserWarning,
-                    stacklevel=2,
-                )
-    in_degrees = header.get("inDegrees", "no").strip().lower() in ("yes", "true", "1")
+    st = _read_storage(Path(path), stacklevel=3)
+    path, labels, header = Path(st.source), st.labels, st.header
+    table = pd.DataFrame(st.data, columns=labels)
+    in_degrees = st.in_degrees
     converted: list[str] = []
     if angle_columns is not None:
         missing = [c for c in angle_columns if c not in table.columns]
@@ -735,14 +842,13 @@ def read_mot(
         converted = list(angle_columns)
         in_degrees = False
     table.attrs.update(
-        name=name,
+        name=st.name,
         header=header,
         source=str(path),
         in_degrees=in_degrees,
         converted_columns=converted,
     )
     return table
-
 
 def read_sto(
     path: str | os.PathLike[str],

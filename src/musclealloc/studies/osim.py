@@ -26,6 +26,7 @@ from musclealloc.studies.base import (
     StudyError,
     StudyResult,
     frame_ranges,
+    largest_column,
     muscle_table,
     nanmax,
     register_study,
@@ -163,14 +164,10 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
     idr = study.inverse_dynamics
     if spec.mode == "opensim":
         # the SO's accelerations are AnalyzeTool's (speeds spline); inverse_dynamics.sto is the
-        # InverseDynamicsTool's (the coordinates' spline), as OpenSim writes it
-        from fccf.bodies.osim import inverse_dynamics_from_ik
-
+        # InverseDynamicsTool's (the coordinates' spline), as OpenSim writes it: the same
+        # positions, velocities and loads, only q̈ and the multipliers again
         with stage("osim", "inverse dynamics"):
-            idr = inverse_dynamics_from_ik(
-                idr.fccf, spec.ik_file, spec.external_loads_file,
-                lowpass_hz=None if lp is None else float(lp), filter=spec.filter,
-                time_range=tr)
+            idr = idr.with_accelerations("spline")
     t = study.time
     n = int(t.shape[0])
     n_m = study.n_muscles
@@ -207,7 +204,7 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
         status = np.asarray(res.status, dtype=object)
         bad = np.flatnonzero(status != "optimal")
         ratio = result.forces[key][study.muscle_names].to_numpy(float) / f0[None, :n_m]
-        jmax = int(np.nanargmax(np.nanmax(ratio, axis=0))) if ratio.size else 0
+        jmax = largest_column(ratio) if ratio.size else 0
         by = {str(v): int(c) for v, c in zip(*np.unique(status, return_counts=True),
                                              strict=True)}
         result.allocations[(crit, solver)] = res

@@ -391,10 +391,8 @@ millard_settings = muscle_settings
 
 def _millard_settings(fm: OsimFccfModel) -> list[MillardMuscleSettings]:
     osim = fm.osim
-    root = osim.root
-    model_el = root.find("Model") if root.tag == "OpenSimDocument" else root
     muscles = read_osim_muscles(fm)
-    by_name = {el.get("name"): el for el in model_el.find("ForceSet/objects")
+    by_name = {el.get("name"): el for el in osim.model_set("ForceSet").find("objects")
                if isinstance(el.tag, str)}
     out = []
     cache = _CURVES  # one curve object per distinct set of properties, shared by models
@@ -524,7 +522,8 @@ def muscle_forces(settings: list[MillardMuscleSettings], muscles: list, lengths:
         cv = settings[cols[0]].curves
         fl_all[:, cols] = cv.active_force_length(lmn_all[:, cols])
         fv_all[:, cols] = cv.force_velocity(vm[:, cols] / (lo[cols] * vmax[cols]))
-        fpe_all[:, cols] = cv.passive_force_length(lmn_all[:, cols])
+        if mode != "opensim":  # OpenSim's static optimisation has no passive force
+            fpe_all[:, cols] = cv.passive_force_length(lmn_all[:, cols])
     for j, s in enumerate(settings):
         lmn = lmn_all[:, j]
         fl = fl_all[:, j]
@@ -605,7 +604,7 @@ def build_static_optimization(
     fm = model if isinstance(model, OsimFccfModel) else build_fccf_model(read_osim(model))
     acc = "speeds_spline" if mode == "opensim" else "spline"
     idr = inverse_dynamics_from_ik(fm, ik, external_loads, lowpass_hz=lowpass_hz, filter=filter,
-                                   time_range=time_range, accelerations=acc)
+                                   time_range=time_range, accelerations=acc, jacobians=True)
     t = idr.t
     n = t.shape[0]
     coords = list(fm.tree_coordinates)
@@ -623,7 +622,7 @@ def build_static_optimization(
     if paths is None:
         paths = fm.cache["osim_muscle_paths"] = OsimMusclePaths(fm)
     settings = muscle_settings(fm)
-    kin = fm.body_jacobians(val)  # shared by the muscle paths and the actuators
+    kin = idr.body_kinematics  # at ``val``: shared by the muscle paths and the actuators
     L, arms_file = paths.evaluate(val, kinematics=kin)  # file order
     order = [paths.coordinates.index(c) for c in coords]
     arms_file = np.where(np.abs(arms_file) < ARM_ZERO, 0.0, arms_file)
