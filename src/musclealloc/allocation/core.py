@@ -750,6 +750,16 @@ def _separable(lam0: np.ndarray, B: np.ndarray, balanced: Sequence[int], eps: fl
     return _Reduced(B=B[:, bal, :], lo=-eps - lam0[:, bal], hi=eps - lam0[:, bal], cols=cols)
 
 
+def _polished_lp_settings(solver: str, settings: Mapping[str, Any]) -> Mapping[str, Any]:
+    """Settings of an LP stage whose answer is then polished natively (min/max: exact β* and
+    tie-break): HiGHS without presolve, which on these small block-diagonal LPs costs more
+    than it saves (Winter, 70 frames in one call: 0.06 against 0.14 ms/frame; the other sizes
+    of ``benchmarks/bench_allocation.py`` gain too). The user's settings win."""
+    if solver.upper() == "HIGHS":
+        return {"presolve": "off", **settings}
+    return settings
+
+
 def _native_raw(out_status: np.ndarray, iters: np.ndarray, m: int, what: str) -> list[str]:
     how = "closed form" if m == 1 else None
     msgs: dict[tuple[str, int], str] = {}  # a few distinct texts: formatted once each
@@ -1230,9 +1240,12 @@ def allocate(
                         seconds=np.full(len(frames), t_build / len(frames)))
                     beta = a_lp = None
                 else:
-                    out = _solve_group(blocks, len(frames), lp_solver, settings
-                                       if lp_solver == solver_name else {}, batch, t_build,
-                                       max(eps, 1e-6) if weight is not None else None)
+                    lp_settings = settings if lp_solver == solver_name else {}
+                    if (name == "reduced" and crit.is_minmax and weight is None
+                            and (use_native or (tie_break and polish))):
+                        lp_settings = _polished_lp_settings(lp_solver, lp_settings)
+                    out = _solve_group(blocks, len(frames), lp_solver, lp_settings, batch,
+                                       t_build, max(eps, 1e-6) if weight is not None else None)
                     lay = blocks.layout
                     beta = out.z[:, lay.beta0] if crit.is_minmax else None
                     a_lp = out.z[:, lay.a0:lay.a0 + n_m]

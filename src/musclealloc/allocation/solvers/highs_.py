@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import sys
+import threading
 import time
 from collections.abc import Mapping
 from typing import Any
@@ -43,6 +44,8 @@ _HIGHS_STATUS = {
 }
 
 _HIGHS_BANNER_DONE = False
+# one reusable instance per thread: constructing a Highs object costs ~0.1 ms, clearing one ~3 µs
+_LOCAL = threading.local()
 
 
 def _new_highs() -> Any:
@@ -69,33 +72,49 @@ def _new_highs() -> Any:
     return h
 
 
+def _highs() -> Any:
+    """This thread's reusable ``Highs``, its model cleared and its options reset to HiGHS's
+    defaults (the caller sets its own)."""
+    h = getattr(_LOCAL, "highs", None)
+    if h is None:
+        h = _LOCAL.highs = _new_highs()
+    else:
+        h.clearModel()
+        h.clearSolver()
+        h.resetOptions()
+    return h
+
+
+def _bounds(x: np.ndarray, inf: float) -> np.ndarray:
+    """``x`` as a float array, its non-finite entries replaced by ``inf`` (HiGHS's infinity,
+    signed as the caller asks: −inf for lower bounds); no copy when every entry is finite."""
+    x = np.asarray(x, dtype=float)
+    fin = np.isfinite(x)
+    return x if fin.all() else np.where(fin, x, inf)
+
+
 def _solve_highs(form: StandardForm, settings: Mapping[str, Any]) -> SolveOutcome:
     import highspy
 
     if form.P is not None and form.P.nnz:
         raise SolverError("the HIGHS backend takes linear programs only")
     t0 = time.perf_counter()
-    h = _new_highs()
+    h = _highs()
     for key, value in {**DEFAULT_SETTINGS["HIGHS"], **settings}.items():
         if h.setOptionValue(key, value) != highspy.HighsStatus.kOk:
             raise SolverError(f"unknown or invalid HIGHS setting {key!r} = {value!r}")
     inf = highspy.kHighsInf
-    A = sp.csc_matrix(form.A)
-    lp = highspy.HighsLp()
-    lp.num_col_ = form.n
-    lp.num_row_ = form.m
-    lp.col_cost_ = np.asarray(form.c, float)
-    lp.col_lower_ = np.where(np.isfinite(form.lb), form.lb, -inf)
-    lp.col_upper_ = np.where(np.isfinite(form.ub), form.ub, inf)
-    lp.row_lower_ = np.where(np.isfinite(form.l), form.l, -inf)
-    lp.row_upper_ = np.where(np.isfinite(form.u), form.u, inf)
-    lp.a_matrix_.format_ = highspy.MatrixFormat.kColwise
-    lp.a_matrix_.num_col_ = form.n
-    lp.a_matrix_.num_row_ = form.m
-    lp.a_matrix_.start_ = A.indptr.astype(np.int32)
-    lp.a_matrix_.index_ = A.indices.astype(np.int32)
-    lp.a_matrix_.value_ = A.data.astype(float)
-    h.passModel(lp)
+    A = form.A if isinstance(form.A, sp.csc_matrix) else sp.csc_matrix(form.A)
+    # the whole model in one call from numpy arrays (column-wise matrix, minimise, continuous):
+    # ~7x cheaper than filling a HighsLp attribute by attribute
+    h.passModel(
+        form.n, form.m, int(A.nnz), int(highspy.MatrixFormat.kColwise),
+        int(highspy.ObjSense.kMinimize), 0.0, np.asarray(form.c, dtype=float),
+        _bounds(form.lb, -inf), _bounds(form.ub, inf), _bounds(form.l, -inf),
+        _bounds(form.u, inf), A.indptr.astype(np.int32, copy=False),
+        A.indices.astype(np.int32, copy=False), A.data.astype(float, copy=False),
+        np.zeros(form.n, dtype=np.int32),
+    )
     h.run()
     model_status = h.getModelStatus()
     raw = str(model_status).split(".")[-1]
