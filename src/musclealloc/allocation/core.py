@@ -186,10 +186,17 @@ def _reduce_dense(phi_t: np.ndarray, b: np.ndarray, chi: np.ndarray
                 ok[i] = True
             except np.linalg.LinAlgError:
                 pass
-    sol0 = np.nan_to_num(sol)
-    res = np.abs(np.matmul(phi_t, sol0) - rhs).reshape(k, -1).max(axis=1)
-    scale = (np.abs(phi_t).sum(axis=2).max(axis=1) * np.abs(sol0).reshape(k, -1).max(axis=1)
-             + np.abs(rhs).reshape(k, -1).max(axis=1))
+    with np.errstate(over="ignore", invalid="ignore"):
+        finite = bool(np.isfinite(sol.sum()))  # one pass; an overflow only sends it the long way
+    sol0 = sol if finite else np.nan_to_num(sol)
+    # max |x| per frame as max(max x, −min x): the same numbers without the |x| temporaries
+    r = np.matmul(phi_t, sol0).reshape(k, -1)
+    r -= rhs.reshape(k, -1)
+    res = np.maximum(r.max(axis=1), -r.min(axis=1))
+    s2 = sol0.reshape(k, -1)
+    r2 = rhs.reshape(k, -1)
+    scale = (np.abs(phi_t).sum(axis=2).max(axis=1) * np.maximum(s2.max(axis=1), -s2.min(axis=1))
+             + np.maximum(r2.max(axis=1), -r2.min(axis=1)))
     return sol, res, scale, ok
 
 
@@ -222,8 +229,13 @@ def _reduce(problem: AllocationProblem) -> tuple[np.ndarray, np.ndarray, np.ndar
             ok[k] = True
             res[k] = np.abs(phi_t @ sol[k] - rhs[k]).max()
             scale[k] = abs(phi_t).sum(axis=1).max() * np.abs(sol[k]).max() + np.abs(rhs[k]).max()
-    ok &= np.all(np.isfinite(sol), axis=(1, 2)) & (res <= _LU_RTOL * np.maximum(scale, 1e-300))
-    sol[~ok] = np.nan
+    with np.errstate(over="ignore", invalid="ignore"):
+        finite = bool(np.isfinite(sol.sum()))
+    if not finite:
+        ok &= np.all(np.isfinite(sol), axis=(1, 2))
+    ok &= res <= _LU_RTOL * np.maximum(scale, 1e-300)
+    if not ok.all():
+        sol[~ok] = np.nan
     return sol[:, :, 0], sol[:, :, 1:], ok
 
 
@@ -762,6 +774,9 @@ def _polished_lp_settings(solver: str, settings: Mapping[str, Any]) -> Mapping[s
 
 def _native_raw(out_status: np.ndarray, iters: np.ndarray, m: int, what: str) -> list[str]:
     how = "closed form" if m == 1 else None
+    if how is not None:  # the text depends on the status only
+        msgs1 = {st: f"native {what}: {st} ({how})" for st in set(out_status.tolist())}
+        return [msgs1[st] for st in out_status.tolist()]
     msgs: dict[tuple[str, int], str] = {}  # a few distinct texts: formatted once each
     out = []
     for st, it in zip(out_status, iters.tolist(), strict=True):
@@ -780,7 +795,10 @@ def _native_separable(red: _Reduced, crit: Criterion, weight: float | None, out:
     out.status[:] = o.status
     out.raw[:] = _native_raw(o.status, o.iterations, red.B.shape[1], crit.describe())
     cert.put(frames, o.certificate)
-    return o.a, np.nan_to_num(o.rho) if weight is None else o.rho
+    rho = o.rho
+    if weight is None and np.isnan(rho).any():
+        rho = np.nan_to_num(rho)
+    return o.a, rho
 
 
 def _polish_separable(red: _Reduced, crit: Criterion, weight: float | None, a_s: np.ndarray,
@@ -1097,12 +1115,14 @@ def allocate(
     pclass = crit.problem_class
     if solver is None:  # NATIVE, except for p = 1 (a plain LP)
         solver_name = default_solver(pclass, structured=crit.is_minmax or crit.p > 1.0)
+        info = get_solver(solver_name)
     else:
-        solver_name = check_capability(
+        info = check_capability(
             solver, pclass, what=f"criterion {crit.name!r} ({crit.describe()})"
-        ).name
+        )
+        solver_name = info.name
     settings = dict(solver_settings or {})
-    native = get_solver(solver_name).structured
+    native = info.structured
     if solver_name.startswith("cvxpy:"):
         meth = "cvxpy"
     if native and meth == "cvxpy":
@@ -1115,7 +1135,10 @@ def allocate(
             f"solver {solver_name} takes p > 1 or min/max; for p = 1 use "
             f"{', '.join(n for n in solvers_for('LP') if not get_solver(n).structured)}"
         )
-    norm = normalization_forces(crit, f0=problem.f0, f_ce=problem.f_ce, f_pe=problem.f_pe)
+    if crit.is_minmax:
+        norm = normalization_forces(crit, f0=problem.f0, f_ce=problem.f_ce, f_pe=problem.f_pe)
+    else:  # unused by the other criteria: F0 broadcast over the frames, not copied
+        norm = np.broadcast_to(np.asarray(problem.f0, dtype=float), problem.f_ce.shape)
     penalty = str(reserve_penalty).strip().lower()
     if penalty not in ("l1", "quadratic"):
         raise AllocationError(f"unknown reserve_penalty {reserve_penalty!r}; valid: L1, quadratic")
@@ -1185,14 +1208,16 @@ def allocate(
             groups.append(("full", np.flatnonzero(~reduced)))
         for name, frames in groups:
             t0 = _time.perf_counter()
+            # the group's rows: a view when the group is every frame (no copies)
+            sel = slice(None) if len(frames) == n_f else frames
             use_native = native and name == "reduced"
             blocks = None
             if name == "reduced":
-                sep = _separable(lam0[frames], B[frames], problem.balanced, eps, cols)
+                sep = _separable(lam0[sel], B[sel], problem.balanced, eps, cols)
                 if not use_native or (crit.is_minmax and weight is not None):
                     blocks = _reduced_blocks(
-                        lam0[frames], B[frames], problem.balanced, problem.f_ce[frames],
-                        problem.f_pe[frames], crit, norm[frames], eps, weight, cols,
+                        lam0[sel], B[sel], problem.balanced, problem.f_ce[sel],
+                        problem.f_pe[sel], crit, norm[sel], eps, weight, cols,
                     )
             else:
                 blocks = _full_blocks(problem, frames, crit, norm, eps, weight, cols)
@@ -1256,7 +1281,7 @@ def allocate(
                     # the frames the polish cannot certify get the solver's own LP + QP
                     # tie-break below (``fail``)
                     a_g, rho_g, fail = _native_minmax(
-                        sep, problem.f_ce[frames], problem.f_pe[frames], norm[frames], beta,
+                        sep, problem.f_ce[sel], problem.f_pe[sel], norm[sel], beta,
                         a_lp, out, cert, frames)
                     out.seconds += (_time.perf_counter() - t1) / len(frames)
                     if fail.size and native_only:
@@ -1304,17 +1329,17 @@ def allocate(
                     out.raw[:] = [f"{r} (full formulation: solved by {group_solver}; NATIVE "
                                   "takes the reduced formulation)" for r in out.raw]
             t0 = _time.perf_counter()
-            act[frames] = a_g
+            act[sel] = a_g
             if name == "reduced":
-                lam[frames] = lam0[frames] + np.matmul(B[frames], a_g[:, :, None])[:, :, 0]
+                lam[sel] = lam0[sel] + np.matmul(B[sel], a_g[:, :, None])[:, :, 0]
             else:
-                lam[frames] = out.z[:, :n_c]
+                lam[sel] = out.z[:, :n_c]
             if weight is not None:
-                res[frames] = rho_g
-            status[frames] = out.status
-            raw[frames] = out.raw
-            form_used[frames] = name
-            seconds[frames] = out.seconds + (_time.perf_counter() - t0) / len(frames)
+                res[sel] = rho_g
+            status[sel] = out.status
+            raw[sel] = out.raw
+            form_used[sel] = name
+            seconds[sel] = out.seconds + (_time.perf_counter() - t0) / len(frames)
 
     # failed frames: NaN everywhere
     failed = ~((status == "optimal") | (status == "optimal_inaccurate"))

@@ -132,9 +132,10 @@ class SeparableProblem:
         if not self.p > 1.0:
             raise AllocationError(f"the native separable solver needs p > 1, got p = {self.p:g}")
         _check_finite(self)
-        if np.any(self.w <= 0.0):
+        w, lb, ub = _rows(self.w), _rows(self.lb), _rows(self.ub)
+        if np.any(w <= 0.0):
             raise AllocationError("native solver: weights must be > 0")
-        if np.any(self.ub < self.lb):
+        if np.any(ub < lb):
             raise AllocationError("native solver: activation bounds need lb <= ub")
         if np.any(self.hi < self.lo):
             raise AllocationError("native solver: band needs lo <= hi")
@@ -175,6 +176,14 @@ def _shaped(x: object, shape: tuple[int, int]) -> np.ndarray:
     return np.broadcast_to(np.asarray(x, float), shape)
 
 
+def _rows(x: np.ndarray) -> np.ndarray:
+    """The distinct rows of ``x: (n_f, ...)``: its first row alone when it is broadcast over the
+    frames (stride 0, e.g. per-column bounds), else ``x`` (for checks: no pass over copies)."""
+    if x.ndim >= 2 and x.shape[0] > 1 and x.strides[0] == 0:
+        return x[:1]
+    return x
+
+
 def _all_finite(x: np.ndarray) -> bool:
     """Whether every entry is finite: the sum first (one pass; an overflow to inf only sends
     the check to the exact test)."""
@@ -187,7 +196,7 @@ def _all_finite(x: np.ndarray) -> bool:
 def _check_finite(prob: SeparableProblem) -> None:
     for name in ("B", "lo", "hi", "w", "lb", "ub"):
         arr = getattr(prob, name)
-        if _all_finite(arr):
+        if _all_finite(_rows(arr)):
             continue
         bad = ~np.isfinite(arr)
         if bad.any():
@@ -436,60 +445,67 @@ def _single_row_root(prob: SeparableProblem) -> tuple[np.ndarray, np.ndarray]:
     p, w, lb, ub = prob.p, prob.w, prob.lb, prob.ub
     q = 1.0 / (p - 1.0)
     n_f, n = B.shape
+    ne = 2 * n
+    # (np.minimum/np.maximum rather than np.clip: the same values, a fraction of the overhead
+    # on these small arrays)
     # at y = 0 every activation sits at clip(0, lb, ub)
-    s0 = (B * np.clip(0.0, lb, ub)).sum(axis=1)
+    s0 = (B * np.minimum(np.maximum(lb, 0.0), ub)).sum(axis=1)
     sigma = np.where(s0 < lo, 1.0, np.where(s0 > hi, -1.0, 0.0))
     target = np.where(sigma > 0, lo, np.where(sigma < 0, hi, s0))
     # mirror every muscle onto the direction σ: b = sign(σB) a >= 0 helps by |B| b, bounds
     # [lb', ub'] = [lb, ub] if σB > 0 else [−ub, −lb]; b(y) = clip((y|B|/(p w))^q, lb', ub')
     sb = sigma[:, None] * B
     pos = sb > 0.0
-    absb = np.where(sb != 0.0, np.abs(sb), 1.0)
+    nz = sb != 0.0
+    absb = np.where(nz, np.abs(sb), 1.0)
     lbm = np.where(pos, lb, -ub)
     ubm = np.where(pos, ub, -lb)
-    b0 = np.clip(0.0, lbm, ubm)
+    b0 = np.minimum(np.maximum(lbm, 0.0), ubm)
     start = np.maximum(lbm, 0.0)
-    helps = (sb != 0.0) & (ubm > start)
+    helps = nz & (ubm > start)
     need = sigma * (target - s0)  # >= 0: extra moment to make in the direction σ
     # breakpoints in y >= 0 (the dual magnitude)
-    y_lo = np.where(helps, p * w * _pow(start, p - 1.0) / absb, np.inf)
-    y_hi = np.where(helps, p * w * _pow(np.where(helps, ubm, 1.0), p - 1.0) / absb, np.inf)
-    kk = np.where(helps, absb * _pow(absb / (p * w), q), 0.0)  # |B| (|B|/(p w))^q
+    pw = p * w
+    y_lo = np.where(helps, pw * _pow(start, p - 1.0) / absb, np.inf)
+    y_hi = np.where(helps, pw * _pow(np.where(helps, ubm, 1.0), p - 1.0) / absb, np.inf)
+    kk = np.where(helps, absb * _pow(absb / pw, q), 0.0)  # |B| (|B|/(p w))^q
     cap = np.where(helps, absb * (ubm - b0), 0.0).sum(axis=1)  # largest extra moment
     feasible = (need <= cap * (1.0 + CAPACITY_RTOL)) | (sigma == 0)
     need_full = need
     need = np.minimum(need, cap)  # met at capacity: every helping muscle at its bound
-    # events: a muscle becomes free at y_lo (adds K y^q, minus its start) and saturates at y_hi
+    # events: a muscle becomes free at y_lo (adds K y^q, minus its start) and saturates at y_hi;
+    # the moment already made by b0 - start is added at the first (a muscle with lb' < 0 < ub'
+    # starts at b0 = 0)
     ev_y = np.concatenate([y_lo, y_hi], axis=1)  # (n_f, 2n)
     ev_dk = np.concatenate([kk, -kk], axis=1)
-    ev_ds = np.concatenate([np.where(helps, -absb * start, 0.0),
+    ev_ds = np.concatenate([np.where(helps, -absb * start + absb * (start - b0), 0.0),
                             np.where(helps, absb * ubm, 0.0)], axis=1)
-    # the moment already made by b0 - start (a muscle with lb' < 0 < ub' starts at b0 = 0)
-    ev_ds[:, :n] += np.where(helps, absb * (start - b0), 0.0)
-    order = np.argsort(ev_y, axis=1, kind="stable")
-    ys = _gather(ev_y, order)
-    k_after = np.cumsum(_gather(ev_dk, order), axis=1)
-    s_after = np.cumsum(_gather(ev_ds, order), axis=1)
+    # sorted by event, gathered through one flat index (row k's entries start at k·2n)
+    row0 = (np.arange(n_f) * ne)[:, None]
+    flat = np.argsort(ev_y, axis=1, kind="stable") + row0
+    ys = ev_y.take(flat)
+    k_after = np.cumsum(ev_dk.take(flat), axis=1)
+    s_after = np.cumsum(ev_ds.take(flat), axis=1)
     # extra moment at each event point (after the event): s_after + k_after y^q (finite ys only)
-    ys_f = np.where(np.isfinite(ys), ys, 0.0)
+    fin = np.isfinite(ys)
     with np.errstate(invalid="ignore"):
-        val = np.where(np.isfinite(ys), s_after + k_after * _pow(ys_f, q), np.inf)
+        val = np.where(fin, s_after + k_after * _pow(np.where(fin, ys, 0.0), q), np.inf)
     # the root lies after the last event whose value is < need
-    below = val < need[:, None]
-    j = below.sum(axis=1) - 1  # index of the last event below (−1: before every event)
-    jj = np.clip(j, 0, 2 * n - 1)
-    s_j = np.where(j >= 0, _pick(s_after, jj), 0.0)
-    k_j = np.where(j >= 0, _pick(k_after, jj), 0.0)
+    j = np.count_nonzero(val < need[:, None], axis=1) - 1  # last event below (−1: before all)
+    started = j >= 0
+    at_j = np.maximum(j, 0) + row0[:, 0]
+    s_j = np.where(started, s_after.take(at_j), 0.0)
+    k_j = np.where(started, k_after.take(at_j), 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         ymag = np.where(k_j > 0.0, _pow((need - s_j) / np.where(k_j > 0, k_j, 1.0), p - 1.0),
                         np.nan)
     # no free muscle on the segment: the value jumps there, so the root is the next event itself
-    nxt = np.clip(j + 1, 0, 2 * n - 1)
-    y_next = _pick(ys, nxt)
+    y_next = ys.take(np.minimum(j + 1, ne - 1) + row0[:, 0])
     ymag = np.where(np.isfinite(ymag), ymag, y_next)
     # the root lies in [ys_j, ys_{j+1}]; past the last event every helping muscle is at ub
-    y_j = np.where(j >= 0, _pick(ys, jj), 0.0)
-    ymag = np.clip(ymag, y_j, np.where(np.isfinite(y_next) & (j + 1 < 2 * n), y_next, y_j))
+    y_j = np.where(started, ys.take(at_j), 0.0)
+    ymag = np.minimum(np.maximum(ymag, y_j),
+                      np.where(np.isfinite(y_next) & (j + 1 < ne), y_next, y_j))
     ymag = np.where(feasible, ymag, np.inf)
     ymag = np.where(sigma == 0, 0.0, ymag)
     if prob.rq:  # the root of extra(y) + rq·y = need: bracketed by the events, then bisected
@@ -672,19 +688,26 @@ def certify_shortfall(prob: SeparableProblem, bad: np.ndarray, cert: Certificate
     cert.capacity[idx] = np.where(single, np.where(up, smax[r, j], smin[r, j]), np.nan)
 
 
-def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho: np.ndarray
-                      ) -> Certificate:
-    """The certificate of ``(a, ρ)`` with dual ``y`` (all frames of ``prob``)."""
+def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho: np.ndarray,
+                      *, a_is_a_of_y: bool = False) -> Certificate:
+    """The certificate of ``(a, ρ)`` with dual ``y`` (all frames of ``prob``).
+    ``a_is_a_of_y``: ``a`` is exactly ``a(y)`` (:func:`_recover`), so the dual's minimiser is
+    not computed anew (the same numbers)."""
     n_f, m, n = prob.shape
     p, w = prob.p, prob.w
     c = _bty(prob.B, y)
-    primal = (w * _pow(np.abs(a), p)).sum(axis=1)
+    wap = w * _pow(np.abs(a), p)
+    primal = wap.sum(axis=1)
     if prob.reserve_quadratic:
         primal = primal + prob.reserve_weight * (rho * rho).sum(axis=1)
     elif prob.reserve_weight is not None:
         primal = primal + prob.reserve_weight * np.abs(rho).sum(axis=1)
-    a_y = _act_only(c, w, prob.lb, prob.ub, p)
-    dual = _dual_value(y, prob, c, a_y)
+    if a_is_a_of_y:  # h(y) with ψ = c a − w|a|^p at a = a(y) (as _dual_value)
+        h = _ell(y, prob.lo, prob.hi).sum(axis=1) - (c * a - wap).sum(axis=1)
+        dual = h - 0.5 * prob.rq * (y * y).sum(axis=1) if prob.rq else h
+    else:
+        a_y = _act_only(c, w, prob.lb, prob.ub, p)
+        dual = _dual_value(y, prob, c, a_y)
     gap = primal - dual
     rel = relative_gap(primal, dual)
     s = _ba(prob.B, a) + rho
@@ -742,20 +765,22 @@ def solve_separable(prob: SeparableProblem, *, y0: np.ndarray | None = None) -> 
         (not converged within :data:`MAX_ITER`).
     """
     n_f, m, n = prob.shape
-    chunk = int(np.clip(CHUNK_BYTES // max(8 * m * n, 1), 128, CHUNK_FRAMES))
+    chunk = min(max(CHUNK_BYTES // max(8 * m * n, 1), 128), CHUNK_FRAMES)
     if m > 1 and n_f > chunk:  # chunks that stay in cache: the cost per frame stays flat
         parts = [solve_separable(_subset(prob, np.arange(k, min(k + chunk, n_f))),
                                  y0=None if y0 is None else y0[k:k + chunk])
                  for k in range(0, n_f, chunk)]
         return _concat(parts)
-    status = np.array(["optimal"] * n_f, dtype=object)
+    status = np.full(n_f, "optimal", dtype=object)
     iters = np.zeros(n_f, dtype=np.int64)
+    newton = False
     if m == 0:
         y = np.zeros((n_f, 0))
         feasible = np.ones(n_f, dtype=bool)
     elif m == 1 and y0 is None:
         y, feasible = _single_row_root(prob)
     else:
+        newton = True
         feasible = _feasible_rows(prob)
         if y0 is None and prob.p != 2.0:
             y = _start_from_p2(prob)
@@ -776,15 +801,18 @@ def solve_separable(prob: SeparableProblem, *, y0: np.ndarray | None = None) -> 
             feasible[notconv[big]] = False
         else:
             status[notconv] = "solver_error"
-    status[~feasible] = "infeasible"
-    rescue = np.flatnonzero((status == "solver_error") & (not prob.reserve_quadratic))
+    if not feasible.all():
+        status[~feasible] = "infeasible"
     rescued: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    # (only the Newton iteration leaves frames unconverged)
+    rescue = (np.flatnonzero((status == "solver_error") & (not prob.reserve_quadratic))
+              if newton else np.zeros(0, dtype=np.int64))
     if rescue.size:
         rescued = _rescue(prob, rescue, y[rescue])
         for k in rescued:
             status[k] = "optimal"
             iters[k] += MAX_ITER
-    good = status == "optimal"
+    good = status == "optimal" if (newton or not feasible.all()) else np.ones(n_f, dtype=bool)
     all_good = bool(good.all())
     a = np.full((n_f, n), np.nan) if not all_good else None
     rho = np.full((n_f, m), np.nan) if not all_good else None
@@ -799,11 +827,11 @@ def solve_separable(prob: SeparableProblem, *, y0: np.ndarray | None = None) -> 
                     a_g[i], rho_g[i], y[k] = rescued[k]
         if sub is prob:
             a, rho = a_g, rho_g
-            cert = certify_separable(sub, a_g, y, rho_g)
+            cert = certify_separable(sub, a_g, y, rho_g, a_is_a_of_y=not rescued)
         else:
             a[good], rho[good] = a_g, rho_g
             cert.put(gidx, certify_separable(sub, a_g, y[good], rho_g))
-    certify_shortfall(prob, status == "infeasible", cert)
+    certify_shortfall(prob, ~feasible, cert)  # (the frames marked infeasible above)
     return NativeOutcome(a=a, rho=rho, status=status, iterations=iters, certificate=cert)
 
 
