@@ -189,14 +189,22 @@ def _reduce_dense(phi_t: np.ndarray, b: np.ndarray, chi: np.ndarray
     with np.errstate(over="ignore", invalid="ignore"):
         finite = bool(np.isfinite(sol.sum()))  # one pass; an overflow only sends it the long way
     sol0 = sol if finite else np.nan_to_num(sol)
-    # max |x| per frame as max(max x, −min x): the same numbers without the |x| temporaries
+    # max |x| per frame of the residual, the solution and the right-hand sides in one
+    # reduction (they have the same shape)
     r = np.matmul(phi_t, sol0).reshape(k, -1)
     r -= rhs.reshape(k, -1)
-    res = np.maximum(r.max(axis=1), -r.min(axis=1))
-    s2 = sol0.reshape(k, -1)
-    r2 = rhs.reshape(k, -1)
-    scale = (np.abs(phi_t).sum(axis=2).max(axis=1) * np.maximum(s2.max(axis=1), -s2.min(axis=1))
-             + np.maximum(r2.max(axis=1), -r2.min(axis=1)))
+    mags = np.empty((3,) + r.shape)
+    np.abs(r, out=mags[0])
+    np.abs(sol0.reshape(k, -1), out=mags[1])
+    np.abs(rhs.reshape(k, -1), out=mags[2])
+    res, sol_max, rhs_max = mags.max(axis=2)
+    # the scale ‖Φ_qᵀ‖∞ max|x| + max|rhs| of the check res <= rtol·scale is >= max|rhs|: the
+    # norm is needed only for the frames that this bound alone does not clear
+    scale = rhs_max
+    unclear = res > _LU_RTOL * np.maximum(rhs_max, 1e-300)
+    if unclear.any():
+        scale = rhs_max.copy()
+        scale[unclear] += np.abs(phi_t[unclear]).sum(axis=2).max(axis=1) * sol_max[unclear]
     return sol, res, scale, ok
 
 
@@ -748,12 +756,28 @@ class _Reduced:
         if ub is not None:
             upper = np.minimum(upper, ub)
         w = self.cols.weights if weights else np.ones(n)
-        return SeparableProblem(B=B, lo=self.lo[idx], hi=self.hi[idx], p=p,
-                                w=np.broadcast_to(w, (k, n)),
-                                lb=np.broadcast_to(self.cols.a_min, (k, n)),
-                                ub=upper, reserve_weight=weight,
-                                reserve_quadratic=self.cols.reserve_quadratic
-                                and weight is not None)
+        kw = dict(B=B, lo=self.lo[idx], hi=self.hi[idx], p=p, w=np.broadcast_to(w, (k, n)),
+                  lb=np.broadcast_to(self.cols.a_min, (k, n)), ub=upper, reserve_weight=weight,
+                  reserve_quadratic=self.cols.reserve_quadratic and weight is not None)
+        if ub is None and p > 1.0 and self._checked(B, kw["lo"], kw["hi"], w):
+            return SeparableProblem.trusted(**kw)
+        return SeparableProblem(**kw)  # validates (and names what is wrong)
+
+    def _checked(self, B: np.ndarray, lo: np.ndarray, hi: np.ndarray, w: np.ndarray) -> bool:
+        """The checks of :class:`SeparableProblem` on the per-column vectors (``(n,)``) and in
+        one pass over the frames' arrays: finite, ``w > 0``, ``a_min <= a_max``, ``lo <= hi``;
+        float64 arrays of the shapes the solver takes."""
+        c = self.cols
+        if not all(isinstance(x, np.ndarray) and x.dtype == np.float64 and x.ndim == 1
+                   for x in (c.a_min, c.a_max, w)):
+            return False
+        if B.dtype != np.float64 or lo.dtype != np.float64 or hi.dtype != np.float64:
+            return False
+        with np.errstate(over="ignore", invalid="ignore"):
+            finite = np.isfinite(B.sum() + lo.sum() + hi.sum() + c.a_min.sum() + c.a_max.sum()
+                                 + w.sum())
+        return bool(finite and (w > 0.0).all() and (c.a_min <= c.a_max).all()
+                    and (lo <= hi).all())
 
 
 def _separable(lam0: np.ndarray, B: np.ndarray, balanced: Sequence[int], eps: float,
@@ -1342,18 +1366,23 @@ def allocate(
             seconds[sel] = out.seconds + (_time.perf_counter() - t0) / len(frames)
 
     # failed frames: NaN everywhere
-    failed = ~((status == "optimal") | (status == "optimal_inaccurate"))
-    act[failed] = np.nan
-    lam[failed] = np.nan
-    res[failed] = np.nan
+    st_list = status.tolist()
+    failed = np.fromiter((st not in _SOLVED_STATUSES for st in st_list), dtype=bool, count=n_f)
+    any_failed = bool(failed.any())
+    if any_failed:
+        act[failed] = np.nan
+        lam[failed] = np.nan
+        res[failed] = np.nan
     forces = act * problem.f_ce + problem.f_pe
-    forces[failed] = np.nan
+    if any_failed:
+        forces[failed] = np.nan
     objective = crit.value(act, forces, norm, weights=cols.weights)
     if crit.is_minmax and signed:  # the load of a column that pushes both ways is α|a| + π
         alpha_all, pi_all = _minmax_coefficients(problem.f_ce, problem.f_pe, norm)
         load = np.where(norm > 0.0, alpha_all * np.abs(act) + pi_all, 0.0)
         objective = load.max(axis=1) if n_m else objective
-    objective[failed] = np.nan
+    if any_failed:
+        objective[failed] = np.nan
     eom = problem.eom_residual(lam, act)
     viol_a = (np.maximum(np.maximum(cols.a_min - act, act - cols.a_max), 0.0).max(axis=1)
               if n_m else np.zeros(n_f))
@@ -1362,10 +1391,11 @@ def allocate(
     else:
         viol_l = np.zeros(n_f)
     violation = np.maximum(viol_a, viol_l)
-    violation[failed] = np.nan
-    eom[failed] = np.nan
+    if any_failed:
+        violation[failed] = np.nan
+        eom[failed] = np.nan
 
-    n_inacc = int(np.count_nonzero(status == "optimal_inaccurate"))
+    n_inacc = st_list.count("optimal_inaccurate")
     if n_inacc:
         warnings.warn(
             f"{solver_name}: {n_inacc} of {n_f} frames solved inaccurately "

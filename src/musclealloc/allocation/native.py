@@ -144,13 +144,18 @@ class SeparableProblem:
 
     @classmethod
     def trusted(cls, *, B: np.ndarray, lo: np.ndarray, hi: np.ndarray, p: float,
-                w: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> SeparableProblem:
+                w: np.ndarray, lb: np.ndarray, ub: np.ndarray,
+                reserve_weight: float | None = None,
+                reserve_quadratic: bool = False) -> SeparableProblem:
         """Built inside the solver from arrays already checked and of the right shapes
         (``(n_f, m, n)``, ``(n_f, m)``, ``(n_f, n)``, finite, ``lb <= ub``, ``lo <= hi``): no
         validation, no reserves."""
+        # (also from the package's own checked float arrays, ``w > 0``, ``p > 1``; reserves
+        # then as given)
         obj = cls.__new__(cls)
         obj.__dict__.update(B=B, lo=lo, hi=hi, p=float(p), w=w, lb=lb, ub=ub,
-                            reserve_weight=None, reserve_quadratic=False)
+                            reserve_weight=reserve_weight,
+                            reserve_quadratic=bool(reserve_quadratic))
         return obj
 
     @property
@@ -440,6 +445,15 @@ def _single_row_root(prob: SeparableProblem) -> tuple[np.ndarray, np.ndarray]:
     max(lb'_i, 0)^{p−1}/|B_i|`` and ``y_i^hi = p w_i ub'_i^{p−1}/|B_i|`` the sum is
     ``S + K y^{1/(p−1)}``.
     """
+    lb_r = _rows(prob.lb)
+    if (not prob.rq and prob.B.shape[2] and bool((lb_r == 0.0).all())
+            and bool((_rows(prob.ub) >= 0.0).all())):
+        return _single_row_root_from_zero(prob)
+    return _single_row_root_general(prob)
+
+
+def _single_row_root_general(prob: SeparableProblem) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_single_row_root` for any bounds and reserves (``2n`` events)."""
     B = prob.B[:, 0, :]
     lo, hi = prob.lo[:, 0], prob.hi[:, 0]
     p, w, lb, ub = prob.p, prob.w, prob.lb, prob.ub
@@ -513,6 +527,69 @@ def _single_row_root(prob: SeparableProblem) -> tuple[np.ndarray, np.ndarray]:
         ymag = np.where(sigma == 0, 0.0, ymag)
         feasible = np.ones(n_f, dtype=bool)
     elif prob.reserve_weight is not None:
+        ymag = np.minimum(ymag, prob.reserve_weight)
+        feasible = np.ones(n_f, dtype=bool)
+    ymag = np.where(feasible, ymag, np.nan)
+    return (sigma * ymag)[:, None], feasible
+
+
+def _single_row_root_from_zero(prob: SeparableProblem) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_single_row_root` when every ``lb`` is 0 (muscles), without quadratic reserves:
+    every helping muscle is free from ``y = 0`` on, so only the ``n`` saturation events are
+    sorted (the general method sorts ``2n``: each muscle's start, here all at 0, and its
+    saturation). The same operations on the same numbers, in the same order: the same
+    result to the bit."""
+    B = prob.B[:, 0, :]
+    lo, hi = prob.lo[:, 0], prob.hi[:, 0]
+    p, w, ub = prob.p, prob.w, prob.ub
+    q = 1.0 / (p - 1.0)
+    n_f, n = B.shape
+    # at y = 0 every activation is 0, and so is the moment
+    s0 = (B * 0.0).sum(axis=1)
+    sigma = np.where(s0 < lo, 1.0, np.where(s0 > hi, -1.0, 0.0))
+    target = np.where(sigma > 0, lo, np.where(sigma < 0, hi, s0))
+    # b = a >= 0 helps where σB > 0 (then up to ub); a muscle with σB < 0 stays at 0
+    sb = sigma[:, None] * B
+    helps = (sb > 0.0) & (ub > 0.0)
+    absb = np.where(sb != 0.0, np.abs(sb), 1.0)
+    need = sigma * (target - s0)  # >= 0: extra moment to make in the direction σ
+    pw = p * w
+    y_hi = np.where(helps, pw * _pow(np.where(helps, ub, 1.0), p - 1.0) / absb, np.inf)
+    kk = np.where(helps, absb * _pow(absb / pw, q), 0.0)  # |B| (|B|/(p w))^q
+    cap = np.where(helps, absb * ub, 0.0).sum(axis=1)  # largest extra moment
+    feasible = (need <= cap * (1.0 + CAPACITY_RTOL)) | (sigma == 0)
+    need = np.minimum(need, cap)  # met at capacity: every helping muscle at its bound
+    # the sum of K over the helping muscles (in column order, as the general method adds them
+    # at y = 0), then one saturation after the other in the order of y_hi
+    row0 = (np.arange(n_f) * n)[:, None]
+    flat = np.argsort(y_hi, axis=1, kind="stable") + row0
+    ys = y_hi.take(flat)
+    steps = np.empty((n_f, n + 1))
+    steps[:, 0] = np.cumsum(kk, axis=1)[:, -1]
+    np.negative(kk.take(flat), out=steps[:, 1:])
+    k_after = np.cumsum(steps, axis=1)[:, 1:]
+    s_after = np.cumsum(np.where(helps, absb * ub, 0.0).take(flat), axis=1)
+    fin = np.isfinite(ys)
+    with np.errstate(invalid="ignore"):
+        val = np.where(fin, s_after + k_after * _pow(np.where(fin, ys, 0.0), q), np.inf)
+    # the root lies after the last saturation whose value is < need (−1: before every one, where
+    # every helping muscle is free: S = 0, K = ΣK)
+    j = np.count_nonzero(val < need[:, None], axis=1) - 1
+    started = j >= 0
+    at_j = np.maximum(j, 0) + row0[:, 0]
+    s_j = np.where(started, s_after.take(at_j), 0.0)
+    k_j = np.where(started, k_after.take(at_j), steps[:, 0])
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ymag = np.where(k_j > 0.0, _pow((need - s_j) / np.where(k_j > 0, k_j, 1.0), p - 1.0),
+                        np.nan)
+    last = j + 1 >= n  # past the last saturation: every helping muscle at ub
+    y_next = np.where(last, np.inf, ys.take(np.minimum(j + 1, n - 1) + row0[:, 0]))
+    ymag = np.where(np.isfinite(ymag), ymag, y_next)
+    y_j = np.where(started, ys.take(at_j), 0.0)
+    ymag = np.minimum(np.maximum(ymag, y_j), np.where(np.isfinite(y_next), y_next, y_j))
+    ymag = np.where(feasible, ymag, np.inf)
+    ymag = np.where(sigma == 0, 0.0, ymag)
+    if prob.reserve_weight is not None:  # L1 reserves
         ymag = np.minimum(ymag, prob.reserve_weight)
         feasible = np.ones(n_f, dtype=bool)
     ymag = np.where(feasible, ymag, np.nan)
@@ -690,9 +767,9 @@ def certify_shortfall(prob: SeparableProblem, bad: np.ndarray, cert: Certificate
 
 def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho: np.ndarray,
                       *, a_is_a_of_y: bool = False) -> Certificate:
-    """The certificate of ``(a, ρ)`` with dual ``y`` (all frames of ``prob``).
-    ``a_is_a_of_y``: ``a`` is exactly ``a(y)`` (:func:`_recover`), so the dual's minimiser is
-    not computed anew (the same numbers)."""
+    """The certificate of ``(a, ρ)`` with dual ``y`` (all frames of ``prob``)."""
+    # a_is_a_of_y: ``a`` is exactly ``a(y)`` (:func:`_recover`), so the dual's minimiser is not
+    # computed anew (the same numbers)
     n_f, m, n = prob.shape
     p, w = prob.p, prob.w
     c = _bty(prob.B, y)
@@ -714,14 +791,20 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
     band = np.maximum(np.maximum(prob.lo - s, s - prob.hi), 0.0).max(axis=1) if m else \
         np.zeros(n_f)
     # stationarity: grad = p w sign(a)|a|^{p-1} − c; = 0 where lb < a < ub, >= 0 at lb, <= 0 at ub
-    grad = p * w * np.sign(a) * _pow(np.abs(a), p - 1.0) - c
+    # (per-column quantities on one row when broadcast over the frames: the same numbers)
+    lb_r, ub_r, w_r = _rows(prob.lb), _rows(prob.ub), _rows(w)
+    pw = p * w
+    if bool((a >= 0.0).all()):  # sign(a)|a|^{p-1} = a^{p-1} (sign 1, or a = 0)
+        grad = pw * _pow(a, p - 1.0) - c
+    else:
+        grad = pw * np.sign(a) * _pow(np.abs(a), p - 1.0) - c
     at_lb = a <= prob.lb
     at_ub = a >= prob.ub
     viol = np.where(at_lb & at_ub, 0.0,
                     np.where(at_lb, np.maximum(-grad, 0.0),
                              np.where(at_ub, np.maximum(grad, 0.0), np.abs(grad))))
-    amax = np.maximum(np.maximum(np.abs(prob.ub), np.abs(prob.lb)), 1e-300)
-    cost_scale = np.maximum(p * w * _pow(amax, p - 1.0), np.abs(c))
+    amax = np.maximum(np.maximum(np.abs(ub_r), np.abs(lb_r)), 1e-300)
+    cost_scale = np.maximum(p * w_r * _pow(amax, p - 1.0), np.abs(c))
     stat = (viol / cost_scale).max(axis=1) if n else np.zeros(n_f)
     dist = np.where(y > 0, np.abs(s - prob.lo), np.where(y < 0, np.abs(s - prob.hi), 0.0))
     comp = (np.abs(y) * dist).max(axis=1) if m else np.zeros(n_f)
@@ -731,8 +814,7 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
         gap=np.asarray(gap, dtype=float), rel_gap=np.asarray(rel, dtype=float),
         y=np.array(y, dtype=float), band_residual=np.asarray(band, dtype=float),
         stationarity=np.asarray(stat, dtype=float), complementarity=np.asarray(comp, dtype=float),
-        n_saturated=np.count_nonzero((a >= prob.ub) & (prob.ub > prob.lb), axis=1).astype(
-            np.int64),
+        n_saturated=np.count_nonzero(at_ub & (ub_r > lb_r), axis=1).astype(np.int64),
         shortfall_joint=np.full(n_f, -1, dtype=np.int64),
         shortfall_direction=np.zeros(n_f, dtype=np.int64), required=nan, capacity=nan.copy())
 

@@ -1,0 +1,107 @@
+"""The fast paths of the allocation against the general code they shortcut (issue 10).
+
+- The one-row closed form with every ``lb = 0`` (muscles) sorts only the ``n`` saturation
+  events; the general method sorts ``2n`` (each muscle's start and saturation). Both are run on
+  the same random problems and must agree to the bit.
+- The elimination's residual check ``res <= rtol (‖Φ_qᵀ‖∞ max|x| + max|rhs|)`` computes the
+  norm only for frames the bound ``max|rhs|`` alone does not clear: its verdict is compared with
+  the full formula evaluated here, on random frames some of which are made ill-conditioned.
+- The HiGHS backend reuses one ``Highs`` per thread: its options are reset between calls, and a
+  model solved after another gives the answer of a fresh instance.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from musclealloc.allocation import core, native
+from musclealloc.allocation.native import SeparableProblem
+
+
+def _random_one_row(rng: np.random.Generator, n_f: int, n: int, *, p: float,
+                    reserve: float | None) -> SeparableProblem:
+    B = rng.normal(0.0, 1.0, (n_f, 1, n)) * (rng.uniform(size=(n_f, 1, n)) < 0.7)
+    ub = rng.uniform(0.0, 1.0, (n_f, n)) * (rng.uniform(size=(n_f, n)) < 0.9)  # some ub = 0
+    c = rng.normal(0.0, 2.0, (n_f, 1))
+    c[::7] = 0.0  # frames whose band holds 0: y = 0
+    c[3::11] = 50.0  # beyond the muscles' capacity: infeasible (or reserves)
+    half = rng.uniform(0.0, 0.1, (n_f, 1))
+    return SeparableProblem(B=B, lo=c - half, hi=c + half, p=p,
+                            w=rng.uniform(0.5, 2.0, (n_f, n)), lb=np.zeros((n_f, n)), ub=ub,
+                            reserve_weight=reserve)
+
+
+@pytest.mark.parametrize("p", [2.0, 3.0, 2.5, 1.5])
+@pytest.mark.parametrize("reserve", [None, 5.0])
+def test_zero_lb_root_is_the_general_root_to_the_bit(p: float, reserve: float | None) -> None:
+    rng = np.random.default_rng(int(10 * p) + (reserve is not None))
+    for n in (1, 2, 5, 12, 30):
+        prob = _random_one_row(rng, 60, n, p=p, reserve=reserve)
+        y_fast, ok_fast = native._single_row_root_from_zero(prob)
+        y_gen, ok_gen = native._single_row_root_general(prob)
+        assert np.array_equal(ok_fast, ok_gen)
+        assert np.array_equal(y_fast, y_gen, equal_nan=True)
+        if reserve is None:
+            assert not ok_fast.all() and ok_fast.any()  # both kinds of frame were exercised
+        assert np.array_equal(native._single_row_root(prob)[0], y_fast, equal_nan=True)
+
+
+def test_elimination_check_verdict_equals_the_full_formula() -> None:
+    rng = np.random.default_rng(3)
+    n_f, n_q, n_m = 40, 6, 5
+    phi = rng.normal(size=(n_f, n_q, n_q))
+    # nearly singular frames: a column almost a multiple of another (LU succeeds)
+    for k, eps in zip(range(0, n_f, 4), np.logspace(-6, -17, 10), strict=True):
+        phi[k, :, 1] = phi[k, :, 0] * 3.0 + eps * rng.normal(size=n_q)
+    chi = rng.normal(size=(n_f, n_m, n_q))
+    b = rng.normal(size=(n_f, n_q))
+    phi_t = phi.transpose(0, 2, 1)
+    sol, res, scale, ok = core._reduce_dense(phi_t, b, chi)
+    rhs = np.concatenate([b[:, :, None], chi.transpose(0, 2, 1)], axis=2)
+    res_ref = np.abs(np.matmul(phi_t, sol) - rhs).reshape(n_f, -1).max(axis=1)
+    scale_ref = (np.abs(phi_t).sum(axis=2).max(axis=1) * np.abs(sol).reshape(n_f, -1).max(axis=1)
+                 + np.abs(rhs).reshape(n_f, -1).max(axis=1))
+    verdict = res <= core._LU_RTOL * np.maximum(scale, 1e-300)
+    verdict_ref = res_ref <= core._LU_RTOL * np.maximum(scale_ref, 1e-300)
+    assert np.array_equal(res, res_ref)
+    assert np.array_equal(verdict, verdict_ref)
+    # the ill-conditioned frames are those the bound max|rhs| alone does not clear: there the
+    # norm is computed (LU is backward stable, so they pass on the full scale)
+    rhs_max = np.abs(rhs).reshape(n_f, -1).max(axis=1)
+    unclear = res_ref > core._LU_RTOL * rhs_max
+    assert 2 <= unclear.sum() < n_f // 2
+
+
+def _lp(n: int, shift: float):
+    from musclealloc.allocation.solvers import StandardForm
+
+    # min Σ x  s.t.  x_i + x_{i+1} >= 1 + shift, 0 <= x <= 2
+    rows = np.repeat(np.arange(n - 1), 2)
+    cols = np.column_stack([np.arange(n - 1), np.arange(1, n)]).ravel()
+    A = sp.csc_matrix((np.ones(rows.size), (rows, cols)), shape=(n - 1, n))
+    return StandardForm(c=np.ones(n), A=A, l=np.full(n - 1, 1.0 + shift),
+                        u=np.full(n - 1, np.inf), lb=np.zeros(n), ub=np.full(n, 2.0))
+
+
+def test_highs_instance_reuse_resets_options_and_gives_fresh_answers() -> None:
+    pytest.importorskip("highspy")
+    from musclealloc.allocation.solvers import highs_
+
+    first = highs_._solve_highs(_lp(7, 0.0), {"presolve": "off"})
+    other = highs_._solve_highs(_lp(4, 0.5), {"simplex_strategy": 4})
+    h = highs_._highs()
+    assert h.getOptionValue("presolve")[1] == "choose"  # the previous options are reset
+    assert h.getOptionValue("simplex_strategy")[1] == 1
+    assert h is highs_._highs()  # one instance per thread
+    again = highs_._solve_highs(_lp(7, 0.0), {"presolve": "off"})
+    highs_._LOCAL.highs = None  # the next call builds a fresh instance
+    fresh = highs_._solve_highs(_lp(7, 0.0), {"presolve": "off"})
+    assert first.status == other.status == again.status == fresh.status == "optimal"
+    np.testing.assert_array_equal(first.x, again.x)
+    np.testing.assert_array_equal(first.x, fresh.x)
+    # hand-worked optima: x = (0, 1, 0, 1, 0, 1, 0) covers the 6 pairs with 3; with 1.5 per pair
+    # x = (0, 1.5, 0, 1.5) covers the 3 pairs with 3
+    assert first.objective == pytest.approx(3.0, abs=1e-9)
+    assert other.objective == pytest.approx(3.0, abs=1e-9)
