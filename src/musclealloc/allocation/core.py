@@ -774,10 +774,10 @@ class _Reduced:
         if B.dtype != np.float64 or lo.dtype != np.float64 or hi.dtype != np.float64:
             return False
         with np.errstate(over="ignore", invalid="ignore"):
-            finite = np.isfinite(B.sum() + lo.sum() + hi.sum() + c.a_min.sum() + c.a_max.sum()
-                                 + w.sum())
-        return bool(finite and (w > 0.0).all() and (c.a_min <= c.a_max).all()
-                    and (lo <= hi).all())
+            finite = np.isfinite(B.sum() + lo.sum() + hi.sum()
+                                 + np.concatenate((c.a_min, c.a_max, w)).sum())
+        return bool(finite and not ((w <= 0.0) | (c.a_min > c.a_max)).any()
+                    and not (lo > hi).any())
 
 
 def _separable(lam0: np.ndarray, B: np.ndarray, balanced: Sequence[int], eps: float,

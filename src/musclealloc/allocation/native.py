@@ -556,29 +556,28 @@ def _single_row_root_from_zero(prob: SeparableProblem) -> tuple[np.ndarray, np.n
     pw = p * w
     y_hi = np.where(helps, pw * _pow(np.where(helps, ub, 1.0), p - 1.0) / absb, np.inf)
     kk = np.where(helps, absb * _pow(absb / pw, q), 0.0)  # |B| (|B|/(p w))^q
-    cap = np.where(helps, absb * ub, 0.0).sum(axis=1)  # largest extra moment
+    full = np.where(helps, absb * ub, 0.0)  # moment of each helping muscle at its bound
+    cap = full.sum(axis=1)  # largest extra moment
     feasible = (need <= cap * (1.0 + CAPACITY_RTOL)) | (sigma == 0)
     need = np.minimum(need, cap)  # met at capacity: every helping muscle at its bound
     # the sum of K over the helping muscles (in column order, as the general method adds them
-    # at y = 0), then one saturation after the other in the order of y_hi
+    # at y = 0), then one saturation after the other in the order of y_hi: one running sum
     row0 = (np.arange(n_f) * n)[:, None]
     flat = np.argsort(y_hi, axis=1, kind="stable") + row0
     ys = y_hi.take(flat)
-    steps = np.empty((n_f, n + 1))
-    steps[:, 0] = np.cumsum(kk, axis=1)[:, -1]
-    np.negative(kk.take(flat), out=steps[:, 1:])
-    k_after = np.cumsum(steps, axis=1)[:, 1:]
-    s_after = np.cumsum(np.where(helps, absb * ub, 0.0).take(flat), axis=1)
+    k_run = np.cumsum(np.concatenate([kk, -kk.take(flat)], axis=1), axis=1)
+    k_tot = k_run[:, n - 1]
+    k_after = k_run[:, n:]
+    s_after = np.cumsum(full.take(flat), axis=1)
     fin = np.isfinite(ys)
-    with np.errstate(invalid="ignore"):
-        val = np.where(fin, s_after + k_after * _pow(np.where(fin, ys, 0.0), q), np.inf)
+    val = np.where(fin, s_after + k_after * _pow(np.where(fin, ys, 0.0), q), np.inf)
     # the root lies after the last saturation whose value is < need (−1: before every one, where
     # every helping muscle is free: S = 0, K = ΣK)
-    j = np.count_nonzero(val < need[:, None], axis=1) - 1
+    j = (val < need[:, None]).sum(axis=1) - 1
     started = j >= 0
     at_j = np.maximum(j, 0) + row0[:, 0]
     s_j = np.where(started, s_after.take(at_j), 0.0)
-    k_j = np.where(started, k_after.take(at_j), steps[:, 0])
+    k_j = np.where(started, k_after.take(at_j), k_tot)
     with np.errstate(divide="ignore", invalid="ignore"):
         ymag = np.where(k_j > 0.0, _pow((need - s_j) / np.where(k_j > 0, k_j, 1.0), p - 1.0),
                         np.nan)
@@ -786,7 +785,11 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
         a_y = _act_only(c, w, prob.lb, prob.ub, p)
         dual = _dual_value(y, prob, c, a_y)
     gap = primal - dual
-    rel = relative_gap(primal, dual)
+    denom = np.maximum(np.abs(primal), np.abs(dual))
+    if bool((denom > 0.0).all()) and _all_finite(denom):  # relative_gap's usual branch
+        rel = np.abs(gap) / denom
+    else:
+        rel = relative_gap(primal, dual)
     s = _ba(prob.B, a) + rho
     band = np.maximum(np.maximum(prob.lo - s, s - prob.hi), 0.0).max(axis=1) if m else \
         np.zeros(n_f)
@@ -814,7 +817,7 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
         gap=np.asarray(gap, dtype=float), rel_gap=np.asarray(rel, dtype=float),
         y=np.array(y, dtype=float), band_residual=np.asarray(band, dtype=float),
         stationarity=np.asarray(stat, dtype=float), complementarity=np.asarray(comp, dtype=float),
-        n_saturated=np.count_nonzero(at_ub & (ub_r > lb_r), axis=1).astype(np.int64),
+        n_saturated=(at_ub & (ub_r > lb_r)).sum(axis=1).astype(np.int64),
         shortfall_joint=np.full(n_f, -1, dtype=np.int64),
         shortfall_direction=np.zeros(n_f, dtype=np.int64), required=nan, capacity=nan.copy())
 
