@@ -219,7 +219,10 @@ def _reduce(problem: AllocationProblem) -> tuple[np.ndarray, np.ndarray, np.ndar
         # frames in chunks of a few MB: the solve and its residual check stay in cache, so the
         # cost per frame does not grow with the number of frames
         chunk = max(16, _REDUCE_CHUNK_BYTES // max(8 * n_q * (1 + n_m), 1))
-        for k0 in range(0, n_f, chunk):
+        if n_f <= chunk:  # one chunk: its arrays are the answer (no copy)
+            sol, res, scale, ok = _reduce_dense(phi_all.transpose(0, 2, 1), problem.b,
+                                                problem.chi)
+        for k0 in range(0, n_f if n_f > chunk else 0, chunk):
             sl = slice(k0, min(k0 + chunk, n_f))
             sol[sl], res[sl], scale[sl], ok[sl] = _reduce_dense(
                 phi_all[sl].transpose(0, 2, 1), problem.b[sl], problem.chi[sl])
