@@ -821,7 +821,11 @@ def _native_separable(red: _Reduced, crit: Criterion, weight: float | None, out:
     out.seconds += (_time.perf_counter() - t0) / len(frames)
     out.status[:] = o.status
     out.raw[:] = _native_raw(o.status, o.iterations, red.B.shape[1], crit.describe())
-    cert.put(frames, o.certificate)
+    if len(frames) == len(cert.primal):  # every frame: the certificate's arrays, not copies
+        for name in Certificate.__dataclass_fields__:
+            setattr(cert, name, getattr(o.certificate, name))
+    else:
+        cert.put(frames, o.certificate)
     rho = o.rho
     if weight is None and np.isnan(rho).any():
         rho = np.nan_to_num(rho)
