@@ -185,10 +185,25 @@ def _reduce_dense(phi_t: np.ndarray, b: np.ndarray, chi: np.ndarray
                 ok[i] = True
             except np.linalg.LinAlgError:
                 pass
-    sol0 = np.nan_to_num(sol)
-    res = np.abs(np.matmul(phi_t, sol0) - rhs).reshape(k, -1).max(axis=1)
-    scale = (np.abs(phi_t).sum(axis=2).max(axis=1) * np.abs(sol0).reshape(k, -1).max(axis=1)
-             + np.abs(rhs).reshape(k, -1).max(axis=1))
+    with np.errstate(over="ignore", invalid="ignore"):
+        finite = bool(np.isfinite(sol.sum()))  # one pass; an overflow only sends it the long way
+    sol0 = sol if finite else np.nan_to_num(sol)
+    # max |x| per frame of the residual, the solution and the right-hand sides in one
+    # reduction (they have the same shape)
+    r = np.matmul(phi_t, sol0).reshape(k, -1)
+    r -= rhs.reshape(k, -1)
+    mags = np.empty((3,) + r.shape)
+    np.abs(r, out=mags[0])
+    np.abs(sol0.reshape(k, -1), out=mags[1])
+    np.abs(rhs.reshape(k, -1), out=mags[2])
+    res, sol_max, rhs_max = mags.max(axis=2)
+    # the scale ‖Φ_qᵀ‖∞ max|x| + max|rhs| of the check res <= rtol·scale is >= max|rhs|: the
+    # norm is needed only for the frames that this bound alone does not clear
+    scale = rhs_max
+    unclear = res > _LU_RTOL * np.maximum(rhs_max, 1e-300)
+    if unclear.any():
+        scale = rhs_max.copy()
+        scale[unclear] += np.abs(phi_t[unclear]).sum(axis=2).max(axis=1) * sol_max[unclear]
     return sol, res, scale, ok
 
 
@@ -203,7 +218,10 @@ def _reduce(problem: AllocationProblem) -> tuple[np.ndarray, np.ndarray, np.ndar
         # frames in chunks of a few MB: the solve and its residual check stay in cache, so the
         # cost per frame does not grow with the number of frames
         chunk = max(16, _REDUCE_CHUNK_BYTES // max(8 * n_q * (1 + n_m), 1))
-        for k0 in range(0, n_f, chunk):
+        if n_f <= chunk:  # one chunk: its arrays are the answer (no copy)
+            sol, res, scale, ok = _reduce_dense(phi_all.transpose(0, 2, 1), problem.b,
+                                                problem.chi)
+        for k0 in range(0, n_f if n_f > chunk else 0, chunk):
             sl = slice(k0, min(k0 + chunk, n_f))
             sol[sl], res[sl], scale[sl], ok[sl] = _reduce_dense(
                 phi_all[sl].transpose(0, 2, 1), problem.b[sl], problem.chi[sl])
@@ -223,8 +241,13 @@ def _reduce(problem: AllocationProblem) -> tuple[np.ndarray, np.ndarray, np.ndar
             ok[k] = True
             res[k] = np.abs(phi_t @ sol[k] - rhs[k]).max()
             scale[k] = abs(phi_t).sum(axis=1).max() * np.abs(sol[k]).max() + np.abs(rhs[k]).max()
-    ok &= np.all(np.isfinite(sol), axis=(1, 2)) & (res <= _LU_RTOL * np.maximum(scale, 1e-300))
-    sol[~ok] = np.nan
+    with np.errstate(over="ignore", invalid="ignore"):
+        finite = bool(np.isfinite(sol.sum()))
+    if not finite:
+        ok &= np.all(np.isfinite(sol), axis=(1, 2))
+    ok &= res <= _LU_RTOL * np.maximum(scale, 1e-300)
+    if not ok.all():
+        sol[~ok] = np.nan
     return sol[:, :, 0], sol[:, :, 1:], ok
 
 
@@ -737,12 +760,28 @@ class _Reduced:
         if ub is not None:
             upper = np.minimum(upper, ub)
         w = self.cols.weights if weights else np.ones(n)
-        return SeparableProblem(B=B, lo=self.lo[idx], hi=self.hi[idx], p=p,
-                                w=np.broadcast_to(w, (k, n)),
-                                lb=np.broadcast_to(self.cols.a_min, (k, n)),
-                                ub=upper, reserve_weight=weight,
-                                reserve_quadratic=self.cols.reserve_quadratic
-                                and weight is not None)
+        kw = dict(B=B, lo=self.lo[idx], hi=self.hi[idx], p=p, w=np.broadcast_to(w, (k, n)),
+                  lb=np.broadcast_to(self.cols.a_min, (k, n)), ub=upper, reserve_weight=weight,
+                  reserve_quadratic=self.cols.reserve_quadratic and weight is not None)
+        if ub is None and p > 1.0 and self._checked(B, kw["lo"], kw["hi"], w):
+            return SeparableProblem.trusted(**kw)
+        return SeparableProblem(**kw)  # validates (and names what is wrong)
+
+    def _checked(self, B: np.ndarray, lo: np.ndarray, hi: np.ndarray, w: np.ndarray) -> bool:
+        """The checks of :class:`SeparableProblem` on the per-column vectors (``(n,)``) and in
+        one pass over the frames' arrays: finite, ``w > 0``, ``a_min <= a_max``, ``lo <= hi``;
+        float64 arrays of the shapes the solver takes."""
+        c = self.cols
+        if not all(isinstance(x, np.ndarray) and x.dtype == np.float64 and x.ndim == 1
+                   for x in (c.a_min, c.a_max, w)):
+            return False
+        if B.dtype != np.float64 or lo.dtype != np.float64 or hi.dtype != np.float64:
+            return False
+        with np.errstate(over="ignore", invalid="ignore"):
+            finite = np.isfinite(B.sum() + lo.sum() + hi.sum()
+                                 + np.concatenate((c.a_min, c.a_max, w)).sum())
+        return bool(finite and not ((w <= 0.0) | (c.a_min > c.a_max)).any()
+                    and not (lo > hi).any())
 
 
 def _separable(lam0: np.ndarray, B: np.ndarray, balanced: Sequence[int], eps: float,
@@ -751,8 +790,21 @@ def _separable(lam0: np.ndarray, B: np.ndarray, balanced: Sequence[int], eps: fl
     return _Reduced(B=B[:, bal, :], lo=-eps - lam0[:, bal], hi=eps - lam0[:, bal], cols=cols)
 
 
+def _polished_lp_settings(solver: str, settings: Mapping[str, Any]) -> Mapping[str, Any]:
+    """Settings of an LP stage whose answer is then polished natively (min/max: exact β* and
+    tie-break): HiGHS without presolve, which on these small block-diagonal LPs costs more
+    than it saves (Winter, 70 frames in one call: 0.06 against 0.14 ms/frame; the other sizes
+    of ``benchmarks/bench_allocation.py`` gain too). The user's settings win."""
+    if solver.upper() == "HIGHS":
+        return {"presolve": "off", **settings}
+    return settings
+
+
 def _native_raw(out_status: np.ndarray, iters: np.ndarray, m: int, what: str) -> list[str]:
     how = "closed form" if m == 1 else None
+    if how is not None:  # the text depends on the status only
+        msgs1 = {st: f"native {what}: {st} ({how})" for st in set(out_status.tolist())}
+        return [msgs1[st] for st in out_status.tolist()]
     msgs: dict[tuple[str, int], str] = {}  # a few distinct texts: formatted once each
     out = []
     for st, it in zip(out_status, iters.tolist(), strict=True):
@@ -770,8 +822,15 @@ def _native_separable(red: _Reduced, crit: Criterion, weight: float | None, out:
     out.seconds += (_time.perf_counter() - t0) / len(frames)
     out.status[:] = o.status
     out.raw[:] = _native_raw(o.status, o.iterations, red.B.shape[1], crit.describe())
-    cert.put(frames, o.certificate)
-    return o.a, np.nan_to_num(o.rho) if weight is None else o.rho
+    if len(frames) == len(cert.primal):  # every frame: the certificate's arrays, not copies
+        for name in Certificate.__dataclass_fields__:
+            setattr(cert, name, getattr(o.certificate, name))
+    else:
+        cert.put(frames, o.certificate)
+    rho = o.rho
+    if weight is None and np.isnan(rho).any():
+        rho = np.nan_to_num(rho)
+    return o.a, rho
 
 
 def _polish_separable(red: _Reduced, crit: Criterion, weight: float | None, a_s: np.ndarray,
@@ -1088,12 +1147,14 @@ def allocate(
     pclass = crit.problem_class
     if solver is None:  # NATIVE, except for p = 1 (a plain LP)
         solver_name = default_solver(pclass, structured=crit.is_minmax or crit.p > 1.0)
+        info = get_solver(solver_name)
     else:
-        solver_name = check_capability(
+        info = check_capability(
             solver, pclass, what=f"criterion {crit.name!r} ({crit.describe()})"
-        ).name
+        )
+        solver_name = info.name
     settings = dict(solver_settings or {})
-    native = get_solver(solver_name).structured
+    native = info.structured
     if solver_name.startswith("cvxpy:"):
         meth = "cvxpy"
     if native and meth == "cvxpy":
@@ -1106,7 +1167,10 @@ def allocate(
             f"solver {solver_name} takes p > 1 or min/max; for p = 1 use "
             f"{', '.join(n for n in solvers_for('LP') if not get_solver(n).structured)}"
         )
-    norm = normalization_forces(crit, f0=problem.f0, f_ce=problem.f_ce, f_pe=problem.f_pe)
+    if crit.is_minmax:
+        norm = normalization_forces(crit, f0=problem.f0, f_ce=problem.f_ce, f_pe=problem.f_pe)
+    else:  # unused by the other criteria: F0 broadcast over the frames, not copied
+        norm = np.broadcast_to(np.asarray(problem.f0, dtype=float), problem.f_ce.shape)
     penalty = str(reserve_penalty).strip().lower()
     if penalty not in ("l1", "quadratic"):
         raise AllocationError(f"unknown reserve_penalty {reserve_penalty!r}; valid: L1, quadratic")
@@ -1176,14 +1240,16 @@ def allocate(
             groups.append(("full", np.flatnonzero(~reduced)))
         for name, frames in groups:
             t0 = _time.perf_counter()
+            # the group's rows: a view when the group is every frame (no copies)
+            sel = slice(None) if len(frames) == n_f else frames
             use_native = native and name == "reduced"
             blocks = None
             if name == "reduced":
-                sep = _separable(lam0[frames], B[frames], problem.balanced, eps, cols)
+                sep = _separable(lam0[sel], B[sel], problem.balanced, eps, cols)
                 if not use_native or (crit.is_minmax and weight is not None):
                     blocks = _reduced_blocks(
-                        lam0[frames], B[frames], problem.balanced, problem.f_ce[frames],
-                        problem.f_pe[frames], crit, norm[frames], eps, weight, cols,
+                        lam0[sel], B[sel], problem.balanced, problem.f_ce[sel],
+                        problem.f_pe[sel], crit, norm[sel], eps, weight, cols,
                     )
             else:
                 blocks = _full_blocks(problem, frames, crit, norm, eps, weight, cols)
@@ -1231,9 +1297,12 @@ def allocate(
                         seconds=np.full(len(frames), t_build / len(frames)))
                     beta = a_lp = None
                 else:
-                    out = _solve_group(blocks, len(frames), lp_solver, settings
-                                       if lp_solver == solver_name else {}, batch, t_build,
-                                       max(eps, 1e-6) if weight is not None else None)
+                    lp_settings = settings if lp_solver == solver_name else {}
+                    if (name == "reduced" and crit.is_minmax and weight is None
+                            and (use_native or (tie_break and polish))):
+                        lp_settings = _polished_lp_settings(lp_solver, lp_settings)
+                    out = _solve_group(blocks, len(frames), lp_solver, lp_settings, batch,
+                                       t_build, max(eps, 1e-6) if weight is not None else None)
                     lay = blocks.layout
                     beta = out.z[:, lay.beta0] if crit.is_minmax else None
                     a_lp = out.z[:, lay.a0:lay.a0 + n_m]
@@ -1244,7 +1313,7 @@ def allocate(
                     # the frames the polish cannot certify get the solver's own LP + QP
                     # tie-break below (``fail``)
                     a_g, rho_g, fail = _native_minmax(
-                        sep, problem.f_ce[frames], problem.f_pe[frames], norm[frames], beta,
+                        sep, problem.f_ce[sel], problem.f_pe[sel], norm[sel], beta,
                         a_lp, out, cert, frames)
                     out.seconds += (_time.perf_counter() - t1) / len(frames)
                     if fail.size and native_only:
@@ -1292,31 +1361,36 @@ def allocate(
                     out.raw[:] = [f"{r} (full formulation: solved by {group_solver}; NATIVE "
                                   "takes the reduced formulation)" for r in out.raw]
             t0 = _time.perf_counter()
-            act[frames] = a_g
+            act[sel] = a_g
             if name == "reduced":
-                lam[frames] = lam0[frames] + np.matmul(B[frames], a_g[:, :, None])[:, :, 0]
+                lam[sel] = lam0[sel] + np.matmul(B[sel], a_g[:, :, None])[:, :, 0]
             else:
-                lam[frames] = out.z[:, :n_c]
+                lam[sel] = out.z[:, :n_c]
             if weight is not None:
-                res[frames] = rho_g
-            status[frames] = out.status
-            raw[frames] = out.raw
-            form_used[frames] = name
-            seconds[frames] = out.seconds + (_time.perf_counter() - t0) / len(frames)
+                res[sel] = rho_g
+            status[sel] = out.status
+            raw[sel] = out.raw
+            form_used[sel] = name
+            seconds[sel] = out.seconds + (_time.perf_counter() - t0) / len(frames)
 
     # failed frames: NaN everywhere
-    failed = ~((status == "optimal") | (status == "optimal_inaccurate"))
-    act[failed] = np.nan
-    lam[failed] = np.nan
-    res[failed] = np.nan
+    st_list = status.tolist()
+    failed = np.fromiter((st not in _SOLVED_STATUSES for st in st_list), dtype=bool, count=n_f)
+    any_failed = bool(failed.any())
+    if any_failed:
+        act[failed] = np.nan
+        lam[failed] = np.nan
+        res[failed] = np.nan
     forces = act * problem.f_ce + problem.f_pe
-    forces[failed] = np.nan
+    if any_failed:
+        forces[failed] = np.nan
     objective = crit.value(act, forces, norm, weights=cols.weights)
     if crit.is_minmax and signed:  # the load of a column that pushes both ways is α|a| + π
         alpha_all, pi_all = _minmax_coefficients(problem.f_ce, problem.f_pe, norm)
         load = np.where(norm > 0.0, alpha_all * np.abs(act) + pi_all, 0.0)
         objective = load.max(axis=1) if n_m else objective
-    objective[failed] = np.nan
+    if any_failed:
+        objective[failed] = np.nan
     eom = problem.eom_residual(lam, act)
     viol_a = (np.maximum(np.maximum(cols.a_min - act, act - cols.a_max), 0.0).max(axis=1)
               if n_m else np.zeros(n_f))
@@ -1325,10 +1399,11 @@ def allocate(
     else:
         viol_l = np.zeros(n_f)
     violation = np.maximum(viol_a, viol_l)
-    violation[failed] = np.nan
-    eom[failed] = np.nan
+    if any_failed:
+        violation[failed] = np.nan
+        eom[failed] = np.nan
 
-    n_inacc = int(np.count_nonzero(status == "optimal_inaccurate"))
+    n_inacc = st_list.count("optimal_inaccurate")
     if n_inacc:
         warnings.warn(
             f"{solver_name}: {n_inacc} of {n_f} frames solved inaccurately "

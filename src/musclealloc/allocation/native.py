@@ -132,9 +132,10 @@ class SeparableProblem:
         if not self.p > 1.0:
             raise AllocationError(f"the native separable solver needs p > 1, got p = {self.p:g}")
         _check_finite(self)
-        if np.any(self.w <= 0.0):
+        w, lb, ub = _rows(self.w), _rows(self.lb), _rows(self.ub)
+        if np.any(w <= 0.0):
             raise AllocationError("native solver: weights must be > 0")
-        if np.any(self.ub < self.lb):
+        if np.any(ub < lb):
             raise AllocationError("native solver: activation bounds need lb <= ub")
         if np.any(self.hi < self.lo):
             raise AllocationError("native solver: band needs lo <= hi")
@@ -143,13 +144,18 @@ class SeparableProblem:
 
     @classmethod
     def trusted(cls, *, B: np.ndarray, lo: np.ndarray, hi: np.ndarray, p: float,
-                w: np.ndarray, lb: np.ndarray, ub: np.ndarray) -> SeparableProblem:
+                w: np.ndarray, lb: np.ndarray, ub: np.ndarray,
+                reserve_weight: float | None = None,
+                reserve_quadratic: bool = False) -> SeparableProblem:
         """Built inside the solver from arrays already checked and of the right shapes
         (``(n_f, m, n)``, ``(n_f, m)``, ``(n_f, n)``, finite, ``lb <= ub``, ``lo <= hi``): no
         validation, no reserves."""
+        # (also from the package's own checked float arrays, ``w > 0``, ``p > 1``; reserves
+        # then as given)
         obj = cls.__new__(cls)
         obj.__dict__.update(B=B, lo=lo, hi=hi, p=float(p), w=w, lb=lb, ub=ub,
-                            reserve_weight=None, reserve_quadratic=False)
+                            reserve_weight=reserve_weight,
+                            reserve_quadratic=bool(reserve_quadratic))
         return obj
 
     @property
@@ -175,6 +181,14 @@ def _shaped(x: object, shape: tuple[int, int]) -> np.ndarray:
     return np.broadcast_to(np.asarray(x, float), shape)
 
 
+def _rows(x: np.ndarray) -> np.ndarray:
+    """The distinct rows of ``x: (n_f, ...)``: its first row alone when it is broadcast over the
+    frames (stride 0, e.g. per-column bounds), else ``x`` (for checks: no pass over copies)."""
+    if x.ndim >= 2 and x.shape[0] > 1 and x.strides[0] == 0:
+        return x[:1]
+    return x
+
+
 def _all_finite(x: np.ndarray) -> bool:
     """Whether every entry is finite: the sum first (one pass; an overflow to inf only sends
     the check to the exact test)."""
@@ -187,7 +201,7 @@ def _all_finite(x: np.ndarray) -> bool:
 def _check_finite(prob: SeparableProblem) -> None:
     for name in ("B", "lo", "hi", "w", "lb", "ub"):
         arr = getattr(prob, name)
-        if _all_finite(arr):
+        if _all_finite(_rows(arr)):
             continue
         bad = ~np.isfinite(arr)
         if bad.any():
@@ -431,65 +445,81 @@ def _single_row_root(prob: SeparableProblem) -> tuple[np.ndarray, np.ndarray]:
     max(lb'_i, 0)^{p−1}/|B_i|`` and ``y_i^hi = p w_i ub'_i^{p−1}/|B_i|`` the sum is
     ``S + K y^{1/(p−1)}``.
     """
+    lb_r = _rows(prob.lb)
+    if (not prob.rq and prob.B.shape[2] and bool((lb_r == 0.0).all())
+            and bool((_rows(prob.ub) >= 0.0).all())):
+        return _single_row_root_from_zero(prob)
+    return _single_row_root_general(prob)
+
+
+def _single_row_root_general(prob: SeparableProblem) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_single_row_root` for any bounds and reserves (``2n`` events)."""
     B = prob.B[:, 0, :]
     lo, hi = prob.lo[:, 0], prob.hi[:, 0]
     p, w, lb, ub = prob.p, prob.w, prob.lb, prob.ub
     q = 1.0 / (p - 1.0)
     n_f, n = B.shape
+    ne = 2 * n
+    # (np.minimum/np.maximum rather than np.clip: the same values, a fraction of the overhead
+    # on these small arrays)
     # at y = 0 every activation sits at clip(0, lb, ub)
-    s0 = (B * np.clip(0.0, lb, ub)).sum(axis=1)
+    s0 = (B * np.minimum(np.maximum(lb, 0.0), ub)).sum(axis=1)
     sigma = np.where(s0 < lo, 1.0, np.where(s0 > hi, -1.0, 0.0))
     target = np.where(sigma > 0, lo, np.where(sigma < 0, hi, s0))
     # mirror every muscle onto the direction σ: b = sign(σB) a >= 0 helps by |B| b, bounds
     # [lb', ub'] = [lb, ub] if σB > 0 else [−ub, −lb]; b(y) = clip((y|B|/(p w))^q, lb', ub')
     sb = sigma[:, None] * B
     pos = sb > 0.0
-    absb = np.where(sb != 0.0, np.abs(sb), 1.0)
+    nz = sb != 0.0
+    absb = np.where(nz, np.abs(sb), 1.0)
     lbm = np.where(pos, lb, -ub)
     ubm = np.where(pos, ub, -lb)
-    b0 = np.clip(0.0, lbm, ubm)
+    b0 = np.minimum(np.maximum(lbm, 0.0), ubm)
     start = np.maximum(lbm, 0.0)
-    helps = (sb != 0.0) & (ubm > start)
+    helps = nz & (ubm > start)
     need = sigma * (target - s0)  # >= 0: extra moment to make in the direction σ
     # breakpoints in y >= 0 (the dual magnitude)
-    y_lo = np.where(helps, p * w * _pow(start, p - 1.0) / absb, np.inf)
-    y_hi = np.where(helps, p * w * _pow(np.where(helps, ubm, 1.0), p - 1.0) / absb, np.inf)
-    kk = np.where(helps, absb * _pow(absb / (p * w), q), 0.0)  # |B| (|B|/(p w))^q
+    pw = p * w
+    y_lo = np.where(helps, pw * _pow(start, p - 1.0) / absb, np.inf)
+    y_hi = np.where(helps, pw * _pow(np.where(helps, ubm, 1.0), p - 1.0) / absb, np.inf)
+    kk = np.where(helps, absb * _pow(absb / pw, q), 0.0)  # |B| (|B|/(p w))^q
     cap = np.where(helps, absb * (ubm - b0), 0.0).sum(axis=1)  # largest extra moment
     feasible = (need <= cap * (1.0 + CAPACITY_RTOL)) | (sigma == 0)
     need_full = need
     need = np.minimum(need, cap)  # met at capacity: every helping muscle at its bound
-    # events: a muscle becomes free at y_lo (adds K y^q, minus its start) and saturates at y_hi
+    # events: a muscle becomes free at y_lo (adds K y^q, minus its start) and saturates at y_hi;
+    # the moment already made by b0 - start is added at the first (a muscle with lb' < 0 < ub'
+    # starts at b0 = 0)
     ev_y = np.concatenate([y_lo, y_hi], axis=1)  # (n_f, 2n)
     ev_dk = np.concatenate([kk, -kk], axis=1)
-    ev_ds = np.concatenate([np.where(helps, -absb * start, 0.0),
+    ev_ds = np.concatenate([np.where(helps, -absb * start + absb * (start - b0), 0.0),
                             np.where(helps, absb * ubm, 0.0)], axis=1)
-    # the moment already made by b0 - start (a muscle with lb' < 0 < ub' starts at b0 = 0)
-    ev_ds[:, :n] += np.where(helps, absb * (start - b0), 0.0)
-    order = np.argsort(ev_y, axis=1, kind="stable")
-    ys = _gather(ev_y, order)
-    k_after = np.cumsum(_gather(ev_dk, order), axis=1)
-    s_after = np.cumsum(_gather(ev_ds, order), axis=1)
+    # sorted by event, gathered through one flat index (row k's entries start at k·2n)
+    row0 = (np.arange(n_f) * ne)[:, None]
+    flat = np.argsort(ev_y, axis=1, kind="stable") + row0
+    ys = ev_y.take(flat)
+    k_after = np.cumsum(ev_dk.take(flat), axis=1)
+    s_after = np.cumsum(ev_ds.take(flat), axis=1)
     # extra moment at each event point (after the event): s_after + k_after y^q (finite ys only)
-    ys_f = np.where(np.isfinite(ys), ys, 0.0)
+    fin = np.isfinite(ys)
     with np.errstate(invalid="ignore"):
-        val = np.where(np.isfinite(ys), s_after + k_after * _pow(ys_f, q), np.inf)
+        val = np.where(fin, s_after + k_after * _pow(np.where(fin, ys, 0.0), q), np.inf)
     # the root lies after the last event whose value is < need
-    below = val < need[:, None]
-    j = below.sum(axis=1) - 1  # index of the last event below (−1: before every event)
-    jj = np.clip(j, 0, 2 * n - 1)
-    s_j = np.where(j >= 0, _pick(s_after, jj), 0.0)
-    k_j = np.where(j >= 0, _pick(k_after, jj), 0.0)
+    j = np.count_nonzero(val < need[:, None], axis=1) - 1  # last event below (−1: before all)
+    started = j >= 0
+    at_j = np.maximum(j, 0) + row0[:, 0]
+    s_j = np.where(started, s_after.take(at_j), 0.0)
+    k_j = np.where(started, k_after.take(at_j), 0.0)
     with np.errstate(divide="ignore", invalid="ignore"):
         ymag = np.where(k_j > 0.0, _pow((need - s_j) / np.where(k_j > 0, k_j, 1.0), p - 1.0),
                         np.nan)
     # no free muscle on the segment: the value jumps there, so the root is the next event itself
-    nxt = np.clip(j + 1, 0, 2 * n - 1)
-    y_next = _pick(ys, nxt)
+    y_next = ys.take(np.minimum(j + 1, ne - 1) + row0[:, 0])
     ymag = np.where(np.isfinite(ymag), ymag, y_next)
     # the root lies in [ys_j, ys_{j+1}]; past the last event every helping muscle is at ub
-    y_j = np.where(j >= 0, _pick(ys, jj), 0.0)
-    ymag = np.clip(ymag, y_j, np.where(np.isfinite(y_next) & (j + 1 < 2 * n), y_next, y_j))
+    y_j = np.where(started, ys.take(at_j), 0.0)
+    ymag = np.minimum(np.maximum(ymag, y_j),
+                      np.where(np.isfinite(y_next) & (j + 1 < ne), y_next, y_j))
     ymag = np.where(feasible, ymag, np.inf)
     ymag = np.where(sigma == 0, 0.0, ymag)
     if prob.rq:  # the root of extra(y) + rq·y = need: bracketed by the events, then bisected
@@ -497,6 +527,68 @@ def _single_row_root(prob: SeparableProblem) -> tuple[np.ndarray, np.ndarray]:
         ymag = np.where(sigma == 0, 0.0, ymag)
         feasible = np.ones(n_f, dtype=bool)
     elif prob.reserve_weight is not None:
+        ymag = np.minimum(ymag, prob.reserve_weight)
+        feasible = np.ones(n_f, dtype=bool)
+    ymag = np.where(feasible, ymag, np.nan)
+    return (sigma * ymag)[:, None], feasible
+
+
+def _single_row_root_from_zero(prob: SeparableProblem) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_single_row_root` when every ``lb`` is 0 (muscles), without quadratic reserves:
+    every helping muscle is free from ``y = 0`` on, so only the ``n`` saturation events are
+    sorted (the general method sorts ``2n``: each muscle's start, here all at 0, and its
+    saturation). The same operations on the same numbers, in the same order: the same
+    result to the bit."""
+    B = prob.B[:, 0, :]
+    lo, hi = prob.lo[:, 0], prob.hi[:, 0]
+    p, w, ub = prob.p, prob.w, prob.ub
+    q = 1.0 / (p - 1.0)
+    n_f, n = B.shape
+    # at y = 0 every activation is 0, and so is the moment
+    s0 = (B * 0.0).sum(axis=1)
+    sigma = np.where(s0 < lo, 1.0, np.where(s0 > hi, -1.0, 0.0))
+    target = np.where(sigma > 0, lo, np.where(sigma < 0, hi, s0))
+    # b = a >= 0 helps where σB > 0 (then up to ub); a muscle with σB < 0 stays at 0
+    sb = sigma[:, None] * B
+    helps = (sb > 0.0) & (ub > 0.0)
+    absb = np.where(sb != 0.0, np.abs(sb), 1.0)
+    need = sigma * (target - s0)  # >= 0: extra moment to make in the direction σ
+    pw = p * w
+    y_hi = np.where(helps, pw * _pow(np.where(helps, ub, 1.0), p - 1.0) / absb, np.inf)
+    kk = np.where(helps, absb * _pow(absb / pw, q), 0.0)  # |B| (|B|/(p w))^q
+    full = np.where(helps, absb * ub, 0.0)  # moment of each helping muscle at its bound
+    cap = full.sum(axis=1)  # largest extra moment
+    feasible = (need <= cap * (1.0 + CAPACITY_RTOL)) | (sigma == 0)
+    need = np.minimum(need, cap)  # met at capacity: every helping muscle at its bound
+    # the sum of K over the helping muscles (in column order, as the general method adds them
+    # at y = 0), then one saturation after the other in the order of y_hi: one running sum
+    row0 = (np.arange(n_f) * n)[:, None]
+    flat = np.argsort(y_hi, axis=1, kind="stable") + row0
+    ys = y_hi.take(flat)
+    k_run = np.cumsum(np.concatenate([kk, -kk.take(flat)], axis=1), axis=1)
+    k_tot = k_run[:, n - 1]
+    k_after = k_run[:, n:]
+    s_after = np.cumsum(full.take(flat), axis=1)
+    fin = np.isfinite(ys)
+    val = np.where(fin, s_after + k_after * _pow(np.where(fin, ys, 0.0), q), np.inf)
+    # the root lies after the last saturation whose value is < need (−1: before every one, where
+    # every helping muscle is free: S = 0, K = ΣK)
+    j = (val < need[:, None]).sum(axis=1) - 1
+    started = j >= 0
+    at_j = np.maximum(j, 0) + row0[:, 0]
+    s_j = np.where(started, s_after.take(at_j), 0.0)
+    k_j = np.where(started, k_after.take(at_j), k_tot)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        ymag = np.where(k_j > 0.0, _pow((need - s_j) / np.where(k_j > 0, k_j, 1.0), p - 1.0),
+                        np.nan)
+    last = j + 1 >= n  # past the last saturation: every helping muscle at ub
+    y_next = np.where(last, np.inf, ys.take(np.minimum(j + 1, n - 1) + row0[:, 0]))
+    ymag = np.where(np.isfinite(ymag), ymag, y_next)
+    y_j = np.where(started, ys.take(at_j), 0.0)
+    ymag = np.minimum(np.maximum(ymag, y_j), np.where(np.isfinite(y_next), y_next, y_j))
+    ymag = np.where(feasible, ymag, np.inf)
+    ymag = np.where(sigma == 0, 0.0, ymag)
+    if prob.reserve_weight is not None:  # L1 reserves
         ymag = np.minimum(ymag, prob.reserve_weight)
         feasible = np.ones(n_f, dtype=bool)
     ymag = np.where(feasible, ymag, np.nan)
@@ -679,8 +771,8 @@ def certify_shortfall(prob: SeparableProblem, bad: np.ndarray, cert: Certificate
     cert.capacity[idx] = np.where(single, np.where(up, smax[r, j], smin[r, j]), np.nan)
 
 
-def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho: np.ndarray
-                      ) -> Certificate:
+def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho: np.ndarray,
+                      *, a_is_a_of_y: bool = False) -> Certificate:
     """The certificate of ``(a, ρ)`` with dual ``y`` (all frames of ``prob``).
 
     Args:
@@ -688,31 +780,48 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
         a: ``(n_f, n)`` activations.
         y: ``(n_f, m)`` balance multipliers (per N·m).
         rho: ``(n_f, m)`` reserves, N·m (zeros without reserves).
+        a_is_a_of_y: ``a`` is exactly ``a(y)`` (:func:`_recover`), so the dual's minimiser is
+            not computed anew (the same numbers).
     """
     n_f, m, n = prob.shape
     p, w = prob.p, prob.w
     c = _bty(prob.B, y)
-    primal = (w * _pow(np.abs(a), p)).sum(axis=1)
+    wap = w * _pow(np.abs(a), p)
+    primal = wap.sum(axis=1)
     if prob.reserve_quadratic:
         primal = primal + prob.reserve_weight * (rho * rho).sum(axis=1)
     elif prob.reserve_weight is not None:
         primal = primal + prob.reserve_weight * np.abs(rho).sum(axis=1)
-    a_y = _act_only(c, w, prob.lb, prob.ub, p)
-    dual = _dual_value(y, prob, c, a_y)
+    if a_is_a_of_y:  # h(y) with ψ = c a − w|a|^p at a = a(y) (as _dual_value)
+        h = _ell(y, prob.lo, prob.hi).sum(axis=1) - (c * a - wap).sum(axis=1)
+        dual = h - 0.5 * prob.rq * (y * y).sum(axis=1) if prob.rq else h
+    else:
+        a_y = _act_only(c, w, prob.lb, prob.ub, p)
+        dual = _dual_value(y, prob, c, a_y)
     gap = primal - dual
-    rel = relative_gap(primal, dual)
+    denom = np.maximum(np.abs(primal), np.abs(dual))
+    if bool((denom > 0.0).all()) and _all_finite(denom):  # relative_gap's usual branch
+        rel = np.abs(gap) / denom
+    else:
+        rel = relative_gap(primal, dual)
     s = _ba(prob.B, a) + rho
     band = np.maximum(np.maximum(prob.lo - s, s - prob.hi), 0.0).max(axis=1) if m else \
         np.zeros(n_f)
     # stationarity: grad = p w sign(a)|a|^{p-1} − c; = 0 where lb < a < ub, >= 0 at lb, <= 0 at ub
-    grad = p * w * np.sign(a) * _pow(np.abs(a), p - 1.0) - c
+    # (per-column quantities on one row when broadcast over the frames: the same numbers)
+    lb_r, ub_r, w_r = _rows(prob.lb), _rows(prob.ub), _rows(w)
+    pw = p * w
+    if bool((a >= 0.0).all()):  # sign(a)|a|^{p-1} = a^{p-1} (sign 1, or a = 0)
+        grad = pw * _pow(a, p - 1.0) - c
+    else:
+        grad = pw * np.sign(a) * _pow(np.abs(a), p - 1.0) - c
     at_lb = a <= prob.lb
     at_ub = a >= prob.ub
     viol = np.where(at_lb & at_ub, 0.0,
                     np.where(at_lb, np.maximum(-grad, 0.0),
                              np.where(at_ub, np.maximum(grad, 0.0), np.abs(grad))))
-    amax = np.maximum(np.maximum(np.abs(prob.ub), np.abs(prob.lb)), 1e-300)
-    cost_scale = np.maximum(p * w * _pow(amax, p - 1.0), np.abs(c))
+    amax = np.maximum(np.maximum(np.abs(ub_r), np.abs(lb_r)), 1e-300)
+    cost_scale = np.maximum(p * w_r * _pow(amax, p - 1.0), np.abs(c))
     stat = (viol / cost_scale).max(axis=1) if n else np.zeros(n_f)
     dist = np.where(y > 0, np.abs(s - prob.lo), np.where(y < 0, np.abs(s - prob.hi), 0.0))
     comp = (np.abs(y) * dist).max(axis=1) if m else np.zeros(n_f)
@@ -722,8 +831,7 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
         gap=np.asarray(gap, dtype=float), rel_gap=np.asarray(rel, dtype=float),
         y=np.array(y, dtype=float), band_residual=np.asarray(band, dtype=float),
         stationarity=np.asarray(stat, dtype=float), complementarity=np.asarray(comp, dtype=float),
-        n_saturated=np.count_nonzero((a >= prob.ub) & (prob.ub > prob.lb), axis=1).astype(
-            np.int64),
+        n_saturated=(at_ub & (ub_r > lb_r)).sum(axis=1).astype(np.int64),
         shortfall_joint=np.full(n_f, -1, dtype=np.int64),
         shortfall_direction=np.zeros(n_f, dtype=np.int64), required=nan, capacity=nan.copy())
 
@@ -756,20 +864,22 @@ def solve_separable(prob: SeparableProblem, *, y0: np.ndarray | None = None) -> 
         (not converged within :data:`MAX_ITER`).
     """
     n_f, m, n = prob.shape
-    chunk = int(np.clip(CHUNK_BYTES // max(8 * m * n, 1), 128, CHUNK_FRAMES))
+    chunk = min(max(CHUNK_BYTES // max(8 * m * n, 1), 128), CHUNK_FRAMES)
     if m > 1 and n_f > chunk:  # chunks that stay in cache: the cost per frame stays flat
         parts = [solve_separable(_subset(prob, np.arange(k, min(k + chunk, n_f))),
                                  y0=None if y0 is None else y0[k:k + chunk])
                  for k in range(0, n_f, chunk)]
         return _concat(parts)
-    status = np.array(["optimal"] * n_f, dtype=object)
+    status = np.full(n_f, "optimal", dtype=object)
     iters = np.zeros(n_f, dtype=np.int64)
+    newton = False
     if m == 0:
         y = np.zeros((n_f, 0))
         feasible = np.ones(n_f, dtype=bool)
     elif m == 1 and y0 is None:
         y, feasible = _single_row_root(prob)
     else:
+        newton = True
         feasible = _feasible_rows(prob)
         if y0 is None and prob.p != 2.0:
             y = _start_from_p2(prob)
@@ -790,15 +900,18 @@ def solve_separable(prob: SeparableProblem, *, y0: np.ndarray | None = None) -> 
             feasible[notconv[big]] = False
         else:
             status[notconv] = "solver_error"
-    status[~feasible] = "infeasible"
-    rescue = np.flatnonzero((status == "solver_error") & (not prob.reserve_quadratic))
+    if not feasible.all():
+        status[~feasible] = "infeasible"
     rescued: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
+    # (only the Newton iteration leaves frames unconverged)
+    rescue = (np.flatnonzero((status == "solver_error") & (not prob.reserve_quadratic))
+              if newton else np.zeros(0, dtype=np.int64))
     if rescue.size:
         rescued = _rescue(prob, rescue, y[rescue])
         for k in rescued:
             status[k] = "optimal"
             iters[k] += MAX_ITER
-    good = status == "optimal"
+    good = status == "optimal" if (newton or not feasible.all()) else np.ones(n_f, dtype=bool)
     all_good = bool(good.all())
     a = np.full((n_f, n), np.nan) if not all_good else None
     rho = np.full((n_f, m), np.nan) if not all_good else None
@@ -813,11 +926,11 @@ def solve_separable(prob: SeparableProblem, *, y0: np.ndarray | None = None) -> 
                     a_g[i], rho_g[i], y[k] = rescued[k]
         if sub is prob:
             a, rho = a_g, rho_g
-            cert = certify_separable(sub, a_g, y, rho_g)
+            cert = certify_separable(sub, a_g, y, rho_g, a_is_a_of_y=not rescued)
         else:
             a[good], rho[good] = a_g, rho_g
             cert.put(gidx, certify_separable(sub, a_g, y[good], rho_g))
-    certify_shortfall(prob, status == "infeasible", cert)
+    certify_shortfall(prob, ~feasible, cert)  # (the frames marked infeasible above)
     return NativeOutcome(a=a, rho=rho, status=status, iterations=iters, certificate=cert)
 
 
