@@ -279,7 +279,7 @@ def test_mtu_sweep_curves(tmp_path):
     pd.DataFrame({"norm_length": lm, "active_force": np.exp(-((lm - 1) / 0.45) ** 2),
                   "passive_force": np.clip(lm - 1, 0, None) ** 2, "label": "x"}).to_csv(
         run / "curves.csv", index=False)
-    (run / "summary.json").write_text(json.dumps({"scenario": "fl", "kind": "mtu_sweep",
+    (run / "summary.json").write_text(json.dumps({"scenario": "fl", "kind": "mtu",
                                                   "status": "complete", "settings": {}}))
     text = write_report(run).read_text(encoding="utf-8")
     assert "Musculotendon curves" in text

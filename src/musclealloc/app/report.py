@@ -2,12 +2,13 @@
 
 A scenario run (:mod:`musclealloc.app.runner`) leaves one folder ``RUN/``; this module reads::
 
-    RUN/summary.json                 {"scenario", "kind": "gait" | "mtu_sweep" | "model", "status",
-                                      "settings": {...}, "muscles": [{"name", "group", "f0"}],
+    RUN/summary.json                 {"scenario", "kind", "status", "settings": {...},
+                                      "muscles": [{"name", "group", "f0"}],
                                       "allocations": {"<criterion>__<solver>": {"criterion",
                                           "solver", "frames", "frames_by_status": {status: n},
                                           "max_eom_residual", "total_solve_s",
                                           "solve_ms_per_frame", "objective_total"?}},
+                                      "<kind>": {...} (the study's own entry), ...,
                                       "started", "finished", "elapsed_s"}
     RUN/joint_moments.csv            time_s, stride_pct, hip_Nm, knee_Nm, ankle_Nm, support_Nm
                                      [, <joint>_Nm_per_kg, reaction columns ...]   (gait runs)
@@ -19,7 +20,7 @@ A scenario run (:mod:`musclealloc.app.runner`) leaves one folder ``RUN/``; this 
                                      bound_violation
     RUN/curves.csv                   MTU-only sweeps: free columns, every numeric column is
                                      plotted against the first
-    RUN/inverse_dynamics.csv         osim runs: time_s then OpenSim's generalized-force columns
+    RUN/inverse_dynamics.csv         time_s then OpenSim's generalized-force columns
                                      (``*_moment`` N·m, ``*_force`` N); their activations.csv
                                      holds time_s, the muscles, then the force set's actuators
 
@@ -28,20 +29,26 @@ health" section shows ``summary.json`` ``checks``, ``warnings`` and ``notices`` 
 guesses, filter-edge frames; :mod:`musclealloc.app.runner`).
 Allocation folders found on disk but absent from the summary (and the reverse) are both reported.
 
-:func:`write_report` writes ``RUN/report.html`` (or ``out``); for an ``osim`` run it is
-:func:`write_osim_report` (the generalized forces per coordinate, each muscle's activation and
-each actuator's control with the criteria overlaid, then the tables below). Otherwise, in order:
-the joint moments vs % stride (method paper Fig. 4, in N·m/kg when the ``*_Nm_per_kg`` columns are
-there), every muscle's force with the criteria overlaid (Fig. 5), the plantarflexor and dorsiflexor
-group forces (Fig. 6), the activations of each criterion, a criteria × solvers table (solve time,
-objective, frames by status, max EOM residual, max reserve), every frame that did not solve
-optimally with its status, and the scenario's settings. :func:`compare_runs` overlays several runs:
-joint moments on the same axes, group forces per run × criterion, and one table of every run ×
-criterion × solver.
+:func:`write_report` writes ``RUN/report.html`` (or ``out``): the run table, the run-health
+checks, then the sections the kind's result class names in its ``report_sections``
+(:func:`report_sections`; names of :data:`SECTIONS`, no kind is named here), in order. A kind
+that names none gets :data:`DEFAULT_SECTIONS`: its own summary entries, its CSV tables (rows and
+columns), the allocation panels when it has allocations, the settings. The sections: the joint
+moments vs % stride (``joint_moments``: method paper Fig. 4, in N·m/kg when the
+``*_Nm_per_kg`` columns are there), the strides per leg (``legs``), the generalized forces per
+coordinate (``generalized_forces``), the curves of ``curves.csv`` (``curves``), every muscle's
+force with the criteria overlaid (``muscle_forces``, Fig. 5), the plantarflexor and dorsiflexor
+group forces (``group_forces``, Fig. 6), the activations of each criterion (``activations``) or
+each muscle's and each actuator's in its own panel (``activation_panels``,
+``actuator_controls``), a criteria × solvers table (``solvers``: solve time, objective, frames by
+status, max EOM residual, max reserve), every frame that did not solve optimally with its status
+(``frames``), and the scenario's settings (``settings``). :func:`compare_runs` overlays several
+runs: joint moments on the same axes, group forces per run × criterion, and one table of every
+run × criterion × solver.
 
 The x axis is % stride when ``stride_pct`` is there and finite in every frame (the stride's
-frames, 0–100 %, with the toe-off of ``summary.json`` ``gait.toe_off_pct`` as a dotted line; the
-whole trial in its own panel against time), else ``time_s``. Lines are coloured from
+frames, 0–100 %, with the ``toe_off_pct`` of the study's ``summary.json`` entry as a dotted
+line; the whole trial in its own panel against time), else ``time_s``. Lines are coloured from
 :data:`PALETTE` (20 colours that stay apart). Figures are SVG drawn by
 :mod:`musclealloc.app.svgplot` (no matplotlib: a report renders in milliseconds) and embedded as
 base64 ``data:`` images: the HTML file has no external link, stylesheet, font or script. Every
@@ -51,10 +58,11 @@ string taken from the run's files is escaped.
 from __future__ import annotations
 
 import base64
+import csv
 import html
 import json
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -72,6 +80,9 @@ __all__ = [
     "load_run",
     "write_report",
     "write_osim_report",
+    "report_sections",
+    "SECTIONS",
+    "DEFAULT_SECTIONS",
     "compare_runs",
     "JOINTS",
     "GROUPS",
@@ -295,8 +306,9 @@ def _stride_axes(axes: Sequence[Axes], xlabel: str, toe_off: float | None) -> No
 
 
 def _toe_off(run: RunData) -> float | None:
-    gait = run.summary.get("gait")
-    value = gait.get("toe_off_pct") if isinstance(gait, Mapping) else None
+    """``toe_off_pct`` of the study's own summary entry (:func:`_own_entry`), else of the
+    summary's top level; None when neither has a finite one."""
+    value = _own_entry(run).get("toe_off_pct", run.summary.get("toe_off_pct"))
     return float(value) if isinstance(value, int | float) and math.isfinite(value) else None
 
 
@@ -817,16 +829,225 @@ def _write_atomic(out: Path, text: str) -> Path:
         raise MuscleallocError(f"{out}: cannot write the report: {exc}") from exc
 
 
-# --------------------------------------------------------------------------------------------
-# Public API
-# --------------------------------------------------------------------------------------------
 
 
-def _lab_gait_sections(run: RunData) -> list[tuple[str, str, str]]:
-    """Sections of a ``lab_gait`` run: per leg the strides found and excluded, the segment table
-    used (and its source), the figure ``joint_moments_<side>.png`` (every stride, mean, mean ±
-    SD band) written by the runner."""
-    lab = run.summary["lab_gait"]
+def _generalized_forces_figure(table: pd.DataFrame) -> str | None:
+    """One panel per coordinate of ``inverse_dynamics.csv`` (``time_s`` then OpenSim's columns,
+    ``<coordinate>_moment`` N·m or ``<coordinate>_force`` N) against time."""
+    columns = _value_columns(table)
+    if not columns or "time_s" not in table.columns:
+        return None
+    fig, axes = _new_figure(len(columns))
+    t = _numeric(table, "time_s")
+    for k, (ax, column) in enumerate(zip(axes, columns, strict=True)):
+        ax.plot(t, _numeric(table, column), lw=1.3, color=_color(k))
+        ax.axhline(0.0)
+        ax.title = column
+        ax.xlabel = "time (s)"
+        ax.ylabel = "force (N)" if column.endswith("_force") else "moment (N·m)"
+    _inner_labels_off(axes, fig.ncols, len(columns))
+    fig.suptitle("Inverse dynamics: generalized forces")
+    return _embed(fig, "inverse dynamics", "Generalized force of every coordinate, named as "
+                  "OpenSim's InverseDynamicsTool names them (inverse_dynamics.sto / .csv): "
+                  "_moment in N·m, _force in N.")
+
+
+def _columns_figure(columns: Sequence[str], allocations: Sequence[AllocationData],
+                         title: str, ylabel: str, alt: str, caption: str) -> str | None:
+    """One panel per column of the allocations' ``activations.csv`` against time, the criteria
+    × solvers overlaid."""
+    drawn = [a for a in allocations if a.activations is not None]
+    columns = [c for c in columns if any(c in a.activations.columns for a in drawn)]
+    if not columns:
+        return None
+    fig, axes = _new_figure(len(columns))
+    for ax, column in zip(axes, columns, strict=True):
+        for i, alloc in enumerate(drawn):
+            table = alloc.activations
+            if column not in table.columns:
+                continue
+            x, _ = _x_axis(table)
+            ax.plot(x, _numeric(table, column), lw=1.3, ls=_STYLES[i % len(_STYLES)],
+                    color=_color(i), label=alloc.label)
+        ax.title = column
+        ax.xlabel = "time (s)"
+        ax.ylabel = ylabel
+    _inner_labels_off(axes, fig.ncols, len(columns))
+    fig.legend()
+    fig.suptitle(title)
+    return _embed(fig, alt, caption)
+
+
+# --------------------------------------------------------------------------------------------
+# Sections: the report of a run is the sections its kind's result class names
+# --------------------------------------------------------------------------------------------
+
+#: One section of a page: ``(anchor, heading, body HTML)``.
+Section = tuple[str, str, str]
+_NO_ALLOC = "No allocations in this run."
+#: ``summary.json`` entries the runner writes for every kind (:mod:`musclealloc.app.runner`);
+#: the others are the study's own (:func:`_study_section`).
+_RUN_ENTRIES = frozenset({
+    "status", "scenario", "kind", "description", "source", "origin", "settings_hash",
+    "settings", "started", "finished", "elapsed_s", "versions", "n_frames", "muscles",
+    "allocations", "warnings", "checks", "notices", "timings_s", "report", "scales"})
+
+
+def _own_entry(run: RunData) -> Mapping[str, Any]:
+    """The study's own ``summary.json`` entry: the one named by its kind (``gait``,
+    ``lab_gait``, ...), ``{}`` when there is none."""
+    entry = run.summary.get(str(run.summary.get("kind")))
+    return entry if isinstance(entry, Mapping) else {}
+
+
+def _moments_section(run: RunData) -> list[Section]:
+    """Joint moments vs % stride (``joint_moments.csv``; method paper Fig. 4)."""
+    fig = _moments_figure([(run.name, run.moments)], _toe_off(run)) \
+        if run.moments is not None else None
+    return [("moments", "Joint moments", fig or _note(
+        f"No joint moments ({_MOMENTS} missing or without hip/knee/ankle/support columns)."))]
+
+
+def _curves_section(run: RunData) -> list[Section]:
+    """Every numeric column of ``curves.csv`` against the first (none without the file)."""
+    if run.curves is None:
+        return []
+    fig = _curves_figure(run.curves)
+    return [("curves", "Musculotendon curves",
+             fig or _note(f"{_CURVES} has no numeric columns to plot."))]
+
+
+def _muscles_with_forces(run: RunData) -> tuple[list[str], list[AllocationData]]:
+    muscles = [m["name"] for m in run.muscles]
+    with_forces = [a for a in run.allocations if a.forces is not None]
+    out = [m for m in muscles if any(m in a.forces.columns for a in with_forces)]
+    for a in with_forces:  # columns of forces.csv that the summary does not list
+        out += [c for c in _value_columns(a.forces) if c not in out]
+    return out, with_forces
+
+
+def _muscle_forces_section(run: RunData) -> list[Section]:
+    """Every muscle's force with the criteria overlaid (Fig. 5)."""
+    allocs = run.allocations
+    muscles, with_forces = _muscles_with_forces(run)
+    if not allocs:
+        body = _note(_NO_ALLOC)
+    elif not muscles:
+        body = _note("No muscle forces (forces.csv missing in every allocation).")
+    else:
+        body = _muscle_forces_figure(muscles, with_forces, _toe_off(run))
+    return [("forces", "Muscle forces", body)]
+
+
+def _group_forces_section(run: RunData) -> list[Section]:
+    """The plantarflexor and dorsiflexor group forces (Fig. 6)."""
+    if not run.allocations:
+        return [("groups", "Group forces", _note(_NO_ALLOC))]
+    groups = _groups(run.muscles)
+    series = [(a.label, a, groups) for a in run.allocations if a.forces is not None]
+    return [("groups", "Group forces", _group_forces_figure(series, _toe_off(run)) or _note(
+        "No group forces (no muscle is labelled plantarflexor or dorsiflexor, or no forces)."))]
+
+
+def _activations_section(run: RunData) -> list[Section]:
+    """The activations of each criterion × solver, one panel each."""
+    allocs = run.allocations
+    body = _note(_NO_ALLOC) if not allocs else (_activations_figure(allocs, _toe_off(run)) or
+                                                _note("No activations (activations.csv "
+                                                      "missing in every allocation)."))
+    return [("activations", "Activations", body)]
+
+
+def _solvers_section(run: RunData) -> list[Section]:
+    """The criteria × solvers table (solve time, objective, frames by status, residual,
+    reserve), the rows each allocation solved directly, the allocations' notes."""
+    allocs = run.allocations
+    if not allocs:
+        return [("solvers", "Criteria × solvers", _note(_NO_ALLOC))]
+    body = _html_table([_allocation_row(a) for a in allocs], css="solvers")
+    body += "".join(_note(f"{a.key}: solved directly (determined by their own rows): "
+                          + ", ".join(str(d) for d in a.stats.get("determined") or []))
+                    for a in allocs if a.stats.get("determined"))
+    body += "".join(_note(n) for a in allocs for n in a.notes)
+    return [("solvers", "Criteria × solvers", body)]
+
+
+def _frames_section(run: RunData) -> list[Section]:
+    """Every frame that did not solve optimally, with its status; disagreements of the
+    summary's counts and frames.csv."""
+    allocs = run.allocations
+    if allocs:
+        rows = [r for a in allocs for r in _non_optimal_rows(a)]
+        notes = [n for a in allocs for n in _status_notes(a)]
+        body = (_html_table(rows, css="failed") if rows else
+                "<p>Every frame with a recorded status solved optimally.</p>")
+        body += "".join(_note(n) for n in notes)
+    else:
+        body = _note(_NO_ALLOC)
+    return [("frames", "Frames not solved optimally", body)]
+
+
+def _settings_section(run: RunData) -> list[Section]:
+    """The scenario's resolved settings (``summary.json`` ``settings``)."""
+    settings = run.summary.get("settings")
+    return [("settings", "Scenario settings", _settings_block(settings)
+             if settings is not None else _note(f"No settings in {_SUMMARY}."))]
+
+
+def _allocation_sections(run: RunData) -> list[Section]:
+    """The allocation panels of a run that has allocations (none otherwise): muscle forces,
+    group forces (when a muscle is in a group), activations, criteria × solvers and the frames
+    not solved optimally."""
+    if not run.allocations:
+        return []
+    out = _muscle_forces_section(run)
+    if _groups(run.muscles):
+        out += _group_forces_section(run)
+    return out + _activations_section(run) + _solvers_section(run) + _frames_section(run)
+
+
+def _study_section(run: RunData) -> list[Section]:
+    """The study's own ``summary.json`` entries (those the runner does not write for every
+    kind), flattened to ``entry.key`` rows; none when there are none."""
+    own = {k: v for k, v in run.summary.items() if k not in _RUN_ENTRIES}
+    if not own:
+        return []
+    rows = [{"entry": k, "value": v} for k, v in _flat(own).items()]
+    return [("study", "Study summary", _html_table(rows, css="study"))]
+
+
+def _csv_shape(path: Path) -> tuple[int, list[str]]:
+    """Rows and column names of a CSV file (the header line and a count of lines)."""
+    with path.open("rb") as fh:
+        header = fh.readline().decode("utf-8", "replace").rstrip("\r\n")
+        rows = sum(1 for line in fh if line.strip())
+    return rows, next(iter(csv.reader([header])), [])
+
+
+def _tables_section(run: RunData) -> list[Section]:
+    """Every CSV table of the run folder: its rows and columns."""
+    rows = []
+    for path in sorted(run.run_dir.rglob("*.csv")):
+        try:
+            n, columns = _csv_shape(path)
+        except OSError as exc:
+            raise MuscleallocError(f"{path}: cannot read the CSV file: {exc}") from exc
+        shown = ", ".join(columns[:12]) + (f", ... (+{len(columns) - 12})"
+                                           if len(columns) > 12 else "")
+        rows.append({"table": path.relative_to(run.run_dir).as_posix(), "rows": str(n),
+                     "columns": str(len(columns)), "names": shown})
+    body = _html_table(rows, css="tables") if rows else _note("No CSV tables in this run.")
+    return [("tables", "Output tables", body)]
+
+
+def _legs_section(run: RunData) -> list[Section]:
+    """Per leg of the study's own entry (``legs``): the strides found and excluded, the segment
+    table used (and its source), the figure ``<leg file>.png`` (every stride, mean, mean ± SD
+    band) the study wrote; first the joint-centre fit residuals and the plate contacts."""
+    lab = _own_entry(run)
+    if not lab.get("legs"):
+        return [("lab", "Joint centres and plates",
+                 _note(f"No legs in {_SUMMARY} (its {run.summary.get('kind')!s} entry)."))]
     out = []
     med = lab.get("fit_residual_median_m") or {}
     rows = [{"segment": k, "median fit residual (mm)": _fmt(1e3 * v, ".3g"),
@@ -869,23 +1090,112 @@ def _lab_gait_sections(run: RunData) -> list[tuple[str, str, str]]:
     return out
 
 
+_GENERALIZED = "inverse_dynamics.csv"
 
-def _frames_and_settings(run: Any, allocs: list[Any], no_alloc: str
-                         ) -> list[tuple[str, str, str]]:
-    """The report's last two sections: the frames not solved optimally (every allocation) and
-    the scenario settings."""
-    if allocs:
-        rows = [r for a in allocs for r in _non_optimal_rows(a)]
-        notes = [n for a in allocs for n in _status_notes(a)]
-        body = (_html_table(rows, css="failed") if rows else
-                "<p>Every frame with a recorded status solved optimally.</p>")
-        body += "".join(_note(n) for n in notes)
-    else:
-        body = no_alloc
-    settings = run.summary.get("settings")
-    return [("frames", "Frames not solved optimally", body),
-            ("settings", "Scenario settings", _settings_block(settings)
-             if settings is not None else _note(f"No settings in {_SUMMARY}."))]
+
+def _generalized_forces_section(run: RunData) -> list[Section]:
+    """One panel per coordinate of ``inverse_dynamics.csv`` (OpenSim's generalized forces)."""
+    table = _read_csv(run.run_dir / _GENERALIZED)
+    fig = _generalized_forces_figure(table) if table is not None else None
+    return [("inverse_dynamics", "Inverse dynamics", fig or _note(
+        f"No generalized forces ({_GENERALIZED} missing or without columns)."))]
+
+
+def _actuators(run: RunData) -> list[str]:
+    """The columns of the allocations' activations.csv that are not muscles of the summary
+    (the force set's actuators: residual and reserve actuators)."""
+    muscles = [m["name"] for m in run.muscles]
+    others: list[str] = []
+    for a in run.allocations:
+        if a.activations is not None:
+            others += [c for c in _value_columns(a.activations)
+                       if c not in muscles and c not in others]
+    return others
+
+
+def _activation_panels_section(run: RunData) -> list[Section]:
+    """Each muscle's activation in its own panel against time, the criteria × solvers
+    overlaid."""
+    allocs = run.allocations
+    muscles = [m["name"] for m in run.muscles]
+    crit = ", ".join(a.label for a in allocs)
+    body = _note(_NO_ALLOC) if not allocs else (_columns_figure(
+        muscles, allocs, "Muscle activations by criterion", "activation", "activations",
+        f"Activation of each muscle, criteria × solvers overlaid ({crit}). Gaps are frames "
+        "that did not solve.") or _note("No muscle activations (activations.csv missing)."))
+    return [("activations", "Muscle activations", body)]
+
+
+def _actuator_controls_section(run: RunData) -> list[Section]:
+    """Each actuator's control (the activations.csv columns that are no muscle) in its own
+    panel, the criteria overlaid; none when there is no such column."""
+    others = _actuators(run)
+    if not others:
+        return []
+    body = _columns_figure(
+        others, run.allocations, "Actuator controls by criterion", "control",
+        "actuator controls", "Control of each actuator of the force set (its force or moment is "
+        "the control times its optimal force; residual and reserve actuators), criteria "
+        "overlaid.")
+    return [("actuators", "Actuator controls", body or _note(_NO_ALLOC))]
+
+
+#: The sections a report is made of, by name: each a function of the run (:class:`RunData`)
+#: returning its sections (none when it has nothing to show). A study's result class names
+#: its report's sections, in order, in ``report_sections`` (:func:`report_sections`).
+SECTIONS: dict[str, Callable[[RunData], list[Section]]] = {
+    "joint_moments": _moments_section,
+    "legs": _legs_section,
+    "generalized_forces": _generalized_forces_section,
+    "curves": _curves_section,
+    "muscle_forces": _muscle_forces_section,
+    "group_forces": _group_forces_section,
+    "activations": _activations_section,
+    "activation_panels": _activation_panels_section,
+    "actuator_controls": _actuator_controls_section,
+    "solvers": _solvers_section,
+    "frames": _frames_section,
+    "allocations": _allocation_sections,
+    "study": _study_section,
+    "tables": _tables_section,
+    "settings": _settings_section,
+}
+#: The sections of a kind whose result class names none (after the run table and the checks,
+#: which every report has): its own summary entries, its tables, the allocation panels when it
+#: has allocations, the settings.
+DEFAULT_SECTIONS: tuple[str, ...] = ("study", "tables", "allocations", "settings")
+
+
+def report_sections(kind: Any) -> tuple[str, ...]:
+    """The names of the sections (:data:`SECTIONS`) of a run of ``kind``: its result class's
+    ``report_sections`` (:func:`musclealloc.studies.base.result_class`), else
+    :data:`DEFAULT_SECTIONS` (an unknown kind too).
+
+    Args:
+        kind: the run's ``summary.json`` ``kind``.
+
+    Raises:
+        MuscleallocError: a name that is not a section of :data:`SECTIONS`.
+    """
+    from musclealloc.studies.base import result_class
+
+    try:
+        cls = result_class(str(kind))
+    except KeyError:
+        return DEFAULT_SECTIONS
+    names = tuple(getattr(cls, "report_sections", None) or DEFAULT_SECTIONS)
+    unknown = [n for n in names if n not in SECTIONS]
+    if unknown:
+        raise MuscleallocError(f"{cls.__name__}.report_sections: unknown report section(s) "
+                               f"{', '.join(map(repr, unknown))} (sections: "
+                               f"{', '.join(SECTIONS)})")
+    return names
+
+
+# --------------------------------------------------------------------------------------------
+# Public API
+# --------------------------------------------------------------------------------------------
+
 
 def write_report(
     run_dir: Path,
@@ -900,79 +1210,27 @@ def write_report(
     ``run_dir/report.html`` and is written atomically (temporary file + :func:`os.replace`);
     ``title`` defaults to ``"<scenario> (<kind>)"``; ``folder`` is the folder shown in the run
     table (default ``run_dir``: the runner passes the final folder while it writes into a
-    temporary one). Missing pieces are skipped with a note.
+    temporary one). The page: the run table, the run-health checks, then the sections the
+    kind's result class names (:func:`report_sections`). Missing pieces are skipped with a note.
     """
     run = load_run(run_dir)
-    if run.summary.get("kind") == "osim":
-        return write_osim_report(run_dir, out=out, title=title, folder=folder)
     out = Path(out) if out is not None else run.run_dir / "report.html"
     kind = run.summary.get("kind")
     title = title if title is not None else (f"{run.name} ({kind})" if kind else run.name)
-    sections: list[tuple[str, str, str]] = [("run", "Run", _header(run, folder))]
+    sections: list[Section] = [("run", "Run", _header(run, folder))]
     health = _health(run.summary)
     if health:
         sections.append(("health", "Run health", health))
-    allocs = run.allocations
-    alloc_notes = [n for a in allocs for n in a.notes]
-
-    # 1. joint moments
-    toe_off = _toe_off(run)
-    fig = _moments_figure([(run.name, run.moments)], toe_off) if run.moments is not None \
-        else None
-    if run.summary.get("lab_gait"):
-        sections += _lab_gait_sections(run)
-    else:
-        sections.append(("moments", "Joint moments", fig or _note(
-            f"No joint moments ({_MOMENTS} missing or without hip/knee/ankle/support columns).")))
-
-    # MTU-only sweeps
-    if run.curves is not None:
-        fig = _curves_figure(run.curves)
-        sections.append(("curves", "Musculotendon curves",
-                         fig or _note(f"{_CURVES} has no numeric columns to plot.")))
-
-    no_alloc = _note("No allocations in this run.")
-    muscles = [m["name"] for m in run.muscles]
-    with_forces = [a for a in allocs if a.forces is not None]
-    muscles_with_forces = [m for m in muscles if any(m in a.forces.columns for a in with_forces)]
-    for a in with_forces:  # columns of forces.csv that the summary does not list
-        muscles_with_forces += [c for c in _value_columns(a.forces)
-                                if c not in muscles_with_forces]
-    # 2. muscle forces
-    if not allocs:
-        body = no_alloc
-    elif not muscles_with_forces:
-        body = _note("No muscle forces (forces.csv missing in every allocation).")
-    else:
-        body = _muscle_forces_figure(muscles_with_forces, with_forces, toe_off)
-    sections.append(("forces", "Muscle forces", body))
-
-    # 3. group forces
-    groups = _groups(run.muscles)
-    if not allocs:
-        body = no_alloc
-    else:
-        body = _group_forces_figure([(a.label, a, groups) for a in with_forces],
-                                    toe_off) or _note(
-            "No group forces (no muscle is labelled plantarflexor or dorsiflexor, or no forces).")
-    sections.append(("groups", "Group forces", body))
-
-    # 4. activations
-    body = no_alloc if not allocs else (_activations_figure(allocs, toe_off) or _note(
-        "No activations (activations.csv missing in every allocation)."))
-    sections.append(("activations", "Activations", body))
-
-    # 5. criteria x solvers
-    if allocs:
-        body = _html_table([_allocation_row(a) for a in allocs], css="solvers")
-        body += "".join(_note(n) for n in alloc_notes)
-    else:
-        body = no_alloc
-    sections.append(("solvers", "Criteria × solvers", body))
-
-    # 6. frames that did not solve optimally; 7. settings
-    sections += _frames_and_settings(run, allocs, no_alloc)
+    for name in report_sections(kind):
+        sections += SECTIONS[name](run)
     return _write_atomic(out, _page(title, sections))
+
+
+def write_osim_report(run_dir: Path, *, out: Path | None = None, title: str | None = None,
+                      folder: str | None = None) -> Path:
+    """:func:`write_report` (kept for callers of the former ``osim`` report: the sections of a
+    run come from its kind's result class now)."""
+    return write_report(run_dir, out=out, title=title, folder=folder)
 
 
 def _flat(settings: Any, prefix: str = "") -> dict[str, str]:
@@ -1072,127 +1330,3 @@ def compare_runs(run_dirs: Sequence[Path], *, out: Path, title: str | None = Non
     return _write_atomic(Path(out), _page(title, sections))
 
 
-# --------------------------------------------------------------------------------------------
-# OpenSim-model runs (kind "osim")
-# --------------------------------------------------------------------------------------------
-
-_OSIM_ID = "inverse_dynamics.csv"
-
-
-def _osim_id_figure(table: pd.DataFrame) -> str | None:
-    """One panel per coordinate of ``inverse_dynamics.csv`` (``time_s`` then OpenSim's columns,
-    ``<coordinate>_moment`` N·m or ``<coordinate>_force`` N) against time."""
-    columns = _value_columns(table)
-    if not columns or "time_s" not in table.columns:
-        return None
-    fig, axes = _new_figure(len(columns))
-    t = _numeric(table, "time_s")
-    for k, (ax, column) in enumerate(zip(axes, columns, strict=True)):
-        ax.plot(t, _numeric(table, column), lw=1.3, color=_color(k))
-        ax.axhline(0.0)
-        ax.title = column
-        ax.xlabel = "time (s)"
-        ax.ylabel = "force (N)" if column.endswith("_force") else "moment (N·m)"
-    _inner_labels_off(axes, fig.ncols, len(columns))
-    fig.suptitle("Inverse dynamics: generalized forces")
-    return _embed(fig, "inverse dynamics", "Generalized force of every coordinate, named as "
-                  "OpenSim's InverseDynamicsTool names them (inverse_dynamics.sto / .csv): "
-                  "_moment in N·m, _force in N.")
-
-
-def _osim_columns_figure(columns: Sequence[str], allocations: Sequence[AllocationData],
-                         title: str, ylabel: str, alt: str, caption: str) -> str | None:
-    """One panel per column of the allocations' ``activations.csv`` against time, the criteria
-    × solvers overlaid."""
-    drawn = [a for a in allocations if a.activations is not None]
-    columns = [c for c in columns if any(c in a.activations.columns for a in drawn)]
-    if not columns:
-        return None
-    fig, axes = _new_figure(len(columns))
-    for ax, column in zip(axes, columns, strict=True):
-        for i, alloc in enumerate(drawn):
-            table = alloc.activations
-            if column not in table.columns:
-                continue
-            x, _ = _x_axis(table)
-            ax.plot(x, _numeric(table, column), lw=1.3, ls=_STYLES[i % len(_STYLES)],
-                    color=_color(i), label=alloc.label)
-        ax.title = column
-        ax.xlabel = "time (s)"
-        ax.ylabel = ylabel
-    _inner_labels_off(axes, fig.ncols, len(columns))
-    fig.legend()
-    fig.suptitle(title)
-    return _embed(fig, alt, caption)
-
-
-def _osim_sections(run: RunData) -> list[tuple[str, str, str]]:
-    """Sections of an ``osim`` run (:mod:`musclealloc.studies.osim_so`): the generalized forces of
-    ``inverse_dynamics.csv``, each muscle's activation and each actuator's control with the
-    criteria overlaid (``allocation/<criterion>__<solver>/activations.csv``: ``time_s`` then the
-    OpenSim muscle and actuator names), the criteria × solvers table, the frames not solved
-    optimally and the settings."""
-    sections: list[tuple[str, str, str]] = []
-    table = _read_csv(run.run_dir / _OSIM_ID)
-    fig = _osim_id_figure(table) if table is not None else None
-    sections.append(("inverse_dynamics", "Inverse dynamics", fig or _note(
-        f"No generalized forces ({_OSIM_ID} missing or without columns).")))
-    allocs = run.allocations
-    no_alloc = _note("No allocations in this run.")
-    muscles = [m["name"] for m in run.muscles]
-    others: list[str] = []
-    for a in allocs:
-        if a.activations is not None:
-            others += [c for c in _value_columns(a.activations)
-                       if c not in muscles and c not in others]
-    crit = ", ".join(a.label for a in allocs)
-    body = no_alloc if not allocs else (_osim_columns_figure(
-        muscles, allocs, "Muscle activations by criterion", "activation", "activations",
-        f"Activation of each muscle, criteria × solvers overlaid ({crit}). Gaps are frames "
-        "that did not solve.") or _note("No muscle activations (activations.csv missing)."))
-    sections.append(("activations", "Muscle activations", body))
-    if others:
-        body = _osim_columns_figure(
-            others, allocs, "Actuator controls by criterion", "control", "actuator controls",
-            "Control of each actuator of the force set (its force or moment is the control "
-            "times its optimal force; residual and reserve actuators), criteria overlaid.")
-        sections.append(("actuators", "Actuator controls", body or no_alloc))
-    if allocs:
-        body = _html_table([_allocation_row(a) for a in allocs], css="solvers")
-        body += "".join(_note(f"{a.key}: solved directly (determined by their own rows): "
-                              + ", ".join(str(d) for d in a.stats.get("determined") or []))
-                        for a in allocs if a.stats.get("determined"))
-        body += "".join(_note(n) for a in allocs for n in a.notes)
-    else:
-        body = no_alloc
-    sections.append(("solvers", "Criteria × solvers", body))
-    sections += _frames_and_settings(run, allocs, no_alloc)
-    return sections
-
-
-def write_osim_report(run_dir: Path, *, out: Path | None = None, title: str | None = None,
-                      folder: str | None = None) -> Path:
-    """Write the HTML report of an ``osim`` run (:mod:`musclealloc.studies.osim_so`; what
-    :func:`write_report` does for a run whose ``summary.json`` kind is ``osim``): the run table
-    and health checks, the inverse dynamics per coordinate, every muscle's activation and every
-    actuator's control per criterion × solver, the criteria × solvers table, the frames not
-    solved optimally and the settings.
-
-    Args:
-        run_dir: the run's folder (with ``summary.json``).
-        out: the HTML file (default ``run_dir/report.html``).
-        title: the page title (default ``"<name> (osim)"``).
-        folder: the folder named in the run table (default the run's own).
-
-    Returns:
-        The path written.
-    """
-    run = load_run(Path(run_dir))
-    out = Path(out) if out is not None else run.run_dir / "report.html"
-    title = title if title is not None else f"{run.name} (osim)"
-    sections: list[tuple[str, str, str]] = [("run", "Run", _header(run, folder))]
-    health = _health(run.summary)
-    if health:
-        sections.append(("health", "Run health", health))
-    sections += _osim_sections(run)
-    return _write_atomic(out, _page(title, sections))

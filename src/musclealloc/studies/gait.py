@@ -196,6 +196,11 @@ class GaitResult(StudyResult):
     provides: ClassVar[tuple[str, ...]] = (
         "inverse_dynamics_residual", "segment_lengths", "peak_vertical_grf_bw", "reserve_use",
         "max_passive_over_f0", "lambdas")
+    #: the sections of its report.html after the run table and the checks, in order
+    #: (names of :data:`musclealloc.app.report.SECTIONS`)
+    report_sections: ClassVar[tuple[str, ...]] = (
+        "joint_moments", "curves", "muscle_forces", "group_forces", "activations",
+        "solvers", "frames", "settings")
 
     gait: Any = None
     analysis: Any = None

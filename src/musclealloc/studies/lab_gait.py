@@ -181,6 +181,11 @@ class LabGaitResult(StudyResult):
     #: summary quantities (:attr:`StudyResult.provides`): per leg, in ``lab_gait``
     provides: ClassVar[tuple[str, ...]] = ("strides", "peak_vertical_grf_bw",
                                            "fit_residual_median_m")
+    #: the sections of its report.html after the run table and the checks, in order
+    #: (names of :data:`musclealloc.app.report.SECTIONS`)
+    report_sections: ClassVar[tuple[str, ...]] = (
+        "legs", "curves", "muscle_forces", "group_forces", "activations",
+        "solvers", "frames", "settings")
 
     lab: Any = None
 

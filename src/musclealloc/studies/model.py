@@ -281,6 +281,11 @@ class ModelResult(StudyResult):
     #: summary quantities and optional outputs (:attr:`StudyResult.provides`)
     provides: ClassVar[tuple[str, ...]] = (
         "inverse_dynamics_residual", "reserve_use", "max_passive_over_f0", "lambdas")
+    #: the sections of its report.html after the run table and the checks, in order
+    #: (names of :data:`musclealloc.app.report.SECTIONS`)
+    report_sections: ClassVar[tuple[str, ...]] = (
+        "joint_moments", "curves", "muscle_forces", "group_forces", "activations",
+        "solvers", "frames", "settings")
 
     model: Any = None
     time_s: np.ndarray | None = None

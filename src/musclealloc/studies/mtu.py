@@ -30,7 +30,7 @@ from __future__ import annotations
 import time
 from collections.abc import Mapping
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import pandas as pd
@@ -170,6 +170,12 @@ def _file_parameters(i: int, p: Any) -> dict[str, Any]:
 @dataclass
 class MtuResult(StudyResult):
     """An MTU study's result: ``curves`` is ``curves.csv``."""
+
+    #: the sections of its report.html after the run table and the checks, in order
+    #: (names of :data:`musclealloc.app.report.SECTIONS`)
+    report_sections: ClassVar[tuple[str, ...]] = (
+        "joint_moments", "curves", "muscle_forces", "group_forces", "activations",
+        "solvers", "frames", "settings")
 
     curves: pd.DataFrame | None = None
 

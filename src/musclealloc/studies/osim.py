@@ -13,7 +13,7 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import Any, ClassVar
 
 import numpy as np
 import pandas as pd
@@ -98,6 +98,11 @@ class OsimResult(StudyResult):
     (:class:`musclealloc.studies.osim_so.StaticOptimizationStudy`), the inverse dynamics written,
     and
     per allocation key the activations and forces tables."""
+    #: the sections of its report.html after the run table and the checks, in order
+    #: (names of :data:`musclealloc.app.report.SECTIONS`)
+    report_sections: ClassVar[tuple[str, ...]] = (
+        "generalized_forces", "activation_panels", "actuator_controls", "solvers",
+        "frames", "settings")
 
     study: Any = None
     inverse_dynamics: Any = None
