@@ -4,8 +4,10 @@
 StudyResult.summary`) with the thresholds of :class:`Checks` (``[checks]`` of a scenario):
 non-optimal allocation frames, the largest F/F0, the residual of the equations of motion, reserve
 use against the joint moment (OpenSim's guidelines), passive forces, segment lengths against the
-anthropometric ratios, the peak vertical GRF in body weights, and for lab gait the clean strides
-and the cluster-fit residual. :func:`problems` turns a summary into one line per problem.
+anthropometric ratios, the peak vertical GRF in body weights, the clean strides per leg and the
+cluster-fit residual. It reads each quantity by its name (a :class:`Checks` key's ``needs``, a
+name a result class ``provides``) wherever the summary holds it, in no kind's entry by the kind's
+name: :func:`checks`. :func:`problems` turns a summary into one line per problem.
 """
 
 from __future__ import annotations
@@ -120,13 +122,16 @@ def _check(name: str, value: Any, threshold: Any, passed: bool, message: str) ->
 def checks(th: Checks, result: Mapping[str, Any]) -> list[dict[str, Any]]:
     """The run-health checks of a finished analysis (``summary.json`` ``checks``).
 
-    ``result`` holds the study's summary entries (``allocations``, ``gait``, ``lab_gait``,
-    ``inverse_dynamics_residual``): each allocation's ``non_optimal_frames``,
+    ``result`` holds the study's summary entries (:attr:`musclealloc.studies.base.StudyResult.
+    summary`): each allocation's (``allocations``) ``non_optimal_frames``,
     ``max_force_over_f0``, ``max_eom_residual``, ``reserve_use``, ``max_passive_over_f0``; the
-    study's ``inverse_dynamics_residual``, ``segment_lengths`` and ``peak_vertical_grf_bw``
-    (in its ``gait`` entry or at the top level); lab gait's legs (``strides``,
-    ``peak_vertical_grf_bw``) and ``fit_residual_median_m``. A check runs on what the summary
-    holds; the names are the :class:`Checks` keys' ``needs``.
+    study's ``inverse_dynamics_residual``, ``segment_lengths``, ``peak_vertical_grf_bw`` and
+    ``fit_residual_median_m`` in one of its own entries (any object-valued entry but
+    ``allocations``: the ``gait`` entry of a gait study) or at the top level; per leg
+    ``strides`` and ``peak_vertical_grf_bw`` in the ``legs`` (side -> leg) of one of its
+    entries (lab gait's) or of the top level, checked as ``"<side> leg: ..."``. A check runs on
+    what the summary holds; the names are the :class:`Checks` keys' ``needs``, so a new kind's
+    summary gets the checks of the quantities it provides with no change here.
 
     Args:
         th: the thresholds (the scenario's ``[checks]``).
@@ -178,34 +183,77 @@ def checks(th: Checks, result: Mapping[str, Any]) -> list[dict[str, Any]]:
                 + (f"({100 * share:.3g} % of its force) " if share is not None else "")
                 + f"at frame {a.get('max_passive_frame')} (threshold {limit_p:g} F0: fibres "
                 "stretched far beyond optimal length; check the scaling and the marker mapping)"))
-    gait = result.get("gait") or {}
-
-    def study_level(name: str) -> Any:  # the gait entry's, else the summary's own
-        return gait.get(name, result.get(name))
-
     max_res = float(th.max_residual)
-    id_res = study_level("inverse_dynamics_residual")
+    id_res = _whole(result, "inverse_dynamics_residual")
     if id_res is not None and math.isfinite(id_res):
         out.append(_check(
             "inverse dynamics residual", id_res, max_res, id_res <= max_res,
             f"inverse dynamics leaves {id_res:.3g} N or N·m unbalanced (threshold {max_res:g}; "
             "OpenSim: peak residual forces below 10-20 N)"))
     tol = float(th.segment_length_tolerance)
-    for seg, sl in (study_level("segment_lengths") or {}).items():
+    for seg, sl in (_whole(result, "segment_lengths") or {}).items():
         r = sl["ratio"]
         out.append(_check(
             f"{seg} length / anthropometric", r, [1.0 - tol, 1.0 + tol], abs(r - 1.0) <= tol,
             f"{seg}: {sl['measured']} {sl['measured_m']:.3g} m is {r:.2f} x {sl['expected_m']:.3g}"
             f" m ({sl['table']}; allowed {1 - tol:g}-{1 + tol:g}: check [subject] height_m, "
             "the marker mapping and the units)"))
-    grf = study_level("peak_vertical_grf_bw")
+    grf = _whole(result, "peak_vertical_grf_bw")
+    lo, hi = th.grf_bw_range
     if grf is not None and math.isfinite(grf):
-        lo, hi = th.grf_bw_range
         out.append(_check(
             "peak vertical GRF / body weight", grf, [lo, hi], lo <= grf <= hi,
             f"peak vertical GRF is {grf:.3g} body weights (expected {lo:g}-{hi:g}; check "
             "[subject] mass_kg, the plate and the force units)"))
-    out += _lab_gait_checks(th, result)
+    need = int(th.min_strides)
+    for side, leg in _per_leg(result, "strides"):
+        n = len(leg["strides"])
+        out.append(_check(
+            f"{side} leg: clean strides", n, need, n >= need,
+            f"{side} leg: {n} clean stride(s) (at least {need} required; "
+            f"{len(leg.get('excluded_strides') or [])} excluded)"))
+    limit = float(th.max_fit_residual_m)
+    med = _whole(result, "fit_residual_median_m") or {}
+    if med:
+        seg = max(med, key=lambda k: med[k])
+        out.append(_check(
+            "cluster-fit residual (median, worst segment)", med[seg], limit, med[seg] <= limit,
+            f"cluster {seg}: median fit residual {1e3 * med[seg]:.2f} mm (threshold "
+            f"{1e3 * limit:.2g} mm; skin movement, a moved marker or swapped labels)"))
+    for side, leg in _per_leg(result, "peak_vertical_grf_bw"):
+        grf = leg["peak_vertical_grf_bw"]
+        out.append(_check(
+            f"{side} leg: peak vertical GRF / body weight", grf, [lo, hi], lo <= grf <= hi,
+            f"{side} foot: peak vertical GRF is {grf:.3g} body weights (expected {lo:g}-{hi:g}; "
+            "check [subject] mass_kg, the plates and the force units)"))
+    return out
+
+
+def _entries(result: Mapping[str, Any]) -> list[Mapping[str, Any]]:
+    """The study's own entries of a summary: its object-valued entries but ``allocations``
+    (``gait``, ``lab_gait``, a new kind's own)."""
+    return [v for k, v in result.items() if k != "allocations" and isinstance(v, Mapping)]
+
+
+def _whole(result: Mapping[str, Any], name: str) -> Any:
+    """The value of the study-level quantity ``name`` (a name a result class ``provides``):
+    in one of the study's own entries (:func:`_entries`), else at the summary's top level; None
+    when the summary holds neither."""
+    for entry in _entries(result):
+        if name in entry:
+            return entry[name]
+    return result.get(name)
+
+
+def _per_leg(result: Mapping[str, Any], name: str) -> list[tuple[str, Mapping[str, Any]]]:
+    """``(side, leg)`` of every leg holding the quantity ``name``: the ``legs`` (side -> leg
+    object) of the study's own entries (:func:`_entries`) and of the top level."""
+    out = []
+    for holder in [*_entries(result), result]:
+        legs = holder.get("legs")
+        if isinstance(legs, Mapping):
+            out += [(str(side), leg) for side, leg in legs.items()
+                    if isinstance(leg, Mapping) and name in leg]
     return out
 
 
@@ -217,38 +265,6 @@ def problems(summary: Mapping[str, Any]) -> tuple[list[str], int]:
     for key, a in (summary.get("allocations") or {}).items():
         lines += [f"{key}: {w}" for w in a.get("warnings") or []]
     return lines, len(failed)
-
-
-def _lab_gait_checks(th: Checks, result: Mapping[str, Any]) -> list[dict[str, Any]]:
-    """Run-health checks of a lab_gait run: clean strides per leg, cluster-fit residual, peak
-    vertical GRF per leg (thresholds ``[checks]``)."""
-    lab = result.get("lab_gait")
-    if not lab:
-        return []
-    out: list[dict[str, Any]] = []
-    need = int(th.min_strides)
-    for side, leg in lab["legs"].items():
-        n = len(leg["strides"])
-        out.append(_check(
-            f"{side} leg: clean strides", n, need, n >= need,
-            f"{side} leg: {n} clean stride(s) (at least {need} required; "
-            f"{len(leg['excluded_strides'])} excluded)"))
-    limit = float(th.max_fit_residual_m)
-    med = lab.get("fit_residual_median_m") or {}
-    if med:
-        seg = max(med, key=lambda k: med[k])
-        out.append(_check(
-            "cluster-fit residual (median, worst segment)", med[seg], limit, med[seg] <= limit,
-            f"cluster {seg}: median fit residual {1e3 * med[seg]:.2f} mm (threshold "
-            f"{1e3 * limit:.2g} mm; skin movement, a moved marker or swapped labels)"))
-    lo, hi = th.grf_bw_range
-    for side, leg in lab["legs"].items():
-        grf = leg["peak_vertical_grf_bw"]
-        out.append(_check(
-            f"{side} leg: peak vertical GRF / body weight", grf, [lo, hi], lo <= grf <= hi,
-            f"{side} foot: peak vertical GRF is {grf:.3g} body weights (expected {lo:g}-{hi:g}; "
-            "check [subject] mass_kg, the plates and the force units)"))
-    return out
 
 
 def warning_notices(lines: Sequence[str]) -> list[dict[str, str]]:
