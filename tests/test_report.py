@@ -412,3 +412,89 @@ def test_whole_trial_panel_marks_the_filter_edge_frames(tmp_path, monkeypatch):
     assert bands == [(t[0], t[11]), (t[94], t[105])]
     assert len(whole.spans) == 3
     assert "filter_edge: frames 0-11, 94-105 are edges" in text
+
+
+# --------------------------------------------------------------------------------------------
+# the sections come from the kind's result class; a kind naming none gets the generic ones
+# --------------------------------------------------------------------------------------------
+def _anchors(text: str) -> list[str]:
+    return re.findall(r'<section id="([^"]+)">', text)
+
+
+def test_a_kind_without_report_sections_gets_the_generic_ones(tmp_path):
+    """A run of a kind no result class declares sections for (here one not even registered)
+    gets the run table, its own summary entries, its CSV tables (rows and columns as written
+    by make_run: 11 frames; joint_moments.csv has time, % stride, 4 joint moments in N·m and
+    per kg and Fy_N = 11 columns), the allocation panels (its muscles are in groups, so the
+    group forces too) and the settings; no joint-moment figure although the file is there."""
+    run = make_run(tmp_path / "belt")
+    summary = json.loads((run / "summary.json").read_text())
+    summary.update(kind="belt_walk", belt_walk={"speeds": [1.0, 2.0]},
+                   peak_vertical_grf_bw=1.2)
+    (run / "summary.json").write_text(json.dumps(summary))
+    text = write_report(run).read_text(encoding="utf-8")
+    assert_self_contained(text)
+    assert "<title>walk (belt_walk)</title>" in text
+    assert _anchors(text) == ["run", "study", "tables", "forces", "groups", "activations",
+                              "solvers", "frames", "settings"]
+    assert _img_count(text) == 3  # forces, groups, activations
+    study = re.search(r'<table class="study">(.*?)</table>', text, re.S).group(1)
+    rows = [re.findall(r"<td>(.*?)</td>", r) for r in re.findall(r"<tr>(.*?)</tr>", study)][1:]
+    assert rows == [["belt_walk.speeds", "[1.0, 2.0]"], ["peak_vertical_grf_bw", "1.2"]]
+    tables = re.search(r'<table class="tables">(.*?)</table>', text, re.S).group(1)
+    rows = {r[0]: r[1:3] for r in (re.findall(r"<td>(.*?)</td>", r)
+                                   for r in re.findall(r"<tr>(.*?)</tr>", tables)) if r}
+    assert rows["joint_moments.csv"] == ["11", "11"]
+    for key in STATS:  # time, % stride and the 4 muscles; frames.csv: 9 columns
+        assert rows[f"allocation/{key}/activations.csv"] == ["11", "6"]
+        assert rows[f"allocation/{key}/frames.csv"] == ["11", "9"]
+    assert len(rows) == 7
+
+
+def test_a_kind_without_allocations_gets_no_allocation_panels(tmp_path):
+    run = make_run(tmp_path / "belt", allocations=False, moments=False)
+    summary = json.loads((run / "summary.json").read_text())
+    summary["kind"] = "belt_walk"
+    (run / "summary.json").write_text(json.dumps(summary))
+    text = write_report(run).read_text(encoding="utf-8")
+    assert _anchors(text) == ["run", "tables", "settings"]
+    assert "No CSV tables in this run." in text
+
+
+def test_the_shipped_kinds_name_their_sections():
+    """Every shipped kind's result class names its report's sections, all of them known."""
+    from musclealloc.app.report import SECTIONS, report_sections
+    from musclealloc.studies.base import result_class, study_kinds
+
+    for kind in study_kinds():
+        declared = result_class(kind).__dict__.get("report_sections")
+        assert declared and report_sections(kind) == declared, kind
+        assert set(declared) <= set(SECTIONS), kind
+
+
+def test_an_unknown_section_name_is_an_error_naming_the_class(tmp_path, monkeypatch):
+    import musclealloc.studies.base as base
+    from musclealloc.studies.base import StudyResult
+
+    class BeltResult(StudyResult):
+        report_sections = ("settings", "speed_plot")
+
+    monkeypatch.setattr(base, "result_class", lambda kind: BeltResult)
+    with pytest.raises(MuscleallocError, match=r"BeltResult.report_sections: unknown report "
+                                               r"section\(s\) 'speed_plot'"):
+        write_report(make_run(tmp_path / "walk"))
+
+
+def test_report_and_health_name_no_kind_of_study():
+    """No string constant of app/report.py or app/health.py is the name of a kind: what they
+    show and check comes from the result classes and the summaries."""
+    import ast
+
+    from musclealloc.studies.base import study_kinds
+
+    kinds = set(study_kinds())
+    for name in ("report.py", "health.py"):
+        tree = ast.parse((ROOT / "src" / "musclealloc" / "app" / name).read_text())
+        named = [n.value for n in ast.walk(tree)
+                 if isinstance(n, ast.Constant) and isinstance(n.value, str) and n.value in kinds]
+        assert not named, (name, named)

@@ -444,8 +444,7 @@ ok = parse({"treadmill": {"speeds_m_per_s": {"start": 1.0, "stop": 2.0, "num": 3
             "allocation": {"criteria": "cubic", "epsilon": 1e-6}})
 walk = parse({"treadmill": {"speeds_m_per_s": [1.0, 1.5, 2.0]},
               "allocation": {"criteria": ["cubic", "minmax"]},
-              "checks": {"max_force_f0": 0.3, "grf_bw_range": [0.5, 1.1]},
-              "output": {"report": False}})
+              "checks": {"max_force_f0": 0.3, "grf_bw_range": [0.5, 1.1]}})
 outcome = run_scenario(walk, sys.argv[1])
 folder = Path(sys.argv[1]) / "t"
 summary = json.loads((folder / "summary.json").read_text())
@@ -469,7 +468,22 @@ out = {
             "checks": {c["name"]: [c["value"], c["threshold"], c["pass"]]
                        for c in summary["checks"]},
             "treadmill": summary.get("treadmill"),
-            "csv": sorted(str(p.relative_to(folder)) for p in folder.rglob("*.csv"))},
+            "csv": sorted(str(p.relative_to(folder)) for p in folder.rglob("*.csv")),
+            "report": summary["report"]},
+}
+import re
+html = (folder / "report.html").read_text()
+out["report"] = {
+    "sections": re.findall(r'<section id="([^"]+)">', html),
+    "title": re.search(r"<title>(.*?)</title>", html).group(1),
+    "images": len(re.findall(r"<img\\b", html)),
+    "study": [re.findall(r"<td>(.*?)</td>", r) for r in re.findall(
+        r"<tr>(.*?)</tr>", re.search(r'<table class="study">(.*?)</table>', html, re.S).group(1))],
+    "tables": [re.findall(r"<td>(.*?)</td>", r)[:3] for r in re.findall(
+        r"<tr>(.*?)</tr>", re.search(r'<table class="tables">(.*?)</table>', html, re.S).group(1))],
+    "solvers": len(re.findall(r"<tr>", re.search(r'<table class="solvers">(.*?)</table>', html,
+                                                 re.S).group(1))),
+    "checks": html.count("<td>FAIL</td>"),
 }
 print(json.dumps(out))
 """
@@ -481,9 +495,10 @@ def test_a_new_kind_needs_no_change_of_the_shared_modules(tmp_path):
     provides is a kind of scenario file — its section, inference, checks, defaults, rules and
     key table, the ``[allocation]`` keys and rules, the ``[checks]`` of what it reports — and
     runs through the runner into its tables and ``summary.json`` with its run-health checks,
-    with no change to studies.allocation, studies.base, app.health, app.scenario or app.runner
-    (in a fresh process, as a module of musclealloc.studies would register it before the
-    parser's import).
+    and writes its report.html (the generic sections: its summary entries, its tables, the
+    allocation panels, the checks, the settings), with no change to studies.allocation,
+    studies.base, app.health, app.report, app.scenario or app.runner (in a fresh process, as a
+    module of musclealloc.studies would register it before the parser's import).
 
     The run: two equal flexors (moment arm r = 0.05 m, F0 = 1000 N) balance 20 v N·m at belt
     speeds v = 1, 1.5, 2 m/s, so by symmetry (min Σa³ and min max a alike) a = 20 v / (2 r F0)
@@ -540,3 +555,19 @@ def test_a_new_kind_needs_no_change_of_the_shared_modules(tmp_path):
         assert value < 1e-6 and threshold == 10.0 and passed
     assert checks["peak vertical GRF / body weight"] == [pytest.approx(1.2), [0.5, 1.1], False]
     assert len(checks) == 7
+    # its report.html, with no change to app.report: the run table, the checks (3 failed), its
+    # own summary entries, its tables (3 speeds = 3 rows; time, % stride and the 2 muscles),
+    # the allocation panels (no muscle in a group: no group forces) and the settings
+    assert run["report"] == {"file": "report.html", "status": "written"}
+    rep = out["report"]
+    assert rep["title"] == "t (treadmill)"
+    assert rep["sections"] == ["run", "health", "study", "tables", "forces", "activations",
+                               "solvers", "frames", "settings"]
+    assert rep["images"] == 2 and rep["checks"] == 3
+    assert rep["study"][1:] == [["treadmill.speeds", "[1.0, 1.5, 2.0]"],
+                                ["peak_vertical_grf_bw", "1.2"]]
+    assert [r[0] for r in rep["tables"][1:]] == run["csv"]
+    assert all(r[1] == "3" for r in rep["tables"][1:])
+    assert [r[2] for r in rep["tables"][1:] if r[0].endswith(("forces.csv", "activations.csv"))
+            ] == ["4"] * 4
+    assert rep["solvers"] == 3  # header + cubic + minmax
