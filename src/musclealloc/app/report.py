@@ -1229,7 +1229,17 @@ def write_report(
 def write_osim_report(run_dir: Path, *, out: Path | None = None, title: str | None = None,
                       folder: str | None = None) -> Path:
     """:func:`write_report` (kept for callers of the former ``osim`` report: the sections of a
-    run come from its kind's result class now)."""
+    run come from its kind's result class now).
+
+    Args:
+        run_dir: the run's folder (with ``summary.json``).
+        out: the HTML file (default ``run_dir/report.html``).
+        title: the page title (default ``"<name> (<kind>)"``).
+        folder: the folder named in the run table (default the run's own).
+
+    Returns:
+        The path written.
+    """
     return write_report(run_dir, out=out, title=title, folder=folder)
 
 
