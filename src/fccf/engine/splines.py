@@ -30,9 +30,12 @@ Examples:
 from __future__ import annotations
 
 import numpy as np
-from scipy.linalg import solve_banded
 
 __all__ = ["Spline", "interpolating_spline", "not_a_knot_knots"]
+
+#: up to this many sites the collocation system is solved dense (numpy), above it banded
+#: (``scipy.linalg.solve_banded``, imported then): the same solution to round-off
+_DENSE_MAX = 160
 
 
 class Spline:
@@ -128,7 +131,7 @@ def interpolating_spline(x: np.ndarray, y: np.ndarray, *, k: int = 5) -> Spline:
 
     Returns:
         The interpolating :class:`Spline` (its coefficients solve the banded collocation system
-        ``Σ_j c_j B_j(x_i) = y_i``).
+        ``Σ_j c_j B_j(x_i) = y_i``; dense up to 160 sites, banded above).
 
     Raises:
         ValueError: too few sites for the degree, or sites not strictly increasing.
@@ -142,11 +145,17 @@ def interpolating_spline(x: np.ndarray, y: np.ndarray, *, k: int = 5) -> Spline:
         raise ValueError("interpolating spline: sites must be strictly increasing")
     t = not_a_knot_knots(x, k)
     i, b = _basis(t, k, x)
-    # banded storage of the collocation matrix A[row, col] at ab[k + row - col, col]
-    ab = np.zeros((2 * k + 1, n))
     rows = np.repeat(np.arange(n), k + 1)
     cols = (i[:, None] + np.arange(-k, 1)).ravel()
-    ab[k + rows - cols, cols] = b.ravel()
     rhs = y.reshape(n, -1)
-    c = solve_banded((k, k), ab, rhs, check_finite=False)
+    if n <= _DENSE_MAX:  # a dense LU is as fast here and spares importing scipy.linalg
+        a = np.zeros((n, n))
+        a[rows, cols] = b.ravel()
+        c = np.linalg.solve(a, rhs)
+    else:  # banded storage of A[row, col] at ab[k + row - col, col]
+        from scipy.linalg import solve_banded
+
+        ab = np.zeros((2 * k + 1, n))
+        ab[k + rows - cols, cols] = b.ravel()
+        c = solve_banded((k, k), ab, rhs, check_finite=False)
     return Spline(t, c.reshape(y.shape), k)
