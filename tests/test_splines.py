@@ -11,13 +11,16 @@ from fccf.engine.splines import interpolating_spline, not_a_knot_knots
 
 
 @pytest.mark.parametrize("k", [1, 2, 3, 4, 5])
-@pytest.mark.parametrize("n", [6, 7, 13, 70, 400])
-def test_same_spline_as_scipy(k, n):
+@pytest.mark.parametrize("n", [6, 7, 13, 70, 400, 450])
+@pytest.mark.parametrize("columns", [3, 5])
+def test_same_spline_as_scipy(k, n, columns):
     """Knots equal; values and every derivative equal to 1e-12 of the derivative's own scale,
-    inside the samples and one interval beyond them (extrapolation by the end pieces)."""
+    inside the samples and one interval beyond them (extrapolation by the end pieces). Both
+    solvers of the collocation system: the band sweep (≤ 400 sites, ≤ 4 columns) and LAPACK's
+    banded solver (450 sites, or 5 columns)."""
     rng = np.random.default_rng(100 * k + n)
     x = np.cumsum(rng.uniform(0.005, 0.02, n))
-    y = rng.normal(size=(n, 3))
+    y = rng.normal(size=(n, columns))
     ours = interpolating_spline(x, y, k=k)
     ref = make_interp_spline(x, y, k=k)
     np.testing.assert_array_equal(ours.t, ref.t)
@@ -26,7 +29,7 @@ def test_same_spline_as_scipy(k, n):
     for d in range(k + 1):
         want = ref.derivative(d)(t) if d else ref(t)
         got = ours.derivative(d)(t) if d else ours(t)
-        assert got.shape == want.shape == (len(t), 3)
+        assert got.shape == want.shape == (len(t), columns)
         np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max())
 
 

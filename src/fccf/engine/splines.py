@@ -33,9 +33,12 @@ import numpy as np
 
 __all__ = ["Spline", "interpolating_spline", "not_a_knot_knots"]
 
-#: up to this many sites the collocation system is solved dense (numpy), above it banded
-#: (``scipy.linalg.solve_banded``, imported then): the same solution to round-off
-_DENSE_MAX = 160
+#: up to this many sites (and 4 right-hand sides) the collocation system is solved by
+#: :func:`_solve_collocation`, above by ``scipy.linalg.solve_banded`` (imported then): the same
+#: solution to round-off. (Not ``numpy.linalg.solve`` on the dense matrix: multithreaded BLAS
+#: made the first 106 × 106 solves of a process take 65 ms each instead of 0.3 on a busy 2-core
+#: machine.)
+_OWN_MAX = 400
 
 
 class Spline:
@@ -109,6 +112,48 @@ def _basis(t: np.ndarray, k: int, x: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return i, b
 
 
+def _solve_collocation(b: np.ndarray, cols: np.ndarray, rhs: np.ndarray, k: int) -> np.ndarray:
+    """Solve the collocation system ``A c = rhs`` (row ``j``: the values ``b[j]`` in the columns
+    ``cols[j]``, within ``j ± k``) by Gaussian elimination in the band, without pivoting: a
+    collocation matrix of B-splines at sites satisfying the Schoenberg–Whitney conditions is
+    totally positive, so elimination without pivoting is stable and makes no fill-in outside
+    the band (de Boor, *A Practical Guide to Splines*, XIII). ``rhs: (n, r)`` → ``(n, r)``.
+
+    Plain Python floats: for the few right-hand sides of a driver trajectory this is faster than
+    any numpy formulation of the O(n k²) sweep (each step is too small to vectorise)."""
+    n = len(b)
+    rows = [dict(zip(c, v, strict=True)) for c, v in zip(cols.tolist(), b.tolist(), strict=True)]
+    x = np.asarray(rhs, dtype=float).tolist()
+    nr = len(x[0]) if x else 0
+    for j in range(n - 1):
+        pivot_row, xj = rows[j], x[j]
+        pivot = pivot_row[j]
+        right = [(c, v) for c, v in pivot_row.items() if c > j]
+        for r in range(j + 1, min(j + k + 1, n)):
+            row = rows[r]
+            v = row.pop(j, 0.0)
+            if v == 0.0:
+                continue
+            f = v / pivot
+            for c, val in right:
+                row[c] = row.get(c, 0.0) - f * val
+            xr = x[r]
+            for q in range(nr):
+                xr[q] -= f * xj[q]
+    out: list[list[float]] = [[]] * n
+    for j in range(n - 1, -1, -1):
+        row = rows[j]
+        acc = list(x[j])
+        for c, val in row.items():
+            if c > j:
+                oc = out[c]
+                for q in range(nr):
+                    acc[q] -= val * oc[q]
+        d = row[j]
+        out[j] = [a / d for a in acc]
+    return np.array(out, dtype=float).reshape(np.shape(rhs))
+
+
 def not_a_knot_knots(x: np.ndarray, k: int) -> np.ndarray:
     """The knots ``(n + k + 1,)`` of the not-a-knot interpolating spline of degree ``k`` through
     the sites ``x: (n,)`` (see the module docstring)."""
@@ -131,7 +176,7 @@ def interpolating_spline(x: np.ndarray, y: np.ndarray, *, k: int = 5) -> Spline:
 
     Returns:
         The interpolating :class:`Spline` (its coefficients solve the banded collocation system
-        ``Σ_j c_j B_j(x_i) = y_i``; dense up to 160 sites, banded above).
+        ``Σ_j c_j B_j(x_i) = y_i``).
 
     Raises:
         ValueError: too few sites for the degree, or sites not strictly increasing.
@@ -145,17 +190,16 @@ def interpolating_spline(x: np.ndarray, y: np.ndarray, *, k: int = 5) -> Spline:
         raise ValueError("interpolating spline: sites must be strictly increasing")
     t = not_a_knot_knots(x, k)
     i, b = _basis(t, k, x)
-    rows = np.repeat(np.arange(n), k + 1)
-    cols = (i[:, None] + np.arange(-k, 1)).ravel()
     rhs = y.reshape(n, -1)
-    if n <= _DENSE_MAX:  # a dense LU is as fast here and spares importing scipy.linalg
-        a = np.zeros((n, n))
-        a[rows, cols] = b.ravel()
-        c = np.linalg.solve(a, rhs)
-    else:  # banded storage of A[row, col] at ab[k + row - col, col]
+    cols = i[:, None] + np.arange(-k, 1)  # the columns of row j's k + 1 entries
+    near = np.all(np.abs(cols - np.arange(n)[:, None]) <= k)  # row j within columns j ± k
+    if n <= _OWN_MAX and rhs.shape[1] <= 4 and near:
+        c = _solve_collocation(b, cols, rhs, k)
+    else:  # LAPACK's banded solver (importing scipy.linalg pays off on long records)
         from scipy.linalg import solve_banded
 
         ab = np.zeros((2 * k + 1, n))
-        ab[k + rows - cols, cols] = b.ravel()
+        rows = np.repeat(np.arange(n), k + 1)
+        ab[k + rows - cols.ravel(), cols.ravel()] = b.ravel()
         c = solve_banded((k, k), ab, rhs, check_finite=False)
     return Spline(t, c.reshape(y.shape), k)
