@@ -16,6 +16,10 @@ the runs) and its phases:
 * ``cpu``: user + system CPU time of the process (``getrusage``), which other load on the machine
   inflates far less than the wall time.
 
+A first, uncounted run writes the package's bytecode cache, as a user's first run does (its wall
+time is printed apart); ``PYTHONDONTWRITEBYTECODE`` is removed from the runs' environment so
+that the cache is written and used.
+
 Run (from the repository, the worktree's ``src`` first on the path)::
 
     PYTHONPATH=$PWD/src python benchmarks/bench_main_job.py [--runs 5]
@@ -48,6 +52,9 @@ def _env() -> dict[str, str]:
     src = str(Path(__file__).resolve().parents[1] / "src")
     env["PYTHONPATH"] = src + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
     env.setdefault("MPLBACKEND", "Agg")
+    # a user's Python caches the package's bytecode after the first run; a shell that sets
+    # PYTHONDONTWRITEBYTECODE (this sandbox does) would have every run recompile it (~0.2 s)
+    env.pop("PYTHONDONTWRITEBYTECODE", None)
     return env
 
 
@@ -90,7 +97,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--runs", type=int, default=5, help="runs of the main job (default 5)")
     args = ap.parse_args(argv)
     env = _env()
-    _one_run(env)  # warm the file-system cache and the bytecode (not counted)
+    first = _one_run(env)  # warms the file-system cache and writes the bytecode (not counted)
     runs = [_one_run(env) for _ in range(args.runs)]
     imports = [_imports(env) for _ in range(args.runs)]
     print(f"musclealloc (default Winter scenario), {args.runs} runs, clean output folders")
@@ -101,6 +108,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"  analysis  {_stats([r['analysis'] for r in runs])}   (summary.json: total - report)")
     print(f"  report    {_stats([r['report'] for r in runs])}   (summary.json: report)")
     print(f"  outside   {_stats([r['outside'] for r in runs])}   (wall - summary.json total)")
+    print(f"  first run {first['wall']:6.3f} s wall   (not counted: it compiles and caches the "
+          "bytecode, as a user's first run does)")
     return 0
 
 
