@@ -654,9 +654,12 @@ def _newton(prob: SeparableProblem, y: np.ndarray) -> tuple[np.ndarray, np.ndarr
     sc = scale
     ys = _dual_scale(prob)
     ya = y.copy()
+    # h, c = Bᵀy, a(c) and da/dc at the current iterate: from the accepted line-search trial
+    # after the first iteration (the same numbers, not computed again)
+    c = _bty(sub.B, ya)
+    a, d = _act(c, sub.w, sub.lb, sub.ub, prob.p)
+    h0 = _dual_value(ya, sub, c, a)
     for _ in range(MAX_ITER):
-        c = _bty(sub.B, ya)
-        a, d = _act(c, sub.w, sub.lb, sub.ub, prob.p)
         s = _ba(sub.B, a) + rq * ya  # the band sees B a + ρ
         g = _row_gradient(ya, s, sub.lo, sub.hi)
         fixed = (ya == 0.0) & (g == 0.0)
@@ -673,8 +676,9 @@ def _newton(prob: SeparableProblem, y: np.ndarray) -> tuple[np.ndarray, np.ndarr
             y[active[finished]] = ya[finished]
             conv[active[finished]] = True
             keep = ~finished
-            active, ya, c, a, gf, fixed, d, sc = (active[keep], ya[keep], c[keep], a[keep],
-                                                 gf[keep], fixed[keep], d[keep], sc[keep])
+            active, ya, c, a, gf, fixed, d, sc, h0, kkt = (
+                active[keep], ya[keep], c[keep], a[keep], gf[keep], fixed[keep], d[keep],
+                sc[keep], h0[keep], kkt[keep])
             sub = sub.take(keep)
         if active.size == 0:
             break
@@ -683,8 +687,7 @@ def _newton(prob: SeparableProblem, y: np.ndarray) -> tuple[np.ndarray, np.ndarr
         # Levenberg–Marquardt damping proportional to the relative residual: vanishes at the
         # solution (quadratic convergence) and keeps steps finite where rows are dependent
         # (Yamashita & Fukushima 2001)
-        res_rel = np.abs(gf / sc).max(axis=1) if m else np.zeros(active.size)
-        mu = (1e-14 + np.minimum(res_rel, 1.0) ** 2) * tr / max(m, 1) + 1e-300
+        mu = (1e-14 + np.minimum(kkt, 1.0) ** 2) * tr / max(m, 1) + 1e-300
         H = H + eye * rq
         H = np.where(fixed[:, :, None] | fixed[:, None, :], 0.0, H)
         H = H + eye * np.where(fixed, 1.0, 0.0)[:, :, None] + eye * mu[:, None, None]
@@ -696,32 +699,72 @@ def _newton(prob: SeparableProblem, y: np.ndarray) -> tuple[np.ndarray, np.ndarr
                 (sub.B[flat] ** 2 / sub.w[flat][:, None, :]).sum(axis=2).max(axis=1),
                 1e-300)[:, None, None]
         step = np.linalg.solve(H, gf[:, :, None])[:, :, 0]
-        h0 = _dual_value(ya, sub, c, a)
-        tol_h = 1e-15 * (np.abs(h0) + 1e-300)
         # a step no longer than 10x the current multipliers (or their natural scale)
         radius = 10.0 * np.maximum(np.abs(ya).max(axis=1), ys[active])
         big = np.abs(step).max(axis=1)
         t = np.minimum(1.0, radius / np.maximum(big, 1e-300))
-        y_new = ya.copy()
-        todo = np.arange(active.size)
-        part = sub
-        for _bt in range(MAX_BACKTRACK):
-            st, yt = step[todo], ya[todo]
-            cand = _project(yt + t[todo, None] * st, yt, st, wr)
-            c_t = _bty(part.B, cand)
-            a_t, _ = _act(c_t, part.w, part.lb, part.ub, prob.p)
-            h_t = _dual_value(cand, part, c_t, a_t)
-            slope = (gf[todo] * (cand - yt)).sum(axis=1)
-            ok = h_t >= h0[todo] + 1e-4 * slope - tol_h[todo]
-            y_new[todo[ok]] = cand[ok]
-            if ok.all():
-                break
-            t[todo[~ok]] *= 0.5
-            todo = todo[~ok]
-            part = part.take(~ok)
-        ya = y_new
+        ya, c, a, d, h0 = _line_search(sub, ya, step, t, gf, h0, c, a, d, wr)
     y[active] = ya
     return y, conv, iters
+
+
+#: Step halvings of the backtracking line search evaluated together (one batched pass over
+#: the frames whose full step failed, instead of one pass per halving)
+BACKTRACK_BATCH: int = 16
+
+
+def _line_search(sub: _Sub, ya: np.ndarray, step: np.ndarray, t: np.ndarray, gf: np.ndarray,
+                 h0: np.ndarray, c: np.ndarray, a: np.ndarray, d: np.ndarray, wr: float | None
+                 ) -> tuple[np.ndarray, ...]:
+    """Armijo backtracking on ``h`` along the projected ``step`` from ``ya`` (step lengths
+    ``t, t/2, t/4, ...``, at most :data:`MAX_BACKTRACK` trials): per frame the first length
+    that satisfies the Armijo condition — the full step for every frame first, then the
+    halvings of the frames it fails in batches of :data:`BACKTRACK_BATCH` (the same accepted
+    step as trying them one by one; a frame none is accepted for stays). Returns the new
+    ``y`` and its ``h``, ``c = Bᵀy``, ``a(c)``, ``da/dc``."""
+    p = sub.p
+    tol_h = 1e-15 * (np.abs(h0) + 1e-300)
+    cand = _project(ya + t[:, None] * step, ya, step, wr)
+    c_t = _bty(sub.B, cand)
+    a_t, d_t = _act(c_t, sub.w, sub.lb, sub.ub, p)
+    h_t = _dual_value(cand, sub, c_t, a_t)
+    slope = (gf * (cand - ya)).sum(axis=1)
+    ok = h_t >= h0 + 1e-4 * slope - tol_h
+    if ok.all():
+        return cand, c_t, a_t, d_t, h_t
+    y_new, c_new, a_new, d_new, h_new = ya.copy(), c.copy(), a.copy(), d.copy(), h0.copy()
+    y_new[ok], c_new[ok], a_new[ok], d_new[ok], h_new[ok] = (cand[ok], c_t[ok], a_t[ok],
+                                                             d_t[ok], h_t[ok])
+    todo = np.flatnonzero(~ok)
+    k0 = 1
+    m, n = ya.shape[1], a.shape[1]
+    while todo.size and k0 < MAX_BACKTRACK:
+        nk = min(BACKTRACK_BATCH, MAX_BACKTRACK - k0)
+        nb = todo.size
+        tt = (t[todo][:, None] * 0.5 ** np.arange(k0, k0 + nk)).reshape(-1)  # (nb·nk,)
+        yt = np.repeat(ya[todo], nk, axis=0)
+        st = np.repeat(step[todo], nk, axis=0)
+        cand = _project(yt + tt[:, None] * st, yt, st, wr)
+        B = sub.B[todo]
+        c_t = np.einsum("fjn,fkj->fkn", B, cand.reshape(nb, nk, m)).reshape(-1, n)
+        rep = _Sub.__new__(_Sub)
+        for name in ("w", "lb", "ub", "lo", "hi"):
+            setattr(rep, name, np.repeat(getattr(sub, name)[todo], nk, axis=0))
+        rep.p, rep.rq = p, sub.rq
+        a_t, d_t = _act(c_t, rep.w, rep.lb, rep.ub, p)
+        h_t = _dual_value(cand, rep, c_t, a_t)
+        slope = (np.repeat(gf[todo], nk, axis=0) * (cand - yt)).sum(axis=1)
+        okm = (h_t >= np.repeat(h0[todo], nk) + 1e-4 * slope
+               - np.repeat(tol_h[todo], nk)).reshape(nb, nk)
+        hit = okm.any(axis=1)
+        pick = np.arange(nb)[hit] * nk + okm[hit].argmax(axis=1)
+        fr = todo[hit]
+        y_new[fr], c_new[fr], a_new[fr], d_new[fr], h_new[fr] = (cand[pick], c_t[pick],
+                                                                 a_t[pick], d_t[pick],
+                                                                 h_t[pick])
+        todo = todo[~hit]
+        k0 += nk
+    return y_new, c_new, a_new, d_new, h_new
 
 
 class _Sub:
