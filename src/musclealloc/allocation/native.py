@@ -84,6 +84,11 @@ MAX_BACKTRACK: int = 60
 #: frame does not grow with the number of frames; between 128 and ``CHUNK_FRAMES`` frames.
 CHUNK_FRAMES: int = 1024
 CHUNK_BYTES: int = 4_000_000
+#: Largest size of the row products ``B_j B_k`` (``8 m² n`` bytes per frame) kept for the
+#: Newton matrices; above it ``B diag(a') Bᵀ`` is formed anew each iteration.
+OUTER_BYTES: int = 32_000_000
+#: Relative KKT tolerance of the p = 2 solve that starts the Newton iteration for p != 2.
+START_RTOL: float = 1e-6
 #: Relative KKT tolerance at which the Newton iteration stops (then one more step is taken).
 KKT_RTOL: float = 1e-13
 #: With m > 1 balanced rows the min/max tie-break admits β <= β* (1 + rtol) + atol (with one
@@ -639,8 +644,13 @@ def _initial_y(prob: SeparableProblem) -> np.ndarray:
     return y
 
 
-def _newton(prob: SeparableProblem, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Projected Newton ascent on ``h`` from ``y``; returns ``y``, converged flag, iterations."""
+def _newton(prob: SeparableProblem, y: np.ndarray, *, rtol: float = KKT_RTOL, polish: int = 1
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Projected Newton ascent on ``h`` from ``y``; returns ``y``, converged flag, iterations.
+
+    A frame stops once its relative KKT residual is ``<= rtol`` and ``polish`` more steps have
+    been taken (the default: :data:`KKT_RTOL` and one exact step with the active sets settled;
+    a start for another problem, :func:`_start_from_p2`, takes a looser ``rtol`` and none)."""
     n_f, m, n = prob.shape
     wr = prob.box
     rq = prob.rq
@@ -651,6 +661,10 @@ def _newton(prob: SeparableProblem, y: np.ndarray) -> tuple[np.ndarray, np.ndarr
     extra = np.zeros(n_f, dtype=np.int64)  # polishing steps taken after the tolerance is met
     eye = np.eye(m)[None]
     sub = _Sub(prob, active)
+    if n_f * m * m * n * 8 <= OUTER_BYTES:
+        # the row products B_j B_k once: each iteration's B diag(a') Bᵀ is then one batched
+        # matrix-vector product (several times faster than the 3-operand einsum)
+        sub.BB = (sub.B[:, :, None, :] * sub.B[:, None, :, :]).reshape(n_f, m * m, n)
     sc = scale
     ys = _dual_scale(prob)
     ya = y.copy()
@@ -667,22 +681,25 @@ def _newton(prob: SeparableProblem, y: np.ndarray) -> tuple[np.ndarray, np.ndarr
             fixed |= ((ya >= wr) & (g > 0.0)) | ((ya <= -wr) & (g < 0.0))
         gf = np.where(fixed, 0.0, g)
         kkt = np.abs(gf / sc).max(axis=1) if m else np.zeros(active.size)
-        done = kkt <= KKT_RTOL
+        done = kkt <= rtol
         extra[active[done]] += 1
         iters[active] += 1
         # after the tolerance is met take one more exact step (active sets settled), then stop
-        finished = done & (extra[active] >= 2)
+        finished = done & (extra[active] > polish)
         if finished.any():
             y[active[finished]] = ya[finished]
             conv[active[finished]] = True
             keep = ~finished
-            active, ya, c, a, gf, fixed, d, sc, h0, kkt = (
+            active, ya, c, a, gf, fixed, d, sc, h0, kkt, done = (
                 active[keep], ya[keep], c[keep], a[keep], gf[keep], fixed[keep], d[keep],
-                sc[keep], h0[keep], kkt[keep])
+                sc[keep], h0[keep], kkt[keep], done[keep])
             sub = sub.take(keep)
         if active.size == 0:
             break
-        H = _bdbt(sub.B, d)
+        if sub.BB is not None:
+            H = np.matmul(sub.BB, d[:, :, None]).reshape(active.size, m, m)
+        else:
+            H = _bdbt(sub.B, d)
         tr = np.trace(H, axis1=1, axis2=2)
         # Levenberg–Marquardt damping proportional to the relative residual: vanishes at the
         # solution (quadratic convergence) and keeps steps finite where rows are dependent
@@ -703,7 +720,7 @@ def _newton(prob: SeparableProblem, y: np.ndarray) -> tuple[np.ndarray, np.ndarr
         radius = 10.0 * np.maximum(np.abs(ya).max(axis=1), ys[active])
         big = np.abs(step).max(axis=1)
         t = np.minimum(1.0, radius / np.maximum(big, 1e-300))
-        ya, c, a, d, h0 = _line_search(sub, ya, step, t, gf, h0, c, a, d, wr)
+        ya, c, a, d, h0 = _line_search(sub, ya, step, t, gf, h0, c, a, d, wr, done)
     y[active] = ya
     return y, conv, iters
 
@@ -714,14 +731,17 @@ BACKTRACK_BATCH: int = 16
 
 
 def _line_search(sub: _Sub, ya: np.ndarray, step: np.ndarray, t: np.ndarray, gf: np.ndarray,
-                 h0: np.ndarray, c: np.ndarray, a: np.ndarray, d: np.ndarray, wr: float | None
-                 ) -> tuple[np.ndarray, ...]:
+                 h0: np.ndarray, c: np.ndarray, a: np.ndarray, d: np.ndarray, wr: float | None,
+                 exact: np.ndarray) -> tuple[np.ndarray, ...]:
     """Armijo backtracking on ``h`` along the projected ``step`` from ``ya`` (step lengths
     ``t, t/2, t/4, ...``, at most :data:`MAX_BACKTRACK` trials): per frame the first length
     that satisfies the Armijo condition — the full step for every frame first, then the
     halvings of the frames it fails in batches of :data:`BACKTRACK_BATCH` (the same accepted
-    step as trying them one by one; a frame none is accepted for stays). Returns the new
-    ``y`` and its ``h``, ``c = Bᵀy``, ``a(c)``, ``da/dc``."""
+    step as trying them one by one; a frame none is accepted for stays). The frames ``exact``
+    (KKT tolerance met: the polishing step) take the first trial whatever ``h`` does: there its
+    change is below the rounding of ``h`` (a few 1e-17 on the gait problem), which the Armijo
+    test would read as a failure and halve the one exact step. Returns the new ``y`` and its
+    ``h``, ``c = Bᵀy``, ``a(c)``, ``da/dc``."""
     p = sub.p
     tol_h = 1e-15 * (np.abs(h0) + 1e-300)
     cand = _project(ya + t[:, None] * step, ya, step, wr)
@@ -729,7 +749,7 @@ def _line_search(sub: _Sub, ya: np.ndarray, step: np.ndarray, t: np.ndarray, gf:
     a_t, d_t = _act(c_t, sub.w, sub.lb, sub.ub, p)
     h_t = _dual_value(cand, sub, c_t, a_t)
     slope = (gf * (cand - ya)).sum(axis=1)
-    ok = h_t >= h0 + 1e-4 * slope - tol_h
+    ok = (h_t >= h0 + 1e-4 * slope - tol_h) | exact
     if ok.all():
         return cand, c_t, a_t, d_t, h_t
     y_new, c_new, a_new, d_new, h_new = ya.copy(), c.copy(), a.copy(), d.copy(), h0.copy()
@@ -770,7 +790,7 @@ def _line_search(sub: _Sub, ya: np.ndarray, step: np.ndarray, t: np.ndarray, gf:
 class _Sub:
     """The frames ``idx`` of a :class:`SeparableProblem` (views for the Newton loop)."""
 
-    __slots__ = ("B", "lo", "hi", "w", "lb", "ub", "p", "rq")
+    __slots__ = ("B", "BB", "lo", "hi", "w", "lb", "ub", "p", "rq")
 
     def __init__(self, prob: SeparableProblem | _Sub, idx: np.ndarray) -> None:
         self.B = prob.B[idx]
@@ -781,6 +801,8 @@ class _Sub:
         self.ub = prob.ub[idx]
         self.p = prob.p
         self.rq = prob.rq
+        bb = getattr(prob, "BB", None) if isinstance(prob, _Sub) else None
+        self.BB = None if bb is None else bb[idx]  # (n_f, m², n) row products, or None
 
     def take(self, keep: np.ndarray) -> _Sub:
         """The frames ``keep`` (bool mask or indices) of this subset."""
@@ -1161,17 +1183,21 @@ def _start_from_p2(prob: SeparableProblem) -> np.ndarray:
     OpenSim's gait10dof18musc with its reserve and residual actuators (controls up to ~100
     beside muscle activations ~0.1) the plain start leaves 49 of 151 frames unconverged at p = 3
     after 60 iterations; from the p = 2 answer every frame converges within 11."""
-    p2 = SeparableProblem(B=prob.B, lo=prob.lo, hi=prob.hi, p=2.0, w=prob.w, lb=prob.lb,
-                          ub=prob.ub, reserve_weight=prob.reserve_weight,
-                          reserve_quadratic=prob.reserve_quadratic)
-    o2 = solve_separable(p2)
-    y = _initial_y(prob)
-    ok = o2.status == "optimal"
-    if ok.any():
-        sub = prob if ok.all() else _subset(prob, np.flatnonzero(ok))
-        y[ok] = stationary_multipliers(sub, o2.a[ok])
-        if prob.box is not None:
-            y = np.clip(y, -prob.box, prob.box)
+    p2 = SeparableProblem.trusted(B=prob.B, lo=prob.lo, hi=prob.hi, p=2.0, w=prob.w,
+                                  lb=prob.lb, ub=prob.ub, reserve_weight=prob.reserve_weight,
+                                  reserve_quadratic=prob.reserve_quadratic)
+    y = _initial_y(prob)  # (the same as p2's: it takes w, not p)
+    # only a start: the p = 2 dual to START_RTOL, no polishing step, no certificate
+    ok = np.flatnonzero(_feasible_rows(p2))
+    if ok.size:
+        y2, conv, _ = _newton(_subset(p2, ok), y[ok], rtol=START_RTOL, polish=0)
+        ok = ok[conv]
+        if ok.size:
+            sub = prob if ok.size == prob.B.shape[0] else _subset(prob, ok)
+            a2 = _act_only(_bty(sub.B, y2[conv]), sub.w, sub.lb, sub.ub, 2.0)
+            y[ok] = stationary_multipliers(sub, a2)
+    if prob.box is not None:
+        y = np.clip(y, -prob.box, prob.box)
     return y
 
 
