@@ -385,9 +385,9 @@ def _dual_value(y: np.ndarray, prob: SeparableProblem, c: np.ndarray, a: np.ndar
                 ) -> np.ndarray:
     """``h(y)`` per frame given ``c = Bᵀy`` and ``a = a(c)``."""
     psi = c * a - prob.w * _pow(np.abs(a), prob.p)
-    h = _ell(y, prob.lo, prob.hi).sum(axis=1) - psi.sum(axis=1)
+    h = _ell(y, prob.lo, prob.hi).sum(axis=-1) - psi.sum(axis=-1)
     if prob.rq:  # min over ρ of w ρ² − y ρ = −y²/(4w)
-        h = h - 0.5 * prob.rq * (y * y).sum(axis=1)
+        h = h - 0.5 * prob.rq * (y * y).sum(axis=-1)
     return h
 
 
@@ -661,10 +661,13 @@ def _newton(prob: SeparableProblem, y: np.ndarray, *, rtol: float = KKT_RTOL, po
     extra = np.zeros(n_f, dtype=np.int64)  # polishing steps taken after the tolerance is met
     eye = np.eye(m)[None]
     sub = _Sub(prob, active)
+    BB = None
     if n_f * m * m * n * 8 <= OUTER_BYTES:
         # the row products B_j B_k once: each iteration's B diag(a') Bᵀ is then one batched
-        # matrix-vector product (several times faster than the 3-operand einsum)
-        sub.BB = (sub.B[:, :, None, :] * sub.B[:, None, :, :]).reshape(n_f, m * m, n)
+        # matrix-vector product (several times faster than the 3-operand einsum); rows of
+        # finished frames stay (a' = 0 there) until they are half of them
+        BB = (sub.B[:, :, None, :] * sub.B[:, None, :, :]).reshape(n_f, m * m, n)
+        bb_of = np.arange(n_f)  # the row of BB of each active frame
     sc = scale
     ys = _dual_scale(prob)
     ya = y.copy()
@@ -694,10 +697,19 @@ def _newton(prob: SeparableProblem, y: np.ndarray, *, rtol: float = KKT_RTOL, po
                 active[keep], ya[keep], c[keep], a[keep], gf[keep], fixed[keep], d[keep],
                 sc[keep], h0[keep], kkt[keep], done[keep])
             sub = sub.take(keep)
+            if BB is not None:
+                bb_of = bb_of[keep]
         if active.size == 0:
             break
-        if sub.BB is not None:
-            H = np.matmul(sub.BB, d[:, :, None]).reshape(active.size, m, m)
+        if BB is not None:
+            if 2 * active.size < BB.shape[0]:
+                BB, bb_of = BB[bb_of], np.arange(active.size)
+            if bb_of.size == BB.shape[0]:
+                H = np.matmul(BB, d[:, :, None]).reshape(active.size, m, m)
+            else:
+                dd = np.zeros((BB.shape[0], n, 1))
+                dd[bb_of, :, 0] = d
+                H = np.matmul(BB, dd)[bb_of].reshape(active.size, m, m)
         else:
             H = _bdbt(sub.B, d)
         tr = np.trace(H, axis1=1, axis2=2)
@@ -705,9 +717,12 @@ def _newton(prob: SeparableProblem, y: np.ndarray, *, rtol: float = KKT_RTOL, po
         # solution (quadratic convergence) and keeps steps finite where rows are dependent
         # (Yamashita & Fukushima 2001)
         mu = (1e-14 + np.minimum(kkt, 1.0) ** 2) * tr / max(m, 1) + 1e-300
-        H = H + eye * rq
-        H = np.where(fixed[:, :, None] | fixed[:, None, :], 0.0, H)
-        H = H + eye * np.where(fixed, 1.0, 0.0)[:, :, None] + eye * mu[:, None, None]
+        if rq:
+            H = H + eye * rq
+        if fixed.any():
+            H = np.where(fixed[:, :, None] | fixed[:, None, :], 0.0, H)
+            H = H + eye * np.where(fixed, 1.0, 0.0)[:, :, None]
+        H = H + eye * mu[:, None, None]
         # no curvature in some direction (every muscle of a row at a bound): the dual is linear
         # there, so the step is long and the line search brings it back to the next breakpoint
         flat = tr <= 0.0
@@ -728,6 +743,8 @@ def _newton(prob: SeparableProblem, y: np.ndarray, *, rtol: float = KKT_RTOL, po
 #: Step halvings of the backtracking line search evaluated together (one batched pass over
 #: the frames whose full step failed, instead of one pass per halving)
 BACKTRACK_BATCH: int = 16
+#: ... the first of them (most frames need one to three halvings)
+BACKTRACK_FIRST: int = 4
 
 
 def _line_search(sub: _Sub, ya: np.ndarray, step: np.ndarray, t: np.ndarray, gf: np.ndarray,
@@ -759,23 +776,24 @@ def _line_search(sub: _Sub, ya: np.ndarray, step: np.ndarray, t: np.ndarray, gf:
     k0 = 1
     m, n = ya.shape[1], a.shape[1]
     while todo.size and k0 < MAX_BACKTRACK:
-        nk = min(BACKTRACK_BATCH, MAX_BACKTRACK - k0)
+        nk = min(BACKTRACK_FIRST if k0 == 1 else BACKTRACK_BATCH, MAX_BACKTRACK - k0)
         nb = todo.size
-        tt = (t[todo][:, None] * 0.5 ** np.arange(k0, k0 + nk)).reshape(-1)  # (nb·nk,)
-        yt = np.repeat(ya[todo], nk, axis=0)
-        st = np.repeat(step[todo], nk, axis=0)
-        cand = _project(yt + tt[:, None] * st, yt, st, wr)
-        B = sub.B[todo]
-        c_t = np.einsum("fjn,fkj->fkn", B, cand.reshape(nb, nk, m)).reshape(-1, n)
+        # (nb, nk, ·): the nk trials of each frame, the frames' data broadcast along them
+        tt = t[todo][:, None] * 0.5 ** np.arange(k0, k0 + nk)
+        yt, st = ya[todo][:, None, :], step[todo][:, None, :]
+        cand = _project(yt + tt[:, :, None] * st, yt, st, wr)
+        c_t = np.einsum("fjn,fkj->fkn", sub.B[todo], cand)
         rep = _Sub.__new__(_Sub)
         for name in ("w", "lb", "ub", "lo", "hi"):
-            setattr(rep, name, np.repeat(getattr(sub, name)[todo], nk, axis=0))
+            setattr(rep, name, getattr(sub, name)[todo][:, None, :])
         rep.p, rep.rq = p, sub.rq
         a_t, d_t = _act(c_t, rep.w, rep.lb, rep.ub, p)
         h_t = _dual_value(cand, rep, c_t, a_t)
-        slope = (np.repeat(gf[todo], nk, axis=0) * (cand - yt)).sum(axis=1)
-        okm = (h_t >= np.repeat(h0[todo], nk) + 1e-4 * slope
-               - np.repeat(tol_h[todo], nk)).reshape(nb, nk)
+        slope = (gf[todo][:, None, :] * (cand - yt)).sum(axis=2)
+        okm = h_t >= h0[todo][:, None] + 1e-4 * slope - tol_h[todo][:, None]
+        cand, c_t, a_t, d_t, h_t = (cand.reshape(nb * nk, m), c_t.reshape(nb * nk, n),
+                                    a_t.reshape(nb * nk, n), d_t.reshape(nb * nk, n),
+                                    h_t.reshape(nb * nk))
         hit = okm.any(axis=1)
         pick = np.arange(nb)[hit] * nk + okm[hit].argmax(axis=1)
         fr = todo[hit]
@@ -790,7 +808,7 @@ def _line_search(sub: _Sub, ya: np.ndarray, step: np.ndarray, t: np.ndarray, gf:
 class _Sub:
     """The frames ``idx`` of a :class:`SeparableProblem` (views for the Newton loop)."""
 
-    __slots__ = ("B", "BB", "lo", "hi", "w", "lb", "ub", "p", "rq")
+    __slots__ = ("B", "lo", "hi", "w", "lb", "ub", "p", "rq")
 
     def __init__(self, prob: SeparableProblem | _Sub, idx: np.ndarray) -> None:
         self.B = prob.B[idx]
@@ -801,8 +819,6 @@ class _Sub:
         self.ub = prob.ub[idx]
         self.p = prob.p
         self.rq = prob.rq
-        bb = getattr(prob, "BB", None) if isinstance(prob, _Sub) else None
-        self.BB = None if bb is None else bb[idx]  # (n_f, m², n) row products, or None
 
     def take(self, keep: np.ndarray) -> _Sub:
         """The frames ``keep`` (bool mask or indices) of this subset."""
@@ -947,7 +963,7 @@ def solve_separable(prob: SeparableProblem, *, y0: np.ndarray | None = None) -> 
         newton = True
         feasible = _feasible_rows(prob)
         if y0 is None and prob.p != 2.0:
-            y = _start_from_p2(prob)
+            y = _start_from_p2(prob, feasible)
         else:
             y = _initial_y(prob) if y0 is None else np.array(y0, dtype=float)
         y = np.where(np.isfinite(y), y, 0.0)
@@ -1177,18 +1193,19 @@ def stationary_multipliers(prob: SeparableProblem, a: np.ndarray) -> np.ndarray:
     return np.linalg.solve(H, _ba(Bm, g)[:, :, None])[:, :, 0]
 
 
-def _start_from_p2(prob: SeparableProblem) -> np.ndarray:
+def _start_from_p2(prob: SeparableProblem, feasible: np.ndarray | None = None) -> np.ndarray:
     """The start for p != 2: the same problem with p = 2 solved first (its dual is piecewise
     quadratic: a few Newton steps), then the multipliers estimated at its activations. On
     OpenSim's gait10dof18musc with its reserve and residual actuators (controls up to ~100
     beside muscle activations ~0.1) the plain start leaves 49 of 151 frames unconverged at p = 3
-    after 60 iterations; from the p = 2 answer every frame converges within 11."""
+    after 60 iterations; from the p = 2 answer every frame converges within 11. ``feasible``:
+    :func:`_feasible_rows` of ``prob`` when already known (it does not depend on p)."""
     p2 = SeparableProblem.trusted(B=prob.B, lo=prob.lo, hi=prob.hi, p=2.0, w=prob.w,
                                   lb=prob.lb, ub=prob.ub, reserve_weight=prob.reserve_weight,
                                   reserve_quadratic=prob.reserve_quadratic)
     y = _initial_y(prob)  # (the same as p2's: it takes w, not p)
     # only a start: the p = 2 dual to START_RTOL, no polishing step, no certificate
-    ok = np.flatnonzero(_feasible_rows(p2))
+    ok = np.flatnonzero(_feasible_rows(p2) if feasible is None else feasible)
     if ok.size:
         y2, conv, _ = _newton(_subset(p2, ok), y[ok], rtol=START_RTOL, polish=0)
         ok = ok[conv]
