@@ -885,6 +885,10 @@ def solve_static_optimization(study: StaticOptimizationStudy, *, p: float = 2.0,
             multiplier_names=[study.coordinates[r] for r in free_rows], time=pr.time,
             a_min=pr.activation_min[free_cols], a_max=pr.activation_max[free_cols],
             weights=None if pr.weights is None else pr.weights[free_cols])
+        # Φ_q = I: the elimination of the multipliers is λ0 = b, B = χᵀ (what the LU solve of
+        # the identity returns, to the bit), not solved for
+        sub.reduced_cache = (sub.b.copy(), np.ascontiguousarray(sub.chi.transpose(0, 2, 1)),
+                             np.ones(n, dtype=bool))
         block = allocate(sub, criterion=crit, p=pw, solver=solver, **kwargs)
         x[:, free_cols] = block.activations
         bad = block.status != "optimal"
