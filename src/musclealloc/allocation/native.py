@@ -88,7 +88,7 @@ CHUNK_BYTES: int = 4_000_000
 #: Newton matrices; above it ``B diag(a') Bᵀ`` is formed anew each iteration.
 OUTER_BYTES: int = 32_000_000
 #: Relative KKT tolerance of the p = 2 solve that starts the Newton iteration for p != 2.
-START_RTOL: float = 1e-6
+START_RTOL: float = 1e-4
 #: Relative KKT tolerance at which the Newton iteration stops (then one more step is taken).
 KKT_RTOL: float = 1e-13
 #: With m > 1 balanced rows the min/max tie-break admits β <= β* (1 + rtol) + atol (with one
