@@ -360,9 +360,10 @@ def _act(c: np.ndarray, w: np.ndarray, lb: np.ndarray, ub: np.ndarray, p: float
         d_raw = np.broadcast_to(1.0 / (2.0 * w), c.shape)
     else:
         raw = np.sign(c) * _pow(np.abs(c) / (p * w), q)
+        nz = c != 0.0
         with np.errstate(divide="ignore", invalid="ignore"):
-            d_raw = np.where(c != 0.0, q * raw / np.where(c != 0.0, c, 1.0), 0.0)
-    a = np.clip(raw, lb, ub)
+            d_raw = np.where(nz, q * raw / np.where(nz, c, 1.0), 0.0)
+    a = np.minimum(np.maximum(raw, lb), ub)  # (np.clip's numbers, without its wrapper)
     free = (raw > lb) & (raw < ub)
     return a, np.where(free, d_raw, 0.0)
 
