@@ -1196,10 +1196,11 @@ def stationary_multipliers(prob: SeparableProblem, a: np.ndarray) -> np.ndarray:
 
 def _start_from_p2(prob: SeparableProblem, feasible: np.ndarray | None = None) -> np.ndarray:
     """The start for p != 2: the same problem with p = 2 solved first (its dual is piecewise
-    quadratic: a few Newton steps), then the multipliers estimated at its activations. On
-    OpenSim's gait10dof18musc with its reserve and residual actuators (controls up to ~100
-    beside muscle activations ~0.1) the plain start leaves 49 of 151 frames unconverged at p = 3
-    after 60 iterations; from the p = 2 answer every frame converges within 11. ``feasible``:
+    quadratic: a few Newton steps), to :data:`START_RTOL` only, then the multipliers estimated
+    at its activations. On OpenSim's gait10dof18musc with its reserve and residual actuators
+    (controls up to ~100 beside muscle activations ~0.1) the plain start leaves 49 of 151 frames
+    unconverged at p = 3 after 60 iterations; from the p = 2 answer every frame converges within
+    12 (4 passes of the p = 2 Newton iteration for the start). ``feasible``:
     :func:`_feasible_rows` of ``prob`` when already known (it does not depend on p)."""
     p2 = SeparableProblem.trusted(B=prob.B, lo=prob.lo, hi=prob.hi, p=2.0, w=prob.w,
                                   lb=prob.lb, ub=prob.ub, reserve_weight=prob.reserve_weight,
