@@ -84,6 +84,11 @@ MAX_BACKTRACK: int = 60
 #: frame does not grow with the number of frames; between 128 and ``CHUNK_FRAMES`` frames.
 CHUNK_FRAMES: int = 1024
 CHUNK_BYTES: int = 4_000_000
+#: Largest size of the row products ``B_j B_k`` (``8 m² n`` bytes per frame) kept for the
+#: Newton matrices; above it ``B diag(a') Bᵀ`` is formed anew each iteration.
+OUTER_BYTES: int = 32_000_000
+#: Relative KKT tolerance of the p = 2 solve that starts the Newton iteration for p != 2.
+START_RTOL: float = 1e-4
 #: Relative KKT tolerance at which the Newton iteration stops (then one more step is taken).
 KKT_RTOL: float = 1e-13
 #: With m > 1 balanced rows the min/max tie-break admits β <= β* (1 + rtol) + atol (with one
@@ -355,9 +360,10 @@ def _act(c: np.ndarray, w: np.ndarray, lb: np.ndarray, ub: np.ndarray, p: float
         d_raw = np.broadcast_to(1.0 / (2.0 * w), c.shape)
     else:
         raw = np.sign(c) * _pow(np.abs(c) / (p * w), q)
+        nz = c != 0.0
         with np.errstate(divide="ignore", invalid="ignore"):
-            d_raw = np.where(c != 0.0, q * raw / np.where(c != 0.0, c, 1.0), 0.0)
-    a = np.clip(raw, lb, ub)
+            d_raw = np.where(nz, q * raw / np.where(nz, c, 1.0), 0.0)
+    a = np.minimum(np.maximum(raw, lb), ub)  # (np.clip's numbers, without its wrapper)
     free = (raw > lb) & (raw < ub)
     return a, np.where(free, d_raw, 0.0)
 
@@ -380,9 +386,9 @@ def _dual_value(y: np.ndarray, prob: SeparableProblem, c: np.ndarray, a: np.ndar
                 ) -> np.ndarray:
     """``h(y)`` per frame given ``c = Bᵀy`` and ``a = a(c)``."""
     psi = c * a - prob.w * _pow(np.abs(a), prob.p)
-    h = _ell(y, prob.lo, prob.hi).sum(axis=1) - psi.sum(axis=1)
+    h = _ell(y, prob.lo, prob.hi).sum(axis=-1) - psi.sum(axis=-1)
     if prob.rq:  # min over ρ of w ρ² − y ρ = −y²/(4w)
-        h = h - 0.5 * prob.rq * (y * y).sum(axis=1)
+        h = h - 0.5 * prob.rq * (y * y).sum(axis=-1)
     return h
 
 
@@ -639,8 +645,13 @@ def _initial_y(prob: SeparableProblem) -> np.ndarray:
     return y
 
 
-def _newton(prob: SeparableProblem, y: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Projected Newton ascent on ``h`` from ``y``; returns ``y``, converged flag, iterations."""
+def _newton(prob: SeparableProblem, y: np.ndarray, *, rtol: float = KKT_RTOL, polish: int = 1
+            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Projected Newton ascent on ``h`` from ``y``; returns ``y``, converged flag, iterations.
+
+    A frame stops once its relative KKT residual is ``<= rtol`` and ``polish`` more steps have
+    been taken (the default: :data:`KKT_RTOL` and one exact step with the active sets settled;
+    a start for another problem, :func:`_start_from_p2`, takes a looser ``rtol`` and none)."""
     n_f, m, n = prob.shape
     wr = prob.box
     rq = prob.rq
@@ -651,12 +662,22 @@ def _newton(prob: SeparableProblem, y: np.ndarray) -> tuple[np.ndarray, np.ndarr
     extra = np.zeros(n_f, dtype=np.int64)  # polishing steps taken after the tolerance is met
     eye = np.eye(m)[None]
     sub = _Sub(prob, active)
+    BB = None
+    if n_f * m * m * n * 8 <= OUTER_BYTES:
+        # the row products B_j B_k once: each iteration's B diag(a') Bᵀ is then one batched
+        # matrix-vector product (several times faster than the 3-operand einsum); rows of
+        # finished frames stay (a' = 0 there) until they are half of them
+        BB = (sub.B[:, :, None, :] * sub.B[:, None, :, :]).reshape(n_f, m * m, n)
+        bb_of = np.arange(n_f)  # the row of BB of each active frame
     sc = scale
     ys = _dual_scale(prob)
     ya = y.copy()
+    # h, c = Bᵀy, a(c) and da/dc at the current iterate: from the accepted line-search trial
+    # after the first iteration (the same numbers, not computed again)
+    c = _bty(sub.B, ya)
+    a, d = _act(c, sub.w, sub.lb, sub.ub, prob.p)
+    h0 = _dual_value(ya, sub, c, a)
     for _ in range(MAX_ITER):
-        c = _bty(sub.B, ya)
-        a, d = _act(c, sub.w, sub.lb, sub.ub, prob.p)
         s = _ba(sub.B, a) + rq * ya  # the band sees B a + ρ
         g = _row_gradient(ya, s, sub.lo, sub.hi)
         fixed = (ya == 0.0) & (g == 0.0)
@@ -664,30 +685,45 @@ def _newton(prob: SeparableProblem, y: np.ndarray) -> tuple[np.ndarray, np.ndarr
             fixed |= ((ya >= wr) & (g > 0.0)) | ((ya <= -wr) & (g < 0.0))
         gf = np.where(fixed, 0.0, g)
         kkt = np.abs(gf / sc).max(axis=1) if m else np.zeros(active.size)
-        done = kkt <= KKT_RTOL
+        done = kkt <= rtol
         extra[active[done]] += 1
         iters[active] += 1
         # after the tolerance is met take one more exact step (active sets settled), then stop
-        finished = done & (extra[active] >= 2)
+        finished = done & (extra[active] > polish)
         if finished.any():
             y[active[finished]] = ya[finished]
             conv[active[finished]] = True
             keep = ~finished
-            active, ya, c, a, gf, fixed, d, sc = (active[keep], ya[keep], c[keep], a[keep],
-                                                 gf[keep], fixed[keep], d[keep], sc[keep])
+            active, ya, c, a, gf, fixed, d, sc, h0, kkt, done = (
+                active[keep], ya[keep], c[keep], a[keep], gf[keep], fixed[keep], d[keep],
+                sc[keep], h0[keep], kkt[keep], done[keep])
             sub = sub.take(keep)
+            if BB is not None:
+                bb_of = bb_of[keep]
         if active.size == 0:
             break
-        H = _bdbt(sub.B, d)
+        if BB is not None:
+            if 2 * active.size < BB.shape[0]:
+                BB, bb_of = BB[bb_of], np.arange(active.size)
+            if bb_of.size == BB.shape[0]:
+                H = np.matmul(BB, d[:, :, None]).reshape(active.size, m, m)
+            else:
+                dd = np.zeros((BB.shape[0], n, 1))
+                dd[bb_of, :, 0] = d
+                H = np.matmul(BB, dd)[bb_of].reshape(active.size, m, m)
+        else:
+            H = _bdbt(sub.B, d)
         tr = np.trace(H, axis1=1, axis2=2)
         # Levenberg–Marquardt damping proportional to the relative residual: vanishes at the
         # solution (quadratic convergence) and keeps steps finite where rows are dependent
         # (Yamashita & Fukushima 2001)
-        res_rel = np.abs(gf / sc).max(axis=1) if m else np.zeros(active.size)
-        mu = (1e-14 + np.minimum(res_rel, 1.0) ** 2) * tr / max(m, 1) + 1e-300
-        H = H + eye * rq
-        H = np.where(fixed[:, :, None] | fixed[:, None, :], 0.0, H)
-        H = H + eye * np.where(fixed, 1.0, 0.0)[:, :, None] + eye * mu[:, None, None]
+        mu = (1e-14 + np.minimum(kkt, 1.0) ** 2) * tr / max(m, 1) + 1e-300
+        if rq:
+            H = H + eye * rq
+        if fixed.any():
+            H = np.where(fixed[:, :, None] | fixed[:, None, :], 0.0, H)
+            H = H + eye * np.where(fixed, 1.0, 0.0)[:, :, None]
+        H = H + eye * mu[:, None, None]
         # no curvature in some direction (every muscle of a row at a bound): the dual is linear
         # there, so the step is long and the line search brings it back to the next breakpoint
         flat = tr <= 0.0
@@ -696,32 +732,78 @@ def _newton(prob: SeparableProblem, y: np.ndarray) -> tuple[np.ndarray, np.ndarr
                 (sub.B[flat] ** 2 / sub.w[flat][:, None, :]).sum(axis=2).max(axis=1),
                 1e-300)[:, None, None]
         step = np.linalg.solve(H, gf[:, :, None])[:, :, 0]
-        h0 = _dual_value(ya, sub, c, a)
-        tol_h = 1e-15 * (np.abs(h0) + 1e-300)
         # a step no longer than 10x the current multipliers (or their natural scale)
         radius = 10.0 * np.maximum(np.abs(ya).max(axis=1), ys[active])
         big = np.abs(step).max(axis=1)
         t = np.minimum(1.0, radius / np.maximum(big, 1e-300))
-        y_new = ya.copy()
-        todo = np.arange(active.size)
-        part = sub
-        for _bt in range(MAX_BACKTRACK):
-            st, yt = step[todo], ya[todo]
-            cand = _project(yt + t[todo, None] * st, yt, st, wr)
-            c_t = _bty(part.B, cand)
-            a_t, _ = _act(c_t, part.w, part.lb, part.ub, prob.p)
-            h_t = _dual_value(cand, part, c_t, a_t)
-            slope = (gf[todo] * (cand - yt)).sum(axis=1)
-            ok = h_t >= h0[todo] + 1e-4 * slope - tol_h[todo]
-            y_new[todo[ok]] = cand[ok]
-            if ok.all():
-                break
-            t[todo[~ok]] *= 0.5
-            todo = todo[~ok]
-            part = part.take(~ok)
-        ya = y_new
+        ya, c, a, d, h0 = _line_search(sub, ya, step, t, gf, h0, c, a, d, wr, done)
     y[active] = ya
     return y, conv, iters
+
+
+#: Step halvings of the backtracking line search evaluated together (one batched pass over
+#: the frames whose full step failed, instead of one pass per halving)
+BACKTRACK_BATCH: int = 16
+#: ... the first of them (most frames need one to three halvings)
+BACKTRACK_FIRST: int = 4
+
+
+def _line_search(sub: _Sub, ya: np.ndarray, step: np.ndarray, t: np.ndarray, gf: np.ndarray,
+                 h0: np.ndarray, c: np.ndarray, a: np.ndarray, d: np.ndarray, wr: float | None,
+                 exact: np.ndarray) -> tuple[np.ndarray, ...]:
+    """Armijo backtracking on ``h`` along the projected ``step`` from ``ya`` (step lengths
+    ``t, t/2, t/4, ...``, at most :data:`MAX_BACKTRACK` trials): per frame the first length
+    that satisfies the Armijo condition — the full step for every frame first, then the
+    halvings of the frames it fails in batches of :data:`BACKTRACK_BATCH` (the same accepted
+    step as trying them one by one; a frame none is accepted for stays). The frames ``exact``
+    (KKT tolerance met: the polishing step) take the first trial whatever ``h`` does: there its
+    change is below the rounding of ``h`` (a few 1e-17 on the gait problem), which the Armijo
+    test would read as a failure and halve the one exact step. Returns the new ``y`` and its
+    ``h``, ``c = Bᵀy``, ``a(c)``, ``da/dc``."""
+    p = sub.p
+    tol_h = 1e-15 * (np.abs(h0) + 1e-300)
+    cand = _project(ya + t[:, None] * step, ya, step, wr)
+    c_t = _bty(sub.B, cand)
+    a_t, d_t = _act(c_t, sub.w, sub.lb, sub.ub, p)
+    h_t = _dual_value(cand, sub, c_t, a_t)
+    slope = (gf * (cand - ya)).sum(axis=1)
+    ok = (h_t >= h0 + 1e-4 * slope - tol_h) | exact
+    if ok.all():
+        return cand, c_t, a_t, d_t, h_t
+    y_new, c_new, a_new, d_new, h_new = ya.copy(), c.copy(), a.copy(), d.copy(), h0.copy()
+    y_new[ok], c_new[ok], a_new[ok], d_new[ok], h_new[ok] = (cand[ok], c_t[ok], a_t[ok],
+                                                             d_t[ok], h_t[ok])
+    todo = np.flatnonzero(~ok)
+    k0 = 1
+    m, n = ya.shape[1], a.shape[1]
+    while todo.size and k0 < MAX_BACKTRACK:
+        nk = min(BACKTRACK_FIRST if k0 == 1 else BACKTRACK_BATCH, MAX_BACKTRACK - k0)
+        nb = todo.size
+        # (nb, nk, ·): the nk trials of each frame, the frames' data broadcast along them
+        tt = t[todo][:, None] * 0.5 ** np.arange(k0, k0 + nk)
+        yt, st = ya[todo][:, None, :], step[todo][:, None, :]
+        cand = _project(yt + tt[:, :, None] * st, yt, st, wr)
+        c_t = np.einsum("fjn,fkj->fkn", sub.B[todo], cand)
+        rep = _Sub.__new__(_Sub)
+        for name in ("w", "lb", "ub", "lo", "hi"):
+            setattr(rep, name, getattr(sub, name)[todo][:, None, :])
+        rep.p, rep.rq = p, sub.rq
+        a_t, d_t = _act(c_t, rep.w, rep.lb, rep.ub, p)
+        h_t = _dual_value(cand, rep, c_t, a_t)
+        slope = (gf[todo][:, None, :] * (cand - yt)).sum(axis=2)
+        okm = h_t >= h0[todo][:, None] + 1e-4 * slope - tol_h[todo][:, None]
+        cand, c_t, a_t, d_t, h_t = (cand.reshape(nb * nk, m), c_t.reshape(nb * nk, n),
+                                    a_t.reshape(nb * nk, n), d_t.reshape(nb * nk, n),
+                                    h_t.reshape(nb * nk))
+        hit = okm.any(axis=1)
+        pick = np.arange(nb)[hit] * nk + okm[hit].argmax(axis=1)
+        fr = todo[hit]
+        y_new[fr], c_new[fr], a_new[fr], d_new[fr], h_new[fr] = (cand[pick], c_t[pick],
+                                                                 a_t[pick], d_t[pick],
+                                                                 h_t[pick])
+        todo = todo[~hit]
+        k0 += nk
+    return y_new, c_new, a_new, d_new, h_new
 
 
 class _Sub:
@@ -882,7 +964,7 @@ def solve_separable(prob: SeparableProblem, *, y0: np.ndarray | None = None) -> 
         newton = True
         feasible = _feasible_rows(prob)
         if y0 is None and prob.p != 2.0:
-            y = _start_from_p2(prob)
+            y = _start_from_p2(prob, feasible)
         else:
             y = _initial_y(prob) if y0 is None else np.array(y0, dtype=float)
         y = np.where(np.isfinite(y), y, 0.0)
@@ -1112,23 +1194,29 @@ def stationary_multipliers(prob: SeparableProblem, a: np.ndarray) -> np.ndarray:
     return np.linalg.solve(H, _ba(Bm, g)[:, :, None])[:, :, 0]
 
 
-def _start_from_p2(prob: SeparableProblem) -> np.ndarray:
+def _start_from_p2(prob: SeparableProblem, feasible: np.ndarray | None = None) -> np.ndarray:
     """The start for p != 2: the same problem with p = 2 solved first (its dual is piecewise
-    quadratic: a few Newton steps), then the multipliers estimated at its activations. On
-    OpenSim's gait10dof18musc with its reserve and residual actuators (controls up to ~100
-    beside muscle activations ~0.1) the plain start leaves 49 of 151 frames unconverged at p = 3
-    after 60 iterations; from the p = 2 answer every frame converges within 11."""
-    p2 = SeparableProblem(B=prob.B, lo=prob.lo, hi=prob.hi, p=2.0, w=prob.w, lb=prob.lb,
-                          ub=prob.ub, reserve_weight=prob.reserve_weight,
-                          reserve_quadratic=prob.reserve_quadratic)
-    o2 = solve_separable(p2)
-    y = _initial_y(prob)
-    ok = o2.status == "optimal"
-    if ok.any():
-        sub = prob if ok.all() else _subset(prob, np.flatnonzero(ok))
-        y[ok] = stationary_multipliers(sub, o2.a[ok])
-        if prob.box is not None:
-            y = np.clip(y, -prob.box, prob.box)
+    quadratic: a few Newton steps), to :data:`START_RTOL` only, then the multipliers estimated
+    at its activations. On OpenSim's gait10dof18musc with its reserve and residual actuators
+    (controls up to ~100 beside muscle activations ~0.1) the plain start leaves 49 of 151 frames
+    unconverged at p = 3 after 60 iterations; from the p = 2 answer every frame converges within
+    12 (4 passes of the p = 2 Newton iteration for the start). ``feasible``:
+    :func:`_feasible_rows` of ``prob`` when already known (it does not depend on p)."""
+    p2 = SeparableProblem.trusted(B=prob.B, lo=prob.lo, hi=prob.hi, p=2.0, w=prob.w,
+                                  lb=prob.lb, ub=prob.ub, reserve_weight=prob.reserve_weight,
+                                  reserve_quadratic=prob.reserve_quadratic)
+    y = _initial_y(prob)  # (the same as p2's: it takes w, not p)
+    # only a start: the p = 2 dual to START_RTOL, no polishing step, no certificate
+    ok = np.flatnonzero(_feasible_rows(p2) if feasible is None else feasible)
+    if ok.size:
+        y2, conv, _ = _newton(_subset(p2, ok), y[ok], rtol=START_RTOL, polish=0)
+        ok = ok[conv]
+        if ok.size:
+            sub = prob if ok.size == prob.B.shape[0] else _subset(prob, ok)
+            a2 = _act_only(_bty(sub.B, y2[conv]), sub.w, sub.lb, sub.ub, 2.0)
+            y[ok] = stationary_multipliers(sub, a2)
+    if prob.box is not None:
+        y = np.clip(y, -prob.box, prob.box)
     return y
 
 
