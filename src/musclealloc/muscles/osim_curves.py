@@ -42,6 +42,9 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
+# the same constants and passive curve as the package's own Thelen / De Groote curve sets
+from musclealloc.muscles.curves import _DG_B, _passive_exponential
+
 __all__ = ["Thelen2003Curves", "DeGrooteFregly2016Curves"]
 
 
@@ -66,9 +69,7 @@ class Thelen2003Curves:
 
     def passive_force_length(self, lm_norm: ArrayLike) -> np.ndarray:
         """f_PE(l̃): the exponential for l̃ > 1, zero below."""
-        lm = np.asarray(lm_norm, float)
-        kpe, e0 = self.KshapePassive, self.FmaxMuscleStrain
-        return np.where(lm > 1.0, np.expm1(kpe * (lm - 1.0) / e0) / np.expm1(kpe), 0.0)
+        return _passive_exponential(lm_norm, self.KshapePassive, self.FmaxMuscleStrain)
 
     def force_velocity(self, vm_norm: ArrayLike, activation: ArrayLike = 1.0) -> np.ndarray:
         """f_V(ṽ; a): the inverse of OpenSim's ``calcdlceN`` at ``F_m = a f_L f_V`` (any
@@ -93,9 +94,6 @@ class Thelen2003Curves:
         return np.maximum(fm, 0.0)
 
 
-_B = ((0.8150671134243542, 1.055033428970575, 0.162384573599574, 0.063303448465465),
-      (0.433004984392647, 0.716775413397760, -0.029947116970696, 0.200356847296188),
-      (0.1, 1.0, 0.353553390593274, 0.0))
 _KPE = 4.0
 _D1, _D2, _D3, _D4 = -0.3211346127989808, -8.149, -0.374, 0.8825327733249912
 _MIN_NORM_FIBER_LENGTH = 0.2
@@ -118,7 +116,7 @@ class DeGrooteFregly2016Curves:
         """f_L(l̃): three Gaussian-like curves, widened by ``active_force_width_scale``."""
         x = (np.asarray(lm_norm, float) - 1.0) / self.active_force_width_scale + 1.0
         return sum(b1 * np.exp(-0.5 * (x - b2) ** 2 / (b3 + b4 * x) ** 2)
-                   for b1, b2, b3, b4 in _B)
+                   for b1, b2, b3, b4 in _DG_B)
 
     def passive_force_length(self, lm_norm: ArrayLike) -> np.ndarray:
         """f_PE(l̃) (not clipped: slightly negative below l̃ = 0.2, as OpenSim's)."""
