@@ -61,15 +61,10 @@ class Spline:
             raise ValueError(f"spline: {self.c.shape[0]} coefficients for {len(self.t)} knots of "
                              f"degree {self.k} (needs {len(self.t) - self.k - 1})")
 
-    def _basis(self, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Interval index ``i: (m,)`` and the ``k + 1`` non-zero basis values
-        ``B_{i-k..i}(x): (m, k + 1)`` at ``x`` (Cox–de Boor, vectorised over the points)."""
-        return _basis(self.t, self.k, x)
-
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """The spline at ``x: (m,)`` → ``(m,) + c.shape[1:]``."""
         x = np.atleast_1d(np.asarray(x, dtype=float))
-        i, b = self._basis(x)
+        i, b = _basis(self.t, self.k, x)
         c = self.c.reshape(self.c.shape[0], -1)
         # Σ_r b_r c_{i-k+r} summed in a fixed order, so that each column is bitwise the same
         # whether evaluated alone or stacked with others (the engine's grouped driver splines)
@@ -93,6 +88,9 @@ class Spline:
 
 
 def _basis(t: np.ndarray, k: int, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Interval index ``i: (m,)`` and the ``k + 1`` non-zero basis values
+    ``B_{i-k..i}(x): (m, k + 1)`` at ``x`` on the knots ``t`` (Cox–de Boor, vectorised over the
+    points)."""
     n = len(t) - k - 1
     i = np.clip(np.searchsorted(t, x, side="right") - 1, k, n - 1)
     m = len(x)
