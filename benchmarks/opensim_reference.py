@@ -223,27 +223,43 @@ def frozen_knee_model(osim, model_path: Path, out_path: Path, q_ref: float = Q_R
     return out_path
 
 
-def run_inverse_dynamics(osim, model_path: Path, data: Path, out_dir: Path, name: str
-                         ) -> tuple[pd.DataFrame, float]:
-    """OpenSim's InverseDynamicsTool as set up in walk_Setup_ID.xml; returns the generalized
-    forces (N·m, N) and the tool's wall time (s)."""
+def inverse_dynamics_tool(osim, model_path: Path, ik_path: Path, out_dir: Path, name: str, *,
+                          loads_xml: Path | None = None, cutoff_hz: float = -1.0,
+                          time_range: tuple[float, float] = (0.0, 1.0),
+                          exclude_muscles: bool = False) -> tuple[pd.DataFrame, float]:
+    """OpenSim's InverseDynamicsTool on ``model_path`` and the coordinates ``ik_path``: the
+    ExternalLoads ``loads_xml`` (or none), the coordinates' low-pass cut-off ``cutoff_hz`` (Hz;
+    negative: no filtering), ``time_range`` (s), the muscles excluded or not. Writes
+    ``out_dir/<name>.sto``; returns the generalized forces (N·m, N) and the tool's wall time
+    (s)."""
     tool = osim.InverseDynamicsTool()
     tool.setName(name)
     tool.setModelFileName(str(model_path))
-    tool.setCoordinatesFileName(str(data / IK_FILE))
-    tool.setExternalLoadsFileName(str(data / GRF_XML))
-    tool.setLowpassCutoffFrequency(CUTOFF_HZ)
-    tool.setStartTime(0.0)
-    tool.setEndTime(2.5)
-    excluded = osim.ArrayStr()
-    excluded.append("Muscles")
-    tool.setExcludedForces(excluded)
+    tool.setCoordinatesFileName(str(ik_path))
+    if loads_xml is not None:
+        tool.setExternalLoadsFileName(str(loads_xml))
+    tool.setLowpassCutoffFrequency(cutoff_hz)
+    tool.setStartTime(time_range[0])
+    tool.setEndTime(time_range[1])
+    if exclude_muscles:
+        excluded = osim.ArrayStr()
+        excluded.append("Muscles")
+        tool.setExcludedForces(excluded)
     tool.setResultsDir(str(out_dir))
     tool.setOutputGenForceFileName(f"{name}.sto")
     t0 = time.perf_counter()
     tool.run()
     wall = time.perf_counter() - t0
     return read_mot(out_dir / f"{name}.sto"), wall
+
+
+def run_inverse_dynamics(osim, model_path: Path, data: Path, out_dir: Path, name: str
+                         ) -> tuple[pd.DataFrame, float]:
+    """OpenSim's InverseDynamicsTool as set up in walk_Setup_ID.xml; returns the generalized
+    forces (N·m, N) and the tool's wall time (s)."""
+    return inverse_dynamics_tool(osim, model_path, data / IK_FILE, out_dir, name,
+                                 loads_xml=data / GRF_XML, cutoff_hz=CUTOFF_HZ,
+                                 time_range=(0.0, 2.5), exclude_muscles=True)
 
 
 def opensim_kinematics(osim, model, data: Path, times: np.ndarray) -> dict[str, np.ndarray]:

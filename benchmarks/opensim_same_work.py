@@ -226,16 +226,10 @@ def synthetic_checks(osim, out_dir: Path) -> tuple[pd.DataFrame, pd.DataFrame]:
             row[f"{b.getName()}_angle"] = float(np.arctan2(r.get(1, 0), r.get(0, 0)))
         rows.append(row)
     write_sto(SYNTH_IK, synthetic_motion(), in_degrees=False, name="Coordinates")
-    tool = osim.InverseDynamicsTool()
-    tool.setModelFileName(str(SYNTH))
-    tool.setCoordinatesFileName(str(SYNTH_IK))
-    tool.setLowpassCutoffFrequency(-1.0)
-    tool.setStartTime(0.0)
-    tool.setEndTime(1.0)
-    tool.setResultsDir(str(out_dir))
-    tool.setOutputGenForceFileName("synthetic_id.sto")
-    tool.run()
-    return pd.DataFrame(rows), read_mot(out_dir / "synthetic_id.sto")
+    from opensim_reference import inverse_dynamics_tool
+
+    ref, _ = inverse_dynamics_tool(osim, SYNTH, SYNTH_IK, out_dir, "synthetic_id")
+    return pd.DataFrame(rows), ref
 
 
 #: knot sets of the NaturalCubicSpline check: 2, 3, 4 and 6 uneven knots
@@ -319,17 +313,10 @@ def synthetic_loads_id(osim, out_dir: Path) -> pd.DataFrame:
     xml, data = synthetic_loads()
     SYNTH_LOADS.write_text(xml)
     write_sto(SYNTH_LOADS_MOT, data, in_degrees=False, name="synthetic_loads")
-    tool = osim.InverseDynamicsTool()
-    tool.setModelFileName(str(SYNTH))
-    tool.setCoordinatesFileName(str(SYNTH_IK))
-    tool.setExternalLoadsFileName(str(SYNTH_LOADS))
-    tool.setLowpassCutoffFrequency(-1.0)
-    tool.setStartTime(0.0)
-    tool.setEndTime(1.0)
-    tool.setResultsDir(str(out_dir))
-    tool.setOutputGenForceFileName("synthetic_loads_id.sto")
-    tool.run()
-    return read_mot(out_dir / "synthetic_loads_id.sto")
+    from opensim_reference import inverse_dynamics_tool
+
+    return inverse_dynamics_tool(osim, SYNTH, SYNTH_IK, out_dir, "synthetic_loads_id",
+                                 loads_xml=SYNTH_LOADS)[0]
 
 
 ONE_MUSCLE = FIXTURES / "osim_one_muscle.osim"

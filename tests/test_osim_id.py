@@ -19,12 +19,16 @@ Butterworth with the dual-pass correction, SciPy's odd extension) differs by 0.0
 from __future__ import annotations
 
 import shutil
+import sys
 from pathlib import Path
 
 import numpy as np
 import osim_synth as syn
 import pandas as pd
 import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import opensim_reference as opensim_ref  # noqa: E402 - the OpenSim tool set up in one place
 
 from fccf.bodies.osim import (
     build_fccf_model,
@@ -235,17 +239,9 @@ def test_loads_expressed_in_bodies_match_opensim(tmp_path):
 def test_live_opensim_loads_in_bodies(tmp_path):
     osim = pytest.importorskip("opensim")
     osim.Logger.setLevelString("error")
-    tool = osim.InverseDynamicsTool()
-    tool.setModelFileName(str(FIX / "osim_synthetic.osim"))
-    tool.setCoordinatesFileName(str(FIX / "osim_synthetic_ik.mot"))
-    tool.setExternalLoadsFileName(str(SYN_LOADS))
-    tool.setLowpassCutoffFrequency(-1.0)
-    tool.setStartTime(0.2)
-    tool.setEndTime(0.6)
-    tool.setResultsDir(str(tmp_path))
-    tool.setOutputGenForceFileName("id.sto")
-    tool.run()
-    ref = read_mot(tmp_path / "id.sto")
+    ref, _ = opensim_ref.inverse_dynamics_tool(
+        osim, FIX / "osim_synthetic.osim", FIX / "osim_synthetic_ik.mot", tmp_path, "id",
+        loads_xml=SYN_LOADS, time_range=(0.2, 0.6))
     ours = inverse_dynamics_from_ik(FIX / "osim_synthetic.osim", FIX / "osim_synthetic_ik.mot",
                                     SYN_LOADS, lowpass_hz=None,
                                     time_range=(0.2, 0.6)).generalized_forces
@@ -277,20 +273,9 @@ def test_locked_coordinate_needs_no_column(tmp_path):
 def test_live_opensim_short_range(tmp_path, fm):
     osim = pytest.importorskip("opensim")
     osim.Logger.setLevelString("error")
-    tool = osim.InverseDynamicsTool()
-    tool.setModelFileName(str(MODEL))
-    tool.setCoordinatesFileName(str(IK))
-    tool.setExternalLoadsFileName(str(XML))
-    tool.setLowpassCutoffFrequency(6.0)
-    tool.setStartTime(1.0)
-    tool.setEndTime(1.3)
-    excluded = osim.ArrayStr()
-    excluded.append("Muscles")
-    tool.setExcludedForces(excluded)
-    tool.setResultsDir(str(tmp_path))
-    tool.setOutputGenForceFileName("id.sto")
-    tool.run()
-    ref = read_mot(tmp_path / "id.sto")
+    ref, _ = opensim_ref.inverse_dynamics_tool(osim, MODEL, IK, tmp_path, "id", loads_xml=XML,
+                                               cutoff_hz=6.0, time_range=(1.0, 1.3),
+                                               exclude_muscles=True)
     ours = inverse_dynamics_from_ik(fm, IK, XML, time_range=(1.0, 1.3)).generalized_forces
     assert list(ours.columns) == list(ref.columns) and len(ours) == len(ref) == 19
     np.testing.assert_allclose(ours.to_numpy(), ref.to_numpy(), atol=1e-7)
