@@ -427,7 +427,7 @@ def test_native_infeasibility_certificate(criterion: str) -> None:
 def test_sparse_lu_path_matches_dense(monkeypatch: pytest.MonkeyPatch) -> None:
     """Large models use one sparse LU per frame instead of the batched dense solve: same answer,
     and a singular frame is detected the same way."""
-    import musclealloc.allocation.core as alloc_mod
+    import musclealloc.allocation.elimination as elim
 
     prob = random_problem(21, n_frames=4, dense=False)
     phi = list(prob.phi_q)
@@ -436,7 +436,7 @@ def test_sparse_lu_path_matches_dense(monkeypatch: pytest.MonkeyPatch) -> None:
                              f0=prob.f0, balanced=prob.balanced)
     dense = reduce_multipliers(sing)
     assert reduce_multipliers(sing) is dense  # kept on the problem
-    monkeypatch.setattr(alloc_mod, "_DENSE_LU_MAX_NQ", 0)
+    monkeypatch.setattr(elim, "_DENSE_LU_MAX_NQ", 0)
     sing.reduced_cache = None
     lam0, B, ok = reduce_multipliers(sing)
     assert ok.tolist() == dense[2].tolist() == [True, True, False, True]

@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from musclealloc.allocation import core, native
+from musclealloc.allocation import elimination, native
 from musclealloc.allocation.native import SeparableProblem
 
 
@@ -35,14 +35,19 @@ def _random_one_row(rng: np.random.Generator, n_f: int, n: int, *, p: float,
 
 @pytest.mark.parametrize("p", [2.0, 3.0, 2.5, 1.5])
 @pytest.mark.parametrize("reserve", [None, 5.0])
-def test_zero_lb_root_is_the_general_root_to_the_bit(p: float, reserve: float | None) -> None:
+def test_zero_lb_root_is_the_general_root(p: float, reserve: float | None) -> None:
+    """The lean path for lb = 0 (``n`` saturation events, sums taken in another order) against
+    the general method (``2n`` events: every start and saturation): the same frames feasible,
+    the same NaNs and zeros, the same roots to rounding (1e-12 relative; measured 3e-14)."""
     rng = np.random.default_rng(int(10 * p) + (reserve is not None))
     for n in (1, 2, 5, 12, 30):
         prob = _random_one_row(rng, 60, n, p=p, reserve=reserve)
         y_fast, ok_fast = native._single_row_root_from_zero(prob)
         y_gen, ok_gen = native._single_row_root_general(prob)
         assert np.array_equal(ok_fast, ok_gen)
-        assert np.array_equal(y_fast, y_gen, equal_nan=True)
+        assert np.array_equal(np.isnan(y_fast), np.isnan(y_gen))
+        assert np.array_equal(y_fast == 0.0, y_gen == 0.0)
+        np.testing.assert_allclose(y_fast, y_gen, rtol=1e-12, atol=0.0)
         if reserve is None:
             assert not ok_fast.all() and ok_fast.any()  # both kinds of frame were exercised
         assert np.array_equal(native._single_row_root(prob)[0], y_fast, equal_nan=True)
@@ -58,19 +63,19 @@ def test_elimination_check_verdict_equals_the_full_formula() -> None:
     chi = rng.normal(size=(n_f, n_m, n_q))
     b = rng.normal(size=(n_f, n_q))
     phi_t = phi.transpose(0, 2, 1)
-    sol, res, scale, ok = core._reduce_dense(phi_t, b, chi)
+    sol, res, scale, ok = elimination._reduce_dense(phi_t, b, chi)
     rhs = np.concatenate([b[:, :, None], chi.transpose(0, 2, 1)], axis=2)
     res_ref = np.abs(np.matmul(phi_t, sol) - rhs).reshape(n_f, -1).max(axis=1)
     scale_ref = (np.abs(phi_t).sum(axis=2).max(axis=1) * np.abs(sol).reshape(n_f, -1).max(axis=1)
                  + np.abs(rhs).reshape(n_f, -1).max(axis=1))
-    verdict = res <= core._LU_RTOL * np.maximum(scale, 1e-300)
-    verdict_ref = res_ref <= core._LU_RTOL * np.maximum(scale_ref, 1e-300)
+    verdict = res <= elimination._LU_RTOL * np.maximum(scale, 1e-300)
+    verdict_ref = res_ref <= elimination._LU_RTOL * np.maximum(scale_ref, 1e-300)
     assert np.array_equal(res, res_ref)
     assert np.array_equal(verdict, verdict_ref)
     # the ill-conditioned frames are those the bound max|rhs| alone does not clear: there the
     # norm is computed (LU is backward stable, so they pass on the full scale)
     rhs_max = np.abs(rhs).reshape(n_f, -1).max(axis=1)
-    unclear = res_ref > core._LU_RTOL * rhs_max
+    unclear = res_ref > elimination._LU_RTOL * rhs_max
     assert 2 <= unclear.sum() < n_f // 2
 
 

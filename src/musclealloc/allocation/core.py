@@ -65,6 +65,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from musclealloc.allocation.criteria import Criterion, make_criterion, normalization_forces
+from musclealloc.allocation.elimination import reduce_multipliers
 from musclealloc.allocation.native import (
     TIE_BREAK_ATOL,
     TIE_BREAK_RTOL,
@@ -101,8 +102,6 @@ DEFAULT_RESERVE_WEIGHT: float = 1e3
 #: Accepted ``method`` values.
 METHODS: tuple[str, ...] = ("auto", "reduced", "full", "cvxpy")
 
-# Dense batched LU below this many coordinates, one sparse LU per frame above.
-_DENSE_LU_MAX_NQ = 400
 # A failed joint solve is bisected down to this many frames, then solved frame by frame.
 _BISECT_MIN = 4
 # For measurements only (benchmarks): a fixed number of frames per joint solve.
@@ -128,127 +127,12 @@ def _chunk_frames(blocks: _Blocks, solver: str) -> int:
 # Power cones and variables per joint solve (see _chunk_frames).
 _CHUNK_CONES = 120
 _CHUNK_VARIABLES = 600
-# Relative residual accepted for Φ_qᵀ X = R before a frame is declared singular.
-_LU_RTOL = 1e-9
 
 # cvxpy passes these to the backends of the naive path (tight tolerances, as the direct path).
 _CVXPY_DEFAULTS: dict[str, dict[str, Any]] = {
     "OSQP": {"eps_abs": 1e-8, "eps_rel": 1e-8, "max_iter": 20000},
     "SCS": {"eps_abs": 1e-8, "eps_rel": 1e-8, "max_iters": 100000},
 }
-
-
-# ---------------------------------------------------------------------------------------------
-# Elimination of the multipliers
-# ---------------------------------------------------------------------------------------------
-def reduce_multipliers(problem: AllocationProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Solve ``Φ_qᵀ [λ0, B] = [b, χᵀ]`` per frame (square Φ_q), once per problem (the result
-    is kept on the problem and reused by every later allocation of it).
-
-    Returns:
-        ``lam0: (n_frames, n_c)`` (N, N·m), ``B: (n_frames, n_c, n_m)`` and ``ok: (n_frames,)``
-        bool, False where Φ_q is singular (those frames have NaNs).
-
-    Raises:
-        AllocationError: Φ_q is not square.
-    """
-    if not problem.is_square:
-        raise AllocationError(
-            f"phi_q has shape (n_c={problem.n_c}, n_q={problem.n_q}); the reduced formulation "
-            "needs a square phi_q (use method='full' or 'auto')"
-        )
-    if problem.reduced_cache is not None:
-        return problem.reduced_cache
-    problem.reduced_cache = _reduce(problem)
-    return problem.reduced_cache
-
-
-#: frames per chunk of the dense elimination: about this many bytes of right-hand sides
-_REDUCE_CHUNK_BYTES = 4_000_000
-
-
-def _reduce_dense(phi_t: np.ndarray, b: np.ndarray, chi: np.ndarray
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``Φ_qᵀ [λ0, B] = [b, χᵀ]`` for a chunk of frames by batched LU: the solution, the
-    residual and its scale per frame, and whether the frame's LU succeeded."""
-    k = phi_t.shape[0]
-    rhs = np.concatenate([b[:, :, None], chi.transpose(0, 2, 1)], axis=2)
-    ok = np.zeros(k, dtype=bool)
-    try:
-        sol = np.linalg.solve(phi_t, rhs)
-        ok[:] = True
-    except np.linalg.LinAlgError:
-        sol = np.full(rhs.shape, np.nan)
-        for i in range(k):
-            try:
-                sol[i] = np.linalg.solve(phi_t[i], rhs[i])
-                ok[i] = True
-            except np.linalg.LinAlgError:
-                pass
-    with np.errstate(over="ignore", invalid="ignore"):
-        finite = bool(np.isfinite(sol.sum()))  # one pass; an overflow only sends it the long way
-    sol0 = sol if finite else np.nan_to_num(sol)
-    # max |x| per frame of the residual, the solution and the right-hand sides in one
-    # reduction (they have the same shape)
-    r = np.matmul(phi_t, sol0).reshape(k, -1)
-    r -= rhs.reshape(k, -1)
-    mags = np.empty((3,) + r.shape)
-    np.abs(r, out=mags[0])
-    np.abs(sol0.reshape(k, -1), out=mags[1])
-    np.abs(rhs.reshape(k, -1), out=mags[2])
-    res, sol_max, rhs_max = mags.max(axis=2)
-    # the scale ‖Φ_qᵀ‖∞ max|x| + max|rhs| of the check res <= rtol·scale is >= max|rhs|: the
-    # norm is needed only for the frames that this bound alone does not clear
-    scale = rhs_max
-    unclear = res > _LU_RTOL * np.maximum(rhs_max, 1e-300)
-    if unclear.any():
-        scale = rhs_max.copy()
-        scale[unclear] += np.abs(phi_t[unclear]).sum(axis=2).max(axis=1) * sol_max[unclear]
-    return sol, res, scale, ok
-
-
-def _reduce(problem: AllocationProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    n_f, n_m, n_q = problem.chi.shape
-    ok = np.zeros(n_f, dtype=bool)
-    if problem._dense or n_q <= _DENSE_LU_MAX_NQ:
-        phi_all = problem.phi_q_dense()
-        sol = np.empty((n_f, n_q, 1 + n_m))
-        res = np.empty(n_f)
-        scale = np.empty(n_f)
-        # frames in chunks of a few MB: the solve and its residual check stay in cache, so the
-        # cost per frame does not grow with the number of frames
-        chunk = max(16, _REDUCE_CHUNK_BYTES // max(8 * n_q * (1 + n_m), 1))
-        if n_f <= chunk:  # one chunk: its arrays are the answer (no copy)
-            sol, res, scale, ok = _reduce_dense(phi_all.transpose(0, 2, 1), problem.b,
-                                                problem.chi)
-        for k0 in range(0, n_f if n_f > chunk else 0, chunk):
-            sl = slice(k0, min(k0 + chunk, n_f))
-            sol[sl], res[sl], scale[sl], ok[sl] = _reduce_dense(
-                phi_all[sl].transpose(0, 2, 1), problem.b[sl], problem.chi[sl])
-    else:
-        rhs = np.concatenate([problem.b[:, :, None], problem.chi.transpose(0, 2, 1)], axis=2)
-        sol = np.full((n_f, n_q, 1 + n_m), np.nan)
-        res = np.zeros(n_f)
-        scale = np.ones(n_f)
-        import scipy.sparse.linalg as spla  # only here: ~0.2 s to import
-
-        for k in range(n_f):
-            phi_t = problem.phi_q[k].T.tocsc()
-            try:
-                sol[k] = spla.splu(phi_t).solve(rhs[k])
-            except RuntimeError:
-                continue
-            ok[k] = True
-            res[k] = np.abs(phi_t @ sol[k] - rhs[k]).max()
-            scale[k] = abs(phi_t).sum(axis=1).max() * np.abs(sol[k]).max() + np.abs(rhs[k]).max()
-    with np.errstate(over="ignore", invalid="ignore"):
-        finite = bool(np.isfinite(sol.sum()))
-    if not finite:
-        ok &= np.all(np.isfinite(sol), axis=(1, 2))
-    ok &= res <= _LU_RTOL * np.maximum(scale, 1e-300)
-    if not ok.all():
-        sol[~ok] = np.nan
-    return sol[:, :, 0], sol[:, :, 1:], ok
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1179,7 +1063,7 @@ def allocate(
         raise AllocationError("reserve_penalty 'quadratic' is not available with the min/max "
                               "criterion (use L1)")
     cols = _Columns.of(problem, quad)
-    signed = bool(np.any(cols.a_min < 0.0))
+    signed = bool((cols.a_min < 0.0).any())
     if signed and crit.p == 1.0 and not crit.is_minmax:
         raise AllocationError(
             f"criterion {crit.describe()} needs activation_min >= 0 (columns "
@@ -1374,9 +1258,12 @@ def allocate(
             seconds[sel] = out.seconds + (_time.perf_counter() - t0) / len(frames)
 
     # failed frames: NaN everywhere
-    st_list = status.tolist()
-    failed = np.fromiter((st not in _SOLVED_STATUSES for st in st_list), dtype=bool, count=n_f)
-    any_failed = bool(failed.any())
+    status = status.astype(str)
+    exact = status == "optimal"
+    all_exact = bool(exact.all())
+    inaccurate = (status == "optimal_inaccurate") if not all_exact else exact & False
+    failed = ~exact & ~inaccurate
+    any_failed = not all_exact and bool(failed.any())
     if any_failed:
         act[failed] = np.nan
         lam[failed] = np.nan
@@ -1403,7 +1290,7 @@ def allocate(
         violation[failed] = np.nan
         eom[failed] = np.nan
 
-    n_inacc = st_list.count("optimal_inaccurate")
+    n_inacc = int(inaccurate.sum()) if not all_exact else 0
     if n_inacc:
         warnings.warn(
             f"{solver_name}: {n_inacc} of {n_f} frames solved inaccurately "
@@ -1416,7 +1303,7 @@ def allocate(
         criterion=crit.name if crit.name != "polynomial" else f"polynomial(p={crit.p:g})",
         solver=solver_name,
         method=meth,
-        status=status.astype(str),
+        status=status,
         raw_status=raw.astype(str),
         formulation=form_used.astype(str),
         objective=objective,

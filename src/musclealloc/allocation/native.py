@@ -543,61 +543,61 @@ def _single_row_root_from_zero(prob: SeparableProblem) -> tuple[np.ndarray, np.n
     """:func:`_single_row_root` when every ``lb`` is 0 (muscles), without quadratic reserves:
     every helping muscle is free from ``y = 0`` on, so only the ``n`` saturation events are
     sorted (the general method sorts ``2n``: each muscle's start, here all at 0, and its
-    saturation). The same operations on the same numbers, in the same order: the same
-    result to the bit."""
+    saturation). The same root as the general method, to rounding (the sums are taken in
+    another order); written with few numpy calls, since at the sizes of a joint (tens of
+    muscles, tens to hundreds of frames) their count, not the arithmetic, sets the time."""
     B = prob.B[:, 0, :]
     lo, hi = prob.lo[:, 0], prob.hi[:, 0]
-    p, w, ub = prob.p, prob.w, prob.ub
+    p = prob.p
     q = 1.0 / (p - 1.0)
     n_f, n = B.shape
-    # at y = 0 every activation is 0, and so is the moment
-    s0 = (B * 0.0).sum(axis=1)
-    sigma = np.where(s0 < lo, 1.0, np.where(s0 > hi, -1.0, 0.0))
-    target = np.where(sigma > 0, lo, np.where(sigma < 0, hi, s0))
-    # b = a >= 0 helps where σB > 0 (then up to ub); a muscle with σB < 0 stays at 0
-    sb = sigma[:, None] * B
-    helps = (sb > 0.0) & (ub > 0.0)
-    absb = np.where(sb != 0.0, np.abs(sb), 1.0)
-    need = sigma * (target - s0)  # >= 0: extra moment to make in the direction σ
-    pw = p * w
-    y_hi = np.where(helps, pw * _pow(np.where(helps, ub, 1.0), p - 1.0) / absb, np.inf)
-    kk = np.where(helps, absb * _pow(absb / pw, q), 0.0)  # |B| (|B|/(p w))^q
-    full = np.where(helps, absb * ub, 0.0)  # moment of each helping muscle at its bound
-    cap = full.sum(axis=1)  # largest extra moment
-    feasible = (need <= cap * (1.0 + CAPACITY_RTOL)) | (sigma == 0)
+    w_r, ub_r = _rows(prob.w), _rows(prob.ub)  # (1, n) for per-column values
+    # the side the row must reach from its moment 0 at a = 0: up (lo > 0), down (hi < 0) or
+    # neither (lo <= 0 <= hi: y = 0); lo <= hi, so at most one of the two terms is > 0
+    sigma = (lo > 0.0) * 1.0 - (hi < 0.0)
+    need = np.maximum(lo, 0.0) + np.maximum(-hi, 0.0)  # extra moment to make along σ
+    # |B| of the muscles that help (σB > 0; a muscle with σB < 0 stays at 0), else 0
+    absb = np.maximum(B * sigma[:, None], 0.0)
+    pw = p * w_r
+    c_hi = pw * _pow(ub_r, p - 1.0)  # |B| y at which a helping muscle saturates
+    if not bool((ub_r > 0.0).all()):  # a muscle held at 0 never helps
+        absb = absb * (ub_r > 0.0)
+        c_hi = np.where(ub_r > 0.0, c_hi, 1.0)
+    kk = absb * _pow(absb / pw, q)  # |B| (|B|/(p w))^q: its moment is kk y^q while free
+    full = absb * ub_r  # its moment at the bound
+    cap = np.add.reduce(full, axis=1)  # the largest extra moment
+    k_tot = np.add.reduce(kk, axis=1)
+    feasible = need <= cap * (1.0 + CAPACITY_RTOL)
     need = np.minimum(need, cap)  # met at capacity: every helping muscle at its bound
-    # the sum of K over the helping muscles (in column order, as the general method adds them
-    # at y = 0), then one saturation after the other in the order of y_hi: one running sum
-    row0 = (np.arange(n_f) * n)[:, None]
-    flat = np.argsort(y_hi, axis=1, kind="stable") + row0
-    ys = y_hi.take(flat)
-    k_run = np.cumsum(np.concatenate([kk, -kk.take(flat)], axis=1), axis=1)
-    k_tot = k_run[:, n - 1]
-    k_after = k_run[:, n:]
-    s_after = np.cumsum(full.take(flat), axis=1)
-    fin = np.isfinite(ys)
-    val = np.where(fin, s_after + k_after * _pow(np.where(fin, ys, 0.0), q), np.inf)
-    # the root lies after the last saturation whose value is < need (−1: before every one, where
-    # every helping muscle is free: S = 0, K = ΣK)
-    j = (val < need[:, None]).sum(axis=1) - 1
-    started = j >= 0
-    at_j = np.maximum(j, 0) + row0[:, 0]
-    s_j = np.where(started, s_after.take(at_j), 0.0)
-    k_j = np.where(started, k_after.take(at_j), k_tot)
     with np.errstate(divide="ignore", invalid="ignore"):
-        ymag = np.where(k_j > 0.0, _pow((need - s_j) / np.where(k_j > 0, k_j, 1.0), p - 1.0),
-                        np.nan)
-    last = j + 1 >= n  # past the last saturation: every helping muscle at ub
-    y_next = np.where(last, np.inf, ys.take(np.minimum(j + 1, n - 1) + row0[:, 0]))
-    ymag = np.where(np.isfinite(ymag), ymag, y_next)
-    y_j = np.where(started, ys.take(at_j), 0.0)
-    ymag = np.minimum(np.maximum(ymag, y_j), np.where(np.isfinite(y_next), y_next, y_j))
-    ymag = np.where(feasible, ymag, np.inf)
-    ymag = np.where(sigma == 0, 0.0, ymag)
-    if prob.reserve_weight is not None:  # L1 reserves
+        y_hi = c_hi / absb  # the saturations (inf: a muscle that does not help)
+        row0 = np.arange(0, n_f * n, n)[:, None]
+        flat = np.argsort(y_hi, axis=1, kind="stable") + row0
+        ys = y_hi.take(flat)
+        s_after = np.cumsum(full.take(flat), axis=1)
+        k_after = np.maximum(k_tot[:, None] - np.cumsum(kk.take(flat), axis=1), 0.0)
+        # the moment made at each saturation (NaN after the helping muscles: never below)
+        val = s_after + k_after * _pow(ys, q)
+        # the root lies after the last saturation whose moment is below the need (−1: before
+        # every one, where every helping muscle is free: S = 0, K = ΣK)
+        j = np.add.reduce(val < need[:, None], axis=1) - 1
+        started = j >= 0
+        at_j = np.maximum(j, 0) + row0[:, 0]
+        s_j = s_after.take(at_j) * started
+        k_j = np.where(started, k_after.take(at_j), k_tot)
+        y_j = np.where(started, ys.take(at_j), 0.0)
+        # on the segment S + K y^q = need; no free muscle there (K = 0, NaN): the segment start
+        ymag = _pow((need - s_j) / k_j, p - 1.0)
+        y_nx = ys.take(np.minimum(j + 1, n - 1) + row0[:, 0])
+        upper = np.where((j + 1 < n) & (y_nx < np.inf), y_nx, y_j)
+        ymag = np.fmin(np.fmax(ymag, y_j), upper)
+    if prob.reserve_weight is not None:  # L1 reserves: the reserve makes what is beyond reach
+        if not bool(feasible.all()):
+            ymag = np.where(feasible, ymag, np.inf)
         ymag = np.minimum(ymag, prob.reserve_weight)
         feasible = np.ones(n_f, dtype=bool)
-    ymag = np.where(feasible, ymag, np.nan)
+    elif not bool(feasible.all()):
+        ymag = np.where(feasible, ymag, np.nan)
     return (sigma * ymag)[:, None], feasible
 
 
@@ -868,14 +868,18 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
     n_f, m, n = prob.shape
     p, w = prob.p, prob.w
     c = _bty(prob.B, y)
-    wap = w * _pow(np.abs(a), p)
-    primal = wap.sum(axis=1)
+    nonneg = bool((a >= 0.0).all())
+    wap = w * _pow(a if nonneg else np.abs(a), p)
+    primal = np.add.reduce(wap, axis=1)
     if prob.reserve_quadratic:
         primal = primal + prob.reserve_weight * (rho * rho).sum(axis=1)
     elif prob.reserve_weight is not None:
         primal = primal + prob.reserve_weight * np.abs(rho).sum(axis=1)
+    # ℓ(y) = lo y for y >= 0, hi y below: the smaller of the two (lo <= hi)
+    ell = np.minimum(prob.lo * y, prob.hi * y)
+    ell = ell[:, 0] if m == 1 else np.add.reduce(ell, axis=1)
     if a_is_a_of_y:  # h(y) with ψ = c a − w|a|^p at a = a(y) (as _dual_value)
-        h = _ell(y, prob.lo, prob.hi).sum(axis=1) - (c * a - wap).sum(axis=1)
+        h = ell - np.add.reduce(c * a - wap, axis=1)
         dual = h - 0.5 * prob.rq * (y * y).sum(axis=1) if prob.rq else h
     else:
         a_y = _act_only(c, w, prob.lb, prob.ub, p)
@@ -887,33 +891,35 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
     else:
         rel = relative_gap(primal, dual)
     s = _ba(prob.B, a) + rho
-    band = np.maximum(np.maximum(prob.lo - s, s - prob.hi), 0.0).max(axis=1) if m else \
-        np.zeros(n_f)
+    if m == 1:
+        band = np.maximum(np.maximum(prob.lo - s, s - prob.hi), 0.0)[:, 0]
+    else:
+        band = np.maximum(np.maximum(prob.lo - s, s - prob.hi), 0.0).max(axis=1) if m else \
+            np.zeros(n_f)
     # stationarity: grad = p w sign(a)|a|^{p-1} − c; = 0 where lb < a < ub, >= 0 at lb, <= 0 at ub
     # (per-column quantities on one row when broadcast over the frames: the same numbers)
     lb_r, ub_r, w_r = _rows(prob.lb), _rows(prob.ub), _rows(w)
     pw = p * w
-    if bool((a >= 0.0).all()):  # sign(a)|a|^{p-1} = a^{p-1} (sign 1, or a = 0)
+    if nonneg:  # sign(a)|a|^{p-1} = a^{p-1} (sign 1, or a = 0)
         grad = pw * _pow(a, p - 1.0) - c
     else:
         grad = pw * np.sign(a) * _pow(np.abs(a), p - 1.0) - c
-    at_lb = a <= prob.lb
     at_ub = a >= prob.ub
-    viol = np.where(at_lb & at_ub, 0.0,
-                    np.where(at_lb, np.maximum(-grad, 0.0),
-                             np.where(at_ub, np.maximum(grad, 0.0), np.abs(grad))))
+    # violated: grad < 0 unless at ub, grad > 0 unless at lb (a column at both: none)
+    viol = np.maximum(np.maximum(grad * (a > prob.lb), -grad * ~at_ub), 0.0)
     amax = np.maximum(np.maximum(np.abs(ub_r), np.abs(lb_r)), 1e-300)
     cost_scale = np.maximum(p * w_r * _pow(amax, p - 1.0), np.abs(c))
-    stat = (viol / cost_scale).max(axis=1) if n else np.zeros(n_f)
+    stat = np.maximum.reduce(viol / cost_scale, axis=1) if n else np.zeros(n_f)
     dist = np.where(y > 0, np.abs(s - prob.lo), np.where(y < 0, np.abs(s - prob.hi), 0.0))
-    comp = (np.abs(y) * dist).max(axis=1) if m else np.zeros(n_f)
+    comp = (np.abs(y) * dist)
+    comp = comp[:, 0] if m == 1 else (comp.max(axis=1) if m else np.zeros(n_f))
     nan = np.full(n_f, np.nan)
+    sat = at_ub if bool((ub_r > lb_r).all()) else at_ub & (ub_r > lb_r)
     return Certificate(
-        primal=np.asarray(primal, dtype=float), dual=np.asarray(dual, dtype=float),
-        gap=np.asarray(gap, dtype=float), rel_gap=np.asarray(rel, dtype=float),
-        y=np.array(y, dtype=float), band_residual=np.asarray(band, dtype=float),
-        stationarity=np.asarray(stat, dtype=float), complementarity=np.asarray(comp, dtype=float),
-        n_saturated=(at_ub & (ub_r > lb_r)).sum(axis=1).astype(np.int64),
+        primal=primal, dual=np.asarray(dual, dtype=float), gap=gap,
+        rel_gap=np.asarray(rel, dtype=float), y=np.array(y, dtype=float), band_residual=band,
+        stationarity=stat, complementarity=comp,
+        n_saturated=np.add.reduce(sat, axis=1, dtype=np.int64),
         shortfall_joint=np.full(n_f, -1, dtype=np.int64),
         shortfall_direction=np.zeros(n_f, dtype=np.int64), required=nan, capacity=nan.copy())
 

@@ -1,0 +1,164 @@
+"""Elimination of the multipliers: ``Φ_qᵀ [λ0, B] = [b, χᵀ]`` per frame (square Φ_q).
+
+With ``λ = λ0 + B a`` the allocation is a problem in the activations alone
+(:mod:`musclealloc.allocation.core`, formulation ``reduced``). Arrays are frames first:
+
+- ``lam0: (n_frames, n_c)`` (N, N·m): the multipliers without muscles;
+- ``B: (n_frames, n_c, n_m)``: the multipliers per unit activation of each muscle;
+- ``ok: (n_frames,)`` bool: False where Φ_q is singular (those frames hold NaNs).
+
+How each frame is solved: nothing to solve where Φ_q is the identity in every frame (a static
+optimisation over coordinates); else a batched dense LU (LAPACK, partial pivoting) below
+:data:`_DENSE_LU_MAX_NQ` coordinates, or when Φ_q is held dense; one sparse LU per frame
+(SuperLU) above, when Φ_q is held as sparse matrices. (A block-triangular sweep over the
+bodies, vectorised over frames, was measured and is not used: at 12–60 coordinates and 70–700
+frames its numpy calls cost as much as LAPACK's arithmetic.)
+
+Every frame's answer is checked: ``max|Φ_qᵀX − R| <= rtol (‖Φ_qᵀ‖∞ max|X| + max|R|)`` with
+``rtol =`` :data:`_LU_RTOL` (a backward-stable solve passes it by orders of magnitude); a frame
+that fails it is singular to working precision.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from musclealloc.allocation.problem import AllocationProblem
+from musclealloc.exceptions import AllocationError
+
+__all__ = ["reduce_multipliers"]
+
+#: Dense batched LU below this many coordinates, one sparse LU per frame above.
+_DENSE_LU_MAX_NQ = 400
+#: Relative residual accepted for Φ_qᵀ X = R before a frame is declared singular.
+_LU_RTOL = 1e-9
+#: frames per chunk of the dense elimination: about this many bytes of right-hand sides
+_REDUCE_CHUNK_BYTES = 4_000_000
+
+
+def reduce_multipliers(problem: AllocationProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Solve ``Φ_qᵀ [λ0, B] = [b, χᵀ]`` per frame (square Φ_q), once per problem (the result
+    is kept on the problem and reused by every later allocation of it).
+
+    Args:
+        problem: the per-frame data (its ``phi_q`` square).
+
+    Returns:
+        ``lam0: (n_frames, n_c)`` (N, N·m), ``B: (n_frames, n_c, n_m)`` and ``ok: (n_frames,)``
+        bool, False where Φ_q is singular (those frames have NaNs).
+
+    Raises:
+        AllocationError: Φ_q is not square.
+    """
+    if not problem.is_square:
+        raise AllocationError(
+            f"phi_q has shape (n_c={problem.n_c}, n_q={problem.n_q}); the reduced formulation "
+            "needs a square phi_q (use method='full' or 'auto')"
+        )
+    if problem.reduced_cache is not None:
+        return problem.reduced_cache
+    problem.reduced_cache = _reduce(problem)
+    return problem.reduced_cache
+
+
+def _rhs(b: np.ndarray, chi: np.ndarray) -> np.ndarray:
+    """``[b, χᵀ]: (k, n_q, 1 + n_m)``."""
+    return np.concatenate([b[:, :, None], chi.transpose(0, 2, 1)], axis=2)
+
+
+def _check(phi_t: np.ndarray, sol: np.ndarray, rhs: np.ndarray
+           ) -> tuple[np.ndarray, np.ndarray]:
+    """The residual ``max|Φ_qᵀX − R|`` and its scale per frame (see the module docstring).
+
+    The scale ``‖Φ_qᵀ‖∞ max|X| + max|R|`` is >= ``max|R|``: the norm is computed only for the
+    frames that this bound alone does not clear."""
+    k = phi_t.shape[0]
+    with np.errstate(over="ignore", invalid="ignore"):
+        finite = bool(np.isfinite(sol.sum()))  # one pass; an overflow only sends it the long way
+    sol0 = sol if finite else np.nan_to_num(sol)
+    # max |x| per frame of the residual, the solution and the right-hand sides in one
+    # reduction (they have the same shape)
+    r = np.matmul(phi_t, sol0).reshape(k, -1)
+    r -= rhs.reshape(k, -1)
+    mags = np.empty((3,) + r.shape)
+    np.abs(r, out=mags[0])
+    np.abs(sol0.reshape(k, -1), out=mags[1])
+    np.abs(rhs.reshape(k, -1), out=mags[2])
+    res, sol_max, rhs_max = mags.max(axis=2)
+    if not finite:
+        res[~np.isfinite(sol.reshape(k, -1)).all(axis=1)] = np.inf
+    scale = rhs_max
+    unclear = res > _LU_RTOL * np.maximum(rhs_max, 1e-300)
+    if unclear.any():
+        scale = rhs_max.copy()
+        scale[unclear] += np.abs(phi_t[unclear]).sum(axis=2).max(axis=1) * sol_max[unclear]
+    return res, scale
+
+
+def _reduce_dense(phi_t: np.ndarray, b: np.ndarray, chi: np.ndarray
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``Φ_qᵀ [λ0, B] = [b, χᵀ]`` for a chunk of frames by batched LU: the solution, the
+    residual and its scale per frame, and whether the frame's LU succeeded."""
+    k = phi_t.shape[0]
+    rhs = _rhs(b, chi)
+    ok = np.zeros(k, dtype=bool)
+    try:
+        sol = np.linalg.solve(phi_t, rhs)
+        ok[:] = True
+    except np.linalg.LinAlgError:
+        sol = np.full(rhs.shape, np.nan)
+        for i in range(k):
+            try:
+                sol[i] = np.linalg.solve(phi_t[i], rhs[i])
+                ok[i] = True
+            except np.linalg.LinAlgError:
+                pass
+    res, scale = _check(phi_t, sol, rhs)
+    return sol, res, scale, ok
+
+
+def _reduce(problem: AllocationProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    n_f, n_m, n_q = problem.chi.shape
+    ok = np.zeros(n_f, dtype=bool)
+    if problem._dense or n_q <= _DENSE_LU_MAX_NQ:
+        phi_all = problem.phi_q_dense()
+        if (phi_all.diagonal(axis1=1, axis2=2) == 1.0).all() and \
+                np.count_nonzero(phi_all) == n_f * n_q:  # Φ_q = I (e.g. a static
+            # optimisation over coordinates): λ = b + χᵀa exactly, nothing to solve
+            return problem.b.copy(), problem.chi.transpose(0, 2, 1).copy(), np.ones(n_f, bool)
+        sol = np.empty((n_f, n_q, 1 + n_m))
+        res = np.empty(n_f)
+        scale = np.empty(n_f)
+        # frames in chunks of a few MB: the solve and its residual check stay in cache, so the
+        # cost per frame does not grow with the number of frames
+        chunk = max(16, _REDUCE_CHUNK_BYTES // max(8 * n_q * (1 + n_m), 1))
+        if n_f <= chunk:  # one chunk: its arrays are the answer (no copy)
+            sol, res, scale, ok = _reduce_dense(phi_all.transpose(0, 2, 1), problem.b, problem.chi)
+        for k0 in range(0, n_f if n_f > chunk else 0, chunk):
+            sl = slice(k0, min(k0 + chunk, n_f))
+            sol[sl], res[sl], scale[sl], ok[sl] = _reduce_dense(
+                phi_all[sl].transpose(0, 2, 1), problem.b[sl], problem.chi[sl])
+    else:
+        rhs = _rhs(problem.b, problem.chi)
+        sol = np.full((n_f, n_q, 1 + n_m), np.nan)
+        res = np.zeros(n_f)
+        scale = np.ones(n_f)
+        import scipy.sparse.linalg as spla  # only here: ~0.2 s to import
+
+        for k in range(n_f):
+            phi_t = problem.phi_q[k].T.tocsc()
+            try:
+                sol[k] = spla.splu(phi_t).solve(rhs[k])
+            except RuntimeError:
+                continue
+            ok[k] = True
+            res[k] = np.abs(phi_t @ sol[k] - rhs[k]).max()
+            scale[k] = abs(phi_t).sum(axis=1).max() * np.abs(sol[k]).max() + np.abs(rhs[k]).max()
+    with np.errstate(over="ignore", invalid="ignore"):
+        finite = bool(np.isfinite(sol.sum()))
+    if not finite:
+        ok &= np.all(np.isfinite(sol), axis=(1, 2))
+    ok &= res <= _LU_RTOL * np.maximum(scale, 1e-300)
+    if not ok.all():
+        sol[~ok] = np.nan
+    return sol[:, :, 0], sol[:, :, 1:], ok
