@@ -247,6 +247,17 @@ class _Blocks:
         )
 
 
+def _over_frames(x: np.ndarray, k: int) -> np.ndarray:
+    """The ``(n,)`` vector ``x`` as a read-only ``(k, n)`` array over the frames (stride 0, not
+    copied): ``np.broadcast_to``'s result, built directly (a third of its time)."""
+    if not (isinstance(x, np.ndarray) and x.ndim == 1 and x.dtype == np.float64
+            and x.flags.c_contiguous):
+        return np.broadcast_to(np.asarray(x, float), (k, np.shape(x)[-1]))
+    out = np.ndarray((k, x.shape[0]), np.float64, x, 0, (0, x.itemsize))
+    out.flags.writeable = False
+    return out
+
+
 @dataclass
 class _Columns:
     """Per-column activation bounds and criterion weights, ``(n_m,)`` each, and whether the
@@ -256,15 +267,18 @@ class _Columns:
     a_max: np.ndarray
     weights: np.ndarray
     reserve_quadratic: bool = False
+    #: the vectors are float64, finite, ``a_min <= a_max`` and ``weights > 0`` (checked by
+    #: :class:`AllocationProblem`, or built so)
+    valid: bool = False
 
     @classmethod
     def default(cls, n_m: int) -> _Columns:
-        return cls(np.zeros(n_m), np.ones(n_m), np.ones(n_m))
+        return cls(np.zeros(n_m), np.ones(n_m), np.ones(n_m), valid=True)
 
     @classmethod
     def of(cls, problem: AllocationProblem, reserve_quadratic: bool = False) -> _Columns:
         return cls(problem.activation_min, problem.activation_max, problem.criterion_weights,
-                   reserve_quadratic)
+                   reserve_quadratic, valid=True)
 
 
 def _objective_parts(
@@ -640,12 +654,12 @@ class _Reduced:
         n = self.B.shape[2]
         B = self.B[idx]
         k = B.shape[0]
-        upper = np.broadcast_to(self.cols.a_max, (k, n))
+        upper = _over_frames(self.cols.a_max, k)
         if ub is not None:
             upper = np.minimum(upper, ub)
         w = self.cols.weights if weights else np.ones(n)
-        kw = dict(B=B, lo=self.lo[idx], hi=self.hi[idx], p=p, w=np.broadcast_to(w, (k, n)),
-                  lb=np.broadcast_to(self.cols.a_min, (k, n)), ub=upper, reserve_weight=weight,
+        kw = dict(B=B, lo=self.lo[idx], hi=self.hi[idx], p=p, w=_over_frames(w, k),
+                  lb=_over_frames(self.cols.a_min, k), ub=upper, reserve_weight=weight,
                   reserve_quadratic=self.cols.reserve_quadratic and weight is not None)
         if ub is None and p > 1.0 and self._checked(B, kw["lo"], kw["hi"], w):
             return SeparableProblem.trusted(**kw)
@@ -656,10 +670,15 @@ class _Reduced:
         one pass over the frames' arrays: finite, ``w > 0``, ``a_min <= a_max``, ``lo <= hi``;
         float64 arrays of the shapes the solver takes."""
         c = self.cols
+        if B.dtype != np.float64 or lo.dtype != np.float64 or hi.dtype != np.float64:
+            return False
+        if c.valid and w is c.weights:  # the columns were checked with the problem
+            with np.errstate(over="ignore", invalid="ignore"):
+                finite = np.isfinite(np.add.reduce(B, axis=None) + np.add.reduce(lo, axis=None)
+                                     + np.add.reduce(hi, axis=None))
+            return bool(finite and not (lo > hi).any())
         if not all(isinstance(x, np.ndarray) and x.dtype == np.float64 and x.ndim == 1
                    for x in (c.a_min, c.a_max, w)):
-            return False
-        if B.dtype != np.float64 or lo.dtype != np.float64 or hi.dtype != np.float64:
             return False
         with np.errstate(over="ignore", invalid="ignore"):
             finite = np.isfinite(B.sum() + lo.sum() + hi.sum()
@@ -1054,7 +1073,7 @@ def allocate(
     if crit.is_minmax:
         norm = normalization_forces(crit, f0=problem.f0, f_ce=problem.f_ce, f_pe=problem.f_pe)
     else:  # unused by the other criteria: F0 broadcast over the frames, not copied
-        norm = np.broadcast_to(np.asarray(problem.f0, dtype=float), problem.f_ce.shape)
+        norm = _over_frames(problem.f0, problem.n_frames)
     penalty = str(reserve_penalty).strip().lower()
     if penalty not in ("l1", "quadratic"):
         raise AllocationError(f"unknown reserve_penalty {reserve_penalty!r}; valid: L1, quadratic")

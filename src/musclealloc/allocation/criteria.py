@@ -103,7 +103,10 @@ class Criterion:
             ratio = np.where(np.isnan(forces), np.nan, ratio)
             return ratio.max(axis=-1) if ratio.shape[-1] else np.zeros(ratio.shape[:-1])
         w = 1.0 if weights is None else np.asarray(weights, dtype=float)
-        return (w * np.abs(a) ** self.p).sum(axis=-1)
+        x = np.abs(a)
+        # x·x(·x) for the usual exponents: numpy's float power is several times slower
+        xp = x * x if self.p == 2.0 else x * x * x if self.p == 3.0 else x**self.p
+        return np.add.reduce(w * xp, axis=-1)
 
 
 def make_criterion(name: str, *, p: float = 3.0, normalization: str = "F0") -> Criterion:

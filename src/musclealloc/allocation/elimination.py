@@ -78,13 +78,13 @@ def _check(phi_t: np.ndarray, sol: np.ndarray, rhs: np.ndarray
     sol0 = sol if finite else np.nan_to_num(sol)
     # max |x| per frame of the residual, the solution and the right-hand sides in one
     # reduction (they have the same shape)
-    r = np.matmul(phi_t, sol0).reshape(k, -1)
-    r -= rhs.reshape(k, -1)
-    mags = np.empty((3,) + r.shape)
-    np.abs(r, out=mags[0])
-    np.abs(sol0.reshape(k, -1), out=mags[1])
-    np.abs(rhs.reshape(k, -1), out=mags[2])
-    res, sol_max, rhs_max = mags.max(axis=2)
+    mags = np.empty((3, k) + sol.shape[1:])
+    np.matmul(phi_t, sol0, out=mags[0])
+    np.subtract(mags[0], rhs, out=mags[0])
+    mags[1] = sol0
+    mags[2] = rhs
+    np.abs(mags, out=mags)
+    res, sol_max, rhs_max = np.maximum.reduce(mags.reshape(3, k, -1), axis=2)
     if not finite:
         res[~np.isfinite(sol.reshape(k, -1)).all(axis=1)] = np.inf
     scale = rhs_max
