@@ -640,6 +640,15 @@ def _initial_y(prob: SeparableProblem) -> np.ndarray:
     H = H + np.eye(m)[None] * (1e-12 * np.trace(H, axis1=1, axis2=2)[:, None, None] + 1e-300
                                + prob.rq)
     y = np.linalg.solve(H, t[:, :, None])[:, :, 0]
+    # dependent rows (rank-deficient B, more rows than muscles): the regularised solve blows up
+    # along the null space (|y| ~ 1/1e-12 where the targets are not consistent), from where the
+    # Newton iteration would walk back in constant steps; the least-norm solution instead
+    big = (np.abs(y).max(axis=1) * np.trace(H, axis1=1, axis2=2)
+           > 1e6 * (np.abs(t).max(axis=1) + 1e-300))
+    if m > 1 and big.any():
+        ev, V = np.linalg.eigh(H[big])
+        inv = np.where(ev > 1e-10 * ev[:, -1:], 1.0 / np.where(ev > 0, ev, 1.0), 0.0)
+        y[big] = np.einsum("fjk,fk->fj", V, inv * np.einsum("fjk,fj->fk", V, t[big]))
     if prob.box is not None:
         y = np.clip(y, -prob.box, prob.box)
     return y
@@ -720,10 +729,25 @@ def _newton(prob: SeparableProblem, y: np.ndarray, *, rtol: float = KKT_RTOL, po
         mu = (1e-14 + np.minimum(kkt, 1.0) ** 2) * tr / max(m, 1) + 1e-300
         if rq:
             H = H + eye * rq
+        # band rows on their way to y = 0 (the ascent pushes y_j towards 0 and a diagonal
+        # Newton step would cross it; not equalities, whose dual is smooth there) are taken out
+        # of the Newton system and sent to 0 (Bertsekas' ε-active set, 1982): with more rows
+        # than the free muscles can serve (dependent rows) the rest is then a regular system,
+        # not a singular one whose null direction stalls the line search
+        rhs = gf
+        if m > 1:
+            hd = np.diagonal(H, axis1=1, axis2=2)
+            near = ((ya * gf < 0.0) & (np.abs(ya) * hd <= np.abs(gf))
+                    & (sub.lo < sub.hi))
+            if near.any():
+                fixed = fixed | near
+                rhs = np.where(near, -2.0 * ya, gf)
         if fixed.any():
+            # (the damping only on the rows kept: a row sent to 0 takes its whole step)
             H = np.where(fixed[:, :, None] | fixed[:, None, :], 0.0, H)
-            H = H + eye * np.where(fixed, 1.0, 0.0)[:, :, None]
-        H = H + eye * mu[:, None, None]
+            H = H + eye * np.where(fixed, 1.0, mu[:, None])[:, :, None]
+        else:
+            H = H + eye * mu[:, None, None]
         # no curvature in some direction (every muscle of a row at a bound): the dual is linear
         # there, so the step is long and the line search brings it back to the next breakpoint
         flat = tr <= 0.0
@@ -731,11 +755,11 @@ def _newton(prob: SeparableProblem, y: np.ndarray, *, rtol: float = KKT_RTOL, po
             H[flat] += eye[0] * 1e-14 * np.maximum(
                 (sub.B[flat] ** 2 / sub.w[flat][:, None, :]).sum(axis=2).max(axis=1),
                 1e-300)[:, None, None]
-        step = np.linalg.solve(H, gf[:, :, None])[:, :, 0]
+        step = np.linalg.solve(H, rhs[:, :, None])[:, :, 0]
         # a step no longer than 10x the current multipliers (or their natural scale)
         radius = 10.0 * np.maximum(np.abs(ya).max(axis=1), ys[active])
         big = np.abs(step).max(axis=1)
-        t = np.minimum(1.0, radius / np.maximum(big, 1e-300))
+        t = np.where(big > radius, radius / np.where(big > radius, big, 1.0), 1.0)
         ya, c, a, d, h0 = _line_search(sub, ya, step, t, gf, h0, c, a, d, wr, done)
     y[active] = ya
     return y, conv, iters
@@ -1343,7 +1367,7 @@ def minmax_beta(B: np.ndarray, lo: np.ndarray, hi: np.ndarray, alpha: np.ndarray
 #: Interior-point iterations of the min/max LP before a frame is left to the fallback.
 MINMAX_IPM_ITER: int = 80
 #: Relative accuracy at which the interior-point iteration stops (then the exact stage runs).
-MINMAX_IPM_TOL: float = 1e-10
+MINMAX_IPM_TOL: float = 1e-13
 #: A min/max frame is certified when its relative gap and relative band residual are below this.
 MINMAX_CERT_RTOL: float = 1e-11
 
@@ -1537,56 +1561,112 @@ def _minmax_ipm(prob: MinMaxProblem, max_iter: int = MINMAX_IPM_ITER,
     unconverged with a zero dual, which the exact stage then rejects."""
     with np.errstate(all="ignore"):
         out = _minmax_ipm_run(prob, max_iter, tol)
-    bad = ~(np.isfinite(out["beta"]) & np.all(np.isfinite(out["y"]), axis=1))
+    bad = ~(np.isfinite(out["beta"]) & np.all(np.isfinite(out["y_s"]), axis=1))
     if bad.any():
-        out["y"][bad] = 0.0
+        out["y_s"][bad] = 0.0
         out["converged"][bad] = False
     return out
 
 
 def _minmax_ipm_run(prob: MinMaxProblem, max_iter: int, tol: float) -> dict[str, np.ndarray]:
-    """The min/max LP with each band replaced by its middle, ``B a = (lo + hi)/2`` (the band is
-    2ε wide, so a two-sided row is nearly degenerate and its slacks would be as small as ε; the
-    equality moves β* by O(ε|y|) only and keeps the partition), by a Mehrotra predictor–
-    corrector interior-point method vectorised over frames. The muscle constraints ``G x >= h``
-    of ``x = (β, a)`` (box and load rows) get slacks ``z`` and multipliers ``λ``; the equality
-    rows a free multiplier ``y``. With ``D = λ/z`` the Newton system is ``S Δx − BᵀΔy = g``,
-    ``B Δa = r``, ``S = Gᵀ D G`` an arrowhead (β against each ``a_i``), so one batched ``m × m``
-    solve of ``B S⁻¹ Bᵀ`` gives Δy; two steps of iterative refinement follow. Rows are scaled to
-    unit moment scale. Used only to find the partition; the answer is made exact afterwards."""
+    """The min/max LP by a Mehrotra predictor–corrector interior-point method vectorised over
+    frames, in ``x = (β, a, r)`` with the band as a box on the row values: ``B a − r = 0``
+    (multiplier ``y``), ``lo <= r <= hi`` (an equality row, ``lo = hi``, has no ``r``). The
+    muscle constraints (box, load rows) and the two sides of each band get slacks ``s`` and
+    multipliers ``λ``; with ``D = λ/s`` the Newton system is ``M Δx − AᵀΔy = f``, ``A Δx = e``,
+    ``M = Gᵀ D G`` an arrowhead in ``(β, a)`` (β against each ``a_i``) plus a diagonal in ``r``,
+    so one batched ``m × m`` solve of ``A M⁻¹ Aᵀ = B S⁻¹ Bᵀ + diag(1/D_r)`` gives ``Δy``; two
+    steps of iterative refinement follow. Rows are scaled to unit moment scale.
+
+    The band is thin (2ε, ~1e-6 of the moment scale): on the usual central path a row inside
+    its band keeps a multiplier ``μ/ε``, far from its limit 0 at any reachable μ, and the
+    partition could not be read from it. The path is therefore weighted
+    (``s_k λ_k = σ μ w_k``, ``w = min(half band, 1)`` for the band sides, 1 for the muscles),
+    which leads to the same optimum with such a row's multiplier ~ μ. Used only to find the
+    partition; the answer is made exact afterwards. Returns the final iterate (``y_s`` in the
+    scaled rows, ``y = y_s/rs``), the scaled rows ``Bs`` and ``rs``, convergence and
+    iterations per frame."""
     n_f, m, n = prob.shape
     amax = np.maximum(np.maximum(np.abs(prob.lb), np.abs(prob.ub)), 1e-300).max(axis=1)
     rs = np.maximum(np.abs(prob.B).max(axis=2) * amax[:, None], 1e-300)
-    Bs = prob.B / rs[:, :, None]
-    ts = 0.5 * (prob.lo + prob.hi) / rs
+    Bs_all = prob.B / rs[:, :, None]
+    Bs = Bs_all
+    los, his = prob.lo / rs, prob.hi / rs
     lb, ub, al, pi = prob.lb, prob.ub, prob.alpha, prob.pi
     sg = (lb < 0.0).astype(float)  # the load row −α a − β <= −π exists for these columns
+    bw = (his > los).astype(float)  # the band rows (an equality row has no r)
+    hw = np.where(bw > 0, np.minimum(0.5 * (his - los), 1.0), 1.0)
     a = np.where(ub > lb, 0.5 * (lb + ub), lb)
     beta = (al * np.abs(a) + pi).max(axis=1) + 1.0 if n else np.ones(n_f)
-    yv = np.zeros((n_f, m))
+    r = 0.5 * (los + his)
+    y = np.zeros((n_f, m))
 
-    def gx(beta: np.ndarray, a: np.ndarray) -> list[np.ndarray]:
-        return [a - lb, ub - a, beta[:, None] - pi - al * a, beta[:, None] - pi + al * a]
+    def gx(beta: np.ndarray, a: np.ndarray, r: np.ndarray) -> list[np.ndarray]:
+        return [a - lb, ub - a, beta[:, None] - pi - al * a, beta[:, None] - pi + al * a,
+                r - los, his - r]
 
-    z = [np.maximum(v, 1.0) for v in gx(beta, a)]
-    lam = [np.ones_like(v) for v in z]
-    z[3] = np.where(sg > 0, z[3], 1.0)  # inert (z = λ = 1, masked) where the row is absent
-    wts = [1.0, 1.0, 1.0, sg]
-    n_con = 3 * n + sg.sum(axis=1)
+    def gdx(db: np.ndarray, da: np.ndarray, dr: np.ndarray) -> list[np.ndarray]:
+        return [da, -da, db[:, None] - al * da, db[:, None] + al * da, dr, -dr]
+
+    def gt(v: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``Gᵀv`` (β, a and r parts)."""
+        v3 = v[3] * sg
+        return (v[2] + v3).sum(axis=1), v[0] - v[1] + al * (v3 - v[2]), (v[4] - v[5]) * bw
+
+    wts = [1.0, 1.0, 1.0, sg, bw, bw]  # which constraints exist (the others are inert)
+    cw = [1.0, 1.0, 1.0, sg, hw * bw, hw * bw]  # weights of the central path
+    s = [np.maximum(v, 1.0) for v in gx(beta, a, r)]
+    lam = [np.ones_like(v) for v in s]
+    for k in (3, 4, 5):  # inert (s = λ = 1, masked) where the constraint is absent
+        s[k] = np.where(wts[k] > 0, s[k], 1.0)
+    n_w = 3 * n + sg.sum(axis=1) + 2 * (hw * bw).sum(axis=1)
     done = np.zeros(n_f, dtype=bool)
 
-    def gt(lm: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
-        """``Gᵀλ`` (β part, a part) of the muscle rows."""
-        l3 = lm[3] * sg
-        return (lm[2] + l3).sum(axis=1), lm[0] - lm[1] + al * (l3 - lm[2])
+    def step_len(vs: list[np.ndarray], dvs: list[np.ndarray]) -> np.ndarray:
+        st = np.ones(n_f)
+        for vk, dk, wk in zip(vs, dvs, wts, strict=True):
+            rr = np.where(dk < 0.0, -vk / np.where(dk < 0, dk, -1.0), np.inf)
+            if not isinstance(wk, float):
+                rr = np.where(wk > 0, rr, np.inf)
+            if rr.shape[1]:
+                st = np.minimum(st, rr.min(axis=1))
+        return st
 
-    def newton(rp: list[np.ndarray], rd_b: np.ndarray, rd_a: np.ndarray, re: np.ndarray,
-               rc: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray, list, list]:
-        D = [lk / zk * wk for lk, zk, wk in zip(lam, z, wts, strict=True)]
-        q = [(Dk * rk + ck / zk) * wk for Dk, rk, ck, zk, wk in zip(D, rp, rc, z, wts,
-                                                                   strict=True)]
-        qb, qa = gt(q)
-        g_b, g_a = qb - rd_b, qa - rd_a
+    # the frames already converged are set aside (their iterate is final) once they are at
+    # least half of those still iterated: the remaining iterations cost only the others
+    n_all = n_f
+    out = {"beta": beta.copy(), "a": a.copy(), "y_s": y.copy(),
+           "converged": np.zeros(n_all, dtype=bool),
+           "iterations": np.full(n_all, max_iter, dtype=np.int64)}
+    live = np.arange(n_all)
+    iters = np.zeros(n_f, dtype=np.int64)
+
+    def keep(sel: np.ndarray) -> None:
+        """Store the frames not in ``sel`` (local) and go on with ``sel`` only."""
+        nonlocal n_f, Bs, los, his, lb, ub, al, pi, sg, bw, hw, wts, cw, n_w, done, beta, a
+        nonlocal r, y, s, lam, live, iters
+        gone = np.setdiff1d(np.arange(n_f), sel)
+        g_idx = live[gone]
+        out["beta"][g_idx], out["a"][g_idx], out["y_s"][g_idx] = beta[gone], a[gone], y[gone]
+        out["converged"][g_idx] = done[gone]
+        out["iterations"][g_idx] = iters[gone]
+        live = live[sel]
+        n_f = len(sel)
+        Bs, los, his, lb, ub, al, pi, sg, bw, hw = (
+            Bs[sel], los[sel], his[sel], lb[sel], ub[sel], al[sel], pi[sel], sg[sel], bw[sel],
+            hw[sel])
+        wts = [1.0, 1.0, 1.0, sg, bw, bw]
+        cw = [1.0, 1.0, 1.0, sg, hw * bw, hw * bw]
+        n_w, done, iters = n_w[sel], done[sel], iters[sel]
+        beta, a, r, y = beta[sel], a[sel], r[sel], y[sel]
+        s = [sk[sel] for sk in s]
+        lam = [lk[sel] for lk in lam]
+
+    eye = np.eye(m)[None]
+
+    def factor(D: list[np.ndarray]) -> tuple[np.ndarray, ...]:
+        """The Newton matrix of ``D = λ/s``: ``M``'s arrowhead (β's Schur complement ``s_b``,
+        ``u = v/δ``, ``v``, the diagonal ``δ``), ``1/D_r`` and ``(A M⁻¹ Aᵀ)⁻¹``."""
         Db = D[0] + D[1]
         Dc = D[2] + D[3]
         delta = np.maximum(Db + al * al * Dc, 1e-300)
@@ -1594,182 +1674,191 @@ def _minmax_ipm_run(prob: MinMaxProblem, max_iter: int, tol: float) -> dict[str,
         # β's Schur complement per muscle without cancellation: (Dc Db + 4α² D2 D3)/δ
         s_b = np.maximum(((Dc * Db + 4.0 * al * al * D[2] * D[3]) / delta).sum(axis=1), 1e-300)
         u = v / delta
-
-        def s_inv(gb: np.ndarray, ga: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-            db = (gb - (u * ga).sum(axis=1)) / s_b
-            return db, (ga - v * db[:, None]) / delta
-
+        Dr = D[4] + D[5]
+        inv_dr = np.where(bw > 0, 1.0 / np.where(bw > 0, Dr, 1.0), 0.0)
         Bu = _ba(Bs, u)
-        K = (_bdbt(Bs, 1.0 / delta)
-             + Bu[:, :, None] * Bu[:, None, :] / s_b[:, None, None])
-        K = K + np.eye(m)[None] * (1e-12 * np.trace(K, axis1=1, axis2=2)[:, None, None] + 1e-300)
-        Kinv = np.linalg.inv(K)
+        K = (_bdbt(Bs, 1.0 / delta) + Bu[:, :, None] * Bu[:, None, :] / s_b[:, None, None]
+             + eye * inv_dr[:, :, None])
+        K = K + eye * (1e-14 * np.trace(K, axis1=1, axis2=2)[:, None, None] + 1e-300)
+        return s_b, u, v, delta, inv_dr, np.linalg.inv(K)
 
-        def solve(gb: np.ndarray, ga: np.ndarray, r: np.ndarray
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-            # S Δx − Bᵀ Δy = g, B Δa = r  ⇒  (B S⁻¹ Bᵀ) Δy = r − B (S⁻¹ g)_a
-            _, sa = s_inv(gb, ga)
-            dy = np.einsum("fjk,fk->fj", Kinv, r - _ba(Bs, sa))
-            db, da = s_inv(gb, ga + _bty(Bs, dy))
-            return db, da, dy
+    def m_inv(fac: tuple[np.ndarray, ...], fb: np.ndarray, fa: np.ndarray, fr: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        s_b, u, v, delta, inv_dr, _ = fac
+        db = (fb - (u * fa).sum(axis=1)) / s_b
+        return db, (fa - v * db[:, None]) / delta, fr * inv_dr
 
-        def gdx(db: np.ndarray, da: np.ndarray) -> list[np.ndarray]:
-            return [da, -da, db[:, None] - al * da, db[:, None] + al * da]
+    def solve(fac: tuple[np.ndarray, ...], fb: np.ndarray, fa: np.ndarray, fr: np.ndarray,
+              e: np.ndarray) -> tuple[np.ndarray, ...]:
+        # M Δx − AᵀΔy = f, A Δx = e (A x = B a − r)  ⇒  (A M⁻¹ Aᵀ) Δy = e − A M⁻¹ f
+        _, xa, xr = m_inv(fac, fb, fa, fr)
+        dy = np.einsum("fjk,fk->fj", fac[5], e - (_ba(Bs, xa) - xr))
+        db, da, dr = m_inv(fac, fb, fa + _bty(Bs, dy), fr - dy)
+        return db, da, dr, dy
 
-        d_b, d_a, d_y = solve(g_b, g_a, re)
+    def newton(fac: tuple[np.ndarray, ...], D: list[np.ndarray], s: list[np.ndarray],
+               lam: list[np.ndarray], rp: list[np.ndarray], rd: tuple[np.ndarray, ...],
+               re: np.ndarray, rc: list[np.ndarray]) -> tuple[np.ndarray, ...]:
+        """The step for the complementarity target ``rc`` (``s∘λ`` minus the target)."""
+        q = [(Dk * rk + ck / sk) * wk for Dk, rk, ck, sk, wk in
+             zip(D, rp, rc, s, wts, strict=True)]
+        qb, qa, qr = gt(q)
+        fb, fa, fr = -rd[0] - qb, -rd[1] - qa, -rd[2] - qr
+        db, da, dr, dy = solve(fac, fb, fa, fr, -re)
         for _ref in range(2):  # iterative refinement of the whole system
-            SDx = gt([Dk * gk for Dk, gk in zip(D, gdx(d_b, d_a), strict=True)])
-            e_b = g_b - SDx[0]
-            e_a = g_a - (SDx[1] - _bty(Bs, d_y))
-            e_r = re - _ba(Bs, d_a)
-            c_b, c_a, c_y = solve(e_b, e_a, e_r)
-            d_b, d_a, d_y = d_b + c_b, d_a + c_a, d_y + c_y
-        Gdx = gdx(d_b, d_a)
-        dlam = [(Dk * (rk - gk) + ck / zk) * wk for Dk, rk, gk, ck, zk, wk in
-                zip(D, rp, Gdx, rc, z, wts, strict=True)]
-        dz = [(ck - zk * dl) / lk * wk for ck, zk, dl, lk, wk in
-              zip(rc, z, dlam, lam, wts, strict=True)]
-        return d_b, d_a, d_y, dz, dlam
+            mb, ma, mr = gt([Dk * gk for Dk, gk in zip(D, gdx(db, da, dr), strict=True)])
+            cb, ca, cr, cy = solve(fac, fb - mb, fa - (ma - _bty(Bs, dy)), fr - (mr + dy) * bw,
+                                   -re - (_ba(Bs, da) - dr))
+            db, da, dr, dy = db + cb, da + ca, dr + cr, dy + cy
+        gd = gdx(db, da, dr)
+        dl = [(-Dk * (rk + gk) - ck / sk) * wk for Dk, rk, gk, ck, sk, wk in
+              zip(D, rp, gd, rc, s, wts, strict=True)]
+        ds = [(-(ck + sk * dlk) / lk) * wk for ck, sk, dlk, lk, wk in
+              zip(rc, s, dl, lam, wts, strict=True)]
+        return db, da, dr, dy, ds, dl
 
-    def step_len(vs: list[np.ndarray], dvs: list[np.ndarray]) -> np.ndarray:
-        st = np.ones(n_f)
-        for k, (vk, dk) in enumerate(zip(vs, dvs, strict=True)):
-            r = np.where(dk < 0.0, -vk / np.where(dk < 0, dk, -1.0), np.inf)
-            if k == 3:
-                r = np.where(sg > 0, r, np.inf)
-            if r.shape[1]:
-                st = np.minimum(st, r.min(axis=1))
-        return st
-
-    # the frames already converged are set aside (their iterate is final) once they are at
-    # least half of those still iterated: the remaining iterations cost only the others
-    n_all = n_f
-    rs_all = rs
-    out_beta, out_a, out_y = beta.copy(), a.copy(), yv.copy()
-    out_z = [zk.copy() for zk in z]
-    out_lam = [lk.copy() for lk in lam]
-    out_done = np.zeros(n_all, dtype=bool)
-    live = np.arange(n_all)
-
-    def keep(sel: np.ndarray) -> None:
-        """Store the frames not in ``sel`` (local) and go on with ``sel`` only."""
-        nonlocal n_f, Bs, ts, lb, ub, al, pi, sg, wts, n_con, done, beta, a, yv, z, lam, live
-        gone = np.setdiff1d(np.arange(n_f), sel)
-        g_idx = live[gone]
-        out_beta[g_idx], out_a[g_idx], out_y[g_idx] = beta[gone], a[gone], yv[gone]
-        for k in range(4):
-            out_z[k][g_idx] = z[k][gone]
-            out_lam[k][g_idx] = lam[k][gone]
-        out_done[g_idx] = done[gone]
-        live = live[sel]
-        n_f = len(sel)
-        Bs, ts, lb, ub, al, pi, sg = (Bs[sel], ts[sel], lb[sel], ub[sel], al[sel], pi[sel],
-                                      sg[sel])
-        wts = [1.0, 1.0, 1.0, sg]
-        n_con, done = n_con[sel], done[sel]
-        beta, a, yv = beta[sel], a[sel], yv[sel]
-        z = [zk[sel] for zk in z]
-        lam = [lk[sel] for lk in lam]
-
-    it = 0
-    for it in range(max_iter):  # noqa: B007
+    for _ in range(max_iter):
         if done.any() and 2 * int(done.sum()) >= n_f and not done.all():
             keep(np.flatnonzero(~done))
-        g = gx(beta, a)
-        rp = [(zk - gk) * wk for zk, gk, wk in zip(z, g, wts, strict=True)]  # h − G x + z
-        lb_, la_ = gt(lam)
+        g = gx(beta, a, r)
+        rp = [(gk - sk) * wk for gk, sk, wk in zip(g, s, wts, strict=True)]  # G x − h − s
+        lb_, la_, lr_ = gt(lam)
         rd_b = 1.0 - lb_
-        rd_a = -(la_ + _bty(Bs, yv))
-        re = ts - _ba(Bs, a)
-        comp = sum((zk * lk * wk).sum(axis=1) for zk, lk, wk in zip(z, lam, wts, strict=True))
-        mu = comp / n_con
-        res_p = np.maximum(np.max([np.abs(r).max(axis=1) if r.shape[1] else np.zeros(n_f)
-                                   for r in rp], axis=0),
+        rd_a = -_bty(Bs, y) - la_
+        rd_r = (y - lr_) * bw
+        re = _ba(Bs, a) - r
+        prod = [sk * lk * wk for sk, lk, wk in zip(s, lam, wts, strict=True)]
+        comp = sum(pk.sum(axis=1) for pk in prod)
+        mu = comp / n_w
+        res_p = np.maximum(np.max([np.abs(x).max(axis=1) if x.shape[1] else np.zeros(n_f)
+                                   for x in rp], axis=0),
                            np.abs(re).max(axis=1) if m else 0.0)
         res_d = np.maximum(np.abs(rd_b), np.abs(rd_a).max(axis=1) if n else 0.0)
-        done |= (res_p <= tol) & (res_d <= tol) & (mu <= tol * (1.0 + np.abs(beta)))
+        if m:
+            res_d = np.maximum(res_d, np.abs(rd_r).max(axis=1))
+        # (the residuals' floor is the normal equations' accuracy, ~1e-12, or ~1e-9 where the
+        # binding rows are dependent: μ goes on to tol, which identifies the partition)
+        done |= ((res_p <= 1e-8) & (res_d <= 1e-8) & (mu <= tol * (1.0 + np.abs(beta))))
         if done.all():
             break
-        rc = [-(zk * lk) * wk for zk, lk, wk in zip(z, lam, wts, strict=True)]
-        _, _, _, dz, dl = newton(rp, rd_b, rd_a, re, rc)
-        ap, ad = step_len(z, dz), step_len(lam, dl)
-        comp_aff = sum(((zk + ap[:, None] * dzk) * (lk + ad[:, None] * dlk) * wk).sum(axis=1)
-                       for zk, dzk, lk, dlk, wk in zip(z, dz, lam, dl, wts, strict=True))
+        iters += ~done
+        D = [lk / sk * wk for lk, sk, wk in zip(lam, s, wts, strict=True)]
+        fac = factor(D)
+        rd = (rd_b, rd_a, rd_r)
+        # predictor (affine scaling), then Mehrotra's corrector towards σμ on the weighted path
+        _, _, _, _, ds, dl = newton(fac, D, s, lam, rp, rd, re, prod)
+        ap, ad = step_len(s, ds), step_len(lam, dl)
+        comp_aff = sum(((sk + ap[:, None] * dsk) * (lk + ad[:, None] * dlk) * wk).sum(axis=1)
+                       for sk, dsk, lk, dlk, wk in zip(s, ds, lam, dl, wts, strict=True))
         sigma = np.clip((comp_aff / np.maximum(comp, 1e-300)) ** 3, 0.0, 1.0)
-        rc = [(sigma[:, None] * mu[:, None] - zk * lk - dzk * dlk) * wk
-              for zk, lk, dzk, dlk, wk in zip(z, lam, dz, dl, wts, strict=True)]
-        d_b, d_a, d_y, dz, dl = newton(rp, rd_b, rd_a, re, rc)
+        smu = (sigma * mu)[:, None]
+        rc = [(sk * lk + dsk * dlk - smu * ck) * wk for sk, lk, dsk, dlk, ck, wk in
+              zip(s, lam, ds, dl, cw, wts, strict=True)]
+        db, da, dr, dy, ds, dl = newton(fac, D, s, lam, rp, rd, re, rc)
         eta = np.maximum(0.9, 1.0 - 10.0 * mu)
-        ap = np.minimum(1.0, eta * step_len(z, dz))
+        ap = np.minimum(1.0, eta * step_len(s, ds))
         ad = np.minimum(1.0, eta * step_len(lam, dl))
         ap = np.where(done, 0.0, ap)
         ad = np.where(done, 0.0, ad)
         # stalled on the limits of the normal equations' accuracy: the partition is read here
         done |= (ap < 1e-3) & (ad < 1e-3) & (mu <= 1e-6 * (1.0 + np.abs(beta)))
-        beta = beta + ap * d_b
-        a = a + ap[:, None] * d_a
-        yv = yv + ad[:, None] * d_y
-        z = [zk + ap[:, None] * dzk for zk, dzk in zip(z, dz, strict=True)]
+        # a step that breaks down (the normal equations singular beyond their regularisation)
+        # is not taken: the frame stops at its last iterate
+        bad = ~(np.isfinite(db) & np.isfinite(dy).all(axis=1) & np.isfinite(da).all(axis=1))
+        if bad.any():
+            done |= bad
+            ap = np.where(bad, 0.0, ap)
+            ad = np.where(bad, 0.0, ad)
+            db, da, dr, dy = (np.nan_to_num(x) for x in (db, da, dr, dy))
+            ds = [np.nan_to_num(x) for x in ds]
+            dl = [np.nan_to_num(x) for x in dl]
+        beta = beta + ap * db
+        a = a + ap[:, None] * da
+        r = r + ap[:, None] * dr * bw
+        y = y + ad[:, None] * dy
+        s = [sk + ap[:, None] * dsk for sk, dsk in zip(s, ds, strict=True)]
         lam = [lk + ad[:, None] * dlk for lk, dlk in zip(lam, dl, strict=True)]
-        z[3] = np.where(sg > 0, z[3], 1.0)
-        lam[3] = np.where(sg > 0, lam[3], 1.0)
+        for k in (3, 4, 5):
+            s[k] = np.where(wts[k] > 0, s[k], 1.0)
+            lam[k] = np.where(wts[k] > 0, lam[k], 1.0)
     keep(np.zeros(0, dtype=np.int64))  # store the rest
-    return {"beta": out_beta, "a": out_a, "y": out_y / rs_all, "z": out_z, "lam": out_lam,
-            "converged": out_done, "iterations": np.full(n_all, it + 1, dtype=np.int64)}
+    out.update(Bs=Bs_all, rs=rs, y=out["y_s"] / rs)
+    return out
 
 
 def _minmax_dual_direction(prob: MinMaxProblem, ipm: dict[str, np.ndarray],
-                           rule: int = 0) -> np.ndarray:
-    """An exact dual direction from the interior-point iterate's partition: the rows that bind
-    (``A``: the active side's multiplier exceeds its slack) and the free muscles (``F``: no
-    constraint active), then ``y`` is the projection of the iterate's ``y`` onto the null space
-    of ``B_{A,F}ᵀ`` within the rows ``A`` (complementary slackness: a free muscle has zero
-    reduced cost ``(Bᵀy)_i = 0``). The null space comes from the eigenvectors of ``B_{A,F}
-    B_{A,F}ᵀ`` (batched ``m × m``), so ``B_{A,F}ᵀ y`` vanishes to rounding."""
+                           thresh: float = 1e-6) -> np.ndarray:
+    """An exact dual direction from the interior-point iterate ``y``: the LP dual function is
+    piecewise linear, with kinks where a muscle's reduced cost ``c_i = (Bᵀy)_i`` or a band row's
+    multiplier ``y_j`` changes sign; an optimal ``y`` of a non-degenerate dual is a vertex, on
+    ``m − 1`` independent kinks (the scale follows from the 1-D maximisation in
+    :func:`minmax_row_beta`). The kinks are taken greedily in order of their closeness at the
+    iterate (in the scaled rows: ``|c_i|/(‖B_i‖‖y‖)`` for a muscle, ``|y_j|/‖y‖`` for a row),
+    every one below ``thresh`` and independent of those taken (Gram–Schmidt on the kinks'
+    normals ``B_i`` and ``e_j``), until ``m − 1`` of them are taken; a dependent kink is implied
+    by them. ``y`` is then the iterate projected onto the null space of the kinks taken (a
+    degenerate dual, fewer kinks below ``thresh``: its optimal face), rows among the kinks
+    exactly 0, so the muscles of the kinks have ``c_i = 0`` to rounding."""
     n_f, m, n = prob.shape
-    z, lam = ipm["z"], ipm["lam"]
-    act = [lk > zk for zk, lk in zip(z, lam, strict=True)]
-    act[3] &= prob.lb < 0.0
-    # which rows bind: those whose multiplier is not negligible (rows the muscles can meet
-    # with room to spare have y = 0); several thresholds are tried in turn
-    ay = np.abs(ipm["y"]) * np.abs(prob.B).max(axis=2)
-    ymax = np.maximum(ay.max(axis=1, initial=0.0), 1e-300)[:, None]
-    rows = ay > {0: 1e-6, 1: 1e-4, 2: 1e-9, 3: 1e-2}[rule] * ymax
-    free = ~(act[0] | act[1] | act[2] | act[3])
-    Bf = prob.B * free[:, None, :]
-    Q = np.einsum("fjn,fkn->fjk", Bf, prob.B)
-    big = np.trace(Q, axis1=1, axis2=2) + 1.0
-    off = ~rows
-    Q = np.where(off[:, :, None] | off[:, None, :], 0.0, Q) + np.eye(m)[None] * np.where(
-        off, big[:, None], 0.0)[:, :, None]
-    ev, V = np.linalg.eigh(Q)
-    null = ev <= 1e-11 * np.maximum(ev[:, -1:], 1e-300)
-    Vn = V * null[:, None, :]
-    y = np.einsum("fjk,fk->fj", Vn, np.einsum("fjk,fj->fk", Vn, ipm["y"]))
-    y = np.where(rows, y, 0.0)
-    # refinement: remove what is left of B_Fᵀ y through the range of Q (its pseudo-inverse)
-    inv = np.where(null, 0.0, 1.0 / np.where(null, 1.0, ev))
+    Bs, ys = ipm["Bs"], ipm["y_s"]
+    ny = np.maximum(np.sqrt((ys * ys).sum(axis=1)), 1e-300)
+    bn = np.sqrt((Bs * Bs).sum(axis=1))  # (n_f, n) the columns' norms
+    with np.errstate(invalid="ignore", divide="ignore"):
+        cm = np.where(bn > 0, np.abs(_bty(Bs, ys)) / (np.where(bn > 0, bn, 1.0)
+                                                       * ny[:, None]), np.inf)
+    cr = np.where(prob.hi > prob.lo, np.abs(ys) / ny[:, None], np.inf)  # (no kink: equality)
+    close = np.concatenate([cm, cr], axis=1)
+    order = np.argsort(close, axis=1, kind="stable")
+    Q = np.zeros((n_f, m, m))
+    rank = np.zeros(n_f, dtype=np.int64)
+    zero = np.zeros((n_f, m), dtype=bool)
+    fr = np.arange(n_f)
+    bnz = np.maximum(bn, 1e-300)
+    for k in range(n + m):
+        idx = order[:, k]
+        live = (rank < m - 1) & (close[fr, idx] <= thresh)
+        if not live.any():
+            break
+        isrow = idx >= n
+        col = np.minimum(idx, n - 1)
+        v = np.where(isrow[:, None], np.eye(m)[np.minimum(idx - n, m - 1) * isrow],
+                     Bs[fr, :, col] / bnz[fr, col][:, None])
+        for _ in range(2):  # Gram–Schmidt, twice
+            v = v - np.einsum("fjk,fk->fj", Q, np.einsum("fjk,fj->fk", Q, v))
+        nv = np.sqrt((v * v).sum(axis=1))
+        add = live & (nv > 1e-9)
+        if add.any():
+            Q[fr[add], :, rank[add]] = v[add] / nv[add, None]
+            rank[add] += 1
+        r_live = live & isrow
+        if r_live.any():
+            zero[fr[r_live], idx[r_live] - n] = True
+    yd = ys
     for _ in range(2):
-        r = _ba(Bf, _bty(Bf, y))
-        y = y - np.einsum("fjk,fk->fj", V, inv * np.einsum("fjk,fj->fk", V, r))
-        y = np.where(rows, y, 0.0)
-    return y
+        yd = yd - np.einsum("fjk,fk->fj", Q, np.einsum("fjk,fj->fk", Q, yd))
+    # rows implied zero by the kinks taken (in their span) come out at rounding level
+    zero |= np.abs(yd) <= 1e-13 * np.abs(yd).max(axis=1, keepdims=True)
+    return np.where(zero, 0.0, yd) / ipm["rs"]
 
 
 def solve_minmax(prob: MinMaxProblem) -> NativeOutcome:
     """min/max and its least-Σa² tie-break for every frame, exactly, with a certificate.
 
     1. **β*.** One row: the closed form (:func:`minmax_row_beta` on each side of the band). More
-       rows: an interior-point solve (:func:`_minmax_ipm`) finds the partition, from which an
-       exact dual direction ``y`` follows (:func:`_minmax_dual_direction`); aggregating the rows
-       with ``y`` gives a one-row relaxation whose β is exact (:func:`minmax_row_beta`) and a
-       lower bound on β* for any ``y`` — equal to β* when ``y`` is an optimal direction.
+       rows: an interior-point solve of the LP with its bands (:func:`_minmax_ipm`, on a
+       weighted central path that keeps thin bands' rows identifiable) gives an iterate close to
+       the optimum, from whose closest kinks an exact dual direction ``y`` follows
+       (:func:`_minmax_dual_direction`); aggregating the rows with ``y`` gives a one-row
+       relaxation whose β is exact (:func:`minmax_row_beta`) and a lower bound on β* for any
+       ``y`` — equal to β* when ``y`` is an optimal direction. Several closeness thresholds are
+       tried in turn on the frames the first does not certify.
     2. **The tie-break on the optimal face.** By complementary slackness every LP solution has
        the muscles with reduced cost ``c_i = (Bᵀy)_i ≠ 0`` at the extreme of their box at β*
        (``u_i(β*)`` if ``c_i > 0``, ``l_i(β*)`` if ``c_i < 0``) and the rows with ``y_j ≠ 0`` on
        their side. What remains — the free muscles in ``[l(β*), u(β*)]``, those rows as
-       equalities (one, implied by the others through ``y``, dropped), the other rows in their
-       band — is a p = 2 problem solved by :func:`solve_separable`.
+       equalities (an independent set of them on the free muscles, the others being implied on
+       the face: one through ``y`` in the usual case, more with dependent rows), the other rows
+       in their band — is a p = 2 problem solved by :func:`solve_separable`.
     3. **Certificate.** The answer is kept only if it is feasible (band residual and load
        within :data:`MINMAX_CERT_RTOL` relative) and the LP dual function at ``t·y``
        (:func:`minmax_dual_value`, computed anew) equals its β* to the same tolerance: then β*
@@ -1818,7 +1907,9 @@ def solve_minmax(prob: MinMaxProblem) -> NativeOutcome:
     status[~feasible] = "infeasible"
     a = np.full((n_f, n), np.nan)
     cert = Certificate.empty(n_f, m)
-    rules = (0, 1, 2, 3) if m > 1 else (0,)
+    # the closeness below which kinks are taken (the first almost always decides; the others
+    # for a degenerate dual whose optimal face the iterate has not quite identified)
+    rules = (1e-6, 1e-3, 1e-9, 1e-2) if m > 1 else (0.0,)
     best_beta = np.full(n_f, np.nan)
     for rule in rules:
         todo = feasible & (status != "optimal")
@@ -1881,35 +1972,53 @@ def _minmax_face(prob: MinMaxProblem, beta: np.ndarray, y: np.ndarray
     t = np.where(side > 0, prob.lo, prob.hi)
     lo_r = np.where(side != 0, t, prob.lo)
     hi_r = np.where(side != 0, t, prob.hi)
-    Bf = B
-    if m:
-        # drop the binding row with the largest |y_j| ‖B_j‖: it is implied by the others
-        weight = np.where(side != 0, np.abs(y) * np.abs(B).max(axis=2), -1.0)
-        j0 = np.argmax(weight, axis=1)
-        drop = (weight.max(axis=1) > 0.0)
-        mask = np.ones((n_f, m), dtype=bool)
-        mask[np.arange(n_f)[drop], j0[drop]] = False
-        Bf = B * mask[:, :, None]
-        lo_r = np.where(mask, lo_r, 0.0)
-        hi_r = np.where(mask, hi_r, 0.0)
     ones = np.ones((n_f, n))
     if m == 1:
-        # where the one row binds it is dropped: no row is left, and the face's least Σa² is the
-        # point of its box nearest 0 (a muscle with c_i = 0 does not span the row); elsewhere
-        # (y = 0) the face is the p = 2 problem in box(β*) with the row in its band
+        # where the one row binds it is dropped (implied through y): no row is left, and the
+        # face's least Σa² is the point of its box nearest 0 (a muscle with c_i = 0 does not
+        # span the row); elsewhere (y = 0) the face is the p = 2 problem in box(β*) with the
+        # row in its band
+        drop = side[:, 0] != 0
         a = np.clip(0.0, lo_f, hi_f)
         face_ok = np.ones(n_f, dtype=bool)
         z = np.zeros((n_f, m))
         rest = np.flatnonzero(~drop)
         if rest.size:
-            face = SeparableProblem.trusted(B=Bf[rest], lo=lo_r[rest], hi=hi_r[rest], p=2.0,
+            face = SeparableProblem.trusted(B=B[rest], lo=lo_r[rest], hi=hi_r[rest], p=2.0,
                                             w=ones[rest], lb=lo_f[rest], ub=hi_f[rest])
             o = solve_separable(face)
             a[rest] = o.a
             face_ok[rest] = o.status == "optimal"
             z[rest] = np.nan_to_num(o.certificate.y)
     else:
-        face = SeparableProblem.trusted(B=Bf, lo=lo_r, hi=hi_r, p=2.0, w=ones, lb=lo_f, ub=hi_f)
+        # the binding rows kept as equalities: an independent set on the free muscles (the
+        # others are implied on the optimal face; with a non-degenerate dual one, Σ y_j B_j = 0
+        # on the free muscles), by Gram–Schmidt in increasing |y_j| ‖B_j‖, so that in the usual
+        # case the row of the largest weight is the one dropped
+        on = side != 0
+        weight = np.where(on, np.abs(y) * np.abs(B).max(axis=2), np.inf)
+        order = np.argsort(weight, axis=1, kind="stable")
+        Bfree = B * (~fixed)[:, None, :]
+        Q = np.zeros((n_f, m, n))
+        keep = np.zeros((n_f, m), dtype=bool)
+        fr = np.arange(n_f)
+        for k in range(m):
+            j = order[:, k]
+            live = on[fr, j]
+            if not live.any():
+                break
+            v = Bfree[fr, j, :]
+            v0 = np.sqrt((v * v).sum(axis=1))
+            for _ in range(2):
+                v = v - np.einsum("fkn,fk->fn", Q, np.einsum("fkn,fn->fk", Q, v))
+            nv = np.sqrt((v * v).sum(axis=1))
+            add = live & (nv > 1e-10 * v0)
+            Q[fr[add], k, :] = v[add] / nv[add, None]
+            keep[fr[add], j[add]] = True
+        drop = on & ~keep
+        face = SeparableProblem.trusted(B=B * (~drop)[:, :, None], lo=np.where(drop, 0.0, lo_r),
+                                        hi=np.where(drop, 0.0, hi_r), p=2.0, w=ones, lb=lo_f,
+                                        ub=hi_f)
         o = solve_separable(face)
         a = o.a
         face_ok = o.status == "optimal"
@@ -1922,9 +2031,22 @@ def _minmax_face(prob: MinMaxProblem, beta: np.ndarray, y: np.ndarray
     with np.errstate(divide="ignore", invalid="ignore"):
         s_i = np.where(fixed, gz / np.where(fixed, c, 1.0), 0.0)
     s_mul = np.maximum(s_i.max(axis=1, initial=0.0), 0.0)
+    ub_f = np.maximum(ub_b, lb_b)
     full = SeparableProblem.trusted(B=B, lo=prob.lo, hi=prob.hi, p=2.0, w=ones, lb=lb_b,
-                                    ub=np.maximum(ub_b, lb_b))
-    cert = certify_separable(full, a0, z + s_mul[:, None] * y, np.zeros((n_f, m)))
+                                    ub=ub_f)
+    y_tb = z + s_mul[:, None] * y
+    cert = certify_separable(full, a0, y_tb, np.zeros((n_f, m)))
+    if m > 1:
+        # the stationarity relative to the terms summed: where a fixed muscle's reduced cost is
+        # small, s is large, and the free muscles' (Bᵀy)_i = 0 cancels at the scale s|B|ᵀ|y|
+        grad = 2.0 * a0 - _bty(B, y_tb)
+        at_lb, at_ub = a0 <= lb_b, a0 >= ub_f
+        viol = np.where(at_lb & at_ub, 0.0,
+                        np.where(at_lb, np.maximum(-grad, 0.0),
+                                 np.where(at_ub, np.maximum(grad, 0.0), np.abs(grad))))
+        amax_i = np.maximum(np.maximum(np.abs(prob.ub), np.abs(prob.lb)), 1e-300)
+        terms = np.maximum(2.0 * amax_i, _bty(np.abs(B), np.abs(y_tb)))
+        cert.stationarity[:] = (viol / terms).max(axis=1) if n else 0.0
     # the LP certificate on the whole problem
     s = _ba(B, a)
     band = np.maximum(np.maximum(prob.lo - s, s - prob.hi), 0.0).max(axis=1) if m else \
