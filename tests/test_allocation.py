@@ -617,24 +617,52 @@ def _joints(chi_rows: np.ndarray, moments: list) -> AllocationProblem:
 
 
 def test_degenerate_dual_dependent_rows_have_an_answer() -> None:
-    """A degenerate dual: (1) two balanced joints with the same moment arms (50, 20, 10) N·m and
-    the same moment M: rank-deficient B, effectively one row, so Σa² has the closed form
-    a = M' r/Σr² (M' = M − ε, Σr² = 3000); (2) three joints, two muscles (more rows than
-    muscles), moments made by a* = (0.3, 0.5) and by 1.1 a*: the band set is a polygon of size
-    ~ε around the moment-consistent point, so every criterion's answer is within 1e-5 of it.
-    Never ``solver_error`` on these solvable frames (a frame NATIVE cannot converge on goes to
-    a conic solver and says so)."""
+    """A degenerate dual, solved exactly by NATIVE itself (no fallback; KKT to rounding):
+
+    (1) two balanced joints with the same moment arms r = (50, 20, 10) N·m and the same moment
+    M: rank-deficient B, effectively one row r·a = M' (M' = M − ε, the band's near side), so
+    Σa² gives a = M' r/Σr² (Σr² = 3000), Σa³ (3a_i² = y r_i) a = M' √r/Σ r^{3/2}, and min/max
+    (α = 1, π = 0: every muscle at β) a = M'/Σr.
+
+    (2) three joints, two muscles (more rows than muscles): arms (50, 10), (20, 30), (10, 5),
+    moments made by a* = (0.3, 0.5) (and by 1.1 a*). The band set is a hexagon of size ~ε
+    around a*; each criterion's answer is its vertex v = a* + ε B₁₂⁻¹(1, −1) with joint 1 at
+    its upper side, joint 2 at its lower side (joint 3 then 0.04ε inside its band), since there
+    the gradient ∇f = −μ₁ r₁ + μ₂ r₂ with μ >= 0 (computed below for 2a, 3a² and, the load
+    of muscle 2 being the larger, ∇a₂ = (0, 1)): the KKT conditions of a convex problem, with
+    μ > 0 (so the vertex is the only optimum of min/max, and its tie-break has nothing left)."""
+    def native(res: AllocationResult, crit: str) -> None:
+        assert set(res.status) == {"optimal"}, (crit, res.raw_status)
+        assert all(r.startswith("native") and "fallback" not in r for r in res.raw_status), \
+            res.raw_status
+        cert = res.certificate
+        assert np.all(cert.stationarity <= 1e-12) and np.all(cert.band_residual <= 1e-12)
+        assert np.all(cert.rel_gap <= 1e-12)
+
     r = np.array([50.0, 20.0, 10.0])
     par = _joints(np.stack([r, r], axis=1), [[30.0, 30.0], [40.0, 40.0]])
-    res = allocate(par, criterion="quadratic")
-    for k, m in enumerate((30.0, 40.0)):
-        np.testing.assert_allclose(res.activations[k], (m - DEFAULT_EPSILON) * r / 3000.0,
-                                   rtol=1e-9)
+    for crit in ("quadratic", "cubic", "minmax"):
+        res = allocate(par, criterion=crit)
+        native(res, crit)
+        for k, m in enumerate((30.0, 40.0)):
+            mp = m - DEFAULT_EPSILON
+            ref = {"quadratic": mp * r / 3000.0, "cubic": mp * np.sqrt(r) / (r ** 1.5).sum(),
+                   "minmax": np.full(3, mp / r.sum())}[crit]
+            np.testing.assert_allclose(res.activations[k], ref, rtol=1e-12)
     chi = np.array([[50.0, 20.0, 10.0], [10.0, 30.0, 5.0]])
     a_star = np.array([0.3, 0.5])
     moments = [chi.T @ a_star, 1.1 * chi.T @ a_star]
+    B = chi.T
+    d = np.linalg.solve(B[:2], [DEFAULT_EPSILON, -DEFAULT_EPSILON])
+    assert abs(B[2] @ d) < DEFAULT_EPSILON  # joint 3 inside its band at the vertex
+    grads = {"quadratic": lambda a: 2.0 * a, "cubic": lambda a: 3.0 * a * a,
+             "minmax": lambda a: np.array([0.0, 1.0])}
     for crit in ("quadratic", "cubic", "minmax"):
         res = allocate(_joints(chi, moments), criterion=crit)
-        assert set(res.status) == {"optimal"}, (crit, res.raw_status)
-        np.testing.assert_allclose(res.activations, [a_star, 1.1 * a_star], atol=1e-5)
+        native(res, crit)
+        for k, sc in enumerate((1.0, 1.1)):
+            v = sc * a_star + d
+            mu = np.linalg.solve(np.stack([-B[0], B[1]], axis=1), grads[crit](v))
+            assert np.all(mu > 0.0), (crit, mu)
+            np.testing.assert_allclose(res.activations[k], v, rtol=0, atol=1e-14)
         assert np.nanmax(res.bound_violation) <= 1e-9

@@ -384,11 +384,11 @@ def _random_minmax(seed, m, extra, signed, passive):
     return MinMaxProblem(B=B, lo=t - 1e-4, hi=t + 1e-4, alpha=alpha, pi=pi, lb=lb, ub=ub)
 
 
-def test_native_minmax_certifies_almost_every_random_frame():
+def test_native_minmax_certifies_every_random_frame():
     """Over 200 seeded random problems (600 frames, m = 2..5 rows, 4..20 columns, signed and
-    passive variants drawn per problem) NATIVE certifies all but at most 1 % of the frames
-    (measured: 1 of 1200 frames in 400 problems, seed 130); the rest say ``solver_error`` and go
-    to the LP fallback in ``allocate``."""
+    passive variants drawn per problem) NATIVE certifies every frame itself (measured: all 3000
+    frames of 1000 problems; a frame it could not certify would say ``solver_error`` and go to
+    the LP fallback in ``allocate``)."""
     from musclealloc.allocation.native import solve_minmax
 
     bad = total = 0
@@ -400,7 +400,7 @@ def test_native_minmax_certifies_almost_every_random_frame():
         assert set(out.status) <= {"optimal", "solver_error"}
         bad += int(np.sum(out.status != "optimal"))
         total += len(out.status)
-    assert bad <= 0.01 * total, (bad, total)
+    assert bad == 0, (bad, total)
 
 
 @settings(max_examples=20, deadline=None)
@@ -433,6 +433,52 @@ def test_native_minmax_equals_highs_on_random_problems(seed, m, extra, signed, p
         # to the reference's own accuracy on this thin face
         assert out.a[k] @ out.a[k] <= (a @ a) * (1.0 + 1e-10)
         np.testing.assert_allclose(out.a[k], a, atol=1e-7)
+
+
+def _bench_synthetic():
+    """The synthetic problem generator of ``benchmarks/bench_allocation.py`` (section 4)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_allocation.py"
+    spec = importlib.util.spec_from_file_location("bench_allocation", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.synthetic
+
+
+@pytest.mark.parametrize(("n_m", "m", "frames"), [(18, 10, [7]), (50, 10, [33]),
+                                                  (200, 14, [23, 40, 42])])
+def test_minmax_frames_that_fell_back_are_certified_natively(n_m, m, frames):
+    """Frames of the benchmark's min/max section (``synthetic(70, n_m, m)``, seed 0 except 18 ×
+    10, seed 7) that NATIVE used to leave to its LP fallback: the old interior point replaced
+    each band by its middle and read the partition from slack > multiplier, which is not scale
+    free (a muscle whose few arms are small has a small reduced cost and was called free), and
+    a row inside its thin band (2ε) keeps a multiplier μ/ε on the usual central path. Now every
+    one is certified by NATIVE itself, and it agrees with an independent formulation
+    (:func:`_reference_minmax`: HiGHS's LP through cvxpy for β*, then the least Σa² at β* by a
+    QP, on the balanced multipliers λ_j = b_j + Σ χ_ij a_i directly): β* to 1e-9, the
+    tie-break's Σa² never above the reference's and the activations to the reference's own
+    accuracy on this thin face (1e-7); the KKT residuals are at rounding."""
+    seed = 7 if n_m == 18 else 0
+    prob = _bench_synthetic()(70, n_m, m, seed=seed).subset(frames)
+    res = allocate(prob, criterion="minmax", solver="NATIVE")
+    assert set(res.status) == {"optimal"}
+    assert not any("fallback" in r for r in res.raw_status), res.raw_status
+    cert = res.certificate
+    assert np.all(cert.rel_gap <= 1e-12)
+    assert np.all(cert.stationarity <= 1e-12)
+    assert np.all(cert.band_residual <= 1e-12 * np.abs(prob.b).max())
+    for k in range(len(frames)):
+        # Φ = I: λ = b + χᵀa, the first m multipliers balanced (|λ_j| <= ε); α = f_ce/F0
+        B = prob.chi[k, :, :m].T
+        lo, hi = -DEFAULT_EPSILON - prob.b[k, :m], DEFAULT_EPSILON - prob.b[k, :m]
+        beta, a = _reference_minmax(B, lo, hi, prob.f_ce[k] / prob.f0, prob.f_pe[k] / prob.f0,
+                                    np.zeros(n_m), np.ones(n_m))
+        assert res.objective[k] == pytest.approx(beta, rel=1e-9)
+        a_n = res.activations[k]
+        assert a_n @ a_n <= (a @ a) * (1.0 + 1e-10)
+        np.testing.assert_allclose(a_n, a, atol=1e-7)
 
 
 def test_osim_minmax_with_actuators_as_columns():
