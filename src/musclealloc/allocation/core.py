@@ -790,14 +790,25 @@ def _separable(lam0: np.ndarray, B: np.ndarray, balanced: Sequence[int], eps: fl
     return _Reduced(B=B[:, bal, :], lo=-eps - lam0[:, bal], hi=eps - lam0[:, bal], cols=cols)
 
 
-def _polished_lp_settings(solver: str, settings: Mapping[str, Any]) -> Mapping[str, Any]:
+def _polished_lp_settings(solver: str, settings: Mapping[str, Any], n_cols: int = 0
+                          ) -> Mapping[str, Any]:
     """Settings of an LP stage whose answer is then polished natively (min/max: exact β* and
     tie-break): HiGHS without presolve, which on these small block-diagonal LPs costs more
     than it saves (Winter, 70 frames in one call: 0.06 against 0.14 ms/frame; the other sizes
-    of ``benchmarks/bench_allocation.py`` gain too). The user's settings win."""
+    of ``benchmarks/bench_allocation.py`` gain too), and for frames of at most
+    :data:`_SMALL_LP_COLS` columns (``n_cols``) unscaled with Dantzig's pricing, cheaper there
+    per iteration for as many iterations (Winter 12 muscles: 0.042 against 0.050 ms/frame in
+    HiGHS; 18 × 10 and gait10dof18musc with its actuators −15 %; from 50 muscles on it takes
+    up to twice the iterations). The user's settings win."""
     if solver.upper() == "HIGHS":
-        return {"presolve": "off", **settings}
+        small = ({"simplex_scale_strategy": 0, "simplex_dual_edge_weight_strategy": 0}
+                 if 0 < n_cols <= _SMALL_LP_COLS else {})
+        return {"presolve": "off", **small, **settings}
     return settings
+
+
+#: Columns per frame up to which the polished LP stage takes HiGHS's cheapest iterations.
+_SMALL_LP_COLS = 40
 
 
 def _native_raw(out_status: np.ndarray, iters: np.ndarray, m: int, what: str) -> list[str]:
@@ -918,19 +929,32 @@ def _native_minmax(red: _Reduced, f_ce: np.ndarray, f_pe: np.ndarray, norm: np.n
     if beta_lp is None:
         o = solve_minmax(mm)
         out.status[:] = o.status
-        msgs = {st: f"native min/max: {st} ({how})" for st in set(o.status)}
-        out.raw[:] = [msgs[st] for st in o.status]
-        cert.put(frames, o.certificate)
-        fail = np.flatnonzero(o.status == "solver_error")
+        st_list = o.status.tolist()
+        msgs = {st: f"native min/max: {st} ({how})" for st in set(st_list)}
+        out.raw[:] = [msgs[st] for st in st_list]
+        _put_certificate(cert, frames, o.certificate)
+        fail = (np.flatnonzero(o.status == "solver_error") if "solver_error" in msgs
+                else np.zeros(0, dtype=np.int64))
         return o.a, np.zeros((n_f, m)), fail
-    a = a_lp.copy()
-    solved = np.flatnonzero(np.isin(out.status, _SOLVED_STATUSES)
-                            & np.isfinite(beta_lp) & np.all(np.isfinite(a_lp), axis=1))
-    sub = Certificate.empty(n_f, m)
+    st_lp = out.status.tolist()
+    solved = np.flatnonzero(np.fromiter((st in _SOLVED_STATUSES for st in st_lp), dtype=bool,
+                                        count=n_f)
+                            & np.isfinite(beta_lp) & np.isfinite(a_lp).all(axis=1))
     if solved.size:
-        o = solve_minmax(mm.take(solved))
+        o = solve_minmax(mm if solved.size == n_f else mm.take(solved))
         b_s = beta_lp[solved]
         agree = (o.status == "optimal") & (np.abs(o.beta - b_s) <= 1e-6 * (1.0 + np.abs(b_s)))
+        if solved.size == n_f and agree.all():  # the usual case: the native answer everywhere
+            out.status[:] = "optimal"
+            msgs: dict[str, str] = {}
+            for r in set(out.raw.tolist()):
+                msgs[r] = f"{r}; polished (exact β* and tie-break)"
+            out.raw[:] = [msgs[r] for r in out.raw.tolist()]
+            _put_certificate(cert, frames, o.certificate)
+            return o.a, np.zeros((n_f, m)), np.zeros(0, dtype=np.int64)
+    a = a_lp.copy()
+    sub = Certificate.empty(n_f, m)
+    if solved.size:
         good = solved[agree]
         a[good] = o.a[agree]
         sub.put(good, o.certificate.take(np.flatnonzero(agree)))
@@ -945,10 +969,22 @@ def _native_minmax(red: _Reduced, f_ce: np.ndarray, f_pe: np.ndarray, norm: np.n
         bad_frames = bad
     else:
         bad_frames = np.zeros(0, dtype=np.int64)
-    certify_shortfall(red.separable(slice(None), p=2.0, weights=False),
-                      out.status == "infeasible", sub)
-    cert.put(frames, sub)
+    infeasible = out.status == "infeasible"
+    if infeasible.any():
+        certify_shortfall(red.separable(slice(None), p=2.0, weights=False), infeasible, sub)
+    _put_certificate(cert, frames, sub)
     return a, np.zeros((n_f, m)), bad_frames
+
+
+def _put_certificate(cert: Certificate, frames: np.ndarray, part: Certificate) -> None:
+    """``part`` (of the frames ``frames``) into ``cert``: its arrays themselves when the frames
+    are all of them, in order (no copies)."""
+    if len(frames) == len(cert.primal) and (len(frames) == 0 or (
+            frames[0] == 0 and frames[-1] == len(frames) - 1)):
+        for name in Certificate.__dataclass_fields__:
+            setattr(cert, name, getattr(part, name))
+    else:
+        cert.put(frames, part)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -1300,7 +1336,8 @@ def allocate(
                     lp_settings = settings if lp_solver == solver_name else {}
                     if (name == "reduced" and crit.is_minmax and weight is None
                             and (use_native or (tie_break and polish))):
-                        lp_settings = _polished_lp_settings(lp_solver, lp_settings)
+                        lp_settings = _polished_lp_settings(lp_solver, lp_settings,
+                                                            blocks.layout.nv)
                     out = _solve_group(blocks, len(frames), lp_solver, lp_settings, batch,
                                        t_build, max(eps, 1e-6) if weight is not None else None)
                     lay = blocks.layout

@@ -1399,18 +1399,25 @@ class MinMaxProblem:
         self.hi = _shaped(self.hi, (n_f, m))
         for name in ("alpha", "pi", "lb", "ub"):
             setattr(self, name, _shaped(getattr(self, name), (n_f, n)))
-        for name in ("B", "lo", "hi", "alpha", "pi", "lb", "ub"):
-            if _all_finite(getattr(self, name)):
-                continue
-            bad = ~np.isfinite(getattr(self, name))
-            if bad.any():
-                k = int(np.argwhere(bad)[0][0])
-                raise AllocationError(f"native min/max: {name} is not finite in frame {k}")
-        if np.any(self.alpha < 0.0) or np.any(self.pi < 0.0):
+        names = ("B", "lo", "hi", "alpha", "pi", "lb", "ub")
+        # one pass over each array (the first row only of one broadcast over the frames); the
+        # sum of the sums is finite iff every entry is (an overflow only sends it to the test
+        # array by array)
+        rows = [_rows(getattr(self, name)) for name in names]
+        with np.errstate(over="ignore", invalid="ignore"):
+            total = sum(float(np.add.reduce(x, axis=None)) for x in rows)
+        if not np.isfinite(total):
+            for name, x in zip(names, rows, strict=True):
+                bad = ~np.isfinite(x)
+                if bad.any():
+                    k = int(np.argwhere(bad)[0][0])
+                    raise AllocationError(f"native min/max: {name} is not finite in frame {k}")
+        B, lo, hi, alpha, pi, lb, ub = rows
+        if (alpha.size and alpha.min() < 0.0) or (pi.size and pi.min() < 0.0):
             raise AllocationError("native min/max: α = f_ce/N and π = f_pe/N must be >= 0")
-        if np.any(self.ub < self.lb):
+        if np.any(ub < lb):
             raise AllocationError("native min/max: activation bounds need lb <= ub")
-        if np.any(self.hi < self.lo):
+        if np.any(hi < lo):
             raise AllocationError("native min/max: band needs lo <= hi")
 
     @property
@@ -1468,7 +1475,9 @@ def _support_terms(prob: MinMaxProblem, c: np.ndarray, b0: np.ndarray
     return ac, U, slope, np.where(ramp, sat, -np.inf)
 
 
-def minmax_row_beta(prob: MinMaxProblem, c: np.ndarray, ell: np.ndarray
+def minmax_row_beta(prob: MinMaxProblem, c: np.ndarray, ell: np.ndarray,
+                    b0: np.ndarray | None = None,
+                    box0: tuple[np.ndarray, np.ndarray] | None = None
                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """The least β >= β0 with ``max_{a ∈ box(β)} cᵀa >= ell``, exactly (sort + prefix sums).
 
@@ -1481,6 +1490,7 @@ def minmax_row_beta(prob: MinMaxProblem, c: np.ndarray, ell: np.ndarray
         prob: the frames (their ``alpha``, ``pi``, ``lb``, ``ub``; of ``B`` only the shape).
         c: ``(n_f, n)`` the row's coefficients, N·m per unit activation.
         ell: ``(n_f,)`` the moment to reach, N·m.
+        b0, box0: ``prob.beta0()`` and ``prob.box(b0)`` when already known.
 
     Returns:
         ``beta: (n_f,)`` (NaN where even ``f(∞) < ell``: infeasible), ``t: (n_f,)`` the LP
@@ -1488,16 +1498,17 @@ def minmax_row_beta(prob: MinMaxProblem, c: np.ndarray, ell: np.ndarray
         reaches ``ell``) and ``feasible: (n_f,)``.
     """
     n_f, _, n = prob.shape
-    b0 = prob.beta0()
+    b0 = prob.beta0() if b0 is None else b0
     ac, U, slope, sat = _support_terms(prob, c, b0)
-    lo_b, hi_b = prob.box(b0)
+    lo_b, hi_b = prob.box(b0) if box0 is None else box0
     f0 = np.where(c >= 0.0, c * hi_b, c * lo_b).sum(axis=1)
     b = np.maximum(sat, b0[:, None])
-    order = np.argsort(b, axis=1, kind="stable")
-    bs = _gather(b, order)
-    fixed = _gather(ac * U, order)
-    sl = _gather(slope, order)
-    off = _gather(np.where(slope > 0, slope * prob.pi, 0.0), order)
+    # sorted by saturation, gathered through one flat index (row k's entries start at k·n)
+    flat = np.argsort(b, axis=1, kind="stable") + (np.arange(n_f) * n)[:, None]
+    bs = b.take(flat)
+    fixed = (ac * U).take(flat)
+    sl = slope.take(flat)
+    off = np.where(slope > 0, slope * prob.pi, 0.0).take(flat)
     # with the first k sorted terms saturated: F_k (flat part), R_k (slope), O_k (offset)
     F = np.concatenate([np.zeros((n_f, 1)), np.cumsum(fixed, axis=1)], axis=1)
     R = np.concatenate([np.cumsum(sl[:, ::-1], axis=1)[:, ::-1], np.zeros((n_f, 1))], axis=1)
@@ -1874,6 +1885,8 @@ def solve_minmax(prob: MinMaxProblem) -> NativeOutcome:
         those of the tie-break.
     """
     n_f, m, n = prob.shape
+    if m == 1:
+        return _solve_minmax_one_row(prob)
     status = np.array(["solver_error"] * n_f, dtype=object)
     iters = np.zeros(n_f, dtype=np.int64)
     beta = np.full(n_f, np.nan)
@@ -1882,22 +1895,6 @@ def solve_minmax(prob: MinMaxProblem) -> NativeOutcome:
     if m == 0:
         beta = b0.copy()
         feasible = np.ones(n_f, dtype=bool)
-    elif m == 1:
-        # both sides of the band in one sorted pass: the frames stacked twice
-        B1 = prob.B[:, 0, :]
-        two = MinMaxProblem.trusted(
-            B=np.concatenate([prob.B, prob.B]), lo=np.concatenate([prob.lo, prob.lo]),
-            hi=np.concatenate([prob.hi, prob.hi]),
-            alpha=np.concatenate([prob.alpha, prob.alpha]), pi=np.concatenate([prob.pi, prob.pi]),
-            lb=np.concatenate([prob.lb, prob.lb]), ub=np.concatenate([prob.ub, prob.ub]))
-        b2, t2, f2 = minmax_row_beta(two, np.concatenate([B1, -B1]),
-                                     np.concatenate([prob.lo[:, 0], -prob.hi[:, 0]]))
-        b_up, t_up, f_up = b2[:n_f], t2[:n_f], f2[:n_f]
-        b_dn, t_dn, f_dn = b2[n_f:], t2[n_f:], f2[n_f:]
-        feasible = f_up & f_dn
-        up = b_up >= b_dn
-        beta = np.where(up, b_up, b_dn)
-        y[:, 0] = np.where(up, t_up, -t_dn)
     else:
         smin, smax = _row_extremes(prob.B, prob.lb, prob.ub)
         tol = 1e-15 * np.maximum(np.abs(prob.B).sum(axis=2), 1.0)
@@ -1909,7 +1906,7 @@ def solve_minmax(prob: MinMaxProblem) -> NativeOutcome:
     cert = Certificate.empty(n_f, m)
     # the closeness below which kinks are taken (the first almost always decides; the others
     # for a degenerate dual whose optimal face the iterate has not quite identified)
-    rules = (1e-6, 1e-3, 1e-9, 1e-2) if m > 1 else (0.0,)
+    rules = (1e-6, 1e-3, 1e-9, 1e-2) if m else (0.0,)
     best_beta = np.full(n_f, np.nan)
     for rule in rules:
         todo = feasible & (status != "optimal")
@@ -1953,6 +1950,120 @@ def solve_minmax(prob: MinMaxProblem) -> NativeOutcome:
                           infeasible, cert)
     return NativeOutcome(a=a, rho=np.zeros((n_f, m)), status=status, iterations=iters,
                          certificate=cert, beta=beta)
+
+
+def _solve_minmax_one_row(prob: MinMaxProblem) -> NativeOutcome:
+    """:func:`solve_minmax` with one balanced row, in closed form.
+
+    The side the row must be pushed to is the one ``box(β0)`` cannot reach (``σ = +1``: even
+    its largest moment is below ``lo``; ``−1``: its least above ``hi``; 0: neither, β* = β0),
+    and β* its root by :func:`minmax_row_beta` (``c = σB``, one sorted pass). Where the row
+    binds the face is a point: every muscle with ``B_i ≠ 0`` at the end of ``box(β*)`` its
+    moment pushes to, the others at the point of their box nearest 0 (the least Σa²); where
+    it does not (``σ = 0``) the tie-break is the one-row p = 2 problem in ``box(β0)``
+    (:func:`solve_separable`). Certificate as :func:`_minmax_face`, the LP dual function
+    evaluated at β* (:func:`_minmax_dual_at`)."""
+    n_f, m, n = prob.shape
+    B1 = prob.B[:, 0, :]
+    lo, hi = prob.lo[:, 0], prob.hi[:, 0]
+    b0 = prob.beta0()
+    l0, u0 = prob.box(b0)
+    pos = B1 > 0.0
+    smax0 = np.where(pos, B1 * u0, B1 * l0).sum(axis=1)
+    smin0 = np.where(pos, B1 * l0, B1 * u0).sum(axis=1)
+    sigma = np.where(smax0 < lo, 1.0, np.where(smin0 > hi, -1.0, 0.0))
+    beta, t, feasible = minmax_row_beta(prob, sigma[:, None] * B1,
+                                        np.where(sigma > 0, lo, np.where(sigma < 0, -hi, 0.0)),
+                                        b0=b0, box0=(l0, u0))
+    y = (sigma * t)[:, None]
+    status = np.where(feasible, "optimal", "infeasible").astype(object)
+    beta_f = np.where(feasible, beta, b0)
+    box_b = prob.box(beta_f)
+    lb_b, ub_b = box_b[0], np.maximum(box_b[1], box_b[0])
+    c = B1 * y
+    # where the row binds: the muscles it spans at the extreme of box(β*) (c_i > 0: u, c_i < 0:
+    # l), the others nearest 0; the LP's multiplier y and the tie-break's s·y (s >= 0 just
+    # large enough that each spanning muscle's bound multiplier has the right sign)
+    a = np.where(c > 0.0, ub_b, np.where(c < 0.0, lb_b, np.minimum(np.maximum(0.0, lb_b),
+                                                                   ub_b)))
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s_i = np.where(c != 0.0, 2.0 * a / np.where(c != 0.0, c, 1.0), 0.0)
+    y_tb = np.maximum(s_i.max(axis=1, initial=0.0), 0.0)[:, None] * y
+    face_ok = np.ones(n_f, dtype=bool)
+    rest = np.flatnonzero((sigma == 0.0) & feasible)
+    if rest.size:  # the row inside its band at β0: the one-row p = 2 problem in box(β0)
+        face = SeparableProblem.trusted(B=prob.B[rest], lo=prob.lo[rest], hi=prob.hi[rest],
+                                        p=2.0, w=np.ones((rest.size, n)), lb=lb_b[rest],
+                                        ub=ub_b[rest])
+        o = solve_separable(face)
+        a[rest] = o.a
+        face_ok[rest] = o.status == "optimal"
+        y_tb[rest] = np.nan_to_num(o.certificate.y)
+    a0 = np.where(np.isfinite(a), a, 0.0)
+    s = (B1 * a).sum(axis=1)
+    # the tie-break's KKT on the whole problem (box(β*), the row in its band; the numbers of
+    # certify_separable for p = 2, w = 1): stationarity relative to the muscle's cost scale,
+    # complementarity of the row, saturated muscles
+    c_tb = B1 * y_tb
+    grad = 2.0 * a0 - c_tb
+    at_lb, at_ub = a0 <= lb_b, a0 >= ub_b
+    viol = np.where(at_lb & at_ub, 0.0, np.where(at_lb, np.maximum(-grad, 0.0),
+                                                 np.where(at_ub, np.maximum(grad, 0.0),
+                                                          np.abs(grad))))
+    amax_i = np.maximum(np.maximum(np.abs(ub_b), np.abs(lb_b)), 1e-300)
+    stat = (viol / np.maximum(2.0 * amax_i, np.abs(c_tb))).max(axis=1) if n else np.zeros(n_f)
+    yt = y_tb[:, 0]
+    comp = np.abs(yt) * np.where(yt > 0, np.abs(s - lo), np.where(yt < 0, np.abs(s - hi), 0.0))
+    band = np.maximum(np.maximum(lo - s, s - hi), 0.0)
+    amax = np.maximum(np.maximum(np.abs(prob.ub), np.abs(prob.lb)), 1e-300).max(axis=1)
+    mscale = np.abs(B1).max(axis=1) * amax + np.maximum(np.abs(lo), np.abs(hi))
+    load = prob.load(a0)
+    dual = _minmax_dual_at(prob, y, beta_f, b0, box_b)
+    nan = np.full(n_f, np.nan)
+    cert = Certificate(primal=beta, dual=dual, gap=beta - dual, rel_gap=relative_gap(beta, dual),
+                       y=y, band_residual=band, stationarity=stat, complementarity=comp,
+                       n_saturated=(at_ub & (ub_b > lb_b)).sum(axis=1),
+                       shortfall_joint=np.full(n_f, -1, dtype=np.int64),
+                       shortfall_direction=np.zeros(n_f, dtype=np.int64), required=nan,
+                       capacity=nan.copy())
+    tol = MINMAX_CERT_RTOL
+    ok = (face_ok & (band <= tol * mscale) & (stat <= 1e-9)
+          & (load <= beta + tol * (1.0 + np.abs(beta)))
+          & (np.abs(beta - dual) <= tol * (1.0 + np.abs(beta))))
+    status[feasible & ~ok] = "solver_error"
+    bad = status != "optimal"
+    if bad.any():  # (a frame not certified keeps its certificate, for the record)
+        a[bad] = np.nan
+        beta = np.where(bad, np.nan, beta)
+        infeasible = status == "infeasible"
+        if infeasible.any():
+            cert.put(np.flatnonzero(infeasible), Certificate.empty(int(infeasible.sum()), m))
+            certify_shortfall(SeparableProblem(B=prob.B, lo=prob.lo, hi=prob.hi, p=2.0,
+                                               w=np.ones((n_f, n)), lb=prob.lb, ub=prob.ub),
+                              infeasible, cert)
+    return NativeOutcome(a=a, rho=np.zeros((n_f, m)), status=status,
+                         iterations=np.zeros(n_f, dtype=np.int64), certificate=cert, beta=beta)
+
+
+def _minmax_dual_at(prob: MinMaxProblem, y: np.ndarray, beta: np.ndarray, b0: np.ndarray,
+                    box: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+    """The LP dual function :func:`minmax_dual_value` at ``y``, its inner minimum taken at
+    ``beta`` where ``beta`` is that minimiser (the subgradient of ``β − max_{box(β)} cᵀa``
+    there contains 0, to rounding: the slopes of the ramping terms on each side against 1),
+    without the sort; elsewhere by :func:`minmax_dual_value` itself."""
+    c = _bty(prob.B, y)
+    ac, U, slope, sat = _support_terms(prob, c, b0)
+    bb = beta[:, None]
+    right = np.where(sat > bb, slope, 0.0).sum(axis=1)
+    left = np.where(sat >= bb, slope, 0.0).sum(axis=1)
+    at = (right <= 1.0 + 1e-12) & ((beta <= b0) | (left >= 1.0 - 1e-12))
+    lo_b, hi_b = box  # (prob.box(beta))
+    f = np.where(c >= 0.0, c * hi_b, c * lo_b).sum(axis=1)
+    dual = _ell(y, prob.lo, prob.hi).sum(axis=1) + beta - f
+    if not at.all():
+        idx = np.flatnonzero(~at)
+        dual[idx] = minmax_dual_value(prob.take(idx), y[idx])
+    return dual
 
 
 def _minmax_face(prob: MinMaxProblem, beta: np.ndarray, y: np.ndarray
