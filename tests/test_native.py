@@ -190,6 +190,36 @@ def test_minmax_with_column_bounds_closed_form(solver):
     assert res.objective[0] == pytest.approx(b, rel=1e-12)
 
 
+@pytest.mark.parametrize("solver", ["NATIVE", "HIGHS", "CLARABEL"])
+def test_minmax_where_a_passive_force_sets_the_maximum(solver):
+    """One joint, arms r = (145, 60, 20) N·m, F0 = f_ce = 1 and muscle 1's passive force
+    f_pe = 0.5 (so its load a1 + 0.5 >= 0.5 whatever it does): β* = 0.5, where the others can
+    still make up to 0.5·80 = 40 N·m, so at M = 10 the row does not bind the LP (dβ*/dM = 0) and
+    the tie-break alone sets the activations: min Σa² with a1 <= 0 (its box at β*) and
+    60 a2 + 20 a3 = M' (M' = M − ε) gives a = M'(0, 60, 20)/4000. At M = 60 (> 40) the row
+    binds: every muscle at its load limit, a_i = β − π_i, 145 (β − 0.5) + 80 β = M' ⇒
+    β = (M' + 72.5)/225, dβ*/dM = 1/225."""
+    n = 3
+    f_pe = np.array([[0.5, 0.0, 0.0], [0.5, 0.0, 0.0]])
+    prob = AllocationProblem(
+        phi_q=np.ones((2, 1, 1)), chi=np.tile(RN[None, :, None], (2, 1, 1)),
+        b=-np.array([[10.0], [60.0]]), f_ce=np.ones((2, n)), f_pe=f_pe, f0=np.ones(n),
+        balanced=[0])
+    res = allocate(prob, criterion="minmax", solver=solver)
+    assert set(res.status) == {"optimal"}
+    m0, m1 = 10.0 - DEFAULT_EPSILON, 60.0 - DEFAULT_EPSILON
+    np.testing.assert_allclose(res.activations[0], m0 * np.array([0.0, 60.0, 20.0]) / 4000.0,
+                               rtol=1e-12, atol=1e-15)
+    assert res.objective[0] == pytest.approx(0.5, rel=1e-15)
+    b = (m1 + 72.5) / 225.0
+    np.testing.assert_allclose(res.activations[1], [b - 0.5, b, b], rtol=1e-12)
+    assert res.objective[1] == pytest.approx(b, rel=1e-12)
+    if solver == "NATIVE":
+        assert res.certificate.y[0, 0] == 0.0
+        assert res.certificate.y[1, 0] == pytest.approx(1.0 / 225.0, rel=1e-12)
+        assert np.all(res.certificate.stationarity <= 1e-15)
+
+
 @pytest.mark.parametrize("solver", ["NATIVE", "HIGHS"])
 def test_minmax_with_an_actuator_that_pushes_both_ways(solver):
     """A muscle (50 N·m per unit, a in [0, 1]) and an actuator (10 N·m per unit, a in [−1, 1]),
