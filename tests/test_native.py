@@ -190,6 +190,36 @@ def test_minmax_with_column_bounds_closed_form(solver):
     assert res.objective[0] == pytest.approx(b, rel=1e-12)
 
 
+@pytest.mark.parametrize("solver", ["NATIVE", "HIGHS", "CLARABEL"])
+def test_minmax_where_a_passive_force_sets_the_maximum(solver):
+    """One joint, arms r = (145, 60, 20) N·m, F0 = f_ce = 1 and muscle 1's passive force
+    f_pe = 0.5 (so its load a1 + 0.5 >= 0.5 whatever it does): β* = 0.5, where the others can
+    still make up to 0.5·80 = 40 N·m, so at M = 10 the row does not bind the LP (dβ*/dM = 0) and
+    the tie-break alone sets the activations: min Σa² with a1 <= 0 (its box at β*) and
+    60 a2 + 20 a3 = M' (M' = M − ε) gives a = M'(0, 60, 20)/4000. At M = 60 (> 40) the row
+    binds: every muscle at its load limit, a_i = β − π_i, 145 (β − 0.5) + 80 β = M' ⇒
+    β = (M' + 72.5)/225, dβ*/dM = 1/225."""
+    n = 3
+    f_pe = np.array([[0.5, 0.0, 0.0], [0.5, 0.0, 0.0]])
+    prob = AllocationProblem(
+        phi_q=np.ones((2, 1, 1)), chi=np.tile(RN[None, :, None], (2, 1, 1)),
+        b=-np.array([[10.0], [60.0]]), f_ce=np.ones((2, n)), f_pe=f_pe, f0=np.ones(n),
+        balanced=[0])
+    res = allocate(prob, criterion="minmax", solver=solver)
+    assert set(res.status) == {"optimal"}
+    m0, m1 = 10.0 - DEFAULT_EPSILON, 60.0 - DEFAULT_EPSILON
+    np.testing.assert_allclose(res.activations[0], m0 * np.array([0.0, 60.0, 20.0]) / 4000.0,
+                               rtol=1e-12, atol=1e-15)
+    assert res.objective[0] == pytest.approx(0.5, rel=1e-15)
+    b = (m1 + 72.5) / 225.0
+    np.testing.assert_allclose(res.activations[1], [b - 0.5, b, b], rtol=1e-12)
+    assert res.objective[1] == pytest.approx(b, rel=1e-12)
+    if solver == "NATIVE":
+        assert res.certificate.y[0, 0] == 0.0
+        assert res.certificate.y[1, 0] == pytest.approx(1.0 / 225.0, rel=1e-12)
+        assert np.all(res.certificate.stationarity <= 1e-15)
+
+
 @pytest.mark.parametrize("solver", ["NATIVE", "HIGHS"])
 def test_minmax_with_an_actuator_that_pushes_both_ways(solver):
     """A muscle (50 N·m per unit, a in [0, 1]) and an actuator (10 N·m per unit, a in [−1, 1]),
@@ -384,11 +414,11 @@ def _random_minmax(seed, m, extra, signed, passive):
     return MinMaxProblem(B=B, lo=t - 1e-4, hi=t + 1e-4, alpha=alpha, pi=pi, lb=lb, ub=ub)
 
 
-def test_native_minmax_certifies_almost_every_random_frame():
+def test_native_minmax_certifies_every_random_frame():
     """Over 200 seeded random problems (600 frames, m = 2..5 rows, 4..20 columns, signed and
-    passive variants drawn per problem) NATIVE certifies all but at most 1 % of the frames
-    (measured: 1 of 1200 frames in 400 problems, seed 130); the rest say ``solver_error`` and go
-    to the LP fallback in ``allocate``."""
+    passive variants drawn per problem) NATIVE certifies every frame itself (measured: all 3000
+    frames of 1000 problems; a frame it could not certify would say ``solver_error`` and go to
+    the LP fallback in ``allocate``)."""
     from musclealloc.allocation.native import solve_minmax
 
     bad = total = 0
@@ -400,7 +430,7 @@ def test_native_minmax_certifies_almost_every_random_frame():
         assert set(out.status) <= {"optimal", "solver_error"}
         bad += int(np.sum(out.status != "optimal"))
         total += len(out.status)
-    assert bad <= 0.01 * total, (bad, total)
+    assert bad == 0, (bad, total)
 
 
 @settings(max_examples=20, deadline=None)
@@ -433,6 +463,52 @@ def test_native_minmax_equals_highs_on_random_problems(seed, m, extra, signed, p
         # to the reference's own accuracy on this thin face
         assert out.a[k] @ out.a[k] <= (a @ a) * (1.0 + 1e-10)
         np.testing.assert_allclose(out.a[k], a, atol=1e-7)
+
+
+def _bench_synthetic():
+    """The synthetic problem generator of ``benchmarks/bench_allocation.py`` (section 4)."""
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_allocation.py"
+    spec = importlib.util.spec_from_file_location("bench_allocation", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod.synthetic
+
+
+@pytest.mark.parametrize(("n_m", "m", "frames"), [(18, 10, [7]), (50, 10, [33]),
+                                                  (200, 14, [23, 40, 42])])
+def test_minmax_frames_that_fell_back_are_certified_natively(n_m, m, frames):
+    """Frames of the benchmark's min/max section (``synthetic(70, n_m, m)``, seed 0 except 18 ×
+    10, seed 7) that NATIVE used to leave to its LP fallback: the old interior point replaced
+    each band by its middle and read the partition from slack > multiplier, which is not scale
+    free (a muscle whose few arms are small has a small reduced cost and was called free), and
+    a row inside its thin band (2ε) keeps a multiplier μ/ε on the usual central path. Now every
+    one is certified by NATIVE itself, and it agrees with an independent formulation
+    (:func:`_reference_minmax`: HiGHS's LP through cvxpy for β*, then the least Σa² at β* by a
+    QP, on the balanced multipliers λ_j = b_j + Σ χ_ij a_i directly): β* to 1e-9, the
+    tie-break's Σa² never above the reference's and the activations to the reference's own
+    accuracy on this thin face (1e-7); the KKT residuals are at rounding."""
+    seed = 7 if n_m == 18 else 0
+    prob = _bench_synthetic()(70, n_m, m, seed=seed).subset(frames)
+    res = allocate(prob, criterion="minmax", solver="NATIVE")
+    assert set(res.status) == {"optimal"}
+    assert not any("fallback" in r for r in res.raw_status), res.raw_status
+    cert = res.certificate
+    assert np.all(cert.rel_gap <= 1e-12)
+    assert np.all(cert.stationarity <= 1e-12)
+    assert np.all(cert.band_residual <= 1e-12 * np.abs(prob.b).max())
+    for k in range(len(frames)):
+        # Φ = I: λ = b + χᵀa, the first m multipliers balanced (|λ_j| <= ε); α = f_ce/F0
+        B = prob.chi[k, :, :m].T
+        lo, hi = -DEFAULT_EPSILON - prob.b[k, :m], DEFAULT_EPSILON - prob.b[k, :m]
+        beta, a = _reference_minmax(B, lo, hi, prob.f_ce[k] / prob.f0, prob.f_pe[k] / prob.f0,
+                                    np.zeros(n_m), np.ones(n_m))
+        assert res.objective[k] == pytest.approx(beta, rel=1e-9)
+        a_n = res.activations[k]
+        assert a_n @ a_n <= (a @ a) * (1.0 + 1e-10)
+        np.testing.assert_allclose(a_n, a, atol=1e-7)
 
 
 def test_osim_minmax_with_actuators_as_columns():
