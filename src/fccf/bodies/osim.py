@@ -1069,6 +1069,12 @@ class OsimFccfModel:
     #: what readers derived from this model once (its muscles, their curves), reused when the
     #: model is reused for several trials; keyed by the reader
     cache: dict[str, object] = field(default_factory=dict, repr=False, compare=False)
+    #: the motion as one table, when :func:`inverse_dynamics_from_ik` set it: ``(cache, column
+    #: of each coordinate)`` with ``cache(t, order) -> (n, n_columns)`` (the motion's functions
+    #: are its columns); None after :meth:`set_motion`
+    _motion_table: tuple | None = field(default=None, repr=False, compare=False)
+    #: incremented by every :meth:`set_motion` (what was evaluated of an earlier motion is stale)
+    _motion_version: int = field(default=0, repr=False, compare=False)
 
     @property
     def coordinate_names(self) -> list[str]:
@@ -1207,6 +1213,8 @@ class OsimFccfModel:
         when evaluated; locked or missing coordinates stay at their default values."""
         self._motion.clear()
         self._motion.update(motion)
+        self._motion_table = None
+        self._motion_version += 1
 
     def generalized_forces(self, res: InverseDynamicsResult, q_coord: Mapping[str, np.ndarray]
                            ) -> dict[str, np.ndarray]:
@@ -1262,6 +1270,76 @@ def _driver_function(
         return acc
 
     return Analytic(lambda t: evaluate(t, 0), lambda t: evaluate(t, 1), lambda t: evaluate(t, 2))
+
+
+class _AngleDriverBatch:
+    """The angle drivers' functions of time evaluated together, once per set of times and
+    order: ``(n, n_drivers)``. A driver with one :class:`LinearFunction` term of a coordinate
+    in the motion is evaluated with the others of its kind in one set of array operations
+    (element by element the operations of :func:`_driver_function`, so the same numbers);
+    any other driver by its own :func:`_driver_function`."""
+
+    def __init__(self, fm: OsimFccfModel, drivers: list[_DriverSpec]) -> None:
+        self.fm = fm
+        self.drivers = drivers
+        self.own = [_driver_function(d, fm._motion, fm.osim) for d in drivers]
+        coords = fm.osim.coordinates
+        self.linear = [
+            k for k, d in enumerate(drivers)
+            if len(d.terms) == 1 and type(d.terms[0].function) is LinearFunction
+            and not coords[d.terms[0].coordinate].locked and d.constant.shape == ()
+        ]
+        terms = [drivers[k].terms[0] for k in self.linear]
+        self.names = [term.coordinate for term in terms]
+        self.slope = np.array([term.function.slope for term in terms], float)
+        self.intercept = np.array([term.function.intercept for term in terms], float)
+        self.sign = np.array([float(term.direction) for term in terms], float)
+        self.constant = np.array([float(drivers[k].constant) for k in self.linear], float)
+        self.last: list[tuple[np.ndarray, np.ndarray, int] | None] = [None, None, None]
+
+    def function(self, k: int) -> TimeFunction:
+        """Driver ``k``'s function of time (a column of the batch)."""
+        return Analytic(lambda t: self(t, 0)[:, k].copy(), lambda t: self(t, 1)[:, k].copy(),
+                        lambda t: self(t, 2)[:, k].copy())
+
+    def _columns(self, t: np.ndarray, order: int) -> np.ndarray:
+        """The linear drivers' coordinates (or derivatives) at ``t``, ``(n, n_linear)``."""
+        table = self.fm._motion_table
+        if table is not None:
+            cache, col = table
+            return cache(t, order)[:, [col[c] for c in self.names]]
+        motion = self.fm._motion
+        return np.stack([np.asarray(motion[c][order](t), float) for c in self.names], axis=1)
+
+    def __call__(self, t: np.ndarray, order: int) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t, float))
+        hit = self.last[order]
+        version = self.fm._motion_version
+        if (hit is not None and hit[2] == version and hit[0].shape == t.shape
+                and np.array_equal(hit[0], t)):
+            return hit[1]
+        n = t.shape[0]
+        out = np.empty((n, len(self.drivers)))
+        motion = self.fm._motion
+        lin = self.linear if all(c in motion for c in self.names) else []
+        if lin:
+            if order == 0:
+                acc = np.zeros((n, len(lin))) + self.constant
+                v = self.slope * self._columns(t, 0) + self.intercept
+            elif order == 1:
+                acc = np.zeros((n, len(lin)))
+                v = self.slope * self._columns(t, 1)
+            else:
+                acc = np.zeros((n, len(lin)))
+                xd = self._columns(t, 1)
+                v = 0.0 * xd**2 + self.slope * self._columns(t, 2)
+            out[:, lin] = acc + self.sign * v
+        done = set(lin)
+        for k, f in enumerate(self.own):
+            if k not in done:
+                out[:, k] = (f.value, f.first, f.second)[order](t)
+        self.last[order] = (t.copy(), out, version)
+        return out
 
 
 def _translation_function(parts: list[tuple[OsimFunction, np.ndarray]]):
@@ -1375,8 +1453,13 @@ def build_fccf_model(osim: OsimModel) -> OsimFccfModel:
             continue
         _add_joint(out, j)
     # the drivers' functions read the coordinates' motion (OsimFccfModel.set_motion)
+    angles = [d for d in out.drivers if d.kind == "angle"]
+    batch = _AngleDriverBatch(out, angles)
+    for k, d in enumerate(angles):
+        model.set_driver_function(d.name, batch.function(k))
     for d in out.drivers:
-        model.set_driver_function(d.name, _driver_function(d, out._motion, osim))
+        if d.kind != "angle":
+            model.set_driver_function(d.name, _driver_function(d, out._motion, osim))
     # reference pose = default coordinates
     q0 = out.q_from_coordinates({})[0]
     for b in model.bodies:
@@ -2025,6 +2108,7 @@ def _set_motion(fm: OsimFccfModel, needed: list[str], spline: BSpline, d1: BSpli
         c: tuple((lambda tt, k=k, o=o: cache(tt, o)[:, k]) for o in range(3))
         for k, c in enumerate(needed)
     })
+    fm._motion_table = (cache, {c: k for k, c in enumerate(needed)})
 
 
 def _id_result(fm: OsimFccfModel, t: np.ndarray, needed: list[str],

@@ -369,10 +369,10 @@ def _newton_frame(
 
 def _newton_batch(
     model: Model, x: np.ndarray, t: np.ndarray, tol: float, max_iter: int, tt=None
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Newton–Raphson on all frames at once (one factorisation per iteration of Φ_q of the
-    frames still iterating). Returns ``(q, converged, iterations)``. ``tt``: the assembly's
-    driver functions at ``t`` when already evaluated."""
+    frames still iterating). Returns ``(q, converged, iterations, Φ(q))``. ``tt``: the
+    assembly's driver functions at ``t`` when already evaluated."""
     asm = model._assembly()
     tt = asm.times(t) if tt is None else tt
     x = x.copy()
@@ -397,7 +397,7 @@ def _newton_batch(
     if f is None:
         f = asm.phi(x, tt)
     converged = np.max(np.abs(f), axis=1) < tol
-    return x, converged, iters
+    return x, converged, iters, f
 
 
 def _same_branch(
@@ -466,6 +466,23 @@ def solve_positions(
     Returns:
         ``q: (n_frames, n_q)`` and the Newton iterations per frame ``(n_frames,)``.
     """
+    q, iters, _ = _solve_positions(model, t, q0=q0, q_guess=q_guess, tol=tol,
+                                   max_iter=max_iter, _times=_times)
+    return q, iters
+
+
+def _solve_positions(
+    model: Model,
+    t: np.ndarray,
+    *,
+    q0: np.ndarray | None,
+    q_guess: np.ndarray | None,
+    tol: float,
+    max_iter: int,
+    _times=None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """:func:`solve_positions`, also returning Φ at the solution when the batched pass gave
+    every frame (None when some frame was solved again alone)."""
     _require_square(model)
     t = np.atleast_1d(np.asarray(t, dtype=float))
     n = t.shape[0]
@@ -493,13 +510,14 @@ def solve_positions(
         q_guess[coarse] = qc
         coarse_q = (coarse, qc)
     # ``_times``: the assembly's driver functions at ``t`` (analyse_kinematics shares them)
-    q, ok, iters = _newton_batch(model, q_guess, t, tol, max_iter, _times)
+    q, ok, iters, phi = _newton_batch(model, q_guess, t, tol, max_iter, _times)
     ok &= _same_branch(model, q, q_guess, t, coarse_q, _times)
-    for k in np.nonzero(~ok)[0]:
+    again = np.nonzero(~ok)[0]
+    for k in again:
         start = q[k - 1] if k > 0 and ok[k - 1] else q_guess[k]
         q[k], iters[k] = _newton_frame(model, start, t[k : k + 1], int(k), tol, max_iter)
         ok[k] = True
-    return q, iters
+    return q, iters, (phi if again.size == 0 else None)
 
 
 def solve_velocities(model: Model, q: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -571,15 +589,15 @@ def analyse_kinematics(
     _require_square(model)
     asm = model._assembly()
     tt = asm.times(t)  # the driver functions, evaluated once for Φ, Φ_q, Φ_t and γ
-    q, iters = solve_positions(model, t, q0=q0, q_guess=q_guess, tol=tol, max_iter=max_iter,
-                               _times=tt)
+    q, iters, phi = _solve_positions(model, t, q0=q0, q_guess=q_guess, tol=tol,
+                                     max_iter=max_iter, _times=tt)
     jac = asm.jacobian(q, tt)
     lu = factor_frames(jac)  # one LU for velocities, accelerations (and inverse dynamics)
     phit = asm.phi_t(q, tt)
     qd = lu.solve(-phit)
     gam = asm.gamma(q, qd, tt)
     qdd = lu.solve(gam)
-    res_p = float(np.max(np.abs(asm.phi(q, tt))))
+    res_p = float(np.max(np.abs(asm.phi(q, tt) if phi is None else phi)))  # Φ(q) kept
     res_v = float(np.max(np.abs(lu.matvec(qd) + phit)))
     res_a = float(np.max(np.abs(lu.matvec(qdd) - gam)))
     return KinematicsResult(t, q, qd, qdd, res_p, res_v, res_a, iters, jac, lu)
