@@ -1159,24 +1159,34 @@ class OsimFccfModel:
             v = values.get(c)
             return np.full(n, coords[c].default_value) if v is None else np.asarray(v, float)
 
+        # exp(iθ) of each body's angle, computed once: a child's parent term and its parent's
+        # own frame term use the same one
+        rot: dict[str, np.ndarray] = {"ground": np.exp(1j * ang["ground"])}
         for parent, child, tp, phi_p, tc, phi_c, rot_c, tr_c, rot_t, tr_t in self._forward_plan():
             po, pa = org[parent], ang[parent]
             a_p = pa + phi_p
             angle = np.full(n, rot_c)
-            tr = np.full(n, tr_c, dtype=complex)
             for _, c, f, z in rot_t:
                 angle = angle + z * f.evaluate(value(c), 0)
-            for _, c, f, d in tr_t:
-                tr = tr + d * f.evaluate(value(c), 0)
             a_b = a_p + angle - phi_c
-            rp = np.exp(1j * pa) * tp
-            e_ap = np.exp(1j * a_p)
-            rt = e_ap * tr
-            rc = np.exp(1j * a_b) * tc
-            org[child] = po + rp + rt - rc
+            e_pa = rot[parent]
+            e_ap = e_pa if phi_p == 0.0 else np.exp(1j * a_p)
+            e_b = rot[child] = np.exp(1j * a_b)
+            # the origin po + R(θ_p) t_p + R(θ_p + φ_p) tr − R(θ_b) t_c, zero terms left out
+            o = po + e_pa * tp if tp != 0 else po
+            if tr_t or tr_c != 0:
+                tr = np.full(n, tr_c, dtype=complex)
+                for _, c, f, d in tr_t:
+                    tr = tr + d * f.evaluate(value(c), 0)
+                rt = e_ap * tr
+                o = o + rt
+            else:
+                rt = np.zeros(n, complex) if derivative else None
+            rc = e_b * tc
+            org[child] = o - rc if tc != 0 else (o if o is not po else po.copy())
             ang[child] = a_b
             if derivative:
-                do = dorg[parent] + (1j * (rp + rt - rc))[:, None] * dang[parent]
+                do = dorg[parent] + (1j * (e_pa * tp + rt - rc))[:, None] * dang[parent]
                 da = dang[parent].copy()
                 for k, c, f, z in rot_t:
                     dv = z * f.evaluate(value(c), 1)
@@ -1185,7 +1195,8 @@ class OsimFccfModel:
                 for k, c, f, d in tr_t:
                     do[:, k] += e_ap * d * f.evaluate(value(c), 1)
                 dorg[child], dang[child] = do, da
-        out = {b: (np.stack([o.real, o.imag], 1), ang[b]) for b, o in org.items()}
+        # (n, 2) x, y: the complex arrays' own memory (real and imaginary parts interleaved)
+        out = {b: (o.view(np.float64).reshape(n, 2), ang[b]) for b, o in org.items()}
         if not derivative:
             return out, {}
         dout = {b: (np.stack([d.real, d.imag], 1), dang[b]) for b, d in dorg.items()}
@@ -1198,13 +1209,15 @@ class OsimFccfModel:
     def _q_from_transforms(self, tf: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
         """FCCF coordinates from the bodies' transforms (:meth:`body_transforms`)."""
         n = next(iter(tf.values()))[0].shape[0]
-        q = np.zeros((n, self.model.n_q))
-        for b in self.model.bodies:
+        q = np.empty((n, self.model.n_q))
+        for i, b in enumerate(self.model.bodies):
             o, a = tf[b.name]  # the group root is the OpenSim body of the same name
-            s = self.model.q_slice(b.name)
-            q[:, s.start : s.start + 2] = o + _apply(a, self.com[b.name])
-            q[:, s.start + 2] = np.cos(a)
-            q[:, s.start + 3] = np.sin(a)
+            c, s = np.cos(a), np.sin(a)
+            mx, my = self.com[b.name]  # the mass centre: o + R(a) com (as _apply)
+            q[:, 4 * i] = o[:, 0] + (c * mx - s * my)
+            q[:, 4 * i + 1] = o[:, 1] + (s * mx + c * my)
+            q[:, 4 * i + 2] = c
+            q[:, 4 * i + 3] = s
         return q
 
     def set_motion(self, motion: Mapping[str, tuple[BSpline, BSpline, BSpline]]) -> None:
@@ -1460,13 +1473,20 @@ def build_fccf_model(osim: OsimModel) -> OsimFccfModel:
     for d in out.drivers:
         if d.kind != "angle":
             model.set_driver_function(d.name, _driver_function(d, out._motion, osim))
-    # reference pose = default coordinates
-    q0 = out.q_from_coordinates({})[0]
+    # reference pose = default coordinates (the forward kinematics at them), computed when
+    # first asked for: the inverse dynamics from IK starts from its own guesses
+    model.set_reference_pose_provider(lambda poses: _reference_pose(out, poses))
+    return out
+
+
+def _reference_pose(fm: OsimFccfModel, poses: dict) -> None:
+    """Add every FCCF body's pose ``(x, y, angle)`` at the default coordinates to ``poses``."""
+    q0 = fm.q_from_coordinates({})[0]
+    model = fm.model
     for b in model.bodies:
         s = model.q_slice(b.name)
-        model.reference_pose[b.name] = (q0[s.start], q0[s.start + 1],
-                                        math.atan2(q0[s.start + 3], q0[s.start + 2]))
-    return out
+        poses[b.name] = (q0[s.start], q0[s.start + 1],
+                         math.atan2(q0[s.start + 3], q0[s.start + 2]))
 
 
 def _add_joint(out: OsimFccfModel, j: OsimJoint) -> None:

@@ -44,7 +44,7 @@ Examples:
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -161,8 +161,28 @@ class Model:
         # or replaces a driver function
         self._pattern: tuple[np.ndarray, np.ndarray] | None = None
         self._asm: _Assembly | None = None
-        #: reference pose for assembly: body name -> (x, y, angle of u in rad)
-        self.reference_pose: dict[str, tuple[float, float, float]] = {}
+        self._reference_pose: dict[str, tuple[float, float, float]] = {}
+        #: fills the reference pose when it is first asked for (a model reader whose pose
+        #: takes a computation: see :meth:`set_reference_pose_provider`)
+        self._pose_provider: Callable[[dict], None] | None = None
+
+    @property
+    def reference_pose(self) -> dict[str, tuple[float, float, float]]:
+        """Reference pose for assembly: body name -> (x, y, angle of u in rad)."""
+        if self._pose_provider is not None:
+            provider, self._pose_provider = self._pose_provider, None
+            provider(self._reference_pose)
+        return self._reference_pose
+
+    @reference_pose.setter
+    def reference_pose(self, poses: dict[str, tuple[float, float, float]]) -> None:
+        self._pose_provider = None
+        self._reference_pose = poses
+
+    def set_reference_pose_provider(self, provider: Callable[[dict], None]) -> None:
+        """Have ``provider(poses)`` add the reference poses (``poses``: the reference-pose dict)
+        when :attr:`reference_pose` is first read, instead of computing them now."""
+        self._pose_provider = provider
 
     # ------------------------------------------------------------------ building
     def add_body(
@@ -745,6 +765,12 @@ class _Times:
         return out
 
 
+def _cp_values(local: tuple[float, float], sign: float) -> list[float]:
+    """The values of ``sign · C_P`` row by row (``constraints._cp_block``), as floats."""
+    xi, eta = float(local[0]), float(local[1])
+    return [sign * v for v in (1.0, 0.0, xi, -eta, 0.0, 1.0, eta, xi)]
+
+
 class _Assembly:
     """Grouped evaluation of a model's constraints; built once per pattern (see ``Model``)."""
 
@@ -757,7 +783,7 @@ class _Assembly:
         blk_row: list[int] = []  # each Jacobian block's first row, row count, body
         blk_ne: list[int] = []
         blk_body: list[int] = []
-        template: list[np.ndarray] = []  # constant Jacobian values (zero where they vary)
+        template: list[float] = []  # constant Jacobian values (zero where they vary)
         unit: list[tuple] = []  # body, row, value offset
         rev: list[tuple] = []  # body_i, local_i, body_j, local_j, row
         rev_ground: list[tuple] = []  # body_i, local_i, ground point, row
@@ -784,11 +810,17 @@ class _Assembly:
                 starts.append(v)
                 v += 4 * ne
             nv = v - (starts[0] if starts else v)
-            if typ in (Revolute, PointOnLine, PointDriver):  # constant Φ_q
+            if typ is Revolute:  # constant Φ_q: C_Pi (and −C_Pj)
+                template += _cp_values(c.local_i, 1.0)
+                if c.body_j != GROUND:
+                    template += _cp_values(c.local_j, -1.0)
+            elif typ is PointDriver:
+                template += _cp_values(c.local, 1.0)
+            elif typ is PointOnLine:
                 blk = c.jacobian_blocks(q0, t0)
-                template.append(np.concatenate([b[0].ravel() for _, b in blk]))
+                template += np.concatenate([b[0].ravel() for _, b in blk]).tolist()
             else:
-                template.append(np.zeros(nv))
+                template += [0.0] * nv
             if typ is UnitVector:
                 unit.append((c.body, k, starts[0]))
             elif typ is Revolute and c.body_j == GROUND:
@@ -815,7 +847,7 @@ class _Assembly:
         self.rows = np.repeat(row_of, 4)
         self.cols = (4 * np.repeat(np.array(blk_body, dtype=int), ne_b)[:, None]
                      + _FOUR).ravel()
-        self.template = np.concatenate(template) if template else np.zeros(0)
+        self.template = np.array(template, dtype=float)
         self.unique = np.unique(self.rows * max(n_q, 1) + self.cols).size == self.rows.size
 
         # unit vectors
