@@ -105,9 +105,18 @@ class InverseDynamicsResult:
         return pd.DataFrame(cols)
 
 
-def _to_local(q: np.ndarray, b: int, f: np.ndarray) -> np.ndarray:
-    u = q[:, 4 * b + 2 : 4 * b + 4]
-    return np.stack([np.sum(f * u, axis=1), np.sum(f * perp(u), axis=1)], axis=1)
+def _to_local_all(q: np.ndarray, pairs: list[tuple[np.ndarray, int]]) -> np.ndarray:
+    """Forces ``(n, 2)`` (global axes) in the frames of bodies (along u and u⊥), of several
+    (force, body) pairs at once: ``(m, n, 2)``."""
+    if not pairs:
+        return np.zeros((0, q.shape[0], 2))
+    f = np.stack([p[0] for p in pairs])  # (m, n, 2)
+    cols = 4 * np.array([p[1] for p in pairs])[:, None] + np.array([2, 3])
+    u = np.moveaxis(q[:, cols], 1, 0)  # (m, n, 2)
+    out = np.empty(f.shape)
+    out[..., 0] = np.sum(f * u, axis=-1)
+    out[..., 1] = np.sum(f * perp(u), axis=-1)
+    return out
 
 
 def inverse_dynamics(
@@ -163,26 +172,29 @@ def inverse_dynamics(
         t=t, multipliers=lam, multiplier_names=model.multiplier_names(), residual=residual
     )
     sl = model.multiplier_slices()
-    for c in model.constraints:
+    constraints = model.constraints
+    joints = [c for c in constraints if isinstance(c, (Revolute, CoupledJoint))]
+    forces = {c.name: (-lam[:, sl[c.name]]) for c in joints}
+    # every joint's force in its bodies' frames at once: (force on i, body i), then (force on
+    # j, body j) of the two-body joints
+    pairs = [(forces[c.name], c.body_i) for c in joints]
+    pairs += [(-forces[c.name], c.body_j) for c in joints if c.body_j != GROUND]
+    local = _to_local_all(q, pairs)
+    m = len(joints)
+    for k, c in enumerate(joints):
+        fi = forces[c.name]
+        bi = model.bodies[c.body_i].name
+        if c.body_j == GROUND:
+            res.reactions[c.name] = JointReaction(c.name, bi, "ground", fi, local[k], -fi, None)
+        else:
+            res.reactions[c.name] = JointReaction(
+                c.name, bi, model.bodies[c.body_j].name, fi, local[k], pairs[m][0], local[m]
+            )
+            m += 1
+    for c in constraints:
         lc = lam[:, sl[c.name]]
         if isinstance(c, (Revolute, CoupledJoint)):
-            fi = -lc
-            bi = model.bodies[c.body_i].name
-            if c.body_j == GROUND:
-                res.reactions[c.name] = JointReaction(
-                    c.name, bi, "ground", fi, _to_local(q, c.body_i, fi), -fi, None
-                )
-            else:
-                bj = model.bodies[c.body_j].name
-                res.reactions[c.name] = JointReaction(
-                    c.name,
-                    bi,
-                    bj,
-                    fi,
-                    _to_local(q, c.body_i, fi),
-                    -fi,
-                    _to_local(q, c.body_j, -fi),
-                )
+            continue
         elif isinstance(c, AngleDriver):
             res.driver_moments[c.name] = -lc[:, 0]
         elif isinstance(c, PointDriver):

@@ -895,6 +895,8 @@ class _Assembly:
         # coordinate are evaluated by that joint (they differ from joint to joint)
         self.cpl_cons = [e[0] for e in cpl]
         self.n_cpl = len(cpl)
+        self._cpl_last: tuple | None = None  # (q, _coupled(q)) of the last q
+        self._w_last: tuple | None = None  # (c, translation functions, {order: w}) of the last c
         if cpl:
             cons = self.cpl_cons
             bi = np.array([c.body_i for c in cons], dtype=int)
@@ -990,15 +992,32 @@ class _Assembly:
 
     def _coupled(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Coordinates of bodies i and j ``(n_frames, n_cpl, 4)`` and the joint coordinates
-        ``(n_frames, n_cpl)`` of the coupled joints."""
+        ``(n_frames, n_cpl)`` of the coupled joints. Kept for the last ``q`` (Φ, Φ_q and γ of
+        one configuration ask for them in turn)."""
+        hit = self._cpl_last
+        if hit is not None and hit[0].shape == q.shape and np.array_equal(hit[0], q):
+            return hit[1]
         qi, qj = q[:, self.c_ci], q[:, self.c_cj]
-        return qi, qj, coupled_coordinate(qi[..., 2:4], qj[..., 2:4], self.c_off, self.c_scale)
+        out = (qi, qj, coupled_coordinate(qi[..., 2:4], qj[..., 2:4], self.c_off,
+                                          self.c_scale))
+        self._cpl_last = (q.copy(), out)
+        return out
 
     def _translations(self, c: np.ndarray, order: int) -> np.ndarray:
-        """Each coupled joint's translation (or derivative) at its coordinate, ``(n, n_cpl, 2)``."""
-        return np.stack(
-            [con.translations(c[:, k], order) for k, con in enumerate(self.cpl_cons)], axis=1
-        )
+        """Each coupled joint's translation (or derivative) at its coordinate, ``(n, n_cpl, 2)``;
+        kept per order for the last joint coordinates."""
+        fns = tuple(con.translation for con in self.cpl_cons)
+        hit = self._w_last
+        if (hit is None or hit[0].shape != c.shape or any(a is not b for a, b in
+                                                            zip(hit[1], fns, strict=True))
+                or not np.array_equal(hit[0], c)):
+            hit = self._w_last = (c.copy(), fns, {})
+        w = hit[2].get(order)
+        if w is None:
+            w = hit[2][order] = np.stack(
+                [con.translations(c[:, k], order) for k, con in enumerate(self.cpl_cons)],
+                axis=1)
+        return w
 
     def jacobian_values(self, q: np.ndarray, tt: _Times) -> np.ndarray:
         """Values of Φ_q in pattern order, ``(n_frames, nnz)``."""
