@@ -321,6 +321,32 @@ def test_read_mot_malformed(tmp_path):
         read_mot(text)
 
 
+def test_read_storage_same_numbers_every_way(tmp_path):
+    """The GRF fixture's rows read from the bytes of the ASCII file (tab-separated, ``\\n``)
+    are those of the same file read as text (a non-ASCII table name), line by line (``\\r\\n``
+    line ends) and of Python's ``float`` of every cell; its labels and header too."""
+    from fccf.motion.io import read_storage
+
+    text = GRF.read_text()
+    assert text.isascii() and "\r" not in text
+    lines = text.split("\n")
+    end = [ln.strip() for ln in lines].index("endheader")
+    cells = [ln.split("\t") for ln in lines[end + 2:] if ln.strip()]
+    expected = np.array([[float(c) for c in row] for row in cells])
+    ways = {"bytes": text, "text": "grf \u00e9" + text[text.index("\n"):],
+            "lines": text.replace("\n", "\r\n")}
+    reads = {}
+    for way, content in ways.items():
+        path = tmp_path / f"{way}.mot"
+        path.write_bytes(content.encode("utf-8"))
+        reads[way] = read_storage(path)
+    for way, st in reads.items():
+        assert st.data.shape == expected.shape, way
+        assert np.array_equal(st.data, expected), way
+        assert st.labels == reads["bytes"].labels and st.header == reads["bytes"].header, way
+    assert reads["text"].name == "grf \u00e9" and reads["bytes"].name == lines[0].strip()
+
+
 # ------------------------------------------------------------------------------------- GRF .mot
 
 

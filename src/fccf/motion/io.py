@@ -302,18 +302,24 @@ def _read_lines(path: Path) -> list[str]:
     return _read_text(path).splitlines()
 
 
-def _read_text(path: Path) -> str:
+def _read_bytes(path: Path) -> bytes:
     try:
-        raw = path.read_bytes()
+        return path.read_bytes()
     except FileNotFoundError:
         raise DataError(f"{path}: file not found") from None
     except OSError as exc:
         raise DataError(f"{path}: cannot read file ({exc})") from None
+
+
+def _decode(raw: bytes) -> str:
     try:
-        text = raw.decode("utf-8")
+        return raw.decode("utf-8")
     except UnicodeDecodeError:
-        text = raw.decode("latin-1")
-    return text
+        return raw.decode("latin-1")
+
+
+def _read_text(path: Path) -> str:
+    return _decode(_read_bytes(path))
 
 
 def _to_float(cell: str, *, path: Path, line_no: int, column: str) -> float:
@@ -668,6 +674,58 @@ def _fast_text(rest: str, n_labels: int) -> np.ndarray | None:
     return None
 
 
+#: the line breaks of _OTHER_BREAKS that are ASCII, as bytes
+_OTHER_BREAKS_ASCII = tuple(c.encode() for c in _OTHER_BREAKS if c.isascii())
+
+
+def _storage_head_ascii(raw: bytes) -> tuple[list[str], int] | None:
+    """:func:`_storage_head` of an ASCII file's bytes without decoding the rows: the lines up to
+    and including the column labels (as str, the same lines) and the offset of the text after
+    them in ``raw``; None when :func:`_storage_head` would return None."""
+    lines: list[str] = []
+    pos, n, after_end = 0, len(raw), False
+    while pos < n:
+        j = raw.find(b"\n", pos)
+        if j < 0:
+            j = n
+        line = raw[pos:j].decode("ascii")
+        if any(c in line for c in _OTHER_BREAKS):
+            return None
+        lines.append(line)
+        pos = j + 1
+        stripped = line.strip()
+        if after_end:
+            if stripped:
+                return lines, pos
+        elif stripped.lower() == "endheader":
+            after_end = True
+    return None
+
+
+def _fast_bytes(raw: bytes, start: int, n_labels: int) -> np.ndarray | None:
+    """:func:`_fast_text` of ``raw[start:]`` (an ASCII file's rows) without copying them: the
+    same conditions, pandas' parser reading the bytes from ``start`` (the bytes of the rows are
+    those of their text, so the same numbers); None where :func:`_fast_text` gives None."""
+    n = len(raw)
+    if start >= n or any(raw.find(c, start) >= 0 for c in _OTHER_BREAKS_ASCII):
+        return None
+    j = raw.find(b"\n", start)
+    first = raw[start: n if j < 0 else j].decode("ascii")
+    if not first.strip() or "\t" not in first:
+        return None
+    n_rows = raw.count(b"\n", start) + (0 if raw.endswith(b"\n") else 1)
+    handle = io.BytesIO(raw)
+    handle.seek(start)
+    try:
+        data = pd.read_csv(handle, sep="\t", header=None, dtype=np.float64,
+                           na_filter=False, low_memory=False).to_numpy()
+    except (ValueError, pd.errors.ParserError):
+        return None
+    if data.shape == (n_rows, n_labels) and not np.isnan(data).any():
+        return data
+    return None
+
+
 @dataclass(frozen=True)
 class StorageData:
     """An OpenSim storage file (``.mot``/``.sto``) as read by :func:`read_storage`: the column
@@ -707,29 +765,22 @@ def read_storage(path: str | os.PathLike[str]) -> StorageData:
 
 def _read_storage(path: Path, *, stacklevel: int) -> StorageData:
     path = Path(path)
-    content = _read_text(path)
+    raw = _read_bytes(path)
+    # an ASCII file (what OpenSim writes): the header decoded alone and the rows parsed from
+    # the bytes at once (no copies of the text: less memory to take from the system and give
+    # back in every read); anything else, or rows that are not plain: the text below
+    head_ascii = _storage_head_ascii(raw) if raw.isascii() else None
+    if head_ascii is not None:
+        lines = head_ascii[0]
+        end, header, name, label_index, labels = _storage_labels(path, lines)
+        data = _fast_bytes(raw, head_ascii[1], len(labels))
+        if data is not None:
+            return _storage_data(path, labels, data, name, header, stacklevel + 1)
+    content = _decode(raw)
     # the header and labels as lines; the rows, when plain, parsed from the text at once
     head = _storage_head(content)
     lines, rest = head if head is not None else (content.splitlines(), None)
-    end = next((i for i, ln in enumerate(lines) if ln.strip().lower() == "endheader"), None)
-    if end is None:
-        raise DataError(f"{path}: no 'endheader' line: not an OpenSim storage file")
-    header: dict[str, str] = {}
-    name = ""
-    for i, line in enumerate(lines[:end]):
-        text = line.strip()
-        if "=" in text:
-            key, _, value = text.partition("=")
-            header[key.strip()] = value.strip()
-        elif i == 0 and text:
-            name = text
-    label_index = next((i for i in range(end + 1, len(lines)) if lines[i].strip()), None)
-    if label_index is None:
-        raise DataError(f"{path}: no column labels after 'endheader'")
-    labels = [c for c in _split_cells(lines[label_index]) if c]
-    if len(set(labels)) != len(labels):
-        dup = sorted({c for c in labels if labels.count(c) > 1})
-        raise DataError(f"{path}, line {label_index + 1}: duplicate column labels {dup}")
+    end, header, name, label_index, labels = _storage_labels(path, lines)
     rows: list[list[float]] = []
     data = None if rest is None else _fast_text(rest, len(labels))
     if data is None:
@@ -756,6 +807,38 @@ def _read_storage(path: Path, *, stacklevel: int) -> StorageData:
         )
     if data is None:
         data = np.asarray(rows, dtype=float).reshape(len(rows), len(labels))
+    return _storage_data(path, labels, data, name, header, stacklevel + 1)
+
+
+def _storage_labels(path: Path, lines: list[str]
+                    ) -> tuple[int, dict[str, str], str, int, list[str]]:
+    """From a storage file's lines up to (at least) its column labels: the ``endheader`` line,
+    the header fields, the table name, the labels' line and the labels."""
+    end = next((i for i, ln in enumerate(lines) if ln.strip().lower() == "endheader"), None)
+    if end is None:
+        raise DataError(f"{path}: no 'endheader' line: not an OpenSim storage file")
+    header: dict[str, str] = {}
+    name = ""
+    for i, line in enumerate(lines[:end]):
+        text = line.strip()
+        if "=" in text:
+            key, _, value = text.partition("=")
+            header[key.strip()] = value.strip()
+        elif i == 0 and text:
+            name = text
+    label_index = next((i for i in range(end + 1, len(lines)) if lines[i].strip()), None)
+    if label_index is None:
+        raise DataError(f"{path}: no column labels after 'endheader'")
+    labels = [c for c in _split_cells(lines[label_index]) if c]
+    if len(set(labels)) != len(labels):
+        dup = sorted({c for c in labels if labels.count(c) > 1})
+        raise DataError(f"{path}, line {label_index + 1}: duplicate column labels {dup}")
+    return end, header, name, label_index, labels
+
+
+def _storage_data(path: Path, labels: list[str], data: np.ndarray, name: str,
+                  header: dict[str, str], stacklevel: int) -> StorageData:
+    """The :class:`StorageData`, after the header's row and column counts are checked."""
     for key, actual in (("nRows", data.shape[0]), ("nColumns", len(labels))):
         if key in header:
             try:
