@@ -315,6 +315,47 @@ def test_sampled_point_trajectories_spline_as_one():
     assert [len(g[0]) for g in asm._pplan.groups] == [3]  # a_path, e_path, e_path2
 
 
+def test_batch_columns_evaluate_once_per_order():
+    """Angle drivers whose functions are columns of one batch (BatchColumn): the assembly calls
+    the batch once per order and set of times, and Φ, Φ_q, Φ_t and γ are those of the same
+    functions given one by one (Analytic), and of the per-constraint methods."""
+    from fccf.engine.functions import BatchColumn
+
+    w = np.array([1.0, 2.0, -0.5])
+    calls = []
+
+    def batch(t, order):  # θ_k = 0.2 k + 0.3 sin(w_k t) and its derivatives
+        calls.append(order)
+        s, c = np.sin(np.outer(t, w)), np.cos(np.outer(t, w))
+        return (0.2 * np.arange(3) + 0.3 * s, 0.3 * w * c, -0.3 * w**2 * s)[order]
+
+    def model(columns: bool) -> Model:
+        mod = Model("batch")
+        for k in range(3):
+            mod.add_body(f"b{k}", mass=1.0, inertia=0.1, points={"p": (-0.2, 0.0)},
+                         pose=(0.2 + 0.4 * k, 0.0, 0.0))
+            mod.add_revolute(f"j{k}", body_i=f"b{k}", point_i="p",
+                             **({"ground": (0.0, 0.0)} if k == 0 else
+                                {"body_j": f"b{k - 1}", "point_j": (0.2, 0.0)}))
+            f = BatchColumn(batch, k) if columns else Analytic(
+                *(lambda t, k=k, o=o: batch(t, o)[:, k] for o in range(3)))
+            mod.add_absolute_angle_driver(f"d{k}", body=f"b{k}", angle=f)
+        return mod
+
+    with_batch, one_by_one = model(True), model(False)
+    q, qd, t = random_states(with_batch, np.random.default_rng(3), 6, (0.0, 1.0))
+    asm = with_batch._assembly()
+    calls.clear()
+    tt = asm.times(t)
+    got = [asm.phi(q, tt), asm.jacobian_values(q, tt), asm.phi_t(q, tt), asm.gamma(q, qd, tt)]
+    assert sorted(calls) == [0, 1, 2]
+    want = [one_by_one.phi(q, t), one_by_one.jacobian(q, t).values, one_by_one.phi_t(q, t),
+            one_by_one.gamma(q, qd, t)]
+    for a, b in zip(got, want, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert_matches_reference(with_batch, q, qd, t)
+
+
 def test_pattern_does_not_evaluate_the_drivers():
     """Sampled driver functions that do not cover t = 0 (the pattern used to be built from
     Φ_q at t = 0)."""

@@ -93,7 +93,7 @@ import numpy as np
 import pandas as pd
 from scipy.interpolate import BSpline, make_interp_spline
 
-from fccf.engine.functions import Analytic, TimeFunction
+from fccf.engine.functions import Analytic, BatchColumn, TimeFunction
 from fccf.engine.inverse import InverseDynamicsResult, inverse_dynamics
 from fccf.engine.kinematics import analyse_kinematics, solve_accelerations
 from fccf.engine.loads import GlobalPointForce, PureMoment
@@ -1312,8 +1312,7 @@ class _AngleDriverBatch:
 
     def function(self, k: int) -> TimeFunction:
         """Driver ``k``'s function of time (a column of the batch)."""
-        return Analytic(lambda t: self(t, 0)[:, k].copy(), lambda t: self(t, 1)[:, k].copy(),
-                        lambda t: self(t, 2)[:, k].copy())
+        return BatchColumn(self, k)
 
     def _columns(self, t: np.ndarray, order: int) -> np.ndarray:
         """The linear drivers' coordinates (or derivatives) at ``t``, ``(n, n_linear)``."""

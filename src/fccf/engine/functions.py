@@ -33,6 +33,7 @@ __all__ = [
     "SampledTrajectory",
     "FrameValues",
     "Scaled",
+    "BatchColumn",
     "as_time_function",
 ]
 
@@ -150,6 +151,27 @@ class Analytic(TimeFunction):
     def second(self, t: np.ndarray) -> np.ndarray:
         """Second derivative."""
         return np.asarray(self.d2f(_times(t)), float)
+
+
+class BatchColumn(TimeFunction):
+    """Column ``k`` of scalar functions of time evaluated together: ``batch(t, order)`` returns
+    the values (order 0) or first / second derivatives of all of them, ``(n_frames, m)``. The
+    model's assembly evaluates the columns of one batch with one call."""
+
+    def __init__(self, batch: Callable[[np.ndarray, int], np.ndarray], k: int) -> None:
+        self.batch, self.k = batch, k
+
+    def value(self, t: np.ndarray) -> np.ndarray:
+        """Value at times ``t``."""
+        return self.batch(_times(t), 0)[:, self.k].copy()
+
+    def first(self, t: np.ndarray) -> np.ndarray:
+        """First derivative."""
+        return self.batch(_times(t), 1)[:, self.k].copy()
+
+    def second(self, t: np.ndarray) -> np.ndarray:
+        """Second derivative."""
+        return self.batch(_times(t), 2)[:, self.k].copy()
 
 
 class SampledTrajectory(TimeFunction):

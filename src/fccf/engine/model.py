@@ -70,7 +70,13 @@ from fccf.engine.constraints import (
     coupled_jacobian,
     coupled_phi,
 )
-from fccf.engine.functions import Constant, SampledTrajectory, TimeFunction, as_time_function
+from fccf.engine.functions import (
+    BatchColumn,
+    Constant,
+    SampledTrajectory,
+    TimeFunction,
+    as_time_function,
+)
 from fccf.engine.splines import Spline
 from fccf.exceptions import ModelError
 
@@ -696,7 +702,17 @@ class _FunctionPlan:
                 for s0 in (getattr(members[0], attr),)
             )
             self.groups.append((np.array(pos), members[0], splines))
-        self.singles = sorted(singles)
+        # columns of one batch of scalar functions (BatchColumn): one call for all of them
+        batches: dict[int, tuple[object, list[int], list[int]]] = {}
+        for k in singles:
+            f = fns[k]
+            if type(f) is BatchColumn and shape == ():
+                entry = batches.setdefault(id(f.batch), (f.batch, [], []))
+                entry[1].append(k)
+                entry[2].append(f.k)
+        self.batches = [(b, np.array(pos), np.array(cols)) for b, pos, cols in batches.values()]
+        done = {k for _, pos, _ in self.batches for k in pos.tolist()}
+        self.singles = sorted(k for k in singles if k not in done)
 
     def matches(self, fns: tuple[TimeFunction, ...]) -> bool:
         """Whether the plan was made for these very function objects."""
@@ -713,6 +729,8 @@ class _FunctionPlan:
                 if lo < span[0] or hi > span[1]:
                     first._check(t)  # raises the trajectory's own error
                 out[:, pos] = splines[order](t)
+        for batch, pos, cols in self.batches:
+            out[:, pos] = batch(t, order)[:, cols]
         for k in self.singles:
             f = self.fns[k]
             val = (f.value, f.first, f.second)[order](t)
