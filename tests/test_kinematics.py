@@ -213,3 +213,39 @@ def test_frame_factor_equals_dense_solves(which):
     finally:
         K._BLOCK_PLANS.clear()
         K._BLOCK_PLANS.update(plans)
+
+
+def test_body_block_inverses_equal_lapack():
+    """The 4 x 4 diagonal blocks of a tree (the human model, configurations off the unit
+    circle) inverted by their 2 x 2 blocks equal numpy's LU inverses to round-off; a block with
+    three equations in x, y (a body pinned at one point, another point on a line) is left to
+    numpy; a singular block (a zero unit vector) makes the factorisation name its frame."""
+    from fccf.bodies.anthropometry import segment_table
+    from fccf.bodies.human import build_human_model
+    from fccf.engine import kinematics as K
+
+    mod = build_human_model(segment_table(sex="male", age_group="adult", height=1.8,
+                                          mass=80.0)).model
+    rng = np.random.default_rng(7)
+    q = mod.q_from_poses() + 0.2 * rng.standard_normal((6, mod.n_q))
+    jac = mod.jacobian(q, np.zeros(6))
+    plan = K.factor_frames(jac)._plan
+    idx = list(range(len(plan.blocks)))
+    got = K._body_block_inverse(plan, idx, jac.values)
+    want = np.linalg.inv(K._gather(jac.values, np.stack([b[2] for b in plan.blocks])))
+    assert got is not None and got.shape == want.shape == (6, len(mod.bodies), 4, 4)
+    np.testing.assert_allclose(got, want, rtol=0, atol=1e-12 * np.abs(want).max())
+
+    guided = Model("guided")
+    guided.add_body("a", mass=1.0, inertia=0.1, points={"p": (-0.5, 0.0), "d": (0.5, 0.0)},
+                    pose=(0.4, 0.3, 0.6))
+    guided.add_revolute("pin", body_i="a", point_i="p", ground=(0.0, 0.0))
+    guided.add_point_on_line("slot", body="a", point="d", origin=(0.0, 0.6))
+    qg = np.tile(guided.q_from_poses(), (3, 1))
+    jg = guided.jacobian(qg, np.zeros(3))
+    pg = K.factor_frames(jg)._plan
+    assert K._body_block_inverse(pg, [0], jg.values) is None
+
+    q[4, 2:4] = 0.0  # the first body's unit vector: its block is singular in frame 4
+    with pytest.raises(ModelError, match="frame 4"):
+        K.factor_frames(mod.jacobian(q, np.zeros(6)))

@@ -153,6 +153,8 @@ class _BlockPlan:
                     ready.append(u)
         if len(order) != n_blocks:  # pragma: no cover (components are acyclic by definition)
             raise ValueError("cyclic blocks")
+        #: what solvers derived from the plan once (keyed by the solver)
+        self.cache: dict[object, object] = {}
         pos = {(int(r), int(c)): k for k, (r, c) in enumerate(zip(rows, cols, strict=True))}
         self.blocks: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
         col_block = label[eq_of]  # block of each coordinate
@@ -191,6 +193,95 @@ def _gather(values: np.ndarray, idx: np.ndarray) -> np.ndarray:
     if np.any(idx < 0):
         out[:, idx < 0] = 0.0
     return out
+
+
+def _body_block_inverse(plan: _BlockPlan, idx: list[int], values: np.ndarray
+                        ) -> np.ndarray | None:
+    """Inverses ``(n_frames, len(idx), 4, 4)`` of the 4 × 4 diagonal blocks ``idx`` of ``plan``
+    (each the four coordinates x, y, u_x, u_y of one body) from the Jacobian values, when every
+    such block has two equations in u alone (zero in the x, y columns in every frame: the unit
+    vector and an angle driver) and two others (a joint or a point driver, ``E r + B u``): by
+    its 2 × 2 blocks, ``u = U⁻¹ b_u``, ``r = E⁻¹ (b_r − B U⁻¹ b_u)``, a few array operations
+    for all frames and blocks instead of one LAPACK call per matrix. None when a block is not
+    of this form (then :func:`numpy.linalg.inv`); a singular block gives non-finite entries."""
+    key = ("body_blocks", tuple(idx))
+    cached = plan.cache.get(key)
+    if cached is None:
+        cached = plan.cache[key] = _body_block_layout(plan, idx)
+    if cached is False:
+        return None
+    layout, choice = cached
+    # the rows taken as the u-only ones (those of the last call): zero in x, y in every frame?
+    if choice is None or np.any(values[:, choice[0]] != 0.0):
+        rz = layout[0]
+        has = rz >= 0
+        nz = np.zeros(rz.shape, dtype=bool)
+        if has.any():
+            nz[has] = np.any(values[:, rz[has]] != 0.0, axis=0)
+        zero = ~nz.any(axis=2)
+        if not np.all(zero.sum(axis=1) == 2):
+            return None
+        choice = cached[1] = _body_block_choice(layout, zero)
+    _, src, neg, dst = choice
+    n, nb = values.shape[0], src.shape[-1]
+    m = values[:, src]  # (n, 3, 2, 2, B): E, B, U
+    if neg is not None:
+        m[:, neg] = 0.0
+    e, bm, u = m[:, 0], m[:, 1], m[:, 2]
+    det_e = e[:, 0, 0] * e[:, 1, 1] - e[:, 0, 1] * e[:, 1, 0]
+    det_u = u[:, 0, 0] * u[:, 1, 1] - u[:, 0, 1] * u[:, 1, 0]
+    out = np.empty((n, 3, 2, 2, nb))
+    ei, x, ui = out[:, 0], out[:, 1], out[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):  # singular: non-finite, checked
+        ei[:, 0, 0], ei[:, 0, 1] = e[:, 1, 1] / det_e, -e[:, 0, 1] / det_e
+        ei[:, 1, 0], ei[:, 1, 1] = -e[:, 1, 0] / det_e, e[:, 0, 0] / det_e
+        ui[:, 0, 0], ui[:, 0, 1] = u[:, 1, 1] / det_u, -u[:, 0, 1] / det_u
+        ui[:, 1, 0], ui[:, 1, 1] = -u[:, 1, 0] / det_u, u[:, 0, 0] / det_u
+        bu = bm[:, :, 0:1] * ui[:, 0:1] + bm[:, :, 1:2] * ui[:, 1:2]  # B U⁻¹
+        x[:] = -(ei[:, :, 0:1] * bu[:, 0:1] + ei[:, :, 1:2] * bu[:, 1:2])  # −E⁻¹ B U⁻¹
+    inv = np.zeros((n, nb * 16))
+    inv[:, dst] = out.reshape(n, -1)
+    return inv.reshape(n, nb, 4, 4)
+
+
+def _body_block_layout(plan: _BlockPlan, idx: list[int]) -> list | bool:
+    """For :func:`_body_block_inverse`: each block's rows' entries in its x, y columns as
+    pattern positions ``(B, 4 rows, 2)`` (−1: none) and the diagonal blocks' pattern, or False
+    when a block does not have two x, y and two u columns."""
+    diag = np.stack([plan.blocks[i][2] for i in idx])  # (B, 4, 4) pattern positions
+    r_cols = np.stack([plan.blocks[i][1] for i in idx]) % 4 < 2
+    if not np.all(r_cols.sum(axis=1) == 2):
+        return False
+    pc = np.argsort(~r_cols, axis=1, kind="stable")  # x, y columns first, then u
+    nb = len(idx)
+    rz = diag[np.arange(nb)[:, None, None], np.arange(4)[None, :, None], pc[:, None, :2]]
+    return [(rz, diag, pc), None]
+
+
+def _body_block_choice(layout: tuple, zero: np.ndarray) -> tuple:
+    """The gather and scatter positions of :func:`_body_block_inverse` for the u-only rows
+    ``zero: (B, 4)``: the u-only rows' x, y entries (to check), E, B and U ``(3, 2, 2, B)``
+    (pattern positions; the entries without one: ``neg``) and where E⁻¹, −E⁻¹ B U⁻¹ and U⁻¹
+    go in the inverses ``(B, 4, 4)`` flattened (its rows are the block's columns)."""
+    rz, diag, pc = layout
+    nb = diag.shape[0]
+    pe = np.argsort(zero, axis=1, kind="stable")  # the rows with x, y entries first
+    b = np.arange(nb)[:, None, None]
+    rr, ru = pe[:, :2], pe[:, 2:]
+    cr, cu = pc[:, :2], pc[:, 2:]
+    check = rz[np.arange(nb)[:, None], ru]  # (B, 2, 2)
+    check = check[check >= 0]
+
+    def at(rows, cols):  # (2, 2, B) pattern positions of a 2 × 2 block
+        return np.moveaxis(diag[b, rows[:, :, None], cols[:, None, :]], 0, -1)
+
+    def to(rows, cols):
+        return np.moveaxis(b * 16 + cols[:, :, None] * 4 + rows[:, None, :], 0, -1)
+
+    src = np.stack([at(rr, cr), at(rr, cu), at(ru, cu)])
+    dst = np.stack([to(rr, cr), to(ru, cr), to(ru, cu)]).ravel()
+    neg = src < 0
+    return check, np.maximum(src, 0), (neg if neg.any() else None), dst
 
 
 class FrameFactor:
@@ -239,7 +330,11 @@ class FrameFactor:
         for i, blk in enumerate(blocks):
             sizes.setdefault(len(blk[0]), []).append(i)
         for idx in sizes.values():
-            inv = np.linalg.inv(_gather(values, np.stack([blocks[i][2] for i in idx])))
+            inv = None
+            if len(blocks[idx[0]][0]) == 4:
+                inv = _body_block_inverse(self._plan, idx, values)
+            if inv is None:
+                inv = np.linalg.inv(_gather(values, np.stack([blocks[i][2] for i in idx])))
             for m, i in enumerate(idx):
                 out[i] = inv[:, m]
         return out
