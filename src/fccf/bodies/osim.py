@@ -87,11 +87,13 @@ import time as _time
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from scipy.interpolate import BSpline, make_interp_spline
+from scipy.linalg.lapack import dgtsv
 
 from fccf.engine.functions import Analytic, BatchColumn, TimeFunction
 from fccf.engine.inverse import InverseDynamicsResult, inverse_dynamics
@@ -277,6 +279,33 @@ class SimmSpline(_CubicKnots):
             s = (y[1] - y[0]) / (x[1] - x[0])
             super().__init__(x, y, np.array([[0.0], [0.0], [s], [y[0]]]))
             return
+        if n > 32:
+            self._coefficients_arrays(x, y)
+            return
+        # the few knots of a joint or path function: the same IEEE operations on floats
+        xs, ys = x.tolist(), y.tolist()
+        h = [b - a for a, b in pairwise(xs)]
+        delta = [(b - a) / hk for (a, b), hk in zip(pairwise(ys), h, strict=True)]
+        # tridiagonal system for the second derivatives M (as _coefficients_arrays)
+        diag = [-1.0] + [2.0 * (a + b) for a, b in pairwise(h)] + [1.0]
+        upper = [1.0] + h[1:]
+        lower = h[:-1] + [-1.0]
+        rhs = [0.0] + [6.0 * (b - a) for a, b in pairwise(delta)] + [0.0]
+        if n > 3:
+            rhs[0] = h[0] * 6.0 * _divided_difference(xs[:4], ys[:4])
+            rhs[-1] = h[-1] * 6.0 * _divided_difference(xs[-4:], ys[-4:])
+        m, info = dgtsv(np.array(lower), np.array(diag), np.array(upper), np.array(rhs))[3:]
+        if info != 0:
+            raise ModelFileError(f"SimmSpline through x={xs}: singular system")
+        ms = m.tolist()
+        c3 = [(b - a) / (6.0 * hk) for (a, b), hk in zip(pairwise(ms), h, strict=True)]
+        c2 = [a / 2.0 for a in ms[:-1]]
+        c1 = [d - hk * (2.0 * a + b) / 6.0
+              for d, hk, (a, b) in zip(delta, h, pairwise(ms), strict=True)]
+        super().__init__(x, y, np.array([c3, c2, c1, ys[:-1]]))
+
+    def _coefficients_arrays(self, x: np.ndarray, y: np.ndarray) -> None:
+        n = x.size
         h = np.diff(x)
         delta = np.diff(y) / h
         # tridiagonal system for the second derivatives M: sub-, main and super-diagonal
@@ -293,15 +322,13 @@ class SimmSpline(_CubicKnots):
         if n > 3:
             rhs[0] = h[0] * 6.0 * _divided_difference(x[:4], y[:4])
             rhs[-1] = h[-1] * 6.0 * _divided_difference(x[-4:], y[-4:])
-        from scipy.linalg.lapack import dgtsv
-
         m, info = dgtsv(lower, diag, upper, rhs)[3:]
         if info != 0:
             raise ModelFileError(f"SimmSpline through x={x.tolist()}: singular system")
         c3 = (m[1:] - m[:-1]) / (6.0 * h)
         c2 = m[:-1] / 2.0
         c1 = delta - h * (2.0 * m[:-1] + m[1:]) / 6.0
-        super().__init__(x, y, np.vstack([c3, c2, c1, y[:-1]]))
+        _CubicKnots.__init__(self, x, y, np.vstack([c3, c2, c1, y[:-1]]))
 
 
 class NaturalCubicSpline(SimmSpline):
@@ -325,7 +352,7 @@ def _at_zero(f: OsimFunction) -> float:
     return float(f.evaluate(np.zeros(1), 0)[0])
 
 
-def _divided_difference(x: np.ndarray, y: np.ndarray) -> float:
+def _divided_difference(x: Sequence[float], y: Sequence[float]) -> float:
     """The highest divided difference of the points (in floats: the same IEEE operations as
     the table's vectorised columns, each column from the previous one)."""
     xs = [float(v) for v in x]
@@ -499,12 +526,13 @@ def _parse_function(el: ET.Element, where: str) -> OsimFunction:
         c = _floats(_child_text(el, "coefficients", where), 2, where + " coefficients")
         return LinearFunction(c[0], c[1])
     if tag in ("SimmSpline", "NaturalCubicSpline", "natCubicSpline"):
-        x = np.array(_floats(_child_text(el, "x", where), None, where + " x"))
-        y = np.array(_floats(_child_text(el, "y", where), None, where + " y"))
-        if x.size != y.size or x.size < 2:
+        xs = _floats(_child_text(el, "x", where), None, where + " x")
+        ys = _floats(_child_text(el, "y", where), None, where + " y")
+        if len(xs) != len(ys) or len(xs) < 2:
             raise ModelFileError(f"{where}: {tag} needs >= 2 knots and as many x as y")
-        if np.any(np.diff(x) <= 0):
+        if any(b - a <= 0 for a, b in pairwise(xs)):  # (np.diff(x) <= 0).any()
             raise ModelFileError(f"{where}: {tag} knots x are not increasing")
+        x, y = np.array(xs), np.array(ys)
         return SimmSpline(x, y) if tag == "SimmSpline" else NaturalCubicSpline(x, y)  # = Simm
     if tag == "PolynomialFunction":
         return PolynomialFunction(_floats(_child_text(el, "coefficients", where), None, where))
@@ -1675,8 +1703,6 @@ def _natural_cubic_at(x: np.ndarray, y: np.ndarray, t: np.ndarray) -> np.ndarray
     n = x.shape[0]
     if n < 4 or not (np.all(np.diff(x) > 0) and np.isfinite(y).all() and np.isfinite(x).all()):
         return make_interp_spline(x, y, k=3, bc_type="natural")(t)
-    from scipy.linalg.lapack import dgtsv
-
     h = np.diff(x)
     delta = np.diff(y, axis=0) / h[:, None]
     m = np.zeros_like(y)
