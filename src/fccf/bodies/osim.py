@@ -1888,16 +1888,14 @@ def opensim_coordinate_splines(
         avg = (t[-1] - t[0]) / (t.shape[0] - 1)
         if avg - dtmin > 2.220446049250313e-16:
             sp = _natural_quintic(t, y)
-            ts = [t[0]]
-            x = t[0]
-            while True:
-                if x < t[-1]:
-                    x += dtmin
-                    if x <= t[-1]:
-                        ts.append(x)
-                        continue
-                break
-            t = np.array(ts)
+            # t0, t0 + dt, (t0 + dt) + dt, ... up to the last padded time, summed one step
+            # after the other as OpenSim does (numpy's accumulate adds in sequence)
+            steps = np.full(int((t[-1] - t[0]) / dtmin) + 4, dtmin)
+            steps[0] = t[0]
+            acc = np.add.accumulate(steps)
+            if not acc[-1] > t[-1]:  # pragma: no cover (4 steps beyond the estimate)
+                raise DataError(f"cannot resample the padded times at {dtmin} s")
+            t = acc[: int(np.searchsorted(acc, t[-1], side="right"))]
             y = sp(t)
         y = _opensim_lowpass_iir(y, dtmin, float(cutoff_hz))
     return t, _natural_quintic(t, y)
@@ -2117,7 +2115,8 @@ def inverse_dynamics_from_ik(
     _set_motion(fm, needed, spline, d1, d2)
     tm["coordinates"] = _time.perf_counter() - t1
     t2 = _time.perf_counter()
-    qv, qd, qdd = spline(t), d1(t), d2(t)
+    # the coordinates at the frames by the motion's own cache (the drivers ask for the same)
+    qv, qd, qdd = (fm._motion_table[0](t, order) for order in range(3))
     coord = {c: qv[:, k] for k, c in enumerate(needed)}
     for c in osim.coordinates:
         coord.setdefault(c, np.full(t.shape[0], osim.coordinates[c].default_value))

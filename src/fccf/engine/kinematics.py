@@ -284,6 +284,29 @@ def _body_block_choice(layout: tuple, zero: np.ndarray) -> tuple:
     return check, np.maximum(src, 0), (neg if neg.any() else None), dst
 
 
+def _couplings(plan: _BlockPlan, values: np.ndarray) -> list[np.ndarray]:
+    """Every block's coupling to earlier coordinates, ``_gather(values, coupling)`` per block
+    (``(n_frames, k, m)``), from one gather of all of them."""
+    layout = plan.cache.get("couplings")
+    if layout is None:
+        coup = [blk[4] for blk in plan.blocks]
+        flat = np.concatenate([c.ravel() for c in coup]) if coup else np.zeros(0, int)
+        ends = np.cumsum([c.size for c in coup]).tolist()
+        neg = flat < 0
+        layout = plan.cache["couplings"] = (np.maximum(flat, 0), neg if neg.any() else None,
+                                            ends, [c.shape for c in coup])
+    flat, neg, ends, shapes = layout
+    allv = values.T[flat]  # (entries, n_frames)
+    if neg is not None:
+        allv[neg] = 0.0
+    n, start, out = values.shape[0], 0, []
+    for end, shape in zip(ends, shapes, strict=True):
+        # (n, k, m) with the frames innermost in memory, the layout of values[:, idx (k, m)]
+        out.append(allv[start:end].reshape(shape + (n,)).transpose(2, 0, 1))
+        start = end
+    return out
+
+
 class FrameFactor:
     """One factorisation of Φ_q for all frames, solving Φ_q x = b and Φ_qᵀ x = b with the same
     factors, so that velocities, accelerations and the inverse dynamics' multipliers need one.
@@ -304,7 +327,7 @@ class FrameFactor:
         if self._plan is not None:
             try:
                 self._inv = self._invert(jac.values)
-                self._coup = [_gather(jac.values, coup) for *_, coup in self._plan.blocks]
+                self._coup = _couplings(self._plan, jac.values)
                 ok = all(np.all(np.isfinite(m)) for m in self._inv)
             except np.linalg.LinAlgError:
                 ok = False
