@@ -652,8 +652,8 @@ def _split_deferred(text: str) -> tuple[str, dict[str, str]] | None:
     if not cuts:
         return None
     cuts.sort()
-    head = text[: cuts[0][0]]  # the start tags of every ancestor of the sets
-    if "<!DOCTYPE" in head or "xmlns" in head:
+    head = cuts[0][0]  # the text before it holds the start tags of every ancestor of the sets
+    if text.find("<!DOCTYPE", 0, head) >= 0 or text.find("xmlns", 0, head) >= 0:
         return None
     parts, frags, at = [], {}, 0
     for k, (i, j, _tag) in enumerate(cuts):
