@@ -1655,7 +1655,7 @@ def read_external_loads(path: str | os.PathLike[str]) -> tuple[list[ExternalForc
     (``force_expressed_in_body``, ``point_expressed_in_body``; default ``ground``)."""
     path = Path(path)
     try:
-        root = ET.parse(path).getroot()
+        root = ET.fromstring(path.read_bytes())  # as ET.parse(path), without its file loop
     except (OSError, ET.ParseError) as exc:
         raise DataError(f"{path}: cannot read ExternalLoads ({exc})") from None
     el = root.find("ExternalLoads") if root.tag == "OpenSimDocument" else root
