@@ -608,8 +608,12 @@ def _solve_positions(
         q_guess = np.asarray(q_guess, float)
         if q_guess.shape != (n, model.n_q):
             raise ModelError(f"q_guess must be ({n}, {model.n_q}), got {q_guess.shape}")
-    guess = model.q_from_poses() if q0 is None else np.asarray(q0, float).copy()
-    if guess.shape != (model.n_q,):
+    # the start of the coarse pass (the reference pose not needed with guesses for every frame)
+    if q0 is not None:
+        guess = np.asarray(q0, float).copy()
+    else:
+        guess = model.q_from_poses() if q_guess is None else None
+    if guess is not None and guess.shape != (model.n_q,):
         raise ModelError(f"q0 must have {model.n_q} entries, got shape {guess.shape}")
     coarse_q = None
     if q_guess is None:
