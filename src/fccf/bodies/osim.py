@@ -1049,9 +1049,11 @@ def _rot_matrix(a: np.ndarray) -> np.ndarray:
 def _apply(a: np.ndarray | float, v: np.ndarray) -> np.ndarray:
     """Rotate planar vectors ``v: (..., 2)`` by angles ``a`` (broadcast)."""
     v = np.asarray(v, float)
-    if v.shape == (2,) and np.ndim(a) == 0:  # one vector, one angle (building a model)
+    if v.shape == (2,) and (isinstance(a, (float, int)) or np.ndim(a) == 0):
+        # one vector, one angle (building a model): on floats, the same operations
         c, s = math.cos(a), math.sin(a)
-        return np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]])
+        x, y = v.tolist()
+        return np.array([c * x - s * y, s * x + c * y])
     c, s = np.cos(a), np.sin(a)
     return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], -1)
 
@@ -1119,9 +1121,11 @@ class OsimFccfModel:
         """FCCF local coordinates (ξ, η) of a point ``(x, y[, z])`` given in OpenSim body
         ``body``'s frame (m)."""
         phi, off = self.frame_of[body]
-        p = _apply(phi, np.asarray(point[:2], float)) + off
-        d = p - self.com[self.body_of[body]]
-        return (float(d[0]), float(d[1]))
+        c, s = math.cos(phi), math.sin(phi)  # _apply(phi, point) + off − com, on floats
+        x, y = float(point[0]), float(point[1])
+        ox, oy = off.tolist()
+        mx, my = self.com[self.body_of[body]].tolist()
+        return ((c * x - s * y) + ox - mx, (s * x + c * y) + oy - my)
 
     def body_transforms(
         self, values: Mapping[str, np.ndarray]
