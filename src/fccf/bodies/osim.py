@@ -1386,6 +1386,71 @@ class _AngleDriverBatch:
         return out
 
 
+class _PointDriverBatch:
+    """The point drivers' functions of time evaluated together, once per set of times and
+    order: ``(n, n_drivers, 2)``. A driver whose terms are :class:`LinearFunction` s of the
+    coordinates of :func:`inverse_dynamics_from_ik`'s motion table is evaluated from the
+    table's columns (term by term the operations of :func:`_driver_function`, so the same
+    numbers); any other driver, or any driver after :meth:`OsimFccfModel.set_motion`, by its
+    own :func:`_driver_function`."""
+
+    def __init__(self, fm: OsimFccfModel, drivers: list[_DriverSpec]) -> None:
+        self.fm = fm
+        self.drivers = drivers
+        self.own = [_driver_function(d, fm._motion, fm.osim) for d in drivers]
+        coords = fm.osim.coordinates
+        self.fast = [
+            k for k, d in enumerate(drivers)
+            if d.terms and all(type(term.function) is LinearFunction
+                               and not coords[term.coordinate].locked for term in d.terms)
+        ]
+        self.directions = {k: [np.asarray(term.direction, float)[None, :]
+                               for term in drivers[k].terms] for k in self.fast}
+        self.last: list[tuple[np.ndarray, np.ndarray, int] | None] = [None, None, None]
+
+    def function(self, k: int) -> TimeFunction:
+        """Driver ``k``'s function of time (a column of the batch)."""
+        return BatchColumn(self, k, sample_shape=(2,))
+
+    def __call__(self, t: np.ndarray, order: int) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t, float))
+        hit = self.last[order]
+        version = self.fm._motion_version
+        if (hit is not None and hit[2] == version and hit[0].shape == t.shape
+                and np.array_equal(hit[0], t)):
+            return hit[1]
+        n = t.shape[0]
+        out = np.empty((n, len(self.drivers), 2))
+        table = self.fm._motion_table
+        fast = self.fast if table is not None and all(
+            term.coordinate in table[1] for k in self.fast for term in self.drivers[k].terms
+        ) else []
+        if fast:
+            cache, col = table
+            x = [cache(t, 0), cache(t, 1) if order else None, cache(t, 2) if order == 2 else None]
+        for k in fast:
+            d = self.drivers[k]
+            acc = np.zeros((n, 2))
+            if order == 0:
+                acc = acc + d.constant
+            for term, direction in zip(d.terms, self.directions[k], strict=True):
+                j, f = col[term.coordinate], term.function
+                if order == 0:
+                    v = f.slope * x[0][:, j] + f.intercept
+                elif order == 1:  # f' = slope: np.full(slope) · ẋ
+                    v = f.slope * x[1][:, j]
+                else:  # f'' ẋ² + f' ẍ with f'' = 0
+                    v = 0.0 * x[1][:, j] ** 2 + f.slope * x[2][:, j]
+                acc = acc + v[:, None] * direction
+            out[:, k] = acc
+        done = set(fast)
+        for k, f in enumerate(self.own):
+            if k not in done:
+                out[:, k] = (f.value, f.first, f.second)[order](t)
+        self.last[order] = (t.copy(), out, version)
+        return out
+
+
 def _translation_function(parts: list[tuple[OsimFunction, np.ndarray]]):
     """w(c, order) -> (n, 2): Σ f(c) d over the translation axes (function, direction in the
     parent body's local axes)."""
@@ -1501,9 +1566,10 @@ def build_fccf_model(osim: OsimModel) -> OsimFccfModel:
     batch = _AngleDriverBatch(out, angles)
     for k, d in enumerate(angles):
         model.set_driver_function(d.name, batch.function(k))
-    for d in out.drivers:
-        if d.kind != "angle":
-            model.set_driver_function(d.name, _driver_function(d, out._motion, osim))
+    points = [d for d in out.drivers if d.kind == "point"]
+    point_batch = _PointDriverBatch(out, points)
+    for k, d in enumerate(points):
+        model.set_driver_function(d.name, point_batch.function(k))
     # reference pose = default coordinates (the forward kinematics at them), computed when
     # first asked for: the inverse dynamics from IK starts from its own guesses
     model.set_reference_pose_provider(lambda poses: _reference_pose(out, poses))

@@ -154,12 +154,15 @@ class Analytic(TimeFunction):
 
 
 class BatchColumn(TimeFunction):
-    """Column ``k`` of scalar functions of time evaluated together: ``batch(t, order)`` returns
-    the values (order 0) or first / second derivatives of all of them, ``(n_frames, m)``. The
-    model's assembly evaluates the columns of one batch with one call."""
+    """Column ``k`` of functions of time evaluated together: ``batch(t, order)`` returns the
+    values (order 0) or first / second derivatives of all of them, ``(n_frames, m)`` (scalar
+    functions) or ``(n_frames, m) + sample_shape``. The model's assembly evaluates the columns
+    of one batch with one call."""
 
-    def __init__(self, batch: Callable[[np.ndarray, int], np.ndarray], k: int) -> None:
+    def __init__(self, batch: Callable[[np.ndarray, int], np.ndarray], k: int,
+                 sample_shape: tuple[int, ...] = ()) -> None:
         self.batch, self.k = batch, k
+        self.sample_shape = tuple(sample_shape)
 
     def value(self, t: np.ndarray) -> np.ndarray:
         """Value at times ``t``."""

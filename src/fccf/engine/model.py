@@ -702,11 +702,11 @@ class _FunctionPlan:
                 for s0 in (getattr(members[0], attr),)
             )
             self.groups.append((np.array(pos), members[0], splines))
-        # columns of one batch of scalar functions (BatchColumn): one call for all of them
+        # columns of one batch of functions (BatchColumn): one call for all of them
         batches: dict[int, tuple[object, list[int], list[int]]] = {}
         for k in singles:
             f = fns[k]
-            if type(f) is BatchColumn and shape == ():
+            if type(f) is BatchColumn and f.sample_shape == shape:
                 entry = batches.setdefault(id(f.batch), (f.batch, [], []))
                 entry[1].append(k)
                 entry[2].append(f.k)
