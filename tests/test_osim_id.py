@@ -342,3 +342,50 @@ def test_with_accelerations_equals_a_new_run():
     assert by["spline"].with_accelerations("spline") is by["spline"]
     with pytest.raises(DataError, match="unknown accelerations 'x'"):
         by["spline"].with_accelerations("x")
+
+
+def test_driver_batches_equal_each_drivers_own_function():
+    """The drivers' functions of time evaluated in batches (angle drivers vectorised, point
+    drivers from the motion table) give, at the frames and order by order, the numbers of each
+    driver's own function (``_driver_function``), and the same after ``set_motion`` (the
+    batches then call those functions); a new motion is not answered from the old one."""
+    from fccf.bodies import osim as osim_mod
+
+    fm = build_fccf_model(read_osim(MODEL))
+    res = inverse_dynamics_from_ik(fm, IK, XML, lowpass_hz=6.0, filter="opensim",
+                                   time_range=(0.0, 2.5))
+    t = res.t
+    drivers = {d.name: d for d in fm.drivers}
+    funcs = {c.name: (c.angle if hasattr(c, "angle") and c.angle is not None else c.trajectory)
+             for c in fm.model.drivers if c.name in drivers}
+    assert {type(f).__name__ for f in funcs.values()} == {"BatchColumn"}
+
+    def own_values():
+        out = {}
+        for name, d in drivers.items():
+            f = osim_mod._driver_function(d, fm._motion, fm.osim)
+            out[name] = [np.asarray(g(t)) for g in (f.value, f.first, f.second)]
+        return out
+
+    def batch_values():
+        return {name: [np.asarray(g(t)) for g in (f.value, f.first, f.second)]
+                for name, f in funcs.items()}
+
+    own, got = own_values(), batch_values()
+    for name in drivers:
+        for a, b in zip(got[name], own[name], strict=True):
+            np.testing.assert_array_equal(a, b)
+    # the same functions given through set_motion: no table, the batches call them
+    motion = {c: tuple(fs) for c, fs in fm._motion.items()}
+    fm.set_motion(motion)
+    assert fm._motion_table is None
+    for name, vals in batch_values().items():
+        for a, b in zip(vals, own[name], strict=True):
+            np.testing.assert_array_equal(a, b)
+    # a different motion: every coordinate's value doubled
+    fm.set_motion({c: tuple((lambda tt, g=g: 2.0 * g(tt)) for g in fs)
+                   for c, fs in motion.items()})
+    moved = batch_values()
+    pelvis = next(n for n, d in drivers.items() if d.kind == "angle"
+                  and d.terms[0].coordinate == "pelvis_tilt")
+    np.testing.assert_allclose(moved[pelvis][0], 2.0 * own[pelvis][0], rtol=1e-12, atol=1e-14)
