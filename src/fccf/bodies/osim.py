@@ -87,13 +87,15 @@ import time as _time
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from itertools import pairwise
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 from scipy.interpolate import BSpline, make_interp_spline
+from scipy.linalg.lapack import dgtsv
 
-from fccf.engine.functions import Analytic, TimeFunction
+from fccf.engine.functions import Analytic, BatchColumn, TimeFunction
 from fccf.engine.inverse import InverseDynamicsResult, inverse_dynamics
 from fccf.engine.kinematics import analyse_kinematics, solve_accelerations
 from fccf.engine.loads import GlobalPointForce, PureMoment
@@ -277,6 +279,33 @@ class SimmSpline(_CubicKnots):
             s = (y[1] - y[0]) / (x[1] - x[0])
             super().__init__(x, y, np.array([[0.0], [0.0], [s], [y[0]]]))
             return
+        if n > 32:
+            self._coefficients_arrays(x, y)
+            return
+        # the few knots of a joint or path function: the same IEEE operations on floats
+        xs, ys = x.tolist(), y.tolist()
+        h = [b - a for a, b in pairwise(xs)]
+        delta = [(b - a) / hk for (a, b), hk in zip(pairwise(ys), h, strict=True)]
+        # tridiagonal system for the second derivatives M (as _coefficients_arrays)
+        diag = [-1.0] + [2.0 * (a + b) for a, b in pairwise(h)] + [1.0]
+        upper = [1.0] + h[1:]
+        lower = h[:-1] + [-1.0]
+        rhs = [0.0] + [6.0 * (b - a) for a, b in pairwise(delta)] + [0.0]
+        if n > 3:
+            rhs[0] = h[0] * 6.0 * _divided_difference(xs[:4], ys[:4])
+            rhs[-1] = h[-1] * 6.0 * _divided_difference(xs[-4:], ys[-4:])
+        m, info = dgtsv(np.array(lower), np.array(diag), np.array(upper), np.array(rhs))[3:]
+        if info != 0:
+            raise ModelFileError(f"SimmSpline through x={xs}: singular system")
+        ms = m.tolist()
+        c3 = [(b - a) / (6.0 * hk) for (a, b), hk in zip(pairwise(ms), h, strict=True)]
+        c2 = [a / 2.0 for a in ms[:-1]]
+        c1 = [d - hk * (2.0 * a + b) / 6.0
+              for d, hk, (a, b) in zip(delta, h, pairwise(ms), strict=True)]
+        super().__init__(x, y, np.array([c3, c2, c1, ys[:-1]]))
+
+    def _coefficients_arrays(self, x: np.ndarray, y: np.ndarray) -> None:
+        n = x.size
         h = np.diff(x)
         delta = np.diff(y) / h
         # tridiagonal system for the second derivatives M: sub-, main and super-diagonal
@@ -293,15 +322,13 @@ class SimmSpline(_CubicKnots):
         if n > 3:
             rhs[0] = h[0] * 6.0 * _divided_difference(x[:4], y[:4])
             rhs[-1] = h[-1] * 6.0 * _divided_difference(x[-4:], y[-4:])
-        from scipy.linalg.lapack import dgtsv
-
         m, info = dgtsv(lower, diag, upper, rhs)[3:]
         if info != 0:
             raise ModelFileError(f"SimmSpline through x={x.tolist()}: singular system")
         c3 = (m[1:] - m[:-1]) / (6.0 * h)
         c2 = m[:-1] / 2.0
         c1 = delta - h * (2.0 * m[:-1] + m[1:]) / 6.0
-        super().__init__(x, y, np.vstack([c3, c2, c1, y[:-1]]))
+        _CubicKnots.__init__(self, x, y, np.vstack([c3, c2, c1, y[:-1]]))
 
 
 class NaturalCubicSpline(SimmSpline):
@@ -325,7 +352,7 @@ def _at_zero(f: OsimFunction) -> float:
     return float(f.evaluate(np.zeros(1), 0)[0])
 
 
-def _divided_difference(x: np.ndarray, y: np.ndarray) -> float:
+def _divided_difference(x: Sequence[float], y: Sequence[float]) -> float:
     """The highest divided difference of the points (in floats: the same IEEE operations as
     the table's vectorised columns, each column from the previous one)."""
     xs = [float(v) for v in x]
@@ -499,12 +526,13 @@ def _parse_function(el: ET.Element, where: str) -> OsimFunction:
         c = _floats(_child_text(el, "coefficients", where), 2, where + " coefficients")
         return LinearFunction(c[0], c[1])
     if tag in ("SimmSpline", "NaturalCubicSpline", "natCubicSpline"):
-        x = np.array(_floats(_child_text(el, "x", where), None, where + " x"))
-        y = np.array(_floats(_child_text(el, "y", where), None, where + " y"))
-        if x.size != y.size or x.size < 2:
+        xs = _floats(_child_text(el, "x", where), None, where + " x")
+        ys = _floats(_child_text(el, "y", where), None, where + " y")
+        if len(xs) != len(ys) or len(xs) < 2:
             raise ModelFileError(f"{where}: {tag} needs >= 2 knots and as many x as y")
-        if np.any(np.diff(x) <= 0):
+        if any(b - a <= 0 for a, b in pairwise(xs)):  # (np.diff(x) <= 0).any()
             raise ModelFileError(f"{where}: {tag} knots x are not increasing")
+        x, y = np.array(xs), np.array(ys)
         return SimmSpline(x, y) if tag == "SimmSpline" else NaturalCubicSpline(x, y)  # = Simm
     if tag == "PolynomialFunction":
         return PolynomialFunction(_floats(_child_text(el, "coefficients", where), None, where))
@@ -624,8 +652,8 @@ def _split_deferred(text: str) -> tuple[str, dict[str, str]] | None:
     if not cuts:
         return None
     cuts.sort()
-    head = text[: cuts[0][0]]  # the start tags of every ancestor of the sets
-    if "<!DOCTYPE" in head or "xmlns" in head:
+    head = cuts[0][0]  # the text before it holds the start tags of every ancestor of the sets
+    if text.find("<!DOCTYPE", 0, head) >= 0 or text.find("xmlns", 0, head) >= 0:
         return None
     parts, frags, at = [], {}, 0
     for k, (i, j, _tag) in enumerate(cuts):
@@ -1021,9 +1049,11 @@ def _rot_matrix(a: np.ndarray) -> np.ndarray:
 def _apply(a: np.ndarray | float, v: np.ndarray) -> np.ndarray:
     """Rotate planar vectors ``v: (..., 2)`` by angles ``a`` (broadcast)."""
     v = np.asarray(v, float)
-    if v.shape == (2,) and np.ndim(a) == 0:  # one vector, one angle (building a model)
+    if v.shape == (2,) and (isinstance(a, (float, int)) or np.ndim(a) == 0):
+        # one vector, one angle (building a model): on floats, the same operations
         c, s = math.cos(a), math.sin(a)
-        return np.array([c * v[0] - s * v[1], s * v[0] + c * v[1]])
+        x, y = v.tolist()
+        return np.array([c * x - s * y, s * x + c * y])
     c, s = np.cos(a), np.sin(a)
     return np.stack([c * v[..., 0] - s * v[..., 1], s * v[..., 0] + c * v[..., 1]], -1)
 
@@ -1069,6 +1099,12 @@ class OsimFccfModel:
     #: what readers derived from this model once (its muscles, their curves), reused when the
     #: model is reused for several trials; keyed by the reader
     cache: dict[str, object] = field(default_factory=dict, repr=False, compare=False)
+    #: the motion as one table, when :func:`inverse_dynamics_from_ik` set it: ``(cache, column
+    #: of each coordinate)`` with ``cache(t, order) -> (n, n_columns)`` (the motion's functions
+    #: are its columns); None after :meth:`set_motion`
+    _motion_table: tuple | None = field(default=None, repr=False, compare=False)
+    #: incremented by every :meth:`set_motion` (what was evaluated of an earlier motion is stale)
+    _motion_version: int = field(default=0, repr=False, compare=False)
 
     @property
     def coordinate_names(self) -> list[str]:
@@ -1085,9 +1121,11 @@ class OsimFccfModel:
         """FCCF local coordinates (ξ, η) of a point ``(x, y[, z])`` given in OpenSim body
         ``body``'s frame (m)."""
         phi, off = self.frame_of[body]
-        p = _apply(phi, np.asarray(point[:2], float)) + off
-        d = p - self.com[self.body_of[body]]
-        return (float(d[0]), float(d[1]))
+        c, s = math.cos(phi), math.sin(phi)  # _apply(phi, point) + off − com, on floats
+        x, y = float(point[0]), float(point[1])
+        ox, oy = off.tolist()
+        mx, my = self.com[self.body_of[body]].tolist()
+        return ((c * x - s * y) + ox - mx, (s * x + c * y) + oy - my)
 
     def body_transforms(
         self, values: Mapping[str, np.ndarray]
@@ -1153,24 +1191,34 @@ class OsimFccfModel:
             v = values.get(c)
             return np.full(n, coords[c].default_value) if v is None else np.asarray(v, float)
 
+        # exp(iθ) of each body's angle, computed once: a child's parent term and its parent's
+        # own frame term use the same one
+        rot: dict[str, np.ndarray] = {"ground": np.exp(1j * ang["ground"])}
         for parent, child, tp, phi_p, tc, phi_c, rot_c, tr_c, rot_t, tr_t in self._forward_plan():
             po, pa = org[parent], ang[parent]
             a_p = pa + phi_p
             angle = np.full(n, rot_c)
-            tr = np.full(n, tr_c, dtype=complex)
             for _, c, f, z in rot_t:
                 angle = angle + z * f.evaluate(value(c), 0)
-            for _, c, f, d in tr_t:
-                tr = tr + d * f.evaluate(value(c), 0)
             a_b = a_p + angle - phi_c
-            rp = np.exp(1j * pa) * tp
-            e_ap = np.exp(1j * a_p)
-            rt = e_ap * tr
-            rc = np.exp(1j * a_b) * tc
-            org[child] = po + rp + rt - rc
+            e_pa = rot[parent]
+            e_ap = e_pa if phi_p == 0.0 else np.exp(1j * a_p)
+            e_b = rot[child] = np.exp(1j * a_b)
+            # the origin po + R(θ_p) t_p + R(θ_p + φ_p) tr − R(θ_b) t_c, zero terms left out
+            o = po + e_pa * tp if tp != 0 else po
+            if tr_t or tr_c != 0:
+                tr = np.full(n, tr_c, dtype=complex)
+                for _, c, f, d in tr_t:
+                    tr = tr + d * f.evaluate(value(c), 0)
+                rt = e_ap * tr
+                o = o + rt
+            else:
+                rt = np.zeros(n, complex) if derivative else None
+            rc = e_b * tc
+            org[child] = o - rc if tc != 0 else (o if o is not po else po.copy())
             ang[child] = a_b
             if derivative:
-                do = dorg[parent] + (1j * (rp + rt - rc))[:, None] * dang[parent]
+                do = dorg[parent] + (1j * (e_pa * tp + rt - rc))[:, None] * dang[parent]
                 da = dang[parent].copy()
                 for k, c, f, z in rot_t:
                     dv = z * f.evaluate(value(c), 1)
@@ -1179,7 +1227,8 @@ class OsimFccfModel:
                 for k, c, f, d in tr_t:
                     do[:, k] += e_ap * d * f.evaluate(value(c), 1)
                 dorg[child], dang[child] = do, da
-        out = {b: (np.stack([o.real, o.imag], 1), ang[b]) for b, o in org.items()}
+        # (n, 2) x, y: the complex arrays' own memory (real and imaginary parts interleaved)
+        out = {b: (o.view(np.float64).reshape(n, 2), ang[b]) for b, o in org.items()}
         if not derivative:
             return out, {}
         dout = {b: (np.stack([d.real, d.imag], 1), dang[b]) for b, d in dorg.items()}
@@ -1192,13 +1241,15 @@ class OsimFccfModel:
     def _q_from_transforms(self, tf: Mapping[str, tuple[np.ndarray, np.ndarray]]) -> np.ndarray:
         """FCCF coordinates from the bodies' transforms (:meth:`body_transforms`)."""
         n = next(iter(tf.values()))[0].shape[0]
-        q = np.zeros((n, self.model.n_q))
-        for b in self.model.bodies:
+        q = np.empty((n, self.model.n_q))
+        for i, b in enumerate(self.model.bodies):
             o, a = tf[b.name]  # the group root is the OpenSim body of the same name
-            s = self.model.q_slice(b.name)
-            q[:, s.start : s.start + 2] = o + _apply(a, self.com[b.name])
-            q[:, s.start + 2] = np.cos(a)
-            q[:, s.start + 3] = np.sin(a)
+            c, s = np.cos(a), np.sin(a)
+            mx, my = self.com[b.name]  # the mass centre: o + R(a) com (as _apply)
+            q[:, 4 * i] = o[:, 0] + (c * mx - s * my)
+            q[:, 4 * i + 1] = o[:, 1] + (s * mx + c * my)
+            q[:, 4 * i + 2] = c
+            q[:, 4 * i + 3] = s
         return q
 
     def set_motion(self, motion: Mapping[str, tuple[BSpline, BSpline, BSpline]]) -> None:
@@ -1207,6 +1258,8 @@ class OsimFccfModel:
         when evaluated; locked or missing coordinates stay at their default values."""
         self._motion.clear()
         self._motion.update(motion)
+        self._motion_table = None
+        self._motion_version += 1
 
     def generalized_forces(self, res: InverseDynamicsResult, q_coord: Mapping[str, np.ndarray]
                            ) -> dict[str, np.ndarray]:
@@ -1262,6 +1315,140 @@ def _driver_function(
         return acc
 
     return Analytic(lambda t: evaluate(t, 0), lambda t: evaluate(t, 1), lambda t: evaluate(t, 2))
+
+
+class _AngleDriverBatch:
+    """The angle drivers' functions of time evaluated together, once per set of times and
+    order: ``(n, n_drivers)``. A driver with one :class:`LinearFunction` term of a coordinate
+    in the motion is evaluated with the others of its kind in one set of array operations
+    (element by element the operations of :func:`_driver_function`, so the same numbers);
+    any other driver by its own :func:`_driver_function`."""
+
+    def __init__(self, fm: OsimFccfModel, drivers: list[_DriverSpec]) -> None:
+        self.fm = fm
+        self.drivers = drivers
+        self.own = [_driver_function(d, fm._motion, fm.osim) for d in drivers]
+        coords = fm.osim.coordinates
+        self.linear = [
+            k for k, d in enumerate(drivers)
+            if len(d.terms) == 1 and type(d.terms[0].function) is LinearFunction
+            and not coords[d.terms[0].coordinate].locked and d.constant.shape == ()
+        ]
+        terms = [drivers[k].terms[0] for k in self.linear]
+        self.names = [term.coordinate for term in terms]
+        self.slope = np.array([term.function.slope for term in terms], float)
+        self.intercept = np.array([term.function.intercept for term in terms], float)
+        self.sign = np.array([float(term.direction) for term in terms], float)
+        self.constant = np.array([float(drivers[k].constant) for k in self.linear], float)
+        self.last: list[tuple[np.ndarray, np.ndarray, int] | None] = [None, None, None]
+
+    def function(self, k: int) -> TimeFunction:
+        """Driver ``k``'s function of time (a column of the batch)."""
+        return BatchColumn(self, k)
+
+    def _columns(self, t: np.ndarray, order: int) -> np.ndarray:
+        """The linear drivers' coordinates (or derivatives) at ``t``, ``(n, n_linear)``."""
+        table = self.fm._motion_table
+        if table is not None:
+            cache, col = table
+            return cache(t, order)[:, [col[c] for c in self.names]]
+        motion = self.fm._motion
+        return np.stack([np.asarray(motion[c][order](t), float) for c in self.names], axis=1)
+
+    def __call__(self, t: np.ndarray, order: int) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t, float))
+        hit = self.last[order]
+        version = self.fm._motion_version
+        if (hit is not None and hit[2] == version and hit[0].shape == t.shape
+                and np.array_equal(hit[0], t)):
+            return hit[1]
+        n = t.shape[0]
+        out = np.empty((n, len(self.drivers)))
+        motion = self.fm._motion
+        lin = self.linear if all(c in motion for c in self.names) else []
+        if lin:
+            if order == 0:
+                acc = np.zeros((n, len(lin))) + self.constant
+                v = self.slope * self._columns(t, 0) + self.intercept
+            elif order == 1:
+                acc = np.zeros((n, len(lin)))
+                v = self.slope * self._columns(t, 1)
+            else:
+                acc = np.zeros((n, len(lin)))
+                xd = self._columns(t, 1)
+                v = 0.0 * xd**2 + self.slope * self._columns(t, 2)
+            out[:, lin] = acc + self.sign * v
+        done = set(lin)
+        for k, f in enumerate(self.own):
+            if k not in done:
+                out[:, k] = (f.value, f.first, f.second)[order](t)
+        self.last[order] = (t.copy(), out, version)
+        return out
+
+
+class _PointDriverBatch:
+    """The point drivers' functions of time evaluated together, once per set of times and
+    order: ``(n, n_drivers, 2)``. A driver whose terms are :class:`LinearFunction` s of the
+    coordinates of :func:`inverse_dynamics_from_ik`'s motion table is evaluated from the
+    table's columns (term by term the operations of :func:`_driver_function`, so the same
+    numbers); any other driver, or any driver after :meth:`OsimFccfModel.set_motion`, by its
+    own :func:`_driver_function`."""
+
+    def __init__(self, fm: OsimFccfModel, drivers: list[_DriverSpec]) -> None:
+        self.fm = fm
+        self.drivers = drivers
+        self.own = [_driver_function(d, fm._motion, fm.osim) for d in drivers]
+        coords = fm.osim.coordinates
+        self.fast = [
+            k for k, d in enumerate(drivers)
+            if d.terms and all(type(term.function) is LinearFunction
+                               and not coords[term.coordinate].locked for term in d.terms)
+        ]
+        self.directions = {k: [np.asarray(term.direction, float)[None, :]
+                               for term in drivers[k].terms] for k in self.fast}
+        self.last: list[tuple[np.ndarray, np.ndarray, int] | None] = [None, None, None]
+
+    def function(self, k: int) -> TimeFunction:
+        """Driver ``k``'s function of time (a column of the batch)."""
+        return BatchColumn(self, k, sample_shape=(2,))
+
+    def __call__(self, t: np.ndarray, order: int) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t, float))
+        hit = self.last[order]
+        version = self.fm._motion_version
+        if (hit is not None and hit[2] == version and hit[0].shape == t.shape
+                and np.array_equal(hit[0], t)):
+            return hit[1]
+        n = t.shape[0]
+        out = np.empty((n, len(self.drivers), 2))
+        table = self.fm._motion_table
+        fast = self.fast if table is not None and all(
+            term.coordinate in table[1] for k in self.fast for term in self.drivers[k].terms
+        ) else []
+        if fast:
+            cache, col = table
+            x = [cache(t, 0), cache(t, 1) if order else None, cache(t, 2) if order == 2 else None]
+        for k in fast:
+            d = self.drivers[k]
+            acc = np.zeros((n, 2))
+            if order == 0:
+                acc = acc + d.constant
+            for term, direction in zip(d.terms, self.directions[k], strict=True):
+                j, f = col[term.coordinate], term.function
+                if order == 0:
+                    v = f.slope * x[0][:, j] + f.intercept
+                elif order == 1:  # f' = slope: np.full(slope) · ẋ
+                    v = f.slope * x[1][:, j]
+                else:  # f'' ẋ² + f' ẍ with f'' = 0
+                    v = 0.0 * x[1][:, j] ** 2 + f.slope * x[2][:, j]
+                acc = acc + v[:, None] * direction
+            out[:, k] = acc
+        done = set(fast)
+        for k, f in enumerate(self.own):
+            if k not in done:
+                out[:, k] = (f.value, f.first, f.second)[order](t)
+        self.last[order] = (t.copy(), out, version)
+        return out
 
 
 def _translation_function(parts: list[tuple[OsimFunction, np.ndarray]]):
@@ -1375,15 +1562,28 @@ def build_fccf_model(osim: OsimModel) -> OsimFccfModel:
             continue
         _add_joint(out, j)
     # the drivers' functions read the coordinates' motion (OsimFccfModel.set_motion)
-    for d in out.drivers:
-        model.set_driver_function(d.name, _driver_function(d, out._motion, osim))
-    # reference pose = default coordinates
-    q0 = out.q_from_coordinates({})[0]
+    angles = [d for d in out.drivers if d.kind == "angle"]
+    batch = _AngleDriverBatch(out, angles)
+    for k, d in enumerate(angles):
+        model.set_driver_function(d.name, batch.function(k))
+    points = [d for d in out.drivers if d.kind == "point"]
+    point_batch = _PointDriverBatch(out, points)
+    for k, d in enumerate(points):
+        model.set_driver_function(d.name, point_batch.function(k))
+    # reference pose = default coordinates (the forward kinematics at them), computed when
+    # first asked for: the inverse dynamics from IK starts from its own guesses
+    model.set_reference_pose_provider(lambda poses: _reference_pose(out, poses))
+    return out
+
+
+def _reference_pose(fm: OsimFccfModel, poses: dict) -> None:
+    """Add every FCCF body's pose ``(x, y, angle)`` at the default coordinates to ``poses``."""
+    q0 = fm.q_from_coordinates({})[0]
+    model = fm.model
     for b in model.bodies:
         s = model.q_slice(b.name)
-        model.reference_pose[b.name] = (q0[s.start], q0[s.start + 1],
-                                        math.atan2(q0[s.start + 3], q0[s.start + 2]))
-    return out
+        poses[b.name] = (q0[s.start], q0[s.start + 1],
+                         math.atan2(q0[s.start + 3], q0[s.start + 2]))
 
 
 def _add_joint(out: OsimFccfModel, j: OsimJoint) -> None:
@@ -1525,7 +1725,7 @@ def read_external_loads(path: str | os.PathLike[str]) -> tuple[list[ExternalForc
     (``force_expressed_in_body``, ``point_expressed_in_body``; default ``ground``)."""
     path = Path(path)
     try:
-        root = ET.parse(path).getroot()
+        root = ET.fromstring(path.read_bytes())  # as ET.parse(path), without its file loop
     except (OSError, ET.ParseError) as exc:
         raise DataError(f"{path}: cannot read ExternalLoads ({exc})") from None
     el = root.find("ExternalLoads") if root.tag == "OpenSimDocument" else root
@@ -1573,8 +1773,6 @@ def _natural_cubic_at(x: np.ndarray, y: np.ndarray, t: np.ndarray) -> np.ndarray
     n = x.shape[0]
     if n < 4 or not (np.all(np.diff(x) > 0) and np.isfinite(y).all() and np.isfinite(x).all()):
         return make_interp_spline(x, y, k=3, bc_type="natural")(t)
-    from scipy.linalg.lapack import dgtsv
-
     h = np.diff(x)
     delta = np.diff(y, axis=0) / h[:, None]
     m = np.zeros_like(y)
@@ -1760,16 +1958,14 @@ def opensim_coordinate_splines(
         avg = (t[-1] - t[0]) / (t.shape[0] - 1)
         if avg - dtmin > 2.220446049250313e-16:
             sp = _natural_quintic(t, y)
-            ts = [t[0]]
-            x = t[0]
-            while True:
-                if x < t[-1]:
-                    x += dtmin
-                    if x <= t[-1]:
-                        ts.append(x)
-                        continue
-                break
-            t = np.array(ts)
+            # t0, t0 + dt, (t0 + dt) + dt, ... up to the last padded time, summed one step
+            # after the other as OpenSim does (numpy's accumulate adds in sequence)
+            steps = np.full(int((t[-1] - t[0]) / dtmin) + 4, dtmin)
+            steps[0] = t[0]
+            acc = np.add.accumulate(steps)
+            if not acc[-1] > t[-1]:  # pragma: no cover (4 steps beyond the estimate)
+                raise DataError(f"cannot resample the padded times at {dtmin} s")
+            t = acc[: int(np.searchsorted(acc, t[-1], side="right"))]
             y = sp(t)
         y = _opensim_lowpass_iir(y, dtmin, float(cutoff_hz))
     return t, _natural_quintic(t, y)
@@ -1989,7 +2185,8 @@ def inverse_dynamics_from_ik(
     _set_motion(fm, needed, spline, d1, d2)
     tm["coordinates"] = _time.perf_counter() - t1
     t2 = _time.perf_counter()
-    qv, qd, qdd = spline(t), d1(t), d2(t)
+    # the coordinates at the frames by the motion's own cache (the drivers ask for the same)
+    qv, qd, qdd = (fm._motion_table[0](t, order) for order in range(3))
     coord = {c: qv[:, k] for k, c in enumerate(needed)}
     for c in osim.coordinates:
         coord.setdefault(c, np.full(t.shape[0], osim.coordinates[c].default_value))
@@ -2025,6 +2222,7 @@ def _set_motion(fm: OsimFccfModel, needed: list[str], spline: BSpline, d1: BSpli
         c: tuple((lambda tt, k=k, o=o: cache(tt, o)[:, k]) for o in range(3))
         for k, c in enumerate(needed)
     })
+    fm._motion_table = (cache, {c: k for k, c in enumerate(needed)})
 
 
 def _id_result(fm: OsimFccfModel, t: np.ndarray, needed: list[str],

@@ -153,6 +153,8 @@ class _BlockPlan:
                     ready.append(u)
         if len(order) != n_blocks:  # pragma: no cover (components are acyclic by definition)
             raise ValueError("cyclic blocks")
+        #: what solvers derived from the plan once (keyed by the solver)
+        self.cache: dict[object, object] = {}
         pos = {(int(r), int(c)): k for k, (r, c) in enumerate(zip(rows, cols, strict=True))}
         self.blocks: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
         col_block = label[eq_of]  # block of each coordinate
@@ -193,6 +195,118 @@ def _gather(values: np.ndarray, idx: np.ndarray) -> np.ndarray:
     return out
 
 
+def _body_block_inverse(plan: _BlockPlan, idx: list[int], values: np.ndarray
+                        ) -> np.ndarray | None:
+    """Inverses ``(n_frames, len(idx), 4, 4)`` of the 4 × 4 diagonal blocks ``idx`` of ``plan``
+    (each the four coordinates x, y, u_x, u_y of one body) from the Jacobian values, when every
+    such block has two equations in u alone (zero in the x, y columns in every frame: the unit
+    vector and an angle driver) and two others (a joint or a point driver, ``E r + B u``): by
+    its 2 × 2 blocks, ``u = U⁻¹ b_u``, ``r = E⁻¹ (b_r − B U⁻¹ b_u)``, a few array operations
+    for all frames and blocks instead of one LAPACK call per matrix. None when a block is not
+    of this form (then :func:`numpy.linalg.inv`); a singular block gives non-finite entries."""
+    key = ("body_blocks", tuple(idx))
+    cached = plan.cache.get(key)
+    if cached is None:
+        cached = plan.cache[key] = _body_block_layout(plan, idx)
+    if cached is False:
+        return None
+    layout, choice = cached
+    # the rows taken as the u-only ones (those of the last call): zero in x, y in every frame?
+    if choice is None or np.any(values[:, choice[0]] != 0.0):
+        rz = layout[0]
+        has = rz >= 0
+        nz = np.zeros(rz.shape, dtype=bool)
+        if has.any():
+            nz[has] = np.any(values[:, rz[has]] != 0.0, axis=0)
+        zero = ~nz.any(axis=2)
+        if not np.all(zero.sum(axis=1) == 2):
+            return None
+        choice = cached[1] = _body_block_choice(layout, zero)
+    _, src, neg, dst = choice
+    n, nb = values.shape[0], src.shape[-1]
+    m = values[:, src]  # (n, 3, 2, 2, B): E, B, U
+    if neg is not None:
+        m[:, neg] = 0.0
+    e, bm, u = m[:, 0], m[:, 1], m[:, 2]
+    det_e = e[:, 0, 0] * e[:, 1, 1] - e[:, 0, 1] * e[:, 1, 0]
+    det_u = u[:, 0, 0] * u[:, 1, 1] - u[:, 0, 1] * u[:, 1, 0]
+    out = np.empty((n, 3, 2, 2, nb))
+    ei, x, ui = out[:, 0], out[:, 1], out[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):  # singular: non-finite, checked
+        ei[:, 0, 0], ei[:, 0, 1] = e[:, 1, 1] / det_e, -e[:, 0, 1] / det_e
+        ei[:, 1, 0], ei[:, 1, 1] = -e[:, 1, 0] / det_e, e[:, 0, 0] / det_e
+        ui[:, 0, 0], ui[:, 0, 1] = u[:, 1, 1] / det_u, -u[:, 0, 1] / det_u
+        ui[:, 1, 0], ui[:, 1, 1] = -u[:, 1, 0] / det_u, u[:, 0, 0] / det_u
+        bu = bm[:, :, 0:1] * ui[:, 0:1] + bm[:, :, 1:2] * ui[:, 1:2]  # B U⁻¹
+        x[:] = -(ei[:, :, 0:1] * bu[:, 0:1] + ei[:, :, 1:2] * bu[:, 1:2])  # −E⁻¹ B U⁻¹
+    inv = np.zeros((n, nb * 16))
+    inv[:, dst] = out.reshape(n, -1)
+    return inv.reshape(n, nb, 4, 4)
+
+
+def _body_block_layout(plan: _BlockPlan, idx: list[int]) -> list | bool:
+    """For :func:`_body_block_inverse`: each block's rows' entries in its x, y columns as
+    pattern positions ``(B, 4 rows, 2)`` (−1: none) and the diagonal blocks' pattern, or False
+    when a block does not have two x, y and two u columns."""
+    diag = np.stack([plan.blocks[i][2] for i in idx])  # (B, 4, 4) pattern positions
+    r_cols = np.stack([plan.blocks[i][1] for i in idx]) % 4 < 2
+    if not np.all(r_cols.sum(axis=1) == 2):
+        return False
+    pc = np.argsort(~r_cols, axis=1, kind="stable")  # x, y columns first, then u
+    nb = len(idx)
+    rz = diag[np.arange(nb)[:, None, None], np.arange(4)[None, :, None], pc[:, None, :2]]
+    return [(rz, diag, pc), None]
+
+
+def _body_block_choice(layout: tuple, zero: np.ndarray) -> tuple:
+    """The gather and scatter positions of :func:`_body_block_inverse` for the u-only rows
+    ``zero: (B, 4)``: the u-only rows' x, y entries (to check), E, B and U ``(3, 2, 2, B)``
+    (pattern positions; the entries without one: ``neg``) and where E⁻¹, −E⁻¹ B U⁻¹ and U⁻¹
+    go in the inverses ``(B, 4, 4)`` flattened (its rows are the block's columns)."""
+    rz, diag, pc = layout
+    nb = diag.shape[0]
+    pe = np.argsort(zero, axis=1, kind="stable")  # the rows with x, y entries first
+    b = np.arange(nb)[:, None, None]
+    rr, ru = pe[:, :2], pe[:, 2:]
+    cr, cu = pc[:, :2], pc[:, 2:]
+    check = rz[np.arange(nb)[:, None], ru]  # (B, 2, 2)
+    check = check[check >= 0]
+
+    def at(rows, cols):  # (2, 2, B) pattern positions of a 2 × 2 block
+        return np.moveaxis(diag[b, rows[:, :, None], cols[:, None, :]], 0, -1)
+
+    def to(rows, cols):
+        return np.moveaxis(b * 16 + cols[:, :, None] * 4 + rows[:, None, :], 0, -1)
+
+    src = np.stack([at(rr, cr), at(rr, cu), at(ru, cu)])
+    dst = np.stack([to(rr, cr), to(ru, cr), to(ru, cu)]).ravel()
+    neg = src < 0
+    return check, np.maximum(src, 0), (neg if neg.any() else None), dst
+
+
+def _couplings(plan: _BlockPlan, values: np.ndarray) -> list[np.ndarray]:
+    """Every block's coupling to earlier coordinates, ``_gather(values, coupling)`` per block
+    (``(n_frames, k, m)``), from one gather of all of them."""
+    layout = plan.cache.get("couplings")
+    if layout is None:
+        coup = [blk[4] for blk in plan.blocks]
+        flat = np.concatenate([c.ravel() for c in coup]) if coup else np.zeros(0, int)
+        ends = np.cumsum([c.size for c in coup]).tolist()
+        neg = flat < 0
+        layout = plan.cache["couplings"] = (np.maximum(flat, 0), neg if neg.any() else None,
+                                            ends, [c.shape for c in coup])
+    flat, neg, ends, shapes = layout
+    allv = values.T[flat]  # (entries, n_frames)
+    if neg is not None:
+        allv[neg] = 0.0
+    n, start, out = values.shape[0], 0, []
+    for end, shape in zip(ends, shapes, strict=True):
+        # (n, k, m) with the frames innermost in memory, the layout of values[:, idx (k, m)]
+        out.append(allv[start:end].reshape(shape + (n,)).transpose(2, 0, 1))
+        start = end
+    return out
+
+
 class FrameFactor:
     """One factorisation of Φ_q for all frames, solving Φ_q x = b and Φ_qᵀ x = b with the same
     factors, so that velocities, accelerations and the inverse dynamics' multipliers need one.
@@ -213,7 +327,7 @@ class FrameFactor:
         if self._plan is not None:
             try:
                 self._inv = self._invert(jac.values)
-                self._coup = [_gather(jac.values, coup) for *_, coup in self._plan.blocks]
+                self._coup = _couplings(self._plan, jac.values)
                 ok = all(np.all(np.isfinite(m)) for m in self._inv)
             except np.linalg.LinAlgError:
                 ok = False
@@ -239,7 +353,11 @@ class FrameFactor:
         for i, blk in enumerate(blocks):
             sizes.setdefault(len(blk[0]), []).append(i)
         for idx in sizes.values():
-            inv = np.linalg.inv(_gather(values, np.stack([blocks[i][2] for i in idx])))
+            inv = None
+            if len(blocks[idx[0]][0]) == 4:
+                inv = _body_block_inverse(self._plan, idx, values)
+            if inv is None:
+                inv = np.linalg.inv(_gather(values, np.stack([blocks[i][2] for i in idx])))
             for m, i in enumerate(idx):
                 out[i] = inv[:, m]
         return out
@@ -369,10 +487,10 @@ def _newton_frame(
 
 def _newton_batch(
     model: Model, x: np.ndarray, t: np.ndarray, tol: float, max_iter: int, tt=None
-) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
     """Newton–Raphson on all frames at once (one factorisation per iteration of Φ_q of the
-    frames still iterating). Returns ``(q, converged, iterations)``. ``tt``: the assembly's
-    driver functions at ``t`` when already evaluated."""
+    frames still iterating). Returns ``(q, converged, iterations, Φ(q))``. ``tt``: the
+    assembly's driver functions at ``t`` when already evaluated."""
     asm = model._assembly()
     tt = asm.times(t) if tt is None else tt
     x = x.copy()
@@ -397,7 +515,7 @@ def _newton_batch(
     if f is None:
         f = asm.phi(x, tt)
     converged = np.max(np.abs(f), axis=1) < tol
-    return x, converged, iters
+    return x, converged, iters, f
 
 
 def _same_branch(
@@ -466,6 +584,23 @@ def solve_positions(
     Returns:
         ``q: (n_frames, n_q)`` and the Newton iterations per frame ``(n_frames,)``.
     """
+    q, iters, _ = _solve_positions(model, t, q0=q0, q_guess=q_guess, tol=tol,
+                                   max_iter=max_iter, _times=_times)
+    return q, iters
+
+
+def _solve_positions(
+    model: Model,
+    t: np.ndarray,
+    *,
+    q0: np.ndarray | None,
+    q_guess: np.ndarray | None,
+    tol: float,
+    max_iter: int,
+    _times=None,
+) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
+    """:func:`solve_positions`, also returning Φ at the solution when the batched pass gave
+    every frame (None when some frame was solved again alone)."""
     _require_square(model)
     t = np.atleast_1d(np.asarray(t, dtype=float))
     n = t.shape[0]
@@ -473,8 +608,12 @@ def solve_positions(
         q_guess = np.asarray(q_guess, float)
         if q_guess.shape != (n, model.n_q):
             raise ModelError(f"q_guess must be ({n}, {model.n_q}), got {q_guess.shape}")
-    guess = model.q_from_poses() if q0 is None else np.asarray(q0, float).copy()
-    if guess.shape != (model.n_q,):
+    # the start of the coarse pass (the reference pose not needed with guesses for every frame)
+    if q0 is not None:
+        guess = np.asarray(q0, float).copy()
+    else:
+        guess = model.q_from_poses() if q_guess is None else None
+    if guess is not None and guess.shape != (model.n_q,):
         raise ModelError(f"q0 must have {model.n_q} entries, got shape {guess.shape}")
     coarse_q = None
     if q_guess is None:
@@ -493,13 +632,14 @@ def solve_positions(
         q_guess[coarse] = qc
         coarse_q = (coarse, qc)
     # ``_times``: the assembly's driver functions at ``t`` (analyse_kinematics shares them)
-    q, ok, iters = _newton_batch(model, q_guess, t, tol, max_iter, _times)
+    q, ok, iters, phi = _newton_batch(model, q_guess, t, tol, max_iter, _times)
     ok &= _same_branch(model, q, q_guess, t, coarse_q, _times)
-    for k in np.nonzero(~ok)[0]:
+    again = np.nonzero(~ok)[0]
+    for k in again:
         start = q[k - 1] if k > 0 and ok[k - 1] else q_guess[k]
         q[k], iters[k] = _newton_frame(model, start, t[k : k + 1], int(k), tol, max_iter)
         ok[k] = True
-    return q, iters
+    return q, iters, (phi if again.size == 0 else None)
 
 
 def solve_velocities(model: Model, q: np.ndarray, t: np.ndarray) -> np.ndarray:
@@ -571,15 +711,15 @@ def analyse_kinematics(
     _require_square(model)
     asm = model._assembly()
     tt = asm.times(t)  # the driver functions, evaluated once for Φ, Φ_q, Φ_t and γ
-    q, iters = solve_positions(model, t, q0=q0, q_guess=q_guess, tol=tol, max_iter=max_iter,
-                               _times=tt)
+    q, iters, phi = _solve_positions(model, t, q0=q0, q_guess=q_guess, tol=tol,
+                                     max_iter=max_iter, _times=tt)
     jac = asm.jacobian(q, tt)
     lu = factor_frames(jac)  # one LU for velocities, accelerations (and inverse dynamics)
     phit = asm.phi_t(q, tt)
     qd = lu.solve(-phit)
     gam = asm.gamma(q, qd, tt)
     qdd = lu.solve(gam)
-    res_p = float(np.max(np.abs(asm.phi(q, tt))))
+    res_p = float(np.max(np.abs(asm.phi(q, tt) if phi is None else phi)))  # Φ(q) kept
     res_v = float(np.max(np.abs(lu.matvec(qd) + phit)))
     res_a = float(np.max(np.abs(lu.matvec(qdd) - gam)))
     return KinematicsResult(t, q, qd, qdd, res_p, res_v, res_a, iters, jac, lu)

@@ -44,7 +44,7 @@ Examples:
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 
 import numpy as np
@@ -70,7 +70,13 @@ from fccf.engine.constraints import (
     coupled_jacobian,
     coupled_phi,
 )
-from fccf.engine.functions import Constant, SampledTrajectory, TimeFunction, as_time_function
+from fccf.engine.functions import (
+    BatchColumn,
+    Constant,
+    SampledTrajectory,
+    TimeFunction,
+    as_time_function,
+)
 from fccf.engine.splines import Spline
 from fccf.exceptions import ModelError
 
@@ -161,8 +167,28 @@ class Model:
         # or replaces a driver function
         self._pattern: tuple[np.ndarray, np.ndarray] | None = None
         self._asm: _Assembly | None = None
-        #: reference pose for assembly: body name -> (x, y, angle of u in rad)
-        self.reference_pose: dict[str, tuple[float, float, float]] = {}
+        self._reference_pose: dict[str, tuple[float, float, float]] = {}
+        #: fills the reference pose when it is first asked for (a model reader whose pose
+        #: takes a computation: see :meth:`set_reference_pose_provider`)
+        self._pose_provider: Callable[[dict], None] | None = None
+
+    @property
+    def reference_pose(self) -> dict[str, tuple[float, float, float]]:
+        """Reference pose for assembly: body name -> (x, y, angle of u in rad)."""
+        if self._pose_provider is not None:
+            provider, self._pose_provider = self._pose_provider, None
+            provider(self._reference_pose)
+        return self._reference_pose
+
+    @reference_pose.setter
+    def reference_pose(self, poses: dict[str, tuple[float, float, float]]) -> None:
+        self._pose_provider = None
+        self._reference_pose = poses
+
+    def set_reference_pose_provider(self, provider: Callable[[dict], None]) -> None:
+        """Have ``provider(poses)`` add the reference poses (``poses``: the reference-pose dict)
+        when :attr:`reference_pose` is first read, instead of computing them now."""
+        self._pose_provider = provider
 
     # ------------------------------------------------------------------ building
     def add_body(
@@ -676,7 +702,17 @@ class _FunctionPlan:
                 for s0 in (getattr(members[0], attr),)
             )
             self.groups.append((np.array(pos), members[0], splines))
-        self.singles = sorted(singles)
+        # columns of one batch of functions (BatchColumn): one call for all of them
+        batches: dict[int, tuple[object, list[int], list[int]]] = {}
+        for k in singles:
+            f = fns[k]
+            if type(f) is BatchColumn and f.sample_shape == shape:
+                entry = batches.setdefault(id(f.batch), (f.batch, [], []))
+                entry[1].append(k)
+                entry[2].append(f.k)
+        self.batches = [(b, np.array(pos), np.array(cols)) for b, pos, cols in batches.values()]
+        done = {k for _, pos, _ in self.batches for k in pos.tolist()}
+        self.singles = sorted(k for k in singles if k not in done)
 
     def matches(self, fns: tuple[TimeFunction, ...]) -> bool:
         """Whether the plan was made for these very function objects."""
@@ -693,6 +729,8 @@ class _FunctionPlan:
                 if lo < span[0] or hi > span[1]:
                     first._check(t)  # raises the trajectory's own error
                 out[:, pos] = splines[order](t)
+        for batch, pos, cols in self.batches:
+            out[:, pos] = batch(t, order)[:, cols]
         for k in self.singles:
             f = self.fns[k]
             val = (f.value, f.first, f.second)[order](t)
@@ -745,6 +783,12 @@ class _Times:
         return out
 
 
+def _cp_values(local: tuple[float, float], sign: float) -> list[float]:
+    """The values of ``sign · C_P`` row by row (``constraints._cp_block``), as floats."""
+    xi, eta = float(local[0]), float(local[1])
+    return [sign * v for v in (1.0, 0.0, xi, -eta, 0.0, 1.0, eta, xi)]
+
+
 class _Assembly:
     """Grouped evaluation of a model's constraints; built once per pattern (see ``Model``)."""
 
@@ -757,7 +801,7 @@ class _Assembly:
         blk_row: list[int] = []  # each Jacobian block's first row, row count, body
         blk_ne: list[int] = []
         blk_body: list[int] = []
-        template: list[np.ndarray] = []  # constant Jacobian values (zero where they vary)
+        template: list[float] = []  # constant Jacobian values (zero where they vary)
         unit: list[tuple] = []  # body, row, value offset
         rev: list[tuple] = []  # body_i, local_i, body_j, local_j, row
         rev_ground: list[tuple] = []  # body_i, local_i, ground point, row
@@ -784,11 +828,17 @@ class _Assembly:
                 starts.append(v)
                 v += 4 * ne
             nv = v - (starts[0] if starts else v)
-            if typ in (Revolute, PointOnLine, PointDriver):  # constant Φ_q
+            if typ is Revolute:  # constant Φ_q: C_Pi (and −C_Pj)
+                template += _cp_values(c.local_i, 1.0)
+                if c.body_j != GROUND:
+                    template += _cp_values(c.local_j, -1.0)
+            elif typ is PointDriver:
+                template += _cp_values(c.local, 1.0)
+            elif typ is PointOnLine:
                 blk = c.jacobian_blocks(q0, t0)
-                template.append(np.concatenate([b[0].ravel() for _, b in blk]))
+                template += np.concatenate([b[0].ravel() for _, b in blk]).tolist()
             else:
-                template.append(np.zeros(nv))
+                template += [0.0] * nv
             if typ is UnitVector:
                 unit.append((c.body, k, starts[0]))
             elif typ is Revolute and c.body_j == GROUND:
@@ -815,7 +865,7 @@ class _Assembly:
         self.rows = np.repeat(row_of, 4)
         self.cols = (4 * np.repeat(np.array(blk_body, dtype=int), ne_b)[:, None]
                      + _FOUR).ravel()
-        self.template = np.concatenate(template) if template else np.zeros(0)
+        self.template = np.array(template, dtype=float)
         self.unique = np.unique(self.rows * max(n_q, 1) + self.cols).size == self.rows.size
 
         # unit vectors
@@ -863,6 +913,8 @@ class _Assembly:
         # coordinate are evaluated by that joint (they differ from joint to joint)
         self.cpl_cons = [e[0] for e in cpl]
         self.n_cpl = len(cpl)
+        self._cpl_last: tuple | None = None  # (q, _coupled(q)) of the last q
+        self._w_last: tuple | None = None  # (c, translation functions, {order: w}) of the last c
         if cpl:
             cons = self.cpl_cons
             bi = np.array([c.body_i for c in cons], dtype=int)
@@ -958,15 +1010,32 @@ class _Assembly:
 
     def _coupled(self, q: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Coordinates of bodies i and j ``(n_frames, n_cpl, 4)`` and the joint coordinates
-        ``(n_frames, n_cpl)`` of the coupled joints."""
+        ``(n_frames, n_cpl)`` of the coupled joints. Kept for the last ``q`` (Φ, Φ_q and γ of
+        one configuration ask for them in turn)."""
+        hit = self._cpl_last
+        if hit is not None and hit[0].shape == q.shape and np.array_equal(hit[0], q):
+            return hit[1]
         qi, qj = q[:, self.c_ci], q[:, self.c_cj]
-        return qi, qj, coupled_coordinate(qi[..., 2:4], qj[..., 2:4], self.c_off, self.c_scale)
+        out = (qi, qj, coupled_coordinate(qi[..., 2:4], qj[..., 2:4], self.c_off,
+                                          self.c_scale))
+        self._cpl_last = (q.copy(), out)
+        return out
 
     def _translations(self, c: np.ndarray, order: int) -> np.ndarray:
-        """Each coupled joint's translation (or derivative) at its coordinate, ``(n, n_cpl, 2)``."""
-        return np.stack(
-            [con.translations(c[:, k], order) for k, con in enumerate(self.cpl_cons)], axis=1
-        )
+        """Each coupled joint's translation (or derivative) at its coordinate, ``(n, n_cpl, 2)``;
+        kept per order for the last joint coordinates."""
+        fns = tuple(con.translation for con in self.cpl_cons)
+        hit = self._w_last
+        if (hit is None or hit[0].shape != c.shape or any(a is not b for a, b in
+                                                            zip(hit[1], fns, strict=True))
+                or not np.array_equal(hit[0], c)):
+            hit = self._w_last = (c.copy(), fns, {})
+        w = hit[2].get(order)
+        if w is None:
+            w = hit[2][order] = np.stack(
+                [con.translations(c[:, k], order) for k, con in enumerate(self.cpl_cons)],
+                axis=1)
+        return w
 
     def jacobian_values(self, q: np.ndarray, tt: _Times) -> np.ndarray:
         """Values of Φ_q in pattern order, ``(n_frames, nnz)``."""
