@@ -347,33 +347,6 @@ def test_read_storage_same_numbers_every_way(tmp_path):
     assert reads["text"].name == "grf \u00e9" and reads["bytes"].name == lines[0].strip()
 
 
-def test_read_storage_without_the_parsers_columns(monkeypatch):
-    """When pandas' reader does not hand its columns over as expected (its internals differ),
-    the rows come from ``read_csv`` itself: the same numbers as Python's ``float``."""
-    from fccf.motion.io import read_storage
-
-    real = pd.read_csv
-
-    class Reader:  # a reader without the parser's columns
-        _engine = None
-
-        def __enter__(self):
-            return self
-
-        def __exit__(self, *exc):
-            return False
-
-    def read_csv(*args, iterator=False, **kwargs):
-        return Reader() if iterator else real(*args, **kwargs)
-
-    monkeypatch.setattr(pd, "read_csv", read_csv)
-    lines = GRF.read_text().split("\n")
-    end = [ln.strip() for ln in lines].index("endheader")
-    expected = np.array([[float(c) for c in ln.split("\t")] for ln in lines[end + 2:]
-                         if ln.strip()])
-    assert np.array_equal(read_storage(GRF).data, expected)
-
-
 # ------------------------------------------------------------------------------------- GRF .mot
 
 

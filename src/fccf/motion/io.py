@@ -722,32 +722,9 @@ def _fast_bytes(raw: bytes, start: int, n_labels: int) -> np.ndarray | None:
 
 def _tab_rows(handle: io.IOBase) -> np.ndarray | None:
     """The tab-separated numbers of ``handle`` (from its position) as ``(n_rows, n_columns)``
-    by pandas' C parser, None when it cannot parse them. The columns are taken from the parser
-    as it returns them, without the DataFrame that ``read_csv`` builds (twice the parse's time
-    on a storage file): the numbers and the array layout of ``read_csv(...).to_numpy()``; if
-    the parser does not return them as expected, ``read_csv`` itself."""
-    pos = handle.tell()
-    try:
-        with pd.read_csv(handle, sep="\t", header=None, dtype=np.float64, na_filter=False,
-                         low_memory=False, iterator=True) as reader:
-            columns = reader._engine.read()[2]
-        n_cols = len(columns)
-        first = columns.get(0) if isinstance(columns, dict) else None
-        if first is not None and set(columns) == set(range(n_cols)):
-            out = np.empty((first.shape[0], n_cols), order="F")  # as to_numpy's
-            for k in range(n_cols):
-                col = columns[k]
-                if not (isinstance(col, np.ndarray) and col.dtype == np.float64
-                        and col.shape == first.shape and col.ndim == 1):
-                    break
-                out[:, k] = col
-            else:
-                return out
-    except (ValueError, pd.errors.ParserError):
-        return None
-    except Exception:  # noqa: BLE001 (pandas' internals changed: its public way below)
-        pass
-    handle.seek(pos)
+    by pandas' C parser, None when it cannot parse them. (Taking the parser's columns without
+    the DataFrame ``read_csv`` builds saves ~0.4 ms on the 1501-row GRF file, 2–3 % of the
+    OpenSim ID from the files, but needs pandas' private reader API: not done.)"""
     try:
         return pd.read_csv(handle, sep="\t", header=None, dtype=np.float64, na_filter=False,
                            low_memory=False).to_numpy()
