@@ -686,7 +686,11 @@ def _newton(prob: SeparableProblem, y: np.ndarray, *, rtol: float = KKT_RTOL, po
     c = _bty(sub.B, ya)
     a, d = _act(c, sub.w, sub.lb, sub.ub, prob.p)
     h0 = _dual_value(ya, sub, c, a)
-    for _ in range(MAX_ITER):
+    force = np.zeros(n_f, dtype=bool)
+    floor = np.zeros(n_f, dtype=bool)
+    kinked = prob.p == 2.0 and m > 1
+    band = (sub.lo < sub.hi) if m > 1 else None
+    for n_iter in range(MAX_ITER):
         s = _ba(sub.B, a) + rq * ya  # the band sees B a + ρ
         g = _row_gradient(ya, s, sub.lo, sub.hi)
         fixed = (ya == 0.0) & (g == 0.0)
@@ -697,31 +701,47 @@ def _newton(prob: SeparableProblem, y: np.ndarray, *, rtol: float = KKT_RTOL, po
         done = kkt <= rtol
         extra[active[done]] += 1
         iters[active] += 1
-        # after the tolerance is met take one more exact step (active sets settled), then stop
-        finished = done & (extra[active] > polish)
+        # after the tolerance is met take one more exact step (active sets settled), then stop;
+        # a frame whose whole Newton step no longer moves y at all (below its rounding) has
+        # reached the floor of its conditioning (a few 1e-13 on a thin min/max face) and stops
+        finished = (done & (extra[active] > polish)) | floor
         if finished.any():
             y[active[finished]] = ya[finished]
             conv[active[finished]] = True
             keep = ~finished
-            active, ya, c, a, gf, fixed, d, sc, h0, kkt, done = (
+            active, ya, c, a, gf, fixed, d, sc, h0, kkt, done, force = (
                 active[keep], ya[keep], c[keep], a[keep], gf[keep], fixed[keep], d[keep],
-                sc[keep], h0[keep], kkt[keep], done[keep])
+                sc[keep], h0[keep], kkt[keep], done[keep], force[keep])
+            floor = floor[keep]
+            if band is not None:
+                band = band[keep]
             sub = sub.take(keep)
             if BB is not None:
                 bb_of = bb_of[keep]
         if active.size == 0:
             break
+        dh = d
+        if kinked and n_iter > 4:  # (converging frames are done by then)
+            # p = 2: a muscle on the kink where it meets a bound (c_i = 2 w b to rounding; the
+            # optimum of a degenerate face, a bound with a zero multiplier) counts as free in
+            # the Newton matrix, the element of the generalised Jacobian that keeps it regular
+            bk = 2.0 * sub.w * np.maximum(np.abs(sub.lb), np.abs(sub.ub))
+            on_kink = ((d == 0.0) & (sub.ub > sub.lb)
+                       & ((np.abs(c - 2.0 * sub.w * sub.lb) <= 1e-12 * bk)
+                          | (np.abs(c - 2.0 * sub.w * sub.ub) <= 1e-12 * bk)))
+            if on_kink.any():
+                dh = np.where(on_kink, 0.5 / sub.w, d)
         if BB is not None:
             if 2 * active.size < BB.shape[0]:
                 BB, bb_of = BB[bb_of], np.arange(active.size)
             if bb_of.size == BB.shape[0]:
-                H = np.matmul(BB, d[:, :, None]).reshape(active.size, m, m)
+                H = np.matmul(BB, dh[:, :, None]).reshape(active.size, m, m)
             else:
                 dd = np.zeros((BB.shape[0], n, 1))
-                dd[bb_of, :, 0] = d
+                dd[bb_of, :, 0] = dh
                 H = np.matmul(BB, dd)[bb_of].reshape(active.size, m, m)
         else:
-            H = _bdbt(sub.B, d)
+            H = _bdbt(sub.B, dh)
         tr = np.trace(H, axis1=1, axis2=2)
         # Levenberg–Marquardt damping proportional to the relative residual: vanishes at the
         # solution (quadratic convergence) and keeps steps finite where rows are dependent
@@ -737,8 +757,7 @@ def _newton(prob: SeparableProblem, y: np.ndarray, *, rtol: float = KKT_RTOL, po
         rhs = gf
         if m > 1:
             hd = np.diagonal(H, axis1=1, axis2=2)
-            near = ((ya * gf < 0.0) & (np.abs(ya) * hd <= np.abs(gf))
-                    & (sub.lo < sub.hi))
+            near = (ya * gf < 0.0) & (np.abs(ya) * hd <= np.abs(gf)) & band
             if near.any():
                 fixed = fixed | near
                 rhs = np.where(near, -2.0 * ya, gf)
@@ -760,9 +779,55 @@ def _newton(prob: SeparableProblem, y: np.ndarray, *, rtol: float = KKT_RTOL, po
         radius = 10.0 * np.maximum(np.abs(ya).max(axis=1), ys[active])
         big = np.abs(step).max(axis=1)
         t = np.where(big > radius, radius / np.where(big > radius, big, 1.0), 1.0)
-        ya, c, a, d, h0 = _line_search(sub, ya, step, t, gf, h0, c, a, d, wr, done)
+        # a step the damping has set (H singular along it: the dual is linear there until the
+        # next kink, e.g. a muscle at a bound with a zero multiplier on a degenerate face) goes
+        # on to that kink, instead of creeping at the damping's pace
+        # (the damping is ~kkt² of H's scale: where kkt is small and it still sets the step,
+        # the step follows a null direction of H)
+        damped = (kkt <= 1e-2) & (mu * big > 0.1 * np.abs(rhs).max(axis=1))
+        if damped.any():
+            di = np.flatnonzero(damped)
+            t_k = _next_kink(sub.take(di), ya[di], step[di], c[di])
+            t[di] = np.where(t_k > 1.0, np.minimum(t_k, radius[di] / np.maximum(big[di],
+                                                                                 1e-300)),
+                             t[di])
+        y_before = ya
+        ya, c, a, d, h0, stuck = _line_search(sub, ya, step, t, gf, h0, c, a, d, wr,
+                                              done | force)
+        # an accepted (or forced) step that leaves y as it was: the floor (see above)
+        low = kkt <= 1e-9
+        if low.any():
+            floor = low & np.all(ya == y_before, axis=1)
+            if stuck is not None:
+                floor &= force | ~stuck
+        else:
+            floor = low
+        # no trial accepted close to the solution: the step's gain is below the rounding of h
+        # (its terms, ~|y||lo|, can be 100x h), which the Armijo test reads as a failure; the
+        # next step is then taken whole, as the polishing step is
+        force = stuck & (kkt <= 1e-6) if stuck is not None else np.zeros(active.size, bool)
     y[active] = ya
     return y, conv, iters
+
+
+def _next_kink(sub: _Sub, y: np.ndarray, step: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """``(n_f,)`` the least ``t > 0`` at which the dual along ``y + t·step`` reaches a kink: a
+    muscle's ``c_i`` the value where ``a_i(c)`` meets a bound (``p w sign(b)|b|^{p−1}``), or
+    a band row's ``y_j`` 0 (inf if none)."""
+    dc = _bty(sub.B, step)
+    p, w = sub.p, sub.w
+    t = np.full(y.shape[0], np.inf)
+    moves = sub.ub > sub.lb
+    with np.errstate(divide="ignore", invalid="ignore"):
+        for b in (sub.lb, sub.ub):
+            bp = p * w * np.sign(b) * _pow(np.abs(b), p - 1.0)
+            ahead = moves & ((bp - c) * dc > 0.0)
+            t = np.minimum(t, np.where(ahead, (bp - c) / np.where(ahead, dc, 1.0),
+                                       np.inf).min(axis=1, initial=np.inf))
+        band = (sub.lo < sub.hi) & (y * step < 0.0)
+        t = np.minimum(t, np.where(band, -y / np.where(band, step, 1.0),
+                                   np.inf).min(axis=1, initial=np.inf))
+    return t
 
 
 #: Step halvings of the backtracking line search evaluated together (one batched pass over
@@ -783,7 +848,8 @@ def _line_search(sub: _Sub, ya: np.ndarray, step: np.ndarray, t: np.ndarray, gf:
     (KKT tolerance met: the polishing step) take the first trial whatever ``h`` does: there its
     change is below the rounding of ``h`` (a few 1e-17 on the gait problem), which the Armijo
     test would read as a failure and halve the one exact step. Returns the new ``y`` and its
-    ``h``, ``c = Bᵀy``, ``a(c)``, ``da/dc``."""
+    ``h``, ``c = Bᵀy``, ``a(c)``, ``da/dc``, and the frames no trial was accepted for, or only
+    one after 20 halvings or more (None if there are none)."""
     p = sub.p
     tol_h = 1e-15 * (np.abs(h0) + 1e-300)
     cand = _project(ya + t[:, None] * step, ya, step, wr)
@@ -793,11 +859,12 @@ def _line_search(sub: _Sub, ya: np.ndarray, step: np.ndarray, t: np.ndarray, gf:
     slope = (gf * (cand - ya)).sum(axis=1)
     ok = (h_t >= h0 + 1e-4 * slope - tol_h) | exact
     if ok.all():
-        return cand, c_t, a_t, d_t, h_t
+        return cand, c_t, a_t, d_t, h_t, None
     y_new, c_new, a_new, d_new, h_new = ya.copy(), c.copy(), a.copy(), d.copy(), h0.copy()
     y_new[ok], c_new[ok], a_new[ok], d_new[ok], h_new[ok] = (cand[ok], c_t[ok], a_t[ok],
                                                              d_t[ok], h_t[ok])
     todo = np.flatnonzero(~ok)
+    tiny: list[np.ndarray] = []
     k0 = 1
     m, n = ya.shape[1], a.shape[1]
     while todo.size and k0 < MAX_BACKTRACK:
@@ -820,14 +887,23 @@ def _line_search(sub: _Sub, ya: np.ndarray, step: np.ndarray, t: np.ndarray, gf:
                                     a_t.reshape(nb * nk, n), d_t.reshape(nb * nk, n),
                                     h_t.reshape(nb * nk))
         hit = okm.any(axis=1)
-        pick = np.arange(nb)[hit] * nk + okm[hit].argmax(axis=1)
+        first = okm[hit].argmax(axis=1)
+        pick = np.arange(nb)[hit] * nk + first
         fr = todo[hit]
+        if k0 + nk > 20:  # accepted only after 20 halvings or more: a stall
+            tiny.append(fr[k0 + first >= 20])
         y_new[fr], c_new[fr], a_new[fr], d_new[fr], h_new[fr] = (cand[pick], c_t[pick],
                                                                  a_t[pick], d_t[pick],
                                                                  h_t[pick])
         todo = todo[~hit]
         k0 += nk
-    return y_new, c_new, a_new, d_new, h_new
+    stuck = None
+    if todo.size or tiny:  # no trial accepted, or only a negligible one
+        stuck = np.zeros(ya.shape[0], dtype=bool)
+        stuck[todo] = True
+        for fr in tiny:
+            stuck[fr] = True
+    return y_new, c_new, a_new, d_new, h_new, stuck
 
 
 class _Sub:
@@ -1611,85 +1687,95 @@ def _minmax_ipm_run(prob: MinMaxProblem, max_iter: int, tol: float) -> dict[str,
     beta = (al * np.abs(a) + pi).max(axis=1) + 1.0 if n else np.ones(n_f)
     r = 0.5 * (los + his)
     y = np.zeros((n_f, m))
+    # the constraints G x − h >= 0 stacked per frame: a − lb, ub − a, β − π − α a, β − π + α a
+    # (n each), r − lo, hi − r (m each); W says which exist (the others are inert: s = λ = 1,
+    # masked), cw is the central path's weight of each
+    n2, n3, n4, nr = 2 * n, 3 * n, 4 * n, 4 * n + m
+    ones = np.ones((n_f, n))
+    W = np.concatenate([ones, ones, ones, sg, bw, bw], axis=1)
+    cw = np.concatenate([ones, ones, ones, sg, hw * bw, hw * bw], axis=1)
+    n_w = cw.sum(axis=1)
+    on = W > 0
 
-    def gx(beta: np.ndarray, a: np.ndarray, r: np.ndarray) -> list[np.ndarray]:
-        return [a - lb, ub - a, beta[:, None] - pi - al * a, beta[:, None] - pi + al * a,
-                r - los, his - r]
+    def gx(beta: np.ndarray, a: np.ndarray, r: np.ndarray) -> np.ndarray:
+        bp = beta[:, None] - pi
+        return np.concatenate([a - lb, ub - a, bp - al * a, bp + al * a, r - los, his - r],
+                              axis=1)
 
-    def gdx(db: np.ndarray, da: np.ndarray, dr: np.ndarray) -> list[np.ndarray]:
-        return [da, -da, db[:, None] - al * da, db[:, None] + al * da, dr, -dr]
+    def gdx(db: np.ndarray, da: np.ndarray, dr: np.ndarray) -> np.ndarray:
+        ada = al * da
+        return np.concatenate([da, -da, db[:, None] - ada, db[:, None] + ada, dr, -dr], axis=1)
 
-    def gt(v: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """``Gᵀv`` (β, a and r parts)."""
-        v3 = v[3] * sg
-        return (v[2] + v3).sum(axis=1), v[0] - v[1] + al * (v3 - v[2]), (v[4] - v[5]) * bw
+    def gt(v: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """``Gᵀv`` (β, a and r parts) of ``v`` stacked as the constraints (and masked)."""
+        v2, v3 = v[:, n2:n3], v[:, n3:n4]
+        return ((v2 + v3).sum(axis=1), v[:, :n] - v[:, n:n2] + al * (v3 - v2),
+                v[:, n4:nr] - v[:, nr:])
 
-    wts = [1.0, 1.0, 1.0, sg, bw, bw]  # which constraints exist (the others are inert)
-    cw = [1.0, 1.0, 1.0, sg, hw * bw, hw * bw]  # weights of the central path
-    s = [np.maximum(v, 1.0) for v in gx(beta, a, r)]
-    lam = [np.ones_like(v) for v in s]
-    for k in (3, 4, 5):  # inert (s = λ = 1, masked) where the constraint is absent
-        s[k] = np.where(wts[k] > 0, s[k], 1.0)
-    n_w = 3 * n + sg.sum(axis=1) + 2 * (hw * bw).sum(axis=1)
+    s = np.where(on, np.maximum(gx(beta, a, r), 1.0), 1.0)
+    lam = np.ones_like(s)
     done = np.zeros(n_f, dtype=bool)
 
-    def step_len(vs: list[np.ndarray], dvs: list[np.ndarray]) -> np.ndarray:
-        st = np.ones(n_f)
-        for vk, dk, wk in zip(vs, dvs, wts, strict=True):
-            rr = np.where(dk < 0.0, -vk / np.where(dk < 0, dk, -1.0), np.inf)
-            if not isinstance(wk, float):
-                rr = np.where(wk > 0, rr, np.inf)
-            if rr.shape[1]:
-                st = np.minimum(st, rr.min(axis=1))
-        return st
+    def step_len(v: np.ndarray, dv: np.ndarray) -> np.ndarray:
+        neg = (dv < 0.0) & on
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rr = np.where(neg, v / np.where(neg, -dv, 1.0), np.inf)
+        return np.minimum(rr.min(axis=1, initial=np.inf), 1.0)
 
     # the frames already converged are set aside (their iterate is final) once they are at
     # least half of those still iterated: the remaining iterations cost only the others
     n_all = n_f
-    out = {"beta": beta.copy(), "a": a.copy(), "y_s": y.copy(),
+    out = {"beta": beta.copy(), "a": a.copy(), "y_s": y.copy(), "r": r.copy(),
            "converged": np.zeros(n_all, dtype=bool),
            "iterations": np.full(n_all, max_iter, dtype=np.int64)}
     live = np.arange(n_all)
     iters = np.zeros(n_f, dtype=np.int64)
+    n_stall = np.zeros(n_f, dtype=np.int64)
+    recenter = np.zeros(n_f, dtype=bool)
+    res_prev = np.full(n_f, np.inf)
+    mu_prev = np.full(n_f, np.inf)
+    prev = (beta, a, r, y, s, lam)
 
     def keep(sel: np.ndarray) -> None:
         """Store the frames not in ``sel`` (local) and go on with ``sel`` only."""
-        nonlocal n_f, Bs, los, his, lb, ub, al, pi, sg, bw, hw, wts, cw, n_w, done, beta, a
-        nonlocal r, y, s, lam, live, iters
+        nonlocal n_f, Bs, los, his, lb, ub, al, pi, bw, W, cw, on, n_w, done, beta, a, r, y
+        nonlocal s, lam, live, iters, n_stall, recenter, res_prev, mu_prev, prev
         gone = np.setdiff1d(np.arange(n_f), sel)
         g_idx = live[gone]
         out["beta"][g_idx], out["a"][g_idx], out["y_s"][g_idx] = beta[gone], a[gone], y[gone]
+        out["r"][g_idx] = r[gone]
         out["converged"][g_idx] = done[gone]
         out["iterations"][g_idx] = iters[gone]
         live = live[sel]
         n_f = len(sel)
-        Bs, los, his, lb, ub, al, pi, sg, bw, hw = (
-            Bs[sel], los[sel], his[sel], lb[sel], ub[sel], al[sel], pi[sel], sg[sel], bw[sel],
-            hw[sel])
-        wts = [1.0, 1.0, 1.0, sg, bw, bw]
-        cw = [1.0, 1.0, 1.0, sg, hw * bw, hw * bw]
-        n_w, done, iters = n_w[sel], done[sel], iters[sel]
-        beta, a, r, y = beta[sel], a[sel], r[sel], y[sel]
-        s = [sk[sel] for sk in s]
-        lam = [lk[sel] for lk in lam]
+        Bs, los, his, lb, ub, al, pi, bw, W, cw, on = (
+            Bs[sel], los[sel], his[sel], lb[sel], ub[sel], al[sel], pi[sel], bw[sel], W[sel],
+            cw[sel], on[sel])
+        n_w, done, iters, n_stall, recenter = (n_w[sel], done[sel], iters[sel], n_stall[sel],
+                                                recenter[sel])
+        res_prev, mu_prev = res_prev[sel], mu_prev[sel]
+        prev = tuple(pk[sel] for pk in prev)
+        beta, a, r, y, s, lam = beta[sel], a[sel], r[sel], y[sel], s[sel], lam[sel]
 
     eye = np.eye(m)[None]
 
-    def factor(D: list[np.ndarray]) -> tuple[np.ndarray, ...]:
+    def factor(D: np.ndarray) -> tuple[np.ndarray, ...]:
         """The Newton matrix of ``D = λ/s``: ``M``'s arrowhead (β's Schur complement ``s_b``,
         ``u = v/δ``, ``v``, the diagonal ``δ``), ``1/D_r`` and ``(A M⁻¹ Aᵀ)⁻¹``."""
-        Db = D[0] + D[1]
-        Dc = D[2] + D[3]
+        D0, D1, D2, D3 = D[:, :n], D[:, n:n2], D[:, n2:n3], D[:, n3:n4]
+        Db = D0 + D1
+        Dc = D2 + D3
         delta = np.maximum(Db + al * al * Dc, 1e-300)
-        v = al * (D[3] - D[2])
+        v = al * (D3 - D2)
         # β's Schur complement per muscle without cancellation: (Dc Db + 4α² D2 D3)/δ
-        s_b = np.maximum(((Dc * Db + 4.0 * al * al * D[2] * D[3]) / delta).sum(axis=1), 1e-300)
+        s_b = np.maximum(((Dc * Db + 4.0 * al * al * D2 * D3) / delta).sum(axis=1), 1e-300)
         u = v / delta
-        Dr = D[4] + D[5]
+        Dr = D[:, n4:nr] + D[:, nr:]
         inv_dr = np.where(bw > 0, 1.0 / np.where(bw > 0, Dr, 1.0), 0.0)
         Bu = _ba(Bs, u)
-        K = (_bdbt(Bs, 1.0 / delta) + Bu[:, :, None] * Bu[:, None, :] / s_b[:, None, None]
-             + eye * inv_dr[:, :, None])
+        # (B diag(1/δ) Bᵀ by a batched matrix product: several times the 3-operand einsum)
+        K = (np.matmul(Bs * (1.0 / delta)[:, None, :], Bs.transpose(0, 2, 1))
+             + Bu[:, :, None] * Bu[:, None, :] / s_b[:, None, None] + eye * inv_dr[:, :, None])
         K = K + eye * (1e-14 * np.trace(K, axis1=1, axis2=2)[:, None, None] + 1e-300)
         return s_b, u, v, delta, inv_dr, np.linalg.inv(K)
 
@@ -1703,76 +1789,86 @@ def _minmax_ipm_run(prob: MinMaxProblem, max_iter: int, tol: float) -> dict[str,
               e: np.ndarray) -> tuple[np.ndarray, ...]:
         # M Δx − AᵀΔy = f, A Δx = e (A x = B a − r)  ⇒  (A M⁻¹ Aᵀ) Δy = e − A M⁻¹ f
         _, xa, xr = m_inv(fac, fb, fa, fr)
-        dy = np.einsum("fjk,fk->fj", fac[5], e - (_ba(Bs, xa) - xr))
-        db, da, dr = m_inv(fac, fb, fa + _bty(Bs, dy), fr - dy)
+        rhs = e - (np.matmul(Bs, xa[:, :, None])[:, :, 0] - xr)
+        dy = np.matmul(fac[5], rhs[:, :, None])[:, :, 0]
+        db, da, dr = m_inv(fac, fb, fa + np.matmul(dy[:, None, :], Bs)[:, 0, :], fr - dy)
         return db, da, dr, dy
 
-    def newton(fac: tuple[np.ndarray, ...], D: list[np.ndarray], s: list[np.ndarray],
-               lam: list[np.ndarray], rp: list[np.ndarray], rd: tuple[np.ndarray, ...],
-               re: np.ndarray, rc: list[np.ndarray]) -> tuple[np.ndarray, ...]:
-        """The step for the complementarity target ``rc`` (``s∘λ`` minus the target)."""
-        q = [(Dk * rk + ck / sk) * wk for Dk, rk, ck, sk, wk in
-             zip(D, rp, rc, s, wts, strict=True)]
-        qb, qa, qr = gt(q)
+    def newton(fac: tuple[np.ndarray, ...], D: np.ndarray, s: np.ndarray, lam: np.ndarray,
+               rp: np.ndarray, rd: tuple[np.ndarray, ...], re: np.ndarray, rc: np.ndarray
+               ) -> tuple[np.ndarray, ...]:
+        """The step for the complementarity residual ``rc`` (``s∘λ`` minus its target)."""
+        rc_s = rc / s
+        qb, qa, qr = gt(D * rp + rc_s)
         fb, fa, fr = -rd[0] - qb, -rd[1] - qa, -rd[2] - qr
         db, da, dr, dy = solve(fac, fb, fa, fr, -re)
         for _ref in range(2):  # iterative refinement of the whole system
-            mb, ma, mr = gt([Dk * gk for Dk, gk in zip(D, gdx(db, da, dr), strict=True)])
+            mb, ma, mr = gt(D * gdx(db, da, dr))
             cb, ca, cr, cy = solve(fac, fb - mb, fa - (ma - _bty(Bs, dy)), fr - (mr + dy) * bw,
                                    -re - (_ba(Bs, da) - dr))
             db, da, dr, dy = db + cb, da + ca, dr + cr, dy + cy
-        gd = gdx(db, da, dr)
-        dl = [(-Dk * (rk + gk) - ck / sk) * wk for Dk, rk, gk, ck, sk, wk in
-              zip(D, rp, gd, rc, s, wts, strict=True)]
-        ds = [(-(ck + sk * dlk) / lk) * wk for ck, sk, dlk, lk, wk in
-              zip(rc, s, dl, lam, wts, strict=True)]
-        return db, da, dr, dy, ds, dl
+        dl = -D * (rp + gdx(db, da, dr)) - rc_s
+        ds = np.where(on, -(rc + s * dl) / lam, 0.0)
+        return db, da, dr, dy, ds, np.where(on, dl, 0.0)
 
     for _ in range(max_iter):
         if done.any() and 2 * int(done.sum()) >= n_f and not done.all():
             keep(np.flatnonzero(~done))
-        g = gx(beta, a, r)
-        rp = [(gk - sk) * wk for gk, sk, wk in zip(g, s, wts, strict=True)]  # G x − h − s
-        lb_, la_, lr_ = gt(lam)
+        rp = np.where(on, gx(beta, a, r) - s, 0.0)  # G x − h − s
+        lb_, la_, lr_ = gt(np.where(on, lam, 0.0))
         rd_b = 1.0 - lb_
         rd_a = -_bty(Bs, y) - la_
         rd_r = (y - lr_) * bw
         re = _ba(Bs, a) - r
-        prod = [sk * lk * wk for sk, lk, wk in zip(s, lam, wts, strict=True)]
-        comp = sum(pk.sum(axis=1) for pk in prod)
+        prod = np.where(on, s * lam, 0.0)
+        comp = prod.sum(axis=1)
         mu = comp / n_w
-        res_p = np.maximum(np.max([np.abs(x).max(axis=1) if x.shape[1] else np.zeros(n_f)
-                                   for x in rp], axis=0),
-                           np.abs(re).max(axis=1) if m else 0.0)
+        res_p = np.maximum(np.abs(rp).max(axis=1), np.abs(re).max(axis=1) if m else 0.0)
         res_d = np.maximum(np.abs(rd_b), np.abs(rd_a).max(axis=1) if n else 0.0)
         if m:
             res_d = np.maximum(res_d, np.abs(rd_r).max(axis=1))
         # (the residuals' floor is the normal equations' accuracy, ~1e-12, or ~1e-9 where the
-        # binding rows are dependent: μ goes on to tol, which identifies the partition)
-        done |= ((res_p <= 1e-8) & (res_d <= 1e-8) & (mu <= tol * (1.0 + np.abs(beta))))
+        # binding rows are dependent, where μ goes on to 1e-3 tol; μ identifies the partition)
+        mu_r = mu / (1.0 + np.abs(beta))
+        done |= (((res_p <= 100.0 * tol) & (res_d <= 100.0 * tol) & (mu_r <= tol))
+                 | ((res_p <= 1e-8) & (res_d <= 1e-8) & (mu_r <= 1e-3 * tol)))
+        # a step that spoiled the residuals (a thousandfold, beyond 1e-6) once μ was small (the
+        # normal equations' rounding): the frame stops at the iterate before it
+        res = np.maximum(res_p, res_d)
+        blow = ~done & (mu_prev <= 1e-9) & (res > np.maximum(1e3 * res_prev, 1e-6))
+        if blow.any():
+            done |= blow
+            bb = blow[:, None]
+            beta = np.where(blow, prev[0], beta)
+            a, r, y, s, lam = (np.where(bb, pk, xk) for pk, xk in
+                               zip(prev[1:], (a, r, y, s, lam), strict=True))
+        res_prev, mu_prev = res, mu_r
         if done.all():
             break
         iters += ~done
-        D = [lk / sk * wk for lk, sk, wk in zip(lam, s, wts, strict=True)]
+        D = np.where(on, lam / s, 0.0)
         fac = factor(D)
         rd = (rd_b, rd_a, rd_r)
         # predictor (affine scaling), then Mehrotra's corrector towards σμ on the weighted path
         _, _, _, _, ds, dl = newton(fac, D, s, lam, rp, rd, re, prod)
         ap, ad = step_len(s, ds), step_len(lam, dl)
-        comp_aff = sum(((sk + ap[:, None] * dsk) * (lk + ad[:, None] * dlk) * wk).sum(axis=1)
-                       for sk, dsk, lk, dlk, wk in zip(s, ds, lam, dl, wts, strict=True))
+        comp_aff = np.where(on, (s + ap[:, None] * ds) * (lam + ad[:, None] * dl), 0.0).sum(axis=1)
         sigma = np.clip((comp_aff / np.maximum(comp, 1e-300)) ** 3, 0.0, 1.0)
-        smu = (sigma * mu)[:, None]
-        rc = [(sk * lk + dsk * dlk - smu * ck) * wk for sk, lk, dsk, dlk, ck, wk in
-              zip(s, lam, ds, dl, cw, wts, strict=True)]
+        sigma = np.where(recenter, 1.0, sigma)
+        rc = np.where(on, s * lam + ds * dl - (sigma * mu)[:, None] * cw, 0.0)
         db, da, dr, dy, ds, dl = newton(fac, D, s, lam, rp, rd, re, rc)
         eta = np.maximum(0.9, 1.0 - 10.0 * mu)
         ap = np.minimum(1.0, eta * step_len(s, ds))
         ad = np.minimum(1.0, eta * step_len(lam, dl))
         ap = np.where(done, 0.0, ap)
         ad = np.where(done, 0.0, ad)
-        # stalled on the limits of the normal equations' accuracy: the partition is read here
-        done |= (ap < 1e-3) & (ad < 1e-3) & (mu <= 1e-6 * (1.0 + np.abs(beta)))
+        # stalled (the iterate too close to the boundary for the step to go on): a centring
+        # step (σ = 1) next, and the partition is read here after the third stall (the limits
+        # of the normal equations' accuracy)
+        stall = (ap < 1e-3) & (ad < 1e-3) & (mu <= 1e-6 * (1.0 + np.abs(beta)))
+        n_stall = n_stall + stall
+        done |= stall & (n_stall >= 3)
+        recenter = stall & ~done
         # a step that breaks down (the normal equations singular beyond their regularisation)
         # is not taken: the frame stops at its last iterate
         bad = ~(np.isfinite(db) & np.isfinite(dy).all(axis=1) & np.isfinite(da).all(axis=1))
@@ -1780,25 +1876,21 @@ def _minmax_ipm_run(prob: MinMaxProblem, max_iter: int, tol: float) -> dict[str,
             done |= bad
             ap = np.where(bad, 0.0, ap)
             ad = np.where(bad, 0.0, ad)
-            db, da, dr, dy = (np.nan_to_num(x) for x in (db, da, dr, dy))
-            ds = [np.nan_to_num(x) for x in ds]
-            dl = [np.nan_to_num(x) for x in dl]
+            db, da, dr, dy, ds, dl = (np.nan_to_num(x) for x in (db, da, dr, dy, ds, dl))
+        prev = (beta, a, r, y, s, lam)
         beta = beta + ap * db
         a = a + ap[:, None] * da
         r = r + ap[:, None] * dr * bw
         y = y + ad[:, None] * dy
-        s = [sk + ap[:, None] * dsk for sk, dsk in zip(s, ds, strict=True)]
-        lam = [lk + ad[:, None] * dlk for lk, dlk in zip(lam, dl, strict=True)]
-        for k in (3, 4, 5):
-            s[k] = np.where(wts[k] > 0, s[k], 1.0)
-            lam[k] = np.where(wts[k] > 0, lam[k], 1.0)
+        s = np.where(on, s + ap[:, None] * ds, 1.0)
+        lam = np.where(on, lam + ad[:, None] * dl, 1.0)
     keep(np.zeros(0, dtype=np.int64))  # store the rest
     out.update(Bs=Bs_all, rs=rs, y=out["y_s"] / rs)
     return out
 
 
 def _minmax_dual_direction(prob: MinMaxProblem, ipm: dict[str, np.ndarray],
-                           thresh: float = 1e-6) -> np.ndarray:
+                           thresh: float = 1e-6, ratio: bool = False) -> np.ndarray:
     """An exact dual direction from the interior-point iterate ``y``: the LP dual function is
     piecewise linear, with kinks where a muscle's reduced cost ``c_i = (Bᵀy)_i`` or a band row's
     multiplier ``y_j`` changes sign; an optimal ``y`` of a non-degenerate dual is a vertex, on
@@ -1809,7 +1901,12 @@ def _minmax_dual_direction(prob: MinMaxProblem, ipm: dict[str, np.ndarray],
     normals ``B_i`` and ``e_j``), until ``m − 1`` of them are taken; a dependent kink is implied
     by them. ``y`` is then the iterate projected onto the null space of the kinks taken (a
     degenerate dual, fewer kinks below ``thresh``: its optimal face), rows among the kinks
-    exactly 0, so the muscles of the kinks have ``c_i = 0`` to rounding."""
+    exactly 0, so the muscles of the kinks have ``c_i = 0`` to rounding.
+
+    ``ratio``: the closeness divided by the primal distance from the kink's other side (a
+    muscle's from the nearer end of ``box(β)``, a row's from the nearer side of its band, each
+    relative to the width), which is what separates a free muscle close to a bound (both
+    small) from one at its bound whose reduced cost is small (the distance ~0)."""
     n_f, m, n = prob.shape
     Bs, ys = ipm["Bs"], ipm["y_s"]
     ny = np.maximum(np.sqrt((ys * ys).sum(axis=1)), 1e-300)
@@ -1818,6 +1915,15 @@ def _minmax_dual_direction(prob: MinMaxProblem, ipm: dict[str, np.ndarray],
         cm = np.where(bn > 0, np.abs(_bty(Bs, ys)) / (np.where(bn > 0, bn, 1.0)
                                                        * ny[:, None]), np.inf)
     cr = np.where(prob.hi > prob.lo, np.abs(ys) / ny[:, None], np.inf)  # (no kink: equality)
+    if ratio:
+        l_b, u_b = prob.box(ipm["beta"])
+        a = ipm["a"]
+        with np.errstate(invalid="ignore", divide="ignore"):
+            pm = np.minimum(a - l_b, u_b - a) / np.maximum(u_b - l_b, 1e-300)
+            r = ipm["r"] * ipm["rs"]
+            pr = np.minimum(r - prob.lo, prob.hi - r) / np.maximum(prob.hi - prob.lo, 1e-300)
+            cm = cm / np.maximum(pm, 1e-300)
+            cr = cr / np.maximum(pr, 1e-300)
     close = np.concatenate([cm, cr], axis=1)
     order = np.argsort(close, axis=1, kind="stable")
     Q = np.zeros((n_f, m, m))
@@ -1904,14 +2010,18 @@ def solve_minmax(prob: MinMaxProblem) -> NativeOutcome:
     status[~feasible] = "infeasible"
     a = np.full((n_f, n), np.nan)
     cert = Certificate.empty(n_f, m)
-    # the closeness below which kinks are taken (the first almost always decides; the others
-    # for a degenerate dual whose optimal face the iterate has not quite identified)
-    rules = (1e-6, 1e-3, 1e-9, 1e-2) if m else (0.0,)
+    # the closeness below which kinks are taken, and whether relative to the primal distance
+    # (the first almost always decides; the others for a degenerate dual whose optimal face
+    # the iterate has not quite identified, or a free muscle close to a bound)
+    rules = (((1e-6, False), (1e-4, True), (1.0, True), (1e-3, False), (1e-2, True),
+              (1e-9, False), (1e-2, False)) if m else ((0.0, False),))
     best_beta = np.full(n_f, np.nan)
     for rule in rules:
         todo = feasible & (status != "optimal")
+        if not todo.any():
+            break
         if m > 1:
-            yd = _minmax_dual_direction(prob, ipm, rule)
+            yd = _minmax_dual_direction(prob, ipm, *rule)
             c = _bty(prob.B, yd)
             bt, t, ok_t = minmax_row_beta(prob, c, _ell(yd, prob.lo, prob.hi).sum(axis=1))
             beta = np.where(ok_t, bt, np.nan)
@@ -2099,6 +2209,97 @@ def _least_squares_one_row(B: np.ndarray, lo: np.ndarray, hi: np.ndarray, lb: np
     return np.minimum(np.maximum(0.5 * y[:, None] * B, lb), ub), y
 
 
+def _least_norm_qp(E: np.ndarray, e: np.ndarray, R: np.ndarray, r_lo: np.ndarray,
+                   r_hi: np.ndarray, lb: np.ndarray, ub: np.ndarray
+                   ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """``min ‖x‖²  s.t.  E x = e,  r_lo <= R x <= r_hi,  lb <= x <= ub`` for one frame (``E:
+    (k, n)``, ``R: (q, n)``), exactly, by the dual active-set method of Goldfarb & Idnani
+    (1983) with the Hessian 2I: from the unconstrained minimum x = 0 the most violated
+    constraint is added in turn by a step in the null space of the active normals and in their
+    multipliers, an active inequality whose multiplier would turn negative being dropped on
+    the way. Every step keeps the active set's optimality and raises the objective, so it ends
+    at the optimum in finitely many steps (None: the constraints are inconsistent, or the step
+    cap is reached). The point is then recomputed as the least-norm solution of its active set.
+    Returns ``x``, the equalities' multipliers ``(k,)`` and the band rows' ``(q,)`` (> 0 at
+    ``r_lo``, < 0 at ``r_hi``): ``2x = Eᵀu_e + Rᵀu_r`` plus the bounds' multipliers."""
+    k, n = E.shape
+    q = R.shape[0]
+    eye = np.eye(n)
+    # every constraint as n·x >= b: E x = e (an equality's sign set when it is added),
+    # R x >= lo, −R x >= −hi, x >= lb, −x >= −ub
+    Nc = np.concatenate([E, R, -R, eye, -eye], axis=0)
+    bc = np.concatenate([e, r_lo, -r_hi, lb, -ub])
+    nc = Nc.shape[0]
+    is_eq = np.arange(nc) < k
+    xs = max(float(np.abs(np.concatenate([lb, ub])).max(initial=0.0)), 1e-300)
+    scale = np.abs(Nc).sum(axis=1) * xs + np.abs(bc) + 1e-300
+    sign = np.ones(nc)
+    x = np.zeros(n)
+    act: list[int] = []
+    u = np.zeros(0)
+    for _ in range(4 * nc + 10):
+        s = Nc @ x - bc
+        viol = np.where(is_eq, -np.abs(s), s) / scale
+        viol[act] = 0.0
+        p = int(np.argmin(viol))
+        if viol[p] >= -1e-14:
+            break
+        if is_eq[p] and s[p] > 0.0:
+            sign[p] = -1.0
+        n_p, b_p = sign[p] * Nc[p], sign[p] * bc[p]
+        u_p = 0.0
+        while True:
+            if act:
+                N = (sign[act, None] * Nc[act]).T
+                r = np.linalg.lstsq(N, n_p, rcond=None)[0]
+                z = 0.5 * (n_p - N @ r)
+            else:
+                r = np.zeros(0)
+                z = 0.5 * n_p
+            zn = float(z @ n_p)
+            t2 = ((b_p - float(n_p @ x)) / zn
+                  if np.abs(z).max() > 1e-12 * np.abs(n_p).max() else np.inf)
+            t1, blk = np.inf, -1
+            for i, c in enumerate(act):
+                if not is_eq[c] and r[i] > 0.0 and u[i] / r[i] < t1:
+                    t1, blk = u[i] / r[i], i
+            t = min(t1, t2)
+            if not np.isfinite(t):
+                return None  # the constraints cannot all hold
+            if np.isfinite(t2):
+                x = x + t * z
+            u = u - t * r
+            u_p += t
+            if t == t2:
+                act.append(p)
+                u = np.append(u, u_p)
+                break
+            act.pop(blk)
+            u = np.delete(u, blk)
+    else:
+        return None
+    # the exact point of the final active set (its least-norm solution) and its multipliers
+    if act:
+        N = (sign[act, None] * Nc[act]).T
+        x = np.linalg.lstsq(N.T, sign[act] * bc[act], rcond=None)[0]
+        for c in act:  # the active bounds exactly
+            if c >= k + 2 * q:
+                i = (c - k - 2 * q) % n
+                x[i] = lb[i] if c < k + 2 * q + n else ub[i]
+        u = np.linalg.lstsq(N, 2.0 * x, rcond=None)[0]
+    else:
+        x, u = np.zeros(n), np.zeros(0)
+    ue, ur = np.zeros(k), np.zeros(q)
+    for i, c in enumerate(act):
+        if c < k:
+            ue[c] = sign[c] * u[i]
+        elif c < k + q:
+            ur[c - k] += u[i]
+        elif c < k + 2 * q:
+            ur[c - k - q] -= u[i]
+    return x, ue, ur
+
+
 def _minmax_dual_at(prob: MinMaxProblem, y: np.ndarray, beta: np.ndarray, b0: np.ndarray,
                     box: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
     """The LP dual function :func:`minmax_dual_value` at ``y``, its inner minimum taken at
@@ -2181,13 +2382,37 @@ def _minmax_face(prob: MinMaxProblem, beta: np.ndarray, y: np.ndarray
             Q[fr[add], k, :] = v[add] / nv[add, None]
             keep[fr[add], j[add]] = True
         drop = on & ~keep
-        face = SeparableProblem.trusted(B=B * (~drop)[:, :, None], lo=np.where(drop, 0.0, lo_r),
-                                        hi=np.where(drop, 0.0, hi_r), p=2.0, w=ones, lb=lo_f,
-                                        ub=hi_f)
+        # the fixed muscles' moments moved into the rows' targets and their columns out (the
+        # p = 2 start then sees the free muscles only: where they are all inside their box at
+        # the answer it is the answer)
+        shift = _ba(B, np.where(fixed, a_fix, 0.0))
+        keep = ~drop
+        face = SeparableProblem.trusted(
+            B=B * keep[:, :, None] * (~fixed)[:, None, :],
+            lo=np.where(keep, lo_r - shift, 0.0), hi=np.where(keep, hi_r - shift, 0.0), p=2.0,
+            w=ones, lb=np.where(fixed, 0.0, lo_f), ub=np.where(fixed, 0.0, hi_f))
         o = solve_separable(face)
-        a = o.a
+        a = np.where(fixed, a_fix, o.a)
         face_ok = o.status == "optimal"
         z = np.nan_to_num(o.certificate.y)
+        # a face the dual Newton could not settle (it can creep through the pieces of a
+        # degenerate face): the exact dual active-set method, frame by frame, on the free
+        # muscles alone (a face has about m of them)
+        for k in np.flatnonzero(~face_ok):
+            F = ~fixed[k] & (hi_f[k] > lo_f[k])
+            a_k = np.where(F, 0.0, lo_f[k])
+            sh = B[k] @ a_k
+            eq, off = keep[k] & on[k], ~on[k]
+            got = _least_norm_qp(B[k][eq][:, F], t[k][eq] - sh[eq], B[k][off][:, F],
+                                 prob.lo[k][off] - sh[off], prob.hi[k][off] - sh[off],
+                                 lo_f[k][F], hi_f[k][F])
+            if got is None:
+                continue
+            a_k[F] = got[0]
+            a[k] = a_k
+            z[k] = 0.0
+            z[k, eq], z[k, off] = got[1], got[2]
+            face_ok[k] = True
     # the tie-break's KKT on the whole problem (box(β*), every row in its band): the face's
     # multipliers z plus s·y, with s >= 0 just large enough that every fixed muscle's bound
     # multiplier has the right sign (the free muscles have (Bᵀy)_i = 0, so s leaves them be)
