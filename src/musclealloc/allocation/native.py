@@ -2213,40 +2213,57 @@ def _least_norm_qp(E: np.ndarray, e: np.ndarray, R: np.ndarray, r_lo: np.ndarray
                    r_hi: np.ndarray, lb: np.ndarray, ub: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """``min ‖x‖²  s.t.  E x = e,  r_lo <= R x <= r_hi,  lb <= x <= ub`` for one frame (``E:
-    (k, n)``, ``R: (q, n)``), exactly, by the dual active-set method of Goldfarb & Idnani
+    (k, n)``, ``R: (q, n)``), exactly, by :func:`_dual_active_set`. Returns ``x``, the
+    equalities' multipliers ``(k,)`` and the band rows' ``(q,)`` (> 0 at ``r_lo``, < 0 at
+    ``r_hi``): ``2x = Eᵀu_e + Rᵀu_r`` plus the bounds' multipliers; None if it fails."""
+    k, n = E.shape
+    q = R.shape[0]
+    eye = np.eye(n)
+    got = _dual_active_set(E, e, np.concatenate([R, -R, eye, -eye], axis=0),
+                           np.concatenate([r_lo, -r_hi, lb, -ub]))
+    if got is None:
+        return None
+    x, ue, ui = got
+    # the active bounds exactly (the point is their least-norm solution: rounding off them)
+    x = np.where(ui[2 * q:2 * q + n] > 0.0, lb, np.where(ui[2 * q + n:] > 0.0, ub, x))
+    return x, ue, ui[:q] - ui[q:2 * q]
+
+
+def _dual_active_set(E: np.ndarray, e: np.ndarray, G: np.ndarray, h: np.ndarray
+                     ) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """``min ‖x‖²  s.t.  E x = e,  G x >= h`` (``E: (k, n)``, ``G: (l, n)``; an infinite
+    ``h_i`` is no constraint), exactly, by the dual active-set method of Goldfarb & Idnani
     (1983) with the Hessian 2I: from the unconstrained minimum x = 0 the most violated
     constraint is added in turn by a step in the null space of the active normals and in their
     multipliers, an active inequality whose multiplier would turn negative being dropped on
     the way. Every step keeps the active set's optimality and raises the objective, so it ends
     at the optimum in finitely many steps (None: the constraints are inconsistent, or the step
     cap is reached). The point is then recomputed as the least-norm solution of its active set.
-    Returns ``x``, the equalities' multipliers ``(k,)`` and the band rows' ``(q,)`` (> 0 at
-    ``r_lo``, < 0 at ``r_hi``): ``2x = Eᵀu_e + Rᵀu_r`` plus the bounds' multipliers."""
+    Returns ``x`` and the multipliers ``u_e: (k,)``, ``u_g: (l,) >= 0`` (0 off the active
+    set) with ``2x = Eᵀu_e + Gᵀu_g``."""
     k, n = E.shape
-    q = R.shape[0]
-    eye = np.eye(n)
-    # every constraint as n·x >= b: E x = e (an equality's sign set when it is added),
-    # R x >= lo, −R x >= −hi, x >= lb, −x >= −ub
-    Nc = np.concatenate([E, R, -R, eye, -eye], axis=0)
-    bc = np.concatenate([e, r_lo, -r_hi, lb, -ub])
+    Nc = np.concatenate([E, G], axis=0)
+    bc = np.concatenate([e, h])
     nc = Nc.shape[0]
     is_eq = np.arange(nc) < k
-    xs = max(float(np.abs(np.concatenate([lb, ub])).max(initial=0.0)), 1e-300)
-    scale = np.abs(Nc).sum(axis=1) * xs + np.abs(bc) + 1e-300
+    live = np.isfinite(bc) | is_eq
+    bcf = np.where(live, bc, 0.0)
+    xs = max(float(np.abs(bcf).max(initial=0.0)), 1e-300)
+    scale = np.abs(Nc).sum(axis=1) * xs + np.abs(bcf) + 1e-300
     sign = np.ones(nc)
     x = np.zeros(n)
     act: list[int] = []
     u = np.zeros(0)
     for _ in range(4 * nc + 10):
-        s = Nc @ x - bc
-        viol = np.where(is_eq, -np.abs(s), s) / scale
-        viol[act] = 0.0
+        sl = Nc @ x - bcf
+        viol = np.where(is_eq, -np.abs(sl), np.where(live, sl, np.inf)) / scale
+        viol[act] = np.inf
         p = int(np.argmin(viol))
         if viol[p] >= -1e-14:
             break
-        if is_eq[p] and s[p] > 0.0:
+        if is_eq[p] and sl[p] > 0.0:
             sign[p] = -1.0
-        n_p, b_p = sign[p] * Nc[p], sign[p] * bc[p]
+        n_p, b_p = sign[p] * Nc[p], sign[p] * bcf[p]
         u_p = 0.0
         while True:
             if act:
@@ -2256,8 +2273,7 @@ def _least_norm_qp(E: np.ndarray, e: np.ndarray, R: np.ndarray, r_lo: np.ndarray
             else:
                 r = np.zeros(0)
                 z = 0.5 * n_p
-            zn = float(z @ n_p)
-            t2 = ((b_p - float(n_p @ x)) / zn
+            t2 = ((b_p - float(n_p @ x)) / float(z @ n_p)
                   if np.abs(z).max() > 1e-12 * np.abs(n_p).max() else np.inf)
             t1, blk = np.inf, -1
             for i, c in enumerate(act):
@@ -2278,26 +2294,16 @@ def _least_norm_qp(E: np.ndarray, e: np.ndarray, R: np.ndarray, r_lo: np.ndarray
             u = np.delete(u, blk)
     else:
         return None
-    # the exact point of the final active set (its least-norm solution) and its multipliers
-    if act:
+    if act:  # the exact point of the final active set and its multipliers
         N = (sign[act, None] * Nc[act]).T
-        x = np.linalg.lstsq(N.T, sign[act] * bc[act], rcond=None)[0]
-        for c in act:  # the active bounds exactly
-            if c >= k + 2 * q:
-                i = (c - k - 2 * q) % n
-                x[i] = lb[i] if c < k + 2 * q + n else ub[i]
+        x = np.linalg.lstsq(N.T, sign[act] * bcf[act], rcond=None)[0]
         u = np.linalg.lstsq(N, 2.0 * x, rcond=None)[0]
     else:
-        x, u = np.zeros(n), np.zeros(0)
-    ue, ur = np.zeros(k), np.zeros(q)
+        x = np.zeros(n)
+    ua = np.zeros(nc)
     for i, c in enumerate(act):
-        if c < k:
-            ue[c] = sign[c] * u[i]
-        elif c < k + q:
-            ur[c - k] += u[i]
-        elif c < k + 2 * q:
-            ur[c - k - q] -= u[i]
-    return x, ue, ur
+        ua[c] = sign[c] * u[i]
+    return x, ua[:k], ua[k:]
 
 
 def _minmax_dual_at(prob: MinMaxProblem, y: np.ndarray, beta: np.ndarray, b0: np.ndarray,
