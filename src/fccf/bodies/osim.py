@@ -1317,7 +1317,36 @@ def _driver_function(
     return Analytic(lambda t: evaluate(t, 0), lambda t: evaluate(t, 1), lambda t: evaluate(t, 2))
 
 
-class _AngleDriverBatch:
+class _DriverBatch:
+    """Drivers' functions of time evaluated together by the subclass's ``_evaluate(t, order)``
+    (``(n, n_drivers) + sample_shape``), kept per order for the last set of times and the
+    model's motion."""
+
+    sample_shape: tuple[int, ...] = ()
+
+    def __init__(self, fm: OsimFccfModel, drivers: list[_DriverSpec]) -> None:
+        self.fm = fm
+        self.drivers = drivers
+        self.own = [_driver_function(d, fm._motion, fm.osim) for d in drivers]
+        self.last: list[tuple[np.ndarray, np.ndarray, int] | None] = [None, None, None]
+
+    def function(self, k: int) -> TimeFunction:
+        """Driver ``k``'s function of time (a column of the batch)."""
+        return BatchColumn(self, k, sample_shape=self.sample_shape)
+
+    def __call__(self, t: np.ndarray, order: int) -> np.ndarray:
+        t = np.atleast_1d(np.asarray(t, float))
+        hit = self.last[order]
+        version = self.fm._motion_version
+        if (hit is not None and hit[2] == version and hit[0].shape == t.shape
+                and np.array_equal(hit[0], t)):
+            return hit[1]
+        out = self._evaluate(t, order)
+        self.last[order] = (t.copy(), out, version)
+        return out
+
+
+class _AngleDriverBatch(_DriverBatch):
     """The angle drivers' functions of time evaluated together, once per set of times and
     order: ``(n, n_drivers)``. A driver with one :class:`LinearFunction` term of a coordinate
     in the motion is evaluated with the others of its kind in one set of array operations
@@ -1325,9 +1354,7 @@ class _AngleDriverBatch:
     any other driver by its own :func:`_driver_function`."""
 
     def __init__(self, fm: OsimFccfModel, drivers: list[_DriverSpec]) -> None:
-        self.fm = fm
-        self.drivers = drivers
-        self.own = [_driver_function(d, fm._motion, fm.osim) for d in drivers]
+        super().__init__(fm, drivers)
         coords = fm.osim.coordinates
         self.linear = [
             k for k, d in enumerate(drivers)
@@ -1340,11 +1367,6 @@ class _AngleDriverBatch:
         self.intercept = np.array([term.function.intercept for term in terms], float)
         self.sign = np.array([float(term.direction) for term in terms], float)
         self.constant = np.array([float(drivers[k].constant) for k in self.linear], float)
-        self.last: list[tuple[np.ndarray, np.ndarray, int] | None] = [None, None, None]
-
-    def function(self, k: int) -> TimeFunction:
-        """Driver ``k``'s function of time (a column of the batch)."""
-        return BatchColumn(self, k)
 
     def _columns(self, t: np.ndarray, order: int) -> np.ndarray:
         """The linear drivers' coordinates (or derivatives) at ``t``, ``(n, n_linear)``."""
@@ -1355,13 +1377,7 @@ class _AngleDriverBatch:
         motion = self.fm._motion
         return np.stack([np.asarray(motion[c][order](t), float) for c in self.names], axis=1)
 
-    def __call__(self, t: np.ndarray, order: int) -> np.ndarray:
-        t = np.atleast_1d(np.asarray(t, float))
-        hit = self.last[order]
-        version = self.fm._motion_version
-        if (hit is not None and hit[2] == version and hit[0].shape == t.shape
-                and np.array_equal(hit[0], t)):
-            return hit[1]
+    def _evaluate(self, t: np.ndarray, order: int) -> np.ndarray:
         n = t.shape[0]
         out = np.empty((n, len(self.drivers)))
         motion = self.fm._motion
@@ -1382,11 +1398,10 @@ class _AngleDriverBatch:
         for k, f in enumerate(self.own):
             if k not in done:
                 out[:, k] = (f.value, f.first, f.second)[order](t)
-        self.last[order] = (t.copy(), out, version)
         return out
 
 
-class _PointDriverBatch:
+class _PointDriverBatch(_DriverBatch):
     """The point drivers' functions of time evaluated together, once per set of times and
     order: ``(n, n_drivers, 2)``. A driver whose terms are :class:`LinearFunction` s of the
     coordinates of :func:`inverse_dynamics_from_ik`'s motion table is evaluated from the
@@ -1394,10 +1409,10 @@ class _PointDriverBatch:
     numbers); any other driver, or any driver after :meth:`OsimFccfModel.set_motion`, by its
     own :func:`_driver_function`."""
 
+    sample_shape = (2,)
+
     def __init__(self, fm: OsimFccfModel, drivers: list[_DriverSpec]) -> None:
-        self.fm = fm
-        self.drivers = drivers
-        self.own = [_driver_function(d, fm._motion, fm.osim) for d in drivers]
+        super().__init__(fm, drivers)
         coords = fm.osim.coordinates
         self.fast = [
             k for k, d in enumerate(drivers)
@@ -1406,19 +1421,8 @@ class _PointDriverBatch:
         ]
         self.directions = {k: [np.asarray(term.direction, float)[None, :]
                                for term in drivers[k].terms] for k in self.fast}
-        self.last: list[tuple[np.ndarray, np.ndarray, int] | None] = [None, None, None]
 
-    def function(self, k: int) -> TimeFunction:
-        """Driver ``k``'s function of time (a column of the batch)."""
-        return BatchColumn(self, k, sample_shape=(2,))
-
-    def __call__(self, t: np.ndarray, order: int) -> np.ndarray:
-        t = np.atleast_1d(np.asarray(t, float))
-        hit = self.last[order]
-        version = self.fm._motion_version
-        if (hit is not None and hit[2] == version and hit[0].shape == t.shape
-                and np.array_equal(hit[0], t)):
-            return hit[1]
+    def _evaluate(self, t: np.ndarray, order: int) -> np.ndarray:
         n = t.shape[0]
         out = np.empty((n, len(self.drivers), 2))
         table = self.fm._motion_table
@@ -1447,7 +1451,6 @@ class _PointDriverBatch:
         for k, f in enumerate(self.own):
             if k not in done:
                 out[:, k] = (f.value, f.first, f.second)[order](t)
-        self.last[order] = (t.copy(), out, version)
         return out
 
 

@@ -628,17 +628,19 @@ def _fast_rows(lines: list[str], n_labels: int) -> np.ndarray | None:
 _OTHER_BREAKS = "\r\x0b\x0c\x1c\x1d\x1e\x85\u2028\u2029"
 
 
-def _storage_head(text: str) -> tuple[list[str], str] | None:
-    """The lines of a storage file up to and including its column labels (the first non-blank
-    line after ``endheader``) and the text after them, when those lines end in ``\n`` only;
-    None otherwise (then the whole text is split into lines)."""
+def _head_end(buf: str | bytes) -> tuple[list[str], int] | None:
+    """The lines of a storage file (``buf``: its text, or its bytes when ASCII) up to and
+    including its column labels (the first non-blank line after ``endheader``), as str, and the
+    offset in ``buf`` of what follows them, when those lines end in ``\n`` only; None otherwise."""
+    text = isinstance(buf, str)
+    nl = "\n" if text else b"\n"
     lines: list[str] = []
-    pos, n, after_end = 0, len(text), False
+    pos, n, after_end = 0, len(buf), False
     while pos < n:
-        j = text.find("\n", pos)
+        j = buf.find(nl, pos)
         if j < 0:
             j = n
-        line = text[pos:j]
+        line = buf[pos:j] if text else buf[pos:j].decode("ascii")
         if any(c in line for c in _OTHER_BREAKS):
             return None
         lines.append(line)
@@ -646,10 +648,17 @@ def _storage_head(text: str) -> tuple[list[str], str] | None:
         stripped = line.strip()
         if after_end:
             if stripped:
-                return lines, text[pos:]
+                return lines, pos
         elif stripped.lower() == "endheader":
             after_end = True
     return None
+
+
+def _storage_head(text: str) -> tuple[list[str], str] | None:
+    """The lines of a storage file up to and including its column labels and the text after
+    them (:func:`_head_end`); None otherwise (then the whole text is split into lines)."""
+    head = _head_end(text)
+    return None if head is None else (head[0], text[head[1]:])
 
 
 def _fast_text(rest: str, n_labels: int) -> np.ndarray | None:
@@ -672,30 +681,6 @@ def _fast_text(rest: str, n_labels: int) -> np.ndarray | None:
 
 #: the line breaks of _OTHER_BREAKS that are ASCII, as bytes
 _OTHER_BREAKS_ASCII = tuple(c.encode() for c in _OTHER_BREAKS if c.isascii())
-
-
-def _storage_head_ascii(raw: bytes) -> tuple[list[str], int] | None:
-    """:func:`_storage_head` of an ASCII file's bytes without decoding the rows: the lines up to
-    and including the column labels (as str, the same lines) and the offset of the text after
-    them in ``raw``; None when :func:`_storage_head` would return None."""
-    lines: list[str] = []
-    pos, n, after_end = 0, len(raw), False
-    while pos < n:
-        j = raw.find(b"\n", pos)
-        if j < 0:
-            j = n
-        line = raw[pos:j].decode("ascii")
-        if any(c in line for c in _OTHER_BREAKS):
-            return None
-        lines.append(line)
-        pos = j + 1
-        stripped = line.strip()
-        if after_end:
-            if stripped:
-                return lines, pos
-        elif stripped.lower() == "endheader":
-            after_end = True
-    return None
 
 
 def _fast_bytes(raw: bytes, start: int, n_labels: int) -> np.ndarray | None:
@@ -775,7 +760,7 @@ def _read_storage(path: Path, *, stacklevel: int) -> StorageData:
     # an ASCII file (what OpenSim writes): the header decoded alone and the rows parsed from
     # the bytes at once (no copies of the text: less memory to take from the system and give
     # back in every read); anything else, or rows that are not plain: the text below
-    head_ascii = _storage_head_ascii(raw) if raw.isascii() else None
+    head_ascii = _head_end(raw) if raw.isascii() else None
     if head_ascii is not None:
         lines = head_ascii[0]
         end, header, name, label_index, labels = _storage_labels(path, lines)
