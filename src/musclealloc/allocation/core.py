@@ -736,11 +736,7 @@ def _native_separable(red: _Reduced, crit: Criterion, weight: float | None, out:
     out.seconds += (_time.perf_counter() - t0) / len(frames)
     out.status[:] = o.status
     out.raw[:] = _native_raw(o.status, o.iterations, red.B.shape[1], crit.describe())
-    if len(frames) == len(cert.primal):  # every frame: the certificate's arrays, not copies
-        for name in Certificate.__dataclass_fields__:
-            setattr(cert, name, getattr(o.certificate, name))
-    else:
-        cert.put(frames, o.certificate)
+    _put_certificate(cert, frames, o.certificate)
     rho = o.rho
     if weight is None and np.isnan(rho).any():
         rho = np.nan_to_num(rho)
@@ -1315,25 +1311,19 @@ def allocate(
 
     # failed frames: NaN everywhere
     status = status.astype(str)
-    exact = status == "optimal"
-    all_exact = bool(exact.all())
-    inaccurate = (status == "optimal_inaccurate") if not all_exact else exact & False
-    failed = ~exact & ~inaccurate
-    any_failed = not all_exact and bool(failed.any())
-    if any_failed:
-        act[failed] = np.nan
-        lam[failed] = np.nan
-        res[failed] = np.nan
+    inaccurate = status == "optimal_inaccurate"
+    failed = ~((status == "optimal") | inaccurate)
+    act[failed] = np.nan
+    lam[failed] = np.nan
+    res[failed] = np.nan
     forces = act * problem.f_ce + problem.f_pe
-    if any_failed:
-        forces[failed] = np.nan
+    forces[failed] = np.nan
     objective = crit.value(act, forces, norm, weights=cols.weights)
     if crit.is_minmax and signed:  # the load of a column that pushes both ways is α|a| + π
         alpha_all, pi_all = _minmax_coefficients(problem.f_ce, problem.f_pe, norm)
         load = np.where(norm > 0.0, alpha_all * np.abs(act) + pi_all, 0.0)
         objective = load.max(axis=1) if n_m else objective
-    if any_failed:
-        objective[failed] = np.nan
+    objective[failed] = np.nan
     eom = problem.eom_residual(lam, act)
     viol_a = (np.maximum(np.maximum(cols.a_min - act, act - cols.a_max), 0.0).max(axis=1)
               if n_m else np.zeros(n_f))
@@ -1342,11 +1332,10 @@ def allocate(
     else:
         viol_l = np.zeros(n_f)
     violation = np.maximum(viol_a, viol_l)
-    if any_failed:
-        violation[failed] = np.nan
-        eom[failed] = np.nan
+    violation[failed] = np.nan
+    eom[failed] = np.nan
 
-    n_inacc = int(inaccurate.sum()) if not all_exact else 0
+    n_inacc = int(np.count_nonzero(inaccurate))
     if n_inacc:
         warnings.warn(
             f"{solver_name}: {n_inacc} of {n_f} frames solved inaccurately "

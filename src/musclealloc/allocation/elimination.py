@@ -85,8 +85,6 @@ def _check(phi_t: np.ndarray, sol: np.ndarray, rhs: np.ndarray
     mags[2] = rhs
     np.abs(mags, out=mags)
     res, sol_max, rhs_max = np.maximum.reduce(mags.reshape(3, k, -1), axis=2)
-    if not finite:
-        res[~np.isfinite(sol.reshape(k, -1)).all(axis=1)] = np.inf
     scale = rhs_max
     unclear = res > _LU_RTOL * np.maximum(rhs_max, 1e-300)
     if unclear.any():

@@ -371,6 +371,8 @@ def _act(c: np.ndarray, w: np.ndarray, lb: np.ndarray, ub: np.ndarray, p: float
 def _act_only(c: np.ndarray, w: np.ndarray, lb: np.ndarray, ub: np.ndarray, p: float
               ) -> np.ndarray:
     """``a(c)`` alone (as :func:`_act`, without the derivative)."""
+    if bool((_rows(lb) == 0.0).all()):  # muscles: min((max(c, 0)/(p w))^q, ub), the same values
+        return np.minimum(_pow(np.maximum(c, 0.0) / (p * w), 1.0 / (p - 1.0)), ub)
     if p == 2.0:
         raw = c / (2.0 * w)
     else:
@@ -1027,11 +1029,7 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
 def _recover(prob: SeparableProblem, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Activations ``a(y)`` and reserves ``ρ`` (what the band still lacks where |y| = w_r)."""
     c = _bty(prob.B, y)
-    if bool((_rows(prob.lb) == 0.0).all()):  # muscles: a(c) = min((max(c, 0)/(p w))^q, ub)
-        a = np.minimum(_pow(np.maximum(c, 0.0) / (prob.p * prob.w), 1.0 / (prob.p - 1.0)),
-                       prob.ub)
-    else:
-        a = _act_only(c, prob.w, prob.lb, prob.ub, prob.p)
+    a = _act_only(c, prob.w, prob.lb, prob.ub, prob.p)
     rho = np.zeros(y.shape)
     if prob.reserve_quadratic:
         rho = prob.rq * y
@@ -1062,21 +1060,14 @@ def solve_separable(prob: SeparableProblem, *, y0: np.ndarray | None = None) -> 
                                  y0=None if y0 is None else y0[k:k + chunk])
                  for k in range(0, n_f, chunk)]
         return _concat(parts)
-    iters = np.zeros(n_f, dtype=np.int64)
-    if m == 1 and y0 is None:  # the closed form: no frame left unconverged
-        y, feasible = _single_row_root(prob)
-        if bool(feasible.all()):
-            a, rho = _recover(prob, y)
-            return NativeOutcome(a=a, rho=rho, status=np.full(n_f, "optimal", dtype=object),
-                                 iterations=iters,
-                                 certificate=certify_separable(prob, a, y, rho, a_is_a_of_y=True))
     status = np.full(n_f, "optimal", dtype=object)
+    iters = np.zeros(n_f, dtype=np.int64)
     newton = False
     if m == 0:
         y = np.zeros((n_f, 0))
         feasible = np.ones(n_f, dtype=bool)
     elif m == 1 and y0 is None:
-        pass  # (y, feasible from the closed form above)
+        y, feasible = _single_row_root(prob)
     else:
         newton = True
         feasible = _feasible_rows(prob)
@@ -1118,7 +1109,7 @@ def solve_separable(prob: SeparableProblem, *, y0: np.ndarray | None = None) -> 
     if good.any():
         sub = prob if all_good else _subset(prob, np.flatnonzero(good))
         a_g, rho_g = _recover(sub, y if all_good else y[good])
-        gidx = np.flatnonzero(good)
+        gidx = np.flatnonzero(good) if rescued or not all_good else None
         if rescued:
             for i, k in enumerate(gidx):  # the rescued frames: the active-set answer
                 if k in rescued:
