@@ -661,32 +661,16 @@ def _storage_head(text: str) -> tuple[list[str], str] | None:
     return None if head is None else (head[0], text[head[1]:])
 
 
-def _fast_text(rest: str, n_labels: int) -> np.ndarray | None:
-    """The data rows of a storage file from the text after its column labels, without splitting
-    it into lines: taken when the rows are tab-separated, ``\n`` the only line break and the
-    parse gives ``n_labels`` numbers on every line (an empty line, which the parser skips, makes
-    the counts differ: the general way then decides); None otherwise."""
-    if not rest or not rest.isascii() or any(c in rest for c in _OTHER_BREAKS[:6]):
-        return None
-    j = rest.find("\n")
-    first = rest if j < 0 else rest[:j]
-    if not first.strip() or "\t" not in first:
-        return None
-    n_rows = rest.count("\n") + (0 if rest.endswith("\n") else 1)
-    data = _tab_rows(io.StringIO(rest))
-    if data is not None and data.shape == (n_rows, n_labels) and not np.isnan(data).any():
-        return data
-    return None
-
-
 #: the line breaks of _OTHER_BREAKS that are ASCII, as bytes
 _OTHER_BREAKS_ASCII = tuple(c.encode() for c in _OTHER_BREAKS if c.isascii())
 
 
 def _fast_bytes(raw: bytes, start: int, n_labels: int) -> np.ndarray | None:
-    """:func:`_fast_text` of ``raw[start:]`` (an ASCII file's rows) without copying them: the
-    same conditions, pandas' parser reading the bytes from ``start`` (the bytes of the rows are
-    those of their text, so the same numbers); None where :func:`_fast_text` gives None."""
+    """The data rows of a storage file from ``raw[start:]`` (the ASCII bytes after its column
+    labels), without splitting them into lines or copying them: taken when the rows are
+    tab-separated, ``\n`` the only line break and the parse gives ``n_labels`` numbers on every
+    line (an empty line, which the parser skips, makes the counts differ: the general way then
+    decides); None otherwise."""
     n = len(raw)
     if start >= n or any(raw.find(c, start) >= 0 for c in _OTHER_BREAKS_ASCII):
         return None
@@ -773,7 +757,9 @@ def _read_storage(path: Path, *, stacklevel: int) -> StorageData:
     lines, rest = head if head is not None else (content.splitlines(), None)
     end, header, name, label_index, labels = _storage_labels(path, lines)
     rows: list[list[float]] = []
-    data = None if rest is None else _fast_text(rest, len(labels))
+    # (rows that are ASCII after a header that is not: the same parse from their bytes)
+    data = (_fast_bytes(rest.encode("ascii"), 0, len(labels))
+            if rest is not None and rest.isascii() else None)
     if data is None:
         if rest is not None:  # the general way: every line
             lines = content.splitlines()
