@@ -2110,9 +2110,12 @@ def _solve_minmax_one_row(prob: MinMaxProblem) -> NativeOutcome:
     face_ok = np.ones(n_f, dtype=bool)
     rest = np.flatnonzero((sigma == 0.0) & feasible)
     if rest.size:  # the row inside its band at β0: the one-row p = 2 problem in box(β0)
-        a_r, y_r = _least_squares_one_row(B1[rest], lo[rest], hi[rest], lb_b[rest], ub_b[rest])
-        a[rest] = a_r
-        y_tb[rest, 0] = y_r
+        ls = SeparableProblem.trusted(
+            B=B1[rest][:, None, :], lo=lo[rest][:, None], hi=hi[rest][:, None], p=2.0,
+            w=np.ones((rest.size, n)), lb=lb_b[rest], ub=ub_b[rest])
+        y_r = _single_row_root(ls)[0]
+        a[rest] = _act_only(_bty(ls.B, y_r), ls.w, ls.lb, ls.ub, 2.0)
+        y_tb[rest, 0] = y_r[:, 0]
     a0 = np.where(np.isfinite(a), a, 0.0)
     s = (B1 * a).sum(axis=1)
     # the tie-break's KKT on the whole problem (box(β*), the row in its band; the numbers of
@@ -2157,64 +2160,6 @@ def _solve_minmax_one_row(prob: MinMaxProblem) -> NativeOutcome:
                               infeasible, cert)
     return NativeOutcome(a=a, rho=np.zeros((n_f, m)), status=status,
                          iterations=np.zeros(n_f, dtype=np.int64), certificate=cert, beta=beta)
-
-
-def _least_squares_one_row(B: np.ndarray, lo: np.ndarray, hi: np.ndarray, lb: np.ndarray,
-                           ub: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """``min Σ a²  s.t.  lo <= Σ B_i a_i <= hi,  lb <= a <= ub`` per frame, exactly (``B, lb,
-    ub: (n_f, n)``, ``lo, hi: (n_f,)``; the band reachable in the box): the one-row tie-break
-    of :func:`_solve_minmax_one_row` where the row does not bind the LP.
-
-    ``a(y) = clip(y B/2, lb, ub)`` and the moment ``s(y) = Σ B_i a_i(y)`` is continuous,
-    piecewise linear and non-decreasing in ``y``: ``s = C + K y`` between the sorted points
-    where a muscle leaves or reaches a bound (``K = Σ B_i²/2`` over the free muscles). From 0
-    the side the band lies on is reached on its segment of the sorted breakpoints (prefix sums),
-    the least ``|y|`` where a segment is flat. Returns ``a: (n_f, n)`` and ``y: (n_f,)``."""
-    n_f, n = B.shape
-    a_zero = np.minimum(np.maximum(0.0, lb), ub)
-    s0 = (B * a_zero).sum(axis=1)
-    sigma = np.where(s0 < lo, 1.0, np.where(s0 > hi, -1.0, 0.0))
-    need = np.where(sigma > 0, lo - s0, np.where(sigma < 0, s0 - hi, 0.0))  # >= 0
-    # in the direction σ (z = σy >= 0): b = σB, a_i(z) = clip(z b_i/2, lb, ub) moves from a_zero
-    # towards ub (b_i > 0) or lb (b_i < 0), once z b_i/2 has passed a_zero, until the bound
-    b = sigma[:, None] * B
-    half = 0.5 * b
-    target = np.where(b > 0.0, ub, lb)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        z_start = np.where(b != 0.0, a_zero / np.where(b != 0.0, half, 1.0), np.inf)
-        z_end = np.where(b != 0.0, target / np.where(b != 0.0, half, 1.0), np.inf)
-    moves = (b != 0.0) & (target != a_zero)
-    z_start = np.where(moves, np.maximum(z_start, 0.0), np.inf)
-    z_end = np.where(moves, z_end, np.inf)
-    slope = np.where(moves, b * half, 0.0)  # b²/2 while free
-    # events: a moving muscle adds k z − b a_zero from z_start on (k z_start = b a_zero: no
-    # jump) and b·target − b a_zero from z_end on (slope −k, constant +b·target)
-    ev_z = np.concatenate([z_start, z_end], axis=1)
-    ev_k = np.concatenate([slope, -slope], axis=1)
-    ev_c = np.concatenate([np.where(moves, -b * a_zero, 0.0), np.where(moves, b * target, 0.0)],
-                          axis=1)
-    ne = 2 * n
-    flat = np.argsort(ev_z, axis=1, kind="stable") + (np.arange(n_f) * ne)[:, None]
-    zs = ev_z.take(flat)
-    k_after = np.cumsum(ev_k.take(flat), axis=1)
-    c_after = np.cumsum(ev_c.take(flat), axis=1)
-    fin = np.isfinite(zs)
-    # extra moment (over s0, in the direction σ) at each event, after it: C + K z
-    val = np.where(fin, c_after + k_after * np.where(fin, zs, 0.0), np.inf)
-    j = (val < need[:, None]).sum(axis=1) - 1  # the last event below (−1: before the first)
-    row0 = np.arange(n_f) * ne
-    at = np.maximum(j, 0) + row0
-    started = j >= 0
-    c_j = np.where(started, c_after.take(at), 0.0)
-    k_j = np.where(started, k_after.take(at), 0.0)
-    z_j = np.where(started, zs.take(at), 0.0)
-    with np.errstate(divide="ignore", invalid="ignore"):
-        z = np.where(k_j > 0.0, (need - c_j) / np.where(k_j > 0.0, k_j, 1.0), z_j)
-    z_next = zs.take(np.minimum(j + 1, ne - 1) + row0)
-    z = np.minimum(np.maximum(z, z_j), np.where(j + 1 < ne, z_next, np.inf))
-    z = np.where(sigma == 0.0, 0.0, z)
-    y = sigma * z
-    return np.minimum(np.maximum(0.5 * y[:, None] * B, lb), ub), y
 
 
 def _least_norm_qp(E: np.ndarray, e: np.ndarray, R: np.ndarray, r_lo: np.ndarray,
