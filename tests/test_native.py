@@ -128,6 +128,52 @@ def test_native_equals_clarabel_on_random_problems(seed, m, extra, p, signed):
         np.testing.assert_allclose(out.a[k], a.value, atol=1e-5)
 
 
+def _signed_cubic_case(seed: int, m: int) -> SeparableProblem:
+    """The generator of the random test above at p = 3, n = 2m, a quarter of the columns in
+    [−1, 1] (3 frames)."""
+    n, nf = 2 * m, 3
+    rng = np.random.default_rng(seed)
+    B = rng.normal(size=(nf, m, n)) * rng.uniform(5, 50, size=(nf, 1, n))
+    lb = np.zeros((nf, n))
+    lb[:, : max(1, n // 4)] = -1.0
+    ub = np.ones((nf, n))
+    w = rng.uniform(0.5, 2.0, (nf, n))
+    t = np.einsum("fjn,fn->fj", B, rng.uniform(lb, 0.7 * ub))
+    return SeparableProblem(B=B, lo=t - 1e-4, hi=t + 1e-4, p=3.0, w=w, lb=lb, ub=ub)
+
+
+@pytest.mark.parametrize("seed, m, frame", [(4, 4, 2), (15, 3, 2), (51, 3, 0), (59, 4, 0)])
+def test_signed_cubic_frames_where_the_dual_newton_stalls(seed: int, m: int, frame: int) -> None:
+    """Frames where the optimum has a column that pushes both ways near a = 0, so c = (Bᵀy)_i
+    ≈ 0, where the dual's curvature da/dc = ½ (3 w |c|)^{−1/2} is unbounded: the dual Newton
+    stalls there (60 iterations, not converged: asserted, so the case stays the hard one), and
+    the rescue's Newton in (a, y) settles them. The answer equals CLARABEL's (cvxpy, gaps
+    1e-12) to 1e-8 in objective and its certificate is tight (gap, stationarity, band <= 1e-12
+    relative), as on every other frame."""
+    from musclealloc.allocation import native as nv
+
+    prob = _signed_cubic_case(seed, m)
+    sub = nv._subset(prob, np.array([frame]))
+    y0 = nv._start_from_p2(sub, nv._feasible_rows(sub))
+    _, conv, _ = nv._newton(sub, y0)
+    assert not conv[0]
+    out = solve_separable(prob)
+    assert set(out.status) == {"optimal"}
+    c = out.certificate
+    assert np.all(c.rel_gap <= 1e-12) and np.all(c.stationarity <= 1e-12)
+    assert np.all(c.band_residual <= 1e-12 * np.abs(prob.lo).max())
+    a = cp.Variable(prob.shape[2])
+    k = frame
+    cons = [a >= prob.lb[k], a <= prob.ub[k], prob.B[k] @ a >= prob.lo[k],
+            prob.B[k] @ a <= prob.hi[k]]
+    pr = cp.Problem(cp.Minimize(prob.w[k] @ cp.power(cp.abs(a), 3)), cons)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        pr.solve(solver="CLARABEL", tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12)
+    assert c.primal[k] == pytest.approx(pr.value, rel=1e-8)
+    np.testing.assert_allclose(out.a[k], a.value, atol=1e-5)
+
+
 def test_newton_and_closed_form_agree_on_one_row():
     """m = 1 is solved by the closed form; started elsewhere, the Newton path reaches the same
     point (to rounding)."""

@@ -54,6 +54,10 @@ def test_zero_lb_root_is_the_general_root(p: float, reserve: float | None) -> No
 
 
 def test_elimination_check_verdict_equals_the_full_formula() -> None:
+    """The dense check tests the sum of the solution's columns (one matrix–vector product)
+    against the full per-column formula ``max|Φᵀ X − R| <= rtol (‖Φᵀ‖∞ max|X| + max|R|)``:
+    the same verdict on nearly singular frames (LU succeeds and is backward stable: both pass),
+    and both fail a frame whose solution is off by more than rounding in one entry, or NaN."""
     rng = np.random.default_rng(3)
     n_f, n_q, n_m = 40, 6, 5
     phi = rng.normal(size=(n_f, n_q, n_q))
@@ -63,20 +67,33 @@ def test_elimination_check_verdict_equals_the_full_formula() -> None:
     chi = rng.normal(size=(n_f, n_m, n_q))
     b = rng.normal(size=(n_f, n_q))
     phi_t = phi.transpose(0, 2, 1)
-    sol, res, scale, ok = elimination._reduce_dense(phi_t, b, chi)
     rhs = np.concatenate([b[:, :, None], chi.transpose(0, 2, 1)], axis=2)
-    res_ref = np.abs(np.matmul(phi_t, sol) - rhs).reshape(n_f, -1).max(axis=1)
-    scale_ref = (np.abs(phi_t).sum(axis=2).max(axis=1) * np.abs(sol).reshape(n_f, -1).max(axis=1)
+
+    def full_verdict(sol: np.ndarray) -> np.ndarray:
+        res = np.abs(np.matmul(phi_t, sol) - rhs).reshape(n_f, -1).max(axis=1)
+        scale = (np.abs(phi_t).sum(axis=2).max(axis=1) * np.abs(sol).reshape(n_f, -1).max(axis=1)
                  + np.abs(rhs).reshape(n_f, -1).max(axis=1))
+        return res <= elimination._LU_RTOL * np.maximum(scale, 1e-300)
+
+    sol, res, scale, ok = elimination._reduce_dense(phi_t, b, chi)
     verdict = res <= elimination._LU_RTOL * np.maximum(scale, 1e-300)
-    verdict_ref = res_ref <= elimination._LU_RTOL * np.maximum(scale_ref, 1e-300)
-    assert np.array_equal(res, res_ref)
-    assert np.array_equal(verdict, verdict_ref)
+    assert verdict.all() and np.array_equal(verdict, full_verdict(sol))
     # the ill-conditioned frames are those the bound max|rhs| alone does not clear: there the
-    # norm is computed (LU is backward stable, so they pass on the full scale)
-    rhs_max = np.abs(rhs).reshape(n_f, -1).max(axis=1)
-    unclear = res_ref > elimination._LU_RTOL * rhs_max
+    # norm is computed
+    unclear = res > elimination._LU_RTOL * (1 + n_m) * np.abs(rhs).reshape(n_f, -1).max(axis=1)
     assert 2 <= unclear.sum() < n_f // 2
+    # a solution wrong in one entry (frame 5, by 1e-3 of its largest entry), or NaN (frame 7)
+    bad = sol.copy()
+    bad[5, 2, 3] += 1e-3 * np.abs(sol[5]).max()
+    bad[7, 0, 0] = np.nan
+    res_b, scale_b = elimination._check(phi_t, bad, rhs)
+    verdict_b = res_b <= elimination._LU_RTOL * np.maximum(scale_b, 1e-300)
+    assert np.flatnonzero(~verdict_b).tolist() == [5, 7]
+    assert np.array_equal(verdict_b[[5, 7]], full_verdict(np.nan_to_num(bad))[[5, 7]])
+    # frame 5's residual is the error's image by hand: Φᵀ e (e the error in column 3, row 2)
+    err = 1e-3 * np.abs(sol[5]).max()
+    np.testing.assert_allclose(res_b[5], err * np.abs(phi_t[5][:, 2]).max(), rtol=1e-6)
+    assert np.isnan(res_b[7])
 
 
 def _lp(n: int, shift: float):

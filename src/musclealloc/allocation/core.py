@@ -270,6 +270,8 @@ class _Columns:
     #: the vectors are float64, finite, ``a_min <= a_max`` and ``weights > 0`` (checked by
     #: :class:`AllocationProblem`, or built so)
     valid: bool = False
+    #: some ``a_min < 0`` (a column that pushes both ways)
+    signed: bool = False
 
     @classmethod
     def default(cls, n_m: int) -> _Columns:
@@ -277,8 +279,18 @@ class _Columns:
 
     @classmethod
     def of(cls, problem: AllocationProblem, reserve_quadratic: bool = False) -> _Columns:
-        return cls(problem.activation_min, problem.activation_max, problem.criterion_weights,
+        """The problem's columns (kept on the problem while its ``a_min``, ``a_max`` and
+        ``weights`` stay the same objects)."""
+        key = (id(problem.a_min), id(problem.a_max), id(problem.weights), problem.n_m,
+               reserve_quadratic)  # (the kept arrays stay alive: their ids are not reused)
+        kept = problem.__dict__.get("_columns_kept")
+        if kept is not None and kept[0] == key:
+            return kept[1]
+        cols = cls(problem.activation_min, problem.activation_max, problem.criterion_weights,
                    reserve_quadratic, valid=True)
+        cols.signed = bool((cols.a_min < 0.0).any())
+        problem.__dict__["_columns_kept"] = (key, cols)
+        return cols
 
 
 def _objective_parts(
@@ -646,6 +658,8 @@ class _Reduced:
     lo: np.ndarray  # (n_f, m)
     hi: np.ndarray
     cols: _Columns
+    #: ``B``, ``lo`` and ``hi`` are finite (from frames the elimination passed), ``lo <= hi``
+    finite: bool = False
 
     def separable(self, idx: np.ndarray | slice, *, p: float, ub: np.ndarray | None = None,
                   weight: float | None = None, weights: bool = True) -> SeparableProblem:
@@ -673,6 +687,8 @@ class _Reduced:
         if B.dtype != np.float64 or lo.dtype != np.float64 or hi.dtype != np.float64:
             return False
         if c.valid and w is c.weights:  # the columns were checked with the problem
+            if self.finite:  # and the rows by the elimination (lo = −ε − λ0 <= hi = ε − λ0)
+                return True
             with np.errstate(over="ignore", invalid="ignore"):
                 finite = np.isfinite(np.add.reduce(B, axis=None) + np.add.reduce(lo, axis=None)
                                      + np.add.reduce(hi, axis=None))
@@ -688,9 +704,14 @@ class _Reduced:
 
 
 def _separable(lam0: np.ndarray, B: np.ndarray, balanced: Sequence[int], eps: float,
-               cols: _Columns) -> _Reduced:
-    bal = np.asarray(balanced, dtype=np.int64)
-    return _Reduced(B=B[:, bal, :], lo=-eps - lam0[:, bal], hi=eps - lam0[:, bal], cols=cols)
+               cols: _Columns, *, finite: bool = False,
+               index: np.ndarray | slice | None = None) -> _Reduced:
+    """The balanced rows of the frames; ``finite``: ``lam0`` and ``B`` are known finite (the
+    elimination's verdict), so the solver's checks reduce to those of the columns; ``index``:
+    the problem's :meth:`~AllocationProblem.balanced_index` (else ``balanced`` as an array)."""
+    bal = np.asarray(balanced, dtype=np.int64) if index is None else index
+    lam_b = lam0[:, bal]
+    return _Reduced(B=B[:, bal, :], lo=-eps - lam_b, hi=eps - lam_b, cols=cols, finite=finite)
 
 
 def _polished_lp_settings(solver: str, settings: Mapping[str, Any], n_cols: int = 0
@@ -717,8 +738,11 @@ _SMALL_LP_COLS = 40
 def _native_raw(out_status: np.ndarray, iters: np.ndarray, m: int, what: str) -> list[str]:
     how = "closed form" if m == 1 else None
     if how is not None:  # the text depends on the status only
-        msgs1 = {st: f"native {what}: {st} ({how})" for st in set(out_status.tolist())}
-        return [msgs1[st] for st in out_status.tolist()]
+        sts = out_status.tolist()
+        if not sts or sts.count(sts[0]) == len(sts):  # (the usual case: one text for every frame)
+            return [f"native {what}: {sts[0]} ({how})"] * len(sts) if sts else []
+        msgs1 = {st: f"native {what}: {st} ({how})" for st in set(sts)}
+        return [msgs1[st] for st in sts]
     msgs: dict[tuple[str, int], str] = {}  # a few distinct texts: formatted once each
     out = []
     for st, it in zip(out_status, iters.tolist(), strict=True):
@@ -880,8 +904,7 @@ def _put_certificate(cert: Certificate, frames: np.ndarray, part: Certificate) -
     are all of them, in order (no copies)."""
     if len(frames) == len(cert.primal) and (len(frames) == 0 or (
             frames[0] == 0 and frames[-1] == len(frames) - 1)):
-        for name in Certificate.__dataclass_fields__:
-            setattr(cert, name, getattr(part, name))
+        cert.__dict__.update(part.__dict__)
     else:
         cert.put(frames, part)
 
@@ -1114,7 +1137,7 @@ def allocate(
         raise AllocationError("reserve_penalty 'quadratic' is not available with the min/max "
                               "criterion (use L1)")
     cols = _Columns.of(problem, quad)
-    signed = bool((cols.a_min < 0.0).any())
+    signed = cols.signed
     if signed and crit.p == 1.0 and not crit.is_minmax:
         raise AllocationError(
             f"criterion {crit.describe()} needs activation_min >= 0 (columns "
@@ -1125,7 +1148,7 @@ def allocate(
             f"{_names_of(problem, cols.a_min < 0.0)} may be negative); use NATIVE")
 
     n_f, n_m, n_c, n_b = problem.n_frames, problem.n_m, problem.n_c, problem.n_balanced
-    bal = np.asarray(problem.balanced, dtype=np.int64)
+    bal = problem.balanced_index()
     act = np.full((n_f, n_m), np.nan)
     lam = np.full((n_f, n_c), np.nan)
     res = np.full((n_f, n_b), np.nan) if weight is not None else np.zeros((n_f, n_b))
@@ -1180,7 +1203,8 @@ def allocate(
             use_native = native and name == "reduced"
             blocks = None
             if name == "reduced":
-                sep = _separable(lam0[sel], B[sel], problem.balanced, eps, cols)
+                sep = _separable(lam0[sel], B[sel], problem.balanced, eps, cols, finite=True,
+                                 index=problem.balanced_index())
                 if not use_native or (crit.is_minmax and weight is not None):
                     blocks = _reduced_blocks(
                         lam0[sel], B[sel], problem.balanced, problem.f_ce[sel],
@@ -1313,27 +1337,32 @@ def allocate(
     status = status.astype(str)
     inaccurate = status == "optimal_inaccurate"
     failed = ~((status == "optimal") | inaccurate)
-    act[failed] = np.nan
-    lam[failed] = np.nan
-    res[failed] = np.nan
+    any_failed = bool(failed.any())
+    if any_failed:
+        act[failed] = np.nan
+        lam[failed] = np.nan
+        res[failed] = np.nan
     forces = act * problem.f_ce + problem.f_pe
-    forces[failed] = np.nan
+    if any_failed:
+        forces[failed] = np.nan
     objective = crit.value(act, forces, norm, weights=cols.weights)
     if crit.is_minmax and signed:  # the load of a column that pushes both ways is α|a| + π
         alpha_all, pi_all = _minmax_coefficients(problem.f_ce, problem.f_pe, norm)
         load = np.where(norm > 0.0, alpha_all * np.abs(act) + pi_all, 0.0)
         objective = load.max(axis=1) if n_m else objective
-    objective[failed] = np.nan
     eom = problem.eom_residual(lam, act)
-    viol_a = (np.maximum(np.maximum(cols.a_min - act, act - cols.a_max), 0.0).max(axis=1)
+    # (the largest violation first, then clipped at 0: one pass less over the muscles)
+    viol_a = (np.maximum(cols.a_min - act, act - cols.a_max).max(axis=1)
               if n_m else np.zeros(n_f))
     if n_b:
-        viol_l = np.maximum(np.abs(lam[:, bal] + res) - eps, 0.0).max(axis=1)
+        viol_l = (np.abs(lam[:, bal] + res) - eps).max(axis=1)
     else:
         viol_l = np.zeros(n_f)
-    violation = np.maximum(viol_a, viol_l)
-    violation[failed] = np.nan
-    eom[failed] = np.nan
+    violation = np.maximum(np.maximum(viol_a, viol_l), 0.0)
+    if any_failed:
+        objective[failed] = np.nan
+        violation[failed] = np.nan
+        eom[failed] = np.nan
 
     n_inacc = int(np.count_nonzero(inaccurate))
     if n_inacc:

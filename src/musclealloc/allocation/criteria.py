@@ -106,7 +106,13 @@ class Criterion:
         x = np.abs(a)
         # x·x(·x) for the usual exponents: numpy's float power is several times slower
         xp = x * x if self.p == 2.0 else x * x * x if self.p == 3.0 else x**self.p
+        if a.ndim == 2 and a.shape[1]:  # (the row sums as a matrix–vector product: faster)
+            return (xp * w).dot(np.ones(a.shape[1])) if weights is not None else \
+                xp.dot(np.ones(a.shape[1]))
         return np.add.reduce(w * xp, axis=-1)
+
+
+_NORMALIZATION_KEYS = {n.lower(): n for n in NORMALIZATIONS}
 
 
 def make_criterion(name: str, *, p: float = 3.0, normalization: str = "F0") -> Criterion:
@@ -127,7 +133,7 @@ def make_criterion(name: str, *, p: float = 3.0, normalization: str = "F0") -> C
         raise AllocationError(
             f"unknown criterion {name!r}; valid criteria: {', '.join(CRITERIA)}"
         )
-    norm_key = {n.lower(): n for n in NORMALIZATIONS}.get(str(normalization).strip().lower())
+    norm_key = _NORMALIZATION_KEYS.get(str(normalization).strip().lower())
     if norm_key is None:
         raise AllocationError(
             f"unknown normalization {normalization!r}; valid normalizations: "

@@ -14,9 +14,12 @@ optimisation over coordinates); else a batched dense LU (LAPACK, partial pivotin
 bodies, vectorised over frames, was measured and is not used: at 12–60 coordinates and 70–700
 frames its numpy calls cost as much as LAPACK's arithmetic.)
 
-Every frame's answer is checked: ``max|Φ_qᵀX − R| <= rtol (‖Φ_qᵀ‖∞ max|X| + max|R|)`` with
-``rtol =`` :data:`_LU_RTOL` (a backward-stable solve passes it by orders of magnitude); a frame
-that fails it is singular to working precision.
+Every frame's answer is checked, with ``rtol =`` :data:`_LU_RTOL` (a backward-stable solve
+passes by orders of magnitude; a frame that fails, or whose answer is not finite, is singular
+to working precision): the dense solve on the sum of its ``r`` columns,
+``max|Φ_qᵀ(X 1) − R 1| <= rtol r (‖Φ_qᵀ‖∞ max|X| + max|R|)`` (one matrix–vector product instead
+of ``r``; see :func:`_check`); the sparse one on every column,
+``max|Φ_qᵀX − R| <= rtol (‖Φ_qᵀ‖∞ max|X| + max|R|)``.
 """
 
 from __future__ import annotations
@@ -68,28 +71,33 @@ def _rhs(b: np.ndarray, chi: np.ndarray) -> np.ndarray:
 
 def _check(phi_t: np.ndarray, sol: np.ndarray, rhs: np.ndarray
            ) -> tuple[np.ndarray, np.ndarray]:
-    """The residual ``max|Φ_qᵀX − R|`` and its scale per frame (see the module docstring).
+    """The residual of the columns' sum and its scale per frame (see the module docstring):
+    ``max|Φ_qᵀ(X 1) − R 1|`` against ``r (‖Φ_qᵀ‖∞ max|X| + max|R|)``, ``r`` the number of
+    right-hand sides (NaN where ``X`` is not finite: the sum carries every NaN and inf, and so
+    does the product).
 
-    The scale ``‖Φ_qᵀ‖∞ max|X| + max|R|`` is >= ``max|R|``: the norm is computed only for the
-    frames that this bound alone does not clear."""
-    k = phi_t.shape[0]
-    with np.errstate(over="ignore", invalid="ignore"):
-        finite = bool(np.isfinite(sol.sum()))  # one pass; an overflow only sends it the long way
-    sol0 = sol if finite else np.nan_to_num(sol)
-    # max |x| per frame of the residual, the solution and the right-hand sides in one
-    # reduction (they have the same shape)
-    mags = np.empty((3, k) + sol.shape[1:])
-    np.matmul(phi_t, sol0, out=mags[0])
-    np.subtract(mags[0], rhs, out=mags[0])
-    mags[1] = sol0
-    mags[2] = rhs
-    np.abs(mags, out=mags)
-    res, sol_max, rhs_max = np.maximum.reduce(mags.reshape(3, k, -1), axis=2)
-    scale = rhs_max
-    unclear = res > _LU_RTOL * np.maximum(rhs_max, 1e-300)
+    One column instead of ``r``: a backward-stable solve, ``(Φ_qᵀ + δ_j) x_j = r_j``, leaves
+    ``Σ_j δ_j x_j <= r max‖δ‖ max|X|`` in the sum, so the bound scales by ``r``; a solve gone
+    wrong (a column off by more than rounding) shows in the sum unless the columns' errors
+    cancel to rounding. The scale is computed only for the frames that ``‖R 1‖∞ <= r max|R|``
+    alone does not clear."""
+    k, n, r = sol.shape
+    ones = np.ones(r)
+    x1 = sol.reshape(k * n, r) @ ones
+    r1 = (rhs.reshape(k * n, r) @ ones).reshape(k, n)
+    res = np.matmul(phi_t, x1.reshape(k, n, 1)).reshape(k, n)
+    res -= r1
+    np.abs(res, out=res)
+    if not n:
+        return np.zeros(k), np.zeros(k)
+    res = res.max(axis=1)
+    scale = np.abs(r1).max(axis=1)  # <= the full scale
+    unclear = ~(res <= _LU_RTOL * np.maximum(scale, 1e-300))  # (NaN: unclear)
     if unclear.any():
-        scale = rhs_max.copy()
-        scale[unclear] += np.abs(phi_t[unclear]).sum(axis=2).max(axis=1) * sol_max[unclear]
+        sol_max = np.abs(np.nan_to_num(sol[unclear])).reshape(int(unclear.sum()), -1).max(axis=1)
+        rhs_max = np.abs(rhs[unclear]).reshape(len(sol_max), -1).max(axis=1)
+        scale = scale.copy()
+        scale[unclear] = r * (np.abs(phi_t[unclear]).sum(axis=2).max(axis=1) * sol_max + rhs_max)
     return res, scale
 
 
@@ -152,10 +160,8 @@ def _reduce(problem: AllocationProblem) -> tuple[np.ndarray, np.ndarray, np.ndar
             ok[k] = True
             res[k] = np.abs(phi_t @ sol[k] - rhs[k]).max()
             scale[k] = abs(phi_t).sum(axis=1).max() * np.abs(sol[k]).max() + np.abs(rhs[k]).max()
-    with np.errstate(over="ignore", invalid="ignore"):
-        finite = bool(np.isfinite(sol.sum()))
-    if not finite:
         ok &= np.all(np.isfinite(sol), axis=(1, 2))
+    # (the dense check's residual is NaN where a frame's solution is not finite: not ok)
     ok &= res <= _LU_RTOL * np.maximum(scale, 1e-300)
     if not ok.all():
         sol[~ok] = np.nan

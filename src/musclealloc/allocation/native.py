@@ -251,16 +251,18 @@ class Certificate:
 
     @classmethod
     def empty(cls, n_f: int, m: int) -> Certificate:
-        """All-NaN certificate of ``n_f`` frames with ``m`` rows."""
-        nan = np.full(n_f, np.nan)
-        return cls(
-            primal=nan.copy(), dual=nan.copy(), gap=nan.copy(), rel_gap=nan.copy(),
-            y=np.full((n_f, m), np.nan), band_residual=nan.copy(), stationarity=nan.copy(),
-            complementarity=nan.copy(), n_saturated=np.zeros(n_f, dtype=np.int64),
-            shortfall_joint=np.full(n_f, -1, dtype=np.int64),
-            shortfall_direction=np.zeros(n_f, dtype=np.int64), required=nan.copy(),
-            capacity=nan.copy(),
-        )
+        """All-NaN certificate of ``n_f`` frames with ``m`` rows (its ``(n_f,)`` arrays are rows
+        of two blocks: three allocations, not thirteen)."""
+        nan = np.full((9, n_f), np.nan)
+        ints = np.zeros((3, n_f), dtype=np.int64)
+        ints[1] = -1
+        obj = cls.__new__(cls)
+        obj.__dict__.update(
+            primal=nan[0], dual=nan[1], gap=nan[2], rel_gap=nan[3], y=np.full((n_f, m), np.nan),
+            band_residual=nan[4], stationarity=nan[5], complementarity=nan[6],
+            n_saturated=ints[0], shortfall_joint=ints[1], shortfall_direction=ints[2],
+            required=nan[7], capacity=nan[8])
+        return obj
 
     def take(self, rows: np.ndarray) -> Certificate:
         """The certificate of the frames ``rows`` only."""
@@ -321,7 +323,7 @@ def _bdbt(B: np.ndarray, d: np.ndarray) -> np.ndarray:
 def _ba(B: np.ndarray, a: np.ndarray) -> np.ndarray:
     """``(B a)`` per frame: ``B: (n_f, m, n)``, ``a: (n_f, n)`` -> ``(n_f, m)``."""
     if B.shape[1] == 1:
-        return (B[:, 0, :] * a).sum(axis=1)[:, None]
+        return (B[:, 0, :] * a).dot(np.ones(B.shape[2]))[:, None]
     return np.einsum("fjn,fn->fj", B, a)
 
 
@@ -555,9 +557,10 @@ def _single_row_root_from_zero(prob: SeparableProblem) -> tuple[np.ndarray, np.n
     n_f, n = B.shape
     w_r, ub_r = _rows(prob.w), _rows(prob.ub)  # (1, n) for per-column values
     # the side the row must reach from its moment 0 at a = 0: up (lo > 0), down (hi < 0) or
-    # neither (lo <= 0 <= hi: y = 0); lo <= hi, so at most one of the two terms is > 0
-    sigma = (lo > 0.0) * 1.0 - (hi < 0.0)
-    need = np.maximum(lo, 0.0) + np.maximum(-hi, 0.0)  # extra moment to make along σ
+    # neither (lo <= 0 <= hi: y = 0); lo <= hi, so at most one of the two terms is != 0
+    t = np.maximum(lo, 0.0) + np.minimum(hi, 0.0)
+    sigma = np.sign(t) + 0.0  # (+ 0.0: no −0.0 where t = −0.0)
+    need = np.abs(t)  # extra moment to make along σ
     # |B| of the muscles that help (σB > 0; a muscle with σB < 0 stays at 0), else 0
     absb = np.maximum(B * sigma[:, None], 0.0)
     pw = p * w_r
@@ -567,8 +570,9 @@ def _single_row_root_from_zero(prob: SeparableProblem) -> tuple[np.ndarray, np.n
         c_hi = np.where(ub_r > 0.0, c_hi, 1.0)
     kk = absb * _pow(absb / pw, q)  # |B| (|B|/(p w))^q: its moment is kk y^q while free
     full = absb * ub_r  # its moment at the bound
-    cap = np.add.reduce(full, axis=1)  # the largest extra moment
-    k_tot = np.add.reduce(kk, axis=1)
+    ones = np.ones(n)  # (row sums as matrix–vector products: several times faster)
+    cap = full.dot(ones)  # the largest extra moment
+    k_tot = kk.dot(ones)
     feasible = need <= cap * (1.0 + CAPACITY_RTOL)
     need = np.minimum(need, cap)  # met at capacity: every helping muscle at its bound
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -582,7 +586,7 @@ def _single_row_root_from_zero(prob: SeparableProblem) -> tuple[np.ndarray, np.n
         val = s_after + k_after * _pow(ys, q)
         # the root lies after the last saturation whose moment is below the need (−1: before
         # every one, where every helping muscle is free: S = 0, K = ΣK)
-        j = np.add.reduce(val < need[:, None], axis=1) - 1
+        j = (val < need[:, None]).dot(ones).astype(np.int64) - 1
         started = j >= 0
         at_j = np.maximum(j, 0) + row0[:, 0]
         s_j = s_after.take(at_j) * started
@@ -970,9 +974,10 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
     n_f, m, n = prob.shape
     p, w = prob.p, prob.w
     c = _bty(prob.B, y)
-    nonneg = bool((a >= 0.0).all())
+    nonneg = bool((_rows(prob.lb) >= 0.0).all()) if a_is_a_of_y else bool((a >= 0.0).all())
     wap = w * _pow(a if nonneg else np.abs(a), p)
-    primal = np.add.reduce(wap, axis=1)
+    ones = np.ones(n)  # (row sums as matrix–vector products: several times faster)
+    primal = muscles = wap.dot(ones)
     if prob.reserve_quadratic:
         primal = primal + prob.reserve_weight * (rho * rho).sum(axis=1)
     elif prob.reserve_weight is not None:
@@ -980,19 +985,19 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
     # ℓ(y) = lo y for y >= 0, hi y below: the smaller of the two (lo <= hi)
     ell = np.minimum(prob.lo * y, prob.hi * y)
     ell = ell[:, 0] if m == 1 else np.add.reduce(ell, axis=1)
-    if a_is_a_of_y:  # h(y) with ψ = c a − w|a|^p at a = a(y) (as _dual_value)
-        h = ell - np.add.reduce(c * a - wap, axis=1)
+    s = _ba(prob.B, a)
+    if a_is_a_of_y:  # h(y) with ψ = c a − w|a|^p at a = a(y) (as _dual_value); Σ c a = yᵀ(B a)
+        h = ell - ((y[:, 0] * s[:, 0] if m == 1 else (y * s).sum(axis=1)) - muscles)
         dual = h - 0.5 * prob.rq * (y * y).sum(axis=1) if prob.rq else h
     else:
         a_y = _act_only(c, w, prob.lb, prob.ub, p)
         dual = _dual_value(y, prob, c, a_y)
     gap = primal - dual
-    denom = np.maximum(np.abs(primal), np.abs(dual))
-    if bool((denom > 0.0).all()) and _all_finite(denom):  # relative_gap's usual branch
-        rel = np.abs(gap) / denom
-    else:
-        rel = relative_gap(primal, dual)
-    s = _ba(prob.B, a) + rho
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rel = np.abs(gap) / np.maximum(np.abs(primal), np.abs(dual))
+        if not np.isfinite(np.add.reduce(rel)):  # 0/0 or NaN somewhere: relative_gap's rules
+            rel = relative_gap(primal, dual)  # (elsewhere the same numbers)
+    s = s + rho
     if m == 1:
         band = np.maximum(np.maximum(prob.lo - s, s - prob.hi), 0.0)[:, 0]
     else:
@@ -1012,8 +1017,8 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
     amax = np.maximum(np.maximum(np.abs(ub_r), np.abs(lb_r)), 1e-300)
     cost_scale = np.maximum(p * w_r * _pow(amax, p - 1.0), np.abs(c))
     stat = np.maximum.reduce(viol / cost_scale, axis=1) if n else np.zeros(n_f)
-    dist = np.where(y > 0, np.abs(s - prob.lo), np.where(y < 0, np.abs(s - prob.hi), 0.0))
-    comp = (np.abs(y) * dist)
+    # |y| times the distance from the side y pushes against (lo for y > 0, hi for y < 0)
+    comp = np.abs(y * (s - np.where(y > 0, prob.lo, prob.hi)))
     comp = comp[:, 0] if m == 1 else (comp.max(axis=1) if m else np.zeros(n_f))
     nan = np.full(n_f, np.nan)
     sat = at_ub if bool((ub_r > lb_r).all()) else at_ub & (ub_r > lb_r)
@@ -1021,7 +1026,7 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
         primal=primal, dual=np.asarray(dual, dtype=float), gap=gap,
         rel_gap=np.asarray(rel, dtype=float), y=np.array(y, dtype=float), band_residual=band,
         stationarity=stat, complementarity=comp,
-        n_saturated=np.add.reduce(sat, axis=1, dtype=np.int64),
+        n_saturated=sat.dot(ones).astype(np.int64),
         shortfall_joint=np.full(n_f, -1, dtype=np.int64),
         shortfall_direction=np.zeros(n_f, dtype=np.int64), required=nan, capacity=nan.copy())
 
@@ -1060,7 +1065,8 @@ def solve_separable(prob: SeparableProblem, *, y0: np.ndarray | None = None) -> 
                                  y0=None if y0 is None else y0[k:k + chunk])
                  for k in range(0, n_f, chunk)]
         return _concat(parts)
-    status = np.full(n_f, "optimal", dtype=object)
+    status = np.empty(n_f, dtype=object)
+    status[:] = "optimal"  # (np.full of a string to object is four times slower)
     iters = np.zeros(n_f, dtype=np.int64)
     newton = False
     if m == 0:
@@ -1090,7 +1096,8 @@ def solve_separable(prob: SeparableProblem, *, y0: np.ndarray | None = None) -> 
             feasible[notconv[big]] = False
         else:
             status[notconv] = "solver_error"
-    if not feasible.all():
+    all_feasible = bool(feasible.all())
+    if not all_feasible:
         status[~feasible] = "infeasible"
     rescued: dict[int, tuple[np.ndarray, np.ndarray, np.ndarray]] = {}
     # (only the Newton iteration leaves frames unconverged)
@@ -1101,12 +1108,15 @@ def solve_separable(prob: SeparableProblem, *, y0: np.ndarray | None = None) -> 
         for k in rescued:
             status[k] = "optimal"
             iters[k] += MAX_ITER
-    good = status == "optimal" if (newton or not feasible.all()) else np.ones(n_f, dtype=bool)
-    all_good = bool(good.all())
+    if newton or not all_feasible:
+        good = status == "optimal"
+        all_good = bool(good.all())
+    else:  # (the closed form: every feasible frame is solved)
+        good, all_good = None, True
     a = np.full((n_f, n), np.nan) if not all_good else None
     rho = np.full((n_f, m), np.nan) if not all_good else None
     cert = Certificate.empty(n_f, m) if not all_good else None
-    if good.any():
+    if all_good or good.any():
         sub = prob if all_good else _subset(prob, np.flatnonzero(good))
         a_g, rho_g = _recover(sub, y if all_good else y[good])
         gidx = np.flatnonzero(good) if rescued or not all_good else None
@@ -1120,7 +1130,8 @@ def solve_separable(prob: SeparableProblem, *, y0: np.ndarray | None = None) -> 
         else:
             a[good], rho[good] = a_g, rho_g
             cert.put(gidx, certify_separable(sub, a_g, y[good], rho_g))
-    certify_shortfall(prob, ~feasible, cert)  # (the frames marked infeasible above)
+    if not all_feasible:
+        certify_shortfall(prob, ~feasible, cert)  # (the frames marked infeasible above)
     return NativeOutcome(a=a, rho=rho, status=status, iterations=iters, certificate=cert)
 
 
@@ -1223,16 +1234,96 @@ def _rescue(prob: SeparableProblem, idx: np.ndarray, y: np.ndarray
             out[int(idx[i])] = (o2.a[i], o2.rho[i], o2.certificate.y[i])
         return out
     ok = o2.status == "optimal"
-    if not ok.any():
-        return out
-    sub2 = _subset(sub, np.flatnonzero(ok))
-    y0 = stationary_multipliers(sub2, o2.a[ok])
-    y2, conv = _newton_fixed_sides(sub2, y0, np.sign(o2.certificate.y[ok]).astype(int))
-    a3, rho3 = _recover(sub2, y2)
-    for i, k in enumerate(idx[np.flatnonzero(ok)]):
-        if conv[i]:
-            out[int(k)] = (a3[i], rho3[i], y2[i])
+    if ok.any():
+        sub2 = _subset(sub, np.flatnonzero(ok))
+        y0 = stationary_multipliers(sub2, o2.a[ok])
+        y2, conv = _newton_fixed_sides(sub2, y0, np.sign(o2.certificate.y[ok]).astype(int))
+        a3, rho3 = _recover(sub2, y2)
+        for i, k in enumerate(idx[np.flatnonzero(ok)]):
+            if conv[i]:
+                out[int(k)] = (a3[i], rho3[i], y2[i])
+    left = np.array([i for i, k in enumerate(idx) if int(k) not in out], dtype=np.int64)
+    if prob.p > 2.0 and prob.reserve_weight is None and left.size:
+        # the dual's curvature is unbounded where a column that pushes both ways has c ≈ 0
+        # (a = sign(c)|c/(p w)|^{1/(p−1)}): Newton in (a, y) instead, where it is smooth
+        sub3 = _subset(sub, left)
+        a4, y4, conv4 = _primal_dual_fixed_sets(sub3, y[left])
+        for i, k in enumerate(idx[left]):
+            if conv4[i]:
+                out[int(k)] = (a4[i], np.zeros(prob.shape[1]), y4[i])
     return out
+
+
+#: Relative KKT residual at which :func:`_primal_dual_fixed_sets` stops (quadratic convergence
+#: takes it there in a few steps from a stalled dual iterate).
+PRIMAL_DUAL_RTOL: float = 1e-14
+
+
+def _primal_dual_fixed_sets(prob: SeparableProblem, y: np.ndarray, iters: int = 30
+                            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """p > 2, no reserves: Newton on the KKT equations in ``(a, y)`` with the active sets of
+    the dual iterate ``y`` kept (rows: the side ``sign(y)`` pushes against, ``B a = lo`` for
+    ``y > 0``, ``= hi`` for ``y < 0``, ``y = 0`` else; muscles: at a bound where ``a(Bᵀy)`` is)::
+
+        free i:  p w sign(a_i)|a_i|^{p−1} − (Bᵀy)_i = 0     Jacobian  p(p−1) w |a_i|^{p−2}, −B_iᵀ
+        row j:   (B a)_j − t_j = 0                                  B_j (free columns)
+
+    — smooth in ``a`` for p >= 2, where the dual is not (its curvature ``da/dc`` is unbounded
+    at ``c = 0`` for a column with ``lb < 0 < ub``), so it converges quadratically. A frame
+    counts only if the residual reaches :data:`PRIMAL_DUAL_RTOL`, the signs of ``y`` still
+    match the sides, the free activations stay within their bounds and the certificate's
+    stationarity (the bounded muscles' signs included) and band residuals are at rounding.
+
+    Returns:
+        ``a: (n_f, n)``, ``y: (n_f, m)`` and ``ok: (n_f,)``.
+    """
+    n_f, m, n = prob.shape
+    p, w, B = prob.p, prob.w, prob.B
+    a = _act_only(_bty(B, y), w, prob.lb, prob.ub, p)
+    side = np.sign(y)
+    on = side != 0.0
+    t = np.where(side > 0, prob.lo, prob.hi)
+    free = (a > prob.lb) & (a < prob.ub)
+    ii, jj = np.arange(n), np.arange(m)
+    scale = _row_scale(prob)
+    cost = p * w * np.maximum(np.maximum(np.abs(prob.lb), np.abs(prob.ub)), 1e-300) ** (p - 1.0)
+    couple = free[:, :, None] & on[:, None, :]
+    M0 = np.zeros((n_f, n + m, n + m))
+    M0[:, :n, n:] = -np.where(couple, B.transpose(0, 2, 1), 0.0)
+    M0[:, n:, :n] = np.where(couple.transpose(0, 2, 1), B, 0.0)
+    M0[:, n + jj, n + jj] = np.where(on, 0.0, 1.0)  # an inactive row: y_j = 0
+    ok = np.ones(n_f, dtype=bool)
+    done = np.zeros(n_f, dtype=bool)
+    for _ in range(iters):
+        r_a = np.where(free, p * w * np.sign(a) * np.abs(a) ** (p - 1.0) - _bty(B, y), 0.0)
+        r_y = np.where(on, _ba(B, a) - t, y)
+        err = np.maximum(np.abs(r_a / cost).max(axis=1) if n else 0.0,
+                         np.abs(np.where(on, r_y / scale, 0.0)).max(axis=1) if m else 0.0)
+        done = err <= PRIMAL_DUAL_RTOL
+        if (done | ~ok).all():
+            break
+        M = M0.copy()
+        M[:, ii, ii] = np.where(free, p * (p - 1.0) * w * np.abs(a) ** (p - 2.0), 1.0)
+        rhs = -np.concatenate([r_a, r_y], axis=1)[:, :, None]
+        step = np.zeros((n_f, n + m))
+        try:
+            step = np.linalg.solve(M, rhs)[:, :, 0]
+        except np.linalg.LinAlgError:  # a singular frame: the others go on
+            for k in range(n_f):
+                try:
+                    step[k] = np.linalg.solve(M[k], rhs[k])[:, 0]
+                except np.linalg.LinAlgError:
+                    ok[k] = False
+        step[done | ~ok] = 0.0
+        a = np.where(free, a + step[:, :n], a)
+        y = y + step[:, n:]
+    ok &= done & np.all(~on | (side * y > 0.0), axis=1)
+    ok &= np.all(~free | ((a >= prob.lb) & (a <= prob.ub)), axis=1)
+    if ok.any():
+        cert = certify_separable(prob, a, y, np.zeros((n_f, m)))
+        ok &= (cert.stationarity <= 1e3 * PRIMAL_DUAL_RTOL) & \
+            (cert.band_residual <= 1e3 * PRIMAL_DUAL_RTOL * scale.max(axis=1))
+    return a, y, ok
 
 
 def _newton_fixed_sides(prob: SeparableProblem, y: np.ndarray, side: np.ndarray,

@@ -106,6 +106,10 @@ class AllocationProblem:
     #: every criterion and solver run on this problem reuses it
     reduced_cache: tuple[np.ndarray, np.ndarray, np.ndarray] | None = field(
         default=None, init=False, repr=False)
+    #: ``(balanced, index)``: the balanced rows as an index (a slice when consecutive), kept
+    #: for the tuple ``balanced`` it was made from
+    _balanced_index: tuple[tuple[int, ...], np.ndarray | slice] | None = field(
+        default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         names = None if self.muscle_names is None else [str(n) for n in self.muscle_names]
@@ -265,6 +269,19 @@ class AllocationProblem:
         """``(n_m,)`` weights ``w`` of ``Σ w |a|^p`` (1 unless ``weights`` is given; e.g. the
         muscle volume ``F0 l_o``)."""
         return np.ones(self.n_m) if self.weights is None else self.weights
+
+    def balanced_index(self) -> np.ndarray | slice:
+        """The balanced rows as an index into λ's columns: a slice when they are consecutive
+        (so ``lam[:, idx]`` is a view), else an int array. Kept until ``balanced`` changes."""
+        kept = self._balanced_index
+        if kept is not None and kept[0] is self.balanced:
+            return kept[1]
+        bal = np.asarray(self.balanced, dtype=np.int64)
+        idx: np.ndarray | slice = bal
+        if bal.size and bal[-1] - bal[0] == bal.size - 1 and (np.diff(bal) == 1).all():
+            idx = slice(int(bal[0]), int(bal[-1]) + 1)
+        self._balanced_index = (self.balanced, idx)
+        return idx
 
     # -- sizes ------------------------------------------------------------------------------
     @property

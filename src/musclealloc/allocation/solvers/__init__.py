@@ -227,10 +227,13 @@ def get_solver(name: str) -> SolverInfo:
             installed solvers and, for a missing one, how to install it.
     """
     key = str(name).strip().upper()
+    info = _REGISTRY.get(key)
+    if info is not None and info.available:  # (the usual case: no message to build)
+        _ensure_imported(info)
+        return info
     installed = ", ".join(available_solvers()) or "none"
     if key.startswith("CVXPY:"):
         return _cvxpy_solver(key[6:], installed)
-    info = _REGISTRY.get(key)
     if info is None:
         raise SolverError(
             f"unknown solver {name!r}; installed solvers: {installed} "
