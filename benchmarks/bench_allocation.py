@@ -21,6 +21,10 @@ elimination kept on the problem reused, as for a second criterion or solver on i
    ``opensim_static_optimization.py``), when ``opensim`` is installed: its ms/frame at p = 2 and 3
    against NATIVE on the 18 × 10 synthetic problem at 151 frames, measured in the same run.
 
+   The floor line: LAPACK's batched solve of the elimination alone, the whole elimination, and
+   the machine's speed now (one numpy call on a 70 × 12 array: the rest of a cold NATIVE call
+   is a fixed number of such calls, and on this shared machine their cost varies up to 2x from
+   minute to minute).
 4. **min/max with several balanced rows** (18 × 10, 50 × 10, 200 × 14 at 70 frames): NATIVE
    against the HiGHS path, with the number of frames NATIVE left to its LP fallback.
 
@@ -144,6 +148,48 @@ def winter(repeat: int, report: dict) -> None:
         r = med[f"{crit}/{base}"] / med[f"{crit}/NATIVE"]
         print(f"  ratio {crit}: {base} / NATIVE = {r:.1f}x")
         report["winter"][f"ratio {crit} {base}/NATIVE"] = r
+    floor(prob, repeat, report)
+
+
+def floor(prob: AllocationProblem, repeat: int, report: dict) -> None:
+    """What the cold NATIVE call is made of, and the machine's speed now (same run): the
+    elimination's LAPACK solve of the frames' ``Φ_qᵀ [λ0, B] = [b, χᵀ]`` alone, the whole
+    elimination (with its check), and one numpy call on a ``(70, 12)`` array (the unit of the
+    rest of the call, a fixed number of such calls: on this shared machine it varies up to 2x
+    from minute to minute, and every ms/frame above with it)."""
+    from musclealloc.allocation.elimination import reduce_multipliers
+
+    phi_t = prob.phi_q_dense().transpose(0, 2, 1)
+    rhs = np.concatenate([prob.b[:, :, None], prob.chi.transpose(0, 2, 1)], axis=2)
+
+    def per_frame(fn: object, n: int = 20) -> float:
+        out = []
+        for _ in range(repeat):
+            t0 = time.perf_counter()
+            for _ in range(n):
+                fn()
+            out.append((time.perf_counter() - t0) * 1e3 / n / prob.n_frames)
+        return float(np.median(out))
+
+    def eliminate() -> None:
+        prob.reduced_cache = None
+        reduce_multipliers(prob)
+
+    lapack = per_frame(lambda: np.linalg.solve(phi_t, rhs))
+    elim = per_frame(eliminate)
+    x = np.random.default_rng(0).random((70, 12))
+    calls = []
+    for _ in range(repeat):
+        t0 = time.perf_counter()
+        for _ in range(2000):
+            x * x
+        calls.append((time.perf_counter() - t0) / 2000 * 1e6)
+    unit = float(np.median(calls))
+    print(f"  floor: LAPACK's solve of the {prob.n_frames} Φ_qᵀ alone {lapack:.4f} ms/frame; the "
+          f"whole elimination {elim:.4f}; the machine now: one numpy call on a 70 x 12 array "
+          f"{unit:.2f} µs")
+    report["winter"]["floor"] = {"lapack_ms_per_frame": lapack, "elimination_ms_per_frame": elim,
+                                 "numpy_call_us": unit}
 
 
 def synthetic_sizes(repeat: int, frames: list[int], report: dict) -> dict[str, float]:

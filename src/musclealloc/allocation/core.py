@@ -1224,7 +1224,8 @@ def allocate(
                     raw=np.zeros(len(frames), dtype=object),
                     seconds=np.full(len(frames), t_build / len(frames)))
                 a_g, rho_g = _native_separable(sep, crit, weight, out, cert, frames)
-                fail = np.flatnonzero(out.status == "solver_error")
+                fail = (np.flatnonzero(out.status == "solver_error")
+                        if "solver_error" in out.status.tolist() else frames[:0])
                 if fail.size:  # e.g. a degenerate dual (dependent balanced rows): a conic solver
                     t1 = _time.perf_counter()
                     sub = frames[fail]
@@ -1334,7 +1335,7 @@ def allocate(
             seconds[sel] = out.seconds + (_time.perf_counter() - t0) / len(frames)
 
     # failed frames: NaN everywhere
-    status = status.astype(str)
+    status = _texts(status)
     inaccurate = status == "optimal_inaccurate"
     failed = ~((status == "optimal") | inaccurate)
     any_failed = bool(failed.any())
@@ -1378,8 +1379,8 @@ def allocate(
         solver=solver_name,
         method=meth,
         status=status,
-        raw_status=raw.astype(str),
-        formulation=form_used.astype(str),
+        raw_status=_texts(raw),
+        formulation=_texts(form_used),
         objective=objective,
         activations=act,
         forces=forces,
@@ -1402,6 +1403,17 @@ def allocate(
                "normalization": crit.normalization if crit.is_minmax else None,
                "p": crit.p if not crit.is_minmax else None},
     )
+
+
+def _texts(values: np.ndarray) -> np.ndarray:
+    """An object array of texts as a numpy ``str`` array (``astype(str)``'s values and width);
+    one text filled in when every entry is the same (the usual case: twice as fast)."""
+    vals = values.tolist()
+    if vals and vals.count(vals[0]) == len(vals) and isinstance(vals[0], str):
+        out = np.empty(len(vals), dtype=f"<U{max(len(vals[0]), 1)}")
+        out[:] = vals[0]
+        return out
+    return values.astype(str)
 
 
 def _names_of(problem: AllocationProblem, mask: np.ndarray) -> str:

@@ -69,7 +69,7 @@ def _rhs(b: np.ndarray, chi: np.ndarray) -> np.ndarray:
     return np.concatenate([b[:, :, None], chi.transpose(0, 2, 1)], axis=2)
 
 
-def _check(phi_t: np.ndarray, sol: np.ndarray, rhs: np.ndarray
+def _check(phi_t: np.ndarray, sol: np.ndarray, rhs: np.ndarray, r1: np.ndarray | None = None
            ) -> tuple[np.ndarray, np.ndarray]:
     """The residual of the columns' sum and its scale per frame (see the module docstring):
     ``max|Φ_qᵀ(X 1) − R 1|`` against ``r (‖Φ_qᵀ‖∞ max|X| + max|R|)``, ``r`` the number of
@@ -80,11 +80,12 @@ def _check(phi_t: np.ndarray, sol: np.ndarray, rhs: np.ndarray
     ``Σ_j δ_j x_j <= r max‖δ‖ max|X|`` in the sum, so the bound scales by ``r``; a solve gone
     wrong (a column off by more than rounding) shows in the sum unless the columns' errors
     cancel to rounding. The scale is computed only for the frames that ``‖R 1‖∞ <= r max|R|``
-    alone does not clear."""
+    alone does not clear. ``r1``: ``R 1`` when already known."""
     k, n, r = sol.shape
     ones = np.ones(r)
     x1 = sol.reshape(k * n, r) @ ones
-    r1 = (rhs.reshape(k * n, r) @ ones).reshape(k, n)
+    if r1 is None:
+        r1 = (rhs.reshape(k * n, r) @ ones).reshape(k, n)
     res = np.matmul(phi_t, x1.reshape(k, n, 1)).reshape(k, n)
     res -= r1
     np.abs(res, out=res)
@@ -119,7 +120,8 @@ def _reduce_dense(phi_t: np.ndarray, b: np.ndarray, chi: np.ndarray
                 ok[i] = True
             except np.linalg.LinAlgError:
                 pass
-    res, scale = _check(phi_t, sol, rhs)
+    # R 1 = b + χᵀ1 from the inputs' own (contiguous) layout
+    res, scale = _check(phi_t, sol, rhs, b + np.matmul(np.ones(chi.shape[1]), chi))
     return sol, res, scale, ok
 
 
@@ -128,8 +130,8 @@ def _reduce(problem: AllocationProblem) -> tuple[np.ndarray, np.ndarray, np.ndar
     ok = np.zeros(n_f, dtype=bool)
     if problem._dense or n_q <= _DENSE_LU_MAX_NQ:
         phi_all = problem.phi_q_dense()
-        if (phi_all.diagonal(axis1=1, axis2=2) == 1.0).all() and \
-                np.count_nonzero(phi_all) == n_f * n_q:  # Φ_q = I (e.g. a static
+        if np.count_nonzero(phi_all) == n_f * n_q and \
+                (phi_all.diagonal(axis1=1, axis2=2) == 1.0).all():  # Φ_q = I (e.g. a static
             # optimisation over coordinates): λ = b + χᵀa exactly, nothing to solve
             return problem.b.copy(), problem.chi.transpose(0, 2, 1).copy(), np.ones(n_f, bool)
         sol = np.empty((n_f, n_q, 1 + n_m))

@@ -997,7 +997,8 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
         rel = np.abs(gap) / np.maximum(np.abs(primal), np.abs(dual))
         if not np.isfinite(np.add.reduce(rel)):  # 0/0 or NaN somewhere: relative_gap's rules
             rel = relative_gap(primal, dual)  # (elsewhere the same numbers)
-    s = s + rho
+    if prob.reserve_weight is not None:  # (without reserves ρ = 0)
+        s = s + rho
     if m == 1:
         band = np.maximum(np.maximum(prob.lo - s, s - prob.hi), 0.0)[:, 0]
     else:
@@ -1020,15 +1021,13 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
     # |y| times the distance from the side y pushes against (lo for y > 0, hi for y < 0)
     comp = np.abs(y * (s - np.where(y > 0, prob.lo, prob.hi)))
     comp = comp[:, 0] if m == 1 else (comp.max(axis=1) if m else np.zeros(n_f))
-    nan = np.full(n_f, np.nan)
     sat = at_ub if bool((ub_r > lb_r).all()) else at_ub & (ub_r > lb_r)
-    return Certificate(
+    cert = Certificate.empty(n_f, 0)  # (the infeasibility fields: none here)
+    cert.__dict__.update(
         primal=primal, dual=np.asarray(dual, dtype=float), gap=gap,
         rel_gap=np.asarray(rel, dtype=float), y=np.array(y, dtype=float), band_residual=band,
-        stationarity=stat, complementarity=comp,
-        n_saturated=sat.dot(ones).astype(np.int64),
-        shortfall_joint=np.full(n_f, -1, dtype=np.int64),
-        shortfall_direction=np.zeros(n_f, dtype=np.int64), required=nan, capacity=nan.copy())
+        stationarity=stat, complementarity=comp, n_saturated=sat.dot(ones).astype(np.int64))
+    return cert
 
 
 def _recover(prob: SeparableProblem, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
