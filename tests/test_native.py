@@ -98,7 +98,11 @@ def test_native_equals_clarabel_on_random_problems(seed, m, extra, p, signed):
     actuator columns in [−1, 1]; at least twice as many muscles as balanced rows): the native
     optimum's objective equals CLARABEL's (cvxpy, gaps 1e-12) to 1e-8 relative and its
     activations to 1e-5 (CLARABEL's own accuracy); the certificate of the native answer is
-    tight (relative gap and KKT residuals <= 1e-10)."""
+    tight (relative gap and KKT residuals <= 1e-10). CLARABEL solves for ``x = a / σ`` with
+    ``σ^p`` the size of the native optimum, so that its objective is of order 1 and its gap
+    tolerances act as relative ones on every frame: on a frame whose required moment is tiny
+    (optimum ~1e-8) its absolute tolerances left the activations 2e-5 off the optimum (seed
+    6109, m = 1, extra = 8, p = 3)."""
     n = 2 * m + extra
     rng = np.random.default_rng(seed)
     nf = 3
@@ -117,15 +121,26 @@ def test_native_equals_clarabel_on_random_problems(seed, m, extra, p, signed):
     assert np.all(c.rel_gap <= 1e-10) and np.all(c.stationarity <= 1e-10)
     assert np.all(c.band_residual <= 1e-10 * np.abs(t).max())
     for k in range(nf):
-        a = cp.Variable(n)
-        cons = [a >= lb[k], a <= ub[k], B[k] @ a >= prob.lo[k], B[k] @ a <= prob.hi[k]]
-        obj = w[k] @ (cp.square(a) if p == 2.0 else cp.power(cp.abs(a), p))
+        size = c.primal[k] if c.primal[k] > 0.0 else 1.0
+        sigma = min(size ** (1.0 / p), 1.0)
+        x = cp.Variable(n)  # a = σ x
+        cons = [x >= lb[k] / sigma, x <= ub[k] / sigma, (B[k] * sigma) @ x >= prob.lo[k],
+                (B[k] * sigma) @ x <= prob.hi[k]]
+        obj = (w[k] * sigma**p / size) @ (cp.square(x) if p == 2.0 else cp.power(cp.abs(x), p))
         pr = cp.Problem(cp.Minimize(obj), cons)
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
             pr.solve(solver="CLARABEL", tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12)
-        assert c.primal[k] == pytest.approx(pr.value, rel=1e-8, abs=1e-10)
-        np.testing.assert_allclose(out.a[k], a.value, atol=1e-5)
+        assert c.primal[k] == pytest.approx(pr.value * size, rel=1e-8, abs=1e-10)
+        np.testing.assert_allclose(out.a[k], sigma * x.value, atol=1e-5)
+
+
+def test_native_equals_clarabel_on_a_frame_of_tiny_moment() -> None:
+    """The case hypothesis found (seed 6109, m = 1, extra = 8, p = 3): frame 0 needs a tiny
+    moment (optimum 1.26e-8), where CLARABEL with its gap tolerances in absolute terms stopped
+    with activations 2e-5 off; on the objective divided by its size it agrees to 1e-5."""
+    test_native_equals_clarabel_on_random_problems.hypothesis.inner_test(
+        seed=6109, m=1, extra=8, p=3.0, signed=False)
 
 
 def _signed_cubic_case(seed: int, m: int) -> SeparableProblem:

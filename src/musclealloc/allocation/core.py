@@ -1147,8 +1147,13 @@ def allocate(
             f"{solver_name} takes Σ|a|^p with p != 2 only for activations >= 0 (columns "
             f"{_names_of(problem, cols.a_min < 0.0)} may be negative); use NATIVE")
 
+    if native and weight is None and meth in ("auto", "reduced") and problem.is_square:
+        done = _allocate_native(problem, crit, solver_name, meth, t_start, cols=cols, norm=norm,
+                                eps=eps, signed=signed)
+        if done is not None:
+            return done
+
     n_f, n_m, n_c, n_b = problem.n_frames, problem.n_m, problem.n_c, problem.n_balanced
-    bal = problem.balanced_index()
     act = np.full((n_f, n_m), np.nan)
     lam = np.full((n_f, n_c), np.nan)
     res = np.full((n_f, n_b), np.nan) if weight is not None else np.zeros((n_f, n_b))
@@ -1334,6 +1339,59 @@ def allocate(
             form_used[sel] = name
             seconds[sel] = out.seconds + (_time.perf_counter() - t0) / len(frames)
 
+    return _finish(problem, crit, solver_name, meth, t_start, act=act, lam=lam, res=res,
+                   status=status, raw=raw, form_used=form_used, seconds=seconds, cert=cert,
+                   cols=cols, norm=norm, eps=eps, weight=weight, quad=quad, signed=signed,
+                   shared=not (meth == "cvxpy" or (not batch and not native and not polish)))
+
+
+def _allocate_native(problem: AllocationProblem, crit: Criterion, solver_name: str, meth: str,
+                     t_start: float, *, cols: _Columns, norm: np.ndarray, eps: float,
+                     signed: bool) -> AllocationResult | None:
+    """:func:`allocate` for NATIVE without reserves when every frame's multipliers are
+    eliminated: the group's solve (:func:`_native_separable`, :func:`_native_minmax`) without
+    the general path's group bookkeeping (the same numbers). None when a frame needs the
+    general path: a singular Φ_q (the full formulation) or a frame the native solver leaves
+    unconverged or uncertified (the conic or LP fallback)."""
+    t0 = _time.perf_counter()
+    lam0, B, ok = reduce_multipliers(problem)
+    if not ok.all():
+        return None
+    n_f = problem.n_frames
+    frames = np.arange(n_f)
+    sep = _separable(lam0, B, problem.balanced, eps, cols, finite=True,
+                     index=problem.balanced_index())
+    out = _GroupOutcome(z=np.zeros((n_f, 0)), status=np.empty(n_f, dtype=object),
+                        raw=np.empty(n_f, dtype=object), seconds=np.zeros(n_f))
+    cert = Certificate.empty(n_f, problem.n_balanced)
+    if crit.is_minmax:
+        a, _, fail = _native_minmax(sep, problem.f_ce, problem.f_pe, norm, None, None, out,
+                                    cert, frames)
+        if fail.size:
+            return None
+    else:
+        a, _ = _native_separable(sep, crit, None, out, cert, frames)
+        if "solver_error" in out.status.tolist():
+            return None
+    lam = lam0 + np.matmul(B, a[:, :, None])[:, :, 0]
+    seconds = np.full(n_f, (_time.perf_counter() - t0) / n_f)  # (a share: one solve for all)
+    return _finish(problem, crit, solver_name, meth, t_start, act=a, lam=lam,
+                   res=np.zeros((n_f, problem.n_balanced)), status=out.status, raw=out.raw,
+                   form_used=["reduced"] * n_f, seconds=seconds, cert=cert, cols=cols,
+                   norm=norm, eps=eps, weight=None, quad=False, signed=signed, shared=True)
+
+
+def _finish(problem: AllocationProblem, crit: Criterion, solver_name: str, meth: str,
+            t_start: float, *, act: np.ndarray, lam: np.ndarray, res: np.ndarray,
+            status: np.ndarray, raw: np.ndarray | list[str], form_used: np.ndarray | list[str],
+            seconds: np.ndarray, cert: Certificate, cols: _Columns, norm: np.ndarray,
+            eps: float, weight: float | None, quad: bool, signed: bool, shared: bool
+            ) -> AllocationResult:
+    """The result of :func:`allocate` from the per-frame answers (frames first; ``status``,
+    ``raw`` and ``form_used`` as texts per frame): failed frames NaN everywhere, the forces,
+    the objective, the residuals of the equations of motion and of the bounds."""
+    n_f, n_m, n_b = problem.n_frames, problem.n_m, problem.n_balanced
+    bal = problem.balanced_index()
     # failed frames: NaN everywhere
     status = _texts(status)
     inaccurate = status == "optimal_inaccurate"
@@ -1371,7 +1429,7 @@ def allocate(
             f"{solver_name}: {n_inacc} of {n_f} frames solved inaccurately "
             "(status 'optimal_inaccurate')",
             InaccurateSolutionWarning,
-            stacklevel=2,
+            stacklevel=3,  # (the caller of allocate)
         )
     total = _time.perf_counter() - t_start
     return AllocationResult(
@@ -1389,7 +1447,7 @@ def allocate(
         eom_residual=eom,
         bound_violation=violation,
         solve_time=seconds,
-        solve_time_shared=not (meth == "cvxpy" or (not batch and not native and not polish)),
+        solve_time_shared=shared,
         total_time=total,
         epsilon=eps,
         reserve_weight=weight,
@@ -1405,15 +1463,17 @@ def allocate(
     )
 
 
-def _texts(values: np.ndarray) -> np.ndarray:
+
+
+def _texts(values: np.ndarray | list[str]) -> np.ndarray:
     """An object array of texts as a numpy ``str`` array (``astype(str)``'s values and width);
     one text filled in when every entry is the same (the usual case: twice as fast)."""
-    vals = values.tolist()
+    vals = values if isinstance(values, list) else values.tolist()
     if vals and vals.count(vals[0]) == len(vals) and isinstance(vals[0], str):
         out = np.empty(len(vals), dtype=f"<U{max(len(vals[0]), 1)}")
         out[:] = vals[0]
         return out
-    return values.astype(str)
+    return np.array(vals, dtype=object).astype(str)
 
 
 def _names_of(problem: AllocationProblem, mask: np.ndarray) -> str:

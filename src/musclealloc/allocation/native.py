@@ -374,7 +374,7 @@ def _act_only(c: np.ndarray, w: np.ndarray, lb: np.ndarray, ub: np.ndarray, p: f
               ) -> np.ndarray:
     """``a(c)`` alone (as :func:`_act`, without the derivative)."""
     if bool((_rows(lb) == 0.0).all()):  # muscles: min((max(c, 0)/(p w))^q, ub), the same values
-        return np.minimum(_pow(np.maximum(c, 0.0) / (p * w), 1.0 / (p - 1.0)), ub)
+        return np.minimum(_pow(np.maximum(c, 0.0) / (p * _rows(w)), 1.0 / (p - 1.0)), ub)
     if p == 2.0:
         raw = c / (2.0 * w)
     else:
@@ -1007,7 +1007,7 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
     # stationarity: grad = p w sign(a)|a|^{p-1} − c; = 0 where lb < a < ub, >= 0 at lb, <= 0 at ub
     # (per-column quantities on one row when broadcast over the frames: the same numbers)
     lb_r, ub_r, w_r = _rows(prob.lb), _rows(prob.ub), _rows(w)
-    pw = p * w
+    pw = p * w_r  # (one row when the weights are broadcast over the frames)
     if nonneg:  # sign(a)|a|^{p-1} = a^{p-1} (sign 1, or a = 0)
         grad = pw * _pow(a, p - 1.0) - c
     else:
