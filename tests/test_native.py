@@ -22,7 +22,8 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from musclealloc.allocation.core import DEFAULT_EPSILON, allocate
-from musclealloc.allocation.native import SeparableProblem, minmax_beta, solve_separable
+from musclealloc.allocation.minmax import minmax_beta
+from musclealloc.allocation.native import SeparableProblem, solve_separable
 from musclealloc.allocation.problem import AllocationProblem
 from musclealloc.exceptions import AllocationError
 
@@ -401,7 +402,7 @@ def test_minmax_two_joints_hand_worked():
     joint 1 is then met with room to spare (its multiplier is 0), a1 + a4 ∈ [0.1 − δ/2 ± δ]: the
     least Σa² takes the smallest, split evenly, a1 = a4 = (0.6 − δ − β*)/2. LP duality:
     dβ*/dt2 = 1/2, dβ*/dt1 = 0."""
-    from musclealloc.allocation.native import MinMaxProblem, solve_minmax
+    from musclealloc.allocation.minmax import MinMaxProblem, solve_minmax
 
     d = 1e-4
     B = np.array([[[1.0, 1.0, 0.0, 1.0], [0.0, 1.0, 1.0, 0.0]]])
@@ -457,7 +458,7 @@ def _reference_minmax(B, lo, hi, alpha, pi, lb, ub):
 
 def _random_minmax(seed, m, extra, signed, passive):
     """A random feasible min/max problem of 3 frames (see the test below)."""
-    from musclealloc.allocation.native import MinMaxProblem
+    from musclealloc.allocation.minmax import MinMaxProblem
 
     rng = np.random.default_rng(seed)
     n = 2 * m + extra
@@ -480,7 +481,7 @@ def test_native_minmax_certifies_every_random_frame():
     passive variants drawn per problem) NATIVE certifies every frame itself (measured: all 3000
     frames of 1000 problems; a frame it could not certify would say ``solver_error`` and go to
     the LP fallback in ``allocate``)."""
-    from musclealloc.allocation.native import solve_minmax
+    from musclealloc.allocation.minmax import solve_minmax
 
     bad = total = 0
     for seed in range(200):
@@ -510,7 +511,7 @@ def test_native_minmax_equals_highs_on_random_problems(seed, m, extra, signed, p
     prob = _random_minmax(seed, m, extra, signed, passive)
     B, alpha, pi, lb, ub = prob.B, prob.alpha, prob.pi, prob.lb, prob.ub
     nf = B.shape[0]
-    from musclealloc.allocation.native import solve_minmax
+    from musclealloc.allocation.minmax import solve_minmax
 
     out = solve_minmax(prob)
     assert set(out.status) <= {"optimal", "solver_error"}

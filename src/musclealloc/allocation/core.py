@@ -66,15 +66,17 @@ import scipy.sparse as sp
 
 from musclealloc.allocation.criteria import Criterion, make_criterion, normalization_forces
 from musclealloc.allocation.elimination import reduce_multipliers
-from musclealloc.allocation.native import (
+from musclealloc.allocation.minmax import (
     TIE_BREAK_ATOL,
     TIE_BREAK_RTOL,
-    Certificate,
     MinMaxProblem,
+    solve_minmax,
+)
+from musclealloc.allocation.native import (
+    Certificate,
     SeparableProblem,
     certify_shortfall,
     solve_active_set_p2,
-    solve_minmax,
     solve_separable,
     stationary_multipliers,
 )
@@ -837,7 +839,7 @@ def _native_minmax(red: _Reduced, f_ce: np.ndarray, f_pe: np.ndarray, norm: np.n
                    cert: Certificate, frames: np.ndarray
                    ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """min/max and its least-Σa² tie-break solved natively and certified
-    (:func:`musclealloc.allocation.native.solve_minmax`). ``beta_lp`` None: NATIVE is the
+    (:func:`musclealloc.allocation.minmax.solve_minmax`). ``beta_lp`` None: NATIVE is the
     solver; the frames it cannot certify are returned (local indices) for the LP fallback. Else
     the polish of another solver's LP answer (``beta_lp``, ``a_lp``): the native answer is kept
     where its β* agrees with the solver's; the other frames are returned for the solver's own
