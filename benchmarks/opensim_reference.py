@@ -103,6 +103,7 @@ def import_opensim():
             f"this benchmark needs OpenSim: pip install -e '.[opensim]' ({exc})"
         ) from None
     opensim.Logger.setLevelString("warn")
+    opensim.Logger.removeFileSink()  # (no opensim.log in the user's working directory)
     return opensim
 
 

@@ -64,6 +64,7 @@ def _opensim():
     import opensim
 
     opensim.Logger.setLevelString("warn")
+    opensim.Logger.removeFileSink()  # (no opensim.log in the user's working directory)
     return opensim
 
 

@@ -67,6 +67,7 @@ def worker(p: float, final_time: float, data: Path, results: Path,
     """Run one StaticOptimization (in this process) and print ``WALL_S=<seconds>``."""
     import opensim as osim
 
+    osim.Logger.removeFileSink()  # (no opensim.log in the working directory)
     tool = osim.AnalyzeTool()
     tool.setName(f"so_p{p:g}")
     tool.setModelFilename(str(data / MODEL_FILE))

@@ -1127,10 +1127,10 @@ def allocate(
             f"solver {solver_name} takes p > 1 or min/max; for p = 1 use "
             f"{', '.join(n for n in solvers_for('LP') if not get_solver(n).structured)}"
         )
-    if crit.is_minmax:
-        norm = normalization_forces(crit, f0=problem.f0, f_ce=problem.f_ce, f_pe=problem.f_pe)
-    else:  # unused by the other criteria: F0 broadcast over the frames, not copied
-        norm = _over_frames(problem.f0, problem.n_frames)
+    # the normalisation forces (min/max); unused by the other criteria: F0 broadcast over the
+    # frames, not copied
+    norm = (normalization_forces(crit, f0=problem.f0, f_ce=problem.f_ce, f_pe=problem.f_pe)
+            if crit.is_minmax else _over_frames(problem.f0, problem.n_frames))
     penalty = str(reserve_penalty).strip().lower()
     if penalty not in ("l1", "quadratic"):
         raise AllocationError(f"unknown reserve_penalty {reserve_penalty!r}; valid: L1, quadratic")
@@ -1377,21 +1377,26 @@ def _allocate_native(problem: AllocationProblem, crit: Criterion, solver_name: s
             return None
     lam = lam0 + np.matmul(B, a[:, :, None])[:, :, 0]
     seconds = np.full(n_f, (_time.perf_counter() - t0) / n_f)  # (a share: one solve for all)
+    # the separable criterion's value is the certificate's primal (Σ w|a|^p without reserves:
+    # the same numbers as Criterion.value)
+    objective = None if crit.is_minmax else cert.primal.copy()
     return _finish(problem, crit, solver_name, meth, t_start, act=a, lam=lam,
                    res=np.zeros((n_f, problem.n_balanced)), status=out.status, raw=out.raw,
                    form_used=["reduced"] * n_f, seconds=seconds, cert=cert, cols=cols,
-                   norm=norm, eps=eps, weight=None, quad=False, signed=signed, shared=True)
+                   norm=norm, eps=eps, weight=None, quad=False, signed=signed, shared=True,
+                   objective=objective)
 
 
 def _finish(problem: AllocationProblem, crit: Criterion, solver_name: str, meth: str,
             t_start: float, *, act: np.ndarray, lam: np.ndarray, res: np.ndarray,
             status: np.ndarray, raw: np.ndarray | list[str], form_used: np.ndarray | list[str],
             seconds: np.ndarray, cert: Certificate, cols: _Columns, norm: np.ndarray,
-            eps: float, weight: float | None, quad: bool, signed: bool, shared: bool
-            ) -> AllocationResult:
+            eps: float, weight: float | None, quad: bool, signed: bool, shared: bool,
+            objective: np.ndarray | None = None) -> AllocationResult:
     """The result of :func:`allocate` from the per-frame answers (frames first; ``status``,
     ``raw`` and ``form_used`` as texts per frame): failed frames NaN everywhere, the forces,
-    the objective, the residuals of the equations of motion and of the bounds."""
+    the objective (``objective``: the criterion's value per frame when already known), the
+    residuals of the equations of motion and of the bounds."""
     n_f, n_m, n_b = problem.n_frames, problem.n_m, problem.n_balanced
     bal = problem.balanced_index()
     # failed frames: NaN everywhere
@@ -1406,7 +1411,8 @@ def _finish(problem: AllocationProblem, crit: Criterion, solver_name: str, meth:
     forces = act * problem.f_ce + problem.f_pe
     if any_failed:
         forces[failed] = np.nan
-    objective = crit.value(act, forces, norm, weights=cols.weights)
+    if objective is None:
+        objective = crit.value(act, forces, norm, weights=cols.weights)
     if crit.is_minmax and signed:  # the load of a column that pushes both ways is α|a| + π
         alpha_all, pi_all = _minmax_coefficients(problem.f_ce, problem.f_pe, norm)
         load = np.where(norm > 0.0, alpha_all * np.abs(act) + pi_all, 0.0)
