@@ -847,9 +847,12 @@ def _native_minmax(red: _Reduced, f_ce: np.ndarray, f_pe: np.ndarray, norm: np.n
     n_f, m, n = red.B.shape
     alpha, pi = _minmax_coefficients(f_ce, f_pe, norm)
     cols = red.cols
-    mm = MinMaxProblem(B=red.B, lo=red.lo, hi=red.hi, alpha=alpha, pi=pi,
-                       lb=np.broadcast_to(cols.a_min, (n_f, n)),
-                       ub=np.broadcast_to(cols.a_max, (n_f, n)))
+    arrays = dict(B=red.B, lo=red.lo, hi=red.hi, alpha=alpha, pi=pi,
+                  lb=_over_frames(cols.a_min, n_f), ub=_over_frames(cols.a_max, n_f))
+    # rows the elimination passed and checked columns: finite, lb <= ub, lo <= hi; α, π >= 0
+    # from the problem's checked forces
+    mm = (MinMaxProblem.trusted(**arrays) if red.finite and cols.valid
+          else MinMaxProblem(**arrays))
     how = "closed form" if m == 1 else "interior point + exact partition"
     if beta_lp is None:
         o = solve_minmax(mm)
