@@ -828,10 +828,12 @@ def _solve_minmax_one_row(prob: MinMaxProblem) -> NativeOutcome:
     # the tie-break's KKT on the whole problem (box(β*), the row in its band): the separable
     # certificate of the p = 2, w = 1 problem in box(β*) at (a, y_tb) gives the band residual,
     # the stationarity relative to the muscle's cost scale, the row's complementarity and the
-    # saturated muscles; the LP's own numbers (β*, its dual, y) replace the rest
+    # saturated muscles; the LP's own numbers (β*, its dual, y) replace the rest. a = a(y_tb)
+    # (the face point: y_tb is just large enough that each spanning muscle sits at the bound
+    # clip(c/2) reaches; elsewhere the one-row root's own a), so its minimiser is not recomputed
     tie = SeparableProblem.trusted(B=prob.B, lo=prob.lo, hi=prob.hi, p=2.0,
                                    w=np.broadcast_to(1.0, (n_f, n)), lb=lb_b, ub=ub_b)
-    cert = certify_separable(tie, a0, y_tb, np.zeros((n_f, m)))
+    cert = certify_separable(tie, a0, y_tb, np.zeros((n_f, m)), a_is_a_of_y=True)
     band, stat = cert.band_residual, cert.stationarity
     amax = np.maximum(np.maximum(np.abs(prob.ub), np.abs(prob.lb)), 1e-300).max(axis=1)
     mscale = np.abs(B1).max(axis=1) * amax + np.maximum(np.abs(lo), np.abs(hi))
