@@ -42,6 +42,7 @@ import sys
 import time
 import tracemalloc
 import warnings
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -162,7 +163,7 @@ def floor(prob: AllocationProblem, repeat: int, report: dict) -> None:
     phi_t = prob.phi_q_dense().transpose(0, 2, 1)
     rhs = np.concatenate([prob.b[:, :, None], prob.chi.transpose(0, 2, 1)], axis=2)
 
-    def per_frame(fn: object, n: int = 20) -> float:
+    def per_frame(fn: Callable[[], object], n: int = 20) -> float:
         out = []
         for _ in range(repeat):
             t0 = time.perf_counter()

@@ -58,7 +58,7 @@ import hashlib
 import time as _time
 import warnings
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 import numpy as np
@@ -273,7 +273,10 @@ class _Columns:
     #: :class:`AllocationProblem`, or built so)
     valid: bool = False
     #: some ``a_min < 0`` (a column that pushes both ways)
-    signed: bool = False
+    signed: bool = field(init=False)
+
+    def __post_init__(self) -> None:
+        self.signed = bool((self.a_min < 0.0).any())
 
     @classmethod
     def default(cls, n_m: int) -> _Columns:
@@ -285,13 +288,12 @@ class _Columns:
         ``weights`` stay the same objects)."""
         key = (id(problem.a_min), id(problem.a_max), id(problem.weights), problem.n_m,
                reserve_quadratic)  # (the kept arrays stay alive: their ids are not reused)
-        kept = problem.__dict__.get("_columns_kept")
+        kept = problem._columns
         if kept is not None and kept[0] == key:
             return kept[1]
         cols = cls(problem.activation_min, problem.activation_max, problem.criterion_weights,
                    reserve_quadratic, valid=True)
-        cols.signed = bool((cols.a_min < 0.0).any())
-        problem.__dict__["_columns_kept"] = (key, cols)
+        problem._columns = (key, cols)
         return cols
 
 
@@ -705,13 +707,11 @@ class _Reduced:
                     and not (lo > hi).any())
 
 
-def _separable(lam0: np.ndarray, B: np.ndarray, balanced: Sequence[int], eps: float,
-               cols: _Columns, *, finite: bool = False,
-               index: np.ndarray | slice | None = None) -> _Reduced:
-    """The balanced rows of the frames; ``finite``: ``lam0`` and ``B`` are known finite (the
-    elimination's verdict), so the solver's checks reduce to those of the columns; ``index``:
-    the problem's :meth:`~AllocationProblem.balanced_index` (else ``balanced`` as an array)."""
-    bal = np.asarray(balanced, dtype=np.int64) if index is None else index
+def _separable(lam0: np.ndarray, B: np.ndarray, bal: np.ndarray | slice, eps: float,
+               cols: _Columns, *, finite: bool = False) -> _Reduced:
+    """The balanced rows ``bal`` (the problem's :meth:`~AllocationProblem.balanced_index`) of
+    the frames; ``finite``: ``lam0`` and ``B`` are known finite (the elimination's verdict), so
+    the solver's checks reduce to those of the columns."""
     lam_b = lam0[:, bal]
     return _Reduced(B=B[:, bal, :], lo=-eps - lam_b, hi=eps - lam_b, cols=cols, finite=finite)
 
@@ -741,8 +741,8 @@ def _native_raw(out_status: np.ndarray, iters: np.ndarray, m: int, what: str) ->
     how = "closed form" if m == 1 else None
     if how is not None:  # the text depends on the status only
         sts = out_status.tolist()
-        if not sts or sts.count(sts[0]) == len(sts):  # (the usual case: one text for every frame)
-            return [f"native {what}: {sts[0]} ({how})"] * len(sts) if sts else []
+        if sts and sts.count(sts[0]) == len(sts):  # (the usual case: one text for every frame)
+            return [f"native {what}: {sts[0]} ({how})"] * len(sts)
         msgs1 = {st: f"native {what}: {st} ({how})" for st in set(sts)}
         return [msgs1[st] for st in sts]
     msgs: dict[tuple[str, int], str] = {}  # a few distinct texts: formatted once each
@@ -986,7 +986,7 @@ def _solve_dpp(problem: AllocationProblem, frames: np.ndarray, lam0: np.ndarray,
     frame (:mod:`musclealloc.allocation.cvxpy_dpp`); results written in place."""
     from musclealloc.allocation.cvxpy_dpp import DppAllocation
 
-    red = _separable(lam0, B, problem.balanced, eps, _Columns.of(problem, quad))
+    red = _separable(lam0, B, problem.balanced_index(), eps, _Columns.of(problem, quad))
     alpha, pi = _minmax_coefficients(problem.f_ce, problem.f_pe, norm)
     t0 = _time.perf_counter()
     dpp = DppAllocation(problem.n_m, problem.n_balanced, p=crit.p, minmax=crit.is_minmax,
@@ -1213,8 +1213,8 @@ def allocate(
             use_native = native and name == "reduced"
             blocks = None
             if name == "reduced":
-                sep = _separable(lam0[sel], B[sel], problem.balanced, eps, cols, finite=True,
-                                 index=problem.balanced_index())
+                sep = _separable(lam0[sel], B[sel], problem.balanced_index(), eps, cols,
+                                 finite=True)
                 if not use_native or (crit.is_minmax and weight is not None):
                     blocks = _reduced_blocks(
                         lam0[sel], B[sel], problem.balanced, problem.f_ce[sel],
@@ -1234,8 +1234,7 @@ def allocate(
                     raw=np.zeros(len(frames), dtype=object),
                     seconds=np.full(len(frames), t_build / len(frames)))
                 a_g, rho_g = _native_separable(sep, crit, weight, out, cert, frames)
-                fail = (np.flatnonzero(out.status == "solver_error")
-                        if "solver_error" in out.status.tolist() else frames[:0])
+                fail = np.flatnonzero(out.status == "solver_error")
                 if fail.size:  # e.g. a degenerate dual (dependent balanced rows): a conic solver
                     t1 = _time.perf_counter()
                     sub = frames[fail]
@@ -1364,8 +1363,7 @@ def _allocate_native(problem: AllocationProblem, crit: Criterion, solver_name: s
         return None
     n_f = problem.n_frames
     frames = np.arange(n_f)
-    sep = _separable(lam0, B, problem.balanced, eps, cols, finite=True,
-                     index=problem.balanced_index())
+    sep = _separable(lam0, B, problem.balanced_index(), eps, cols, finite=True)
     out = _GroupOutcome(z=np.zeros((n_f, 0)), status=np.empty(n_f, dtype=object),
                         raw=np.empty(n_f, dtype=object), seconds=np.zeros(n_f))
     cert = Certificate.empty(n_f, problem.n_balanced)
@@ -1472,8 +1470,6 @@ def _finish(problem: AllocationProblem, crit: Criterion, solver_name: str, meth:
                "normalization": crit.normalization if crit.is_minmax else None,
                "p": crit.p if not crit.is_minmax else None},
     )
-
-
 
 
 def _texts(values: np.ndarray | list[str]) -> np.ndarray:

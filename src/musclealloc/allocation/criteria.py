@@ -128,20 +128,6 @@ def make_criterion(name: str, *, p: float = 3.0, normalization: str = "F0") -> C
         AllocationError: unknown name (the message lists the valid ones), ``p < 1`` or unknown
             normalisation.
     """
-    try:  # (a criterion once made is made again from the same settings: frozen, kept)
-        return _MADE[(name, p, normalization)]
-    except (KeyError, TypeError):
-        pass
-    crit = _make_criterion(name, p=p, normalization=normalization)
-    if len(_MADE) < 256 and isinstance(name, str) and isinstance(normalization, str):
-        _MADE[(name, p, normalization)] = crit
-    return crit
-
-
-_MADE: dict[tuple[str, float, str], Criterion] = {}
-
-
-def _make_criterion(name: str, *, p: float = 3.0, normalization: str = "F0") -> Criterion:
     key = str(name).strip().lower()
     if key not in CRITERIA:
         raise AllocationError(

@@ -30,6 +30,7 @@ from __future__ import annotations
 
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 import scipy.sparse as sp
@@ -110,6 +111,10 @@ class AllocationProblem:
     #: for the tuple ``balanced`` it was made from
     _balanced_index: tuple[tuple[int, ...], np.ndarray | slice] | None = field(
         default=None, init=False, repr=False)
+    #: ``(key, columns)``: the per-column bounds and weights the allocation derived
+    #: (``musclealloc.allocation.core._Columns``), kept while ``a_min``, ``a_max`` and
+    #: ``weights`` stay the same objects
+    _columns: tuple[tuple, Any] | None = field(default=None, init=False, repr=False)
 
     def __post_init__(self) -> None:
         names = None if self.muscle_names is None else [str(n) for n in self.muscle_names]
