@@ -1362,27 +1362,30 @@ def _allocate_native(problem: AllocationProblem, crit: Criterion, solver_name: s
     if not ok.all():
         return None
     n_f = problem.n_frames
-    frames = np.arange(n_f)
     sep = _separable(lam0, B, problem.balanced_index(), eps, cols, finite=True)
-    out = _GroupOutcome(z=np.zeros((n_f, 0)), status=np.empty(n_f, dtype=object),
-                        raw=np.empty(n_f, dtype=object), seconds=np.zeros(n_f))
-    cert = Certificate.empty(n_f, problem.n_balanced)
     if crit.is_minmax:
+        out = _GroupOutcome(z=np.zeros((n_f, 0)), status=np.empty(n_f, dtype=object),
+                            raw=np.empty(n_f, dtype=object), seconds=np.zeros(n_f))
+        cert = Certificate.empty(n_f, problem.n_balanced)
         a, _, fail = _native_minmax(sep, problem.f_ce, problem.f_pe, norm, None, None, out,
-                                    cert, frames)
+                                    cert, np.arange(n_f))
         if fail.size:
             return None
-    else:
-        a, _ = _native_separable(sep, crit, None, out, cert, frames)
-        if "solver_error" in out.status.tolist():
+        status, raw = out.status, out.raw
+    else:  # (the group's solve of _native_separable, its outcome taken as it is)
+        o = solve_separable(sep.separable(slice(None), p=crit.p))
+        status = o.status
+        if "solver_error" in status.tolist():
             return None
+        a, cert = o.a, o.certificate
+        raw = _native_raw(status, o.iterations, sep.B.shape[1], crit.describe())
     lam = lam0 + np.matmul(B, a[:, :, None])[:, :, 0]
     seconds = np.full(n_f, (_time.perf_counter() - t0) / n_f)  # (a share: one solve for all)
     # the separable criterion's value is the certificate's primal (Σ w|a|^p without reserves:
     # the same numbers as Criterion.value)
     objective = None if crit.is_minmax else cert.primal.copy()
     return _finish(problem, crit, solver_name, meth, t_start, act=a, lam=lam,
-                   res=np.zeros((n_f, problem.n_balanced)), status=out.status, raw=out.raw,
+                   res=np.zeros((n_f, problem.n_balanced)), status=status, raw=raw,
                    form_used=["reduced"] * n_f, seconds=seconds, cert=cert, cols=cols,
                    norm=norm, eps=eps, weight=None, quad=False, signed=signed, shared=True,
                    objective=objective)

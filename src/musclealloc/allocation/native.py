@@ -962,25 +962,33 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
             not computed anew (the same numbers).
     """
     n_f, m, n = prob.shape
-    p, w = prob.p, prob.w
+    p = prob.p
+    lb_r, ub_r, w_r = _rows(prob.lb), _rows(prob.ub), _rows(prob.w)  # (one row when broadcast
+    # over the frames, as per-column values are: the same numbers, fewer passes)
     c = _bty(prob.B, y)
-    nonneg = bool((_rows(prob.lb) >= 0.0).all()) if a_is_a_of_y else bool((a >= 0.0).all())
-    wap = w * _pow(a if nonneg else np.abs(a), p)
+    nonneg = bool((lb_r >= 0.0).all()) if a_is_a_of_y else bool((a >= 0.0).all())
+    x = a if nonneg else np.abs(a)
+    xp1 = _pow(x, p - 1.0)
+    # |a|^p as |a|^{p−1}|a| where that is the same number (p = 2, 3: products), else a power
+    wap = w_r * (xp1 * x if p in (2.0, 3.0) else _pow(x, p))
     ones = np.ones(n)  # (row sums as matrix–vector products: several times faster)
     primal = muscles = wap.dot(ones)
     if prob.reserve_quadratic:
         primal = primal + prob.reserve_weight * (rho * rho).sum(axis=1)
     elif prob.reserve_weight is not None:
         primal = primal + prob.reserve_weight * np.abs(rho).sum(axis=1)
+    one = m == 1  # (one row: its (n_f,) columns, no reductions over rows)
+    lo, hi, yy = (prob.lo[:, 0], prob.hi[:, 0], y[:, 0]) if one else (prob.lo, prob.hi, y)
     # ℓ(y) = lo y for y >= 0, hi y below: the smaller of the two (lo <= hi)
-    ell = np.minimum(prob.lo * y, prob.hi * y)
-    ell = ell[:, 0] if m == 1 else np.add.reduce(ell, axis=1)
-    s = _ba(prob.B, a)
+    ell = np.minimum(lo * yy, hi * yy)
+    if not one:
+        ell = np.add.reduce(ell, axis=1)
+    s = (prob.B[:, 0, :] * a).dot(ones) if one else _ba(prob.B, a)
     if a_is_a_of_y:  # h(y) with ψ = c a − w|a|^p at a = a(y) (as _dual_value); Σ c a = yᵀ(B a)
-        h = ell - ((y[:, 0] * s[:, 0] if m == 1 else (y * s).sum(axis=1)) - muscles)
+        h = ell - ((yy * s if one else (y * s).sum(axis=1)) - muscles)
         dual = h - 0.5 * prob.rq * (y * y).sum(axis=1) if prob.rq else h
     else:
-        a_y = _act_only(c, w, prob.lb, prob.ub, p)
+        a_y = _act_only(c, prob.w, prob.lb, prob.ub, p)
         dual = _dual_value(y, prob, c, a_y)
     gap = primal - dual
     with np.errstate(divide="ignore", invalid="ignore"):
@@ -988,35 +996,35 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
         if not np.isfinite(np.add.reduce(rel)):  # 0/0 or NaN somewhere: relative_gap's rules
             rel = relative_gap(primal, dual)  # (elsewhere the same numbers)
     if prob.reserve_weight is not None:  # (without reserves ρ = 0)
-        s = s + rho
-    if m == 1:
-        band = np.maximum(np.maximum(prob.lo - s, s - prob.hi), 0.0)[:, 0]
-    else:
-        band = np.maximum(np.maximum(prob.lo - s, s - prob.hi), 0.0).max(axis=1) if m else \
-            np.zeros(n_f)
+        s = s + (rho[:, 0] if one else rho)
+    band = np.maximum(np.maximum(lo - s, s - hi), 0.0)
+    if not one:
+        band = band.max(axis=1) if m else np.zeros(n_f)
     # stationarity: grad = p w sign(a)|a|^{p-1} − c; = 0 where lb < a < ub, >= 0 at lb, <= 0 at ub
-    # (per-column quantities on one row when broadcast over the frames: the same numbers)
-    lb_r, ub_r, w_r = _rows(prob.lb), _rows(prob.ub), _rows(w)
-    pw = p * w_r  # (one row when the weights are broadcast over the frames)
-    if nonneg:  # sign(a)|a|^{p-1} = a^{p-1} (sign 1, or a = 0)
-        grad = pw * _pow(a, p - 1.0) - c
-    else:
-        grad = pw * np.sign(a) * _pow(np.abs(a), p - 1.0) - c
-    at_ub = a >= prob.ub
+    pw = p * w_r
+    grad = pw * xp1 - c if nonneg else pw * np.sign(a) * xp1 - c  # (sign 1, or a = 0)
+    at_ub = a >= ub_r
     # violated: grad < 0 unless at ub, grad > 0 unless at lb (a column at both: none)
-    viol = np.maximum(np.maximum(grad * (a > prob.lb), -grad * ~at_ub), 0.0)
+    viol = np.maximum(np.maximum(grad * (a > lb_r), -grad * ~at_ub), 0.0)
     amax = np.maximum(np.maximum(np.abs(ub_r), np.abs(lb_r)), 1e-300)
-    cost_scale = np.maximum(p * w_r * _pow(amax, p - 1.0), np.abs(c))
+    cost_scale = np.maximum(pw * _pow(amax, p - 1.0), np.abs(c))
     stat = np.maximum.reduce(viol / cost_scale, axis=1) if n else np.zeros(n_f)
     # |y| times the distance from the side y pushes against (lo for y > 0, hi for y < 0)
-    comp = np.abs(y * (s - np.where(y > 0, prob.lo, prob.hi)))
-    comp = comp[:, 0] if m == 1 else (comp.max(axis=1) if m else np.zeros(n_f))
+    comp = np.abs(yy * (s - np.where(yy > 0, lo, hi)))
+    if not one:
+        comp = comp.max(axis=1) if m else np.zeros(n_f)
     sat = at_ub if bool((ub_r > lb_r).all()) else at_ub & (ub_r > lb_r)
-    cert = Certificate.empty(n_f, 0)  # (the infeasibility fields: none here)
+    # (the infeasibility fields: none here)
+    nan = np.full((2, n_f), np.nan)
+    ints = np.zeros((2, n_f), dtype=np.int64)
+    ints[0] = -1
+    cert = Certificate.__new__(Certificate)
     cert.__dict__.update(
         primal=primal, dual=np.asarray(dual, dtype=float), gap=gap,
         rel_gap=np.asarray(rel, dtype=float), y=np.array(y, dtype=float), band_residual=band,
-        stationarity=stat, complementarity=comp, n_saturated=sat.dot(ones).astype(np.int64))
+        stationarity=stat, complementarity=comp, n_saturated=sat.dot(ones).astype(np.int64),
+        shortfall_joint=ints[0], shortfall_direction=ints[1], required=nan[0],
+        capacity=nan[1])
     return cert
 
 
@@ -1063,6 +1071,10 @@ def solve_separable(prob: SeparableProblem, *, y0: np.ndarray | None = None) -> 
         feasible = np.ones(n_f, dtype=bool)
     elif m == 1 and y0 is None:
         y, feasible = _single_row_root(prob)
+        if bool(feasible.all()):  # (the usual case: the closed form's answer, certified)
+            a, rho = _recover(prob, y)
+            return NativeOutcome(a=a, rho=rho, status=status, iterations=iters,
+                                 certificate=certify_separable(prob, a, y, rho, a_is_a_of_y=True))
     else:
         newton = True
         feasible = _feasible_rows(prob)
