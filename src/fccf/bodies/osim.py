@@ -1792,6 +1792,56 @@ def _natural_cubic_at(x: np.ndarray, y: np.ndarray, t: np.ndarray) -> np.ndarray
             + (y[k] / hk - mk * hk / 6.0) * a + (y[k + 1] / hk - mk1 * hk / 6.0) * b)
 
 
+def _check_finite(table: object, columns: Sequence[str], data: np.ndarray, time: np.ndarray,
+                  suffix: str = "") -> None:
+    """Every value of ``data (n_rows, len(columns))`` (those columns of the storage file
+    ``table``, a :class:`fccf.motion.io.StorageData`) must be finite: a NaN or inf would reach
+    the splines (scipy's "Array must not contain infs or nans").
+
+    Raises:
+        DataError: naming the file, the first such column, its line and time (``suffix``
+            appended).
+    """
+    bad = ~np.isfinite(data)
+    if not bad.any():
+        return
+    j = int(np.flatnonzero(bad.any(axis=0))[0])
+    rows = np.flatnonzero(bad[:, j])
+    k = int(rows[0])
+    line_no = table.line_of(k)
+    where = f"line {line_no}" if line_no else f"data row {k + 1}"
+    more = f" and {rows.size - 1} more rows" if rows.size > 1 else ""
+    raise DataError(f"{table.source}: column {columns[j]} is not finite ({float(data[k, j])!r}) "
+                    f"at {where} (t = {float(time[k]):.6g} s){more}{suffix}")
+
+
+#: largest magnitude, rad, of a rotational coordinate of an IK file in rad (a larger one is
+#: almost surely in degrees with the wrong ``inDegrees`` header)
+_MAX_ANGLE_RAD = 2.0 * math.pi
+
+
+def _check_radians(table: object, needed: Sequence[str], vals: np.ndarray, rot: np.ndarray,
+                   time: np.ndarray) -> None:
+    """A file in rad (``inDegrees`` not ``yes``) whose rotational coordinate exceeds 2π in
+    magnitude: degrees mislabelled (a joint angle of gait stays well inside ±π).
+
+    Raises:
+        DataError: naming the file, the coordinate, its largest value, line and time.
+    """
+    mag = np.where(rot, np.abs(vals), 0.0)
+    if not mag.size or mag.max() <= _MAX_ANGLE_RAD:
+        return
+    k, j = np.unravel_index(int(np.argmax(mag)), mag.shape)  # the largest: the clearest
+    line_no = table.line_of(int(k))
+    where = f"line {line_no}" if line_no else f"data row {k + 1}"
+    said = table.header.get("inDegrees")
+    said = f"inDegrees={said}" if said is not None else "no inDegrees (rad assumed)"
+    raise DataError(
+        f"{table.source}: rotational coordinate {needed[j]!r} is {float(vals[k, j]):.6g} at "
+        f"{where} (t = {float(time[k]):.6g} s), beyond ±2π rad: the values look like degrees "
+        f"but the header says {said}; if they are degrees, write inDegrees=yes in the header")
+
+
 def _external_loads(
     fccf: OsimFccfModel, xml_path: Path, t: np.ndarray,
     coordinates: Mapping[str, np.ndarray] | None = None,
@@ -1839,6 +1889,7 @@ def _external_loads(
     values = np.zeros((t.shape[0], 0))
     if used:
         data = table.data[:, [cols[c] for c in used]]
+        _check_finite(table, used, data, tt, f", a column of the ExternalLoads {xml_path}")
         values = _natural_cubic_at(tt, data, t)
     if poses is None and any(s.force_expressed_in != "ground"
                              or s.point_expressed_in != "ground"
@@ -2161,6 +2212,10 @@ def inverse_dynamics_from_ik(
             else (0.0 * raw_t)[:, None])
     deg = table.in_degrees
     rot = np.array([osim.coordinates[c].motion == "rotational" for c in needed] or [False])
+    if needed:
+        _check_finite(table, needed, vals, raw_t)
+        if not deg:
+            _check_radians(table, needed, vals, rot, raw_t)
     lo, hi = (raw_t[0], raw_t[-1]) if time_range is None else map(float, time_range)
     if lo > hi:
         raise DataError(f"time_range {time_range} is empty")

@@ -55,6 +55,7 @@ Examples:
 
 from __future__ import annotations
 
+import difflib
 import logging
 import math
 import os
@@ -86,6 +87,7 @@ __all__ = [
     "MARKER_ROLES",
     "LEADING_COLUMNS",
     "ANTHROPOMETRY_CHOICES",
+    "role_marker_names",
     "JointForce",
     "GaitResult",
     "gait_inverse_dynamics",
@@ -98,6 +100,33 @@ logger = logging.getLogger(__name__)
 #: hip = greater trochanter (hip joint centre), knee = lateral femoral epicondyle (knee joint
 #: centre), ankle = lateral malleolus (ankle joint centre), heel, toe, met5 (5th metatarsal head).
 MARKER_ROLES: tuple[str, ...] = ("hip", "knee", "ankle", "heel", "toe", "met5")
+
+
+def role_marker_names(marker_names: Mapping[str, str] | None) -> dict[str, str]:
+    """Every role of :data:`MARKER_ROLES` -> its marker name: a role named in ``marker_names``
+    takes the name given, every other role keeps its default name (the role's own: ``hip``, ...).
+
+    Args:
+        marker_names: role -> marker name, for some or all roles; None: the defaults.
+
+    Returns:
+        ``{role: name}`` for all of :data:`MARKER_ROLES`, in their order.
+
+    Raises:
+        DataError: a role that is not one of :data:`MARKER_ROLES` (naming it, with the roles).
+    """
+    given = dict(marker_names or {})
+    unknown = [role for role in given if role not in MARKER_ROLES]
+    if unknown:
+        close = [m for r in unknown for m in difflib.get_close_matches(str(r), MARKER_ROLES, n=1)]
+        hint = f"; did you mean {', '.join(repr(m) for m in close)}?" if close else ""
+        raise DataError(
+            f"marker_names: unknown role{'s' if len(unknown) > 1 else ''} "
+            f"{', '.join(repr(r) for r in unknown)} (the roles: {', '.join(MARKER_ROLES)}; a "
+            f"role not named keeps its default label, the role's name){hint}"
+        )
+    return {role: str(given.get(role, role)) for role in MARKER_ROLES}
+
 
 #: The first columns of :meth:`GaitResult.to_dataframe` and of the CSV, in this order.
 LEADING_COLUMNS: tuple[str, ...] = (
@@ -412,14 +441,7 @@ def _marker_set(
     correct_dual_pass: bool,
     chosen: dict[str, float] | None = None,
 ) -> tuple[dict[str, np.ndarray], dict[str, str]]:
-    names = {role: role for role in MARKER_ROLES}
-    if marker_names:
-        unknown = sorted(set(marker_names) - set(MARKER_ROLES))
-        if unknown:
-            raise DataError(
-                f"marker_names: unknown role(s) {unknown}; roles: {', '.join(MARKER_ROLES)}"
-            )
-        names.update({k: str(v) for k, v in marker_names.items()})
+    names = role_marker_names(marker_names)
     out: dict[str, np.ndarray] = {}
     pending: dict[float, list[tuple[str, str, np.ndarray]]] = {}  # cut-off -> markers to filter
     for role, name in names.items():
@@ -626,7 +648,8 @@ def gait_inverse_dynamics(
             from the markers, so the height does not change the result.
         body_mass_kg: body mass (kg); default ``trial.body_mass_kg`` (56.7 kg for Winter's).
         marker_names: role -> trial marker name, for trials whose markers are named otherwise
-            (e.g. ``{"hip": "R.ASIS", ...}``); the roles are :data:`MARKER_ROLES`.
+            (e.g. ``{"hip": "R.ASIS", ...}``); the roles are :data:`MARKER_ROLES`; a role not
+            named keeps its default name (:func:`role_marker_names`).
         age_group: ``"adult"`` (default), ``"child"`` or ``"elderly"``: the age group of
             ``segment_table`` for ``"deleva"``/``"default"`` (Winter's table is adult only).
         segment_parameters: instead of a table, the segments' own parameters (e.g. from an OpenSim
@@ -802,6 +825,8 @@ def gait_inverse_dynamics(
             "met5": tuple(map(float, met5_dn)),
         },
         "dynamics_time": time_basis,
+        # what loading decided about the trial's data (GaitTrial.notices: gap fills)
+        "trial_notices": [dict(n) for n in getattr(trial, "notices", ())],
         "max_position_residual": kin.max_position_residual,
         "inverse_dynamics_residual": idr.residual,
         **notes,

@@ -387,6 +387,29 @@ def _check_last_line(path: Path, data_lines: list[tuple[int, str]], n_cols: int)
         )
 
 
+#: largest relative difference between a ``.trc``'s ``DataRate`` and its Time column's rate
+_RATE_TOLERANCE = 0.01
+
+
+def _check_rate(path: Path, declared: str, rate_hz: float, time: np.ndarray) -> None:
+    """The header's ``DataRate`` must be the Time column's rate ``(n - 1) / (t_end - t_0)``
+    (robust to times rounded in the file) within 1 %: the filters take the header's rate, so a
+    wrong one moves every cut-off. Not checked with one row.
+
+    Raises:
+        DataError: naming the file, the header's rate and the times' rate.
+    """
+    if time.shape[0] < 2:
+        return
+    data_rate = (time.shape[0] - 1) / (time[-1] - time[0])
+    if not abs(rate_hz - data_rate) <= _RATE_TOLERANCE * data_rate:
+        raise DataError(
+            f"{path}, line 3: header DataRate={declared} Hz but the Time column gives "
+            f"{data_rate:.6g} Hz ({time.shape[0]} rows over {time[-1] - time[0]:.6g} s); "
+            "correct DataRate or the times"
+        )
+
+
 def read_trc(
     path: str | os.PathLike[str],
     *,
@@ -399,7 +422,9 @@ def read_trc(
     Layout: line 1 ``PathFileType``; lines 2–3 header keys and values (``DataRate``, ``NumFrames``,
     ``NumMarkers``, ``Units``, ...); line 4 ``Frame#``, ``Time`` and the marker names; line 5 the
     coordinate labels ``X1 Y1 Z1 ...``; then tab-separated rows (an optional blank line first).
-    Empty cells (missing markers) become NaN.
+    Empty cells (missing markers) become NaN. The times must increase and the header's
+    ``DataRate`` must be their rate ``(n - 1) / (t_end - t_0)`` within 1 % (the filters use
+    :attr:`MarkerData.rate_hz`).
 
     Args:
         path: the file.
@@ -413,7 +438,8 @@ def read_trc(
         :meth:`MarkerData.sagittal`).
 
     Raises:
-        DataError: malformed file (naming the line / marker), non-numeric cell, implausible units.
+        DataError: malformed file (naming the line / marker), non-numeric cell, implausible units,
+            time not increasing (naming the line), ``DataRate`` not the times' rate.
 
     Examples:
         Two markers, two frames at 100 Hz, in mm; the sagittal view is (x forward, y up) in m:
@@ -519,6 +545,7 @@ def read_trc(
     if np.any(np.diff(time) <= 0):
         bad = int(np.flatnonzero(np.diff(time) <= 0)[0]) + 1
         raise DataError(f"{path}, line {line_numbers[bad]}: time does not increase")
+    _check_rate(path, header["DataRate"], rate_hz, time)
     if "NumFrames" in header:
         try:
             declared_frames = int(float(header["NumFrames"]))
@@ -706,7 +733,8 @@ class StorageData:
     """An OpenSim storage file (``.mot``/``.sto``) as read by :func:`read_storage`: the column
     ``labels``, the rows ``data (n_rows, n_columns)`` in the file's units, the table's ``name``,
     the ``header`` ``key=value`` fields, ``in_degrees`` (the header's ``inDegrees``) and the
-    ``source`` path."""
+    ``source`` path; ``label_line`` is the file's line (1-based) of the column labels (0 when
+    not known)."""
 
     labels: list[str]
     data: np.ndarray
@@ -714,10 +742,29 @@ class StorageData:
     header: dict[str, str]
     in_degrees: bool
     source: str
+    label_line: int = 0
 
     def index(self) -> dict[str, int]:
         """Column label -> column of ``data``."""
         return {c: k for k, c in enumerate(self.labels)}
+
+    def line_of(self, row: int) -> int:
+        """The file's line (1-based) of data row ``row`` (0-based; blank lines are not rows),
+        for error messages: the file is read again (the fast parses keep no line numbers).
+        0 when not known (no ``label_line``, the file changed or is gone)."""
+        if self.label_line <= 0 or row < 0:
+            return 0
+        try:
+            lines = _read_text(Path(self.source)).splitlines()
+        except DataError:
+            return 0
+        k = -1
+        for line_no, line in enumerate(lines[self.label_line:], start=self.label_line + 1):
+            if line.strip():
+                k += 1
+                if k == row:
+                    return line_no
+        return 0
 
 
 def read_storage(path: str | os.PathLike[str]) -> StorageData:
@@ -750,7 +797,8 @@ def _read_storage(path: Path, *, stacklevel: int) -> StorageData:
         end, header, name, label_index, labels = _storage_labels(path, lines)
         data = _fast_bytes(raw, head_ascii[1], len(labels))
         if data is not None:
-            return _storage_data(path, labels, data, name, header, stacklevel + 1)
+            return _storage_data(path, labels, data, name, header, stacklevel + 1,
+                                 label_index + 1)
     content = _decode(raw)
     # the header and labels as lines; the rows, when plain, parsed from the text at once
     head = _storage_head(content)
@@ -784,7 +832,7 @@ def _read_storage(path: Path, *, stacklevel: int) -> StorageData:
         )
     if data is None:
         data = np.asarray(rows, dtype=float).reshape(len(rows), len(labels))
-    return _storage_data(path, labels, data, name, header, stacklevel + 1)
+    return _storage_data(path, labels, data, name, header, stacklevel + 1, label_index + 1)
 
 
 def _storage_labels(path: Path, lines: list[str]
@@ -813,9 +861,17 @@ def _storage_labels(path: Path, lines: list[str]
     return end, header, name, label_index, labels
 
 
+def _row_where(st: StorageData, row: int) -> str:
+    """``"<file>, line N"`` of data row ``row`` (``"<file>, data row k"``, 1-based, when the
+    line is not known)."""
+    line_no = st.line_of(row)
+    return f"{st.source}, line {line_no}" if line_no else f"{st.source}, data row {row + 1}"
+
+
 def _storage_data(path: Path, labels: list[str], data: np.ndarray, name: str,
-                  header: dict[str, str], stacklevel: int) -> StorageData:
-    """The :class:`StorageData`, after the header's row and column counts are checked."""
+                  header: dict[str, str], stacklevel: int, label_line: int) -> StorageData:
+    """The :class:`StorageData`, after the header's row and column counts and the ``time``
+    column (finite, strictly increasing; naming the line) are checked."""
     for key, actual in (("nRows", data.shape[0]), ("nColumns", len(labels))):
         if key in header:
             try:
@@ -835,7 +891,19 @@ def _storage_data(path: Path, labels: list[str], data: np.ndarray, name: str,
                     stacklevel=stacklevel,
                 )
     in_degrees = header.get("inDegrees", "no").strip().lower() in ("yes", "true", "1")
-    return StorageData(labels, data, name, header, in_degrees, str(path))
+    st = StorageData(labels, data, name, header, in_degrees, str(path), label_line)
+    if "time" in labels and data.shape[0] > 0:
+        time = data[:, labels.index("time")]
+        bad = np.flatnonzero(~np.isfinite(time))
+        if bad.size:
+            raise DataError(f"{_row_where(st, int(bad[0]))}: time is not finite "
+                            f"({float(time[bad[0]])!r})")
+        bad = np.flatnonzero(np.diff(time) <= 0)
+        if bad.size:
+            k = int(bad[0]) + 1
+            raise DataError(f"{_row_where(st, k)}: time does not increase "
+                            f"(t = {float(time[k])!r} s after {float(time[k - 1])!r} s)")
+    return st
 
 
 def read_mot(
@@ -864,7 +932,8 @@ def read_mot(
         ``converted_columns`` (the columns converted to rad).
 
     Raises:
-        DataError: missing ``endheader``, ragged or non-numeric rows (naming line and column), an
+        DataError: missing ``endheader``, ragged or non-numeric rows (naming line and column), a
+            ``time`` column that is not finite or not strictly increasing (naming the line), an
             unknown column in ``angle_columns``.
 
     Examples:

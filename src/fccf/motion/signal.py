@@ -47,6 +47,7 @@ __all__ = [
     "ResidualAnalysis",
     "residual_analysis",
     "fill_gaps",
+    "GAP_FILL_METHODS",
     "Resampled",
     "resample",
     "GaitEvents",
@@ -504,8 +505,17 @@ def _runs(mask: np.ndarray) -> list[tuple[int, int]]:
     return [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2], strict=True)]
 
 
+#: How :func:`fill_gaps` fills a gap (the ``"method"`` of its ``record`` entries), in words.
+GAP_FILL_METHODS: dict[str, str] = {
+    "cubic": "a not-a-knot cubic spline through the coordinate's valid frames",
+    "linear": "linear interpolation between the neighbouring valid frames",
+    "nearest": "the nearest valid sample held (a gap at the record's edge)",
+}
+
+
 def _fill_array(
-    arr: np.ndarray, *, max_gap_frames: int, method: str, edges: str, label: str | None
+    arr: np.ndarray, *, max_gap_frames: int, method: str, edges: str, label: str | None,
+    record: list[dict[str, object]] | None = None,
 ) -> np.ndarray:
     flat = arr.reshape(arr.shape[0], -1).copy()
     n = flat.shape[0]
@@ -547,7 +557,8 @@ def _fill_array(
         good = ~bad
         if good.sum() < 2:
             raise DataError(f"{who}: column {c} has fewer than 2 valid frames")
-        if method == "cubic" and good.sum() >= 4:
+        used = "cubic" if method == "cubic" and good.sum() >= 4 else "linear"
+        if used == "cubic":
             from scipy.interpolate import CubicSpline
 
             spline = CubicSpline(frames[good], col[good], extrapolate=False)
@@ -560,6 +571,13 @@ def _fill_array(
         filled = np.where(idx < first, col[first], filled)
         filled = np.where(idx > last, col[last], filled)
         col[bad] = filled
+        if record is not None:
+            by_method: dict[str, list[tuple[int, int]]] = {}
+            for a, b in _runs(bad):
+                by_method.setdefault("nearest" if a < first or b > last else used, []).append(
+                    (a, b))
+            for how, runs_c in by_method.items():
+                record.append({"label": label, "column": c, "frames": runs_c, "method": how})
     return flat.reshape(arr.shape)
 
 
@@ -570,6 +588,7 @@ def fill_gaps(
     method: str = "cubic",
     edges: str = "error",
     label: str | None = None,
+    record: list[dict[str, object]] | None = None,
 ) -> np.ndarray | dict[str, np.ndarray]:
     """Fill short NaN gaps of marker trajectories.
 
@@ -587,6 +606,11 @@ def fill_gaps(
         method: ``"cubic"`` or ``"linear"``.
         edges: ``"error"`` or ``"nearest"``.
         label: marker name for messages when ``x`` is an array.
+        record: a list that receives one entry per filled coordinate and method:
+            ``{"label": marker name (or label), "column": coordinate index, "frames": [(first,
+            last), ...] 0-based inclusive runs filled, "method": "cubic" | "linear" |
+            "nearest"}`` (:data:`GAP_FILL_METHODS` says each in words); nothing for a signal
+            without gaps. Callers report these: a fill is a decision about the data.
 
     Returns:
         A new array (or dict of new arrays) with the gaps filled.
@@ -609,6 +633,7 @@ def fill_gaps(
                 method=method,
                 edges=edges,
                 label=name,
+                record=record,
             )
             for name, values in x.items()
         }
@@ -618,6 +643,7 @@ def fill_gaps(
         method=method,
         edges=edges,
         label=label,
+        record=record,
     )
 
 

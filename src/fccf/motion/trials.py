@@ -31,8 +31,15 @@ import numpy as np
 import pandas as pd
 
 from fccf.exceptions import DataError
-from fccf.motion.io import ForcePlateData, _axis_vector, read_grf_mot, read_trc
-from fccf.motion.signal import GaitEvents, detect_gait_events, fill_gaps, lowpass, resample
+from fccf.motion.io import ForcePlateData, MarkerData, _axis_vector, read_grf_mot, read_trc
+from fccf.motion.signal import (
+    GAP_FILL_METHODS,
+    GaitEvents,
+    detect_gait_events,
+    fill_gaps,
+    lowpass,
+    resample,
+)
 
 __all__ = [
     "GaitTrial",
@@ -76,6 +83,9 @@ class GaitTrial:
         events: heel strikes / toe-offs of the foot on the plate, 0-based frames.
         side: ``"right"`` or ``"left"``: the foot the GRF acts on.
         source: where the data came from (citation or file names).
+        notices: what loading decided about the data, ``{"kind", "message"}`` each (kind
+            ``"gap_fill"``: a marker gap filled, naming the marker, the coordinates, the frames
+            and the method); the gait pipeline passes them on (``settings["trial_notices"]``).
     """
 
     name: str
@@ -89,6 +99,7 @@ class GaitTrial:
     events: GaitEvents
     side: str = "right"
     source: str = ""
+    notices: tuple[dict[str, str], ...] = ()
 
     @property
     def n_frames(self) -> int:
@@ -245,6 +256,40 @@ def _frame_ranges(frames: np.ndarray) -> str:
     return ", ".join(f"{a}" if a == b else f"{a}-{b}" for a, b in zip(starts, ends, strict=True))
 
 
+def _gap_notices(record: list[dict[str, object]], data: MarkerData, labels: Mapping[str, str], *,
+                 max_gap_frames: int) -> tuple[dict[str, str], ...]:
+    """One ``gap_fill`` notice per marker and fill method of :func:`fill_gaps`' ``record``:
+    the marker (and its file label), the file coordinates missing, the 0-based frames with their
+    times, the sagittal coordinates filled and how."""
+    grouped: dict[tuple[str, str], tuple[set[int], set[int]]] = {}
+    for entry in record:
+        cols, frames = grouped.setdefault((str(entry["label"]), str(entry["method"])),
+                                          (set(), set()))
+        cols.add(int(entry["column"]))
+        for a, b in entry["frames"]:
+            frames.update(range(int(a), int(b) + 1))
+    out = []
+    for (name, method), (cols, frames) in grouped.items():
+        idx = np.array(sorted(frames), dtype=int)
+        label = labels.get(name, name)
+        raw = np.asarray(data.positions[label], dtype=float)[idx].reshape(idx.size, -1)
+        missing = [ax for j, ax in enumerate(data.axes) if not np.isfinite(raw[:, j]).all()]
+        t = np.asarray(data.time, dtype=float)[idx]
+        when = f"t = {t[0]:.4g} s" if idx.size == 1 else f"t = {t[0]:.4g}–{t[-1]:.4g} s"
+        plural = "s" if idx.size > 1 else ""
+        sag = " and ".join(("forward", "up")[c] if c < 2 else str(c) for c in sorted(cols))
+        out.append({"kind": "gap_fill", "message": (
+            f"marker {name!r}" + (f" (file label {label!r})" if label != name else "")
+            + f": file coordinate{'s' if len(missing) > 1 else ''} "
+            f"{', '.join(missing) or '?'} missing at frame{plural} "
+            f"{_frame_ranges(idx)} (0-based, {when}) of {data.source or 'the marker file'}; "
+            f"its sagittal {sag} coordinate{'s' if len(cols) > 1 else ''} filled there by "
+            f"{GAP_FILL_METHODS[method]} "
+            f"(fccf.motion.signal.fill_gaps; gaps up to max_gap_frames={max_gap_frames} frames "
+            "are filled, longer ones refused)")})
+    return tuple(out)
+
+
 def _finite_plate(plate: ForcePlateData, path: object, *, up: str,
                   threshold_n: float) -> ForcePlateData:
     """The gap policy of force-plate channels (before any resampling or event detection).
@@ -305,8 +350,10 @@ def load_trial(
 
     Steps: :func:`fccf.motion.io.read_trc` (unit check; ``units`` overrides the header); sagittal
     projection ``(forward, up)`` in m; short gaps filled (:func:`fccf.motion.signal.fill_gaps`,
-    longer ones raise); optional zero-lag low-pass of the markers at ``cutoff_hz``; one plate read
-    with :func:`fccf.motion.io.read_grf_mot`; if its times differ from the marker times it is
+    longer ones raise; each fill is a ``gap_fill`` notice in :attr:`GaitTrial.notices` naming the
+    marker, the file coordinates, the 0-based frames and the method, also logged); optional
+    zero-lag low-pass of the markers at ``cutoff_hz``; one plate read with
+    :func:`fccf.motion.io.read_grf_mot`; if its times differ from the marker times it is
     resampled to them (linear interpolation, :func:`fccf.motion.signal.resample`) and a
     ``UserWarning`` with the message is issued (also logged); frames whose vertical force is below
     ``contact_threshold_n`` are swing: force and free moment set to 0, CoP to NaN; events detected
@@ -319,7 +366,9 @@ def load_trial(
         plate: plate index or column prefix (:func:`fccf.motion.io.read_grf_mot`); in the OpenSim
             Gait10dof18musc trial plate 0 is under the right foot.
         marker_names: optional mapping trial name -> file marker label (``{"heel": "R.Heel"}``);
-            selects and renames. Default: all markers under their file labels.
+            selects and renames (only the markers named are kept). Default: all markers under
+            their file labels. For the gait pipeline's roles with defaults for the roles not
+            named, pass :func:`fccf.gait.pipeline.role_marker_names` of a partial mapping.
         body_mass_kg: body mass, kg, if known.
         side: foot the plate's load acts on.
         forward, up: file axes of progression and vertical (OpenSim: ``"X"``, ``"Y"``).
@@ -351,7 +400,11 @@ def load_trial(
                 f"available: {', '.join(sagittal)}"
             )
         sagittal = {trial: sagittal[label] for trial, label in marker_names.items()}
-    markers = fill_gaps(sagittal, max_gap_frames=max_gap_frames)
+    filled: list[dict[str, object]] = []
+    markers = fill_gaps(sagittal, max_gap_frames=max_gap_frames, record=filled)
+    notices = _gap_notices(filled, data, marker_names or {}, max_gap_frames=max_gap_frames)
+    for notice in notices:
+        logger.info(notice["message"])
     if cutoff_hz is not None:
         markers = {
             k: lowpass(v, rate_hz=data.rate_hz, cutoff_hz=cutoff_hz, label=k, padlen="half")
@@ -389,4 +442,5 @@ def load_trial(
         events=events,
         side=side,
         source=f"markers: {markers_path}; GRF: {grf_path} (plate {plate_data.plate!r})",
+        notices=notices,
     )

@@ -85,12 +85,11 @@ from musclealloc.allocation.solution import AllocationResult
 from musclealloc.allocation.solvers import (
     InaccurateSolutionWarning,
     StandardForm,
-    check_capability,
+    check_criterion,
     default_solver,
     get_solver,
     normalize_status,
     solve_standard_form,
-    solvers_for,
 )
 from musclealloc.allocation.solvers._forms import csc_structure
 from musclealloc.exceptions import AllocationError, SolverError
@@ -1062,8 +1061,8 @@ def allocate(
     Args:
         problem: the per-frame data.
         criterion: ``cubic``, ``quadratic``, ``polynomial`` or ``minmax``.
-        solver: a registered solver name; None picks the default for the criterion's problem
-            class (CLARABEL for cubic/polynomial/quadratic, HIGHS for minmax and p = 1).
+        solver: a registered solver name; None picks the default: NATIVE for p > 1 and
+            min/max, the first installed LP solver (HIGHS) for p = 1.
         epsilon: bound on the balanced multipliers ``|λ*| <= ε`` (N·m); small, so the joint
             contribution is negligible.
         normalization: ``F0`` or ``strength`` (``minmax`` only).
@@ -1112,9 +1111,7 @@ def allocate(
         solver_name = default_solver(pclass, structured=crit.is_minmax or crit.p > 1.0)
         info = get_solver(solver_name)
     else:
-        info = check_capability(
-            solver, pclass, what=f"criterion {crit.name!r} ({crit.describe()})"
-        )
+        info = check_criterion(solver, crit)  # (NATIVE: p > 1 or min/max)
         solver_name = info.name
     settings = dict(solver_settings or {})
     native = info.structured
@@ -1125,11 +1122,6 @@ def allocate(
             raise SolverError(f"method 'cvxpy' needs a cvxpy solver, not {solver_name}")
         solver_name, native = default_solver(pclass, structured=False), False
     polish = polish and not native and (crit.is_minmax or crit.p > 1.0)
-    if native and not crit.is_minmax and crit.p <= 1.0:
-        raise SolverError(
-            f"solver {solver_name} takes p > 1 or min/max; for p = 1 use "
-            f"{', '.join(n for n in solvers_for('LP') if not get_solver(n).structured)}"
-        )
     # the normalisation forces (min/max); unused by the other criteria: F0 broadcast over the
     # frames, not copied
     norm = (normalization_forces(crit, f0=problem.f0, f_ce=problem.f_ce, f_pe=problem.f_pe)

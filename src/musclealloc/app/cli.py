@@ -231,7 +231,12 @@ def _overrides(items: Sequence[str]) -> dict[str, Any]:
 
 def _cmd_run(args: argparse.Namespace) -> int:
     from musclealloc.app.runner import Progress, run_scenarios
-    from musclealloc.app.scenario import Suite, default_scenario_path, expand_paths
+    from musclealloc.app.scenario import (
+        InvalidScenario,
+        Suite,
+        default_scenario_path,
+        expand_paths,
+    )
 
     overrides = _overrides(args.overrides)
     paths = [Path(p) for p in args.paths] or [default_scenario_path()]
@@ -251,7 +256,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     else:
         dask = args.dask or suite_run.get("dask") or os.environ.get(_DASK_ENV) or "local"
     quiet = bool(args.quiet)
-    _check_out_dir(Path(args.out))
+    if any(not isinstance(e, InvalidScenario) for e in entries):  # (else nothing is written:
+        _check_out_dir(Path(args.out))  # no folder made either)
     progress = Progress(enabled=False) if quiet else Progress()
 
     def show(outcome: Any) -> None:
@@ -341,7 +347,8 @@ def _cmd_solvers(stream: TextIO) -> int:
         registry = getattr(solvers, "_REGISTRY", {})
         known = info or registry.get(name)
         classes = sorted(known.classes, key=("LP", "QP", "POW").index) if known else []
-        crits = [c for c, cls in needs if cls in classes]
+        crits = [c for c, cls in needs if cls in classes
+                 and not (known and known.structured and c == "polynomial(p=1)")]  # (p > 1)
         rows.append((name, "yes" if info else "no", (info.version or "?") if info else "-",
                      " ".join(classes), ", ".join(crits) if info else
                      f"(not installed: {known.install})" if known else "(not installed)"))

@@ -564,7 +564,8 @@ def run_scenarios(
             on_outcome(o)
 
     out_s = str(Path(out))
-    Path(out_s).mkdir(parents=True, exist_ok=True)
+    if any(not isinstance(e, InvalidScenario) for e in entries):  # (only invalid ones: none
+        Path(out_s).mkdir(parents=True, exist_ok=True)  # runs, nothing is written)
     try:
         if dask is not None:
             client, cluster = _dask_client(dask, jobs)

@@ -660,6 +660,10 @@ def scenario_from_dict(
     with ctx.collect():
         spec = _spec(kind, settings)
     ctx.raise_errors()
+    if hasattr(spec, "check_names"):  # the names the file refers to, against its model
+        with ctx.collect():
+            spec.check_names()
+        ctx.raise_errors()
     return Scenario(name=sc["name"], kind=kind, source=src, settings=settings, files=files,
                     origin=origin, spec=spec)
 
@@ -867,6 +871,11 @@ def load_suite(
     seen = (*_seen, p.resolve())
 
     files: list[Path] = [Path(f) for f in head["scenarios"]]
+    for f in files:  # a suite listed by name inside itself: a cycle, never run
+        if f.resolve() in seen:
+            chain = " -> ".join(str(s) for s in (*seen[seen.index(f.resolve()):], f.resolve()))
+            raise ctx.error("suite.scenarios", f"{f} includes a suite being read (a cycle: "
+                                               f"{chain})")
     for pattern in head["glob"]:
         matches = sorted(_glob.glob(str(base_dir / pattern), recursive=True))
         if not matches:
@@ -877,7 +886,7 @@ def load_suite(
                 continue
             files.append(mp)
     for f in files:
-        if f.resolve() in seen:
+        if f.resolve() in seen:  # (a glob matching a suite being read: not a member)
             continue
         if is_suite_file(f):
             sub = load_suite(f, overrides={**overrides, **extra}, _seen=seen)
@@ -924,6 +933,11 @@ def _expand_sweep(
             raise ctx.error(f"sweep.parameters.{key}", "must be a dotted key 'section.key'")
         if not isinstance(vals, list) or not vals:
             raise ctx.error(f"sweep.parameters.{key}", "must be a non-empty array of values")
+        if key in extra:  # every point would be the same run, each under its own name
+            raise ctx.error(f"sweep.parameters.{key}",
+                            f"is also set to {extra[key]!r} from outside the sweep "
+                            "(--set, or the [overrides] of a suite that includes this one): "
+                            "drop one of the two")
     if sweep["mode"] == "zip":
         lengths = {len(params[k]) for k in keys}
         if len(lengths) != 1:

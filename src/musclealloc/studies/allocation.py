@@ -110,6 +110,9 @@ class AllocationSpec:
             raise StudyError("allocation.criteria", "must name at least one criterion")
         if len(set(al["criteria"])) != len(al["criteria"]):
             raise StudyError("allocation.criteria", f"has duplicates: {al['criteria']}")
+        if "balanced" in f.given_in("allocation") and not al["balanced"]:
+            raise StudyError("allocation.balanced", "must name at least one joint or driver "
+                                                    "(omit the key for the kind's default)")
         if al["reserves"] is True:
             from musclealloc.allocation.core import DEFAULT_RESERVE_WEIGHT
 
@@ -164,7 +167,7 @@ def plan_runs(spec: AllocationSpec) -> list[tuple[str, str]]:
         IncapableSolver: a solver that cannot take its criterion.
     """
     from musclealloc.allocation.criteria import make_criterion
-    from musclealloc.allocation.solvers import check_capability, default_solver, get_solver
+    from musclealloc.allocation.solvers import check_criterion, default_solver, get_solver
     from musclealloc.exceptions import AllocationError, SolverError
 
     def solver_name(key: str, name: Any) -> str:
@@ -208,7 +211,7 @@ def plan_runs(spec: AllocationSpec) -> list[tuple[str, str]]:
                 raise StudyError("allocation.criteria", str(exc)) from None
         for n in names:
             try:
-                check_capability(n, c.problem_class, what=f"criterion {crit!r}")
+                check_criterion(n, c, what=f"criterion {crit!r}")
             except SolverError as exc:
                 raise IncapableSolver(key, str(exc)) from None
             runs.append((crit, n))

@@ -488,10 +488,46 @@ def run(spec: Any, *, progress: Step | None = None) -> StudyResult:
     _load_kinds()
     for _kind, (cls, fn) in _STUDIES.items():
         if type(spec) is cls:
+            check_choices(spec)
             return fn(spec, progress=progress or _no_step)
     raise TypeError(f"not a study spec: {type(spec).__name__} (specs: "
                     f"{', '.join(c.__name__ for c, _ in _STUDIES.values())})")
 
+
+def check_choices(spec: Any, section_name: str | None = None) -> None:
+    """The keys with a fixed set of values (``allowed``), checked on a spec built in Python as
+    a scenario file's are: a value (or each item of a list of them) that is not one of them
+    raises the file's error, naming the scenario key (``motion.side``, ``allocation.criteria``).
+    Nested specs are checked in their sections; a text where a list is expected is an error.
+
+    Args:
+        spec: a study spec or a nested spec.
+        section_name: the section of a nested spec's keys (None for a study spec).
+
+    Raises:
+        StudyError: naming the key, the value and the allowed ones.
+    """
+    from musclealloc.studies.keys import unknown
+
+    for f in dataclasses.fields(spec):
+        md = f.metadata
+        value = getattr(spec, f.name)
+        if "section" in md:
+            if dataclasses.is_dataclass(value) and not isinstance(value, type):
+                check_choices(value, md["section"])
+            continue
+        allowed = md.get("allowed")
+        if not allowed or "toml" not in md or value is None:
+            continue
+        key = md["toml"] if section_name is None else f"{section_name}.{md['toml']}"
+        listed = str(field_type(type(spec), f)).replace("typing.", "").startswith(
+            ("tuple", "Tuple", "list", "Sequence"))
+        if listed and isinstance(value, str):
+            raise StudyError(key, f"must be a list of names, e.g. ({value!r},), got the text "
+                                  f"{value!r}")
+        for item in (value if listed else [value]):
+            if item not in allowed:
+                raise unknown(key, item, [str(a) for a in allowed], "value")
 
 # ---------------------------------------------------------------------------------------------
 # Small numeric helpers of the summaries

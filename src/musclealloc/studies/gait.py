@@ -234,9 +234,19 @@ def _trial(spec: GaitStudy) -> Any:
         return spec.trial_data
     if spec.markers_file is None:
         return None
+    from fccf.exceptions import DataError
+    from fccf.gait.pipeline import role_marker_names
     from fccf.motion.io import read_grf_mot, read_trc
     from fccf.motion.trials import load_trial
 
+    labels = None
+    if spec.marker_names is not None:
+        # role -> file label for every role: the roles named, the others under their own name
+        try:
+            labels = role_marker_names(spec.marker_names)
+        except DataError as exc:
+            raise StudyError("motion.marker_names",
+                             str(exc).removeprefix("marker_names: ")) from None
     with stage("motion.markers", f"cannot read {spec.markers_file}"):
         read_trc(spec.markers_file, units=spec.marker_units)
     with stage("motion.grf", f"cannot read {spec.grf_file}"):
@@ -244,7 +254,7 @@ def _trial(spec: GaitStudy) -> Any:
     try:
         trial = load_trial(
             markers_path=spec.markers_file, grf_path=spec.grf_file, plate=spec.plate,
-            marker_names=None if spec.marker_names is None else dict(spec.marker_names),
+            marker_names=labels,
             body_mass_kg=spec.subject.mass_kg, side=spec.side, forward=spec.forward_axis,
             up=spec.up_axis, units=spec.marker_units,
         )
@@ -333,7 +343,8 @@ def _segment_length_ratios(spec: GaitStudy, gait: Any) -> dict[str, dict[str, An
 
 def _gait_notices(gait: Any, ga: Any) -> list[dict[str, str]]:
     """What the gait pipeline decided about the data: the clock of the derivatives, the
-    frames the filter's ends affect (and how many allocated frames are among them)."""
+    frames the filter's ends affect (and how many allocated frames are among them), and what
+    loading the trial decided (its marker gap fills, ``settings["trial_notices"]``)."""
     out: list[dict[str, str]] = []
     basis = str(gait.settings.get("dynamics_time", ""))
     if basis.startswith("uniform"):
@@ -356,6 +367,7 @@ def _gait_notices(gait: Any, ga: Any) -> list[dict[str, str]]:
             text += (f"; {hit.size} of the {idx.size} allocated frames are among them"
                      + (f" ({frame_ranges(hit)})" if hit.size else ""))
         out.append({"kind": "filter_edge", "message": text})
+    out += [dict(n) for n in gait.settings.get("trial_notices") or ()]  # gap fills
     return out
 
 

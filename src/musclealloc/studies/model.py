@@ -136,6 +136,44 @@ class ModelStudy:
                 n = max(n, len(v))
         return np.arange(n, dtype=float)
 
+    def check_names(self) -> None:
+        """The names a model scenario refers to, checked against its model before anything runs
+        (as :func:`run_model` checks them, with the same messages): the drivers of
+        ``motion.drivers`` (angle drivers) and ``allocation.balanced``, the bodies and points of
+        ``[[loads]]``, and the muscles (``muscles.select``, ``muscles.bodies``) attached to the
+        model. The model is built (read or made from the subject) for it; a model or muscle
+        file that cannot be read is left to the run, which reports it as that file's error.
+
+        Raises:
+            StudyError: naming the key at fault.
+        """
+        from fccf.engine.constraints import AngleDriver
+
+        try:
+            model, hm = _build_model(self)
+        except StudyError:  # a model file that cannot be read: the run reports it (its data)
+            return
+        for name in self.drivers or {}:
+            key = f"motion.drivers.{name}"
+            dname, _ = _driver_name(model, hm, name, key)
+            if not isinstance(model.constraint(dname), AngleDriver):
+                raise StudyError(key, f"driver {dname!r} is not an angle driver")
+        for j in self.allocation.balanced or []:
+            _driver_name(model, hm, j, "allocation.balanced")
+        _loads(self, model, len(self.frame_times()))
+        if self.allocate or self.write_muscle_geometry:
+            from musclealloc.muscles.paths import attach_muscles
+
+            try:
+                mset = self.muscles.load()
+            except StudyError as exc:  # a muscle file that cannot be read: as the model's
+                if exc.key == "muscles.select":
+                    raise
+                return
+            with stage("muscles.bodies", "cannot attach the muscles"):
+                attach_muscles(mset, model, bodies=self.muscles.bodies,
+                               origins=self.muscles.origins)
+
     @classmethod
     def check_file(cls, f: FileSettings) -> None:
         """Cross-key rules of a ``model`` scenario file: one of model.file and model.segments

@@ -76,6 +76,7 @@ __all__ = [
     "StandardForm",
     "available_solvers",
     "check_capability",
+    "check_criterion",
     "default_solver",
     "get_solver",
     "normalize_status",
@@ -294,6 +295,29 @@ def check_capability(name: str, problem_class: str, *, what: str | None = None) 
         )
     return info
 
+
+
+def check_criterion(name: str, criterion: Any, *, what: str | None = None) -> SolverInfo:
+    """:func:`check_capability` for an allocation criterion (a
+    :class:`~musclealloc.allocation.criteria.Criterion`): its problem class and, for the
+    native solver, p > 1 or min/max (Σa with p = 1 is a plain LP, for the LP solvers).
+
+    Args:
+        name: a registered solver name.
+        criterion: the criterion (``problem_class``, ``is_minmax``, ``p``, ``describe()``).
+        what: the problem in the error message (default: the criterion and its formula).
+
+    Raises:
+        SolverError: as :func:`check_capability`, or the native solver asked for p = 1 (the
+            message names the installed solvers that can).
+    """
+    info = check_capability(name, criterion.problem_class,
+                            what=what or f"criterion {criterion.name!r} ({criterion.describe()})")
+    if info.structured and not criterion.is_minmax and criterion.p <= 1.0:
+        able = ", ".join(n for n in solvers_for("LP") if not _REGISTRY[n].structured)
+        raise SolverError(f"solver {info.name} takes p > 1 or min/max; for p = 1 use "
+                          f"{able or 'an LP solver (none installed)'}")
+    return info
 
 #: Preferred solvers per problem class (first installed one is the default); chosen by
 #: ``benchmarks/bench_allocation.py``.

@@ -1,0 +1,170 @@
+"""Configuration errors caught before anything runs (exit 2, nothing written), found by trying
+the package as a new user would: a ``--set`` of a key a sweep varies, a suite that includes
+itself, an empty ``balanced``, NATIVE asked for p = 1, names a model scenario refers to that its
+model does not have; and the same checks on specs built in Python.
+
+Each case is a copy of a shipped scenario with one thing wrong; the expected message names the
+key at fault (and the value), as the scenario reference (docs/scenarios.md) promises.
+"""
+
+from __future__ import annotations
+
+import io
+import shutil
+from pathlib import Path
+
+import pytest
+
+import musclealloc
+from musclealloc.allocation.core import allocate
+from musclealloc.allocation.criteria import make_criterion
+from musclealloc.app.cli import _cmd_solvers, main
+from musclealloc.exceptions import AllocationError, SolverError
+from musclealloc.studies import GaitStudy
+from musclealloc.studies.allocation import AllocationSpec
+from musclealloc.studies.base import StudyError
+
+ROOT = Path(__file__).resolve().parents[1]
+SCENARIOS = ROOT / "scenarios"
+
+
+def _run(capsys, *argv: str) -> tuple[int, list[str]]:
+    code = main(list(argv))
+    err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+    return code, err
+
+
+def test_set_of_a_swept_key_is_an_error(tmp_path: Path, capsys):
+    """``--set analysis.cutoff_hz=4`` on the cut-off sweep would run 4 Hz three times, in
+    folders named 4, 6 and 8 Hz: refused, naming the swept key, and nothing written."""
+    out = tmp_path / "out"
+    code, err = _run(capsys, "run", "--set", "analysis.cutoff_hz=4",
+                     str(SCENARIOS / "sweeps" / "winter_cutoff.toml"), "--out", str(out))
+    assert code == 2 and len(err) == 1, err
+    assert "[sweep] parameters.analysis.cutoff_hz: is also set to 4" in err[0]
+    assert not out.exists()
+    # a key the sweep does not vary still applies to every point
+    code, err = _run(capsys, "validate", str(SCENARIOS / "sweeps" / "winter_cutoff.toml"))
+    assert code == 0, err
+
+
+def test_a_suite_that_includes_itself_is_a_cycle(tmp_path: Path, capsys):
+    """A suite listing itself, or two suites listing each other: an error naming the cycle (it
+    had been dropped silently, or reported as 'lists no scenario')."""
+    me = tmp_path / "self.toml"
+    me.write_text(f'[suite]\nscenarios = ["self.toml", "{SCENARIOS / "winter_gait.toml"}"]\n')
+    code, err = _run(capsys, "validate", str(me))
+    assert code == 2 and len(err) == 1, err
+    assert "[suite] scenarios:" in err[0] and f"a cycle: {me} -> {me}" in err[0]
+    a, b = tmp_path / "a.toml", tmp_path / "b.toml"
+    a.write_text('[suite]\nscenarios = ["b.toml"]\n')
+    b.write_text('[suite]\nscenarios = ["a.toml"]\n')
+    code, err = _run(capsys, "run", str(a), "--out", str(tmp_path / "out"))
+    assert code == 2 and f"a cycle: {a} -> {b} -> {a}" in err[0], err
+    assert not (tmp_path / "out").exists()
+    # a glob that matches the suite file itself is not a cycle (the suite is not its member)
+    g = tmp_path / "g"
+    g.mkdir()
+    shutil.copy(SCENARIOS / "muscle_model" / "passive_stretch.toml", g)
+    (g / "all.toml").write_text("[suite]\nglob = '*.toml'\n")
+    code, err = _run(capsys, "validate", str(g / "all.toml"))
+    assert code == 0, err
+
+
+def test_an_empty_balanced_list_is_refused(tmp_path: Path, capsys):
+    """``balanced = []`` had run the gait default (the ankle) while summary.json recorded []."""
+    out = tmp_path / "out"
+    code, err = _run(capsys, "run", str(SCENARIOS / "winter_gait.toml"), "--set",
+                     "allocation.balanced=[]", "--out", str(out))
+    assert code == 2 and len(err) == 1, err
+    assert err[0].endswith("[allocation] balanced: must name at least one joint or driver "
+                           "(omit the key for the kind's default)")
+    assert not out.exists()  # every scenario invalid: not even the folder is made
+
+
+def test_native_is_not_offered_for_p_1(tmp_path: Path, capsys):
+    """Σa with p = 1 is an LP: NATIVE takes p > 1 and min/max only. ``validate`` says so (it
+    had said ok, and the run failed with exit 1), and ``musclealloc solvers`` no longer lists
+    polynomial(p=1) for NATIVE."""
+    scn = tmp_path / "p1.toml"
+    scn.write_text((SCENARIOS / "muscle_model" / "single_flexor.toml").read_text().replace(
+        "../models/", f"{SCENARIOS / 'models'}/") + "\n")
+    text = scn.read_text()
+    head, _, rest = text.partition("[allocation]")
+    scn.write_text(head + '[allocation]\ncriteria = ["polynomial"]\np = 1.0\nsolver = "NATIVE"\n'
+                   + "\n".join(ln for ln in rest.splitlines()
+                               if not ln.startswith(("criteria", "solver", "p "))))
+    code, err = _run(capsys, "validate", str(scn))
+    assert code == 2 and len(err) == 1, err
+    assert "[allocation] solver: solver NATIVE takes p > 1 or min/max; for p = 1 use " in err[0]
+    buf = io.StringIO()
+    _cmd_solvers(buf)
+    rows = {ln.split()[0]: ln for ln in buf.getvalue().splitlines()[1:] if ln.strip()}
+    assert "polynomial(p=1)" not in rows["NATIVE"]
+    assert "polynomial(p=2)" in rows["NATIVE"]
+    from musclealloc.studies.analysis import analyse_gait
+
+    prob = analyse_gait(criteria=()).problem
+    with pytest.raises(SolverError, match="NATIVE takes p > 1 or min/max"):
+        allocate(prob, criterion="polynomial", p=1.0, solver="NATIVE")
+
+
+@pytest.mark.parametrize(("edit", "message"), [
+    (("drivers = { elbow = 90.0 }", "drivers = { elbw = 90.0 }"),
+     "[motion] drivers.elbw: unknown driver 'elbw' of model 'forearm pendulum' (drivers: "
+     "upper_arm_angle, elbow)"),
+    (('balanced = ["elbow"]', 'balanced = ["elbw"]'),
+     "[allocation] balanced: unknown driver 'elbw'"),
+    (('body = "forearm"', 'body = "forarm"'),
+     "[loads[0]] body: unknown body 'forarm' of model 'forearm pendulum' (bodies: upper_arm, "
+     "forearm)"),
+    (('point = "hand"', 'point = "hnd"'),
+     "[loads[0]] point: body 'forearm' has no point 'hnd' (points: elbow, hand)"),
+    (('"flexor2"]', '"flexr2"]'), "[muscles] select: no muscle 'flexr2' in set"),
+    (('forearm = "forearm" }', 'forearm = "frearm" }'),
+     "[muscles] bodies: cannot attach the muscles: MuscleError: muscle 'flexor': segment "
+     "'forearm' maps to body 'frearm'"),
+])
+def test_names_a_model_scenario_refers_to_are_checked_before_it_runs(tmp_path: Path, capsys,
+                                                                     edit, message):
+    """A typo in a driver, body, point or muscle name: ``validate`` fails (it had said ok) and
+    ``run`` exits 2 with the run's own message, writing nothing (it had exited 1)."""
+    text = (SCENARIOS / "muscle_model" / "synergists.toml").read_text().replace(
+        "../models/", f"{SCENARIOS / 'models'}/")
+    assert text.count(edit[0]) == 1
+    scn = tmp_path / "typo.toml"
+    scn.write_text(text.replace(*edit))
+    code, err = _run(capsys, "validate", str(scn))
+    assert code == 2 and len(err) == 1 and message in err[0], err
+    code, err = _run(capsys, "run", str(scn), "--out", str(tmp_path / "out"))
+    assert code == 2 and message in err[0], err
+    assert not (tmp_path / "out").exists()
+    (tmp_path / "ok.toml").write_text(text)  # the unedited copy is valid
+    assert _run(capsys, "validate", str(tmp_path / "ok.toml"))[0] == 0
+
+
+def test_specs_built_in_python_are_checked_as_files_are():
+    """The keys with a fixed set of values, on a spec built in Python: the file's message
+    (``GaitStudy(trial="winter2008")`` had run Winter's trial; a text for ``criteria`` had been
+    read letter by letter)."""
+    cases = [
+        (GaitStudy(trial="winter2008"),
+         "[motion] trial: unknown value 'winter2008' (allowed: winter2009); did you mean "
+         "'winter2009'?"),
+        (GaitStudy(side="rigth"), "[motion] side: unknown value 'rigth' (allowed: right, left)"),
+        (GaitStudy(allocation=AllocationSpec(criteria="cubic")),
+         "[allocation] criteria: must be a list of names, e.g. ('cubic',), got the text "
+         "'cubic'"),
+        (GaitStudy(allocation=AllocationSpec(criteria=("cubic", "minmx"))),
+         "[allocation] criteria: unknown value 'minmx'"),
+    ]
+    for spec, message in cases:
+        with pytest.raises(StudyError) as info:
+            musclealloc.run(spec)
+        assert str(info.value).startswith(message), str(info.value)
+
+
+def test_p_that_is_not_a_number_is_named():
+    with pytest.raises(AllocationError, match=r"p must be a number, got \[3\]"):
+        make_criterion("polynomial", p=[3])
+    assert make_criterion("cubic", p=None).p == 3.0  # (p does not apply to cubic)
