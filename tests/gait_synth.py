@@ -347,6 +347,38 @@ def write_grf_mot(path: Path, time: np.ndarray, columns: Mapping[str, np.ndarray
     return path
 
 
+
+def write_winter_grf(path: Path, w) -> Path:
+    """Winter's plate (``w``: :func:`fccf.motion.trials.load_winter_trial`) as a GRF ``.mot``:
+    his sagittal force, CoP (0 in swing) and free moment; the other columns 0."""
+    z = np.zeros(len(w.time))
+    return write_grf_mot(path, w.time, {
+        "ground_force_vx": w.grf[:, 0], "ground_force_vy": w.grf[:, 1], "ground_force_vz": z,
+        "ground_force_px": np.nan_to_num(w.cop[:, 0]), "ground_force_py": z,
+        "ground_force_pz": z, "ground_torque_x": z, "ground_torque_y": z,
+        "ground_torque_z": w.free_moment})
+
+
+def file_lines(path: Path) -> list[str]:
+    """The lines of a text file (split on ``\\n``: a last empty item when it ends with one)."""
+    return path.read_text().split("\n")
+
+
+def with_cell(lines: list[str], line_no: int, column: int, text: str) -> list[str]:
+    """``lines`` with the tab-separated cell ``column`` (0-based) of line ``line_no`` (1-based)
+    replaced by ``text``."""
+    out = list(lines)
+    cells = out[line_no - 1].split("\t")
+    cells[column] = text
+    out[line_no - 1] = "\t".join(cells)
+    return out
+
+
+def write_lines(path: Path, lines: list[str]) -> Path:
+    """``lines`` joined by ``\\n`` into ``path``."""
+    path.write_text("\n".join(lines))
+    return path
+
 def grf_columns(kin: LegKinematics, t: np.ndarray) -> dict[str, np.ndarray]:
     """Columns of the GRF file at times ``t``: plate 0 = the right foot (the synthetic GRF; in
     swing force, point and torque written as 0, as OpenSim files do), plate ``1_`` = a left foot

@@ -20,7 +20,7 @@ from musclealloc.allocation.core import allocate
 from musclealloc.allocation.criteria import make_criterion
 from musclealloc.app.cli import _cmd_solvers, main
 from musclealloc.exceptions import AllocationError, SolverError
-from musclealloc.studies import GaitStudy
+from musclealloc.studies import GaitStudy, OsimStudy
 from musclealloc.studies.allocation import AllocationSpec
 from musclealloc.studies.base import StudyError
 
@@ -157,6 +157,7 @@ def test_specs_built_in_python_are_checked_as_files_are():
          "'cubic'"),
         (GaitStudy(allocation=AllocationSpec(criteria=("cubic", "minmx"))),
          "[allocation] criteria: unknown value 'minmx'"),
+        (OsimStudy(), "[osim] model: is missing"),  # (was a TypeError on None)
     ]
     for spec, message in cases:
         with pytest.raises(StudyError) as info:

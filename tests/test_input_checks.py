@@ -20,6 +20,7 @@ import re
 import shutil
 from pathlib import Path
 
+import gait_synth as gs
 import numpy as np
 import pandas as pd
 import pytest
@@ -45,23 +46,7 @@ SHIPPED_MOT = [IK, GRF, TESTDATA / "subject01_walk_IK_30rows.mot",
 IK_FIRST_ROW_LINE, GRF_FIRST_ROW_LINE = 12, 8
 
 
-def _lines(path: Path) -> list[str]:
-    return path.read_text().split("\n")
-
-
-def _with_cell(lines: list[str], line_no: int, column: int, text: str) -> list[str]:
-    """``lines`` with the tab-separated cell ``column`` (0-based) of line ``line_no`` (1-based)
-    replaced by ``text``."""
-    out = list(lines)
-    cells = out[line_no - 1].split("\t")
-    cells[column] = text
-    out[line_no - 1] = "\t".join(cells)
-    return out
-
-
-def _write(path: Path, lines: list[str]) -> Path:
-    path.write_text("\n".join(lines))
-    return path
+_lines, _with_cell, _write = gs.file_lines, gs.with_cell, gs.write_lines
 
 
 def _label_index(path: Path, label: str, labels_line: int) -> int:

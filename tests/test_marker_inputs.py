@@ -44,12 +44,7 @@ def files(tmp_path_factory) -> Path:
     w = load_winter_trial()
     _write(d, "walk.trc", w.markers)
     _write(d, "renamed.trc", w.markers, {"knee": "R.Knee", "toe": "R.Toe"})
-    z = np.zeros(len(w.time))
-    gs.write_grf_mot(d / "walk_grf.mot", w.time, {
-        "ground_force_vx": w.grf[:, 0], "ground_force_vy": w.grf[:, 1], "ground_force_vz": z,
-        "ground_force_px": np.nan_to_num(w.cop[:, 0]), "ground_force_py": z,
-        "ground_force_pz": z, "ground_torque_x": z, "ground_torque_y": z,
-        "ground_torque_z": w.free_moment})
+    gs.write_winter_grf(d / "walk_grf.mot", w)
     # one cell of the knee's X missing at GAP_FRAME: NaN, and an empty cell
     lines = (d / "walk.trc").read_text().split("\n")
     col = 2 + 3 * list(w.markers).index("knee")  # Frame#, Time, then X Y Z per marker
@@ -156,7 +151,7 @@ def test_one_cell_gap_is_filled_and_noticed(files: Path, tmp_path: Path, trc: st
     (msg,) = _gap_notices(res.summary)
     assert msg == (
         f"marker 'knee': file coordinate X missing at frame {GAP_FRAME} (0-based, t = 0.572 s) "
-        f"of {files / trc}; its sagittal forward and up coordinates filled there by a "
+        f"of {files / trc}; its sagittal forward coordinate filled there by a "
         "not-a-knot cubic spline through the coordinate's valid frames "
         "(fccf.motion.signal.fill_gaps; gaps up to max_gap_frames=10 frames are filled, longer "
         "ones refused)")
@@ -165,8 +160,9 @@ def test_one_cell_gap_is_filled_and_noticed(files: Path, tmp_path: Path, trc: st
     clean = load_trial(markers_path=files / "walk.trc", grf_path=files / "walk_grf.mot")
     knee = clean.markers["knee"].copy()
     keep = np.arange(len(knee)) != GAP_FRAME
-    knee[GAP_FRAME] = CubicSpline(np.flatnonzero(keep), knee[keep], axis=0)(GAP_FRAME)
-    assert 1e-3 < np.abs(knee[GAP_FRAME] - clean.markers["knee"][GAP_FRAME]).max() < 1e-2
+    # (X is forward: only the forward coordinate is filled; the measured up one is kept)
+    knee[GAP_FRAME, 0] = CubicSpline(np.flatnonzero(keep), knee[keep, 0])(GAP_FRAME)
+    assert 1e-3 < abs(knee[GAP_FRAME, 0] - clean.markers["knee"][GAP_FRAME, 0]) < 1e-2
     markers = {**clean.markers, "knee": knee}
     expected = run(dataclasses.replace(
         _study(files), markers_file=str(_write(tmp_path, "spline.trc", markers))))
@@ -219,3 +215,18 @@ def test_long_gap_still_refused(files: Path):
     assert "\n" not in str(info.value)
     assert "marker 'heel': gap longer than max_gap_frames=10: frames 30–40 (11 frames)" in str(
         info.value)
+
+
+def test_a_trial_of_one_frame_is_named(files: Path, tmp_path: Path):
+    """A .trc of its header and one data row: the file named (it had failed in the event
+    detection: "signal 'fy': 1 frames, at least 2 are needed")."""
+    lines = (files / "walk.trc").read_text().split("\n")
+    keys, values = lines[1].split("\t"), lines[2].split("\t")
+    values[keys.index("NumFrames")] = "1"  # (the header says one frame: not a file cut short)
+    lines[2] = "\t".join(values)
+    first = next(i for i, ln in enumerate(lines) if ln.split("\t")[0] == "1")
+    one = tmp_path / "one.trc"
+    one.write_text("\n".join(lines[:first + 1]) + "\n")
+    with pytest.raises(DataError, match=r"one\.trc: 1 data row\(s\); a gait trial needs at "
+                                        r"least 2 frames"):
+        load_trial(markers_path=one, grf_path=files / "walk_grf.mot")

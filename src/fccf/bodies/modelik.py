@@ -228,23 +228,37 @@ def coordinates_from_ik_mot(path: str | os.PathLike[str], kinematics: ModelKinem
         Time ``(n,)`` s, and free coordinate -> ``(n,)`` values (rad or m).
 
     Raises:
-        DataError: no ``time`` column, a free coordinate of the model missing from the file.
+        DataError: no ``time`` column, a free coordinate of the model missing from the file; the
+            checks of :func:`fccf.bodies.osim.inverse_dynamics_from_ik` on its IK file: a time
+            that does not increase, a NaN/inf in a free coordinate's column (naming the file,
+            the column and the line), a file in rad (``inDegrees`` not ``yes``) with a
+            rotational coordinate beyond ±2π (degrees mislabelled).
     """
-    from fccf.motion.io import read_mot
+    from fccf.bodies.osim import _check_finite, _check_radians
+    from fccf.motion.io import read_storage
 
-    table = read_mot(path)
-    if "time" not in table.columns:
+    table = read_storage(path)
+    cols = table.index()
+    if "time" not in cols:
         raise DataError(f"{path}: no 'time' column")
     coords = kinematics.fccf.osim.coordinates
-    missing = [c for c in kinematics.free_coordinates if c not in table.columns]
+    free = kinematics.free_coordinates
+    missing = [c for c in free if c not in cols]
     if missing:
         raise DataError(f"{path}: coordinate(s) {missing} of model {kinematics.source} missing")
-    deg = bool(table.attrs.get("in_degrees"))
+    time = table.data[:, cols["time"]]
+    vals = table.data[:, [cols[c] for c in free]]
+    rot = np.array([coords[c].motion == "rotational" for c in free], dtype=bool)
+    deg = table.in_degrees
+    if free:
+        _check_finite(table, free, vals, time)
+        if not deg:
+            _check_radians(table, free, vals, rot, time)
     out = {}
-    for c in kinematics.free_coordinates:
-        v = table[c].to_numpy(float)
-        out[c] = np.deg2rad(v) if deg and coords[c].motion == "rotational" else v
-    return table["time"].to_numpy(float), out
+    for j, c in enumerate(free):
+        v = vals[:, j].copy()
+        out[c] = np.deg2rad(v) if deg and rot[j] else v
+    return time.copy(), out
 
 
 # ------------------------------------------------------------------------------------- IK

@@ -28,6 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
+from fccf.engine.kinematics import _as_float, _check_times, _coordinate
 from fccf.engine.loads import gravity_forces
 from fccf.engine.model import Model
 from fccf.exceptions import FccfError, ModelError
@@ -300,20 +301,30 @@ def simulate(
         penalty: penalty factor of ``"ali3p"``.
 
     Raises:
-        ModelError: unknown method, ``q0``/``qd0`` not ``(n_q,)``.
+        ModelError: unknown method, ``q0``/``qd0`` not ``(n_q,)`` or not finite, ``t_span``
+            not two finite times, ``t_eval`` not finite ``(n_frames,)``.
     """
     if method not in ("baumgarte", "index1", "projection", "ali3p"):
         raise ModelError(
             f"unknown forward-dynamics method {method!r}; use baumgarte, index1, projection or "
             "ali3p"
         )
-    q0 = np.asarray(q0, float).copy()
-    qd0 = np.asarray(qd0, float).copy()
+    q0 = _as_float(q0, "q0", "simulate", f"({model.n_q},)").copy()
+    qd0 = _as_float(qd0, "qd0", "simulate", f"({model.n_q},)").copy()
     if q0.shape != (model.n_q,) or qd0.shape != (model.n_q,):
         raise ModelError(f"q0 and qd0 must have {model.n_q} entries")
+    for name, x in (("q0", q0), ("qd0", qd0)):
+        if not np.isfinite(x).all():  # (a NaN would reach LAPACK in the projection)
+            j = int(np.flatnonzero(~np.isfinite(x))[0])
+            raise ModelError(f"simulate: {name} is not finite at {_coordinate(model, j)} = "
+                             f"{float(x[j])!r}")
+    span = _as_float(t_span, "t_span", "simulate", "(start, end), s")
+    if span.shape != (2,) or not np.isfinite(span).all():
+        raise ModelError(f"simulate: t_span must be two finite times (start, end), s; got "
+                         f"{t_span!r}")
     if t_eval is None:
         t_eval = np.linspace(t_span[0], t_span[1], 201)
-    t_eval = np.asarray(t_eval, float)
+    t_eval = _check_times(t_eval, "simulate", name="t_eval")
     n = model.n_q
     g0 = gravity_forces(model, 1)[0]
     a, b = (alpha, beta) if method == "baumgarte" else (0.0, 0.0)

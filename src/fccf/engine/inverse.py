@@ -59,7 +59,14 @@ from fccf.engine.constraints import (
     PointOnLine,
     Revolute,
 )
-from fccf.engine.kinematics import KinematicsResult, _require_square, factor_frames
+from fccf.engine.kinematics import (
+    KinematicsResult,
+    _check_finite,
+    _check_frames,
+    _check_times,
+    _require_square,
+    factor_frames,
+)
 from fccf.engine.loads import generalized_forces
 from fccf.engine.model import Model
 
@@ -151,12 +158,26 @@ def inverse_dynamics(
     Returns:
         The multipliers ``(n_frames, n_c)`` with the driver moments (N·m), driver forces and
         joint reactions (N) they stand for.
+
+    Raises:
+        ModelError: the model is not fully driven; ``q``, ``qd`` or ``qdd`` not
+            ``(n_frames, n_q)`` (one configuration ``(n_q,)``: one frame), ``t`` not
+            ``(n_frames,)`` (or one time for every frame), or a non-finite entry in any of them.
+            A non-finite frame fails the whole call (as everywhere in the engine), naming the
+            array, the first such frame (index and time) and coordinate (body and component);
+            callers that keep per-frame statuses (the studies) select their frames first.
+            Singular Φ_q in some frame: the first such frame.
     """
-    q = np.atleast_2d(np.asarray(q, float))
-    qdd = np.atleast_2d(np.asarray(qdd, float))
-    t = np.atleast_1d(np.asarray(t, float))
-    g = generalized_forces(model, q, t, loads, gravity=gravity)
+    who = "inverse_dynamics"
     _require_square(model)
+    q = _check_frames(q, "q", model, who)
+    n = q.shape[0]
+    qd = _check_frames(qd, "qd", model, who, n)
+    qdd = _check_frames(qdd, "qdd", model, who, n)
+    t = _check_times(t, who, n)
+    for name, x in (("q", q), ("qd", qd), ("qdd", qdd)):
+        _check_finite(x, name, model, who, t)
+    g = generalized_forces(model, q, t, loads, gravity=gravity)
     lu = None
     if (kinematics is not None and kinematics.factor is not None
             and kinematics.q.shape == q.shape and kinematics.t.shape == t.shape

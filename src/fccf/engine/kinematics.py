@@ -94,6 +94,136 @@ def _require_square(model: Model) -> None:
         )
 
 
+#: the four coordinates of every body, in the order of ``q``
+_COORDINATES = ("x", "y", "u_x", "u_y")
+
+
+def _frame_list(idx: np.ndarray, limit: int = 5) -> str:
+    """``frame 5`` / ``frames 5, 7`` / ``frames 5, 7, 9, 11, 13 and 20 more`` (0-based)."""
+    shown = ", ".join(str(int(k)) for k in idx[:limit])
+    more = f" and {idx.size - limit} more" if idx.size > limit else ""
+    return f"frame{'s' if idx.size > 1 else ''} {shown}{more}"
+
+
+def _as_float(value: object, name: str, who: str, expected: str) -> np.ndarray:
+    """``value`` as a float array, or a :class:`ModelError` naming ``name`` (not numpy's)."""
+    try:
+        return np.asarray(value, dtype=float)
+    except (TypeError, ValueError):
+        raise ModelError(f"{who}: {name} must be an array of numbers {expected}, got "
+                         f"{type(value).__name__}") from None
+
+
+def _check_times(t: object, who: str, n_frames: int | None = None, name: str = "t"
+                 ) -> np.ndarray:
+    """The times ``t`` as a float ``(n_frames,)`` array (a scalar is one frame). Without
+    ``n_frames`` (``t`` gives the frames) at least one time is needed; with ``n_frames`` (the
+    frames of ``q``), a single time also stands for every frame, as :meth:`Model.jacobian`
+    takes it. Repeated and decreasing times are allowed (every frame is analysed at its own
+    time).
+
+    Raises:
+        ModelError: ``t`` not 1-D, empty, of another length than ``n_frames`` or not finite,
+            naming the frames.
+    """
+    arr = _as_float(t, name, who, "(n_frames,), s")
+    if arr.ndim == 0:
+        arr = arr.reshape(1)
+    if arr.ndim != 1:
+        raise ModelError(f"{who}: {name} must have shape (n_frames,) (times, s), got shape "
+                         f"{arr.shape}")
+    if n_frames is None and arr.shape[0] == 0:
+        raise ModelError(f"{who}: {name} is empty; at least 1 frame is needed (shape "
+                         "(n_frames,), s)")
+    if n_frames is not None and arr.shape[0] != n_frames and not (arr.shape[0] == 1
+                                                                   and n_frames > 0):
+        raise ModelError(f"{who}: {name} must have shape ({n_frames},) (one time per frame of "
+                         f"q) or (1,) (one time for all), got shape {arr.shape}")
+    if not np.isfinite(arr).all():
+        bad = np.flatnonzero(~np.isfinite(arr))
+        raise ModelError(f"{who}: {name} is not finite at {_frame_list(bad)} ({name}[{bad[0]}] "
+                         f"= {float(arr[bad[0]])!r}); times must be finite, s")
+    return arr
+
+
+def _check_frames(x: object, name: str, model: Model, who: str, n_frames: int | None = None
+                  ) -> np.ndarray:
+    """``x`` (q, qd, qdd, q_guess) as a float ``(n_frames, n_q)`` array (one configuration
+    ``(n_q,)`` is one frame), shape only (:func:`_check_finite` after the times).
+
+    Raises:
+        ModelError: another shape (``n_frames``: the frames required), naming ``name``.
+    """
+    n_q = model.n_q
+    arr = _as_float(x, name, who, f"(n_frames, {n_q})")
+    if arr.ndim == 1 and arr.shape[0] == n_q:
+        arr = arr[None, :]
+    if arr.ndim != 2 or arr.shape[1] != n_q or (n_frames is not None
+                                                and arr.shape[0] != n_frames):
+        shape = (f"(n_frames, {n_q}) (frames first, n_q = {n_q} coordinates of model "
+                 f"{model.name!r})" if n_frames is None else
+                 f"({n_frames}, {n_q}) (the {n_frames} frames of q, n_q = {n_q} coordinates "
+                 f"of model {model.name!r})")
+        raise ModelError(f"{who}: {name} must have shape {shape}, got shape {arr.shape}")
+    return arr
+
+
+def _check_newton(model: Model, t: object, q0: object, q_guess: object, tol: object,
+                  max_iter: object, who: str
+                  ) -> tuple[np.ndarray, np.ndarray | None, np.ndarray | None, float, int]:
+    """The arguments of :func:`solve_positions`, checked: ``(t, q0, q_guess, tol, max_iter)``.
+
+    Raises:
+        ModelError: naming the argument (and the frame, time and coordinate of a non-finite
+            entry).
+    """
+    t = _check_times(t, who)
+    if q_guess is not None:
+        q_guess = _check_frames(q_guess, "q_guess", model, who, t.shape[0])
+        _check_finite(q_guess, "q_guess", model, who, t)
+    if q0 is not None:
+        q0 = _as_float(q0, "q0", who, f"({model.n_q},)")
+        if q0.shape != (model.n_q,):
+            raise ModelError(f"{who}: q0 must have shape (n_q = {model.n_q},) for model "
+                             f"{model.name!r}, got shape {q0.shape}")
+        if not np.isfinite(q0).all():
+            j = int(np.flatnonzero(~np.isfinite(q0))[0])
+            raise ModelError(f"{who}: q0 is not finite at {_coordinate(model, j)} = "
+                             f"{float(q0[j])!r}")
+    number = isinstance(tol, (int, float, np.integer, np.floating))
+    if isinstance(tol, (bool, np.bool_)) or not number or not np.isfinite(tol) or tol <= 0:
+        raise ModelError(f"{who}: tol must be a finite number > 0, got {tol!r}")
+    integer = isinstance(max_iter, (int, np.integer))
+    if isinstance(max_iter, (bool, np.bool_)) or not integer or max_iter < 0:
+        raise ModelError(f"{who}: max_iter must be an integer >= 0, got {max_iter!r}")
+    return t, q0, q_guess, tol, max_iter
+
+
+def _coordinate(model: Model, j: int) -> str:
+    """``coordinate 6 (body 'leg' u_x)``."""
+    return f"coordinate {j} (body {model.bodies[j // 4].name!r} {_COORDINATES[j % 4]})"
+
+
+def _check_finite(x: np.ndarray, name: str, model: Model, who: str, t: np.ndarray) -> None:
+    """Every entry of ``x: (n_frames, n_q)`` finite (one vectorised test; the details only on
+    failure).
+
+    Raises:
+        ModelError: naming ``name``, the first frame not finite (index and time ``t``), its
+            first such coordinate and how many frames are not finite.
+    """
+    if np.isfinite(x).all():
+        return
+    bad = ~np.isfinite(x)
+    rows = np.flatnonzero(bad.any(axis=1))
+    k = int(rows[0])
+    j = int(np.flatnonzero(bad[k])[0])
+    tk = float(t[k] if t.shape[0] > 1 else t[0])
+    more = f"; {rows.size} frames not finite: {_frame_list(rows)}" if rows.size > 1 else ""
+    raise ModelError(f"{who}: {name} is not finite at frame {k} (t = {tk:g} s), "
+                     f"{_coordinate(model, j)} = {float(x[k, j])!r}{more}")
+
+
 def solve_frames(jac: Jacobian, rhs: np.ndarray, *, transpose: bool = False) -> np.ndarray:
     """Solve Φ_q x = rhs (or Φ_qᵀ x = rhs) for every frame with one sparse LU.
 
@@ -240,7 +370,7 @@ def _body_block_inverse(plan: _BlockPlan, idx: list[int], values: np.ndarray
         bu = bm[:, :, 0:1] * ui[:, 0:1] + bm[:, :, 1:2] * ui[:, 1:2]  # B U⁻¹
         x[:] = -(ei[:, :, 0:1] * bu[:, 0:1] + ei[:, :, 1:2] * bu[:, 1:2])  # −E⁻¹ B U⁻¹
     inv = np.zeros((n, nb * 16))
-    inv[:, dst] = out.reshape(n, -1)
+    inv[:, dst] = out.reshape(n, 12 * nb)  # (not -1: zero frames)
     return inv.reshape(n, nb, 4, 4)
 
 
@@ -339,6 +469,13 @@ class FrameFactor:
 
                 self._lu = spla.splu(self.matrix)
             except RuntimeError as exc:
+                finite = np.isfinite(jac.values).all(axis=1)
+                if not finite.all():  # (SVD of a NaN matrix: LAPACK's messages on stderr)
+                    bad = np.flatnonzero(~finite)
+                    raise ModelError(
+                        f"the constraint Jacobian is not finite at {_frame_list(bad)}: "
+                        "non-finite positions, times or driver functions there"
+                    ) from None
                 bad = _first_singular_frame(jac)
                 raise ModelError(
                     f"the constraint Jacobian is singular (frame {bad}): redundant or "
@@ -443,6 +580,17 @@ def _first_singular_frame(jac: Jacobian) -> int:
     return -1
 
 
+def _not_finite(model: Model, rows: np.ndarray, k: int, t: float, what: str) -> None:
+    """Raise the :class:`ConvergenceError` of a frame whose ``what`` is not finite, naming the
+    constraint of the first non-finite row of ``rows (n_c,)``."""
+    c, r = model.equation_owner(int(np.flatnonzero(~np.isfinite(rows))[0]))
+    raise ConvergenceError(
+        f"model {model.name!r}: position analysis at frame {k} (t = {t:g} s): the {what} "
+        f"are not finite in {c.kind} constraint {c.name!r} (equation {r}); check its driver "
+        "function at this time and the starting guess"
+    )
+
+
 def _newton_frame(
     model: Model, x: np.ndarray, t: np.ndarray, k: int, tol: float, max_iter: int
 ) -> tuple[np.ndarray, int]:
@@ -458,6 +606,8 @@ def _newton_frame(
         err = np.max(np.abs(f))
         if err < tol:
             return x, it
+        if not np.isfinite(err):  # (a NaN Φ_q would reach LAPACK's least squares)
+            _not_finite(model, f, k, t[0], "position equations")
         if it == max_iter:
             row = int(np.argmax(np.abs(f)))
             c, r = model.equation_owner(row)
@@ -467,6 +617,8 @@ def _newton_frame(
                 f"{err:.3g} in {c.kind} constraint {c.name!r} (equation {r})"
             )
         jac = asm.dense(asm.jacobian_values(x[None, :], tt)[0])
+        if not np.isfinite(jac).all():
+            _not_finite(model, jac.sum(axis=1), k, t[0], "Jacobian entries")
         try:
             dx = np.linalg.solve(jac, -f)
         except np.linalg.LinAlgError:
@@ -583,7 +735,16 @@ def solve_positions(
 
     Returns:
         ``q: (n_frames, n_q)`` and the Newton iterations per frame ``(n_frames,)``.
+
+    Raises:
+        ModelError: the model is not fully driven; ``t`` not ``(n_frames,)``, empty or not
+            finite; ``q0`` not ``(n_q,)`` or ``q_guess`` not ``(n_frames, n_q)`` or either not
+            finite (naming the frame, time and coordinate); ``tol`` not a finite number > 0 or
+            ``max_iter`` not an integer >= 0. ConvergenceError: above.
     """
+    _require_square(model)
+    t, q0, q_guess, tol, max_iter = _check_newton(model, t, q0, q_guess, tol, max_iter,
+                                                  "solve_positions")
     q, iters, _ = _solve_positions(model, t, q0=q0, q_guess=q_guess, tol=tol,
                                    max_iter=max_iter, _times=_times)
     return q, iters
@@ -599,22 +760,15 @@ def _solve_positions(
     max_iter: int,
     _times=None,
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
-    """:func:`solve_positions`, also returning Φ at the solution when the batched pass gave
-    every frame (None when some frame was solved again alone)."""
-    _require_square(model)
-    t = np.atleast_1d(np.asarray(t, dtype=float))
+    """:func:`solve_positions` on arguments checked by :func:`_check_newton`, also returning
+    Φ at the solution when the batched pass gave every frame (None when some frame was solved
+    again alone)."""
     n = t.shape[0]
-    if q_guess is not None:
-        q_guess = np.asarray(q_guess, float)
-        if q_guess.shape != (n, model.n_q):
-            raise ModelError(f"q_guess must be ({n}, {model.n_q}), got {q_guess.shape}")
     # the start of the coarse pass (the reference pose not needed with guesses for every frame)
     if q0 is not None:
-        guess = np.asarray(q0, float).copy()
+        guess = q0.copy()
     else:
         guess = model.q_from_poses() if q_guess is None else None
-    if guess is not None and guess.shape != (model.n_q,):
-        raise ModelError(f"q0 must have {model.n_q} entries, got shape {guess.shape}")
     coarse_q = None
     if q_guess is None:
         # every 8th frame (and the last) in sequence, the others in one batched pass
@@ -622,8 +776,9 @@ def _solve_positions(
         qc = np.zeros((coarse.size, model.n_q))
         x = guess
         for m, k in enumerate(coarse):
-            if m >= 2:
-                # linear extrapolation in time from the two previous coarse solutions
+            if m >= 2 and t[coarse[m - 1]] != t[coarse[m - 2]]:
+                # linear extrapolation in time from the two previous coarse solutions (not
+                # from two at the same time: repeated times are allowed)
                 w = (t[k] - t[coarse[m - 1]]) / (t[coarse[m - 1]] - t[coarse[m - 2]])
                 x = qc[m - 1] + w * (qc[m - 1] - qc[m - 2])
             qc[m], _ = _newton_frame(model, x, t[k : k + 1], int(k), tol, max_iter)
@@ -654,8 +809,11 @@ def solve_velocities(model: Model, q: np.ndarray, t: np.ndarray) -> np.ndarray:
         ``qd: (n_frames, n_q)`` (m/s; 1/s).
     """
     _require_square(model)
+    who = "solve_velocities"
+    q = _check_frames(q, "q", model, who)
+    t = _check_times(t, who, q.shape[0])
+    _check_finite(q, "q", model, who, t)
     q, t = model._frames(q, t)
-    model._check_q(q)
     asm = model._assembly()
     tt = asm.times(t)
     return solve_frames(asm.jacobian(q, tt), -asm.phi_t(q, tt))
@@ -674,10 +832,13 @@ def solve_accelerations(model: Model, q: np.ndarray, qd: np.ndarray, t: np.ndarr
         ``qdd: (n_frames, n_q)`` (m/s²; 1/s²).
     """
     _require_square(model)
+    who = "solve_accelerations"
+    q = _check_frames(q, "q", model, who)
+    qd = _check_frames(qd, "qd", model, who, q.shape[0])
+    t = _check_times(t, who, q.shape[0])
+    _check_finite(q, "q", model, who, t)
+    _check_finite(qd, "qd", model, who, t)
     q, t = model._frames(q, t)
-    model._check_q(q)
-    qd = np.atleast_2d(np.asarray(qd, dtype=float))
-    model._check_q(qd, "qd")
     asm = model._assembly()
     tt = asm.times(t)
     return solve_frames(asm.jacobian(q, tt), asm.gamma(q, qd, tt))
@@ -696,7 +857,8 @@ def analyse_kinematics(
 
     Args:
         model: a fully driven model (``n_c == n_q``).
-        t: times ``(n_frames,)``, s.
+        t: times ``(n_frames,)``, s: finite, at least one (a scalar is one frame); repeated
+            and decreasing times are allowed (each frame is solved at its own time).
         q0, q_guess, tol, max_iter: as :func:`solve_positions`.
 
     Returns:
@@ -704,11 +866,14 @@ def analyse_kinematics(
         :func:`~fccf.engine.inverse.inverse_dynamics`).
 
     Raises:
-        ModelError: the model is not fully driven; ConvergenceError: a frame whose positions do
-            not converge.
+        ModelError: the model is not fully driven, or an argument is invalid (``t`` not
+            ``(n_frames,)``, empty or not finite, naming the frames; ``q0``, ``q_guess``,
+            ``tol``, ``max_iter`` as :func:`solve_positions`); ConvergenceError: a frame whose
+            positions do not converge.
     """
-    t = np.atleast_1d(np.asarray(t, dtype=float))
     _require_square(model)
+    t, q0, q_guess, tol, max_iter = _check_newton(model, t, q0, q_guess, tol, max_iter,
+                                                  "analyse_kinematics")
     asm = model._assembly()
     tt = asm.times(t)  # the driver functions, evaluated once for Φ, Φ_q, Φ_t and γ
     q, iters, phi = _solve_positions(model, t, q0=q0, q_guess=q_guess, tol=tol,

@@ -170,6 +170,10 @@ class MarkerData:
                 (``"X"``, ``"-Z"``, ...). OpenSim trials: ``"X"``.
             up: file axis pointing up. OpenSim trials: ``"Y"``; most C3D labs: ``"Z"``.
             in_metres: convert to m (default) or keep :attr:`units`.
+
+        Missing cells: a sagittal coordinate is NaN only where the file coordinate it is made of
+        is (forward ``"X"``: the X cell); a missing cell of another axis (e.g. the lateral Z)
+        leaves it as measured (NaN × 0 would have blanked both).
         """
         source = self.source or "marker data"
         e_fwd = _axis_vector(forward, self.axes, source=source)
@@ -178,7 +182,24 @@ class MarkerData:
             raise DataError(f"{source}: forward axis {forward!r} and up axis {up!r} are the same")
         data = self.to_metres() if in_metres else self
         basis = np.stack([e_fwd, e_up], axis=1)  # (n_axes, 2)
-        return {k: np.asarray(v, dtype=float) @ basis for k, v in data.positions.items()}
+        return {k: _project(np.asarray(v, dtype=float), basis) for k, v in data.positions.items()}
+
+
+def _project(values: np.ndarray, basis: np.ndarray) -> np.ndarray:
+    """``values (n, n_axes) @ basis (n_axes, m)``, NaN-aware: an output coordinate is NaN only
+    where an input coordinate with a nonzero weight in it is NaN. Rows without NaN are the
+    matrix product's; rows with NaN are the product with their NaN cells set to 0 (the same
+    numbers: the basis holds one ±1 per column, the rest exact zeros), then the coordinates
+    that use a NaN cell set back to NaN."""
+    out = values @ basis
+    missing = np.isnan(values)
+    rows = np.flatnonzero(missing.any(axis=1))
+    if rows.size:
+        gaps = missing[rows]
+        fixed = np.where(gaps, 0.0, values[rows]) @ basis
+        fixed[(gaps.astype(float) @ (basis != 0.0).astype(float)) > 0.0] = np.nan
+        out[rows] = fixed
+    return out
 
 
 def _extents(positions: Mapping[str, np.ndarray], vertical_axis: int, source: str):

@@ -387,10 +387,14 @@ def load_trial(
     swing frames (where neither is used).
 
     Raises:
-        DataError: missing marker (named, with the file), long gaps, bad files, GRF not covering
-            the marker times, non-finite force-plate values (column and frames).
+        DataError: missing marker (named, with the file), long gaps, bad files, fewer than 2
+            frames, GRF not covering the marker times, non-finite force-plate values (column and
+            frames).
     """
     data = read_trc(markers_path, units=units)
+    if data.time.shape[0] < 2:  # (a static trial of one frame is read_trc's, not a walk)
+        raise DataError(f"{markers_path}: {data.time.shape[0]} data row(s); a gait trial needs "
+                        "at least 2 frames")
     sagittal = data.sagittal(forward=forward, up=up)
     if marker_names is not None:
         missing = [label for label in marker_names.values() if label not in sagittal]

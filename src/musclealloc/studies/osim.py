@@ -154,6 +154,9 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
     from musclealloc.studies.osim_so import build_static_optimization, solve_static_optimization
 
     step = progress or (lambda text: None)
+    for key, value in (("model", spec.model_file), ("ik", spec.ik_file)):
+        if value is None:  # (a spec built in Python: a file's check_file says the same)
+            raise StudyError(f"osim.{key}", "is missing")
     al = spec.allocation
     timings: dict[str, float] = {}
     t0 = time.perf_counter()

@@ -1,0 +1,303 @@
+"""Input checks of the engine's analyses: each bad argument of
+:func:`fccf.engine.kinematics.analyse_kinematics` (and ``solve_positions``,
+``solve_velocities``, ``solve_accelerations``), :func:`fccf.engine.inverse.inverse_dynamics` and
+:func:`fccf.engine.forward.simulate` gives one clear one-line :class:`~fccf.exceptions.ModelError`
+naming the argument and the frame (index and time), never numpy's or LAPACK's message (LAPACK
+had printed ``** On entry to DLASCL parameter number 4`` on stderr for a NaN time); valid input
+gives the same numbers, to the bit, as with the checks bypassed, and the closed forms of a driven
+pendulum (the README's).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from fccf import Model, analyse_kinematics, inverse_dynamics
+from fccf.bodies.anthropometry import segment_table
+from fccf.bodies.human import build_human_model, set_motion
+from fccf.engine import inverse as inverse_mod
+from fccf.engine import kinematics as kinematics_mod
+from fccf.engine.forward import simulate
+from fccf.engine.functions import Analytic
+from fccf.engine.kinematics import solve_accelerations, solve_positions, solve_velocities
+from fccf.exceptions import ConvergenceError, ModelError
+
+T = np.linspace(0.0, 1.0, 101)
+AMPLITUDE, FREQUENCY = 0.5, 1.0
+
+
+def pendulum() -> Model:
+    """The README's pendulum: a rod (m = 2 kg, L = 1 m) pinned at one end, its angle from the
+    x axis driven as 0.5 sin(2π t)."""
+    m = Model("pendulum")
+    m.add_body("rod", mass=2.0, inertia=2.0 / 12, points={"pin": (-0.5, 0.0)},
+               pose=(0.5, 0.0, 0.0))
+    m.add_revolute("pin", body_i="rod", point_i="pin", ground=(0.0, 0.0))
+    m.add_absolute_angle_driver("swing", body="rod",
+                                angle={"sine": {"amplitude": AMPLITUDE, "frequency": FREQUENCY}})
+    return m
+
+
+@pytest.fixture(scope="module")
+def kin():
+    return analyse_kinematics(pendulum(), T)
+
+
+def raises(exc_type, call, *texts: str) -> str:
+    """``call()`` raises ``exc_type`` with a one-line message containing every ``texts``."""
+    with pytest.raises(exc_type) as got:
+        call()
+    msg = str(got.value)
+    assert "\n" not in msg, msg
+    for text in texts:
+        assert text in msg, (text, msg)
+    return msg
+
+
+def with_nan(a: np.ndarray, frame: int | list[int], col: int, value: float = np.nan):
+    out = np.array(a, dtype=float, copy=True)
+    out[frame, col] = value
+    return out
+
+
+# ---------------------------------------------------------------- analyse_kinematics: t
+def test_nan_time_names_t_and_the_frame_and_prints_nothing(capfd):
+    t = T.copy()
+    t[50] = np.nan
+    raises(ModelError, lambda: analyse_kinematics(pendulum(), t),
+           "analyse_kinematics: t is not finite at frame 50 (t[50] = nan); times must be "
+           "finite, s")
+    out, err = capfd.readouterr()
+    assert err == "" and out == ""
+
+
+def test_several_non_finite_times_are_listed():
+    t = T.copy()
+    t[[3, 7, 9, 11, 13, 15, 20]] = [np.inf, np.nan, np.nan, -np.inf, np.nan, np.nan, np.nan]
+    raises(ModelError, lambda: analyse_kinematics(pendulum(), t),
+           "t is not finite at frames 3, 7, 9, 11, 13 and 2 more (t[3] = inf)")
+
+
+@pytest.mark.parametrize(("t", "texts"), [
+    (np.array([]), ("analyse_kinematics: t is empty; at least 1 frame is needed",
+                    "(n_frames,)")),
+    (T.reshape(-1, 1), ("analyse_kinematics: t must have shape (n_frames,) (times, s), got "
+                        "shape (101, 1)",)),
+    (np.zeros((2, 3)), ("t must have shape (n_frames,)", "(2, 3)")),
+    ("soon", ("analyse_kinematics: t must be an array of numbers (n_frames,), s, got str",)),
+    ([0.0, [0.1, 0.2]], ("t must be an array of numbers", "got list")),
+])
+def test_bad_time_arrays(t, texts):
+    raises(ModelError, lambda: analyse_kinematics(pendulum(), t), *texts)
+
+
+def test_other_arguments_of_the_position_analysis():
+    m = pendulum()
+    q0 = m.q_from_poses()
+    raises(ModelError, lambda: analyse_kinematics(m, T, q0=with_nan(q0[None], 0, 2)[0]),
+           "analyse_kinematics: q0 is not finite at coordinate 2 (body 'rod' u_x) = nan")
+    raises(ModelError, lambda: analyse_kinematics(m, T, q0=q0[:3]),
+           "q0 must have shape (n_q = 4,) for model 'pendulum', got shape (3,)")
+    guess = np.tile(q0, (T.size, 1))
+    raises(ModelError, lambda: analyse_kinematics(m, T, q_guess=with_nan(guess, 30, 1)),
+           "analyse_kinematics: q_guess is not finite at frame 30 (t = 0.3 s), coordinate 1 "
+           "(body 'rod' y) = nan")
+    raises(ModelError, lambda: analyse_kinematics(m, T, q_guess=guess[:5]),
+           "q_guess must have shape (101, 4)", "got shape (5, 4)")
+    for tol in (0.0, -1e-9, np.nan, "1e-9", True):
+        raises(ModelError, lambda tol=tol: analyse_kinematics(m, T, tol=tol),
+               "analyse_kinematics: tol must be a finite number > 0")
+    for max_iter in (-1, 2.5, None):
+        raises(ModelError, lambda max_iter=max_iter: analyse_kinematics(m, T, max_iter=max_iter),
+               "analyse_kinematics: max_iter must be an integer >= 0")
+    raises(ModelError, lambda: solve_positions(m, [0.0, np.nan]),
+           "solve_positions: t is not finite at frame 1")
+
+
+def test_repeated_and_decreasing_times_are_analysed_frame_by_frame(kin, capfd):
+    """Each frame is analysed at its own time (no differences between frames): repeated,
+    decreasing or shuffled times are legitimate and give every frame's result. Constant times
+    had given LAPACK's "SVD did not converge" (a 0/0 extrapolation between the coarse frames)."""
+    m = pendulum()
+    rng = np.random.default_rng(1)
+    for idx in (np.arange(T.size)[::-1], rng.permutation(T.size), np.zeros(T.size, int),
+                np.r_[0, 0, 0, np.arange(T.size - 3)], np.repeat(np.arange(13), 8)[:T.size]):
+        got = analyse_kinematics(m, T[idx])
+        np.testing.assert_allclose(got.q, kin.q[idx], atol=1e-11)
+        np.testing.assert_allclose(got.qd, kin.qd[idx], atol=1e-10)
+        np.testing.assert_allclose(got.qdd, kin.qdd[idx], atol=1e-9)
+    assert capfd.readouterr().err == ""
+
+
+def test_a_driver_not_finite_at_a_finite_time_is_a_convergence_error(capfd):
+    m = pendulum()
+    bad = Analytic(lambda t: np.where(t > 0.5, np.nan, 0.1 * t), lambda t: 0.1 + 0 * t,
+                   lambda t: 0 * t)
+    m.set_driver_function("swing", bad)
+    # (the first frame after 0.5 s that the coarse pass solves: every 8th)
+    raises(ConvergenceError, lambda: analyse_kinematics(m, T),
+           "model 'pendulum': position analysis at frame 56 (t = 0.56 s): the position "
+           "equations are not finite in absolute_angle constraint 'swing' (equation 0)")
+    assert capfd.readouterr().err == ""
+
+
+def test_velocities_and_accelerations_check_their_arrays(kin):
+    m = pendulum()
+    raises(ModelError, lambda: solve_velocities(m, with_nan(kin.q, 7, 3), T),
+           "solve_velocities: q is not finite at frame 7 (t = 0.07 s), coordinate 3 "
+           "(body 'rod' u_y) = nan")
+    raises(ModelError, lambda: solve_accelerations(m, kin.q, with_nan(kin.qd, 9, 0, np.inf), T),
+           "solve_accelerations: qd is not finite at frame 9 (t = 0.09 s), coordinate 0 "
+           "(body 'rod' x) = inf")
+    raises(ModelError, lambda: solve_accelerations(m, kin.q, kin.qd[:, :3], T),
+           "solve_accelerations: qd must have shape (101, 4)", "got shape (101, 3)")
+    assert np.array_equal(solve_velocities(m, kin.q, T), kin.qd)
+
+
+# ---------------------------------------------------------------- inverse_dynamics
+def test_nan_in_one_frame_of_q_names_q_frame_time_and_coordinate(kin, capfd):
+    m = pendulum()
+    q = with_nan(kin.q, 5, 0)
+    raises(ModelError, lambda: inverse_dynamics(m, q, kin.qd, kin.qdd, T),
+           "inverse_dynamics: q is not finite at frame 5 (t = 0.05 s), coordinate 0 "
+           "(body 'rod' x) = nan")
+    out, err = capfd.readouterr()
+    assert err == "" and out == ""
+
+
+def test_every_array_of_inverse_dynamics_is_checked(kin):
+    m = pendulum()
+    msg = raises(ModelError,
+                 lambda: inverse_dynamics(m, kin.q, with_nan(kin.qd, [40, 41, 60], 2),
+                                          kin.qdd, T),
+                 "inverse_dynamics: qd is not finite at frame 40 (t = 0.4 s), coordinate 2 "
+                 "(body 'rod' u_x) = nan; 3 frames not finite: frames 40, 41, 60")
+    assert msg.endswith("frames 40, 41, 60")
+    raises(ModelError,
+           lambda: inverse_dynamics(m, kin.q, kin.qd, with_nan(kin.qdd, 100, 1, -np.inf), T),
+           "qdd is not finite at frame 100 (t = 1 s), coordinate 1 (body 'rod' y) = -inf")
+    t = T.copy()
+    t[12] = np.nan
+    raises(ModelError, lambda: inverse_dynamics(m, kin.q, kin.qd, kin.qdd, t),
+           "inverse_dynamics: t is not finite at frame 12 (t[12] = nan)")
+
+
+@pytest.mark.parametrize(("args", "texts"), [
+    (lambda k: (k.q[:50], k.qd, k.qdd, T),
+     ("inverse_dynamics: qd must have shape (50, 4) (the 50 frames of q, n_q = 4 coordinates "
+      "of model 'pendulum'), got shape (101, 4)",)),
+    (lambda k: (k.q[:, :3], k.qd, k.qdd, T),
+     ("inverse_dynamics: q must have shape (n_frames, 4) (frames first, n_q = 4 coordinates of "
+      "model 'pendulum'), got shape (101, 3)",)),
+    (lambda k: (k.q.T, k.qd, k.qdd, T), ("q must have shape (n_frames, 4)", "(4, 101)")),
+    (lambda k: (k.q, k.qd, k.qdd[None], T), ("qdd must have shape (101, 4)", "(1, 101, 4)")),
+    (lambda k: (k.q, None, k.qdd, T), ("qd must have shape (101, 4)", "got shape ()")),
+    (lambda k: (k.q, k.qd, k.qdd, T[:10]),
+     ("inverse_dynamics: t must have shape (101,) (one time per frame of q) or (1,)",
+      "got shape (10,)")),
+    (lambda k: (k.q, k.qd, k.qdd, T[:, None]), ("t must have shape (n_frames,)", "(101, 1)")),
+    (lambda k: (k.q, k.qd, k.qdd, "now"), ("t must be an array of numbers",)),
+])
+def test_shapes_of_inverse_dynamics(kin, args, texts):
+    raises(ModelError, lambda: inverse_dynamics(pendulum(), *args(kin)), *texts)
+
+
+def test_inverse_dynamics_still_takes_what_it_took(kin):
+    """Lists, one configuration ``(n_q,)``, one time for every frame and zero frames."""
+    m = pendulum()
+    ref = inverse_dynamics(m, kin.q, kin.qd, kin.qdd, T)
+    got = inverse_dynamics(m, kin.q.tolist(), kin.qd.tolist(), kin.qdd.tolist(), T.tolist())
+    assert np.array_equal(got.multipliers, ref.multipliers)
+    one = inverse_dynamics(m, kin.q[3], kin.qd[3], kin.qdd[3], T[3])
+    assert np.array_equal(one.multipliers, ref.multipliers[3:4])
+    static = inverse_dynamics(m, kin.q, 0 * kin.qd, 0 * kin.qdd, np.zeros(1))
+    assert static.multipliers.shape == (T.size, m.n_c)
+    empty = inverse_dynamics(m, np.zeros((0, 4)), np.zeros((0, 4)), np.zeros((0, 4)),
+                             np.zeros(0))
+    assert empty.multipliers.shape == (0, m.n_c) and empty.residual == 0.0
+
+
+# ---------------------------------------------------------------- valid input: the same numbers
+def _bypass(monkeypatch):
+    """The checks replaced by the conversions the functions made before them."""
+    def frames(x, name, model, who, n_frames=None):
+        return np.atleast_2d(np.asarray(x, float))
+
+    def times(t, who, n_frames=None, name="t"):
+        return np.atleast_1d(np.asarray(t, float))
+
+    def newton(model, t, q0, q_guess, tol, max_iter, who):
+        return (times(t, who), None if q0 is None else np.asarray(q0, float),
+                None if q_guess is None else np.asarray(q_guess, float), tol, max_iter)
+
+    monkeypatch.setattr(inverse_mod, "_check_frames", frames)
+    monkeypatch.setattr(inverse_mod, "_check_times", times)
+    monkeypatch.setattr(inverse_mod, "_check_finite", lambda *a: None)
+    monkeypatch.setattr(kinematics_mod, "_check_newton", newton)
+
+
+def human_motion(n: int):
+    """The 15-body, 17-DOF model driven by sinusoids (``benchmarks/bench_inverse_dynamics.py``)."""
+    hm = build_human_model(segment_table(sex="female", age_group="adult", height=1.63,
+                                         mass=54.0))
+    t = np.linspace(0.0, 1.5, n)
+    w = 2.0 * np.pi
+    joints = ["neck", "lumbar", "shoulder_r", "elbow_r", "wrist_r", "shoulder_l", "elbow_l",
+              "wrist_l", "hip_r", "knee_r", "ankle_r", "hip_l", "knee_l", "ankle_l"]
+    angles = {j: (0.6 if j.startswith("knee") else 0.0) + 0.2 * np.sin(w * t + 0.3 * k)
+              for k, j in enumerate(joints)}
+    set_motion(hm, time=t, root_position=np.stack([1.2 * t, 0.95 + 0.02 * np.sin(2 * w * t)], 1),
+               root_angle=-np.pi / 2 + 0.05 * np.sin(w * t), joint_angles=angles)
+    return hm.model, t
+
+
+@pytest.mark.parametrize("which", ["pendulum", "human"])
+def test_valid_input_gives_the_same_numbers_as_without_the_checks(which, monkeypatch, capfd):
+    m, t = (pendulum(), T) if which == "pendulum" else human_motion(40)
+    kin = analyse_kinematics(m, t)
+    idr = inverse_dynamics(m, kin.q, kin.qd, kin.qdd, t)
+    idk = inverse_dynamics(m, kin.q, kin.qd, kin.qdd, t, kinematics=kin)
+    with monkeypatch.context() as mp:
+        _bypass(mp)
+        kin0 = analyse_kinematics(m, t)
+        idr0 = inverse_dynamics(m, kin0.q, kin0.qd, kin0.qdd, t)
+        idk0 = inverse_dynamics(m, kin0.q, kin0.qd, kin0.qdd, t, kinematics=kin0)
+    for a, b in ((kin.q, kin0.q), (kin.qd, kin0.qd), (kin.qdd, kin0.qdd),
+                 (idr.multipliers, idr0.multipliers), (idk.multipliers, idk0.multipliers)):
+        assert np.array_equal(a, b)
+    assert (kin.max_position_residual, idr.residual) == (kin0.max_position_residual,
+                                                         idr0.residual)
+    assert capfd.readouterr().err == ""
+
+
+def test_pendulum_closed_forms(kin):
+    """θ = 0.5 sin(2π t) from the x axis; about the pin τ = J_O θ̈ + m g (L/2) cos θ with
+    J_O = m L²/3 (the README's example)."""
+    m = pendulum()
+    w = 2 * np.pi * FREQUENCY
+    theta, thdd = AMPLITUDE * np.sin(w * T), -AMPLITUDE * w * w * np.sin(w * T)
+    np.testing.assert_allclose(m.body_angle(kin.q, "rod"), theta, atol=1e-12)
+    res = inverse_dynamics(m, kin.q, kin.qd, kin.qdd, T)
+    tau = (2.0 / 3.0) * thdd + 2.0 * 9.81 * 0.5 * np.cos(theta)
+    np.testing.assert_allclose(res.driver_moments["swing"], tau, atol=1e-9)
+
+
+# ---------------------------------------------------------------- simulate: the same checks
+def test_simulate_checks_the_initial_state_and_times(capfd):
+    m = Model("free pendulum")
+    m.add_body("rod", mass=2.0, inertia=2.0 / 12, points={"pin": (-0.5, 0.0)},
+               pose=(0.5, 0.0, 0.0))
+    m.add_revolute("pin", body_i="rod", point_i="pin", ground=(0.0, 0.0))
+    q0, qd0 = m.q_from_poses(), np.zeros(4)
+    raises(ModelError, lambda: simulate(m, q0=with_nan(q0[None], 0, 0)[0], qd0=qd0,
+                                        t_span=(0, 0.1)),
+           "simulate: q0 is not finite at coordinate 0 (body 'rod' x) = nan")
+    raises(ModelError, lambda: simulate(m, q0=q0, qd0=np.r_[0, 0, np.inf, 0], t_span=(0, 0.1)),
+           "simulate: qd0 is not finite at coordinate 2 (body 'rod' u_x) = inf")
+    raises(ModelError, lambda: simulate(m, q0=q0, qd0=qd0, t_span=(0, np.nan)),
+           "simulate: t_span must be two finite times (start, end), s; got (0, nan)")
+    raises(ModelError, lambda: simulate(m, q0=q0, qd0=qd0, t_span=(0, 0.1),
+                                        t_eval=np.array([0.0, np.nan, 0.1])),
+           "simulate: t_eval is not finite at frame 1 (t_eval[1] = nan)")
+    assert capfd.readouterr().err == ""
