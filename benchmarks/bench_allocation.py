@@ -19,7 +19,8 @@ elimination kept on the problem reused, as for a second criterion or solver on i
    (flat in frames?) and the peak memory per frame (tracemalloc).
 3. **OpenSim 4.6 StaticOptimization** on gait10dof18musc (151 frames, 18 muscles, 10 DOF; see
    ``opensim_static_optimization.py``), when ``opensim`` is installed: its ms/frame at p = 2 and 3
-   against NATIVE on the 18 × 10 synthetic problem at 151 frames, measured in the same run.
+   against NATIVE on the 18 × 10 synthetic problem at 151 frames, timed just before and just
+   after each OpenSim run (the ratio: OpenSim over the mean of those two medians).
 
    The floor line: LAPACK's batched solve of the elimination alone, the whole elimination, and
    the machine's speed now (one numpy call on a 70 × 12 array: the rest of a cold NATIVE call
@@ -249,21 +250,31 @@ def minmax_sizes(repeat: int, report: dict) -> None:
             "max_abs_da_vs_highs": da}
 
 
-def opensim_same_size(native: dict[str, float], report: dict) -> None:
+def opensim_same_size(native: dict[str, float], repeat: int, report: dict) -> None:
+    """OpenSim's StaticOptimization at p = 2 and 3, and NATIVE on the same-size problem (18 ×
+    10, 151 frames) timed just before and just after each OpenSim run: the ratio uses the mean
+    of those two medians, so that both sides are measured at about the same machine speed (on
+    this shared machine it changes up to 2× from minute to minute; section 2's figure is shown
+    beside it)."""
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     import opensim_static_optimization as oso
 
     print("\n3. OpenSim StaticOptimization on gait10dof18musc (151 frames), same run:")
-    res = oso.main(["--p", "2", "3"])
+    prob = synthetic(151, 18, 10)
     for p, crit in ((2, "quadratic"), (3, "cubic")):
-        r = res["runs"][f"p={p}"]
-        ratio = r["ms_per_frame"] / native[crit]
+        before = float(np.median(timed(prob, repeat, criterion=crit, solver="NATIVE")[0]))
+        r = oso.main(["--p", str(p)])["runs"][f"p={p}"]
+        after = float(np.median(timed(prob, repeat, criterion=crit, solver="NATIVE")[0]))
+        adjacent = 0.5 * (before + after)
+        ratio = r["ms_per_frame"] / adjacent
         print(f"  p = {p}: OpenSim {r['ms_per_frame']:.2f} ms/frame ({r['failed']} of "
-              f"{r['frames']} frames failed); NATIVE 18 x 10 at 151 frames "
-              f"{native[crit]:.4f} ms/frame: {ratio:.0f}x")
+              f"{r['frames']} frames failed); NATIVE 18 x 10 at 151 frames {before:.4f} "
+              f"before, {after:.4f} after: {ratio:.0f}x (section 2: {native[crit]:.4f}, "
+              f"{r['ms_per_frame'] / native[crit]:.0f}x)")
         report.setdefault("opensim", {})[f"p={p}"] = {
             "opensim_ms_per_frame": r["ms_per_frame"], "opensim_failed": r["failed"],
-            "native_ms_per_frame": native[crit], "ratio": ratio}
+            "native_ms_per_frame_before": before, "native_ms_per_frame_after": after,
+            "native_ms_per_frame_section2": native[crit], "ratio": ratio}
 
 
 def chunks(repeat: int) -> None:
@@ -314,7 +325,7 @@ def main(argv: list[str] | None = None) -> None:
         except ImportError:
             print("\n3. OpenSim not installed: skipped (pip install -e '.[opensim]')")
         else:
-            opensim_same_size(native, report)
+            opensim_same_size(native, args.repeat, report)
     OUT.mkdir(exist_ok=True)
     (OUT / "bench_allocation.json").write_text(json.dumps(report, indent=1))
     print(f"\nwrote {OUT / 'bench_allocation.json'}")
