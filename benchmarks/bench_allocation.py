@@ -80,20 +80,25 @@ def synthetic(n_frames: int, n_m: int, m: int, *, seed: int = 0, extra: int = 3
 
 
 def timed(problem: AllocationProblem, repeat: int, *, cold: bool = True,
-          **kw: object) -> tuple[list[float], object]:
-    """ms/frame of ``repeat`` calls, and the last result. ``cold``: every call eliminates the
-    multipliers anew (the whole cost of a first allocation of a problem); else the elimination
-    kept on the problem is reused (a second criterion or solver on the same problem)."""
+          cpu: list[float] | None = None, **kw: object) -> tuple[list[float], object]:
+    """ms/frame (wall clock) of ``repeat`` calls, and the last result. ``cold``: every call
+    eliminates the multipliers anew (the whole cost of a first allocation of a problem); else
+    the elimination kept on the problem is reused (a second criterion or solver on the same
+    problem). ``cpu``: a list that receives each call's CPU time of the process, ms/frame (all
+    its threads: the cost of the call itself, robust to other tenants' load)."""
     out = []
     res = None
     for _ in range(repeat):
         if cold:
             problem.reduced_cache = None
+        c0 = time.process_time()
         t0 = time.perf_counter()
         with warnings.catch_warnings():
             warnings.simplefilter("ignore", InaccurateSolutionWarning)
             res = allocate(problem, **kw)
         out.append((time.perf_counter() - t0) * 1e3 / problem.n_frames)
+        if cpu is not None:
+            cpu.append((time.process_time() - c0) * 1e3 / problem.n_frames)
     return out, res
 
 
@@ -111,7 +116,8 @@ def winter(repeat: int, report: dict) -> None:
 
     prob = analyse_gait(criteria=()).problem
     print(f"\n1. Winter: {prob.n_frames} frames, {prob.n_m} muscles, {prob.n_balanced} balanced "
-          f"DOF (ms/frame: min median max over {repeat} runs)")
+          f"DOF (ms/frame: min median max over {repeat} runs, wall clock; cpu med: the median "
+          "of the same calls' CPU time)")
     rows = [
         ("cubic", "NATIVE", {"cold": False}),
         ("cubic", "NATIVE", {}),
@@ -126,22 +132,25 @@ def winter(repeat: int, report: dict) -> None:
     ]
     ref: dict[str, np.ndarray] = {}
     med: dict[str, float] = {}
-    print(f"{'criterion':<8}{'solver':<26}{'min':>8} {'median':>8} {'max':>8}  optimal   max|Δa| "
-          "vs NATIVE")
+    print(f"{'criterion':<8}{'solver':<26}{'min':>8} {'median':>8} {'max':>8} {'cpu med':>8}  "
+          "optimal   max|Δa| vs NATIVE")
     for crit, solver, kw in rows:
         label = solver + (" (no polish)" if kw.get("polish") is False else "")
         label += " (warm)" if kw.get("cold") is False else ""
         for _ in range(1):  # warm up imports
             allocate(prob.subset([0]), criterion=crit, solver=solver,
                      **{k: v for k, v in kw.items() if k != "cold"})
-        t, res = timed(prob, repeat, criterion=crit, solver=solver, **kw)
+        cpu: list[float] = []
+        t, res = timed(prob, repeat, criterion=crit, solver=solver, cpu=cpu, **kw)
         if solver == "NATIVE" and crit not in ref:
             ref[crit] = res.activations
         da = float(np.nanmax(np.abs(res.activations - ref[crit])))
         med[f"{crit}/{label}"] = float(np.median(t))
-        print(f"{crit:<8}{label:<26}{mmm(t)}  {_ok(res):<8} {da:9.1e}")
+        print(f"{crit:<8}{label:<26}{mmm(t)} {float(np.median(cpu)):8.4f}  {_ok(res):<8} "
+              f"{da:9.1e}")
         report.setdefault("winter", {})[f"{crit}/{label}"] = {
-            "ms_per_frame": t, "optimal": int(res.status_counts()["optimal"]),
+            "ms_per_frame": t, "cpu_ms_per_frame": cpu,
+            "optimal": int(res.status_counts()["optimal"]),
             "frames": res.n_frames, "max_abs_da_vs_native": da,
             "max_rel_gap": float(np.nanmax(res.certificate.rel_gap))
             if np.any(np.isfinite(res.certificate.rel_gap)) else None}
