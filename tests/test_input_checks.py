@@ -334,3 +334,25 @@ def test_checks_do_not_change_the_shipped_trial(fm, monkeypatch, filter):
     np.testing.assert_array_equal(checked.generalized_forces.to_numpy(),
                                   plain.generalized_forces.to_numpy())
     np.testing.assert_array_equal(checked.coordinates.to_numpy(), plain.coordinates.to_numpy())
+
+
+# ------------------------------------------------ 5: a time range beyond the IK data's times
+@pytest.mark.parametrize("filter", ["opensim", "fccf"])
+@pytest.mark.parametrize("time_range", [(3.0, 4.0), (2.0, 4.0), (-1.0, 0.5)])
+def test_time_range_beyond_the_ik_data_is_an_error(fm, filter, time_range):
+    """The IK file covers 0–2.5 s. With OpenSim's filtering the frames had been the padded
+    storage's beyond the data (3.0–3.75 s for (3, 4): hip moments of -7.6e8 N·m, a run called
+    complete); the package's filter had clamped a partial range silently."""
+    with pytest.raises(DataError) as err:
+        inverse_dynamics_from_ik(fm, IK, XML, filter=filter, time_range=time_range)
+    assert str(err.value) == (f"{IK}: time_range ({time_range[0]:g}, {time_range[1]:g}) s "
+                              "reaches outside the IK data's times (0 to 2.5 s); give a range "
+                              "within them")
+
+
+def test_time_range_of_the_whole_data_and_within_half_a_sample_still_runs(fm):
+    """(0, 2.5) is the file's span; within half a sample (1/120 s) of it is still the data's."""
+    whole = inverse_dynamics_from_ik(fm, IK, XML, time_range=(0.0, 2.5))
+    near = inverse_dynamics_from_ik(fm, IK, XML, time_range=(-0.004, 2.504))
+    assert whole.generalized_forces.shape[0] == near.generalized_forces.shape[0] == 151
+    pd.testing.assert_frame_equal(whole.generalized_forces, near.generalized_forces)

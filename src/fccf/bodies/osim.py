@@ -2169,7 +2169,8 @@ def inverse_dynamics_from_ik(
             it), or None for no external loads.
         lowpass_hz: cut-off, Hz, or None (above).
         filter: ``"opensim"`` or ``"fccf"`` (above).
-        time_range: ``(start, end)`` s of the frames, or None for the whole ``.mot``.
+        time_range: ``(start, end)`` s of the frames, or None for the whole ``.mot``; within
+            the ``.mot``'s times (to half a sample), else a :class:`DataError`.
         accelerations: ``"spline"`` or ``"speeds_spline"`` (above).
         jacobians: also keep the bodies' forward-kinematics derivatives (above).
 
@@ -2219,12 +2220,19 @@ def inverse_dynamics_from_ik(
     lo, hi = (raw_t[0], raw_t[-1]) if time_range is None else map(float, time_range)
     if lo > hi:
         raise DataError(f"time_range {time_range} is empty")
+    # frames only where there are data: beyond them the coordinates would be the filter's
+    # padding (OpenSim's), extrapolated (moments of 1e9 N·m that no check had caught)
+    half = 0.5 * float(np.median(np.diff(raw_t))) if raw_t.shape[0] > 1 else 0.0
+    if not (raw_t[0] - half <= lo and hi <= raw_t[-1] + half):
+        raise DataError(f"{ik_path}: time_range ({lo:g}, {hi:g}) s reaches outside the IK "
+                        f"data's times ({raw_t[0]:g} to {raw_t[-1]:g} s); give a range within "
+                        "them")
     if filter == "opensim":
         ts, spline = opensim_coordinate_splines(raw_t, vals, cutoff_hz=lowpass_hz)
         if deg:
             spline = BSpline(spline.t, np.where(rot, np.deg2rad(spline.c), spline.c), spline.k)
-        first = max(ts[0], lo)
-        last = min(ts[-1], hi)
+        first = max(raw_t[0], lo)  # (the data's span, not the padded storage's)
+        last = min(raw_t[-1], hi)
         i0 = max(int(np.searchsorted(ts, first, side="right")) - 1, 0)
         i1 = max(int(np.searchsorted(ts, last, side="right")) - 1, 0)
         t = ts[i0 : i1 + 1]

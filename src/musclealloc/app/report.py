@@ -43,8 +43,9 @@ each muscle's and each actuator's in its own panel (``activation_panels``,
 ``actuator_controls``), a criteria × solvers table (``solvers``: solve time, objective, frames by
 status, max EOM residual, max reserve), every frame that did not solve optimally with its status
 (``frames``), and the scenario's settings (``settings``). :func:`compare_runs` overlays several
-runs: joint moments on the same axes, group forces per run × criterion, and one table of every
-run × criterion × solver.
+runs: joint moments on the same axes (each run's from the moment sections its kind's report names,
+:data:`_MOMENT_SOURCES`: a leg, or a side of OpenSim's generalized forces, is one series), group
+forces per run × criterion, and one table of every run × criterion × solver.
 
 The x axis is % stride when ``stride_pct`` is there and finite in every frame (the stride's
 frames, 0–100 %, with the ``toe_off_pct`` of the study's ``summary.json`` entry as a dotted
@@ -351,8 +352,15 @@ def _max_abs(frames: pd.DataFrame | None, columns: Sequence[str]) -> float | Non
     return float(np.nanmax(values))
 
 
-def _allocation_row(alloc: AllocationData) -> dict[str, str]:
-    """The table row of one criterion × solver; summary values first, frames.csv as fallback."""
+def _allocation_row(alloc: AllocationData, muscles: Sequence[str] | None = None
+                    ) -> dict[str, str]:
+    """The table row of one criterion × solver; summary values first, frames.csv as fallback.
+
+    The max |reserve| is of frames.csv's ``reserve_<joint>`` columns (N·m); without them (a
+    force set's actuators: the summary holds no reserve figure then), of forces.csv's columns
+    that are no muscle of ``muscles``: those named ``<coordinate>_reserve`` when there are
+    some (the residual actuators left out), else all of them; named by the column.
+    """
     s = alloc.stats
     frames = alloc.frames
     statuses = _statuses(frames)
@@ -381,10 +389,15 @@ def _allocation_row(alloc: AllocationData) -> dict[str, str]:
         objective = float(np.nansum(obj)) if np.any(np.isfinite(obj)) else None
     reserves = [c for c in frames.columns if str(c).startswith("reserve_")] \
         if frames is not None else []
-    max_reserve = _max_abs(frames, reserves)
+    source = frames
+    if not reserves and muscles is not None and alloc.forces is not None:
+        actuators = [c for c in _value_columns(alloc.forces) if c not in muscles]
+        reserves = [c for c in actuators if c.endswith("_reserve")] or actuators
+        source = alloc.forces
+    max_reserve = _max_abs(source, reserves)
     reserve_joint = ""
     if max_reserve is not None:
-        per_joint = {c: _max_abs(frames, [c]) or 0.0 for c in reserves}
+        per_joint = {c: _max_abs(source, [c]) or 0.0 for c in reserves}
         reserve_joint = max(per_joint, key=lambda c: per_joint[c]).removeprefix("reserve_")
     violation = None
     if frames is not None and "bound_violation" in frames.columns:
@@ -460,16 +473,17 @@ def _moment_columns(tables: Sequence[pd.DataFrame]) -> tuple[dict[str, str], str
 
 
 def _moments_figure(series: Sequence[tuple[str, pd.DataFrame]],
-                    toe_off: float | None = None) -> str | None:
+                    toe_off: float | None = None, *, overlay: bool = False) -> str | None:
     """Hip, knee, ankle and support moments over the stride (0–100 %, toe-off marked); one line
     per (label, joint_moments table). With one table whose trial extends beyond the stride, a last
-    panel shows the whole trial against time with the stride shaded."""
+    panel shows the whole trial against time with the stride shaded, unless ``overlay`` (the
+    comparison's: every series in the legend, even one)."""
     tables = [t for _, t in series]
     columns, unit = _moment_columns(tables)
     if not columns:
         return None
     whole = None
-    if len(series) == 1:
+    if len(series) == 1 and not overlay:
         x, rows, xlabel = _stride_rows(tables[0])
         if xlabel == "% stride" and not rows.all() and "time_s" in tables[0].columns:
             whole = tables[0]
@@ -511,7 +525,7 @@ def _moments_figure(series: Sequence[tuple[str, pd.DataFrame]],
                     else "whole trial (stride shaded)")
         ax.xlabel = "time (s)"
         ax.inner_legend = True
-    if len(series) > 1:
+    if len(series) > 1 or overlay:
         fig.legend()
     fig.suptitle("Joint moments (extensor / plantarflexor positive)")
     over = " over the stride (0–100 %; dotted: toe-off)" if xlabel == "% stride" else ""
@@ -964,7 +978,8 @@ def _solvers_section(run: RunData) -> list[Section]:
     allocs = run.allocations
     if not allocs:
         return [("solvers", "Criteria × solvers", _note(_NO_ALLOC))]
-    body = _html_table([_allocation_row(a) for a in allocs], css="solvers")
+    muscles = [m["name"] for m in run.muscles]
+    body = _html_table([_allocation_row(a, muscles) for a in allocs], css="solvers")
     body += "".join(_note(f"{a.key}: solved directly (determined by their own rows): "
                           + ", ".join(str(d) for d in a.stats.get("determined") or []))
                     for a in allocs if a.stats.get("determined"))
@@ -1140,6 +1155,217 @@ def _actuator_controls_section(run: RunData) -> list[Section]:
     return [("actuators", "Actuator controls", body or _note(_NO_ALLOC))]
 
 
+# --------------------------------------------------------------------------------------------
+# Joint moments of a run for the comparison: where its kind's report finds them
+# --------------------------------------------------------------------------------------------
+
+#: A run's joint-moment series for :func:`compare_runs`: ``(label suffix, table)`` pairs (tables
+#: in ``joint_moments.csv``'s columns: ``time_s``, ``stride_pct``, ``<joint>_Nm`` ...), and notes
+#: naming what could not be placed and why.
+MomentSeries = tuple[list[tuple[str, pd.DataFrame]], list[str]]
+#: OpenSim's side suffixes of the gait models' coordinates (``hip_flexion_r``).
+_SIDES = {"r": "right", "l": "left"}
+#: Per joint the OpenSim coordinate whose generalized force is its flexion moment, and the sign
+#: that gives the package's convention (docs/conventions.md: hip and knee extensor, ankle
+#: plantarflexor positive; ours = sign · OpenSim, docs/labgait.md): hip_flexion + = flexion and
+#: ankle_angle + = dorsiflexion (OpenSim's gait models), so −1; knee_angle's direction differs
+#: between models (gait2392 / gait10dof18musc: −120°…10°, + = extension; Rajagopal: 0…120°,
+#: + = flexion), so its sign (None here) comes from the model's coordinate range.
+_OPENSIM_JOINTS: dict[str, tuple[str, float | None]] = {
+    "hip": ("hip_flexion", -1.0), "knee": ("knee_angle", None), "ankle": ("ankle_angle", -1.0)}
+_MOMENT_SUFFIXES = ("_Nm", "_Nm_per_kg")
+
+
+def _own_moments(run: RunData) -> MomentSeries:
+    """``joint_moments.csv`` (the ``joint_moments`` section's file)."""
+    if run.moments is None:
+        return [], [f"{_MOMENTS} missing"]
+    if not _moment_columns([run.moments])[0]:
+        return [], [f"{_MOMENTS} has no hip/knee/ankle/support column"]
+    return [("", run.moments)], []
+
+
+def _leg_files(run: RunData) -> dict[str, str]:
+    """Per leg the joint-moment file the study wrote (its ``summary.json`` entry's
+    ``legs.<side>.file``: the ``legs`` section's source)."""
+    legs = _own_entry(run).get("legs")
+    if not isinstance(legs, Mapping):
+        return {}
+    return {str(side): str(leg["file"]) for side, leg in legs.items()
+            if isinstance(leg, Mapping) and leg.get("file")}
+
+
+def _stride_frames(table: pd.DataFrame) -> tuple[pd.DataFrame, str]:
+    """A leg's frames on % stride: the table when every frame has a finite ``stride_pct`` (or
+    none has); else the frames of its analysed stride, or the mean of its strides (``stride``
+    column; each interpolated on 0–100 % by 1 %, within its own frames) when it has several.
+    Also the label's addition (``mean of 3 strides``) or ""."""
+    if "stride_pct" not in table.columns:
+        return table, ""
+    pct = _numeric(table, "stride_pct")
+    inside = np.isfinite(pct)
+    if inside.all() or not inside.any():
+        return table, ""
+    stride = _numeric(table, "stride") if "stride" in table.columns else np.zeros(len(table))
+    ids = sorted({float(k) for k in stride[inside] if np.isfinite(k)})
+    if len(ids) <= 1:
+        return table[inside].reset_index(drop=True), ""
+    grid = np.linspace(0.0, 100.0, 101)
+    out: dict[str, np.ndarray] = {"stride_pct": grid}
+    for column in (str(c) for c in table.columns if str(c).endswith(_MOMENT_SUFFIXES)):
+        y = _numeric(table, column)
+        rows = []
+        for k in ids:
+            sel = inside & (stride == k)
+            order = np.argsort(pct[sel])
+            xs, ys = pct[sel][order], y[sel][order]
+            rows.append(np.where((grid >= xs[0]) & (grid <= xs[-1]), np.interp(grid, xs, ys),
+                                 np.nan))
+        stack = np.vstack(rows)
+        n = np.isfinite(stack).sum(axis=0)
+        out[column] = np.where(n > 0, np.nansum(stack, axis=0) / np.maximum(n, 1), np.nan)
+    return pd.DataFrame(out), f"mean of {len(ids)} strides"
+
+
+def _leg_moments(run: RunData) -> MomentSeries:
+    """Each leg's joint moments (:func:`_leg_files`), labelled by the leg."""
+    files = _leg_files(run)
+    if not files:
+        return [], [f"no legs with a joint-moment file in {_SUMMARY} (its "
+                    f"{run.summary.get('kind')!s} entry)"]
+    series, notes = [], []
+    for side, name in files.items():
+        table = _read_csv(run.run_dir / name)
+        if table is None:
+            notes.append(f"{side} leg: {name} missing")
+            continue
+        if not _moment_columns([table])[0]:
+            notes.append(f"{side} leg: {name} has no hip/knee/ankle/support column")
+            continue
+        table, how = _stride_frames(table)
+        series.append((f"{side}, {how}" if how else side, table))
+    return series, notes
+
+
+def _osim_models(settings: Any) -> list[str]:
+    """The OpenSim model files (values ending in ``.osim``) of a run's settings."""
+    if isinstance(settings, Mapping):
+        return [m for v in settings.values() for m in _osim_models(v)]
+    if isinstance(settings, list):
+        return [m for v in settings for m in _osim_models(v)]
+    return [settings] if isinstance(settings, str) and settings.lower().endswith(".osim") else []
+
+
+def _coordinate_ranges(run: RunData) -> tuple[dict[str, tuple[float, float]], str]:
+    """The rotational coordinates' ranges (rad) of the run's OpenSim model (its settings' one
+    ``.osim`` file), or ``{}`` and why not."""
+    import xml.etree.ElementTree as ET
+
+    models = sorted(set(_osim_models(run.summary.get("settings"))))
+    if len(models) != 1:
+        return {}, (f"{len(models)} OpenSim models in the run's settings" if models else
+                    "no OpenSim model (.osim) in the run's settings")
+    try:
+        root = ET.parse(models[0]).getroot()
+    except (OSError, ET.ParseError) as exc:
+        return {}, f"cannot read the model {models[0]}: {exc}"
+    ranges = {}
+    for coord in root.iter("Coordinate"):
+        text = (coord.findtext("range") or "").split()
+        try:
+            lo, hi = (float(v) for v in text)
+        except ValueError:
+            continue
+        ranges[str(coord.get("name"))] = (lo, hi)
+    return ranges, models[0]
+
+
+def _knee_sign(coordinate: str, ranges: Mapping[str, tuple[float, float]],
+               source: str) -> tuple[float | None, str]:
+    """The sign giving the knee extensor moment from ``coordinate``'s generalized force: +1
+    when the range is mostly negative (flexion negative), −1 when mostly positive; None (and
+    why) when the model does not tell."""
+    if coordinate not in ranges:
+        return None, (f"its sign depends on the model's {coordinate} range, and {source}"
+                      if not ranges else f"{coordinate} has no range in {source}")
+    lo, hi = ranges[coordinate]
+    deg = f"{math.degrees(lo):.0f}°…{math.degrees(hi):.0f}°"
+    if -lo >= 3.0 * max(hi, 0.0) and lo < 0.0:
+        return 1.0, f"{coordinate} {deg}: + is extension"
+    if hi >= 3.0 * max(-lo, 0.0) and hi > 0.0:
+        return -1.0, f"{coordinate} {deg}: + is flexion"
+    return None, f"{coordinate} range {deg} does not tell flexion from extension"
+
+
+def _generalized_moments(run: RunData) -> MomentSeries:
+    """OpenSim's generalized forces (``inverse_dynamics.csv``, the ``generalized_forces``
+    section's file) placed on the joints where the coordinate is a side's hip, knee or ankle
+    flexion (:data:`_OPENSIM_JOINTS`), in the package's sign convention; against time (the
+    file has no stride). The columns not placed are named."""
+    table = _read_csv(run.run_dir / _GENERALIZED)
+    if table is None:
+        return [], [f"{_GENERALIZED} missing"]
+    columns = _value_columns(table)
+    if "time_s" not in table.columns or not columns:
+        return [], [f"{_GENERALIZED} has no time_s or no generalized-force column"]
+    ranges: tuple[dict[str, tuple[float, float]], str] | None = None
+    series, notes, used = [], [], set()
+    for s, side in _SIDES.items():
+        out: dict[str, np.ndarray] = {"time_s": _numeric(table, "time_s")}
+        how = []
+        for joint, (coordinate, sign) in _OPENSIM_JOINTS.items():
+            column = f"{coordinate}_{s}_moment"
+            if column not in columns:
+                continue
+            why = ""
+            if sign is None:
+                ranges = ranges or _coordinate_ranges(run)
+                sign, why = _knee_sign(f"{coordinate}_{s}", *ranges)
+                if sign is None:
+                    notes.append(f"{column} not placed on the {joint}: {why}")
+                    continue
+            out[f"{joint}_Nm"] = sign * _numeric(table, column)
+            used.add(column)
+            how.append(f"{joint} = {'−' if sign < 0 else '+'}{column}"
+                       + (f" ({why})" if why else ""))
+        if not how:
+            continue
+        if all(f"{j}_Nm" in out for j in ("hip", "knee", "ankle")):
+            out["support_Nm"] = out["hip_Nm"] + out["knee_Nm"] + out["ankle_Nm"]
+        series.append((side, pd.DataFrame(out)))
+        notes.append(f"{side}: OpenSim's generalized forces ({_GENERALIZED}) in the package's "
+                     "convention (extensor / plantarflexor positive): " + ", ".join(how)
+                     + "; against time (the run has no stride events)")
+    rest = [c for c in columns if c not in used]
+    if rest:
+        notes.append("not placed: " + ", ".join(rest) + " (not a hip, knee or ankle flexion "
+                     "coordinate of a side: " + ", ".join(
+                         f"{c}_{s}" for c, _ in _OPENSIM_JOINTS.values() for s in _SIDES) + ")")
+    return series, notes
+
+
+#: Where a run finds its joint moments, by the report section that shows them (a kind's
+#: ``report_sections``, :func:`report_sections`): the one source of :func:`compare_runs`.
+_MOMENT_SOURCES: dict[str, Callable[[RunData], MomentSeries]] = {
+    "joint_moments": _own_moments,
+    "legs": _leg_moments,
+    "generalized_forces": _generalized_moments,
+}
+
+
+def _run_moments(run: RunData) -> MomentSeries:
+    """A run's joint-moment series and notes from the moment sections its kind's report names
+    (:data:`_MOMENT_SOURCES`); ``joint_moments.csv`` for a kind that names none."""
+    names = [n for n in report_sections(run.summary.get("kind")) if n in _MOMENT_SOURCES]
+    series: list[tuple[str, pd.DataFrame]] = []
+    notes: list[str] = []
+    for name in names or ["joint_moments"]:
+        got, said = _MOMENT_SOURCES[name](run)
+        series += got
+        notes += said
+    return series, notes
+
+
 #: The sections a report is made of, by name: each a function of the run (:class:`RunData`)
 #: returning its sections (none when it has nothing to show). A study's result class names
 #: its report's sections, in order, in ``report_sections`` (:func:`report_sections`).
@@ -1283,11 +1509,40 @@ def _unique_labels(runs: Sequence[RunData]) -> list[str]:
     return labels
 
 
+def _compare_moments(runs: Sequence[RunData], labels: Sequence[str]) -> str:
+    """The joint moments of every run (:func:`_run_moments`: a leg, or a side of OpenSim's
+    generalized forces, is one series ``"<run> (<side>)"``): those on % stride on the same axes,
+    those against time (no stride) on a second figure of the same panels; then per run what
+    could not be placed, and why."""
+    on_stride: list[tuple[str, pd.DataFrame]] = []
+    on_time: list[tuple[str, pd.DataFrame]] = []
+    notes = []
+    for lab, run in zip(labels, runs, strict=True):
+        series, said = _run_moments(run)
+        for suffix, table in series:
+            target = on_stride if _x_axis(table)[1] == "% stride" else on_time
+            target.append((f"{lab} ({suffix})" if suffix else lab, table))
+        if not series:
+            notes.append(f"No joint moments in {lab}: " + "; ".join(said or ["none found"])
+                         + ".")
+        else:
+            notes += [f"{lab}: {n}." for n in said]
+    figures = [f for f in (_moments_figure(on_stride, overlay=True) if on_stride else None,
+                           _moments_figure(on_time, overlay=True) if on_time else None) if f]
+    if on_stride and on_time and len(figures) == 2:
+        figures[1] = ("<p>Against time: the series without % stride ("
+                      + _e(", ".join(lab for lab, _ in on_time)) + "), same panels and "
+                      "sign convention.</p>" + figures[1])
+    body = "".join(figures) or _note("No run has joint moments.")
+    return body + "".join(_note(n) for n in notes)
+
+
 def compare_runs(run_dirs: Sequence[Path], *, out: Path, title: str | None = None) -> Path:
     """Write one HTML report overlaying several runs and return its path.
 
-    Joint moments of every run on the same axes; group forces per run × criterion × solver; one
-    table with one row per run × criterion × solver. Runs are labelled by scenario name; runs
+    Joint moments of every run on the same axes (:func:`_compare_moments`; what a run cannot
+    place is named); group forces per run × criterion × solver; one table with one row per
+    run × criterion × solver. Runs are labelled by scenario name; runs
     that share one by the settings that differ between them (else their folder). ``out`` is
     written atomically.
 
@@ -1311,14 +1566,7 @@ def compare_runs(run_dirs: Sequence[Path], *, out: Path, title: str | None = Non
                         for n in r.notes)
     sections = [("runs", "Runs", overview)]
 
-    with_moments = [(lab, r.moments) for lab, r in zip(labels, runs, strict=True)
-                    if r.moments is not None]
-    missing = [lab for lab, r in zip(labels, runs, strict=True) if r.moments is None]
-    body = (_moments_figure(with_moments) if with_moments else None) or _note(
-        "No run has joint moments.")
-    if with_moments and missing:
-        body += _note("No joint moments in: " + ", ".join(missing) + ".")
-    sections.append(("moments", "Joint moments", body))
+    sections.append(("moments", "Joint moments", _compare_moments(runs, labels)))
 
     series = [(f"{lab}: {a.label}", a, _groups(r.muscles))
               for lab, r in zip(labels, runs, strict=True) for a in r.allocations
@@ -1330,7 +1578,7 @@ def compare_runs(run_dirs: Sequence[Path], *, out: Path, title: str | None = Non
     rows = []
     for lab, r in zip(labels, runs, strict=True):
         for a in r.allocations:
-            rows.append({"run": lab, **_allocation_row(a)})
+            rows.append({"run": lab, **_allocation_row(a, [m["name"] for m in r.muscles])})
     body = _html_table(rows, css="solvers") if rows else _note("No allocations in any run.")
     failed = [{"run": lab, **row} for lab, r in zip(labels, runs, strict=True)
               for a in r.allocations for row in _non_optimal_rows(a)]

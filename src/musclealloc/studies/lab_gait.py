@@ -36,7 +36,7 @@ from musclealloc.studies.base import (
 )
 from musclealloc.studies.keys import FileSettings, file_path, unknown
 
-__all__ = ["LabGaitStudy", "LabGaitResult", "run_lab_gait"]
+__all__ = ["LabGaitStudy", "LabGaitResult", "run_lab_gait", "check_inputs"]
 
 _AXES = ("X", "Y", "Z", "-X", "-Y", "-Z")
 
@@ -116,14 +116,15 @@ class LabGaitStudy:
         "force of the model's moving knee (OpenSim's knee_angle moment)",
         allowed=("centre", "generalized")))
 
-    #: a scenario file with ``[motion] static_markers`` is of this kind
-    file_marks: ClassVar[tuple[str, ...]] = ("motion.static_markers",)
+    #: a scenario file with ``[motion] static_markers`` (or ``ik_mot``) is of this kind
+    file_marks: ClassVar[tuple[str, ...]] = ("motion.static_markers", "motion.ik_mot")
 
     @classmethod
     def check_file(cls, f: FileSettings) -> None:
-        """Cross-key rules of a ``lab_gait`` scenario file: the required files and body mass,
-        the marker set (a preset or a ``.toml`` file), the segment parameters' model, the
-        filter choices (``false`` -> None).
+        """Cross-key rules of a ``lab_gait`` scenario file: the required files and body mass and
+        the choices that need a posed model (:func:`check_inputs`, as :func:`run_lab_gait`
+        checks a spec built in Python), the marker set (a preset or a ``.toml`` file), the
+        segment parameters' model, the filter choices (``false`` -> None).
 
         Args:
             f: the file's settings (every key checked on its own), completed in place.
@@ -132,13 +133,11 @@ class LabGaitStudy:
             StudyError: naming the key at fault.
         """
         mo, an, sub = f["motion"], f["analysis"], f["subject"]
-        for key in ("static_markers", "markers", "grf"):
-            if mo.get(key) is None:
-                raise StudyError(f"motion.{key}", "is missing: a lab_gait scenario needs "
-                                                  "static_markers, markers and grf")
-        if sub.get("mass_kg") is None:
-            raise StudyError("subject.mass_kg", "is missing: a lab_gait scenario needs the body "
-                                                "mass (kg)")
+        check_inputs({**{k: mo.get(k) for k in ("static_markers", "markers", "grf", "model",
+                                                "ik_mot")},
+                      **{k: an.get(k) for k in ("kinematics_from", "knee_moment",
+                                                "foot_markers")},
+                      "mass_kg": sub.get("mass_kg")})
         name = mo["marker_set"]
         from fccf.motion.markersets import PRESETS
 
@@ -215,6 +214,45 @@ class LabGaitResult(StudyResult):
         return names
 
 
+_POSED = ("model_ik", "ik_mot")
+
+
+def check_inputs(v: dict[str, Any]) -> None:
+    """The inputs a lab gait study needs, on a file's settings (``check_file``) or a spec's
+    values (:func:`run_lab_gait`): the walking markers, the plates and the static trial (not
+    with ``kinematics_from = "ik_mot"``, whose joint centres are the model's), the body mass,
+    the model (and IK ``.mot``) of the model kinematics, and the choices that need the model
+    posed in every frame (``knee_moment = "generalized"``, ``foot_markers = "model"``).
+
+    Args:
+        v: ``static_markers``, ``markers``, ``grf``, ``model``, ``ik_mot`` (paths or None),
+            ``kinematics_from``, ``knee_moment``, ``foot_markers``, ``mass_kg``.
+
+    Raises:
+        StudyError: naming the key at fault.
+    """
+    kin = v["kinematics_from"]
+    needed = ("markers", "grf") if kin == "ik_mot" else ("static_markers", "markers", "grf")
+    for key in needed:
+        if v[key] is None:
+            raise StudyError(f"motion.{key}", "is missing: a lab_gait study needs "
+                                              "static_markers, markers and grf (static_markers "
+                                              'may be left out with kinematics_from = "ik_mot")')
+    if v["mass_kg"] is None:
+        raise StudyError("subject.mass_kg", "is missing: a lab_gait study needs the body mass "
+                                            "(kg)")
+    if kin != "markers" and v["model"] is None:
+        raise StudyError("motion.model", f'is missing: kinematics_from = "{kin}" needs the '
+                                         "subject's scaled OpenSim model (.osim)")
+    if kin == "ik_mot" and v["ik_mot"] is None:
+        raise StudyError("motion.ik_mot", 'is missing: kinematics_from = "ik_mot" needs the IK '
+                                          ".mot")
+    for key, value in (("knee_moment", "generalized"), ("foot_markers", "model")):
+        if v[key] == value and kin not in _POSED:
+            raise StudyError(f"analysis.{key}", f"'{value}' needs kinematics_from = "
+                                                '"model_ik" or "ik_mot"')
+
+
 def _error_key(spec: LabGaitStudy, text: str) -> str:
     """The scenario key of a :func:`fccf.gait.lab.lab_gait_inverse_dynamics` error: the file or
     choice its message starts with (``motion`` when none)."""
@@ -270,23 +308,11 @@ def run_lab_gait(spec: LabGaitStudy, *, progress: Step | None = None) -> LabGait
     from fccf.gait.lab import lab_gait_inverse_dynamics
 
     step = progress or (lambda text: None)
-    needed = [("markers", spec.markers_file), ("grf", spec.grf_file)]
-    if spec.kinematics != "ik_mot":
-        needed.insert(0, ("static_markers", spec.static_markers_file))
-    for key, value in needed:
-        if value is None:
-            raise StudyError(f"motion.{key}", "is missing: a lab_gait study needs "
-                                              "static_markers (unless kinematics = \"ik_mot\"), "
-                                              "markers and grf")
-    if spec.kinematics != "markers" and spec.model_file is None:
-        raise StudyError("motion.model", f"is missing: kinematics = {spec.kinematics!r} needs "
-                                         "the subject's scaled OpenSim model (.osim)")
-    if spec.kinematics == "ik_mot" and spec.ik_mot_file is None:
-        raise StudyError("motion.ik_mot", 'is missing: kinematics = "ik_mot" needs the IK .mot')
+    check_inputs({"static_markers": spec.static_markers_file, "markers": spec.markers_file,
+                  "grf": spec.grf_file, "model": spec.model_file, "ik_mot": spec.ik_mot_file,
+                  "kinematics_from": spec.kinematics, "knee_moment": spec.knee_moment,
+                  "foot_markers": spec.foot_markers, "mass_kg": spec.subject.mass_kg})
     sub = spec.subject
-    if sub.mass_kg is None:
-        raise StudyError("subject.mass_kg", "is missing: a lab_gait study needs the body mass "
-                                            "(kg)")
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
     step("loading the trials")
@@ -358,6 +384,14 @@ def run_lab_gait(spec: LabGaitStudy, *, progress: Step | None = None) -> LabGait
                       "end_s": c.end_s} for c in res.contacts],
         "settings": settings,
     }
+    notices = []
+    if spec.static_markers_file is None:
+        notices.append({"kind": "no_static_trial", "message": (
+            'no static trial (kinematics_from = "ik_mot"): the joint centres are the posed '
+            "model's, and the marker-based checks that need the static calibration (thigh/leg "
+            "lengths, max_length_change_m; centre gaps, max_centre_gap_m; the cluster-fit "
+            "residuals, fit_residual_*) are not computed")})
     return LabGaitResult(kind="lab_gait", n_frames=int(len(res.joint_centres.time)),
-                         summary={"muscles": [], "allocations": {}, "lab_gait": summary},
+                         summary={"muscles": [], "allocations": {}, "lab_gait": summary,
+                                  **({"notices": notices} if notices else {})},
                          timings_s=timings, lab=res)

@@ -49,7 +49,7 @@ from musclealloc.studies.base import (
 from musclealloc.studies.keys import FileSettings, finite_number, numbers, unknown
 
 __all__ = ["MtuStudy", "MtuResult", "run_mtu", "SWEEP_DEFAULTS", "PARAMETER_FIELDS",
-           "muscle_parameters"]
+           "muscle_parameters", "check_sweep", "check_muscles", "muscle_list", "sweep_lengths"]
 
 #: The activations and normalised lengths/velocities of each sweep when not given.
 SWEEP_DEFAULTS: dict[str, dict[str, Any]] = {
@@ -100,9 +100,8 @@ class MtuStudy:
 
     @classmethod
     def check_file(cls, f: FileSettings) -> None:
-        """Cross-key rules of an ``mtu`` scenario file: the sweep and its defaults
-        (:data:`SWEEP_DEFAULTS`), activations in [0, 1], one fixed value of the variable not
-        swept, one muscle source (inline parameters checked).
+        """Cross-key rules of an ``mtu`` scenario file (:func:`check_sweep`,
+        :func:`check_muscles`; :func:`run_mtu` applies the same to a spec built in Python).
 
         Args:
             f: the file's settings (every key checked on its own), completed in place.
@@ -110,34 +109,95 @@ class MtuStudy:
         Raises:
             StudyError: naming the key at fault.
         """
-        m = f["mtu"]
-        if m["sweep"] is None:
-            raise StudyError("mtu.sweep", "is missing (allowed: force_length, force_velocity, "
-                                          "passive)")
-        defaults = SWEEP_DEFAULTS[m["sweep"]]
-        for key in ("activations", "lm_norm", "vm_norm"):
-            if m[key] is None:
-                m[key] = numbers(f"mtu.{key}", defaults[key])
-        for a in m["activations"]:
-            if not 0.0 <= a <= 1.0:
-                raise StudyError("mtu.activations", f"must lie in [0, 1], got {a!r}")
-        swept = "vm_norm" if m["sweep"] == "force_velocity" else "lm_norm"
-        fixed = "lm_norm" if swept == "vm_norm" else "vm_norm"
-        if len(m[fixed]) != 1:
-            raise StudyError(f"mtu.{fixed}", f"must be one number for a {m['sweep']} sweep "
-                                             f"(the swept variable is {swept})")
-        if any(v <= 0 for v in m["lm_norm"]):
-            raise StudyError("mtu.lm_norm", "values must be > 0")
-        mus = f["muscles"]
+        check_sweep(f["mtu"])
         MuscleSource.check_source(f)
-        if mus["parameters"] is not None:
-            params = mus["parameters"]
-            items = params if isinstance(params, list) else [params]
-            mus["parameters"] = [_file_parameters(i, p) for i, p in enumerate(items)]
-        elif mus["set"] is None and mus["file"] is None:
-            raise StudyError("muscles.set", "is missing: give set, file or parameters")
-        if mus["set"] is not None and mus["side"] is None:
-            mus["side"] = "r"
+        check_muscles(f["muscles"])
+
+    def check_names(self) -> None:
+        """The muscles a scenario file names and its ``lm_norm`` against them, before anything
+        runs (:func:`muscle_list`, :func:`sweep_lengths`, as the run does): ``muscles.select``,
+        a given ``l/l_o`` not longer than a muscle's fibre thickness. A muscle file that cannot
+        be read is left to the run, which reports it as that file's error.
+
+        Raises:
+            StudyError: naming the key at fault.
+        """
+        try:
+            params, _ = muscle_list(self.muscles)
+        except StudyError as exc:
+            if exc.key == "muscles.file":
+                return
+            raise
+        given = None if self.lm_norm is None else _series(self.lm_norm)
+        for p in params:
+            sweep_lengths(self.sweep, given, p)
+
+
+#: The default force_length sweep's lengths l/l_o (0.4...1.6, step 0.05): each muscle keeps
+#: those longer than its fibre thickness h/l_o (:func:`sweep_lengths`).
+_FL_DEFAULT = SWEEP_DEFAULTS["force_length"]["lm_norm"]
+
+
+def _listed(value: Any) -> Any:
+    """A tuple or array (a spec's series) as the list a file holds; anything else as it is."""
+    return list(value) if isinstance(value, tuple | np.ndarray) else value
+
+
+def check_sweep(m: dict[str, Any]) -> None:
+    """The rules of ``[mtu]``, on a file's settings or a spec's values (:func:`run_mtu`): the
+    sweep, its defaults (:data:`SWEEP_DEFAULTS`; the force_length default of ``lm_norm`` is
+    left None, as it depends on the muscle: :func:`sweep_lengths`), every value a finite number,
+    activations in [0, 1], one fixed value of the variable not swept, lengths > 0.
+
+    Args:
+        m: ``sweep``, ``activations``, ``lm_norm``, ``vm_norm``; completed in place (lists of
+            floats).
+
+    Raises:
+        StudyError: naming the key at fault.
+    """
+    if m["sweep"] is None:
+        raise StudyError("mtu.sweep", "is missing (allowed: force_length, force_velocity, "
+                                      "passive)")
+    if m["sweep"] not in SWEEP_DEFAULTS:
+        raise unknown("mtu.sweep", m["sweep"], list(SWEEP_DEFAULTS), "value")
+    defaults = SWEEP_DEFAULTS[m["sweep"]]
+    for key in ("activations", "lm_norm", "vm_norm"):
+        if m[key] is not None:
+            m[key] = numbers(f"mtu.{key}", _listed(m[key]))
+        elif not (key == "lm_norm" and m["sweep"] == "force_length"):
+            m[key] = numbers(f"mtu.{key}", defaults[key])
+    for a in m["activations"]:
+        if not 0.0 <= a <= 1.0:
+            raise StudyError("mtu.activations", f"must lie in [0, 1], got {a!r}")
+    swept = "vm_norm" if m["sweep"] == "force_velocity" else "lm_norm"
+    fixed = "lm_norm" if swept == "vm_norm" else "vm_norm"
+    if len(m[fixed]) != 1:
+        raise StudyError(f"mtu.{fixed}", f"must be one number for a {m['sweep']} sweep "
+                                         f"(the swept variable is {swept})")
+    if any(v <= 0 for v in m["lm_norm"] or ()):
+        raise StudyError("mtu.lm_norm", "values must be > 0")
+
+
+def check_muscles(mus: dict[str, Any]) -> None:
+    """The rules of an ``mtu`` study's ``[muscles]``, on a file's settings or a spec's values
+    (:func:`run_mtu`): a source (a set, a file, inline parameters or a loaded ``muscle_set``),
+    inline parameters checked (:func:`_file_parameters`), a set's side (default ``r``).
+
+    Args:
+        mus: the ``[muscles]`` values; completed in place.
+
+    Raises:
+        StudyError: naming the key at fault.
+    """
+    if mus.get("parameters") is not None:
+        params = mus["parameters"]
+        items = list(params) if isinstance(params, list | tuple) else [params]
+        mus["parameters"] = [_file_parameters(i, p) for i, p in enumerate(items)]
+    elif mus.get("set") is None and mus.get("file") is None and mus.get("muscle_set") is None:
+        raise StudyError("muscles.set", "is missing: give set, file or parameters")
+    if mus.get("set") is not None and mus.get("side") is None:
+        mus["side"] = "r"
 
 
 def _file_parameters(i: int, p: Any) -> dict[str, Any]:
@@ -199,35 +259,32 @@ def run_mtu(spec: MtuStudy, *, progress: Step | None = None) -> MtuResult:
         progress: accepted for the common signature of the studies; not called (the study has
             no stages to report).
     """
+    import dataclasses
+
     from musclealloc.muscles.curves import get_curve_set
     from musclealloc.muscles.mtu import mtu_forces
 
-    if spec.sweep not in SWEEP_DEFAULTS:
-        raise StudyError("mtu.sweep", f"must be one of {', '.join(SWEEP_DEFAULTS)}, got "
-                                      f"{spec.sweep!r}")
-    defaults = SWEEP_DEFAULTS[spec.sweep]
-    acts = spec.activations if spec.activations is not None else defaults["activations"]
-    lm = _series(spec.lm_norm if spec.lm_norm is not None else defaults["lm_norm"])
-    vm = _series(spec.vm_norm if spec.vm_norm is not None else defaults["vm_norm"])
+    m = {k: getattr(spec, k) for k in ("sweep", "activations", "lm_norm", "vm_norm")}
+    check_sweep(m)  # the file's rules (check_file), for a spec built in Python
+    mus = {f.name: getattr(spec.muscles, f.name) for f in dataclasses.fields(spec.muscles)}
+    check_muscles(mus)
+    source = dataclasses.replace(spec.muscles, side=mus["side"], parameters=(
+        None if mus["parameters"] is None else tuple(mus["parameters"])))
+    acts = m["activations"]
+    given = None if m["lm_norm"] is None else np.asarray(m["lm_norm"], float)
+    vm = np.asarray(m["vm_norm"], float)
     curves = get_curve_set(spec.muscles.curves)
     t0 = time.perf_counter()
-    if spec.muscles.parameters:
-        params = [muscle_parameters(p) for p in spec.muscles.parameters]
-        groups: dict[str, str] = {}
-    else:
-        mset = spec.muscles.load()
-        params = [m.params for m in mset.muscles]
-        groups = {m.name: (m.muscle_group or "") for m in mset.muscles}
+    params, groups = muscle_list(source)
     rows: list[pd.DataFrame] = []
-    lm_g, vm_g = np.broadcast_arrays(lm, vm)
+    trimmed: dict[str, float] = {}
     for p in params:
+        lm = sweep_lengths(spec.sweep, given, p)
+        if given is None and spec.sweep == "force_length" and lm[0] > _FL_DEFAULT["start"]:
+            trimmed[p.name] = float(lm[0])
+        lm_g, vm_g = np.broadcast_arrays(lm, vm)
         h = p.fiber_thickness
         l_m = lm_g * p.optimal_fiber_length
-        if np.any(l_m <= h):
-            bad = float(lm_g[l_m <= h][0])
-            raise StudyError("mtu.lm_norm", f"l/l_o = {bad:g} is not longer than the fibre "
-                                            f"thickness of muscle {p.name!r} (h/l_o = "
-                                            f"{h / p.optimal_fiber_length:.4g})")
         x = np.sqrt(l_m**2 - h**2)
         cos_a = x / l_m
         l_mt = p.tendon_slack_length + x
@@ -257,12 +314,71 @@ def run_mtu(spec: MtuStudy, *, progress: Step | None = None) -> MtuResult:
                 "muscle": p.name,
             }))
     frame = pd.concat(rows, ignore_index=True)
+    info: dict[str, Any] = {"sweep": spec.sweep, "rows": int(len(frame)),
+                            "curve_set": curves.name, "activations": list(acts)}
+    notices: list[dict[str, str]] = []
+    if given is None and spec.sweep == "force_length":
+        info["lm_norm"] = {"default": "0.4...1.6 step 0.05, above each muscle's fibre thickness",
+                           "start": {p.name: trimmed.get(p.name, _FL_DEFAULT["start"])
+                                     for p in params}}
+        if trimmed:
+            notices.append({"kind": "default_range", "message": (
+                "lm_norm not given: the default 0.4...1.6 (step 0.05) starts above the fibre "
+                "thickness h/l_o of " + ", ".join(
+                    f"{n} at {v:g} (h/l_o = {_thickness(params, n):.4g})"
+                    for n, v in trimmed.items()))})
     return MtuResult(
         kind="mtu", n_frames=0, curves=frame, timings_s={"curves": time.perf_counter() - t0},
         summary={
             "muscles": muscle_table([p.name for p in params], groups,
                                     [p.max_isometric_force for p in params]),
             "allocations": {},
-            "curves": {"sweep": spec.sweep, "rows": int(len(frame)), "curve_set": curves.name,
-                       "activations": list(acts)},
+            "curves": info,
+            **({"notices": notices} if notices else {}),
         })
+
+
+def _thickness(params: list[Any], name: str) -> float:
+    p = next(q for q in params if q.name == name)
+    return p.fiber_thickness / p.optimal_fiber_length
+
+
+def muscle_list(source: MuscleSource) -> tuple[list[Any], dict[str, str]]:
+    """The :class:`~musclealloc.muscles.mtu.MuscleParameters` of an ``mtu`` study's muscles
+    (inline parameters, or the set / file restricted to ``select``) and muscle -> group.
+
+    Args:
+        source: the study's ``[muscles]`` (checked: :func:`check_muscles`).
+    """
+    if source.parameters:
+        return [muscle_parameters(p) for p in source.parameters], {}
+    mset = source.load()
+    return ([m.params for m in mset.muscles],
+            {m.name: (m.muscle_group or "") for m in mset.muscles})
+
+
+def sweep_lengths(sweep: str, given: Any, p: Any) -> np.ndarray:
+    """The normalised fibre lengths l/l_o of muscle ``p``: the ``lm_norm`` given (each must be
+    longer than the fibre thickness h/l_o), else the sweep's default; the force_length default,
+    0.4...1.6 (step 0.05), keeps the values longer than h/l_o (soleus: 0.45...1.6).
+
+    Args:
+        sweep: the sweep.
+        given: ``lm_norm`` as given (an array), or None for the default.
+        p: the muscle's :class:`~musclealloc.muscles.mtu.MuscleParameters`.
+
+    Raises:
+        StudyError: ``mtu.lm_norm``, a given value not longer than the fibre thickness.
+    """
+    ratio = p.fiber_thickness / p.optimal_fiber_length
+    if given is None:
+        lm = _series(SWEEP_DEFAULTS[sweep]["lm_norm"])
+        return lm[lm * p.optimal_fiber_length > p.fiber_thickness]
+    lm = np.atleast_1d(np.asarray(given, float))
+    bad = lm * p.optimal_fiber_length <= p.fiber_thickness
+    if np.any(bad):
+        raise StudyError("mtu.lm_norm", f"the given l/l_o = {float(lm[bad][0]):g} is not longer "
+                                        f"than the fibre thickness of muscle {p.name!r} (h/l_o "
+                                        f"= {ratio:.4g}); leave lm_norm out for the default "
+                                        "range, which starts above it")
+    return lm
