@@ -169,3 +169,36 @@ def test_p_that_is_not_a_number_is_named():
     with pytest.raises(AllocationError, match=r"p must be a number, got \[3\]"):
         make_criterion("polynomial", p=[3])
     assert make_criterion("cubic", p=None).p == 3.0  # (p does not apply to cubic)
+
+
+def test_a_muscle_select_typo_in_a_registered_set_is_a_configuration_error(tmp_path: Path,
+                                                                          capsys):
+    """``muscles.select`` naming a muscle the registered set lacks: exit 2 at validation,
+    naming the muscles there are (it had failed while running, exit 1)."""
+    out = tmp_path / "out"
+    code, err = _run(capsys, "run", str(SCENARIOS / "winter_gait.toml"), "--set",
+                     'muscles.select=["soleus_r", "gasmed_r"]', "--out", str(out))
+    assert code == 2 and len(err) == 1, err
+    assert err[0].endswith("[muscles] select: no muscle 'gasmed_r' in set 'gait2392_ankle' "
+                           "(muscles: med_gas_r, lat_gas_r, soleus_r, tib_post_r, flex_dig_r, "
+                           "flex_hal_r, tib_ant_r, per_brev_r, per_long_r, per_tert_r, "
+                           "ext_dig_r, ext_hal_r)")
+    assert not out.exists()
+
+
+def test_an_osim_time_range_beyond_the_ik_data_is_a_configuration_error(tmp_path: Path, capsys):
+    """``time_range_s = [3.0, 4.0]`` on subject01's IK file (0–2.5 s): exit 2 at validation,
+    naming the key and the data's times (the frames had been the filter's padding, with
+    moments of 1e9 N·m, in a run called complete)."""
+    src = SCENARIOS / "gait10dof18musc_walk.toml"
+    text = src.read_text().replace('"../src/', f'"{ROOT / "src"}/')
+    assert text.count("time_range_s = [0.0, 2.5]") == 1
+    scn = tmp_path / "late.toml"
+    scn.write_text(text.replace("time_range_s = [0.0, 2.5]", "time_range_s = [3.0, 4.0]"))
+    code, err = _run(capsys, "validate", str(scn))
+    assert code == 2 and len(err) == 1, err
+    ik = ROOT / "src" / "fccf" / "data" / "opensim_gait10dof18musc" / "subject01_walk_IK.mot"
+    assert err[0].endswith(f"[osim] time_range_s: {ik}: time_range (3, 4) s reaches outside "
+                           "the IK data's times (0 to 2.5 s); give a range within them")
+    (tmp_path / "ok.toml").write_text(text)
+    assert _run(capsys, "validate", str(tmp_path / "ok.toml"))[0] == 0

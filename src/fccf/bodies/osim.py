@@ -103,6 +103,7 @@ from fccf.engine.model import Model
 from fccf.exceptions import DataError, ModelFileError
 
 __all__ = [
+    "check_time_range",
     "OsimFunction",
     "ConstantFunction",
     "LinearFunction",
@@ -2220,13 +2221,7 @@ def inverse_dynamics_from_ik(
     lo, hi = (raw_t[0], raw_t[-1]) if time_range is None else map(float, time_range)
     if lo > hi:
         raise DataError(f"time_range {time_range} is empty")
-    # frames only where there are data: beyond them the coordinates would be the filter's
-    # padding (OpenSim's), extrapolated (moments of 1e9 N·m that no check had caught)
-    half = 0.5 * float(np.median(np.diff(raw_t))) if raw_t.shape[0] > 1 else 0.0
-    if not (raw_t[0] - half <= lo and hi <= raw_t[-1] + half):
-        raise DataError(f"{ik_path}: time_range ({lo:g}, {hi:g}) s reaches outside the IK "
-                        f"data's times ({raw_t[0]:g} to {raw_t[-1]:g} s); give a range within "
-                        "them")
+    check_time_range(raw_t, (lo, hi), ik_path)
     if filter == "opensim":
         ts, spline = opensim_coordinate_splines(raw_t, vals, cutoff_hz=lowpass_hz)
         if deg:
@@ -2271,6 +2266,23 @@ def inverse_dynamics_from_ik(
     tm["inverse_dynamics"] = _time.perf_counter() - t4
     return _id_result(fm, t, needed, coord, qv, qd, qdd, res, filter, lowpass_hz, tm, body_kin,
                       accelerations, (spline, d1, ts, kin, loads))
+
+
+def check_time_range(times: np.ndarray, time_range: tuple[float, float],
+                     path: str | os.PathLike[str]) -> None:
+    """``time_range = (start, end)`` s within the times of the IK file ``path`` (``times``: its
+    time column), to half a sample: frames only where there are data (beyond them the
+    coordinates would be the filter's padding, OpenSim's, extrapolated: moments of 1e9 N·m that
+    no check had caught).
+
+    Raises:
+        DataError: naming the file, the range and the data's times.
+    """
+    lo, hi = float(time_range[0]), float(time_range[1])
+    half = 0.5 * float(np.median(np.diff(times))) if times.shape[0] > 1 else 0.0
+    if not (times[0] - half <= lo and hi <= times[-1] + half):
+        raise DataError(f"{path}: time_range ({lo:g}, {hi:g}) s reaches outside the IK data's "
+                        f"times ({times[0]:g} to {times[-1]:g} s); give a range within them")
 
 
 def _second_derivative(spline: BSpline, d1: BSpline, ts: np.ndarray, accelerations: str

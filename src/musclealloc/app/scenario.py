@@ -670,10 +670,13 @@ def scenario_from_dict(
 
 def _spec(kind: str, settings: Mapping[str, Any]) -> Any:
     """The study spec of resolved settings, with a registered muscle set loaded into each of its
-    :class:`~musclealloc.studies.base.MuscleSource` fields."""
+    :class:`~musclealloc.studies.base.MuscleSource` fields (and their ``select`` checked)."""
     spec = spec_from_settings(kind, settings)
     loaded = {f.name: getattr(spec, f.name).resolved() for f in dataclasses.fields(spec)
               if isinstance(getattr(spec, f.name), MuscleSource)}
+    for src in loaded.values():  # muscles.select of a registered set: checked now (its set is
+        if src.select and src.muscle_set is not None:  # loaded; a file's, when it is read)
+            src.load()
     return dataclasses.replace(spec, **loaded) if loaded else spec
 
 

@@ -68,6 +68,30 @@ class OsimStudy:
     allocation: AllocationSpec = field(default_factory=AllocationSpec,
                                        metadata=section("allocation"))
 
+    def check_names(self) -> None:
+        """``time_range_s`` against the IK file's times, before anything runs (the rule the
+        inverse dynamics applies: :func:`fccf.bodies.osim.check_time_range`). An IK file that
+        cannot be read is left to the run, which reports it as that file's error.
+
+        Raises:
+            StudyError: at ``osim.time_range_s``, naming the data's times.
+        """
+        if self.time_range_s is None or self.ik_file is None:
+            return
+        from fccf.bodies.osim import check_time_range
+        from fccf.exceptions import FccfError
+        from fccf.motion.io import read_storage
+
+        try:
+            st = read_storage(self.ik_file)
+            times = st.data[:, st.index()["time"]]
+        except (FccfError, KeyError, OSError):
+            return
+        try:
+            check_time_range(times, tuple(self.time_range_s), self.ik_file)
+        except FccfError as exc:
+            raise StudyError("osim.time_range_s", str(exc)) from None
+
     @classmethod
     def check_file(cls, f: FileSettings) -> None:
         """Cross-key rules of an ``osim`` scenario file: the model and IK files, the time range,
