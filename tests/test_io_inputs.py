@@ -145,8 +145,10 @@ def test_load_trial_with_y_and_z_missing_fills_up_only(winter_files):
     d = winter_files
     clean, gap = _trial(d, "walk.trc"), _trial(d, "no_yz.trc")
     (notice,) = gap.notices
+    # (the notice names the file axis the filled coordinate is made of: Y for up, not the
+    # lateral Z the sagittal view does not use)
     assert notice["message"].startswith(
-        f"marker 'knee': file coordinates Y, Z missing at frame {GAP_FRAME} (0-based, "
+        f"marker 'knee': file coordinate Y missing at frame {GAP_FRAME} (0-based, "
         f"t = 0.572 s) of {d / 'no_yz.trc'}; its sagittal up coordinate filled there by ")
     assert gap.markers["knee"][GAP_FRAME, 0] == clean.markers["knee"][GAP_FRAME, 0]
     assert gap.markers["knee"][GAP_FRAME, 1] != clean.markers["knee"][GAP_FRAME, 1]

@@ -257,10 +257,14 @@ def _frame_ranges(frames: np.ndarray) -> str:
 
 
 def _gap_notices(record: list[dict[str, object]], data: MarkerData, labels: Mapping[str, str], *,
-                 max_gap_frames: int) -> tuple[dict[str, str], ...]:
+                 max_gap_frames: int, forward: str = "X", up: str = "Y"
+                 ) -> tuple[dict[str, str], ...]:
     """One ``gap_fill`` notice per marker and fill method of :func:`fill_gaps`' ``record``:
-    the marker (and its file label), the file coordinates missing, the 0-based frames with their
-    times, the sagittal coordinates filled and how."""
+    the marker (and its file label), the file coordinates missing that the sagittal
+    coordinates filled are made of (``forward``, ``up``: :meth:`MarkerData.sagittal`'s axes),
+    the 0-based frames with their times, the sagittal coordinates filled and how."""
+    made_of = [np.flatnonzero(_axis_vector(a, data.axes, source=data.source or "marker data"))
+               for a in (forward, up)]  # the file axes of sagittal forward, up
     grouped: dict[tuple[str, str], tuple[set[int], set[int]]] = {}
     for entry in record:
         cols, frames = grouped.setdefault((str(entry["label"]), str(entry["method"])),
@@ -273,7 +277,9 @@ def _gap_notices(record: list[dict[str, object]], data: MarkerData, labels: Mapp
         idx = np.array(sorted(frames), dtype=int)
         label = labels.get(name, name)
         raw = np.asarray(data.positions[label], dtype=float)[idx].reshape(idx.size, -1)
-        missing = [ax for j, ax in enumerate(data.axes) if not np.isfinite(raw[:, j]).all()]
+        used = {int(j) for c in cols if c < 2 for j in made_of[c]}
+        missing = [ax for j, ax in enumerate(data.axes)
+                   if j in used and not np.isfinite(raw[:, j]).all()]
         t = np.asarray(data.time, dtype=float)[idx]
         when = f"t = {t[0]:.4g} s" if idx.size == 1 else f"t = {t[0]:.4g}–{t[-1]:.4g} s"
         plural = "s" if idx.size > 1 else ""
@@ -406,7 +412,8 @@ def load_trial(
         sagittal = {trial: sagittal[label] for trial, label in marker_names.items()}
     filled: list[dict[str, object]] = []
     markers = fill_gaps(sagittal, max_gap_frames=max_gap_frames, record=filled)
-    notices = _gap_notices(filled, data, marker_names or {}, max_gap_frames=max_gap_frames)
+    notices = _gap_notices(filled, data, marker_names or {}, max_gap_frames=max_gap_frames,
+                           forward=forward, up=up)
     for notice in notices:
         logger.info(notice["message"])
     if cutoff_hz is not None:
