@@ -301,3 +301,34 @@ def test_simulate_checks_the_initial_state_and_times(capfd):
                                         t_eval=np.array([0.0, np.nan, 0.1])),
            "simulate: t_eval is not finite at frame 1 (t_eval[1] = nan)")
     assert capfd.readouterr().err == ""
+
+
+@pytest.mark.parametrize("method", ["baumgarte", "index1", "projection", "ali3p"])
+def test_simulate_refuses_times_it_cannot_honour(method):
+    """A repeated output time had made ali3p return a wrong trajectory silently (x of the upper
+    body 1e-11 m at t = 1 s instead of -0.23, position drift 1.0); an empty or backward span,
+    unsorted times and times outside the span had given raw or misleading errors, or been taken
+    as they were. Every method now refuses them alike; a valid t_eval still gives every method
+    the same state at t = 1 s (the free double pendulum, to the methods' accuracy)."""
+    m = Model("free")
+    m.add_body("upper", mass=1.3, inertia=0.09, points={"top": (-0.4, 0.0), "bottom": (0.5, 0.0)},
+               pose=(0.22, -0.34, -1.0))
+    m.add_body("lower", mass=0.8, inertia=0.04, points={"top": (-0.3, 0.0)},
+               pose=(0.73, -0.92, -0.6))
+    m.add_revolute("shoulder", body_i="upper", point_i="top", ground=(0.0, 0.0))
+    m.add_revolute("elbow", body_i="upper", point_i="bottom", body_j="lower", point_j="top")
+    q0, z = m.q_from_poses(), np.zeros(8)
+    for kw, text in [
+            (dict(t_span=(0, 1), t_eval=np.array([0.5, 0.5, 1.0])),
+             "simulate: t_eval must increase strictly; t_eval[1] = 0.5 after 0.5"),
+            (dict(t_span=(0, 1), t_eval=np.array([0.0, 0.6, 0.3])),
+             "simulate: t_eval must increase strictly; t_eval[2] = 0.3 after 0.6"),
+            (dict(t_span=(0.0, 0.0)), "simulate: t_span must have end > start, s; got (0.0, 0.0)"),
+            (dict(t_span=(1.0, 0.0)), "simulate: t_span must have end > start, s; got (1.0, 0.0)"),
+            (dict(t_span=(0, 1), t_eval=np.array([0.0, 0.6, 1.3])),
+             "simulate: t_eval must lie within t_span (0.0, 1.0), s; got 0.0 to 1.3")]:
+        raises(ModelError, lambda kw=kw: simulate(m, q0=q0, qd0=z, method=method, **kw), text)
+    ok = simulate(m, q0=q0, qd0=z, t_span=(0, 1), t_eval=np.array([0.5, 1.0]), method=method)
+    ref = simulate(m, q0=q0, qd0=z, t_span=(0, 1), t_eval=np.array([0.5, 1.0]),
+                   method="projection")
+    assert abs(ok.q[-1, 0] - ref.q[-1, 0]) < 1e-4 and abs(ref.q[-1, 0] + 0.23) < 1e-3

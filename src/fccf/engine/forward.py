@@ -302,7 +302,8 @@ def simulate(
 
     Raises:
         ModelError: unknown method, ``q0``/``qd0`` not ``(n_q,)`` or not finite, ``t_span``
-            not two finite times, ``t_eval`` not finite ``(n_frames,)``.
+            not two finite times with end > start, ``t_eval`` not finite ``(n_frames,)``,
+            not strictly increasing or not within ``t_span``.
     """
     if method not in ("baumgarte", "index1", "projection", "ali3p"):
         raise ModelError(
@@ -322,9 +323,20 @@ def simulate(
     if span.shape != (2,) or not np.isfinite(span).all():
         raise ModelError(f"simulate: t_span must be two finite times (start, end), s; got "
                          f"{t_span!r}")
+    if not span[1] > span[0]:  # (every method integrates forward in time)
+        raise ModelError(f"simulate: t_span must have end > start, s; got {t_span!r}")
+    t_span = (float(span[0]), float(span[1]))
     if t_eval is None:
         t_eval = np.linspace(t_span[0], t_span[1], 201)
     t_eval = _check_times(t_eval, "simulate", name="t_eval")
+    steps = np.diff(t_eval)
+    if (steps <= 0.0).any():  # (ali3p had returned a wrong trajectory on a repeated time)
+        k = int(np.flatnonzero(steps <= 0.0)[0]) + 1
+        raise ModelError(f"simulate: t_eval must increase strictly; t_eval[{k}] = "
+                         f"{float(t_eval[k])!r} after {float(t_eval[k - 1])!r}")
+    if t_eval[0] < t_span[0] or t_eval[-1] > t_span[1]:
+        raise ModelError(f"simulate: t_eval must lie within t_span {t_span!r}, s; got "
+                         f"{float(t_eval[0])!r} to {float(t_eval[-1])!r}")
     n = model.n_q
     g0 = gravity_forces(model, 1)[0]
     a, b = (alpha, beta) if method == "baumgarte" else (0.0, 0.0)
