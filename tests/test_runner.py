@@ -419,3 +419,35 @@ def test_frame_solve_times_are_each_frames_own_or_named_a_share(tmp_path: Path):
             assert ms.sum() <= a["total_solve_s"] * 1e3 * (1 + 1e-9)
             if not batch:
                 assert len(np.unique(ms)) > 1  # not one average copied into every row
+
+
+def test_an_interrupted_parallel_run_starts_nothing_more_and_leaves_no_partial_folder(
+        tmp_path: Path):
+    """Ctrl-C during ``--jobs 2`` (here: the first outcome's callback raises the interrupt):
+    the queued scenarios are cancelled and the workers stopped, so nothing is written after the
+    interrupt; every folder left is a complete run that was reported; no temporary folder is
+    left. (The pool had kept starting queued scenarios for seconds and reported none of those
+    that finished.)"""
+    names = ("single_flexor", "synergists", "via_point", "antagonists", "passive_stretch")
+    entries = [load_scenario(SCENARIOS / "muscle_model" / f"{n}.toml",
+                             overrides={"output.report": False}) for n in names]
+    shown: list[str] = []
+
+    def on_outcome(o):
+        shown.append(o.name)
+        if len(shown) == 1:
+            raise KeyboardInterrupt
+
+    out = tmp_path / "out"
+    with pytest.raises(KeyboardInterrupt):
+        run_scenarios(entries, out, jobs=2, progress=Progress(enabled=False),
+                      on_outcome=on_outcome)
+    left = sorted(p.name for p in out.iterdir())
+    assert not [n for n in left if n.startswith(".")], left  # no temporary folder
+    assert set(left) <= set(shown) and shown[0] in left
+    for n in left:
+        assert json.loads((out / n / "summary.json").read_text())["status"] == "complete"
+    import time
+
+    time.sleep(2.0)  # a worker left running would still write
+    assert sorted(p.name for p in out.iterdir()) == left

@@ -587,7 +587,9 @@ def run_scenarios(
                     cluster.close()
         elif jobs > 1 and len(entries) > 1:
             ctx = multiprocessing.get_context("spawn")
-            with cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx) as pool:
+            pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx)
+            futs: dict[cf.Future, int] = {}
+            try:
                 futs = {pool.submit(_worker, e, out_s, force): i for i, e in enumerate(entries)}
                 for fut in cf.as_completed(futs):
                     i = futs[fut]
@@ -596,6 +598,10 @@ def run_scenarios(
                     except Exception as exc:  # noqa: BLE001 - a crashed worker fails its scenario
                         o = _crashed(entries[i], out_s, exc)
                     record(i, o)
+            except KeyboardInterrupt:
+                _stop_pool(pool, futs, entries, out_s, outcomes, record)
+                raise
+            pool.shutdown(wait=True)
         else:
             for i, e in enumerate(entries):
                 progress.scenario(e.name)
@@ -604,6 +610,31 @@ def run_scenarios(
         progress.close()
     return RunReport([o for o in outcomes if o is not None], time.perf_counter() - t0)
 
+
+def _stop_pool(pool: cf.ProcessPoolExecutor, futs: Mapping[cf.Future, int],
+               entries: Sequence[Scenario | InvalidScenario], out: str,
+               outcomes: list[ScenarioOutcome | None], record: Callable[[int, Any], None]
+               ) -> None:
+    """An interrupted parallel run: no scenario starts any more (the queued ones are
+    cancelled, the workers stopped; a scenario they were running leaves no folder, as in a
+    serial run: its temporary folder is removed), and the scenarios that finished before are
+    recorded (shown) before the interrupt goes on."""
+    for fut in futs:
+        fut.cancel()
+    workers = dict(getattr(pool, "_processes", None) or {})  # (no public way to stop them)
+    for proc in workers.values():
+        proc.terminate()
+    pool.shutdown(wait=True, cancel_futures=True)
+    for proc in workers.values():
+        proc.join(timeout=5)
+    for pid in workers:  # what a stopped worker was writing (run_scenario's temporary folders)
+        for e in entries:
+            for tmp in Path(out).glob(f".{e.name}.tmp-{pid}-*"):
+                shutil.rmtree(tmp, ignore_errors=True)
+    for fut, i in futs.items():
+        if outcomes[i] is None and fut.done() and not fut.cancelled() \
+                and fut.exception() is None:
+            record(i, fut.result())
 
 def _crashed(entry: Scenario | InvalidScenario, out: str, exc: BaseException) -> ScenarioOutcome:
     src = getattr(entry, "source", None)
