@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+from mechanisms import make_double_pendulum
 
 from fccf import Model, analyse_kinematics, inverse_dynamics
 from fccf.bodies.anthropometry import segment_table
@@ -306,17 +307,11 @@ def test_simulate_checks_the_initial_state_and_times(capfd):
 @pytest.mark.parametrize("method", ["baumgarte", "index1", "projection", "ali3p"])
 def test_simulate_refuses_times_it_cannot_honour(method):
     """A repeated output time had made ali3p return a wrong trajectory silently (x of the upper
-    body 1e-11 m at t = 1 s instead of -0.23, position drift 1.0); an empty or backward span,
+    link 1e-11 m at t = 1 s instead of -0.23, position drift 1.0); an empty or backward span,
     unsorted times and times outside the span had given raw or misleading errors, or been taken
     as they were. Every method now refuses them alike; a valid t_eval still gives every method
     the same state at t = 1 s (the free double pendulum, to the methods' accuracy)."""
-    m = Model("free")
-    m.add_body("upper", mass=1.3, inertia=0.09, points={"top": (-0.4, 0.0), "bottom": (0.5, 0.0)},
-               pose=(0.22, -0.34, -1.0))
-    m.add_body("lower", mass=0.8, inertia=0.04, points={"top": (-0.3, 0.0)},
-               pose=(0.73, -0.92, -0.6))
-    m.add_revolute("shoulder", body_i="upper", point_i="top", ground=(0.0, 0.0))
-    m.add_revolute("elbow", body_i="upper", point_i="bottom", body_j="lower", point_j="top")
+    m = make_double_pendulum()  # (no drivers: free)
     q0, z = m.q_from_poses(), np.zeros(8)
     for kw, text in [
             (dict(t_span=(0, 1), t_eval=np.array([0.5, 0.5, 1.0])),

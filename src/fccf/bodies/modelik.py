@@ -234,7 +234,7 @@ def coordinates_from_ik_mot(path: str | os.PathLike[str], kinematics: ModelKinem
             the column and the line), a file in rad (``inDegrees`` not ``yes``) with a
             rotational coordinate beyond ±2π (degrees mislabelled).
     """
-    from fccf.bodies.osim import _check_finite, _check_radians
+    from fccf.bodies.osim import check_ik_coordinates
     from fccf.motion.io import read_storage
 
     table = read_storage(path)
@@ -250,10 +250,7 @@ def coordinates_from_ik_mot(path: str | os.PathLike[str], kinematics: ModelKinem
     vals = table.data[:, [cols[c] for c in free]]
     rot = np.array([coords[c].motion == "rotational" for c in free], dtype=bool)
     deg = table.in_degrees
-    if free:
-        _check_finite(table, free, vals, time)
-        if not deg:
-            _check_radians(table, free, vals, rot, time)
+    check_ik_coordinates(table, free, vals, rot, time)
     out = {}
     for j, c in enumerate(free):
         v = vals[:, j].copy()

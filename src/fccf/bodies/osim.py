@@ -103,6 +103,7 @@ from fccf.engine.model import Model
 from fccf.exceptions import DataError, ModelFileError
 
 __all__ = [
+    "check_ik_coordinates",
     "check_time_range",
     "OsimFunction",
     "ConstantFunction",
@@ -1809,11 +1810,26 @@ def _check_finite(table: object, columns: Sequence[str], data: np.ndarray, time:
     j = int(np.flatnonzero(bad.any(axis=0))[0])
     rows = np.flatnonzero(bad[:, j])
     k = int(rows[0])
-    line_no = table.line_of(k)
-    where = f"line {line_no}" if line_no else f"data row {k + 1}"
     more = f" and {rows.size - 1} more rows" if rows.size > 1 else ""
     raise DataError(f"{table.source}: column {columns[j]} is not finite ({float(data[k, j])!r}) "
-                    f"at {where} (t = {float(time[k]):.6g} s){more}{suffix}")
+                    f"at {table.where(k)} (t = {float(time[k]):.6g} s){more}{suffix}")
+
+
+def check_ik_coordinates(table: object, names: Sequence[str], vals: np.ndarray,
+                         rotational: np.ndarray, time: np.ndarray) -> None:
+    """The checks of an IK file's coordinate columns ``names`` (``vals (n_rows, len(names))``
+    of the storage file ``table``, a :class:`fccf.motion.io.StorageData`; ``rotational`` which
+    of them are angles): every value finite, and in a file in rad (``inDegrees`` not ``yes``)
+    no rotational coordinate beyond ±2π (degrees mislabelled).
+
+    Raises:
+        DataError: naming the file, the column, its line and time.
+    """
+    if not len(names):
+        return
+    _check_finite(table, names, vals, time)
+    if not table.in_degrees:
+        _check_radians(table, names, vals, rotational, time)
 
 
 #: largest magnitude, rad, of a rotational coordinate of an IK file in rad (a larger one is
@@ -1833,8 +1849,7 @@ def _check_radians(table: object, needed: Sequence[str], vals: np.ndarray, rot: 
     if not mag.size or mag.max() <= _MAX_ANGLE_RAD:
         return
     k, j = np.unravel_index(int(np.argmax(mag)), mag.shape)  # the largest: the clearest
-    line_no = table.line_of(int(k))
-    where = f"line {line_no}" if line_no else f"data row {k + 1}"
+    where = table.where(int(k))
     said = table.header.get("inDegrees")
     said = f"inDegrees={said}" if said is not None else "no inDegrees (rad assumed)"
     raise DataError(
@@ -2214,10 +2229,7 @@ def inverse_dynamics_from_ik(
             else (0.0 * raw_t)[:, None])
     deg = table.in_degrees
     rot = np.array([osim.coordinates[c].motion == "rotational" for c in needed] or [False])
-    if needed:
-        _check_finite(table, needed, vals, raw_t)
-        if not deg:
-            _check_radians(table, needed, vals, rot, raw_t)
+    check_ik_coordinates(table, needed, vals, rot, raw_t)
     lo, hi = (raw_t[0], raw_t[-1]) if time_range is None else map(float, time_range)
     if lo > hi:
         raise DataError(f"time_range {time_range} is empty")

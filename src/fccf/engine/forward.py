@@ -28,7 +28,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from fccf.engine.kinematics import _as_float, _check_times, _coordinate
+from fccf.engine.kinematics import _as_float, _check_finite_state, _check_times
 from fccf.engine.loads import gravity_forces
 from fccf.engine.model import Model
 from fccf.exceptions import FccfError, ModelError
@@ -314,11 +314,8 @@ def simulate(
     qd0 = _as_float(qd0, "qd0", "simulate", f"({model.n_q},)").copy()
     if q0.shape != (model.n_q,) or qd0.shape != (model.n_q,):
         raise ModelError(f"q0 and qd0 must have {model.n_q} entries")
-    for name, x in (("q0", q0), ("qd0", qd0)):
-        if not np.isfinite(x).all():  # (a NaN would reach LAPACK in the projection)
-            j = int(np.flatnonzero(~np.isfinite(x))[0])
-            raise ModelError(f"simulate: {name} is not finite at {_coordinate(model, j)} = "
-                             f"{float(x[j])!r}")
+    for name, x in (("q0", q0), ("qd0", qd0)):  # (a NaN would reach LAPACK in the projection)
+        _check_finite_state(x, name, model, "simulate")
     span = _as_float(t_span, "t_span", "simulate", "(start, end), s")
     if span.shape != (2,) or not np.isfinite(span).all():
         raise ModelError(f"simulate: t_span must be two finite times (start, end), s; got "

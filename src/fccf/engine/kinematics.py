@@ -186,10 +186,7 @@ def _check_newton(model: Model, t: object, q0: object, q_guess: object, tol: obj
         if q0.shape != (model.n_q,):
             raise ModelError(f"{who}: q0 must have shape (n_q = {model.n_q},) for model "
                              f"{model.name!r}, got shape {q0.shape}")
-        if not np.isfinite(q0).all():
-            j = int(np.flatnonzero(~np.isfinite(q0))[0])
-            raise ModelError(f"{who}: q0 is not finite at {_coordinate(model, j)} = "
-                             f"{float(q0[j])!r}")
+        _check_finite_state(q0, "q0", model, who)
     number = isinstance(tol, (int, float, np.integer, np.floating))
     if isinstance(tol, (bool, np.bool_)) or not number or not np.isfinite(tol) or tol <= 0:
         raise ModelError(f"{who}: tol must be a finite number > 0, got {tol!r}")
@@ -197,6 +194,18 @@ def _check_newton(model: Model, t: object, q0: object, q_guess: object, tol: obj
     if isinstance(max_iter, (bool, np.bool_)) or not integer or max_iter < 0:
         raise ModelError(f"{who}: max_iter must be an integer >= 0, got {max_iter!r}")
     return t, q0, q_guess, tol, max_iter
+
+
+def _check_finite_state(x: np.ndarray, name: str, model: Model, who: str) -> None:
+    """Every entry of one configuration or velocity ``x: (n_q,)`` finite.
+
+    Raises:
+        ModelError: naming ``name`` and its first non-finite coordinate (body, component).
+    """
+    if not np.isfinite(x).all():
+        j = int(np.flatnonzero(~np.isfinite(x))[0])
+        raise ModelError(f"{who}: {name} is not finite at {_coordinate(model, j)} = "
+                         f"{float(x[j])!r}")
 
 
 def _coordinate(model: Model, j: int) -> str:

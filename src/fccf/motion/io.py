@@ -787,6 +787,12 @@ class StorageData:
                     return line_no
         return 0
 
+    def where(self, row: int) -> str:
+        """``"line N"`` of data row ``row`` (0-based) for messages, ``"data row k"`` (1-based)
+        when the line is not known (:meth:`line_of`)."""
+        line_no = self.line_of(row)
+        return f"line {line_no}" if line_no else f"data row {row + 1}"
+
 
 def read_storage(path: str | os.PathLike[str]) -> StorageData:
     """The numbers of an OpenSim storage file without a DataFrame (for code that works on the
@@ -883,10 +889,8 @@ def _storage_labels(path: Path, lines: list[str]
 
 
 def _row_where(st: StorageData, row: int) -> str:
-    """``"<file>, line N"`` of data row ``row`` (``"<file>, data row k"``, 1-based, when the
-    line is not known)."""
-    line_no = st.line_of(row)
-    return f"{st.source}, line {line_no}" if line_no else f"{st.source}, data row {row + 1}"
+    """``"<file>, line N"`` of data row ``row`` (:meth:`StorageData.where`)."""
+    return f"{st.source}, {st.where(row)}"
 
 
 def _storage_data(path: Path, labels: list[str], data: np.ndarray, name: str,

@@ -507,7 +507,7 @@ def check_choices(spec: Any, section_name: str | None = None) -> None:
     Raises:
         StudyError: naming the key, the value and the allowed ones.
     """
-    from musclealloc.studies.keys import unknown
+    from musclealloc.studies.keys import check_allowed
 
     for f in dataclasses.fields(spec):
         md = f.metadata
@@ -525,9 +525,7 @@ def check_choices(spec: Any, section_name: str | None = None) -> None:
         if listed and isinstance(value, str):
             raise StudyError(key, f"must be a list of names, e.g. ({value!r},), got the text "
                                   f"{value!r}")
-        for item in (value if listed else [value]):
-            if item not in allowed:
-                raise unknown(key, item, [str(a) for a in allowed], "value")
+        check_allowed(key, value if listed else [value], allowed)
 
 # ---------------------------------------------------------------------------------------------
 # Small numeric helpers of the summaries

@@ -43,6 +43,7 @@ from musclealloc.studies.base import FileForm, FilePath, StudyError
 __all__ = [
     "FileSettings",
     "check_value",
+    "check_allowed",
     "type_text",
     "is_file_path",
     "is_or_false",
@@ -391,10 +392,19 @@ def check_value(key: str, value: Any, tp: Any, *, base_dir: Path,
     """
     out = _form(tp).check(key, value, base_dir, _Bounds(minimum, positive))
     if allowed is not None:
-        for v in out if isinstance(out, list) else [out]:
-            if v not in allowed:
-                raise unknown(key, v, [str(a) for a in allowed], "value")
+        check_allowed(key, out if isinstance(out, list) else [out], allowed)
     return out
+
+
+def check_allowed(key: str, values: Iterable[Any], allowed: Sequence[Any]) -> None:
+    """Each of ``values`` one of ``allowed`` (a key's fixed set of values).
+
+    Raises:
+        StudyError: naming ``key``, the value and the allowed ones ("did you mean").
+    """
+    for v in values:
+        if v not in allowed:
+            raise unknown(key, v, [str(a) for a in allowed], "value")
 
 
 def type_text(tp: Any) -> str:

@@ -147,17 +147,11 @@ class ModelStudy:
         Raises:
             StudyError: naming the key at fault.
         """
-        from fccf.engine.constraints import AngleDriver
-
         try:
             model, hm = _build_model(self)
         except StudyError:  # a model file that cannot be read: the run reports it (its data)
             return
-        for name in self.drivers or {}:
-            key = f"motion.drivers.{name}"
-            dname, _ = _driver_name(model, hm, name, key)
-            if not isinstance(model.constraint(dname), AngleDriver):
-                raise StudyError(key, f"driver {dname!r} is not an angle driver")
+        _driver_specs(self, model, hm)
         for j in self.allocation.balanced or []:
             _driver_name(model, hm, j, "allocation.balanced")
         _loads(self, model, len(self.frame_times()))
@@ -409,10 +403,28 @@ def _driver_name(model: Any, hm: Any, name: str, key: str) -> tuple[str, Any]:
                           f"(drivers: {', '.join(known)})")
 
 
+def _driver_specs(spec: ModelStudy, model: Any, hm: Any) -> dict[str, tuple[Any, Any, str]]:
+    """Driver name -> ``(value, JointInfo or None, key)`` of ``motion.drivers``: each an angle
+    driver of the model (or a human joint's).
+
+    Raises:
+        StudyError: at ``motion.drivers.<name>``, an unknown driver or one not of an angle.
+    """
+    from fccf.engine.constraints import AngleDriver
+
+    specs: dict[str, tuple[Any, Any, str]] = {}
+    for name, value in (spec.drivers or {}).items():
+        key = f"motion.drivers.{name}"
+        dname, joint = _driver_name(model, hm, name, key)
+        if not isinstance(model.constraint(dname), AngleDriver):
+            raise StudyError(key, f"driver {dname!r} is not an angle driver")
+        specs[dname] = (value, joint, key)
+    return specs
+
+
 def _drive(spec: ModelStudy, model: Any, hm: Any, t: np.ndarray
            ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Positions, velocities, accelerations ``(n, n_q)`` at the frame times ``t``."""
-    from fccf.engine.constraints import AngleDriver
     from fccf.engine.functions import (
         Constant,
         FrameValues,
@@ -424,14 +436,7 @@ def _drive(spec: ModelStudy, model: Any, hm: Any, t: np.ndarray
 
     n = int(t.shape[0])
     k = math.pi / 180.0 if spec.angle_unit == "deg" else 1.0
-    specs: dict[str, tuple[Any, Any, Any]] = {}
-    for name, value in (spec.drivers or {}).items():
-        key = f"motion.drivers.{name}"
-        dname, joint = _driver_name(model, hm, name, key)
-        c = model.constraint(dname)
-        if not isinstance(c, AngleDriver):
-            raise StudyError(key, f"driver {dname!r} is not an angle driver")
-        specs[dname] = (value, joint, key)
+    specs = _driver_specs(spec, model, hm)
 
     def to_rel(values: np.ndarray, joint: Any) -> np.ndarray:
         rad = k * np.asarray(values, float)

@@ -136,6 +136,9 @@ class MtuStudy:
 #: The default force_length sweep's lengths l/l_o (0.4...1.6, step 0.05): each muscle keeps
 #: those longer than its fibre thickness h/l_o (:func:`sweep_lengths`).
 _FL_DEFAULT = SWEEP_DEFAULTS["force_length"]["lm_norm"]
+#: that grid in words: ``0.4...1.6`` and ``step 0.05``
+_FL_RANGE = f"{_FL_DEFAULT['start']:g}...{_FL_DEFAULT['stop']:g}"
+_FL_STEP = f"step {(_FL_DEFAULT['stop'] - _FL_DEFAULT['start']) / (_FL_DEFAULT['num'] - 1):g}"
 
 
 def _listed(value: Any) -> Any:
@@ -318,12 +321,13 @@ def run_mtu(spec: MtuStudy, *, progress: Step | None = None) -> MtuResult:
                             "curve_set": curves.name, "activations": list(acts)}
     notices: list[dict[str, str]] = []
     if given is None and spec.sweep == "force_length":
-        info["lm_norm"] = {"default": "0.4...1.6 step 0.05, above each muscle's fibre thickness",
+        info["lm_norm"] = {"default": f"{_FL_RANGE} {_FL_STEP}, above each muscle's fibre "
+                                      "thickness",
                            "start": {p.name: trimmed.get(p.name, _FL_DEFAULT["start"])
                                      for p in params}}
         if trimmed:
             notices.append({"kind": "default_range", "message": (
-                "lm_norm not given: the default 0.4...1.6 (step 0.05) starts above the fibre "
+                f"lm_norm not given: the default {_FL_RANGE} ({_FL_STEP}) starts above the fibre "
                 "thickness h/l_o of " + ", ".join(
                     f"{n} at {v:g} (h/l_o = {_thickness(params, n):.4g})"
                     for n, v in trimmed.items()))})
