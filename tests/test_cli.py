@@ -99,7 +99,7 @@ def test_rerun_skips_unless_forced(default_run: dict, capsys, monkeypatch):
     stamp = (default_run["run"] / "summary.json").stat().st_mtime_ns
     assert main(["run", "--set", "output.report=true"]) == 0  # same settings: skipped
     out = capsys.readouterr().out
-    assert "skipped  winter_gait" in out and "0 complete, 1 skipped, 0 failed" in out
+    assert "skipped  winter_gait" in out and "0 complete, 0 flagged, 1 skipped, 0 failed" in out
     assert (default_run["run"] / "summary.json").stat().st_mtime_ns == stamp
     assert main(["run", "--force", "--quiet", "--set", "output.report=false",
                  "--out", "forced"]) == 0
@@ -162,7 +162,7 @@ def test_a_failing_scenario_does_not_stop_the_others(tmp_path: Path, capsys):
     assert code == 2  # bad.toml is a configuration error; the good one still ran
     assert "FAILED bad:" in captured.err
     assert "complete passive_stretch" in captured.out
-    assert "1 complete, 0 skipped, 1 failed" in captured.out
+    assert "1 complete, 0 flagged, 0 skipped, 1 failed" in captured.out
 
 
 def test_configuration_errors_exit_2(tmp_path: Path, capsys):

@@ -228,15 +228,23 @@ def _ranges(idx: list[int]) -> str:
     return ", ".join(f"{g[0]}" if len(g) == 1 else f"{g[0]}-{g[-1]}" for g in groups)
 
 
-def test_infeasible_frames_are_reported_and_strict_exits_3(tmp_path: Path, capsys):
+def test_infeasible_frames_are_reported_flagged_and_exit_3(tmp_path: Path, capsys):
     """Winter's stride with the muscles balancing the knee (issue 13: 41 of 70 frames
     infeasible): one WARNING line per allocation with the count and the frame ranges read back
-    from its frames.csv, the same in summary.json, exit 0, and 3 with --strict."""
+    from its frames.csv, the same in summary.json, the run "flagged" (not "complete"), exit 3;
+    skipped on a second run, exit 3 again; 0 with --allow-failed-checks, still flagged."""
     args = ["run", str(WINTER), "--out", str(tmp_path), "--set", "output.report=false",
             "--set", 'allocation.balanced=["knee"]']
     code, err, out = _run(capsys, *args)
-    assert code == 0
+    assert code == 3
+    assert err[-1] == ("musclealloc: 2 run-health checks failed: the runs are flagged, not "
+                       "complete (exit 3; --allow-failed-checks exits 0)")
     summary = json.loads((tmp_path / "winter_gait" / "summary.json").read_text())
+    assert summary["status"] == "flagged"
+    lines = out.splitlines()
+    assert lines[0].startswith("flagged  winter_gait -> ") and lines[0].endswith(
+        " frames; 2 failed checks)")
+    assert lines[-1].startswith("0 complete, 1 flagged, 0 skipped, 0 failed, 2 failed checks")
     failed = [c for c in summary["checks"] if not c["pass"]]
     assert {c["name"] for c in failed} == {"cubic__NATIVE: non-optimal frames",
                                            "minmax__NATIVE: non-optimal frames"}
@@ -247,24 +255,30 @@ def test_infeasible_frames_are_reported_and_strict_exits_3(tmp_path: Path, capsy
         assert f"{len(bad)} of 70 frames not optimal" in line and _ranges(bad) in line
         nof = summary["allocations"][key]["non_optimal_frames"]
         assert nof["count"] == 41 and nof["frames"] == _ranges(bad)
-    assert "2 failed checks" in out
     before = _snapshot(tmp_path)
-    code, err, _ = _run(capsys, *args, "--strict")  # skipped (finished), its checks still count
-    assert code == 3
-    assert err[-1] == "musclealloc: --strict: 2 run-health checks failed (exit 3)"
+    code, err, out = _run(capsys, *args)  # skipped (finished), its checks still count
+    assert code == 3 and out.startswith("skipped  winter_gait -> ")
+    assert "(finished before, flagged: 2 failed checks; same settings; --force reruns)" in out
     assert _snapshot(tmp_path) == before
-    code, _, _ = _run(capsys, "run", str(WINTER), "--out", str(tmp_path / "ok"), "--strict",
-                      "--set", "output.report=false")
+    code, err, _ = _run(capsys, *args, "--allow-failed-checks")
+    assert code == 0
+    assert err[-1] == "musclealloc: 2 run-health checks failed (--allow-failed-checks: exit 0)"
+    assert _snapshot(tmp_path) == before
+    code, _, out = _run(capsys, "run", str(WINTER), "--out", str(tmp_path / "ok"), "--set",
+                        "output.report=false")
     assert code == 0  # the default stride: every frame optimal, every check passes
+    assert out.startswith("complete winter_gait -> ")
+    assert json.loads((tmp_path / "ok" / "winter_gait" / "summary.json").read_text())[
+        "status"] == "complete"
 
 
 def test_wrong_marker_mapping_fails_checks(data: Path, tmp_path: Path, capsys):
-    """Heel and toe swapped: the run completes but says so (non-optimal frames), --strict 3."""
+    """Heel and toe swapped: the run finishes but says so (non-optimal frames), exit 3."""
     roles = "{hip = 'hip', knee = 'knee', ankle = 'ankle', heel = 'toe', toe = 'heel', " \
             "met5 = 'met5'}"
     s = _scenario(data, "swap.toml",
                   f'markers = "walk.trc"\ngrf = "walk_grf.mot"\nmarker_names = {roles}')
-    code, err, _ = _run(capsys, "run", str(s), "--out", str(tmp_path), "--strict")
+    code, err, _ = _run(capsys, "run", str(s), "--out", str(tmp_path))
     assert code == 3
     bad = _non_optimal(tmp_path / NAME / "allocation" / "cubic__NATIVE" / "frames.csv")
     assert bad
@@ -360,12 +374,12 @@ def test_debug_prints_the_traceback_of_a_failed_scenario(data: Path, tmp_path: P
     assert "Traceback (most recent call last)" in err and "DataError" in err
 
 
-def test_help_documents_exit_codes_and_strict(capsys):
+def test_help_documents_exit_codes_and_allow_failed_checks(capsys):
     assert main(["run", "--help"]) == 0
     text = " ".join(capsys.readouterr().out.split())
-    assert "--strict" in text and "exit 3" in text and "--debug" in text
+    assert "--allow-failed-checks" in text and "exit 3" in text and "--debug" in text
     for code in ("0 success", "1 a scenario failed", "2 bad usage, configuration or output "
-                 "path", "3 --strict", "130 interrupted"):
+                 "path", "3 a run is flagged", "130 interrupted"):
         assert code in text, code
     readme = " ".join((ROOT / "README.md").read_text().split())
-    assert "--strict" in readme and "3 with `--strict`" in readme
+    assert "--allow-failed-checks" in readme and "3 a run is flagged" in readme

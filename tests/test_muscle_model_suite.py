@@ -388,7 +388,8 @@ def test_overload_reports_reserves(runs: Path, arm: Arm, tmp_path: Path):
     # the same scenario without reserves: the overloaded frames are infeasible
     code = main(["run", str(SUITE_DIR / "overload.toml"), "--out", str(tmp_path), "--quiet",
                  "--set", "allocation.reserves=false", "--set", "output.report=false"])
-    assert code == 0
+    assert code == 3  # (a run with infeasible frames is flagged, not complete)
+    assert json.loads((tmp_path / "overload" / "summary.json").read_text())["status"] == "flagged"
     for data in allocations(tmp_path, "overload").values():
         status = data["frames"]["status"].to_numpy()
         assert set(status[over]) == {"infeasible"}

@@ -42,11 +42,11 @@ KEYS = ("cubic__NATIVE", "minmax__NATIVE")  # the default Winter scenario's allo
 DRILLIS_CONTINI = {"thigh": 0.245, "leg": 0.246, "foot": 0.0845}
 
 
-def _run(tmp: Path, *sets: str, strict: bool = False) -> tuple[int, dict, Path]:
+def _run(tmp: Path, *sets: str) -> tuple[int, dict, Path]:
     args = ["run", str(WINTER), "--out", str(tmp), "--quiet", "--set", "output.report=false"]
     for s in sets:
         args += ["--set", s]
-    code = main(args + (["--strict"] if strict else []))
+    code = main(args)
     run = tmp / "winter_gait"
     return code, json.loads((run / "summary.json").read_text()), run
 
@@ -58,7 +58,7 @@ def _check(summary: dict, name: str) -> dict:
 
 @pytest.fixture(scope="module")
 def default_run(tmp_path_factory) -> tuple[int, dict, Path]:
-    return _run(tmp_path_factory.mktemp("default"), strict=True)
+    return _run(tmp_path_factory.mktemp("default"))
 
 
 def _stride_rows(run: Path) -> pd.DataFrame:
@@ -69,10 +69,10 @@ def _stride_rows(run: Path) -> pd.DataFrame:
 # ------------------------------------------------------------------------------ reserves
 def test_reserve_use_against_opensims_ten_percent(tmp_path):
     """The ankle muscles made to balance the knee, with reserves: the knee reserve carries most
-    of the knee moment, far above OpenSim's 10 %, so the check fails and --strict exits 3; the
+    of the knee moment, far above OpenSim's 10 %, so the check fails (flagged, exit 3); the
     value is the ratio read back from frames.csv and joint_moments.csv."""
     code, summary, run = _run(tmp_path, "allocation.reserves=true",
-                              'allocation.balanced=["knee"]', strict=True)
+                              'allocation.balanced=["knee"]')
     assert code == 3
     knee = _stride_rows(run).knee_Nm.abs().max()
     for key in KEYS:
@@ -86,7 +86,7 @@ def test_reserve_use_against_opensims_ten_percent(tmp_path):
 
 
 def test_reserves_unused_when_the_muscles_can_carry_the_ankle(tmp_path):
-    code, summary, run = _run(tmp_path, "allocation.reserves=true", strict=True)
+    code, summary, run = _run(tmp_path, "allocation.reserves=true")
     ankle = _stride_rows(run).ankle_Nm.abs().max()
     for key in KEYS:
         frames = pd.read_csv(run / "allocation" / key / "frames.csv")
@@ -105,7 +105,7 @@ def test_no_reserve_check_without_reserves(default_run):
 # ------------------------------------------------------------------------------ residuals
 def test_residual_use_is_the_largest_eom_residual_of_frames_csv(default_run, tmp_path):
     code, summary, run = default_run
-    assert code == 0  # the default main job passes every check, --strict included
+    assert code == 0 and summary["status"] == "complete"  # the main job passes every check
     for key in KEYS:
         frames = pd.read_csv(run / "allocation" / key / "frames.csv")
         c = _check(summary, f"{key}: residual")
@@ -113,9 +113,9 @@ def test_residual_use_is_the_largest_eom_residual_of_frames_csv(default_run, tmp
         assert c["threshold"] == 10.0 and c["pass"] and c["value"] < 1e-6
     c = _check(summary, "inverse dynamics residual")
     assert c["pass"] and c["value"] < 1e-6
-    # a threshold below what the solvers reach fails every residual check, and --strict says so
-    code, summary, _ = _run(tmp_path, "checks.max_residual=1e-18", strict=True)
-    assert code == 3
+    # a threshold below what the solvers reach fails every residual check: flagged, exit 3
+    code, summary, _ = _run(tmp_path, "checks.max_residual=1e-18")
+    assert code == 3 and summary["status"] == "flagged"
     failed = {c["name"] for c in summary["checks"] if not c["pass"]}
     assert {f"{k}: residual" for k in KEYS} <= failed
 
@@ -146,7 +146,7 @@ def test_largest_passive_force_from_two_allocations(default_run, tmp_path):
         assert c["value"] == pytest.approx(best[0], rel=1e-4)
         assert 0.0 < alloc["passive_share_of_total_force"] < 0.1
     limit = 0.5 * best[0]
-    code, summary, _ = _run(tmp_path, f"checks.max_passive_f0={limit}", strict=True)
+    code, summary, _ = _run(tmp_path, f"checks.max_passive_f0={limit}")
     assert code == 3
     c = _check(summary, f"{KEYS[0]}: max passive F/F0")
     assert not c["pass"] and best[1] in c["message"]
@@ -164,11 +164,11 @@ def _marker_lengths() -> dict[str, float]:
 def test_segment_lengths_against_drillis_contini(default_run, tmp_path, height):
     """Winter's marker lengths over 0.245 / 0.246 / 0.0845 x height (raw markers here, the run
     uses filtered ones: agreement to 0.5 %); pass = within 1 +- 0.35. At the assumed 1.70 m his
-    thigh is 0.75 (passes); at 2.40 m the thigh and foot fail and --strict exits 3."""
+    thigh is 0.75 (passes); at 2.40 m the thigh and foot fail (flagged, exit 3)."""
     if height == 1.70:
         code, summary, _ = default_run
     else:
-        code, summary, _ = _run(tmp_path, f"subject.height_m={height}", strict=True)
+        code, summary, _ = _run(tmp_path, f"subject.height_m={height}")
     lengths = _marker_lengths()
     any_failed = False
     for seg, frac in DRILLIS_CONTINI.items():
@@ -226,14 +226,22 @@ def test_unit_guess_and_grf_resampling_are_notices(tmp_path):
 def test_model_scenario_reserve_and_residual_checks(tmp_path):
     """The muscle-model overload (two flexors, hand loads to 300 N, reserves on): the elbow
     reserve takes M - Σ r F0 of the heaviest load, read back as max |reserve_elbow_Nm| of
-    frames.csv over max |elbow_Nm| of joint_moments.csv (39 % > 10 %: failed, --strict 3); the
-    inverse-dynamics residual check of a model scenario passes."""
+    frames.csv over max |elbow_Nm| of joint_moments.csv: 39 %, above OpenSim's 10 % (the
+    default: failed, flagged, exit 3), within the 50 % the scenario declares (complete, exit 0);
+    the inverse-dynamics residual check of a model scenario passes."""
     scn = ROOT / "scenarios" / "muscle_model" / "overload.toml"
-    code = main(["run", str(scn), "--out", str(tmp_path), "--quiet", "--strict",
+    code = main(["run", str(scn), "--out", str(tmp_path / "declared"), "--quiet",
                  "--set", "output.report=false"])
+    assert code == 0
+    summary = json.loads((tmp_path / "declared" / "overload" / "summary.json").read_text())
+    assert summary["status"] == "complete"
+    assert {c["threshold"] for c in summary["checks"] if ": reserve " in c["name"]} == {0.5}
+    code = main(["run", str(scn), "--out", str(tmp_path), "--quiet",
+                 "--set", "output.report=false", "--set", "checks.max_reserve_fraction=0.1"])
     assert code == 3
     run = tmp_path / "overload"
     summary = json.loads((run / "summary.json").read_text())
+    assert summary["status"] == "flagged"
     peak = pd.read_csv(run / "joint_moments.csv").elbow_Nm.abs().max()
     for key in summary["allocations"]:
         frames = pd.read_csv(run / "allocation" / key / "frames.csv")
@@ -243,3 +251,52 @@ def test_model_scenario_reserve_and_residual_checks(tmp_path):
         assert 0.3 < want < 0.5
     c = _check(summary, "inverse dynamics residual")
     assert c["pass"] and c["value"] == summary["inverse_dynamics_residual"]
+
+
+def test_an_allocation_that_solves_no_frame_is_flagged_whatever_is_allowed(tmp_path):
+    """The overload's forearm with only loads beyond the flexors' capacity (300 and 400 N at the
+    hand: more than Σ r F0 ≈ 56 N·m at the elbow) and no reserves: both frames infeasible. With
+    ``max_non_optimal_frames = 2`` allowing them, the residual check still fails (no frame
+    solved: nothing is balanced), so the run is flagged and exits 3; the residual had been NaN,
+    its check silently left out, and the run complete."""
+    src = (ROOT / "scenarios" / "muscle_model" / "overload.toml").read_text()
+    head, _, _ = src.partition("[[loads]]")
+    model = (ROOT / "scenarios" / "models").as_posix()
+    scn = tmp_path / "overload_only.toml"
+    scn.write_text(
+        head.replace('"../models/', f'"{model}/')
+        + '[[loads]]\nname = "hand_load"\ntype = "point_force"\nbody = "forearm"\n'
+        'point = "hand"\nforce_N = [[0.0, -300.0], [0.0, -400.0]]\n\n'
+        f'[muscles]\nfile = "{model}/elbow_muscles.toml"\nselect = ["flexor", "flexor2"]\n'
+        'bodies = { upper_arm = "upper_arm", forearm = "forearm" }\n\n'
+        '[allocation]\ncriteria = ["cubic"]\nbalanced = ["elbow"]\nreserves = false\n\n'
+        '[checks]\nmax_non_optimal_frames = 2\n\n[output]\nreport = false\n')
+    code = main(["run", str(scn), "--out", str(tmp_path / "out"), "--quiet"])
+    assert code == 3
+    summary = json.loads((tmp_path / "out" / "overload_only" / "summary.json").read_text())
+    assert summary["status"] == "flagged"
+    assert summary["allocations"]["cubic__NATIVE"]["frames_by_status"]["infeasible"] == 2
+    assert _check(summary, "cubic__NATIVE: non-optimal frames")["pass"]  # (allowed)
+    c = _check(summary, "cubic__NATIVE: residual")
+    assert not c["pass"] and c["value"] is None
+    assert c["message"] == ("cubic__NATIVE: no frame solved: the residual of the equations of "
+                            "motion is not computed (threshold 10)")
+
+
+def test_checks_of_non_finite_values():
+    """NaN F/F0 and passive force (no frame solved) add no check of their own; inf fails them;
+    an inverse dynamics with no finite residual fails its check."""
+    from musclealloc.app.health import Checks, checks
+
+    def run(**alloc):
+        base = {"non_optimal_frames": {"count": 0}, "frames": 3}
+        return {c["name"]: c for c in checks(Checks(), {"allocations": {"k": {**base, **alloc}}})}
+
+    nan, inf = float("nan"), float("inf")
+    got = run(max_force_over_f0=nan, max_passive_over_f0=nan, max_eom_residual=0.0)
+    assert set(got) == {"k: non-optimal frames", "k: residual"}
+    got = run(max_force_over_f0=inf, max_passive_over_f0=inf, max_eom_residual=inf)
+    assert not got["k: max F/F0"]["pass"] and not got["k: max passive F/F0"]["pass"]
+    assert not got["k: residual"]["pass"]
+    (c,) = checks(Checks(), {"gait": {"inverse_dynamics_residual": nan}})
+    assert c["name"] == "inverse dynamics residual" and not c["pass"] and c["value"] is None

@@ -542,7 +542,7 @@ def test_a_new_kind_needs_no_change_of_the_shared_modules(tmp_path):
     assert "| gait, lab_gait, treadmill |" in next(
         r for r in tables["checks"].splitlines() if r.startswith("| `grf_bw_range`"))
     run = out["run"]
-    assert run["status"] == "complete", run["message"]
+    assert run["status"] == "flagged", run["message"]  # (3 failed checks, below)
     assert run["treadmill"] == {"speeds": [1.0, 1.5, 2.0]}
     assert run["csv"] == [f"allocation/{k}__NATIVE/{t}.csv" for k in ("cubic", "minmax")
                           for t in ("activations", "forces", "frames")]

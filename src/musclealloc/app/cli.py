@@ -4,7 +4,8 @@ Usage::
 
     musclealloc                                   run scenarios/winter_gait.toml into reports/
     musclealloc run [PATH ...] [--out DIR] [--force] [--jobs N] [--dask [ADDRESS]]
-                    [--set SECTION.KEY=VALUE ...] [--quiet] [--strict] [--debug]
+                    [--set SECTION.KEY=VALUE ...] [--quiet] [--allow-failed-checks]
+                    [--debug]
     musclealloc report DIR ... [--out FILE.html]  report of one run / runs side by side
     musclealloc solvers                           installed solvers and the criteria they take
     musclealloc validate PATH ...                 check scenario/suite files, list the scenarios
@@ -24,12 +25,15 @@ per problem goes to stderr: a failed run-health check (non-optimal allocation fr
 count and frame ranges, muscle forces above ``[checks] max_force_f0``, a peak vertical GRF
 outside ``[checks] grf_bw_range``) and every warning of the data layer (unit guesses, resampled
 GRF, header mismatches) or of a solver; they are also in ``summary.json`` (``checks``,
-``warnings``).
+``warnings``). A run with a failed check is ``flagged`` (its ``summary.json`` status and its
+line), never ``complete``.
 
 Exit codes (:data:`EXIT_CODES`): 0 success; 1 a scenario failed while running (the others ran);
 2 bad usage, configuration (a scenario or suite file, ``--set``) or output path (``--out`` an
-existing file or a place that cannot be written; nothing is written then); 3 with ``--strict``,
-every scenario finished but a run-health check failed; 130 interrupted.
+existing file or a place that cannot be written; nothing is written then); 3 every scenario
+finished but one is flagged, a run-health check failed (also one of a skipped, finished run;
+``--allow-failed-checks`` exits 0 then, the runs still flagged); 130 interrupted. The first that
+applies of 2, 1, 3 is the code.
 """
 
 from __future__ import annotations
@@ -52,7 +56,8 @@ EXIT_CODES: dict[int, str] = {
     0: "success",
     1: "a scenario failed while running (the others ran)",
     2: "bad usage, configuration or output path (an invalid scenario writes nothing)",
-    3: "--strict: a run-health check failed (non-optimal frames, forces > F0 limit, ...)",
+    3: "a run is flagged: a run-health check failed (non-optimal frames, forces > F0 limit, "
+       "...; --allow-failed-checks: exit 0)",
     130: "interrupted",
 }
 
@@ -93,10 +98,13 @@ def build_parser() -> argparse.ArgumentParser:
                      dest="overrides", help="override a scenario key (TOML value), repeatable")
     run.add_argument("--quiet", "-q", action="store_true",
                      help="no progress, print only failures and warnings")
-    run.add_argument("--strict", action="store_true",
-                     help="exit 3 when a run-health check fails (non-optimal allocation "
-                          "frames, muscle forces above [checks] max_force_f0, peak GRF outside "
-                          "[checks] grf_bw_range), also for skipped finished runs")
+    run.add_argument("--allow-failed-checks", action="store_true",
+                     help="exit 0 even when a run-health check failed (non-optimal allocation "
+                          "frames, muscle forces above [checks] max_force_f0, ...); the runs "
+                          "still say flagged (default: exit 3, also for skipped finished runs)")
+    # (what --strict asked for is now the default: a failed check exits 3; the flag is kept so
+    # that scripts passing it still run)
+    run.add_argument("--strict", action="store_true", help=argparse.SUPPRESS)
     run.add_argument("--debug", action="store_true",
                      help="show the Python traceback of a failed scenario or an error")
 
@@ -282,12 +290,17 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if not quiet:
         c = report.counts()
         checks = f", {n_checks} failed check{'s' if n_checks != 1 else ''}" if n_checks else ""
-        sys.stdout.write(f"{c['complete']} complete, {c['skipped']} skipped, {c['failed']} "
-                         f"failed{checks} in {report.seconds:.1f} s -> {args.out}\n")
-    if code == 0 and args.strict and n_checks:
-        sys.stderr.write(f"musclealloc: --strict: {n_checks} run-health check"
-                         f"{'s' if n_checks != 1 else ''} failed (exit 3)\n")
-        return 3
+        sys.stdout.write(f"{c['complete']} complete, {c['flagged']} flagged, {c['skipped']} "
+                         f"skipped, {c['failed']} failed{checks} in {report.seconds:.1f} s -> "
+                         f"{args.out}\n")
+    if code == 3:
+        s = "s" if n_checks != 1 else ""
+        if args.allow_failed_checks:
+            sys.stderr.write(f"musclealloc: {n_checks} run-health check{s} failed "
+                             "(--allow-failed-checks: exit 0)\n")
+            return 0
+        sys.stderr.write(f"musclealloc: {n_checks} run-health check{s} failed: the runs are "
+                         "flagged, not complete (exit 3; --allow-failed-checks exits 0)\n")
     return code
 
 

@@ -28,6 +28,10 @@ __all__ = ["Checks", "checks", "problems", "warning_lines", "logged_warnings",
            "warning_notices"]
 
 
+#: OpenSim's guideline for reserve use: peak reserve below 10 % of the peak joint moment
+_OPENSIM_RESERVE_FRACTION = 0.10
+
+
 @dataclass(frozen=True)
 class Checks:
     """Thresholds of the run-health checks (``[checks]``).
@@ -51,7 +55,7 @@ class Checks:
     max_residual: float = field(default=10.0, metadata=toml_key(
         "max_residual", "largest unbalanced generalized force, N or N·m (OpenSim)",
         positive=True, needs=("max_eom_residual", "inverse_dynamics_residual")))
-    max_reserve_fraction: float = field(default=0.10, metadata=toml_key(
+    max_reserve_fraction: float = field(default=_OPENSIM_RESERVE_FRACTION, metadata=toml_key(
         "max_reserve_fraction", "peak reserve / peak joint moment (OpenSim: 10 %)",
         positive=True, needs=("reserve_use",)))
     max_passive_f0: float = field(default=0.5, metadata=toml_key(
@@ -151,14 +155,19 @@ def checks(th: Checks, result: Mapping[str, Any]) -> list[dict[str, Any]]:
             f"{bad.get('frames')} (frames.csv 'frame')" if n else f"{key}: every frame optimal"))
         ratio = a.get("max_force_over_f0")
         limit_f = float(th.max_force_f0)
-        if ratio is not None and math.isfinite(ratio):
+        if ratio is not None and not math.isnan(ratio):  # (NaN: no frame solved, above)
             out.append(_check(
                 f"{key}: max F/F0", ratio, limit_f, ratio <= limit_f,
                 f"{key}: muscle {a.get('max_force_muscle')} reaches {ratio:.3g} F0 (threshold "
                 f"{limit_f:g} F0; check the marker mapping, the muscle set and its scaling)"))
         eom = a.get("max_eom_residual")
         limit_r = float(th.max_residual)
-        if eom is not None and math.isfinite(eom):
+        if eom is not None and math.isnan(eom):  # (no frame solved: nothing is balanced)
+            out.append(_check(
+                f"{key}: residual", None, limit_r, False,
+                f"{key}: no frame solved: the residual of the equations of motion is not "
+                f"computed (threshold {limit_r:g})"))
+        elif eom is not None:
             out.append(_check(
                 f"{key}: residual", eom, limit_r, eom <= limit_r,
                 f"{key}: the allocation leaves up to {eom:.3g} N or N·m of the equations of "
@@ -171,11 +180,13 @@ def checks(th: Checks, result: Mapping[str, Any]) -> list[dict[str, Any]]:
                 f"{key}: reserve {joint}", fr, limit_q, fr <= limit_q,
                 f"{key}: the {joint} reserve reaches {ru['peak_reserve_Nm']:.3g} N·m, "
                 f"{100 * fr:.3g} % of the peak joint moment {ru['peak_joint_moment_Nm']:.3g} N·m "
-                f"(OpenSim: below {100 * limit_q:g} %"
+                + (f"(OpenSim: below {100 * limit_q:g} %" if limit_q == _OPENSIM_RESERVE_FRACTION
+                   else f"(threshold {100 * limit_q:g} %; OpenSim: below "
+                        f"{100 * _OPENSIM_RESERVE_FRACTION:g} %")
                 + ("; the muscles cannot carry the joint)" if fr > limit_q else ")")))
         pas = a.get("max_passive_over_f0")
         limit_p = float(th.max_passive_f0)
-        if pas is not None and math.isfinite(pas):
+        if pas is not None and not math.isnan(pas):
             share = a.get("max_passive_share_of_force")
             out.append(_check(
                 f"{key}: max passive F/F0", pas, limit_p, pas <= limit_p,
@@ -185,7 +196,11 @@ def checks(th: Checks, result: Mapping[str, Any]) -> list[dict[str, Any]]:
                 "stretched far beyond optimal length; check the scaling and the marker mapping)"))
     max_res = float(th.max_residual)
     id_res = _whole(result, "inverse_dynamics_residual")
-    if id_res is not None and math.isfinite(id_res):
+    if id_res is not None and math.isnan(id_res):
+        out.append(_check(
+            "inverse dynamics residual", None, max_res, False,
+            f"inverse dynamics: no frame has a residual (every frame NaN; threshold {max_res:g})"))
+    elif id_res is not None:
         out.append(_check(
             "inverse dynamics residual", id_res, max_res, id_res <= max_res,
             f"inverse dynamics leaves {id_res:.3g} N or N·m unbalanced (threshold {max_res:g}; "

@@ -787,8 +787,8 @@ def _health(summary: Mapping[str, Any]) -> str:
              "result": "pass" if c.get("pass") else "FAIL",
              "message": str(c.get("message", ""))} for c in checks]
     failed = sum(1 for c in checks if not c.get("pass"))
-    head = (f"<p>{failed} of {len(checks)} checks failed (thresholds: [checks] of the scenario; "
-            "musclealloc run --strict exits 3).</p>" if failed else
+    head = (f"<p>{failed} of {len(checks)} checks failed: the run is flagged, not complete "
+            "(thresholds: [checks] of the scenario; musclealloc run exits 3).</p>" if failed else
             f"<p>All {len(checks)} checks passed.</p>") if checks else ""
     return (head + _html_table(rows, css="checks")
             + "".join(_note(f"warning: {w}") for w in warns)

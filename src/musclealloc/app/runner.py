@@ -9,7 +9,9 @@ Output layout of one scenario, ``OUT/<name>/`` (written to a hidden temporary fo
 ``OUT/.<name>.tmp-*`` and moved into place with :func:`os.replace` once complete, so an
 interrupted run never leaves a half-written result and never damages a finished one)::
 
-    summary.json                  "status": "complete", scenario, kind, started/finished (UTC),
+    summary.json                  "status": "complete" (every run-health check passed) or
+                                  "flagged" (finished, a check failed: see "checks"), scenario,
+                                  kind, started/finished (UTC),
                                   elapsed_s, settings (resolved) + settings_hash, muscles
                                   [{name, group, f0 (N)}], allocations {"<crit>__<solver>":
                                   {frames, frames_by_status, max_eom_residual,
@@ -48,8 +50,13 @@ interrupted run never leaves a half-written result and never damages a finished 
 ``stride_pct`` is empty (NaN) for non-gait scenarios. Numbers use ``output.float_format``;
 missing values are empty cells.
 
-A scenario whose ``summary.json`` says ``"status": "complete"`` with the same settings hash
-(:attr:`musclealloc.app.scenario.Scenario.settings_hash`) is skipped unless ``force``. A failing
+A run is ``complete`` only when every run-health check of :mod:`musclealloc.app.health`
+passed (among them: every allocated frame optimal, unless ``[checks] max_non_optimal_frames``
+allows some); a run that finished with a failed check is ``flagged``, its files written as
+usual, and the command's exit code says so (3). A scenario whose ``summary.json`` says
+``complete`` or ``flagged`` with the same settings hash
+(:attr:`musclealloc.app.scenario.Scenario.settings_hash`) is skipped unless ``force`` (its
+problems are reported again). A failing
 scenario yields a ``failed`` :class:`ScenarioOutcome` whose message is one line naming the
 scenario file and the key; the others still run.
 
@@ -106,6 +113,9 @@ __all__ = [
 DASK_INSTALL_HINT = 'pip install "musclealloc[dask]"'
 
 SUMMARY = "summary.json"
+#: ``summary.json`` statuses of a run that finished (its files written): ``complete`` (every
+#: run-health check passed) and ``flagged`` (a check failed)
+FINISHED = ("complete", "flagged")
 #: entries of summary.json the runner writes after the study's (a study's ``notices`` are
 #: merged into them); every other entry of :attr:`StudyResult.summary` is copied as it is
 _RUN_ENTRIES = frozenset({"warnings", "checks", "notices", "timings_s", "report"})
@@ -188,7 +198,8 @@ class ScenarioOutcome:
 
     Attributes:
         name: scenario name.
-        status: ``complete``, ``skipped`` (finished before, same settings) or ``failed``.
+        status: ``complete`` (every run-health check passed), ``flagged`` (finished with a failed
+            check), ``skipped`` (finished before, same settings) or ``failed``.
         run_dir: ``OUT/<name>`` (None if the scenario was invalid before running).
         message: one line (the error for ``failed``).
         seconds: wall time (s).
@@ -198,7 +209,7 @@ class ScenarioOutcome:
         config_error: the scenario was invalid before running (exit code 2).
         problems: one line per problem of a finished run (failed checks, non-optimal frames,
             data and solver warnings), as in ``summary.json`` ``checks`` and ``warnings``.
-        checks_failed: number of failed checks (``--strict`` exits 3 when > 0).
+        checks_failed: number of failed checks (> 0: the command exits 3).
         traceback: the formatted traceback of a failure (shown with ``--debug``).
     """
 
@@ -224,8 +235,13 @@ class ScenarioOutcome:
         """A one-line report."""
         if self.status == "failed":
             return f"FAILED {self.name}: {self.message}"
-        extra = f" ({self.seconds:.2f} s, {self.n_frames} frames)" if self.status == "complete" \
-            else " (finished before, same settings; --force reruns)"
+        n = self.checks_failed
+        bad = f"{n} failed check{'s' if n != 1 else ''}" if n else ""
+        if self.status == "skipped":
+            extra = (f" (finished before{', flagged: ' + bad if n else ''}; same settings; "
+                     "--force reruns)")
+        else:
+            extra = f" ({self.seconds:.2f} s, {self.n_frames} frames{'; ' + bad if n else ''})"
         return f"{self.status:8s} {self.name} -> {self.run_dir}{extra}"
 
     def lines(self) -> list[str]:
@@ -249,10 +265,13 @@ class RunReport:
 
     @property
     def exit_code(self) -> int:
-        """2 if a scenario was invalid (configuration), else 1 if one failed, else 0."""
+        """2 if a scenario was invalid (configuration), else 1 if one failed while running, else
+        3 if a finished one (run now or skipped) has a failed run-health check, else 0."""
         if any(o.config_error for o in self.failed):
             return 2
-        return 1 if self.failed else 0
+        if self.failed:
+            return 1
+        return 3 if self.checks_failed else 0
 
     @property
     def checks_failed(self) -> int:
@@ -261,7 +280,7 @@ class RunReport:
 
     def counts(self) -> dict[str, int]:
         """Outcomes per status."""
-        out = {"complete": 0, "skipped": 0, "failed": 0}
+        out = {"complete": 0, "flagged": 0, "skipped": 0, "failed": 0}
         for o in self.outcomes:
             out[o.status] = out.get(o.status, 0) + 1
         return out
@@ -322,14 +341,15 @@ def read_summary(run_dir: Path | str) -> dict[str, Any] | None:
 
 
 def is_finished(run_dir: Path | str, settings_hash: str) -> bool:
-    """True if ``run_dir/summary.json`` has status complete and this settings hash.
+    """True if ``run_dir/summary.json`` says the run finished (``complete`` or ``flagged``) with
+    this settings hash.
 
     Args:
         run_dir: the run folder.
         settings_hash: the scenario's :attr:`Scenario.settings_hash`.
     """
     s = read_summary(run_dir)
-    return bool(s) and s.get("status") == "complete" and s.get("settings_hash") == settings_hash
+    return bool(s) and s.get("status") in FINISHED and s.get("settings_hash") == settings_hash
 
 
 # ---------------------------------------------------------------------------------------------
@@ -410,8 +430,8 @@ def run_scenario(
         progress: a progress indicator (default: none).
 
     Returns:
-        :class:`ScenarioOutcome` (``complete``, ``skipped`` or ``failed`` with a one-line
-        message naming the file and the key).
+        :class:`ScenarioOutcome` (``complete``, ``flagged``, ``skipped`` or ``failed`` with a
+        one-line message naming the file and the key).
     """
     progress = progress or _NoProgress()
     if isinstance(scn, InvalidScenario):
@@ -464,6 +484,8 @@ def run_scenario(
                 summary[extra] = value
         summary["warnings"] = list(dict.fromkeys([*warning_lines(caught), *logged]))
         summary["checks"] = checks(Checks.from_settings(scn.settings.get("checks")), result)
+        if not all(c["pass"] for c in summary["checks"]):
+            summary["status"] = "flagged"
         summary["notices"] = [*(result.get("notices") or []),
                               *warning_notices(summary["warnings"])]
         summary["timings_s"] = timings
@@ -497,7 +519,7 @@ def run_scenario(
         return ScenarioOutcome(scn.name, "failed", final, msg, time.perf_counter() - t_start,
                                source=str(scn.source or ""), traceback=_traceback.format_exc())
     problems, n_failed = problems_of(summary)
-    return ScenarioOutcome(scn.name, "complete", final, "", time.perf_counter() - t_start,
+    return ScenarioOutcome(scn.name, summary["status"], final, "", time.perf_counter() - t_start,
                            int(result.get("n_frames", 0)), str(scn.source or ""),
                            problems=problems, checks_failed=n_failed)
 
