@@ -327,3 +327,15 @@ def test_simulate_refuses_times_it_cannot_honour(method):
     ref = simulate(m, q0=q0, qd0=z, t_span=(0, 1), t_eval=np.array([0.5, 1.0]),
                    method="projection")
     assert abs(ok.q[-1, 0] - ref.q[-1, 0]) < 1e-4 and abs(ref.q[-1, 0] + 0.23) < 1e-3
+
+
+def test_one_time_for_every_frame_gives_each_frame_its_time(kin):
+    """``t`` of shape (1,) stands for every frame (as ``Model.jacobian`` takes it): the result
+    has one time per frame, so its table has a row per frame (its ``t`` had kept length 1 and
+    ``to_dataframe`` failed), and the same multipliers as the times given frame by frame."""
+    m = pendulum()
+    one = inverse_dynamics(m, kin.q, kin.qd, kin.qdd, np.array([0.3]))
+    each = inverse_dynamics(m, kin.q, kin.qd, kin.qdd, np.full(len(T), 0.3))
+    assert one.t.tolist() == [0.3] * len(T)
+    np.testing.assert_array_equal(one.multipliers, each.multipliers)
+    assert one.to_dataframe().shape == each.to_dataframe().shape == (len(T), 4)

@@ -245,3 +245,17 @@ def test_ik_file_in_radians_passes(tmp_path, mk):
     np.testing.assert_array_equal(t2, t)
     for c in q:
         np.testing.assert_allclose(q2[c], q[c], rtol=1e-12, atol=1e-12, err_msg=c)
+
+
+def test_an_infinite_cell_is_missing_only_in_the_coordinate_that_uses_it():
+    """A marker at (1, 2, 3) mm in frames 0 and 2; frame 1 has an infinite lateral Z (unused by
+    the X-forward, Y-up view: the sagittal point is as measured, it had been NaN, NaN from
+    inf × 0) and frame 2 an infinite X (forward NaN, up as measured)."""
+    from fccf.motion.io import MarkerData
+
+    pos = np.array([[1.0, 2.0, 3.0], [1.0, 2.0, np.inf], [-np.inf, 2.0, 3.0]])
+    data = MarkerData(time=np.array([0.0, 0.01, 0.02]), positions={"m": pos}, units="mm",
+                      rate_hz=100.0, frame_numbers=np.arange(1, 4))
+    got = data.sagittal(forward="X", up="Y")["m"]
+    np.testing.assert_array_equal(got[:2], [[0.001, 0.002], [0.001, 0.002]])
+    assert np.isnan(got[2, 0]) and got[2, 1] == 0.002

@@ -189,8 +189,9 @@ def inverse_dynamics(
     rhs = g - qdd * model.mass_diagonal()[None, :]
     lam = lu.solve(rhs, transpose=True)
     residual = float(np.max(np.abs(lu.rmatvec(lam) - rhs))) if lam.size else 0.0
-    res = InverseDynamicsResult(
-        t=t, multipliers=lam, multiplier_names=model.multiplier_names(), residual=residual
+    res = InverseDynamicsResult(  # (one time given for every frame: the time of each frame)
+        t=t if t.shape[0] == n else np.full(n, t[0]), multipliers=lam,
+        multiplier_names=model.multiplier_names(), residual=residual
     )
     sl = model.multiplier_slices()
     constraints = model.constraints

@@ -171,9 +171,10 @@ class MarkerData:
             up: file axis pointing up. OpenSim trials: ``"Y"``; most C3D labs: ``"Z"``.
             in_metres: convert to m (default) or keep :attr:`units`.
 
-        Missing cells: a sagittal coordinate is NaN only where the file coordinate it is made of
-        is (forward ``"X"``: the X cell); a missing cell of another axis (e.g. the lateral Z)
-        leaves it as measured (NaN × 0 would have blanked both).
+        Missing cells (NaN, and ±inf, which no measurement is): a sagittal coordinate is NaN
+        only where the file coordinate it is made of is missing (forward ``"X"``: the X cell); a
+        missing cell of another axis (e.g. the lateral Z) leaves it as measured (NaN × 0 or
+        inf × 0 would have blanked both).
         """
         source = self.source or "marker data"
         e_fwd = _axis_vector(forward, self.axes, source=source)
@@ -186,13 +187,14 @@ class MarkerData:
 
 
 def _project(values: np.ndarray, basis: np.ndarray) -> np.ndarray:
-    """``values (n, n_axes) @ basis (n_axes, m)``, NaN-aware: an output coordinate is NaN only
-    where an input coordinate with a nonzero weight in it is NaN. Rows without NaN are the
-    matrix product's; rows with NaN are the product with their NaN cells set to 0 (the same
-    numbers: the basis holds one ±1 per column, the rest exact zeros), then the coordinates
-    that use a NaN cell set back to NaN."""
-    out = values @ basis
-    missing = np.isnan(values)
+    """``values (n, n_axes) @ basis (n_axes, m)``, aware of missing cells (NaN or ±inf): an
+    output coordinate is NaN only where an input coordinate with a nonzero weight in it is
+    missing. Rows without a missing cell are the matrix product's; rows with one are the
+    product with their missing cells set to 0 (the same numbers: the basis holds one ±1 per
+    column, the rest exact zeros), then the coordinates that use a missing cell set to NaN."""
+    with np.errstate(invalid="ignore"):  # (inf × 0: those rows are recomputed below)
+        out = values @ basis
+    missing = ~np.isfinite(values)
     rows = np.flatnonzero(missing.any(axis=1))
     if rows.size:
         gaps = missing[rows]
