@@ -272,9 +272,13 @@ def test_report_timings_are_those_of_summary_json(default_run: dict):
     assert stages and set(stages) >= {"load", "inverse_dynamics", "allocation"}
     for k, v in stages.items():
         assert f"{k} {v:.3g}" in text, k
-    assert f"{sum(stages.values()):.3g} = load" in text
+    assert f"{sum(stages.values()):.3g} = setup" in text
     assert "<td>elapsed_s</td>" not in text
     assert s["elapsed_s"] == s["timings_s"]["total"]
+    # the stages account for the whole run but the first summary.json write (~1 ms; they had
+    # left ~30 % out: the study's spec, its first imports, the checks)
+    parts = sum(v for k, v in s["timings_s"].items() if k != "total")
+    assert parts <= s["elapsed_s"] <= parts + 0.005 + 0.03 * s["elapsed_s"]
 
 
 def test_report_shows_the_run_health(default_run: dict):

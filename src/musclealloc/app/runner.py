@@ -17,7 +17,8 @@ interrupted run never leaves a half-written result and never damages a finished 
                                   {frames, frames_by_status, max_eom_residual,
                                   max_bound_violation, max_abs_reserve_Nm, total_solve_s,
                                   solve_ms_per_frame, objective_total, ...}}, timings_s per
-                                  stage, files, report status
+                                  stage (setup, the study's stages, study_other, outputs,
+                                  summary, report; they sum to total), files, report status
     joint_moments.csv             gait: time_s, stride_pct, hip_Nm, knee_Nm, ankle_Nm,
                                   support_Nm, ..., filter_edge
                                   (fccf.gait.pipeline.GaitResult.to_dataframe);
@@ -369,11 +370,16 @@ def _write_outputs(scn: Scenario, tmp: Path, result: StudyResult) -> None:
 def _run_study(scn: Scenario, tmp: Path, progress: Progress, timings: dict[str, Any]
                ) -> StudyResult:
     """Run the scenario's study (:func:`musclealloc.studies.run`) and write its outputs."""
+    t0 = time.perf_counter()
     try:
         result = run_study(scn.spec, progress=progress.step)
     except StudyError as exc:
         raise scn.error(exc.key, exc.problem) from exc
+    whole = time.perf_counter() - t0
     timings.update(result.timings_s)
+    # the study's time outside its own stages: its spec, the first import of its modules in
+    # this process, the assembly of its result
+    timings["study_other"] = max(whole - sum(result.timings_s.values()), 0.0)
     t0 = time.perf_counter()
     _write_outputs(scn, tmp, result)
     timings["outputs"] = timings.get("outputs", 0.0) + time.perf_counter() - t0
@@ -449,14 +455,16 @@ def run_scenario(
     root.mkdir(parents=True, exist_ok=True)
     tmp = root / f".{scn.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
     tmp.mkdir()
-    timings: dict[str, Any] = {}
+    timings: dict[str, Any] = {"setup": 0.0}
     started = _now()
+    timings["setup"] = time.perf_counter() - t_start  # (the settings hash, the folders)
     try:
         # every warning of the data layer (unit guesses, resampling, header mismatches) and of
         # numpy is recorded for summary.json and the console; none is silenced
         with warnings.catch_warnings(record=True) as caught, logged_warnings() as logged:
             warnings.simplefilter("always")
             study = _run_study(scn, tmp, progress, timings)
+        t_summary = time.perf_counter()
         result = {**study.summary, "n_frames": study.n_frames}
         from musclealloc import __version__
 
@@ -489,6 +497,7 @@ def run_scenario(
         summary["notices"] = [*(result.get("notices") or []),
                               *warning_notices(summary["warnings"])]
         summary["timings_s"] = timings
+        timings["summary"] = time.perf_counter() - t_summary
         # the report reads this first write: timings_s of the analysis' stages, which the final
         # write below repeats unchanged and completes with "report" and "total" (= elapsed_s)
         _write_json(tmp / SUMMARY, summary)
