@@ -569,6 +569,38 @@ def test_problem_validation_names_array_and_shape() -> None:
     assert issubclass(AllocationError, MuscleallocError)
 
 
+def test_a_changed_problem_is_solved_anew() -> None:
+    """Rasmussen's 3 muscles at 100 N·m, solved (the elimination is kept on the problem), then
+    ``b`` assigned for 50 N·m: the next allocation solves 50 N·m (the closed form; the kept
+    elimination had answered 100 N·m again, with an EOM residual of 50 and status optimal). An
+    in-place edit is refused (read-only copies; the caller's arrays stay writable), an
+    assignment that fails validation leaves the problem as it was, and a sparse Φ_q is copied
+    (an in-place edit of the caller's matrix does not change the problem)."""
+    prob = rasmussen([100.0])
+    first = allocate(prob, criterion="cubic", epsilon=0.0)
+    np.testing.assert_allclose(first.activations[0], cubic_rasmussen(100.0), rtol=1e-12)
+    prob.b = -np.array([[50.0]])
+    again = allocate(prob, criterion="cubic", epsilon=0.0)
+    np.testing.assert_allclose(again.activations[0], cubic_rasmussen(50.0), rtol=1e-12)
+    assert again.eom_residual[0] < 1e-12
+    with pytest.raises(ValueError, match="read-only"):
+        prob.b[0, 0] = 0.0
+    mine = np.array([[0.0]])
+    prob.b = mine
+    mine[0, 0] = -20.0  # (the caller's own array: writable, and not the problem's)
+    assert prob.b[0, 0] == 0.0
+    with pytest.raises(AllocationError, match=r"a_min > a_max for muscle 'm1' \(0 > -1\)"):
+        prob.a_max = [1.0, -1.0, 1.0]
+    assert prob.a_max is None
+    np.testing.assert_allclose(allocate(prob, criterion="cubic").activations, 0.0, atol=0)
+    phi = [sp.csr_matrix(np.ones((1, 1)))]
+    sparse = AllocationProblem(phi_q=phi, chi=prob.chi, b=-np.array([[50.0]]), f_ce=prob.f_ce,
+                               f_pe=prob.f_pe, f0=prob.f0, balanced=[0])
+    phi[0].data[:] = 2.0
+    np.testing.assert_allclose(allocate(sparse, criterion="cubic", epsilon=0.0).activations[0],
+                               cubic_rasmussen(50.0), rtol=1e-12)
+
+
 def test_criterion_and_setting_validation() -> None:
     prob = rasmussen([100.0])
     with pytest.raises(AllocationError) as err:

@@ -214,7 +214,9 @@ def test_solvers_lists_the_installed_solvers(capsys):
     assert "quadratic" in rows["OSQP"] and "cubic" not in rows["OSQP"]
     assert "cubic" in rows["SCS"]
     assert "NATIVE" in rows and "cubic" in rows["NATIVE"] and "minmax" in rows["NATIVE"]
-    assert "default: LP: NATIVE, QP: NATIVE, POW: NATIVE" in out
+    # (as allocate picks them: p = 1 is a plain LP, which NATIVE does not take)
+    assert ("default: minmax NATIVE, quadratic NATIVE, cubic/polynomial(p>1) NATIVE, "
+            "polynomial(p=1) HIGHS") in out
 
 
 def test_report_compares_runs(default_run: dict, tmp_path: Path, capsys):

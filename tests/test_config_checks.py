@@ -78,7 +78,8 @@ def test_an_empty_balanced_list_is_refused(tmp_path: Path, capsys):
                      "allocation.balanced=[]", "--out", str(out))
     assert code == 2 and len(err) == 1, err
     assert err[0].endswith("[allocation] balanced: must name at least one joint or driver "
-                           "(omit the key for the kind's default)")
+                           "(omit the key for the kind's default) (the value [] is given by "
+                           "--set or a suite's [overrides], not by the file)")
     assert not out.exists()  # every scenario invalid: not even the folder is made
 
 
@@ -182,7 +183,8 @@ def test_a_muscle_select_typo_in_a_registered_set_is_a_configuration_error(tmp_p
     assert err[0].endswith("[muscles] select: no muscle 'gasmed_r' in set 'gait2392_ankle' "
                            "(muscles: med_gas_r, lat_gas_r, soleus_r, tib_post_r, flex_dig_r, "
                            "flex_hal_r, tib_ant_r, per_brev_r, per_long_r, per_tert_r, "
-                           "ext_dig_r, ext_hal_r)")
+                           "ext_dig_r, ext_hal_r) (the value ['soleus_r', 'gasmed_r'] is given "
+                           "by --set or a suite's [overrides], not by the file)")
     assert not out.exists()
 
 

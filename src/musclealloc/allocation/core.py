@@ -85,6 +85,7 @@ from musclealloc.allocation.solution import AllocationResult
 from musclealloc.allocation.solvers import (
     InaccurateSolutionWarning,
     StandardForm,
+    available_solvers,
     check_criterion,
     default_solver,
     get_solver,
@@ -798,12 +799,36 @@ def _polish_separable(red: _Reduced, crit: Criterion, weight: float | None, a_s:
     cert.put(frames[idx], sub)
     out.status[good] = "optimal"
     out.raw[good] = [f"{r}; polished (exact KKT)" for r in out.raw[good]]
+    # the exact solve finds the frame infeasible (the muscles' capacity short of the band):
+    # the solver's answer cannot meet it either, whatever its status said; infeasible, with the
+    # native certificate's shortfall
+    inf = np.flatnonzero(o.status == "infeasible")
+    if inf.size:
+        out.status[idx[inf]] = "infeasible"
+        out.raw[idx[inf]] = [f"{r}; native (exact): infeasible, the solver's answer is not kept"
+                             for r in out.raw[idx[inf]]]
+        a_s[idx[inf]] = np.nan
+        cert.put(frames[idx[inf]], o.certificate.take(inf))
+        agree[inf] = True  # (dealt with)
     bad = idx[~agree]
     out.raw[bad] = [f"{r}; polish failed (native {st}, objective {on:.6g} vs {os_:.6g}): the "
                     "solver's answer is kept" for r, st, on, os_ in
                     zip(out.raw[bad], o.status[~agree], obj_n[~agree], obj_s[~agree],
                         strict=True)]
     return a_s, rho_s
+
+
+def _name_shortfalls(red: _Reduced, out: _GroupOutcome, cert: Certificate,
+                     frames: np.ndarray) -> None:
+    """The shortfall (the joint, the direction, the required moment against the muscles'
+    capacity) of the frames another solver found infeasible and the polish did not already
+    name (:func:`musclealloc.allocation.native.certify_shortfall`, as NATIVE gives it)."""
+    idx = np.flatnonzero((out.status == "infeasible") & (cert.shortfall_joint[frames] < 0))
+    if not idx.size:
+        return
+    sub = Certificate.empty(len(idx), red.B.shape[1])
+    certify_shortfall(red.separable(idx, p=2.0, weights=False), np.ones(len(idx), bool), sub)
+    cert.put(frames[idx], sub)
 
 
 def _polish_tie_break(red: _Reduced, idx: np.ndarray, f_ce: np.ndarray, f_pe: np.ndarray,
@@ -1113,8 +1138,16 @@ def allocate(
     else:
         info = check_criterion(solver, crit)  # (NATIVE: p > 1 or min/max)
         solver_name = info.name
+    if solver_settings is not None and not isinstance(solver_settings, Mapping):
+        raise SolverError(f"solver_settings must be a mapping {{setting: value}}, got "
+                          f"{type(solver_settings).__name__} {solver_settings!r}")
     settings = dict(solver_settings or {})
     native = info.structured
+    if native and settings:
+        raise SolverError(
+            f"solver {solver_name} takes no settings (got {', '.join(map(repr, settings))}): "
+            "its tolerances are fixed (docs/allocation.md); settings are for "
+            + ", ".join(n for n in available_solvers() if n != solver_name))
     if solver_name.startswith("cvxpy:"):
         meth = "cvxpy"
     if native and meth == "cvxpy":
@@ -1242,8 +1275,11 @@ def allocate(
                         rho_g[fail] = (fb.z[:, lay.rp0:lay.rp0 + n_b]
                                        - fb.z[:, lay.rm0:lay.rm0 + n_b])
                     out.status[fail] = fb.status
-                    out.raw[fail] = [f"native not converged (degenerate dual?); fallback "
-                                     f"{fb_solver}: {r}" for r in fb.raw]
+                    out.raw[fail] = [f"native not converged or not certified (a degenerate "
+                                     f"dual, or a band missed); fallback {fb_solver}: {r}"
+                                     for r in fb.raw]
+                    # (the native attempt's certificate is not the fallback answer's)
+                    cert.put(sub, Certificate.empty(len(sub), n_b))
                     out.seconds[fail] += (_time.perf_counter() - t1) / len(sub)
             else:
                 lp_solver = group_solver
@@ -1265,6 +1301,10 @@ def allocate(
                                                             blocks.layout.nv)
                     out = _solve_group(blocks, len(frames), lp_solver, lp_settings, batch,
                                        t_build, max(eps, 1e-6) if weight is not None else None)
+                    if use_native:  # (NATIVE asked for: say who solved it)
+                        out.raw[:] = [f"native min/max with reserves: the LP solved by "
+                                      f"{lp_solver} ({r}); no native certificate"
+                                      for r in out.raw]
                     lay = blocks.layout
                     beta = out.z[:, lay.beta0] if crit.is_minmax else None
                     a_lp = out.z[:, lay.a0:lay.a0 + n_m]
@@ -1319,6 +1359,8 @@ def allocate(
                         a_g, rho_g = _polish_separable(sep, crit, weight, a_g, rho_g, out,
                                                        cert, frames)
                         out.seconds += (_time.perf_counter() - t1) / len(frames)
+                    if name == "reduced" and not crit.is_minmax:
+                        _name_shortfalls(sep, out, cert, frames)
                 if native and name == "full":
                     out.raw[:] = [f"{r} (full formulation: solved by {group_solver}; NATIVE "
                                   "takes the reduced formulation)" for r in out.raw]

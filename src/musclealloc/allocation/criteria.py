@@ -143,12 +143,12 @@ def make_criterion(name: str, *, p: float = 3.0, normalization: str = "F0") -> C
         return Criterion("cubic", 3.0, norm_key)
     if key == "quadratic":
         return Criterion("quadratic", 2.0, norm_key)
+    if key == "minmax":  # (p is ignored, as the other fixed criteria ignore it: an LP)
+        return Criterion("minmax", 1.0, norm_key)
     try:
         p = float(p)
     except (TypeError, ValueError):
         raise AllocationError(f"p must be a number, got {p!r}") from None
-    if key == "minmax":
-        return Criterion("minmax", p, norm_key)
     if not np.isfinite(p) or p < 1.0:
         raise AllocationError(f"polynomial criterion needs a finite exponent p >= 1, got p={p!r}")
     return Criterion("polynomial", p, norm_key)

@@ -707,6 +707,10 @@ def solve_minmax(prob: MinMaxProblem) -> NativeOutcome:
         those of the tie-break.
     """
     n_f, m, n = prob.shape
+    if m > 1:
+        spanned = (prob.B != 0.0).any(axis=(0, 2))
+        if not spanned.all():
+            return _without_unspanned_rows(prob, spanned)
     if m == 1:
         return _solve_minmax_one_row(prob)
     status = np.array(["solver_error"] * n_f, dtype=object)
@@ -834,6 +838,7 @@ def _solve_minmax_one_row(prob: MinMaxProblem) -> NativeOutcome:
     tie = SeparableProblem.trusted(B=prob.B, lo=prob.lo, hi=prob.hi, p=2.0,
                                    w=np.broadcast_to(1.0, (n_f, n)), lb=lb_b, ub=ub_b)
     cert = certify_separable(tie, a0, y_tb, np.zeros((n_f, m)), a_is_a_of_y=True)
+    cert.n_saturated = _at_upper_bound(prob, a0)
     band, stat = cert.band_residual, cert.stationarity
     amax = np.maximum(np.maximum(np.abs(prob.ub), np.abs(prob.lb)), 1e-300).max(axis=1)
     mscale = np.abs(B1).max(axis=1) * amax + np.maximum(np.abs(lo), np.abs(hi))
@@ -858,6 +863,55 @@ def _solve_minmax_one_row(prob: MinMaxProblem) -> NativeOutcome:
                               infeasible, cert)
     return NativeOutcome(a=a, rho=np.zeros((n_f, m)), status=status,
                          iterations=np.zeros(n_f, dtype=np.int64), certificate=cert, beta=beta)
+
+
+def _without_unspanned_rows(prob: MinMaxProblem, spanned: np.ndarray) -> NativeOutcome:
+    """:func:`solve_minmax` when some rows are spanned by no muscle in any frame (a balanced
+    joint none of the muscles crosses): such a row makes 0 N·m, so it holds where its band
+    contains 0 (its multiplier 0, its band residual 0) and makes the frame infeasible where it
+    does not (the shortfall: that row, its required moment against a capacity of 0); the
+    other rows are solved as the problem (the interior point cannot tell a row without
+    muscles from a degenerate one, and had left such frames uncertified)."""
+    n_f, m, n = prob.shape
+    keep = np.flatnonzero(spanned)
+    zero = np.flatnonzero(~spanned)
+    lo0, hi0 = prob.lo[:, zero], prob.hi[:, zero]
+    holds = ((lo0 <= 0.0) & (hi0 >= 0.0)).all(axis=1)
+    sub = MinMaxProblem.trusted(B=prob.B[:, keep], lo=prob.lo[:, keep], hi=prob.hi[:, keep],
+                                alpha=prob.alpha, pi=prob.pi, lb=prob.lb, ub=prob.ub)
+    o = solve_minmax(sub)
+    a, beta, status = o.a.copy(), o.beta.copy(), o.status.copy()
+    cert = Certificate.empty(n_f, m)
+    part = o.certificate
+    for name in ("primal", "dual", "gap", "rel_gap", "band_residual", "stationarity",
+                 "complementarity", "n_saturated", "shortfall_direction", "required",
+                 "capacity"):
+        getattr(cert, name)[:] = getattr(part, name)
+    cert.y[:, keep] = part.y
+    cert.y[:, zero] = 0.0
+    cert.shortfall_joint[:] = np.where(part.shortfall_joint >= 0,
+                                       keep[np.maximum(part.shortfall_joint, 0)], -1)
+    bad = np.flatnonzero(~holds)
+    if bad.size:
+        a[bad] = np.nan
+        beta[bad] = np.nan
+        status[bad] = "infeasible"
+        j = np.argmax(np.maximum(lo0[bad], -hi0[bad]), axis=1)  # the row farthest from 0
+        up = lo0[bad, j] > 0.0
+        cert.put(bad, Certificate.empty(bad.size, m))
+        cert.shortfall_joint[bad] = zero[j]
+        cert.shortfall_direction[bad] = np.where(up, 1, -1)
+        cert.required[bad] = np.where(up, lo0[bad, j], hi0[bad, j])
+        cert.capacity[bad] = 0.0
+    return NativeOutcome(a=a, rho=np.zeros((n_f, m)), status=status, iterations=o.iterations,
+                         certificate=cert, beta=beta)
+
+
+def _at_upper_bound(prob: MinMaxProblem, a: np.ndarray) -> np.ndarray:
+    """``(n_f,)`` muscles at their upper activation bound (``a_max``: the certificate's
+    ``n_saturated``; the tie-break's box(β*) caps every muscle at the common load, which is
+    not saturation)."""
+    return np.count_nonzero((a >= prob.ub) & (prob.ub > prob.lb), axis=1).astype(np.int64)
 
 
 def _least_norm_qp(E: np.ndarray, e: np.ndarray, R: np.ndarray, r_lo: np.ndarray,
@@ -925,7 +979,8 @@ def _dual_active_set(E: np.ndarray, e: np.ndarray, G: np.ndarray, h: np.ndarray
                 r = np.zeros(0)
                 z = 0.5 * n_p
             t2 = ((b_p - float(n_p @ x)) / float(z @ n_p)
-                  if np.abs(z).max() > 1e-12 * np.abs(n_p).max() else np.inf)
+                  if np.abs(z).max(initial=0.0) > 1e-12 * np.abs(n_p).max(initial=0.0)
+                  else np.inf)  # (no free variable: z is empty)
             t1, blk = np.inf, -1
             for i, c in enumerate(act):
                 if not is_eq[c] and r[i] > 0.0 and u[i] / r[i] < t1:
@@ -1083,6 +1138,7 @@ def _minmax_face(prob: MinMaxProblem, beta: np.ndarray, y: np.ndarray
                                     ub=ub_f)
     y_tb = z + s_mul[:, None] * y
     cert = certify_separable(full, a0, y_tb, np.zeros((n_f, m)))
+    cert.n_saturated = _at_upper_bound(prob, a0)
     if m > 1:
         # the stationarity relative to the terms summed: where a fixed muscle's reduced cost is
         # small, s is large, and the free muscles' (Bᵀy)_i = 0 cancels at the scale s|B|ᵀ|y|

@@ -87,6 +87,11 @@ START_RTOL: float = 1e-4
 KKT_RTOL: float = 1e-13
 #: Relative slack within which a required moment equal to the muscles' capacity is met (rounding).
 CAPACITY_RTOL: float = 1e-12
+#: Relative band residual above which a frame the solve calls optimal is not (``solver_error``):
+#: an exact answer meets its band to ~1e-15 of the row's moment scale; one made of numbers that
+#: under- or overflowed does not (Σ a^p at p ≳ 140, where a^{p−1} of a small activation
+#: underflows to 0: every activation 0, the band unmet by the whole moment).
+BAND_RTOL: float = 1e-9
 
 
 @dataclass
@@ -1073,8 +1078,10 @@ def solve_separable(prob: SeparableProblem, *, y0: np.ndarray | None = None) -> 
         y, feasible = _single_row_root(prob)
         if bool(feasible.all()):  # (the usual case: the closed form's answer, certified)
             a, rho = _recover(prob, y)
+            cert = certify_separable(prob, a, y, rho, a_is_a_of_y=True)
+            _band_check(prob, cert, status)
             return NativeOutcome(a=a, rho=rho, status=status, iterations=iters,
-                                 certificate=certify_separable(prob, a, y, rho, a_is_a_of_y=True))
+                                 certificate=cert)
     else:
         newton = True
         feasible = _feasible_rows(prob)
@@ -1131,9 +1138,29 @@ def solve_separable(prob: SeparableProblem, *, y0: np.ndarray | None = None) -> 
         else:
             a[good], rho[good] = a_g, rho_g
             cert.put(gidx, certify_separable(sub, a_g, y[good], rho_g))
+    if all_good or good.any():
+        _band_check(prob, cert, status)
     if not all_feasible:
         certify_shortfall(prob, ~feasible, cert)  # (the frames marked infeasible above)
     return NativeOutcome(a=a, rho=rho, status=status, iterations=iters, certificate=cert)
+
+
+def _band_check(prob: SeparableProblem, cert: Certificate, status: np.ndarray) -> None:
+    """``solver_error`` for the optimal frames whose answer misses its band by more than
+    :data:`BAND_RTOL` of the row's moment scale (:func:`_row_scale`; first against the band's
+    own size, which clears every exact answer at the cost of a few array operations). Their
+    activations are kept, with their certificate, for the record; the caller sees the status."""
+    band = cert.band_residual
+    m = prob.shape[1]
+    edge = (np.maximum(np.abs(prob.lo[:, 0]), np.abs(prob.hi[:, 0])) if m == 1 else
+            np.maximum(np.abs(prob.lo), np.abs(prob.hi)).max(axis=1, initial=0.0))
+    unclear = ~(band <= BAND_RTOL * edge)  # (NaN: unclear)
+    if not unclear.any():
+        return
+    idx = np.flatnonzero(unclear & (status == "optimal"))
+    if idx.size:
+        scale = _row_scale(_subset(prob, idx)).max(axis=1, initial=0.0)
+        status[idx[~(band[idx] <= BAND_RTOL * scale)]] = "solver_error"
 
 
 def solve_active_set_p2(prob: SeparableProblem, a0: np.ndarray, *, max_iter: int = 50

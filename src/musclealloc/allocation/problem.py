@@ -39,6 +39,11 @@ from musclealloc.exceptions import AllocationError
 
 __all__ = ["AllocationProblem"]
 
+#: the fields of the data: assigning one after construction validates the problem again
+_DATA_FIELDS = frozenset({"phi_q", "chi", "b", "f_ce", "f_pe", "f0", "balanced", "muscle_names",
+                          "multiplier_names", "balanced_names", "time", "a_min", "a_max",
+                          "weights"})
+
 
 def _as_array(name: str, value: object, ndim: int,
               muscles: Sequence[str] | None = None) -> np.ndarray:
@@ -83,6 +88,13 @@ class AllocationProblem:
     naming the array and the mismatched shape. After construction ``phi_q`` is either a
     ``(n_frames, n_c, n_q)`` float array or a list of CSR matrices, ``balanced`` a tuple of ints and
     ``balanced_names`` is filled from ``multiplier_names`` when not given.
+
+    The problem holds its own copies of the data, read-only (an in-place edit such as
+    ``problem.b[0] = 0`` raises numpy's ``assignment destination is read-only``). Assigning a
+    field (``problem.b = new_b``) validates the whole problem again and drops what was derived
+    from the old data (the elimination of the multipliers, the dense Φ_q): the next allocation
+    solves the new problem. (The elimination kept from a first allocation had answered later
+    ones after such an edit.) An assignment that fails validation leaves the problem as it was.
     """
 
     phi_q: list[sp.spmatrix] | np.ndarray
@@ -115,6 +127,29 @@ class AllocationProblem:
     #: (``musclealloc.allocation.core._Columns``), kept while ``a_min``, ``a_max`` and
     #: ``weights`` stay the same objects
     _columns: tuple[tuple, Any] | None = field(default=None, init=False, repr=False)
+    #: validated: from here on an assignment to a data field validates the problem again
+    _ready: bool = field(default=False, init=False, repr=False, compare=False)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name not in _DATA_FIELDS or not self.__dict__.get("_ready", False):
+            object.__setattr__(self, name, value)
+            return
+        old = self.__dict__[name]
+        object.__setattr__(self, name, value)
+        try:
+            self._validate_again()
+        except AllocationError:
+            object.__setattr__(self, name, old)
+            self._validate_again()
+            raise
+
+    def _validate_again(self) -> None:
+        """:meth:`__post_init__` on the current fields, everything derived from them dropped."""
+        for name in ("_stacked", "_dense_cache", "reduced_cache", "_balanced_index",
+                     "_columns"):
+            object.__setattr__(self, name, None)
+        object.__setattr__(self, "_ready", False)
+        self.__post_init__()
 
     def __post_init__(self) -> None:
         names = None if self.muscle_names is None else [str(n) for n in self.muscle_names]
@@ -122,6 +157,9 @@ class AllocationProblem:
         n_frames, n_m, n_q = self.chi.shape
         if n_frames == 0:
             raise AllocationError("chi has no frames (shape[0] == 0)")
+        if n_m == 0:
+            raise AllocationError("chi has no muscles (shape[1] == 0): at least one muscle (or "
+                                  "actuator column) is needed")
         self.b = _as_array("b", self.b, 2)
         _check_shape("b", self.b, (n_frames, n_q), "(n_frames, n_q) from chi")
         self.f_ce = _as_array("f_ce", self.f_ce, 2, names)
@@ -169,7 +207,15 @@ class AllocationProblem:
         for name in ("a_min", "a_max", "weights"):
             value = getattr(self, name)
             if value is not None:
-                arr = _as_array(name, np.broadcast_to(np.asarray(value, float), (n_m,)), 1)
+                try:
+                    given = np.asarray(value, float)
+                except (TypeError, ValueError) as exc:
+                    raise AllocationError(f"{name} must be numeric: {exc}") from exc
+                if given.ndim > 1 or (given.ndim == 1 and given.shape[0] != n_m):
+                    raise AllocationError(
+                        f"{name} must be one number or have shape (n_m,) = ({n_m},) (one per "
+                        f"muscle, from chi), got shape {given.shape}")
+                arr = _as_array(name, np.broadcast_to(given, (n_m,)), 1)
                 setattr(self, name, arr.copy())
         lo_, hi_ = self.activation_min, self.activation_max
         if np.any(lo_ > hi_):
@@ -180,6 +226,13 @@ class AllocationProblem:
             j = int(np.argmax(self.weights <= 0.0))
             raise AllocationError(f"weights must be > 0; {self._column_name(j)} has "
                                   f"{self.weights[j]:g}")
+        for name in ("chi", "b", "f_ce", "f_pe", "f0", "time", "a_min", "a_max", "weights"):
+            arr = getattr(self, name)
+            if arr is not None:  # (the problem's own copies: _as_array copies)
+                arr.flags.writeable = False
+        if self._dense:
+            self.phi_q.flags.writeable = False
+        object.__setattr__(self, "_ready", True)
 
     # -- construction helpers ---------------------------------------------------------------
     def _set_phi_q(self, n_frames: int, n_q: int) -> None:
@@ -209,7 +262,8 @@ class AllocationProblem:
         out: list[sp.csr_matrix] = []
         shape0: tuple[int, int] | None = None
         for k, m in enumerate(mats):
-            mk = sp.csr_matrix(m, dtype=float) if sp.issparse(m) else sp.csr_matrix(
+            # (a copy: an in-place edit of the caller's matrix must not change the problem)
+            mk = sp.csr_matrix(m, dtype=float, copy=True) if sp.issparse(m) else sp.csr_matrix(
                 _as_array(f"phi_q[{k}]", m, 2)
             )
             if shape0 is None:

@@ -5,8 +5,9 @@ n_m)`` (N), ``lambdas: (n_frames, n_c)`` (N or N·m, the multipliers of ``Φ_q�
 ``reserves: (n_frames, n_balanced)`` (N·m for a driver: the generalized force the reserve actuator
 supplies, in the same sense as the muscles' ``χᵀ a``; with reserves a balanced multiplier carries
 the reserve, ``λ*_j ≈ −reserve_j``), ``eom_residual: (n_frames,)`` = ``‖Φ_qᵀ λ − χᵀ a − b‖∞``
-(N, N·m) on the full equation, ``bound_violation: (n_frames,)`` = largest violation of
-``0 <= a <= 1`` and ``|λ*_j + reserve_j| <= ε``, ``solve_time: (n_frames,)`` (s; with one
+(N, N·m) on the full equation, ``bound_violation: (n_frames,)`` = largest violation of the
+activation bounds ``a_min <= a <= a_max`` (0 and 1 unless the problem gives others) and of
+``|λ*_j + reserve_j| <= ε``, ``solve_time: (n_frames,)`` (s; with one
 block-diagonal solve over all frames it is that solve's time shared equally between its frames).
 
 A frame that failed keeps its status (``infeasible``, ``unbounded``, ``solver_error``) and NaNs in

@@ -8,7 +8,8 @@ Usage::
                     [--debug]
     musclealloc report DIR ... [--out FILE.html]  report of one run / runs side by side
     musclealloc solvers                           installed solvers and the criteria they take
-    musclealloc validate PATH ...                 check scenario/suite files, list the scenarios
+    musclealloc validate PATH ... [--set SECTION.KEY=VALUE ...]
+                                                  check scenario/suite files, list the scenarios
 
 ``PATH`` is a scenario file, a suite file or a folder (its ``.toml`` files). With no ``PATH`` the
 default scenario ``scenarios/winter_gait.toml`` of the current directory is run, or the packaged
@@ -121,6 +122,9 @@ def build_parser() -> argparse.ArgumentParser:
 
     val = sub.add_parser("validate", help="check scenario and suite files")
     val.add_argument("paths", nargs="+", metavar="PATH")
+    val.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
+                     dest="overrides", help="override a scenario key (TOML value), as run takes "
+                                            "it, repeatable")
     return parser
 
 
@@ -212,7 +216,11 @@ def _check_out_dir(out: Path) -> None:
 
 
 def _check_out_file(out: Path) -> None:
-    """``report --out`` must be a file path in an existing, writable folder."""
+    """``report --out`` must be an ``.html`` file path in an existing, writable folder (so that
+    it never replaces a run's ``summary.json``, tables or anything else)."""
+    if out.suffix.lower() not in (".html", ".htm") and not out.is_dir():
+        raise MuscleallocError(f"--out {out}: give an .html file (the report is HTML; another "
+                               "file is not replaced)")
     if out.is_dir():
         raise MuscleallocError(f"--out {out}: is a folder (give a file name, e.g. "
                                "comparison.html)")
@@ -314,8 +322,9 @@ def _run_dirs(raw: Sequence[str]) -> list[Path]:
         if (p / "summary.json").is_file():
             out.append(p)
             continue
-        subs = sorted(s for s in p.glob("*") if (s / "summary.json").is_file()) \
-            if p.is_dir() else []
+        # (not the hidden .<name>.tmp-* and .<name>.old-* folders of runs under way or killed)
+        subs = sorted(s for s in p.glob("*") if not s.name.startswith(".")
+                      and (s / "summary.json").is_file()) if p.is_dir() else []
         if not subs:
             raise MuscleallocError(f"{p}: not a finished run (no summary.json in it or in its "
                                    "sub-folders)")
@@ -368,14 +377,15 @@ def _cmd_solvers(stream: TextIO) -> int:
     widths = [max(len(r[i]) for r in rows) for i in range(4)]
     for r in rows:
         stream.write("  ".join(r[i].ljust(widths[i]) for i in range(4)) + "  " + r[4] + "\n")
-    defaults = []
-    for cls in ("LP", "QP", "POW"):
+    defaults = []  # (as allocate picks them: the structured NATIVE for min/max and p > 1)
+    for what, cls, structured in (("minmax", "LP", True), ("quadratic", "QP", True),
+                                  ("cubic/polynomial(p>1)", "POW", True),
+                                  ("polynomial(p=1)", "LP", False)):
         try:
-            defaults.append(f"{cls}: {solvers.default_solver(cls)}")
+            defaults.append(f"{what} {solvers.default_solver(cls, structured=structured)}")
         except MuscleallocError:
-            defaults.append(f"{cls}: none installed")
-    stream.write("default: " + ", ".join(defaults) + "  (LP: minmax, QP: quadratic, "
-                 "POW: cubic/polynomial)\n")
+            defaults.append(f"{what}: none installed")
+    stream.write("default: " + ", ".join(defaults) + "\n")
     return 0
 
 
@@ -386,7 +396,7 @@ def _cmd_validate(args: argparse.Namespace) -> int:
     from musclealloc.app.scenario import InvalidScenario, expand_paths
 
     skipped: list[tuple[str, str]] = []
-    entries = expand_paths([Path(p) for p in args.paths],
+    entries = expand_paths([Path(p) for p in args.paths], overrides=_overrides(args.overrides),
                            on_suite=lambda s: skipped.extend(s.skipped))
     bad = 0
     for e in entries:

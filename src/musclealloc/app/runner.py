@@ -86,6 +86,7 @@ import uuid
 import warnings
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
+from glob import escape as glob_escape
 from pathlib import Path
 from typing import Any, TextIO
 
@@ -393,6 +394,38 @@ def _now() -> str:
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
 
+def _is_run_of(folder: Path, name: str) -> bool:
+    """``folder`` is a run folder of the scenario ``name``: a folder (not a link) whose
+    ``summary.json`` names it (what :func:`_commit` may replace)."""
+    if folder.is_symlink() or not folder.is_dir():
+        return False
+    summary = read_summary(folder)
+    return isinstance(summary, dict) and summary.get("scenario") == name
+
+
+def _remove_stale(root: Path, name: str) -> None:
+    """Remove the temporary folders of ``name`` left by runs that were killed (``.<name>.tmp-
+    <pid>-*`` of a process that no longer exists, ``.<name>.old-*`` of an interrupted commit)."""
+    for p in root.glob(f".{glob_escape(name)}.tmp-*"):
+        pid = p.name[len(name) + 6:].split("-", 1)[0]
+        if pid.isdigit() and not _alive(int(pid)):
+            shutil.rmtree(p, ignore_errors=True)
+    for p in root.glob(f".{glob_escape(name)}.old-*"):
+        shutil.rmtree(p, ignore_errors=True)
+
+
+def _alive(pid: int) -> bool:
+    if pid == os.getpid():
+        return True
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except OSError:  # (exists, another user's)
+        return True
+    return True
+
+
 def _commit(tmp: Path, final: Path) -> None:
     """Move the finished temporary folder into place (the old result is replaced)."""
     old = None
@@ -452,9 +485,21 @@ def run_scenario(
         problems, n_failed = problems_of(read_summary(final) or {})
         return ScenarioOutcome(scn.name, "skipped", final, source=str(scn.source or ""),
                                problems=problems, checks_failed=n_failed)
-    root.mkdir(parents=True, exist_ok=True)
+    def refuse(message: str) -> ScenarioOutcome:  # (an output-path problem: nothing written)
+        return ScenarioOutcome(scn.name, "failed", None, f"{scn.label}: {message}",
+                               source=str(scn.source or ""), config_error=True)
+
+    if (final.exists() or final.is_symlink()) and not _is_run_of(final, scn.name):
+        return refuse(f"{final} exists and is not a run of scenario {scn.name!r} (no "
+                      "summary.json of it): it is left as it is; move it away or choose "
+                      "another --out")
     tmp = root / f".{scn.name}.tmp-{os.getpid()}-{uuid.uuid4().hex[:8]}"
-    tmp.mkdir()
+    try:
+        root.mkdir(parents=True, exist_ok=True)
+        _remove_stale(root, scn.name)
+        tmp.mkdir()
+    except OSError as exc:
+        return refuse(f"cannot create {tmp}: {exc.strerror or exc}")
     timings: dict[str, Any] = {"setup": 0.0}
     started = _now()
     timings["setup"] = time.perf_counter() - t_start  # (the settings hash, the folders)

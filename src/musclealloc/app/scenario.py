@@ -452,11 +452,15 @@ class _Incapable(ScenarioError):
 class _Ctx:
     """Error factory for one file; :meth:`collect` gathers errors so a file reports them all."""
 
-    def __init__(self, label: str) -> None:
+    def __init__(self, label: str, overridden: Mapping[str, Any] | None = None) -> None:
         self.label = label
         self.errors: list[ScenarioError] = []
+        self.overridden = dict(overridden or {})
 
     def error(self, key: str | None, problem: str, cls: type[ScenarioError] = ScenarioError):
+        if key in self.overridden:  # (not the file's value: say where it came from)
+            problem = (f"{problem} (the value {self.overridden[key]!r} is given by --set or a "
+                       "suite's [overrides], not by the file)")
         return cls(_message(self.label, key, problem))
 
     def labelled(self, exc: StudyError) -> ScenarioError:
@@ -586,6 +590,7 @@ def scenario_from_dict(
     base_dir: Path | str | None = None,
     name: str | None = None,
     origin: str = "file",
+    overridden: Mapping[str, Any] | None = None,
 ) -> Scenario:
     """Validate a parsed scenario document.
 
@@ -595,6 +600,8 @@ def scenario_from_dict(
         base_dir: folder relative paths are resolved against.
         name: name overriding ``scenario.name`` and the file stem.
         origin: provenance text stored on the scenario.
+        overridden: the dotted keys (and values) given from outside the file (``--set``, a
+            suite's ``[overrides]``): an error at one of them says so.
 
     Raises:
         ScenarioError: one line naming the file and the key per problem; every problem of the
@@ -603,7 +610,7 @@ def scenario_from_dict(
     """
     src = None if source is None else Path(source)
     label = str(src) if src is not None else f"<scenario {name or 'dict'}>"
-    ctx = _Ctx(label)
+    ctx = _Ctx(label, overridden)
     if base_dir is None:
         base_dir = src.parent if src is not None else Path.cwd()
     base = Path(base_dir)
@@ -640,6 +647,10 @@ def scenario_from_dict(
         if not _NAME_RE.match(sc["name"]):
             raise ctx.error("scenario.name", f"{sc['name']!r} is not a valid folder name "
                                              "(letters, digits, '_', '-', '.', '+', '=')")
+        if len(sc["name"].encode()) > MAX_NAME_BYTES:
+            raise ctx.error("scenario.name", f"is {len(sc['name'].encode())} characters long; "
+                                             f"a run folder's name has at most "
+                                             f"{MAX_NAME_BYTES}")
     with ctx.collect():
         _check_float_format(ctx, settings["output"]["float_format"])
     # every key checked on its own: report them all before checking their combinations
@@ -785,7 +796,8 @@ def load_scenario(
     """
     p = Path(path)
     doc = apply_overrides(_read_toml(p), overrides)
-    return scenario_from_dict(doc, source=p, base_dir=p.parent, name=name, origin=origin)
+    return scenario_from_dict(doc, source=p, base_dir=p.parent, name=name, origin=origin,
+                              overridden=overrides)
 
 
 def default_scenario_path(cwd: Path | str | None = None) -> Path:
@@ -819,13 +831,29 @@ def _suite_section(ctx: _Ctx, doc: Mapping[str, Any], section: str, base: Path) 
     return out
 
 
+#: Longest scenario name (bytes of UTF-8): the run folder's name, and its temporary twin's
+#: ``.<name>.tmp-<pid>-<8 hex>`` within the 255 bytes a file name may have.
+MAX_NAME_BYTES = 200
+
+
+def _fit_name(name: str) -> str:
+    """A sweep point's name within :data:`MAX_NAME_BYTES`: as it is, or its start and a hash of
+    the whole (12 hex digits of SHA-256), so that long values stay apart."""
+    if len(name.encode()) <= MAX_NAME_BYTES:
+        return name
+    digest = hashlib.sha256(name.encode()).hexdigest()[:12]
+    head = name.encode()[:MAX_NAME_BYTES - 14].decode(errors="ignore")
+    return f"{head}--{digest}"
+
+
 def _value_label(value: Any) -> str:
     if isinstance(value, list):
         return "+".join(_value_label(v) for v in value)
     if isinstance(value, bool):
         return str(value).lower()
-    if isinstance(value, float):
-        return f"{value:g}"
+    if isinstance(value, float):  # (%g, unless it loses digits: 6.0000001 is not 6)
+        short = f"{value:g}"
+        return short if float(short) == value else repr(value)
     if isinstance(value, Mapping):
         return "+".join(f"{k}={_value_label(v)}" for k, v in value.items())
     return re.sub(r"[^A-Za-z0-9_.+=-]", "_", str(value))
@@ -953,12 +981,13 @@ def _expand_sweep(
     base_name = base_doc.get("scenario", {}).get("name") or base.stem
     for values in points:
         parts = [f"{k.split('.')[-1]}-{_value_label(v)}" for k, v in zip(keys, values, strict=True)]
-        name = "__".join([str(base_name), *parts])
+        name = _fit_name("__".join([str(base_name), *parts]))
         doc = apply_overrides(apply_overrides(base_doc, dict(zip(keys, values, strict=True))),
                               extra)
         try:
             suite.entries.append(scenario_from_dict(doc, source=base, base_dir=base.parent,
-                                                    name=name, origin=f"sweep {path}"))
+                                                    name=name, origin=f"sweep {path}",
+                                                    overridden=extra))
         except _Incapable as exc:
             if not sweep["skip_incapable"]:
                 suite.entries.append(InvalidScenario(name, base, f"{exc} (sweep {name})"))

@@ -395,7 +395,9 @@ def allocation_summary(
         "max_abs_reserve_Nm": s.max_reserve if res.reserve_weight is not None else None,
         "reserve_weight": res.reserve_weight,
         "epsilon": res.epsilon,
-        "objective_total": float(np.nansum(res.objective)),
+        # (None when no frame was solved: a sum over no frame is not a total of 0)
+        "objective_total": (float(np.nansum(res.objective))
+                            if np.isfinite(res.objective).any() else None),
         "total_solve_s": float(res.total_time),
         "solve_ms_per_frame": float(res.total_time) / n * 1e3,
         "max_frame_solve_ms": s.max_frame_time * 1e3,

@@ -191,7 +191,7 @@ def file_path(key: str, value: Any, base_dir: Path) -> str:
     p = Path(value).expanduser()
     if not p.is_absolute():
         p = base_dir / p
-    p = Path(os.path.normpath(str(p)))
+    p = Path(os.path.abspath(p))  # (normalised and absolute: the same file from any folder)
     if not p.is_file():
         what = "is a folder, not a file" if p.is_dir() else "file not found"
         raise StudyError(key, f"{what}: {p}")

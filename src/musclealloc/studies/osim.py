@@ -112,6 +112,15 @@ class OsimStudy:
             raise StudyError("osim.time_range_s",
                              f"must be [start, end] with start <= end, got {tr}")
         f.off("osim.lowpass_hz", "must be a cut-off in Hz or false", false_is_none=False)
+        if o.get("external_loads"):  # its GRF data file counts in the settings hash too
+            from fccf.bodies.osim import read_external_loads
+            from fccf.exceptions import FccfError
+
+            try:
+                f.files["osim.external_loads.datafile"] = read_external_loads(
+                    o["external_loads"])[1]
+            except FccfError:
+                pass  # (an unreadable file: the run reports it, as that file's error)
         if f["allocation"]["reserves"] not in (False, None):
             raise StudyError("allocation.reserves", "does not apply to 'osim' scenarios: the "
                                                     "reserve actuators come from [osim] actuators")

@@ -235,7 +235,18 @@ def _apply_settings(target: Any, settings: Mapping[str, Any], solver: str) -> No
     for key, value in settings.items():
         if not hasattr(target, key):
             raise SolverError(f"unknown {solver} setting {key!r}")
-        setattr(target, key, value)
+        try:
+            setattr(target, key, value)
+        except (TypeError, ValueError) as exc:  # (a value of the wrong type: not a failed solve)
+            raise SolverError(f"invalid {solver} setting {key!r} = {value!r}: "
+                              f"{first_line(exc)}") from exc
+
+
+def first_line(exc: BaseException) -> str:
+    """The first non-empty line of an exception's message (backends' messages may list
+    overloads over many lines)."""
+    lines = [ln.strip() for ln in str(exc).splitlines() if ln.strip()]
+    return lines[0] if lines else type(exc).__name__
 
 
 #: Defaults of each backend, overridden by the ``solver_settings`` dict. Tolerances are tight

@@ -13,6 +13,7 @@ import scipy.sparse as sp
 from musclealloc.allocation.solvers._forms import (
     SolveOutcome,
     StandardForm,
+    first_line,
 )
 from musclealloc.exceptions import SolverError
 
@@ -82,7 +83,8 @@ def solve_with_cvxpy(
     except cp.error.SolverError as exc:
         raw = f"solver_error ({exc})"
     except TypeError as exc:
-        raise SolverError(f"invalid {solver} settings {dict(settings or {})!r}: {exc}") from exc
+        raise SolverError(f"invalid {solver} settings {dict(settings or {})!r}: "
+                          f"{first_line(exc)}") from exc
     status = _CVXPY_STATUS.get(raw, "solver_error")
     x = None
     if status in ("optimal", "optimal_inaccurate"):

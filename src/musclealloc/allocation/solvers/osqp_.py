@@ -14,6 +14,7 @@ from musclealloc.allocation.solvers._forms import (
     SolveOutcome,
     StandardForm,
     _upper_hessian,
+    first_line,
     status_from,
 )
 from musclealloc.exceptions import SolverError
@@ -49,7 +50,7 @@ def _solve_osqp(form: StandardForm, settings: Mapping[str, Any]) -> SolveOutcome
     try:
         solver.setup(_upper_hessian(form), np.asarray(form.c, float), A, lo, hi, **opts)
     except (TypeError, ValueError) as exc:
-        raise SolverError(f"invalid OSQP settings {dict(settings)!r}: {exc}") from exc
+        raise SolverError(f"invalid OSQP settings {dict(settings)!r}: {first_line(exc)}") from exc
     res = solver.solve(raise_error=False) if _osqp_has_raise_error(solver) else solver.solve()
     raw_val = int(res.info.status_val)
     status = status_from(_OSQP_STATUS, raw_val)

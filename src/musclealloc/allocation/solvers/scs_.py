@@ -14,6 +14,7 @@ from musclealloc.allocation.solvers._forms import (
     StandardForm,
     _to_conic,
     _upper_hessian,
+    first_line,
     status_from,
 )
 from musclealloc.exceptions import SolverError
@@ -48,7 +49,7 @@ def _solve_scs(form: StandardForm, settings: Mapping[str, Any]) -> SolveOutcome:
     try:
         solver = scs.SCS(problem, cone, **opts)
     except (TypeError, ValueError) as exc:
-        raise SolverError(f"invalid SCS settings {dict(settings)!r}: {exc}") from exc
+        raise SolverError(f"invalid SCS settings {dict(settings)!r}: {first_line(exc)}") from exc
     sol = solver.solve()
     info = sol["info"]
     raw_val = int(info["status_val"])

@@ -1,0 +1,172 @@
+"""The allocation API on a researcher's own small problems (QA round 4): each case is one
+joint (or two) whose answer is derived by hand in its docstring.
+
+The one-joint problems: muscles ``i`` with moment arms ``r_i`` (m) and ``F0_i = f_ce_i`` (N),
+no passive force, ``Φ_q = [1]``, so the balanced multiplier is ``λ = −M + Σ χ_i a_i`` with
+``χ_i = r_i F0_i`` (N·m per unit activation) and the muscles must make ``M − ε`` (the band's
+near edge, ``ε`` = ``DEFAULT_EPSILON``)::
+
+        M (N·m)
+    ────●──────── elbow          Σ χ_i a_i = M − ε,   0 <= a_i <= a_max_i
+        │ r_1, r_2, ...
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from musclealloc.allocation.core import DEFAULT_EPSILON, allocate
+from musclealloc.allocation.native import SeparableProblem, solve_separable
+from musclealloc.allocation.problem import AllocationProblem
+from musclealloc.exceptions import AllocationError, SolverError
+
+EPS = DEFAULT_EPSILON
+
+
+def one_joint(moments, r=(0.05, 0.03), f0=(1000.0, 1000.0), **kw) -> AllocationProblem:
+    r, f0 = np.asarray(r, float), np.asarray(f0, float)
+    m = np.atleast_1d(np.asarray(moments, float))
+    n_f = len(m)
+    return AllocationProblem(phi_q=np.ones((n_f, 1, 1)),
+                             chi=np.tile((r * f0)[None, :, None], (n_f, 1, 1)),
+                             b=-m[:, None], f_ce=np.tile(f0, (n_f, 1)),
+                             f_pe=np.zeros((n_f, len(r))), f0=f0, balanced=[0], **kw)
+
+
+# ---------------------------------------------------------------------------- exponents
+def test_an_answer_that_misses_its_band_is_not_optimal():
+    """Σ a^160 for 0.5 N·m with χ = (50, 30) N·m: the optimum has a ≈ 0.0063 each, whose
+    a^159 ≈ 1e-350 underflows; the closed form's dual y = p a^{p−1}/χ is then 0, every
+    activation 0 and the band missed by the whole 0.5 − ε N·m. That frame is not optimal
+    (``solver_error`` from the closed form; the conic fallback's answer then balances the
+    joint); the same problem at p = 100 is solved exactly (a^99 ~ 1e-218 is still a double)."""
+    prob = one_joint([0.5])
+    sep = SeparableProblem(B=np.array([[[50.0, 30.0]]]), lo=np.array([[0.5 - EPS]]),
+                           hi=np.array([[0.5 + EPS]]), p=160.0, w=np.ones((1, 2)),
+                           lb=np.zeros((1, 2)), ub=np.ones((1, 2)))
+    out = solve_separable(sep)
+    assert out.status.tolist() == ["solver_error"]
+    assert out.certificate.band_residual[0] == pytest.approx(0.5 - EPS)
+    res = allocate(prob, criterion="polynomial", p=160.0)
+    assert res.status.tolist() == ["optimal"] and "fallback" in res.raw_status[0]
+    assert 0.5 - EPS - 1e-9 <= res.activations[0] @ [50.0, 30.0] <= 0.5 + EPS + 1e-9
+    assert np.isnan(res.certificate.band_residual[0])  # (not the failed attempt's)
+    exact = allocate(prob, criterion="polynomial", p=100.0)
+    # Lagrange: 100 a_i^99 = μ χ_i  =>  a_i ∝ χ_i^(1/99), Σ χ_i a_i = 0.5 − ε
+    a = np.array([50.0, 30.0]) ** (1 / 99)
+    a *= (0.5 - EPS) / (a @ [50.0, 30.0])
+    np.testing.assert_allclose(exact.activations[0], a, rtol=1e-12)
+    assert exact.raw_status[0] == "native min sum(a^100): optimal (closed form)"
+
+
+# ---------------------------------------------------------------------------- infeasible
+def test_an_infeasible_frame_is_infeasible_whatever_the_solver_returned():
+    """Five muscles, χ = r F0 = (50, 60, 10, 60, −24) N·m with a_max = (1, 1, 0.3, 0.5, 1) and
+    a_min = 0.1 on the second: at most 50 + 60 + 3 + 30 = 143 N·m of flexion (the last muscle
+    only extends) against 170 − ε required. SCS stops at its iteration cap with an answer 51
+    N·m off the band (it had been kept as optimal_inaccurate); the exact solve says
+    infeasible, and so does the frame, with the shortfall of every solver: the elbow (row 0),
+    upwards (+1), 170 − ε required, 143 available."""
+    r, f0 = np.array([0.05, 0.03, 0.02, 0.04, -0.03]), np.array([1000, 2000, 500, 1500, 800.0])
+    prob = one_joint([170.0], r=r, f0=f0, a_min=[0, 0.1, 0, 0, 0], a_max=[1, 1, 0.3, 0.5, 1])
+    for solver in ("SCS", "CLARABEL", "ECOS", None):
+        res = allocate(prob, criterion="polynomial", p=4.0, solver=solver)
+        c = res.certificate
+        assert res.status.tolist() == ["infeasible"], (solver, res.raw_status)
+        assert np.isnan(res.activations).all()
+        assert (c.shortfall_joint[0], c.shortfall_direction[0]) == (0, 1), solver
+        assert c.required[0] == pytest.approx(170.0 - EPS, rel=1e-12)
+        assert c.capacity[0] == pytest.approx(143.0, rel=1e-12)
+
+
+@pytest.mark.parametrize("solver", ["CLARABEL", "SCS", "ECOS", "OSQP", None])
+def test_every_solver_names_the_shortfall(solver):
+    """χ = (50, 30) N·m: 80 N·m at most; 10 N·m is met, 90 N·m is short by 10 (required
+    90 − ε, capacity 80, flexion): the shortfall fields of NATIVE for every solver (the conic
+    solvers had left them empty)."""
+    res = allocate(one_joint([10.0, 90.0]), criterion="quadratic", solver=solver)
+    c = res.certificate
+    assert res.status.tolist() == ["optimal", "infeasible"]
+    assert c.shortfall_joint.tolist() == [-1, 0] and c.shortfall_direction.tolist() == [0, 1]
+    assert c.required[1] == pytest.approx(90.0 - EPS, rel=1e-12) and c.capacity[1] == 80.0
+
+
+# ---------------------------------------------------------------------------- min/max
+@pytest.mark.parametrize("solver", [None, "HIGHS", "CLARABEL"])
+def test_minmax_with_a_row_no_muscle_spans(solver):
+    """Two balanced rows, Φ_q = I: the muscles (χ = 50 and 30 N·m) span row 0 only, which
+    needs 10 N·m; row 1 needs nothing and no muscle spans it. min/max: equal activations
+    β = (10 − ε)/80 (a numpy reduction over an empty set of free muscles had raised). The
+    native min/max does not certify a row no muscle spans: the frame is solved by the LP and
+    QP fallback (HiGHS + CLARABEL; with CLARABEL's own LP, its accuracy)."""
+    chi = np.zeros((1, 2, 2))
+    chi[0, :, 0] = [50.0, 30.0]
+    prob = AllocationProblem(phi_q=np.eye(2)[None], chi=chi, b=[[-10.0, 0.0]],
+                             f_ce=np.full((1, 2), 1e3), f_pe=np.zeros((1, 2)),
+                             f0=np.full(2, 1e3), balanced=[0, 1])
+    res = allocate(prob, criterion="minmax", solver=solver)
+    assert res.status.tolist() == ["optimal"]
+    np.testing.assert_allclose(res.activations[0], (10.0 - EPS) / 80.0,
+                               rtol=1e-6 if solver == "CLARABEL" else 1e-9)
+
+
+def test_minmax_counts_the_muscles_at_their_upper_bound():
+    """χ = (50, 30, 20) N·m, the third capped at a_max = 0.5 (10 N·m). 10 N·m: β = 10/100 =
+    0.1 each, none at its bound. 85 N·m: the capped muscle gives 10, the other two 75/80 =
+    0.9375 each; one muscle at its upper bound (the tie-break's common load is not a bound:
+    all three had been counted)."""
+    prob = one_joint([10.0, 85.0], r=(0.05, 0.03, 0.02), f0=(1e3,) * 3, a_max=[1, 1, 0.5])
+    for solver in (None, "HIGHS"):
+        res = allocate(prob, criterion="minmax", epsilon=0.0, solver=solver)
+        np.testing.assert_allclose(res.activations, [[0.1] * 3, [0.9375, 0.9375, 0.5]],
+                                   rtol=1e-12)
+        assert res.certificate.n_saturated.tolist() == [0, 1], solver
+
+
+def test_minmax_with_reserves_says_who_solved_it():
+    """min/max with reserves under NATIVE: the LP is HiGHS's (raw status), with no native
+    certificate. 10 N·m: β = (10 − ε)/80; 100 N·m: every muscle at 1 and the reserve makes
+    100 − ε − 80 N·m."""
+    res = allocate(one_joint([10.0, 100.0]), criterion="minmax", reserves=True)
+    np.testing.assert_allclose(res.activations, [[(10 - EPS) / 80] * 2, [1.0, 1.0]], rtol=1e-9)
+    assert res.reserves[1, 0] == pytest.approx(20.0 - EPS, rel=1e-9)
+    assert all(r.startswith("native min/max with reserves: the LP solved by HIGHS (")
+               for r in res.raw_status)
+
+
+# ---------------------------------------------------------------------------- bad input
+def test_bad_problems_and_settings_are_one_line_errors():
+    prob = one_joint([10.0])
+    cases = [
+        (AllocationError, lambda: one_joint([10.0], weights=[1, 2, 3]),
+         "weights must be one number or have shape (n_m,) = (2,) (one per muscle, from chi), "
+         "got shape (3,)"),
+        (AllocationError, lambda: one_joint([10.0], a_max=[[1, 1]]),
+         "a_max must be one number or have shape (n_m,) = (2,) (one per muscle, from chi), "
+         "got shape (1, 2)"),
+        (AllocationError, lambda: AllocationProblem(
+            phi_q=np.ones((3, 1, 1)), chi=np.zeros((3, 0, 1)), b=np.zeros((3, 1)),
+            f_ce=np.zeros((3, 0)), f_pe=np.zeros((3, 0)), f0=np.zeros(0), balanced=[0]),
+         "chi has no muscles (shape[1] == 0): at least one muscle (or actuator column) is "
+         "needed"),
+        (SolverError, lambda: allocate(prob, solver_settings=[1, 2]),
+         "solver_settings must be a mapping {setting: value}, got list [1, 2]"),
+        (SolverError, lambda: allocate(prob, solver_settings={"max_iterr": 10}),
+         "solver NATIVE takes no settings (got 'max_iterr'): its tolerances are fixed"),
+        (SolverError, lambda: allocate(prob, solver="CLARABEL",
+                                       solver_settings={"max_iter": "abc"}),
+         "invalid CLARABEL setting 'max_iter' = 'abc': "),
+    ]
+    for exc, call, text in cases:
+        with pytest.raises(exc) as err:
+            call()
+        msg = str(err.value)
+        assert text in msg and "\n" not in msg, msg
+    with pytest.raises(SolverError) as err:
+        allocate(prob, criterion="quadratic", solver="OSQP", solver_settings={"max_iter": "x"})
+    assert str(err.value).startswith("invalid OSQP settings {'max_iter': 'x'}: ")
+    assert "\n" not in str(err.value)
+    # p is ignored by min/max (it had divided by p = 0)
+    res = allocate(prob, criterion="minmax", p=0, solver="HIGHS")
+    np.testing.assert_allclose(res.activations[0], (10.0 - EPS) / 80.0, rtol=1e-9)
