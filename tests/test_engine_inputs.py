@@ -339,3 +339,89 @@ def test_one_time_for_every_frame_gives_each_frame_its_time(kin):
     assert one.t.tolist() == [0.3] * len(T)
     np.testing.assert_array_equal(one.multipliers, each.multipliers)
     assert one.to_dataframe().shape == each.to_dataframe().shape == (len(T), 4)
+
+
+# ---------------------------------------------------------------- QA round 4: the model API
+def test_model_inputs_are_checked_before_anything_is_added():
+    """Values numpy would have cut, broadcast or coerced are refused, naming the body, joint or
+    driver; a failed ``add_body`` leaves no body behind (the body had been added before its
+    pose was read)."""
+    m = Model("m")
+    raises(ModelError, lambda: Model("g", gravity=(0.0, float("nan"))),
+           "model 'g': gravity (gx, gy in m/s²) must be finite, got (0.0, nan)")
+    raises(ModelError, lambda: Model("g", gravity=(0, -9.81, 0)),
+           "model 'g': gravity (gx, gy in m/s²) must be 2 numbers, got (0, -9.81, 0)")
+    raises(ModelError, lambda: m.add_body("a7", mass=1, inertia=1, pose=(0, 0)),
+           "body 'a7': pose (x, y, angle) must be 3 numbers, got (0, 0)")
+    assert m.bodies == [] and "a7" not in m._body_index
+    raises(ModelError, lambda: m.add_body("a", mass=True, inertia=1),
+           "body 'a': mass must be a number, got True")
+    raises(ModelError, lambda: m.add_body("a", mass=1, inertia=1, points={"p": (1, 2, 3)}),
+           "body 'a': point 'p' (xi, eta in m) must be 2 numbers, got (1, 2, 3)")
+    m.add_body("a", mass=1, inertia=0.1, points={"p": (-0.5, 0.0)}, pose=(0.5, 0.0, 0.0))
+    m.add_body("c", mass=1, inertia=0.1, points={"p": (0.0, 0.0)})
+    raises(ModelError, lambda: m.add_point_on_line("line", body="a", point="p", origin=(0.5,)),
+           "joint 'line': origin (x, y in m) must be 2 numbers, got (0.5,)")
+    raises(ModelError, lambda: m.add_point_on_line("line", body="a", point="p",
+                                                   direction=(0, 0)),
+           "joint 'line': direction must not be zero")
+    raises(ModelError, lambda: m.add_revolute("j", body_i="a", point_i="p", body_j="c",
+                                              point_j="p", ground=(0, 0)),
+           "joint 'j': give body_j (and point_j) or a ground point, not both")
+    raises(ModelError, lambda: m.add_absolute_angle_driver("d", body="a", angle=[0.4, 0.5]),
+           "driver 'd': needs a function of one value (an angle, rad); [0.4, 0.5] gives values "
+           "of shape (2,)")
+    raises(ModelError, lambda: m.add_point_driver("pd", body="a", point="p", trajectory=0.5),
+           "driver 'pd': needs a function of values of shape (2,); 0.5 gives values of shape ()")
+    raises(ModelError, lambda: m.add_absolute_angle_driver("d", body="a", angle="45deg"),
+           "driver 'd': cannot read a function of time from '45deg'")
+    assert [c.name for c in m.constraints if c.kind != "unit_vector"] == []  # (none added)
+    m.add_absolute_angle_driver("d", body="a", angle=np.int64(1))  # (as a float is taken)
+
+
+def test_simulate_stops_at_a_non_finite_force_and_checks_its_options(kin):
+    """A ``loads`` function returning NaN: one line naming the time and the coordinate, for
+    every method (solve_ivp had retried its step for ever; ali3p had returned NaN); bad
+    options and wrong shapes of ``loads`` are one-line errors too."""
+    free = Model("free pendulum")  # (the README's pendulum without its driver)
+    free.add_body("rod", mass=2.0, inertia=2.0 / 12, points={"pin": (-0.5, 0.0)},
+                  pose=(0.5, 0.0, 0.0))
+    free.add_revolute("pin", body_i="rod", point_i="pin", ground=(0.0, 0.0))
+    go = dict(q0=kin.q[0], qd0=np.zeros(4), t_span=(0.0, 0.2))
+
+    def nan_at(t, q, qd):
+        return np.full(4, np.nan) if t > 0.05 else np.zeros(4)
+
+    for method in ("baumgarte", "index1", "projection", "ali3p"):
+        msg = raises(ModelError, lambda method=method: simulate(free, loads=nan_at,
+                                                                method=method, **go),
+                     "simulate: loads(t, q, qd) at t = ",
+                     " s is not finite at coordinate 0 (body 'rod' x) (nan)")
+        assert float(msg.split("t = ")[1].split(" s")[0]) > 0.05
+    for kw, text in [
+        (dict(loads=lambda t, q, qd: None), "did not return (4,) generalized forces (it "
+                                            "returned None)"),
+        (dict(loads=lambda t, q, qd: np.zeros(3)), "returned shape (3,); expected (4,)"),
+        (dict(integrator="rk45"), "unknown integrator 'rk45'; use one of RK45, RK23, DOP853"),
+        (dict(alpha=np.nan), "simulate: alpha must be finite, got nan"),
+        (dict(alpha="5"), "simulate: alpha must be a number, got '5'"),
+        (dict(rtol=0.0), "simulate: rtol must be > 0, got 0.0"),
+        (dict(dt=0.0, method="ali3p"), "simulate: dt must be > 0, got 0.0"),
+        (dict(penalty=-1.0, method="ali3p"), "simulate: penalty must be > 0, got -1.0"),
+    ]:
+        raises(ModelError, lambda kw=kw: simulate(free, **go, **kw), text)
+
+
+def test_loads_must_be_a_list_of_loads(kin):
+    """One load not wrapped in a list, or a tuple in the list: a one-line error (they had been
+    a TypeError, 'not iterable', and an AttributeError)."""
+    from fccf.engine.loads import PointForce
+
+    m = pendulum()
+    load = PointForce(body="rod", point="pin", force=(1.0, 0.0))
+    raises(ModelError, lambda: inverse_dynamics(m, kin.q, kin.qd, kin.qdd, T, loads=load),
+           "loads must be a list of load objects", "(one load: give [load])")
+    raises(ModelError, lambda: inverse_dynamics(m, kin.q, kin.qd, kin.qdd, T, loads=[(0, 1)]),
+           "loads[0] is not a load object (fccf.engine.loads: PointForce, ...): got (0, 1)")
+    with_one = inverse_dynamics(m, kin.q, kin.qd, kin.qdd, T, loads=[load])
+    assert with_one.residual < 1e-9

@@ -406,3 +406,19 @@ def test_posture_round_trip_property(angles, root_angle, x, y):
     got = hm.joint_angles(q).iloc[0]
     for name, value in given_angles.items():
         assert got[name] == pytest.approx(value, abs=1e-12)
+
+
+@pytest.mark.parametrize("landmarks, text", [
+    ([{"x": 1}], "landmarks must be a mapping segment -> {point: (d, n)}, got list"),
+    ({"thigh_r": [1, 2]}, "landmarks['thigh_r'] must be a mapping point -> (d, n) in m, got "
+                          "[1, 2]"),
+    ({"thigh_r": {"m": (0.3, 0.1, 0.2)}}, "segment 'thigh_r': landmark 'm' (d, n in m) must be "
+                                          "2 numbers, got (0.3, 0.1, 0.2)"),
+])
+def test_landmarks_of_the_wrong_form_are_refused(landmarks, text):
+    """QA round 4: a list had raised ``TypeError: unhashable type``, and a third coordinate had
+    been dropped silently."""
+    table = segment_table(mass=70.0, height=1.75, sex="male", age_group="adult")
+    with pytest.raises(ModelError) as err:
+        build_human_model(table, landmarks=landmarks)
+    assert str(err.value) == text

@@ -91,3 +91,56 @@ def test_unreadable_and_invalid_files(tmp_path):
     bad.write_text("[[bodies]\nname = 'x'")
     with pytest.raises(ModelFileError, match="bad.toml: invalid TOML"):
         load_model(bad)
+
+
+def _one_link(**changes: object) -> dict:
+    """A one-link pendulum model file as parsed TOML, with ``changes`` (``"bodies.pose"``: the
+    first body's pose, ...) applied."""
+    data = {"model": {"name": "m"},
+            "bodies": [{"name": "a", "mass": 1.0, "inertia": 0.1, "points": {"p": [0.0, 0.0]},
+                        "pose": [0.0, 0.0, 0.0]}],
+            "joints": [{"name": "j", "type": "revolute", "body_i": "a", "point_i": "p",
+                        "ground": [0.0, 0.0]}],
+            "drivers": [{"name": "d", "type": "absolute_angle", "body": "a", "angle": 0.1}]}
+    for key, value in changes.items():
+        section, _, field = key.partition(".")
+        if not field:
+            data[section] = value
+        elif section == "model":
+            data["model"][field] = value
+        else:
+            data[section][0][field] = value
+    return data
+
+
+@pytest.mark.parametrize("changes, text", [
+    ({"bodies.pose": 0.5}, "bodies[0] 'a': body 'a': pose (x, y, angle) must be 3 numbers, "
+                           "got 0.5"),
+    ({"bodies.points": [[0, 0]]}, "bodies[0] 'a': body 'a': points must be a mapping"),
+    ({"bodies.points": {"p": ["x", 0]}}, "point 'p' (xi, eta in m) must be 2 numbers"),
+    ({"bodies.mass": True}, "bodies[0] 'a': body 'a': mass must be a number, got True"),
+    ({"model.gravity": -9.81}, "gravity (gx, gy in m/s²) must be 2 numbers, got -9.81"),
+    ({"model.gravity": [0.0, float("nan")]}, "gravity (gx, gy in m/s²) must be finite"),
+    ({"joints.ground": [0.0]}, "joints[0] 'j': joint 'j': ground (x, y in m) must be 2 numbers"),
+    ({"joints.point_i": [0.5]}, "joints[0] 'j': joint 'j': point (xi, eta in m) must be 2 "
+                                "numbers"),
+    ({"joints.body_i": ["a"]}, "joints[0] 'j': joint 'j': unknown body ['a']"),
+    ({"joints.type": ["revolute"]}, "joints[0] 'j': type ['revolute'] is not one of revolute, "
+                                    "point_on_line"),
+    ({"drivers.angle": "45deg"}, "drivers[0] 'd': driver 'd': cannot read a function of time "
+                                 "from '45deg'"),
+    ({"drivers.angle": {"sine": 0.5}}, "cannot read a function of time from {'sine': 0.5}"),
+    ({"drivers.angle": {"polynomial": []}}, "'polynomial' needs at least one coefficient"),
+    ({"drivers.angle": [0.4, 0.5]}, "needs a function of one value (an angle, rad)"),
+    ({"drivers.offset": "x"}, "drivers[0] 'd': driver 'd': offset (rad) must be a number"),
+    ({"bodies": 5}, "[[bodies]] must be an array of tables ([[bodies]] entries), got int 5"),
+    ({"model": 5}, "[model] must be a table (name, gravity), got 5"),
+    ({"joints": {"a": 1}}, "[[joints]] must be an array of tables"),
+])
+def test_a_wrong_value_in_a_model_file_is_one_line_naming_the_entry(changes, text):
+    """Each value of the wrong type or size (QA round 4: they had raised TypeError,
+    AttributeError, IndexError from inside numpy, or been cut or broadcast silently)."""
+    with pytest.raises(ModelFileError) as err:
+        model_from_dict(_one_link(**changes), source="f.toml")
+    msg = str(err.value)
+    assert msg.startswith("f.toml: ") and text in msg and "\n" not in msg, msg

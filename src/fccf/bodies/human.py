@@ -60,6 +60,7 @@ from dataclasses import dataclass
 import numpy as np
 import pandas as pd
 
+from fccf.engine.body import as_numbers
 from fccf.engine.body import wrap_angle as _wrap
 from fccf.engine.functions import Constant, SampledTrajectory
 from fccf.engine.model import Model
@@ -415,14 +416,7 @@ def _overrides_for(
     out: dict[str, tuple[float, float]] = {}
     for key in (_SEGMENT_DEFS[segment].table, segment):  # generic first, then the sided name
         for p, dn in dict(landmarks.get(key, {})).items():
-            try:
-                d, n = (float(dn[0]), float(dn[1]))
-            except (TypeError, ValueError, IndexError):
-                raise ModelError(
-                    f"segment {segment!r}: landmark {p!r} must be (d, n) in m, got {dn!r}"
-                ) from None
-            if not (np.isfinite(d) and np.isfinite(n)):
-                raise ModelError(f"segment {segment!r}: landmark {p!r} = {dn!r} is not finite")
+            d, n = as_numbers(dn, 2, f"segment {segment!r}: landmark {p!r} (d, n in m)")
             if p == _SEGMENT_DEFS[segment].origin:
                 raise ModelError(
                     f"segment {segment!r}: {p!r} is the segment's reference origin (d = n = 0) "
@@ -461,6 +455,13 @@ def _geometry(
 def _check_landmark_keys(landmarks: Mapping[str, object] | None) -> None:
     if not landmarks:
         return
+    if not isinstance(landmarks, Mapping):
+        raise ModelError(f"landmarks must be a mapping segment -> {{point: (d, n)}}, got "
+                         f"{type(landmarks).__name__}")
+    for key, points in landmarks.items():
+        if not isinstance(points, Mapping):
+            raise ModelError(f"landmarks[{key!r}] must be a mapping point -> (d, n) in m, got "
+                             f"{points!r}")
     known = set(_SEGMENT_DEFS) | {d.table for d in _SEGMENT_DEFS.values()}
     for key in landmarks:
         if key not in known:

@@ -27,6 +27,7 @@ import numpy as np
 from fccf.exceptions import ModelError
 
 __all__ = [
+    "as_numbers",
     "Body",
     "point_matrix",
     "perp",
@@ -35,6 +36,31 @@ __all__ = [
     "local_coordinates",
     "wrap_angle",
 ]
+
+
+def as_numbers(value: object, n: int, what: str) -> tuple[float, ...]:
+    """``value`` as ``n`` finite floats (a sequence of ``n`` numbers; ``n = 1`` also takes one
+    number), for the inputs of a model: a position, a direction, gravity, a pose.
+
+    Raises:
+        ModelError: ``what`` must be ``n`` numbers, naming what was given (a string, a bool,
+            another length, a NaN or inf: numpy would have broadcast, cut or coerced it).
+    """
+    items = [value] if n == 1 and not isinstance(value, (list, tuple, np.ndarray)) else value
+    want = "a number" if n == 1 else f"{n} numbers"
+    try:
+        seq = list(items)  # type: ignore[arg-type]
+    except TypeError:
+        raise ModelError(f"{what} must be {want}, got {value!r}") from None
+    if len(seq) != n or any(isinstance(v, (bool, np.bool_, str, bytes)) for v in seq):
+        raise ModelError(f"{what} must be {want}, got {value!r}")
+    try:
+        out = tuple(float(v) for v in seq)
+    except (TypeError, ValueError):
+        raise ModelError(f"{what} must be {want}, got {value!r}") from None
+    if not all(np.isfinite(out)):
+        raise ModelError(f"{what} must be finite, got {value!r}")
+    return out
 
 
 def point_matrix(xi: float, eta: float) -> np.ndarray:
@@ -102,21 +128,20 @@ class Body:
         if not isinstance(self.name, str) or not self.name:
             raise ModelError(f"body name must be a non-empty string, got {self.name!r}")
         for label, value in (("mass", self.mass), ("inertia", self.inertia)):
-            try:
-                v = float(value)
-            except (TypeError, ValueError):
-                raise ModelError(
-                    f"body {self.name!r}: {label} must be a number, got {value!r}"
-                ) from None
-            if not np.isfinite(v) or v < 0:
+            v = as_numbers(value, 1, f"body {self.name!r}: {label}")[0]
+            if v < 0:
                 raise ModelError(f"body {self.name!r}: {label} must be finite and >= 0, got {v}")
         self.mass = float(self.mass)
         self.inertia = float(self.inertia)
-        self.points = {k: (float(v[0]), float(v[1])) for k, v in self.points.items()}
+        if not isinstance(self.points, dict):
+            raise ModelError(f"body {self.name!r}: points must be a mapping name -> (xi, eta), "
+                             f"got {type(self.points).__name__}")
+        self.points = {k: as_numbers(v, 2, f"body {self.name!r}: point {k!r} (xi, eta in m)")
+                       for k, v in self.points.items()}
 
     def add_point(self, name: str, xi: float, eta: float = 0.0) -> None:
         """Add (or replace) a named body-fixed point at local coordinates ``(xi, eta)`` (m)."""
-        self.points[name] = (float(xi), float(eta))
+        self.points[name] = as_numbers((xi, eta), 2, f"body {self.name!r}: point {name!r}")
 
     def point(self, name: str) -> tuple[float, float]:
         """Local coordinates of a named point; a clear error lists the known points."""

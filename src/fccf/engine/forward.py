@@ -28,7 +28,8 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.integrate import solve_ivp
 
-from fccf.engine.kinematics import _as_float, _check_finite_state, _check_times
+from fccf.engine.body import as_numbers
+from fccf.engine.kinematics import _as_float, _check_finite_state, _check_times, _coordinate
 from fccf.engine.loads import gravity_forces
 from fccf.engine.model import Model
 from fccf.exceptions import FccfError, ModelError
@@ -255,6 +256,10 @@ def _result(
     )
 
 
+#: the integrators of :func:`scipy.integrate.solve_ivp`
+_INTEGRATORS = ("RK45", "RK23", "DOP853", "Radau", "BDF", "LSODA")
+
+
 def simulate(
     model: Model,
     *,
@@ -301,15 +306,29 @@ def simulate(
         penalty: penalty factor of ``"ali3p"``.
 
     Raises:
-        ModelError: unknown method, ``q0``/``qd0`` not ``(n_q,)`` or not finite, ``t_span``
-            not two finite times with end > start, ``t_eval`` not finite ``(n_frames,)``,
-            not strictly increasing or not within ``t_span``.
+        ModelError: unknown method or integrator, ``q0``/``qd0`` not ``(n_q,)`` or not finite,
+            ``t_span`` not two finite times with end > start, ``t_eval`` not finite
+            ``(n_frames,)``, not strictly increasing or not within ``t_span``; ``alpha``,
+            ``beta`` not finite numbers >= 0, ``rtol``, ``atol``, ``dt``, ``penalty`` not
+            finite numbers > 0; ``loads`` returning other than ``(n_q,)`` finite forces, or
+            accelerations that are not finite (at the time named: the integration stops there
+            instead of retrying its step for ever).
     """
     if method not in ("baumgarte", "index1", "projection", "ali3p"):
         raise ModelError(
             f"unknown forward-dynamics method {method!r}; use baumgarte, index1, projection or "
             "ali3p"
         )
+    if integrator not in _INTEGRATORS:
+        raise ModelError(f"simulate: unknown integrator {integrator!r}; use one of "
+                         f"{', '.join(_INTEGRATORS)} (scipy.integrate.solve_ivp)")
+    for name, value, positive in (("alpha", alpha, False), ("beta", beta, False),
+                                  ("rtol", rtol, True), ("atol", atol, True), ("dt", dt, True),
+                                  ("penalty", penalty, True)):
+        v = as_numbers(value, 1, f"simulate: {name}")[0]
+        if v < 0.0 or (positive and v == 0.0):
+            raise ModelError(f"simulate: {name} must be {'> 0' if positive else '>= 0'}, got "
+                             f"{value!r}")
     q0 = _as_float(q0, "q0", "simulate", f"({model.n_q},)").copy()
     qd0 = _as_float(qd0, "qd0", "simulate", f"({model.n_q},)").copy()
     if q0.shape != (model.n_q,) or qd0.shape != (model.n_q,):
@@ -336,24 +355,44 @@ def simulate(
                          f"{float(t_eval[0])!r} to {float(t_eval[-1])!r}")
     n = model.n_q
     g0 = gravity_forces(model, 1)[0]
-    a, b = (alpha, beta) if method == "baumgarte" else (0.0, 0.0)
+    a, b = (float(alpha), float(beta)) if method == "baumgarte" else (0.0, 0.0)
     count = [0]
+
+    def forces(t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
+        if loads is None:
+            return g0
+        try:
+            got = loads(t, q, qd)
+            if got is None:
+                raise TypeError("it returned None")
+            f = np.asarray(got, float)
+        except (TypeError, ValueError) as exc:
+            raise ModelError(f"simulate: loads(t, q, qd) at t = {t:.6g} s did not return "
+                             f"({n},) generalized forces ({exc})") from None
+        if f.shape != (n,):
+            raise ModelError(f"simulate: loads(t, q, qd) at t = {t:.6g} s returned shape "
+                             f"{f.shape}; expected ({n},) generalized forces (N; N·m)")
+        if not np.isfinite(f).all():
+            j = int(np.flatnonzero(~np.isfinite(f))[0])
+            raise ModelError(f"simulate: loads(t, q, qd) at t = {t:.6g} s is not finite at "
+                             f"{_coordinate(model, j)} ({float(f[j])!r})")
+        return g0 + f
 
     def rhs(t: float, y: np.ndarray) -> np.ndarray:
         count[0] += 1
         q, qd = y[:n], y[n:]
-        g = g0 if loads is None else g0 + np.asarray(loads(t, q, qd), float)
-        qdd, _ = _accelerations(model, t, q, qd, g, a, b)
+        qdd, _ = _accelerations(model, t, q, qd, forces(t, q, qd), a, b)
+        if not np.isfinite(qdd).all():  # (solve_ivp would retry its step for ever)
+            raise ModelError(f"simulate: the accelerations are not finite at t = {t:.6g} s "
+                             "(a singular position, or a state that ran away)")
         return np.concatenate([qd, qdd])
 
     q0, qd0 = project_state(model, t_span[0], q0, qd0)
     if method == "ali3p":
         times = np.concatenate([[t_span[0]], t_eval[t_eval > t_span[0]]])
 
-        def g_of(t: float, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-            return g0 if loads is None else g0 + np.asarray(loads(t, q, qd), float)
-
-        q, qd, qdd, lam, iters = _ali3p(model, q0, qd0, times, g_of, dt=dt, penalty=penalty)
+        q, qd, qdd, lam, iters = _ali3p(model, q0, qd0, times, forces, dt=float(dt),
+                                        penalty=float(penalty))
         if t_eval[0] > t_span[0]:
             q, qd, qdd, lam = q[1:], qd[1:], qdd[1:], lam[1:]
         T = t_eval
@@ -390,6 +429,6 @@ def simulate(
     qdd = np.zeros_like(q)
     lam = np.zeros((len(T), model.n_c))
     for k, tk in enumerate(T):
-        g = g0 if loads is None else g0 + np.asarray(loads(tk, q[k], qd[k]), float)
-        qdd[k], lam[k] = _accelerations(model, tk, q[k], qd[k], g, 0.0, 0.0)
+        qdd[k], lam[k] = _accelerations(model, tk, q[k], qd[k], forces(tk, q[k], qd[k]), 0.0,
+                                        0.0)
     return _result(model, T, q, qd, qdd, lam, method, count[0])

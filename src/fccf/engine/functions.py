@@ -280,17 +280,42 @@ class Scaled(TimeFunction):
         return self.k * np.asarray(self.f.second(t), float)
 
 
-def as_time_function(spec: object, *, where: str = "driver") -> TimeFunction:
+def as_time_function(spec: object, *, where: str = "driver",
+                     shape: tuple[int, ...] | None = None) -> TimeFunction:
     """Turn ``spec`` into a :class:`TimeFunction`.
 
     Accepted: a TimeFunction; a number or a 2-sequence of numbers (constant); a ``(time, values)``
     tuple of arrays (sampled, splined); a mapping as in model files: ``{"constant": c}``,
     ``{"polynomial": [c0, c1, ...]}``, ``{"sine": {"amplitude", "frequency", "phase", "offset"}}``,
-    ``{"time": [...], "values": [...]}``. ``where`` names the entry in error messages.
+    ``{"time": [...], "values": [...]}``. ``where`` names the entry in error messages;
+    ``shape``: the sample shape the caller needs (``()`` an angle, ``(2,)`` a point), checked on
+    the functions made here (a :class:`TimeFunction` given as it is is the caller's: a subclass
+    may not declare its ``sample_shape``).
+
+    Raises:
+        ModelError: ``spec`` is none of these (a value that is not a number, an empty
+            polynomial, ...), or its samples have another shape than ``shape``.
     """
+    try:
+        fn = _as_time_function(spec, where)
+    except ModelError:
+        raise
+    except (TypeError, ValueError, IndexError, KeyError) as exc:
+        raise ModelError(f"{where}: cannot read a function of time from {spec!r} "
+                         f"({type(exc).__name__}: {exc})") from None
+    if (shape is not None and not isinstance(spec, TimeFunction)
+            and tuple(fn.sample_shape) != tuple(shape)):
+        need = "one value (an angle, rad)" if shape == () else f"values of shape {shape}"
+        raise ModelError(f"{where}: needs a function of {need}; {spec!r} gives values of "
+                         f"shape {tuple(fn.sample_shape)}")
+    return fn
+
+
+def _as_time_function(spec: object, where: str) -> TimeFunction:
     if isinstance(spec, TimeFunction):
         return spec
-    if isinstance(spec, (int, float)) and not isinstance(spec, bool):
+    if isinstance(spec, (int, float, np.integer, np.floating)) and not isinstance(
+            spec, (bool, np.bool_)):
         return Constant(float(spec))
     if isinstance(spec, Mapping):
         keys = set(spec)
@@ -298,7 +323,10 @@ def as_time_function(spec: object, *, where: str = "driver") -> TimeFunction:
             c = spec["constant"]
             return Constant(tuple(float(v) for v in c) if np.ndim(c) else float(c))
         if keys == {"polynomial"}:
-            return Polynomial(tuple(float(v) for v in spec["polynomial"]))
+            coef = tuple(float(v) for v in spec["polynomial"])
+            if not coef:
+                raise ModelError(f"{where}: 'polynomial' needs at least one coefficient")
+            return Polynomial(coef)
         if keys == {"sine"}:
             s = dict(spec["sine"])
             allowed = {"amplitude", "frequency", "phase", "offset"}

@@ -155,6 +155,14 @@ def generalized_forces(
     q = np.atleast_2d(np.asarray(q, float))
     t = np.atleast_1d(np.asarray(t, float))
     g = gravity_forces(model, q.shape[0]) if gravity else np.zeros((q.shape[0], model.n_q))
-    for load in loads:
+    if hasattr(loads, "generalized") or not isinstance(loads, Sequence) or isinstance(loads,
+                                                                                       str):
+        raise ModelError(f"loads must be a list of load objects (fccf.engine.loads: PointForce, "
+                         f"...), got {type(loads).__name__}"
+                         + (" (one load: give [load])" if hasattr(loads, "generalized") else ""))
+    for k, load in enumerate(loads):
+        if not hasattr(load, "generalized"):
+            raise ModelError(f"loads[{k}] is not a load object (fccf.engine.loads: PointForce, "
+                             f"...): got {load!r}")
         g += load.generalized(model, q, t)
     return g

@@ -50,7 +50,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from fccf.engine.body import Body, perp
+from fccf.engine.body import Body, as_numbers, perp
 from fccf.engine.constraints import (
     GROUND,
     AngleDriver,
@@ -157,7 +157,7 @@ class Model:
 
     def __init__(self, name: str = "model", *, gravity: tuple[float, float] = (0.0, -9.81)):
         self.name = name
-        self.gravity = (float(gravity[0]), float(gravity[1]))
+        self.gravity = as_numbers(gravity, 2, f"model {name!r}: gravity (gx, gy in m/s²)")
         self.bodies: list[Body] = []
         self._body_index: dict[str, int] = {}
         self._joints: list[Constraint] = []
@@ -207,11 +207,17 @@ class Model:
         """
         if name in self._body_index or name == GROUND_NAME:
             raise ModelError(f"model {self.name!r}: body name {name!r} is already used")
+        if points is not None and not isinstance(points, Mapping):
+            raise ModelError(f"body {name!r}: points must be a mapping name -> (xi, eta), got "
+                             f"{type(points).__name__}")
+        # (everything checked before the body is added: a failed call leaves the model as it
+        # was)
         body = Body(name=name, mass=mass, inertia=inertia, points=dict(points or {}))
+        xya = None if pose is None else as_numbers(pose, 3, f"body {name!r}: pose (x, y, angle)")
         self._body_index[name] = len(self.bodies)
         self.bodies.append(body)
-        if pose is not None:
-            self.reference_pose[name] = (float(pose[0]), float(pose[1]), float(pose[2]))
+        if xya is not None:
+            self.reference_pose[name] = xya
         self._pattern = None
         return body
 
@@ -228,8 +234,7 @@ class Model:
                 return b.point(point)
             except ModelError as exc:
                 raise ModelError(f"{where}: {exc}") from None
-        xi, eta = point
-        return (float(xi), float(eta))
+        return as_numbers(point, 2, f"{where}: point (xi, eta in m)")
 
     def add_revolute(
         self,
@@ -252,9 +257,12 @@ class Model:
                 name,
                 body_i=self.index(body_i, where=where),
                 local_i=li,
-                ground=(float(ground[0]), float(ground[1])),
+                ground=as_numbers(ground, 2, f"{where}: ground (x, y in m)"),
             )
         else:
+            if ground is not None:
+                raise ModelError(f"{where}: give body_j (and point_j) or a ground point, not "
+                                 f"both (body_j = {body_j!r}, ground = {ground!r})")
             if point_j is None:
                 raise ModelError(f"{where}: point_j is missing")
             if body_j == body_i:
@@ -284,12 +292,15 @@ class Model:
         """A body point sliding on a fixed line (prismatic guide to ground)."""
         self._check_name(name)
         where = f"joint {name!r}"
+        direction = as_numbers(direction, 2, f"{where}: direction")
+        if direction == (0.0, 0.0):
+            raise ModelError(f"{where}: direction must not be zero")
         c = PointOnLine(
             name,
             body=self.index(body, where=where),
             local=self._local(body, point, where),
-            origin=tuple(map(float, origin)),
-            direction=tuple(map(float, direction)),
+            origin=as_numbers(origin, 2, f"{where}: origin (x, y in m)"),
+            direction=direction,
         )
         self._joints.append(c)
         self._pattern = None
@@ -311,8 +322,8 @@ class Model:
             name,
             body_i=GROUND,
             body_j=self.index(body, where=where),
-            angle=as_time_function(angle, where=where),
-            offset=float(offset),
+            angle=as_time_function(angle, where=where, shape=()),
+            offset=as_numbers(offset, 1, f"{where}: offset (rad)")[0],
         )
         self._drivers.append(c)
         self._pattern = None
@@ -333,8 +344,8 @@ class Model:
             name,
             body_i=self.index(body_i, where=where),
             body_j=self.index(body_j, where=where),
-            angle=as_time_function(angle, where=where),
-            offset=float(offset),
+            angle=as_time_function(angle, where=where, shape=()),
+            offset=as_numbers(offset, 1, f"{where}: offset (rad)")[0],
         )
         self._drivers.append(c)
         self._pattern = None
@@ -346,7 +357,7 @@ class Model:
         """Drive a body point along ``trajectory`` (m): a constant pair fixes the point."""
         self._check_name(name)
         where = f"driver {name!r}"
-        traj = as_time_function(trajectory, where=where)
+        traj = as_time_function(trajectory, where=where, shape=(2,))
         c = PointDriver(
             name,
             body=self.index(body, where=where),
@@ -370,7 +381,8 @@ class Model:
             name,
             body=body,
             point=point,
-            trajectory=Constant((float(position[0]), float(position[1]))),
+            trajectory=Constant(as_numbers(position, 2,
+                                           f"driver {name!r}: position (x, y in m)")),
         )
         self._drivers.remove(c)
         c.rheonomic = False
@@ -417,7 +429,7 @@ class Model:
         """Index of the body called ``name``; a clear error lists the known bodies."""
         try:
             return self._body_index[name]
-        except KeyError:
+        except (KeyError, TypeError):  # (TypeError: not a name, e.g. a list)
             known = ", ".join(self._body_index) or "none"
             pre = f"{where}: " if where else ""
             raise ModelError(

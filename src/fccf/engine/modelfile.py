@@ -91,6 +91,31 @@ def model_from_dict(data: Mapping[str, Any], *, source: str = "<dict>") -> Model
         raise ModelFileError(f"{source}: {exc}") from None
 
 
+#: what a value of the wrong type raises inside an entry (named with the entry, never a
+#: traceback)
+_ENTRY_ERRORS = (TypeError, ValueError, AttributeError, IndexError, KeyError)
+
+
+def _entries(data: Mapping[str, Any], section: str, required: bool = False) -> list[Any]:
+    """The entries of an array-of-tables section (``[[bodies]]``, ...), checked to be tables."""
+    items = data.get(section, [])
+    if not isinstance(items, list):
+        raise ModelError(f"[[{section}]] must be an array of tables ([[{section}]] entries), got "
+                         f"{type(items).__name__} {items!r}")
+    if required and not items:
+        raise ModelError(f"no [[{section}]] defined")
+    for k, item in enumerate(items):
+        if not isinstance(item, Mapping):
+            raise ModelError(f"{section}[{k}] must be a table (name = ..., ...), got {item!r}")
+    return items
+
+
+def _kind(where: str, value: Any, kinds: Mapping[str, Any]) -> str:
+    if not isinstance(value, str) or value not in kinds:
+        raise ModelError(f"{where}: type {value!r} is not one of {', '.join(kinds)}")
+    return value
+
+
 def _build(data: Mapping[str, Any]) -> Model:
     unknown = sorted(set(data) - {"model", "bodies", "joints", "drivers"})
     if unknown:
@@ -98,30 +123,23 @@ def _build(data: Mapping[str, Any]) -> Model:
             f"unknown section(s) {', '.join(unknown)} (allowed: model, bodies, joints, drivers)"
         )
     head = data.get("model", {})
+    if not isinstance(head, Mapping):
+        raise ModelError(f"[model] must be a table (name, gravity), got {head!r}")
     _check_keys("[model]", head, set(), {"name", "gravity"})
-    model = Model(str(head.get("name", "model")), gravity=tuple(head.get("gravity", (0.0, -9.81))))
-    bodies = data.get("bodies", [])
-    if not bodies:
-        raise ModelError("no [[bodies]] defined")
-    for k, b in enumerate(bodies):
+    model = Model(str(head.get("name", "model")), gravity=head.get("gravity", (0.0, -9.81)))
+    for k, b in enumerate(_entries(data, "bodies", required=True)):
         where = _entry("bodies", k, b)
         _check_keys(where, b, {"name", "mass", "inertia"}, _BODY_KEYS)
-        pts = b.get("points", {})
-        for pname, val in pts.items():
-            if not (isinstance(val, (list, tuple)) and len(val) == 2):
-                raise ModelError(f"{where}: point {pname!r} must be [xi, eta], got {val!r}")
-        pose = b.get("pose")
-        if pose is not None and len(pose) != 3:
-            raise ModelError(f"{where}: pose must be [x, y, angle], got {pose!r}")
         try:
-            model.add_body(b["name"], mass=b["mass"], inertia=b["inertia"], points=pts, pose=pose)
+            model.add_body(b["name"], mass=b["mass"], inertia=b["inertia"],
+                           points=b.get("points", {}), pose=b.get("pose"))
         except ModelError as exc:
             raise ModelError(f"{where}: {exc}") from None
-    for k, j in enumerate(data.get("joints", [])):
+        except _ENTRY_ERRORS as exc:
+            raise ModelError(f"{where}: invalid entry ({type(exc).__name__}: {exc})") from None
+    for k, j in enumerate(_entries(data, "joints")):
         where = _entry("joints", k, j)
-        jtype = j.get("type")
-        if jtype not in _JOINT_KEYS:
-            raise ModelError(f"{where}: type {jtype!r} is not one of {', '.join(_JOINT_KEYS)}")
+        jtype = _kind(where, j.get("type"), _JOINT_KEYS)
         _check_keys(where, j, *_JOINT_KEYS[jtype])
         try:
             if jtype == "revolute":
@@ -138,16 +156,16 @@ def _build(data: Mapping[str, Any]) -> Model:
                     j["name"],
                     body=j["body"],
                     point=_pt(j["point"]),
-                    origin=tuple(j.get("origin", (0.0, 0.0))),
-                    direction=tuple(j.get("direction", (1.0, 0.0))),
+                    origin=j.get("origin", (0.0, 0.0)),
+                    direction=j.get("direction", (1.0, 0.0)),
                 )
         except ModelError as exc:
             raise ModelError(f"{where}: {exc}") from None
-    for k, d in enumerate(data.get("drivers", [])):
+        except _ENTRY_ERRORS as exc:
+            raise ModelError(f"{where}: invalid entry ({type(exc).__name__}: {exc})") from None
+    for k, d in enumerate(_entries(data, "drivers")):
         where = _entry("drivers", k, d)
-        dtype = d.get("type")
-        if dtype not in _DRIVER_KEYS:
-            raise ModelError(f"{where}: type {dtype!r} is not one of {', '.join(_DRIVER_KEYS)}")
+        dtype = _kind(where, d.get("type"), _DRIVER_KEYS)
         _check_keys(where, d, *_DRIVER_KEYS[dtype])
         try:
             if dtype == "absolute_angle":
@@ -168,17 +186,18 @@ def _build(data: Mapping[str, Any]) -> Model:
                 )
             else:
                 model.add_fixed_point(
-                    d["name"], body=d["body"], point=_pt(d["point"]), position=tuple(d["position"])
+                    d["name"], body=d["body"], point=_pt(d["point"]), position=d["position"]
                 )
         except ModelError as exc:
             raise ModelError(f"{where}: {exc}") from None
+        except _ENTRY_ERRORS as exc:
+            raise ModelError(f"{where}: invalid entry ({type(exc).__name__}: {exc})") from None
     return model
 
 
 def _pt(p: Any) -> Any:
-    if isinstance(p, list):
-        return tuple(float(v) for v in p)
-    return p
+    """A point name as it is, a coordinate pair as a tuple (checked by the model)."""
+    return tuple(p) if isinstance(p, list) else p
 
 
 def load_model(path: str | Path) -> Model:
