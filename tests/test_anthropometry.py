@@ -507,3 +507,10 @@ def test_length_fractions_are_segment_tables(source, sex):
         assert got["thigh"][0] == 0.245 and got["leg"][0] == 0.246
     with pytest.raises(AnthropometryError, match="source"):
         an.length_fractions(source="nope", sex=sex)
+
+
+def test_winter_table_refuses_one_segment_given_twice():
+    """'thigh' and 'Thigh' name one segment: refused (two thigh rows had been returned)."""
+    with pytest.raises(AnthropometryError) as err:
+        an.winter_table(mass=70.0, lengths={"thigh": 0.40, "Thigh": 0.45})
+    assert str(err.value) == "lengths gives segment 'thigh' twice (as 'thigh' and 'Thigh')"

@@ -374,7 +374,10 @@ def test_out_of_span_times_raise_the_trajectorys_error():
     model, _ = human_model(20)
     q = np.tile(model.q_from_poses(), (2, 1))
     for f in (model.phi, model.jacobian, model.phi_t):
-        with pytest.raises(ModelError, match="sampled trajectory defined on") as got:
+        # (the trajectory named: the first driver asked is the root's)
+        with pytest.raises(ModelError, match=r"^set_motion: root_position: samples on \[0, 1\.5\]"
+                                             r" s \(extended by one step each side\) were asked "
+                                             r"for t in \[0\.5, 3\] s$") as got:
             f(q, np.array([0.5, 3.0]))
         with pytest.raises(ModelError) as want:
             ref_phi_t(model, q, np.array([0.5, 3.0]))

@@ -422,3 +422,16 @@ def test_landmarks_of_the_wrong_form_are_refused(landmarks, text):
     with pytest.raises(ModelError) as err:
         build_human_model(table, landmarks=landmarks)
     assert str(err.value) == text
+
+
+def test_a_nan_in_a_joint_angle_names_the_joint_and_the_time():
+    """set_motion with a NaN knee angle at t = 0.5 s: the message names the joint, its driver
+    and the time (it had said "sampled trajectory: non-finite values at samples [2]")."""
+    hm = build_human_model(segment_table(mass=70.0, height=1.75, sex="male", age_group="adult"))
+    knee = np.full(5, 0.2)
+    knee[2] = np.nan
+    with pytest.raises(ModelError) as err:
+        set_motion(hm, time=np.linspace(0.0, 1.0, 5), joint_angles={"knee_r": knee})
+    msg = str(err.value)
+    assert msg.startswith("set_motion: joint_angles['knee_r'] (driver ")
+    assert msg.endswith("): non-finite values at samples [2] (t = 0.5 s)")

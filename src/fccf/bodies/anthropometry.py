@@ -529,6 +529,9 @@ def winter_table(*, mass: float, lengths: Mapping[str, float]) -> pd.DataFrame:
     values: list[float] = []
     for name, length in lengths.items():
         key = str(_choice("Winter segment", name, valid))
+        if key in names:  # (two spellings of one segment: 'thigh' and 'Thigh')
+            raise AnthropometryError(f"lengths gives segment {key!r} twice (as "
+                                     f"{list(lengths)[names.index(key)]!r} and {name!r})")
         names.append(key)
         values.append(_check_length(key, length))
     rows = table.loc[names]

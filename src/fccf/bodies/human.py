@@ -859,9 +859,11 @@ def set_motion(
 
     new: dict[str, object] = {}
     if root_position is not None:
-        new["root_position"] = SampledTrajectory(t, arr(root_position, (n, 2), "root_position"))
+        new["root_position"] = SampledTrajectory(t, arr(root_position, (n, 2), "root_position"),
+                                                 where="set_motion: root_position")
     if root_angle is not None:
-        new["root_angle"] = SampledTrajectory(t, arr(root_angle, (n,), "root_angle"))
+        new["root_angle"] = SampledTrajectory(t, arr(root_angle, (n,), "root_angle"),
+                                              where="set_motion: root_angle")
     for jn, vals in dict(joint_angles or {}).items():
         if jn not in hm.joints:
             raise ModelError(
@@ -870,7 +872,8 @@ def set_motion(
             )
         j = hm.joints[jn]
         rel = j.relative_from_anatomical(arr(vals, (n,), f"joint_angles[{jn!r}]"))
-        new[j.driver] = SampledTrajectory(t, rel)
+        new[j.driver] = SampledTrajectory(t, rel, where=f"set_motion: joint_angles[{jn!r}] "
+                                                        f"(driver {j.driver!r})")
     for name, function in new.items():
         model.set_driver_function(name, function)
     # reference pose at the first sample

@@ -184,20 +184,25 @@ class SampledTrajectory(TimeFunction):
     further out than one sample interval raises :class:`~fccf.exceptions.ModelError`.
     """
 
-    def __init__(self, time: np.ndarray, values: np.ndarray, *, degree: int = 5) -> None:
+    def __init__(self, time: np.ndarray, values: np.ndarray, *, degree: int = 5,
+                 where: str = "sampled trajectory") -> None:
         time = np.asarray(time, dtype=float)
         values = np.asarray(values, dtype=float)
+        #: what the trajectory drives, named in its errors (e.g. ``driver 'knee_r'``)
+        self.where = where
         if time.ndim != 1 or len(time) < 2:
-            raise ModelError("sampled trajectory: 'time' must be a 1-D array of >= 2 samples")
-        if values.shape[0] != time.shape[0]:
+            raise ModelError(f"{where}: 'time' must be a 1-D array of >= 2 samples")
+        if values.ndim == 0 or values.shape[0] != time.shape[0]:
             raise ModelError(
-                f"sampled trajectory: {values.shape[0]} values for {time.shape[0]} time samples"
+                f"{where}: {values.shape[0] if values.ndim else 1} values for {time.shape[0]} "
+                "time samples"
             )
         if np.any(np.diff(time) <= 0):
-            raise ModelError("sampled trajectory: 'time' must be strictly increasing")
+            raise ModelError(f"{where}: 'time' must be strictly increasing")
         if not np.all(np.isfinite(values)):
             bad = np.unique(np.nonzero(~np.isfinite(values))[0])
-            raise ModelError(f"sampled trajectory: non-finite values at samples {bad.tolist()}")
+            raise ModelError(f"{where}: non-finite values at samples {bad.tolist()} (t = "
+                             f"{', '.join(f'{time[k]:g}' for k in bad[:5])} s)")
         k = int(min(degree, len(time) - 1))
         self._spline = interpolating_spline(time, values, k=k)
         self._d1 = self._spline.derivative(1)
@@ -210,8 +215,8 @@ class SampledTrajectory(TimeFunction):
         t = _times(t)
         if np.any(t < self._span[0]) or np.any(t > self._span[1]):
             raise ModelError(
-                f"sampled trajectory defined on [{self.time[0]:g}, {self.time[-1]:g}] s was asked "
-                f"for t in [{t.min():g}, {t.max():g}] s"
+                f"{self.where}: samples on [{self.time[0]:g}, {self.time[-1]:g}] s (extended by "
+                f"one step each side) were asked for t in [{t.min():g}, {t.max():g}] s"
             )
         return t
 
@@ -341,14 +346,15 @@ def _as_time_function(spec: object, where: str) -> TimeFunction:
             return SampledTrajectory(
                 np.asarray(spec["time"], float),
                 np.asarray(spec["values"], float),
-                degree=int(spec.get("degree", 5)),
+                degree=int(spec.get("degree", 5)), where=where,
             )
         raise ModelError(
             f"{where}: cannot read a function of time from keys {sorted(keys)}; use one of "
             "'constant', 'polynomial', 'sine', or 'time' + 'values'"
         )
     if isinstance(spec, tuple) and len(spec) == 2 and np.ndim(spec[0]) == 1 and len(spec[0]) > 2:
-        return SampledTrajectory(np.asarray(spec[0], float), np.asarray(spec[1], float))
+        return SampledTrajectory(np.asarray(spec[0], float), np.asarray(spec[1], float),
+                                 where=where)
     arr = np.asarray(spec, dtype=float) if not callable(spec) else None
     if arr is not None and arr.shape == (2,):
         return Constant((float(arr[0]), float(arr[1])))

@@ -298,9 +298,11 @@ def _cmd_run(args: argparse.Namespace) -> int:
     if not quiet:
         c = report.counts()
         checks = f", {n_checks} failed check{'s' if n_checks != 1 else ''}" if n_checks else ""
+        where = (f"-> {args.out}" if Path(args.out).is_dir()
+                 else f"(nothing written: {args.out} not made)")
         sys.stdout.write(f"{c['complete']} complete, {c['flagged']} flagged, {c['skipped']} "
-                         f"skipped, {c['failed']} failed{checks} in {report.seconds:.1f} s -> "
-                         f"{args.out}\n")
+                         f"skipped, {c['failed']} failed{checks} in {report.seconds:.1f} s "
+                         f"{where}\n")
     if code == 3:
         s = "s" if n_checks != 1 else ""
         if args.allow_failed_checks:
