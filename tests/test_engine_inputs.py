@@ -425,3 +425,21 @@ def test_loads_must_be_a_list_of_loads(kin):
            "loads[0] is not a load object (fccf.engine.loads: PointForce, ...): got (0, 1)")
     with_one = inverse_dynamics(m, kin.q, kin.qd, kin.qdd, T, loads=[load])
     assert with_one.residual < 1e-9
+
+
+def test_a_constant_angle_beyond_two_pi_warns_of_degrees():
+    """Angles are radians: a constant 45 (or an offset of 90) is almost surely degrees — a
+    warning naming the driver (it had been taken silently); 0.5 rad and a sine are quiet."""
+    m = pendulum()
+    m.add_body("b", mass=1.0, inertia=0.1, points={"p": (0.0, 0.0)})
+    with pytest.warns(UserWarning, match=r"^driver 'd45': its constant angle is 45 rad, beyond "
+                                         r"±2π: angles are in radians \(2578\.31°\); was 45° "
+                                         r"meant\?$"):
+        m.add_absolute_angle_driver("d45", body="b", angle=45.0)
+    with pytest.warns(UserWarning, match="driver 'off': its constant angle is 90.5 rad"):
+        m.add_relative_angle_driver("off", body_i="rod", body_j="b", angle=0.5, offset=90.0)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        m.add_absolute_angle_driver("ok", body="b", angle=0.5)

@@ -397,7 +397,7 @@ def test_published_shape_of_the_ankle_moment(result):
     """Winter (2009), natural-cadence walking: the plantarflexor moment peaks at ~1.3-1.6 N·m/kg
     near 45-55 % of the stride and is about zero in swing; the knee shows an extensor moment in
     early stance (~0.5-1 N·m/kg, loading response) and the hip an extensor moment at heel contact.
-    This subject: ankle peak 1.57 N·m/kg at 48 %; knee 0.68 N·m/kg at 13 %."""
+    This subject: ankle peak 1.56 N·m/kg at 48 %; knee 0.66 N·m/kg at 13 %."""
     pct = result.stride_pct
     inside = result.in_stride
     ankle = np.where(inside, result.ankle_Nm_per_kg, -np.inf)

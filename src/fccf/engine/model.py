@@ -44,6 +44,7 @@ Examples:
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 
@@ -142,6 +143,17 @@ class Jacobian:
         out = np.zeros((self.n_frames, self.shape[1]))
         np.add.at(out, (slice(None), self.cols), self.values * y[:, self.rows])
         return out
+
+
+def _warn_if_degrees(driver: AngleDriver, where: str) -> None:
+    """A warning when a constant angle driver's angle (with its offset) lies beyond ±2π: angles
+    are radians, and 45 (or an offset of 90) is almost surely degrees."""
+    if isinstance(driver.angle, Constant):
+        total = float(np.asarray(driver.angle.c, float)) + driver.offset
+        if abs(total) > 2.0 * np.pi:
+            warnings.warn(f"{where}: its constant angle is {total:g} rad, beyond ±2π: angles are "
+                          f"in radians ({np.degrees(total):g}°); was {total:g}° meant?",
+                          UserWarning, stacklevel=3)
 
 
 class Model:
@@ -325,6 +337,7 @@ class Model:
             angle=as_time_function(angle, where=where, shape=()),
             offset=as_numbers(offset, 1, f"{where}: offset (rad)")[0],
         )
+        _warn_if_degrees(c, where)
         self._drivers.append(c)
         self._pattern = None
         return c
@@ -347,6 +360,7 @@ class Model:
             angle=as_time_function(angle, where=where, shape=()),
             offset=as_numbers(offset, 1, f"{where}: offset (rad)")[0],
         )
+        _warn_if_degrees(c, where)
         self._drivers.append(c)
         self._pattern = None
         return c
