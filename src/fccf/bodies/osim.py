@@ -84,6 +84,7 @@ import math
 import os
 import re
 import time as _time
+import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
@@ -507,6 +508,30 @@ def _child_text(el: ET.Element, tag: str, where: str, default: str | None = None
 
 def _bool(text: str) -> bool:
     return text.strip().lower() in ("true", "1", "yes")
+
+
+def enabled(el: ET.Element) -> bool:
+    """An OpenSim component is on: not ``isDisabled`` (3.x) and not ``appliesForce = false``
+    (4.x)."""
+    dis = el.findtext("isDisabled")
+    applies = el.findtext("appliesForce")
+    return not (dis is not None and _bool(dis)) and not (applies is not None
+                                                          and not _bool(applies))
+
+
+def force_set_components(osim: OsimModel) -> list[tuple[str, str]]:
+    """``(tag, name)`` of the enabled components of the model's ForceSet that are not muscles
+    (a tag ending in ``Muscle``): springs, bushings, the model's own actuators. The package
+    models none of them (the inverse dynamics applies no spring; the static optimisation's
+    actuators are those of its actuators file): the callers say so."""
+    kept = osim.__dict__.get("_force_components")
+    if kept is None:  # (read once per model: the ForceSet's text is parsed on demand)
+        fs = osim.model_set("ForceSet")
+        objects = fs.find("objects") if fs is not None else None
+        kept = [(el.tag, el.get("name", "")) for el in (objects if objects is not None else [])
+                if isinstance(el.tag, str) and not el.tag.endswith("Muscle") and enabled(el)]
+        osim.__dict__["_force_components"] = kept
+    return list(kept)
 
 
 _FUNCTION_TAGS = (
@@ -1740,7 +1765,9 @@ def read_external_loads(path: str | os.PathLike[str]) -> tuple[list[ExternalForc
     for f in el.iterfind("objects/ExternalForce"):
         name = f.get("name", "")
         where = f"{path}: ExternalForce {name!r}"
-        if _bool(_child_text(f, "isDisabled", where, "false")):
+        # (OpenSim 4 disables a force by appliesForce = false; 3.x by isDisabled = true)
+        if _bool(_child_text(f, "isDisabled", where, "false")) or not _bool(
+                _child_text(f, "appliesForce", where, "true")):
             continue
 
         def txt(tag: str, default: str | None = None, where: str = where, f: ET.Element = f):
@@ -1882,6 +1909,12 @@ def _external_loads(
     tt = table.data[:, cols["time"]] if "time" in cols else None
     if tt is None:
         raise DataError(f"{data_path}: no 'time' column")
+    half = 0.5 * float(np.median(np.diff(tt))) if tt.shape[0] > 1 else 0.0
+    if specs and tt.shape[0] and (t[0] < tt[0] - half or t[-1] > tt[-1] + half):
+        # (beyond its samples the splines extrapolate: moments of 1e9 N·m at t = 0)
+        raise DataError(f"{xml_path}: its data file {data_path} covers {tt[0]:g} to {tt[-1]:g} s, "
+                        f"the inverse dynamics' frames {t[0]:g} to {t[-1]:g} s: give a "
+                        "time_range within both, or loads over every frame")
     # every column the forces use, splined at once (natural cubic, as OpenSim's GCVSpline(3))
     used: list[str] = []
     for s in specs:
@@ -2203,10 +2236,21 @@ def inverse_dynamics_from_ik(
 
     tm: dict[str, float] = {}
     t0 = _time.perf_counter()
+    if isinstance(model_path, OsimModel):
+        raise DataError("inverse_dynamics_from_ik takes the .osim path or build_fccf_model(...)'s "
+                        f"result, not read_osim(...)'s ({model_path.source}): pass "
+                        "build_fccf_model(model)")
     fm = model_path if isinstance(model_path, OsimFccfModel) else build_fccf_model(
         read_osim(model_path)
     )
     tm["model"] = _time.perf_counter() - t0
+    passive = [f"{tag} {name!r}" for tag, name in force_set_components(fm.osim)
+               if not tag.endswith("Actuator")]
+    if passive:  # (OpenSim's InverseDynamicsTool applies them: its moments would differ)
+        warnings.warn(f"{fm.osim.source}: the ForceSet's {', '.join(passive)} "
+                      f"{'is' if len(passive) == 1 else 'are'} not modelled: the inverse "
+                      "dynamics applies no such force (OpenSim's tool does)", UserWarning,
+                      stacklevel=2)
     if filter not in ("opensim", "fccf"):
         raise DataError(f"unknown filter {filter!r} (use 'opensim' or 'fccf')")
     if accelerations not in ("spline", "speeds_spline"):
@@ -2233,6 +2277,27 @@ def inverse_dynamics_from_ik(
     lo, hi = (raw_t[0], raw_t[-1]) if time_range is None else map(float, time_range)
     if lo > hi:
         raise DataError(f"time_range {time_range} is empty")
+    if lowpass_hz is not None and (filter == "fccf" or lowpass_hz >= 0):
+        # (None, or for OpenSim's filter a negative cut-off: no filtering; 0 or beyond the
+        # Nyquist frequency had run with OpenSim's filter, and given forces of 5e3-7e4 N)
+        nyquist = 0.5 * (raw_t.shape[0] - 1) / (raw_t[-1] - raw_t[0]) if raw_t.shape[0] > 1 \
+            else np.inf
+        if not 0.0 < float(lowpass_hz) < nyquist:
+            raise DataError(f"{ik_path}: lowpass_hz = {lowpass_hz!r} Hz must be between 0 and "
+                            f"the IK data's Nyquist frequency {nyquist:.4g} Hz (None"
+                            + (", or a negative value as OpenSim's," if filter == "opensim"
+                               else "") + " for no filtering)")
+    for c in osim.coordinates:  # a locked coordinate stays at its default (OpenSim's ID tool
+        if osim.coordinates[c].locked and c in cols:  # takes the IK's values): say when they
+            col = table.data[:, cols[c]]  # differ
+            dv = osim.coordinates[c].default_value
+            col = np.deg2rad(col) if deg and osim.coordinates[c].motion == "rotational" else col
+            if np.isfinite(col).all() and np.abs(col - dv).max() > 1e-6 * max(1.0, abs(dv)):
+                warnings.warn(
+                    f"{ik_path}: coordinate {c!r} is locked in model {osim.source}: held at its "
+                    f"default {dv:g}, while the IK file's column spans {col.min():g} to "
+                    f"{col.max():g} (OpenSim's InverseDynamicsTool uses the IK values; unlock "
+                    "it to do the same)", UserWarning, stacklevel=2)
     check_time_range(raw_t, (lo, hi), ik_path)
     if filter == "opensim":
         ts, spline = opensim_coordinate_splines(raw_t, vals, cutoff_hz=lowpass_hz)

@@ -40,7 +40,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from fccf.bodies.osim import OsimFccfModel, OsimFunction, parse_function
+from fccf.bodies.osim import OsimFccfModel, OsimFunction, enabled, parse_function
 from fccf.exceptions import ModelFileError
 from musclealloc.exceptions import MuscleError
 
@@ -132,8 +132,8 @@ def _read_muscles(fccf: OsimFccfModel, names: Sequence[str] | None) -> list[Osim
     forces = force_set.find("objects") if force_set is not None else None
     out: list[OsimMuscle] = []
     for el in forces if forces is not None else []:
-        if not isinstance(el.tag, str) or el.tag not in _MUSCLE_TAGS:
-            continue
+        if not isinstance(el.tag, str) or el.tag not in _MUSCLE_TAGS or not enabled(el):
+            continue  # (a muscle with appliesForce = false is off, as OpenSim takes it)
         name = el.get("name", "")
         if names is not None and name not in names:
             continue

@@ -58,6 +58,7 @@ multibody-tree order (the ID output's).
 from __future__ import annotations
 
 import os
+import warnings
 import xml.etree.ElementTree as ET
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -68,7 +69,9 @@ import pandas as pd
 from fccf.bodies.osim import (
     OsimFccfModel,
     OsimInverseDynamics,
+    OsimModel,
     build_fccf_model,
+    force_set_components,
     inverse_dynamics_from_ik,
     read_osim,
 )
@@ -451,8 +454,9 @@ class StaticOptimizationStudy:
 
     ``problem``: the allocation problem (columns ``names`` = muscles then actuators, rows the
     coordinates ``coordinates`` in tree order). ``f_active``/``f_passive``/``fiber_length``/
-    ``fiber_velocity``/``cos_alpha``: ``(n_frames, n_muscles)`` N, N, m, m/s, −; ``lengths``,
-    ``moment_arms`` (``(n_frames, n_muscles, n_coordinates)`` m); ``inverse_dynamics`` the ID
+    ``fiber_velocity``/``cos_alpha``: ``(n_frames, n_muscles)`` N, N, m, m/s, −; ``lengths``
+    ``(n_frames, n_muscles)`` m (the musculotendon lengths); ``moment_arms`` ``(n_frames,
+    n_muscles, n_coordinates)`` m; ``inverse_dynamics`` the ID
     result (``generalized_forces`` the rows' right-hand side); ``bounds_replaced``: the columns
     whose infinite control bound was replaced by ``±bound`` (module docstring)."""
 
@@ -601,6 +605,10 @@ def build_static_optimization(
     """
     if mode not in MODES:
         raise AllocationError(f"unknown mode {mode!r} (use {' or '.join(MODES)})")
+    if isinstance(model, OsimModel):
+        raise AllocationError("build_static_optimization takes the .osim path or "
+                              "build_fccf_model(...)'s result, not read_osim(...)'s "
+                              f"({model.source}): pass build_fccf_model(model)")
     fm = model if isinstance(model, OsimFccfModel) else build_fccf_model(read_osim(model))
     acc = "speeds_spline" if mode == "opensim" else "spline"
     idr = inverse_dynamics_from_ik(fm, ik, external_loads, lowpass_hz=lowpass_hz, filter=filter,
@@ -641,6 +649,19 @@ def build_static_optimization(
         acts, src = actuators, "actuators"
     else:
         acts, src = read_actuators(actuators), str(actuators)
+    own = [f"{tag} {name!r}" for tag, name in force_set_components(fm.osim)
+           if tag.endswith("Actuator")]
+    if own:  # (OpenSim's StaticOptimization uses them: its activations would differ)
+        warnings.warn(f"{fm.osim.source}: the ForceSet's {', '.join(own)} "
+                      f"{'is' if len(own) == 1 else 'are'} not used: the static optimisation's "
+                      "actuators are those of its actuators file (give them there)",
+                      UserWarning, stacklevel=2)
+    seen: dict[str, str] = {m.name: "muscle" for m in mus}
+    for a in acts:  # (a repeated name would write two columns of one name, the last kept)
+        if a.name in seen:
+            raise MuscleError(f"{src}: actuator {a.name!r} has the name of a {seen[a.name]} of "
+                              f"the model {fm.osim.source}: give it another name")
+        seen[a.name] = "previous actuator"
     g_act = actuator_generalized_forces(fm, acts, val, coords, src, kinematics=kin)
 
     chi = np.concatenate([arms * f_act[:, :, None], g_act], axis=1)
