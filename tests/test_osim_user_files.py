@@ -150,3 +150,17 @@ def test_unmodelled_force_set_components_are_said(files: Path):
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         inverse_dynamics_from_ik(DATA / MODEL, DATA / IK, DATA / XML, time_range=(0.5, 0.6))
+
+
+def test_no_frame_solved_has_no_objective_total():
+    """No actuators: the pelvis rows, which no muscle spans, cannot be balanced, so every Σa³
+    frame is infeasible; its summary's objective_total is None (it had been 0.0)."""
+    from musclealloc.studies import run
+    from musclealloc.studies.osim import OsimStudy
+
+    r = run(OsimStudy(model_file=str(DATA / MODEL), ik_file=str(DATA / IK),
+                      external_loads_file=str(DATA / XML), actuators_file=None,
+                      time_range_s=(0.5, 0.6)))
+    cubic = r.summary["allocations"]["cubic__NATIVE"]
+    assert cubic["frames_by_status"] == {"infeasible": 7}
+    assert cubic["objective_total"] is None

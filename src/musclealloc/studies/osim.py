@@ -253,7 +253,9 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
             "criterion": crit, "solver": solver, "frames": n, "frames_by_status": by,
             "frames_solved": int(n - bad.size),
             "max_eom_residual": nanmax(res.eom_residual),
-            "epsilon": al.epsilon_Nm, "objective_total": float(np.nansum(res.objective)),
+            "epsilon": al.epsilon_Nm,
+            "objective_total": (float(np.nansum(res.objective))  # (None: no frame solved)
+                                if np.isfinite(res.objective).any() else None),
             "total_solve_s": res.solve_s, "solve_ms_per_frame": res.solve_s / max(n, 1) * 1e3,
             "determined": list(res.determined),
             "warnings": caught,
