@@ -443,3 +443,10 @@ def test_a_constant_angle_beyond_two_pi_warns_of_degrees():
     with warnings.catch_warnings():
         warnings.simplefilter("error")
         m.add_absolute_angle_driver("ok", body="b", angle=0.5)
+
+
+def test_a_pose_angle_beyond_two_pi_warns_of_degrees():
+    m = Model("m")
+    with pytest.warns(UserWarning, match=r"^body 'a': its pose angle is -34\.4 rad, beyond ±2π: "
+                                         r"angles are in radians; was -34\.4° meant\?$"):
+        m.add_body("a", mass=1.0, inertia=0.1, pose=(0.0, 0.0, -34.4))

@@ -435,3 +435,20 @@ def test_a_nan_in_a_joint_angle_names_the_joint_and_the_time():
     msg = str(err.value)
     assert msg.startswith("set_motion: joint_angles['knee_r'] (driver ")
     assert msg.endswith("): non-finite values at samples [2] (t = 0.5 s)")
+
+
+def test_a_table_in_cm_and_a_short_root_position_are_refused():
+    """Segment lengths ×100 (cm given as m): refused naming the first segment (they had been
+    taken: a 20 m head); ``posture(root_position=(0,))`` is refused (it had been broadcast to
+    (0, 0))."""
+    table = segment_table(mass=70.0, height=1.75, sex="male", age_group="adult")
+    cm = table.copy()
+    cm["length_m"] *= 100.0
+    with pytest.raises(ModelError) as err:
+        build_human_model(cm)
+    head = table.at["head", "length_m"] * 100.0
+    assert str(err.value) == (f"segment 'head': length_m = {head:g} m is longer than any body "
+                              "segment (1.5 m): cm or mm? (give metres)")
+    with pytest.raises(ModelError) as err:
+        posture(build_human_model(table), root_position=(0,))
+    assert str(err.value) == "posture: root_position (x, y in m) must be 2 numbers, got (0,)"

@@ -379,6 +379,10 @@ def _prepare_table(table: pd.DataFrame) -> pd.DataFrame:
     return table
 
 
+#: the longest segment length a table may give, m (the trunk of a 2.5 m person is ~0.8 m)
+_MAX_SEGMENT_M = 1.5
+
+
 def _row_values(table: pd.DataFrame, segment: str) -> tuple[float, float, float, float]:
     """(length, mass, com_from_proximal, inertia) of the table row of ``segment``, validated."""
     key = _SEGMENT_DEFS[segment].table
@@ -401,6 +405,9 @@ def _row_values(table: pd.DataFrame, segment: str) -> tuple[float, float, float,
     length, mass, com, inertia = vals
     if length <= 0:
         raise ModelError(f"segment {segment!r}: length_m must be > 0, got {length}")
+    if length > _MAX_SEGMENT_M:  # (no segment of a body is that long: another unit)
+        raise ModelError(f"segment {segment!r}: length_m = {length:g} m is longer than any "
+                         f"body segment ({_MAX_SEGMENT_M:g} m): cm or mm? (give metres)")
     if com > length * (1.0 + 1e-12):
         raise ModelError(
             f"segment {segment!r}: com_from_proximal_m = {com} exceeds length_m = {length}"
@@ -791,8 +798,10 @@ def posture(
     Raises:
         ModelError: a joint name that is not in the model.
     """
-    pos = hm.standing_root_position if root_position is None else root_position
-    ang = hm.standing_root_angle if root_angle is None else float(root_angle)
+    pos = (hm.standing_root_position if root_position is None
+           else as_numbers(root_position, 2, "posture: root_position (x, y in m)"))
+    ang = (hm.standing_root_angle if root_angle is None
+           else as_numbers(root_angle, 1, "posture: root_angle (rad)")[0])
     rel = {}
     for jn, val in dict(joint_angles or {}).items():
         if jn not in hm.joints:

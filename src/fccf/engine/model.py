@@ -226,6 +226,9 @@ class Model:
         # was)
         body = Body(name=name, mass=mass, inertia=inertia, points=dict(points or {}))
         xya = None if pose is None else as_numbers(pose, 3, f"body {name!r}: pose (x, y, angle)")
+        if xya is not None and abs(xya[2]) > 2.0 * np.pi:
+            warnings.warn(f"body {name!r}: its pose angle is {xya[2]:g} rad, beyond ±2π: angles "
+                          f"are in radians; was {xya[2]:g}° meant?", UserWarning, stacklevel=2)
         self._body_index[name] = len(self.bodies)
         self.bodies.append(body)
         if xya is not None:
