@@ -71,16 +71,23 @@ def test_a_suite_that_includes_itself_is_a_cycle(tmp_path: Path, capsys):
     assert code == 0, err
 
 
+def _refused_set(capsys, tmp_path: Path, setting: str) -> str:
+    """Winter's scenario run with ``--set setting``: exit 2, one error line (returned), and not
+    even the ``--out`` folder made (every scenario invalid)."""
+    out = tmp_path / "out"
+    code, err = _run(capsys, "run", str(SCENARIOS / "winter_gait.toml"), "--set", setting,
+                     "--out", str(out))
+    assert code == 2 and len(err) == 1, err
+    assert not out.exists()
+    return err[0]
+
+
 def test_an_empty_balanced_list_is_refused(tmp_path: Path, capsys):
     """``balanced = []`` had run the gait default (the ankle) while summary.json recorded []."""
-    out = tmp_path / "out"
-    code, err = _run(capsys, "run", str(SCENARIOS / "winter_gait.toml"), "--set",
-                     "allocation.balanced=[]", "--out", str(out))
-    assert code == 2 and len(err) == 1, err
-    assert err[0].endswith("[allocation] balanced: must name at least one joint or driver "
-                           "(omit the key for the kind's default) (the value [] is given by "
-                           "--set or a suite's [overrides], not by the file)")
-    assert not out.exists()  # every scenario invalid: not even the folder is made
+    line = _refused_set(capsys, tmp_path, "allocation.balanced=[]")
+    assert line.endswith("[allocation] balanced: must name at least one joint or driver "
+                         "(omit the key for the kind's default) (the value [] is given by "
+                         "--set or a suite's [overrides], not by the file)")
 
 
 def test_native_is_not_offered_for_p_1(tmp_path: Path, capsys):
@@ -176,16 +183,12 @@ def test_a_muscle_select_typo_in_a_registered_set_is_a_configuration_error(tmp_p
                                                                           capsys):
     """``muscles.select`` naming a muscle the registered set lacks: exit 2 at validation,
     naming the muscles there are (it had failed while running, exit 1)."""
-    out = tmp_path / "out"
-    code, err = _run(capsys, "run", str(SCENARIOS / "winter_gait.toml"), "--set",
-                     'muscles.select=["soleus_r", "gasmed_r"]', "--out", str(out))
-    assert code == 2 and len(err) == 1, err
-    assert err[0].endswith("[muscles] select: no muscle 'gasmed_r' in set 'gait2392_ankle' "
-                           "(muscles: med_gas_r, lat_gas_r, soleus_r, tib_post_r, flex_dig_r, "
-                           "flex_hal_r, tib_ant_r, per_brev_r, per_long_r, per_tert_r, "
-                           "ext_dig_r, ext_hal_r) (the value ['soleus_r', 'gasmed_r'] is given "
-                           "by --set or a suite's [overrides], not by the file)")
-    assert not out.exists()
+    line = _refused_set(capsys, tmp_path, 'muscles.select=["soleus_r", "gasmed_r"]')
+    assert line.endswith("[muscles] select: no muscle 'gasmed_r' in set 'gait2392_ankle' "
+                         "(muscles: med_gas_r, lat_gas_r, soleus_r, tib_post_r, flex_dig_r, "
+                         "flex_hal_r, tib_ant_r, per_brev_r, per_long_r, per_tert_r, "
+                         "ext_dig_r, ext_hal_r) (the value ['soleus_r', 'gasmed_r'] is given "
+                         "by --set or a suite's [overrides], not by the file)")
 
 
 def test_an_osim_time_range_beyond_the_ik_data_is_a_configuration_error(tmp_path: Path, capsys):

@@ -519,18 +519,19 @@ def enabled(el: ET.Element) -> bool:
                                                           and not _bool(applies))
 
 
-def force_set_components(osim: OsimModel) -> list[tuple[str, str]]:
+def force_set_components(fm: OsimFccfModel) -> list[tuple[str, str]]:
     """``(tag, name)`` of the enabled components of the model's ForceSet that are not muscles
     (a tag ending in ``Muscle``): springs, bushings, the model's own actuators. The package
     models none of them (the inverse dynamics applies no spring; the static optimisation's
-    actuators are those of its actuators file): the callers say so."""
-    kept = osim.__dict__.get("_force_components")
-    if kept is None:  # (read once per model: the ForceSet's text is parsed on demand)
-        fs = osim.model_set("ForceSet")
+    actuators are those of its actuators file): the callers say so. Read once per model (kept
+    in ``fm.cache``: the ForceSet's text is parsed on demand)."""
+    kept = fm.cache.get("force_set_components")
+    if kept is None:
+        fs = fm.osim.model_set("ForceSet")
         objects = fs.find("objects") if fs is not None else None
-        kept = [(el.tag, el.get("name", "")) for el in (objects if objects is not None else [])
-                if isinstance(el.tag, str) and not el.tag.endswith("Muscle") and enabled(el)]
-        osim.__dict__["_force_components"] = kept
+        kept = fm.cache["force_set_components"] = tuple(
+            (el.tag, el.get("name", "")) for el in (objects if objects is not None else [])
+            if isinstance(el.tag, str) and not el.tag.endswith("Muscle") and enabled(el))
     return list(kept)
 
 
@@ -1765,9 +1766,7 @@ def read_external_loads(path: str | os.PathLike[str]) -> tuple[list[ExternalForc
     for f in el.iterfind("objects/ExternalForce"):
         name = f.get("name", "")
         where = f"{path}: ExternalForce {name!r}"
-        # (OpenSim 4 disables a force by appliesForce = false; 3.x by isDisabled = true)
-        if _bool(_child_text(f, "isDisabled", where, "false")) or not _bool(
-                _child_text(f, "appliesForce", where, "true")):
+        if not enabled(f):
             continue
 
         def txt(tag: str, default: str | None = None, where: str = where, f: ET.Element = f):
@@ -2244,7 +2243,7 @@ def inverse_dynamics_from_ik(
         read_osim(model_path)
     )
     tm["model"] = _time.perf_counter() - t0
-    passive = [f"{tag} {name!r}" for tag, name in force_set_components(fm.osim)
+    passive = [f"{tag} {name!r}" for tag, name in force_set_components(fm)
                if not tag.endswith("Actuator")]
     if passive:  # (OpenSim's InverseDynamicsTool applies them: its moments would differ)
         warnings.warn(f"{fm.osim.source}: the ForceSet's {', '.join(passive)} "

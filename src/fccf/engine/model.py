@@ -145,15 +145,22 @@ class Jacobian:
         return out
 
 
-def _warn_if_degrees(driver: AngleDriver, where: str) -> None:
-    """A warning when a constant angle driver's angle (with its offset) lies beyond ±2π: angles
-    are radians, and 45 (or an offset of 90) is almost surely degrees."""
+def _warn_if_degrees(angle: float, what: str, *, in_degrees: bool = False,
+                     stacklevel: int = 3) -> None:
+    """A warning when a constant angle (rad) lies beyond ±2π: angles are radians, and 45 (or an
+    offset of 90) is almost surely degrees. ``what``: the angle, e.g. ``driver 'd': its constant
+    angle``; ``in_degrees``: also give the angle in degrees."""
+    if abs(angle) > 2.0 * np.pi:
+        deg = f" ({np.degrees(angle):g}°)" if in_degrees else ""
+        warnings.warn(f"{what} is {angle:g} rad, beyond ±2π: angles are in radians{deg}; was "
+                      f"{angle:g}° meant?", UserWarning, stacklevel=stacklevel)
+
+
+def _warn_if_constant_in_degrees(driver: AngleDriver, where: str) -> None:
+    """:func:`_warn_if_degrees` of a constant angle driver's angle, with its offset."""
     if isinstance(driver.angle, Constant):
-        total = float(np.asarray(driver.angle.c, float)) + driver.offset
-        if abs(total) > 2.0 * np.pi:
-            warnings.warn(f"{where}: its constant angle is {total:g} rad, beyond ±2π: angles are "
-                          f"in radians ({np.degrees(total):g}°); was {total:g}° meant?",
-                          UserWarning, stacklevel=3)
+        _warn_if_degrees(float(np.asarray(driver.angle.c, float)) + driver.offset,
+                         f"{where}: its constant angle", in_degrees=True, stacklevel=4)
 
 
 class Model:
@@ -226,9 +233,8 @@ class Model:
         # was)
         body = Body(name=name, mass=mass, inertia=inertia, points=dict(points or {}))
         xya = None if pose is None else as_numbers(pose, 3, f"body {name!r}: pose (x, y, angle)")
-        if xya is not None and abs(xya[2]) > 2.0 * np.pi:
-            warnings.warn(f"body {name!r}: its pose angle is {xya[2]:g} rad, beyond ±2π: angles "
-                          f"are in radians; was {xya[2]:g}° meant?", UserWarning, stacklevel=2)
+        if xya is not None:
+            _warn_if_degrees(xya[2], f"body {name!r}: its pose angle")
         self._body_index[name] = len(self.bodies)
         self.bodies.append(body)
         if xya is not None:
@@ -340,7 +346,7 @@ class Model:
             angle=as_time_function(angle, where=where, shape=()),
             offset=as_numbers(offset, 1, f"{where}: offset (rad)")[0],
         )
-        _warn_if_degrees(c, where)
+        _warn_if_constant_in_degrees(c, where)
         self._drivers.append(c)
         self._pattern = None
         return c
@@ -363,7 +369,7 @@ class Model:
             angle=as_time_function(angle, where=where, shape=()),
             offset=as_numbers(offset, 1, f"{where}: offset (rad)")[0],
         )
-        _warn_if_degrees(c, where)
+        _warn_if_constant_in_degrees(c, where)
         self._drivers.append(c)
         self._pattern = None
         return c

@@ -883,10 +883,9 @@ def _without_unspanned_rows(prob: MinMaxProblem, spanned: np.ndarray) -> NativeO
     a, beta, status = o.a.copy(), o.beta.copy(), o.status.copy()
     cert = Certificate.empty(n_f, m)
     part = o.certificate
-    for name in ("primal", "dual", "gap", "rel_gap", "band_residual", "stationarity",
-                 "complementarity", "n_saturated", "shortfall_direction", "required",
-                 "capacity"):
-        getattr(cert, name)[:] = getattr(part, name)
+    for name in cert.__dataclass_fields__:  # (per frame; the rows' y and joint below)
+        if name not in ("y", "shortfall_joint"):
+            getattr(cert, name)[:] = getattr(part, name)
     cert.y[:, keep] = part.y
     cert.y[:, zero] = 0.0
     cert.shortfall_joint[:] = np.where(part.shortfall_joint >= 0,

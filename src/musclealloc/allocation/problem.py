@@ -29,7 +29,7 @@ and 1; an actuator column — a reserve or residual with its optimal force as ``
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, fields
 from typing import Any
 
 import numpy as np
@@ -38,11 +38,6 @@ import scipy.sparse as sp
 from musclealloc.exceptions import AllocationError
 
 __all__ = ["AllocationProblem"]
-
-#: the fields of the data: assigning one after construction validates the problem again
-_DATA_FIELDS = frozenset({"phi_q", "chi", "b", "f_ce", "f_pe", "f0", "balanced", "muscle_names",
-                          "multiplier_names", "balanced_names", "time", "a_min", "a_max",
-                          "weights"})
 
 
 def _as_array(name: str, value: object, ndim: int,
@@ -131,7 +126,7 @@ class AllocationProblem:
     _ready: bool = field(default=False, init=False, repr=False, compare=False)
 
     def __setattr__(self, name: str, value: Any) -> None:
-        if name not in _DATA_FIELDS or not self.__dict__.get("_ready", False):
+        if not self.__dict__.get("_ready", False) or name not in _DATA_FIELDS:
             object.__setattr__(self, name, value)
             return
         old = self.__dict__[name]
@@ -144,11 +139,11 @@ class AllocationProblem:
             raise
 
     def _validate_again(self) -> None:
-        """:meth:`__post_init__` on the current fields, everything derived from them dropped."""
-        for name in ("_stacked", "_dense_cache", "reduced_cache", "_balanced_index",
-                     "_columns"):
-            object.__setattr__(self, name, None)
-        object.__setattr__(self, "_ready", False)
+        """:meth:`__post_init__` on the current fields, everything derived from them (the
+        fields that are not the constructor's) back at its default."""
+        for f in fields(self):
+            if not f.init:
+                object.__setattr__(self, f.name, f.default)
         self.__post_init__()
 
     def __post_init__(self) -> None:
@@ -452,3 +447,8 @@ class AllocationProblem:
             a_max=self.a_max,
             weights=self.weights,
         )
+
+
+#: the fields of the data (the constructor's): assigning one after construction validates the
+#: problem again
+_DATA_FIELDS = frozenset(f.name for f in fields(AllocationProblem) if f.init)

@@ -350,8 +350,13 @@ def is_finished(run_dir: Path | str, settings_hash: str) -> bool:
         run_dir: the run folder.
         settings_hash: the scenario's :attr:`Scenario.settings_hash`.
     """
-    s = read_summary(run_dir)
-    return bool(s) and s.get("status") in FINISHED and s.get("settings_hash") == settings_hash
+    return _finished(read_summary(run_dir), settings_hash)
+
+
+def _finished(summary: Mapping[str, Any] | None, settings_hash: str) -> bool:
+    """:func:`is_finished` of a summary already read."""
+    return (bool(summary) and summary.get("status") in FINISHED
+            and summary.get("settings_hash") == settings_hash)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -394,12 +399,11 @@ def _now() -> str:
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
 
-def _is_run_of(folder: Path, name: str) -> bool:
+def _is_run_of(folder: Path, summary: Mapping[str, Any] | None, name: str) -> bool:
     """``folder`` is a run folder of the scenario ``name``: a folder (not a link) whose
-    ``summary.json`` names it (what :func:`_commit` may replace)."""
+    ``summary.json`` (``summary``, as read) names it (what :func:`_commit` may replace)."""
     if folder.is_symlink() or not folder.is_dir():
         return False
-    summary = read_summary(folder)
     return isinstance(summary, dict) and summary.get("scenario") == name
 
 
@@ -481,15 +485,16 @@ def run_scenario(
     final = root / scn.name
     t_start = time.perf_counter()
     shash = scn.settings_hash
-    if not force and is_finished(final, shash):
-        problems, n_failed = problems_of(read_summary(final) or {})
+    previous = read_summary(final)  # (read once: the skip, and what a rerun may replace)
+    if not force and _finished(previous, shash):
+        problems, n_failed = problems_of(previous)
         return ScenarioOutcome(scn.name, "skipped", final, source=str(scn.source or ""),
                                problems=problems, checks_failed=n_failed)
     def refuse(message: str) -> ScenarioOutcome:  # (an output-path problem: nothing written)
         return ScenarioOutcome(scn.name, "failed", None, f"{scn.label}: {message}",
                                source=str(scn.source or ""), config_error=True)
 
-    if (final.exists() or final.is_symlink()) and not _is_run_of(final, scn.name):
+    if (final.exists() or final.is_symlink()) and not _is_run_of(final, previous, scn.name):
         return refuse(f"{final} exists and is not a run of scenario {scn.name!r} (no "
                       "summary.json of it): it is left as it is; move it away or choose "
                       "another --out")
@@ -500,9 +505,9 @@ def run_scenario(
         tmp.mkdir()
     except OSError as exc:
         return refuse(f"cannot create {tmp}: {exc.strerror or exc}")
-    timings: dict[str, Any] = {"setup": 0.0}
     started = _now()
-    timings["setup"] = time.perf_counter() - t_start  # (the settings hash, the folders)
+    timings: dict[str, Any] = {"setup": time.perf_counter() - t_start}  # (the settings hash,
+    # the folders)
     try:
         # every warning of the data layer (unit guesses, resampling, header mismatches) and of
         # numpy is recorded for summary.json and the console; none is silenced

@@ -28,6 +28,7 @@ from musclealloc.studies.base import (
     setting,
     stage,
     toml_key,
+    total_or_none,
 )
 from musclealloc.studies.keys import FileSettings, unknown
 
@@ -395,9 +396,7 @@ def allocation_summary(
         "max_abs_reserve_Nm": s.max_reserve if res.reserve_weight is not None else None,
         "reserve_weight": res.reserve_weight,
         "epsilon": res.epsilon,
-        # (None when no frame was solved: a sum over no frame is not a total of 0)
-        "objective_total": (float(np.nansum(res.objective))
-                            if np.isfinite(res.objective).any() else None),
+        "objective_total": total_or_none(res.objective),
         "total_solve_s": float(res.total_time),
         "solve_ms_per_frame": float(res.total_time) / n * 1e3,
         "max_frame_solve_ms": s.max_frame_time * 1e3,

@@ -538,6 +538,15 @@ def nanmax(x: Any) -> float:
     return float(np.nanmax(x)) if x.size and np.any(np.isfinite(x)) else float("nan")
 
 
+def total_or_none(x: Any) -> float | None:
+    """The sum of the finite values of ``x``; None when there is none (a sum over no solved
+    frame is not a total of 0)."""
+    import numpy as np
+
+    x = np.asarray(x, float)
+    return float(np.nansum(x)) if np.isfinite(x).any() else None
+
+
 def largest_column(x: Any, *, rtol: float = 1e-9) -> int:
     """The column of ``x: (n_frames, n_columns)`` holding the largest finite value; columns whose
     largest value is within ``rtol`` of it count as tied and the first of them is returned (a

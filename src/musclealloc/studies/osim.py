@@ -33,6 +33,7 @@ from musclealloc.studies.base import (
     section,
     stage,
     toml_key,
+    total_or_none,
 )
 from musclealloc.studies.keys import FileSettings
 
@@ -253,9 +254,7 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
             "criterion": crit, "solver": solver, "frames": n, "frames_by_status": by,
             "frames_solved": int(n - bad.size),
             "max_eom_residual": nanmax(res.eom_residual),
-            "epsilon": al.epsilon_Nm,
-            "objective_total": (float(np.nansum(res.objective))  # (None: no frame solved)
-                                if np.isfinite(res.objective).any() else None),
+            "epsilon": al.epsilon_Nm, "objective_total": total_or_none(res.objective),
             "total_solve_s": res.solve_s, "solve_ms_per_frame": res.solve_s / max(n, 1) * 1e3,
             "determined": list(res.determined),
             "warnings": caught,

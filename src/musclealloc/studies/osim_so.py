@@ -71,6 +71,7 @@ from fccf.bodies.osim import (
     OsimInverseDynamics,
     OsimModel,
     build_fccf_model,
+    enabled,
     force_set_components,
     inverse_dynamics_from_ik,
     read_osim,
@@ -200,7 +201,7 @@ def read_actuators(path: str | os.PathLike[str]) -> list[OsimActuator]:
         if el.tag not in _ACTUATOR_TAGS:
             raise MuscleError(f"{where}: unsupported force type (supported: "
                               f"{', '.join(_ACTUATOR_TAGS)})")
-        if _bool(el, "isDisabled", False) or not _bool(el, "appliesForce", True):
+        if not enabled(el):
             continue
         common = dict(name=name, kind=el.tag,
                       optimal_force=_float(el, "optimal_force", where, 1.0),
@@ -649,7 +650,7 @@ def build_static_optimization(
         acts, src = actuators, "actuators"
     else:
         acts, src = read_actuators(actuators), str(actuators)
-    own = [f"{tag} {name!r}" for tag, name in force_set_components(fm.osim)
+    own = [f"{tag} {name!r}" for tag, name in force_set_components(fm)
            if tag.endswith("Actuator")]
     if own:  # (OpenSim's StaticOptimization uses them: its activations would differ)
         warnings.warn(f"{fm.osim.source}: the ForceSet's {', '.join(own)} "
