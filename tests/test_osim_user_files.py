@@ -10,6 +10,7 @@ import warnings
 from pathlib import Path
 
 import numpy as np
+import pandas as pd
 import pytest
 
 from fccf.bodies.osim import (
@@ -23,6 +24,7 @@ from musclealloc.muscles.osim import read_osim_muscles
 from musclealloc.studies.osim_so import build_static_optimization
 
 DATA = Path(__file__).resolve().parents[1] / "src" / "fccf" / "data" / "opensim_gait10dof18musc"
+FIX = Path(__file__).resolve().parent / "data" / "opensim"
 MODEL, IK, XML = "subject01_scaled.osim", "subject01_walk_IK.mot", "subject01_walk_grf.xml"
 ACTS = "gait10dof_Reserve_Actuators.xml"
 
@@ -80,18 +82,59 @@ def test_applies_force_false_turns_a_force_off(files: Path):
     assert "soleus_r" not in names and len(names) == 17
 
 
-def test_a_locked_coordinate_that_the_ik_moves_is_said(files: Path):
-    """``lumbar_extension`` locked: held at its default 0 (OpenSim's InverseDynamicsTool uses
-    the IK values), and a warning says so with the IK column's span."""
+def _lock_lumbar(files: Path) -> None:
     text = (files / MODEL).read_text()
     k = text.index('<Coordinate name="lumbar_extension"')
     j = text.index("<locked>false</locked>", k)
     (files / MODEL).write_text(text[:j] + "<locked>true</locked>" + text[j + 22:])
+
+
+def test_a_locked_coordinate_follows_the_ik_in_the_inverse_dynamics(files: Path):
+    """``lumbar_extension`` locked: OpenSim's InverseDynamicsTool ignores the lock and follows
+    the IK file's lumbar values (``osim_locked_lumbar_id.csv``, OpenSim 4.6 on this model, 0–1
+    s: ``tools/make_so_fixtures.py``); so does the package, to 1e-6 N·m in every column, with
+    no warning. (It had held the coordinate at its default 0: 108 N·m off at pelvis_tilt.)"""
+    _lock_lumbar(files)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        idr = inverse_dynamics_from_ik(files / MODEL, files / IK, files / XML,
+                                       time_range=(0.0, 1.0))
+    ours = idr.generalized_forces
+    ref = pd.read_csv(FIX / "osim_locked_lumbar_id.csv")
+    assert list(ours.columns) == list(ref.columns) and ours.shape == ref.shape
+    np.testing.assert_allclose(ours.to_numpy(), ref.to_numpy(), rtol=0, atol=1e-6)
+
+
+def test_a_locked_coordinate_has_no_equation_in_the_static_optimization(files: Path):
+    """OpenSim's StaticOptimization on the locked model (``osim_locked_lumbar_so_activation.
+    csv``) holds the coordinate at its default and gives it no equation: its reserve is 0 and
+    the pelvis residuals are those of the default posture. The package (``mode="opensim"``,
+    Σx²): the lumbar reserve 0, FX/FY/MZ within 1e-5 of OpenSim's (the rows that fix them),
+    the muscles within 0.01 (IPOPT's tolerance, as on the unlocked model); a warning says the
+    IK moves the held coordinate. (The package had kept the lumbar row: a reserve of up to
+    67.6 N·m where OpenSim has 0.)"""
+    from musclealloc.studies.osim_so import solve_static_optimization
+
+    _lock_lumbar(files)
     with pytest.warns(UserWarning, match=r"coordinate 'lumbar_extension' is locked in model .*: "
-                                         r"held at its default 0, while the IK file's column "
-                                         r"spans -?[0-9.]+ to -?[0-9.]+ \(OpenSim's "
-                                         "InverseDynamicsTool uses the IK values"):
-        inverse_dynamics_from_ik(files / MODEL, files / IK, files / XML, time_range=(0.5, 0.6))
+                                         r"held at its default 0, as OpenSim's "
+                                         r"StaticOptimization holds it, while the IK file's "
+                                         r"column spans -?[0-9.]+ to -?[0-9.]+"):
+        st = build_static_optimization(files / MODEL, files / IK, files / XML, files / ACTS,
+                                       mode="opensim", time_range=(0.0, 1.0))
+    res = solve_static_optimization(st, p=2.0, solver="NATIVE")
+    assert set(res.status) == {"optimal"}
+    ref = pd.read_csv(FIX / "osim_locked_lumbar_so_activation.csv")
+    assert ref.shape[0] == res.activations.shape[0]
+    x = pd.DataFrame(res.activations, columns=st.names)
+    assert (ref["lumbar_extension_reserve"] == 0).all()
+    assert (x["lumbar_extension_reserve"] == 0).all()
+    for c in ("FX", "FY", "MZ"):
+        np.testing.assert_allclose(x[c], ref[c], rtol=0, atol=1e-5)
+    np.testing.assert_allclose(x[st.muscle_names], ref[st.muscle_names], rtol=0, atol=0.01)
+    assert "lumbar_extension" not in [st.coordinates[k] for k in
+                                      np.arange(len(st.coordinates))[
+                                          st.problem.balanced_index()]]
 
 
 @pytest.mark.parametrize("filter_, cutoff", [("opensim", 0.0), ("opensim", 40.0),
@@ -164,3 +207,102 @@ def test_no_frame_solved_has_no_objective_total():
     cubic = r.summary["allocations"]["cubic__NATIVE"]
     assert cubic["frames_by_status"] == {"infeasible": 7}
     assert cubic["objective_total"] is None
+
+
+def _reserve_sets() -> dict[str, list]:
+    import dataclasses
+
+    from musclealloc.studies.osim_so import read_actuators
+
+    acts = read_actuators(DATA / ACTS)
+    return {
+        "residuals and the lumbar reserve only":
+            [a for a in acts if a.name in ("FX", "FY", "MZ", "lumbar_extension_reserve")],
+        "hip_flexion_r_reserve removed": [a for a in acts if a.name != "hip_flexion_r_reserve"],
+        "knee_angle_r_reserve within ±2":
+            [dataclasses.replace(a, min_control=-2.0, max_control=2.0)
+             if a.name == "knee_angle_r_reserve" else a for a in acts],
+    }
+
+
+@pytest.mark.parametrize("variant", list(_reserve_sets()))
+def test_reserve_sets_the_unbounded_actuators_cannot_balance_alone(variant: str):
+    """Reserve sets OpenSim solves, where the actuators with infinite bounds cannot balance
+    every coordinate on their own (they had been refused, with the advice to bound them): the
+    stand-in bound now comes from a feasible point of a linear program. Reference: the same
+    Σx² problem in cvxpy with the infinite bounds left infinite (no stand-in) and the same
+    balance band ``|χᵀx + b| <= ε`` (exact on the rows that no muscle spans, as the package
+    solves them directly), Clarabel at tolerance 1e-12, to 1e-6 in every control (the interior-point
+    answer's accuracy; the package's is exact)."""
+    cp = pytest.importorskip("cvxpy")
+    from musclealloc.allocation.core import DEFAULT_EPSILON
+    from musclealloc.studies.osim_so import solve_static_optimization
+
+    acts = _reserve_sets()[variant]
+    st = build_static_optimization(DATA / MODEL, DATA / IK, DATA / XML, acts, mode="opensim",
+                                   time_range=(0.5, 0.6))
+    assert np.isfinite(st.bound) and st.bounds_replaced
+    res = solve_static_optimization(st, p=2.0, solver="NATIVE")
+    assert set(res.status) == {"optimal"}
+    pr = st.problem
+    lo = np.array([a.min_control if np.isfinite(a.min_control) else -np.inf for a in acts])
+    hi = np.array([a.max_control if np.isfinite(a.max_control) else np.inf for a in acts])
+    lo = np.concatenate([pr.activation_min[:st.n_muscles], lo])
+    hi = np.concatenate([pr.activation_max[:st.n_muscles], hi])
+    band = np.array(res.block_rows)  # (the rows solved directly have no band: exact)
+    exact = np.setdiff1d(np.arange(pr.n_q), band)
+    for k in range(pr.n_frames):
+        x = cp.Variable(len(lo))
+        fin_lo, fin_hi = np.isfinite(lo), np.isfinite(hi)
+        r = pr.chi[k].T @ x + pr.b[k]
+        cons = [cp.abs(r[band]) <= DEFAULT_EPSILON, r[exact] == 0,
+                x[fin_lo] >= lo[fin_lo], x[fin_hi] <= hi[fin_hi]]
+        cp.Problem(cp.Minimize(cp.sum_squares(x)), cons).solve(
+            solver=cp.CLARABEL, tol_gap_abs=1e-12, tol_gap_rel=1e-12, tol_feas=1e-12)
+        np.testing.assert_allclose(res.activations[k], x.value, atol=1e-6)
+
+
+def test_frames_no_actuator_can_balance_are_nan_and_named():
+    """No actuators file: no column acts on the pelvis coordinates, so every frame is
+    infeasible; such frames are NaN everywhere, as allocate's (they had kept the other rows'
+    activations, a finite objective and the residual of the unbalanced rows), and a note names
+    each coordinate no column acts on (the pelvis' three, the lumbar joint) with its peak
+    generalized force, that of the inverse dynamics (no muscle spans them: τ_PE = 0 there)."""
+    from musclealloc.studies import run
+    from musclealloc.studies.osim import OsimStudy
+
+    r = run(OsimStudy(model_file=str(DATA / MODEL), ik_file=str(DATA / IK),
+                      external_loads_file=str(DATA / XML), actuators_file=None,
+                      time_range_s=(0.5, 0.6)))
+    gf = r.inverse_dynamics.generalized_forces
+    for key, res in r.allocations.items():
+        assert set(res.status) == {"infeasible"}, key
+        assert np.isnan(res.activations).all() and np.isnan(res.objective).all()
+        assert np.isnan(res.eom_residual).all()
+    notes = [n for n in r.summary["notes"] if "no muscle or actuator acts on it" in n]
+    assert [n.split(":")[0] for n in notes] == ["pelvis_tilt", "pelvis_tx", "pelvis_ty",
+                                                "lumbar_extension"]
+    for n in notes:
+        c = n.split(":")[0]
+        col = f"{c}_{'force' if c in ('pelvis_tx', 'pelvis_ty') else 'moment'}"
+        assert f"(peak {np.abs(gf[col]).max():.3g} N or N·m)" in n
+
+
+def test_an_osim_run_with_a_locked_coordinate(files: Path):
+    """The osim kind on the locked model: inverse_dynamics follows the IK file as OpenSim's
+    InverseDynamicsTool (``osim_locked_lumbar_id.csv`` to 1e-6), while the static optimisation
+    holds the coordinate (its reserve 0 in every criterion, as OpenSim's SO)."""
+    from musclealloc.studies import run
+    from musclealloc.studies.osim import OsimStudy
+
+    _lock_lumbar(files)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # (the held coordinate's warning: tested above)
+        r = run(OsimStudy(model_file=str(files / MODEL), ik_file=str(files / IK),
+                          external_loads_file=str(files / XML), actuators_file=str(files / ACTS),
+                          time_range_s=(0.0, 1.0)))
+    ref = pd.read_csv(FIX / "osim_locked_lumbar_id.csv")
+    ours = r.inverse_dynamics.generalized_forces
+    np.testing.assert_allclose(ours.to_numpy(), ref.to_numpy(), rtol=0, atol=1e-6)
+    for key, table in r.activations.items():
+        assert (table["lumbar_extension_reserve"] == 0).all(), key

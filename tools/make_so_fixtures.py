@@ -21,7 +21,13 @@ Writes into ``tests/data/opensim/``:
   velocities −1.1–1.1, the curves as a default ``Millard2012EquilibriumMuscle`` builds them, and
   the active curve with ``minimum_value`` 0 (gait10dof18musc's setting).
 
-Run (needs ``pip install -e ".[opensim]"``, ~1 min)::
+* ``osim_locked_lumbar_id.csv``, ``osim_locked_lumbar_so_activation.csv``: the model with
+  ``lumbar_extension`` locked, 0–1 s: OpenSim's ID (which follows the IK file's lumbar values
+  whatever the lock) and its SO at p = 2 (which holds the coordinate at its default 0 and
+  gives it no equation: ``lumbar_extension_reserve`` is 0): :func:`run_locked_lumbar`.
+
+Run (needs ``pip install -e ".[opensim]"``, ~1 min; ``--locked-only``: the locked-lumbar
+fixtures alone, ~10 s)::
 
     python tools/make_so_fixtures.py
 """
@@ -114,8 +120,54 @@ def curves() -> pd.DataFrame:
     })
 
 
+def lock(text: str, coordinate: str) -> str:
+    """An ``.osim`` text with ``coordinate`` locked (its ``<locked>`` element set to true)."""
+    i = text.index(f'<Coordinate name="{coordinate}"')
+    j = text.index("</Coordinate>", i)
+    block = text[i:j]
+    if block.count("<locked>false</locked>") != 1:
+        raise SystemExit(f"coordinate {coordinate}: no single <locked>false</locked>")
+    return text[:i] + block.replace("<locked>false</locked>", "<locked>true</locked>") + text[j:]
+
+
+def run_locked_lumbar(tmp: Path, final_time: float = 1.0) -> None:
+    """``lumbar_extension`` locked (a one-line edit of ``subject01_scaled.osim``), 0–1 s:
+    OpenSim's InverseDynamicsTool (``osim_locked_lumbar_id.csv``; 6 Hz, muscles excluded, as
+    ``walk_Setup_ID.xml``) and its StaticOptimization at p = 2
+    (``osim_locked_lumbar_so_activation.csv``; the worker's set-up)."""
+    import shutil
+
+    from opensim_reference import import_opensim, inverse_dynamics_tool
+
+    data = tmp / "locked"
+    shutil.copytree(DEFAULT_DATA, data)
+    model = data / "subject01_scaled.osim"
+    model.write_text(lock(model.read_text(), "lumbar_extension"))
+    osim = import_opensim()
+    gf, _ = inverse_dynamics_tool(osim, model, data / "subject01_walk_IK.mot", tmp, "id_locked",
+                                  loads_xml=data / "subject01_walk_grf.xml", cutoff_hz=6.0,
+                                  time_range=(0.0, final_time), exclude_muscles=True)
+    gf.to_csv(FIXTURES / "osim_locked_lumbar_id.csv", index=False, float_format="%.10g")
+    out = tmp / "so_locked"
+    out.mkdir()
+    cmd = [sys.executable, str(WORKER), "--worker", "--p", "2", "--final-time",
+           f"{final_time:g}", "--data", str(data), "--results", str(out)]
+    proc = subprocess.run(cmd, capture_output=True, text=True, check=False)
+    if proc.returncode != 0:
+        raise SystemExit("OpenSim SO (locked lumbar) failed:\n"
+                         f"{(proc.stdout + proc.stderr)[-3000:]}")
+    act = read_mot(out / "so_p2_StaticOptimization_activation.sto")
+    act.to_csv(FIXTURES / "osim_locked_lumbar_so_activation.csv", index=False,
+               float_format="%.10g")
+    print(f"locked lumbar: ID {gf.shape[0]} frames, SO {act.shape[0]} frames")
+
+
 def main() -> None:
     FIXTURES.mkdir(parents=True, exist_ok=True)
+    if "--locked-only" in sys.argv[1:]:
+        with tempfile.TemporaryDirectory() as tmp:
+            run_locked_lumbar(Path(tmp))
+        return
     runs: dict = {}
     with tempfile.TemporaryDirectory() as tmp:
         for p in (2.0, 3.0):
@@ -143,6 +195,8 @@ def main() -> None:
         runs["p=3 residuals and lumbar reserve at optimal force 1000"] = st = \
             run_so_strong_residuals(3.0, Path(tmp))
         print(f"p=3, strong residuals: {st['frames']} frames, {st['failed']} failed")
+    with tempfile.TemporaryDirectory() as tmp:
+        run_locked_lumbar(Path(tmp))
     import opensim
 
     runs["opensim_version"] = opensim.__version__

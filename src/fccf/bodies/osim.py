@@ -1280,12 +1280,16 @@ class OsimFccfModel:
             q[:, 4 * i + 3] = s
         return q
 
-    def set_motion(self, motion: Mapping[str, tuple[BSpline, BSpline, BSpline]]) -> None:
+    def set_motion(self, motion: Mapping[str, tuple[BSpline, BSpline, BSpline]], *,
+                   move_locked: bool = False) -> None:
         """Prescribe the coordinates: ``{name: (value, first, second)}`` callables of time
         ``t: (n,) -> (n,)`` (rad or m and their derivatives, e.g. splines). The drivers read them
-        when evaluated; locked or missing coordinates stay at their default values."""
+        when evaluated; missing coordinates stay at their default values, and so do locked ones
+        unless ``move_locked`` (OpenSim's InverseDynamicsTool moves them as the IK file says;
+        its StaticOptimization holds them at their defaults)."""
         self._motion.clear()
-        self._motion.update(motion)
+        self._motion.update({c: f for c, f in motion.items()
+                             if move_locked or not self.osim.coordinates[c].locked})
         self._motion_table = None
         self._motion_version += 1
 
@@ -1312,11 +1316,11 @@ def _driver_function(
     d: _DriverSpec, motion: Mapping[str, tuple], osim: OsimModel
 ) -> TimeFunction:
     """The driver's function of time; the coordinates' functions are looked up in ``motion``
-    when evaluated (locked coordinates and those not in ``motion`` stay at their defaults)."""
+    when evaluated (those not in ``motion`` stay at their defaults)."""
 
     def coordinate(term: _Term, t: np.ndarray, order: int) -> np.ndarray:
         c = osim.coordinates[term.coordinate]
-        if c.locked or term.coordinate not in motion:
+        if term.coordinate not in motion:  # (a locked coordinate is in it only when moved)
             return np.full(t.shape, float(c.default_value) if order == 0 else 0.0)
         return np.asarray(motion[term.coordinate][order](t), float)
 
@@ -2185,8 +2189,15 @@ def inverse_dynamics_from_ik(
     time_range: tuple[float, float] | None = None,
     accelerations: str = "spline",
     jacobians: bool = False,
+    locked: str = "ik",
 ) -> OsimInverseDynamics:
     """Inverse dynamics of an OpenSim model on its IK coordinates and external loads.
+
+    ``locked="ik"`` (default): a locked coordinate follows its IK column, as OpenSim's
+    InverseDynamicsTool does (it ignores the lock; the default value only where the file has no
+    column). ``"default"``: locked coordinates are held at their default values (q̇ = q̈ = 0), as
+    OpenSim's StaticOptimization does (its AnalyzeTool assembles the model, which the lock's
+    constraint pins at the default); a warning says when the IK file moves one.
 
     ``filter="opensim"``: the coordinates are processed as OpenSim's InverseDynamicsTool does
     (:func:`opensim_coordinate_splines`: padding, 3rd-order IIR Butterworth forward and backward at
@@ -2221,6 +2232,7 @@ def inverse_dynamics_from_ik(
             the ``.mot``'s times (to half a sample), else a :class:`DataError`.
         accelerations: ``"spline"`` or ``"speeds_spline"`` (above).
         jacobians: also keep the bodies' forward-kinematics derivatives (above).
+        locked: ``"ik"`` or ``"default"`` (above).
 
     Returns:
         The generalized forces per frame, the processed coordinates and the FCCF result.
@@ -2262,7 +2274,10 @@ def inverse_dynamics_from_ik(
     if "time" not in cols:
         raise DataError(f"{ik_path}: no 'time' column")
     osim = fm.osim
-    needed = [c for c in osim.coordinates if not osim.coordinates[c].locked]
+    if locked not in ("ik", "default"):
+        raise DataError(f"unknown locked {locked!r} (use 'ik' or 'default')")
+    needed = [c for c in osim.coordinates if not osim.coordinates[c].locked
+              or (locked == "ik" and c in cols)]
     missing = [c for c in needed if c not in cols]
     if missing:
         raise DataError(f"{ik_path}: coordinate {missing[0]!r} of model {osim.source} is missing"
@@ -2286,17 +2301,17 @@ def inverse_dynamics_from_ik(
                             f"the IK data's Nyquist frequency {nyquist:.4g} Hz (None"
                             + (", or a negative value as OpenSim's," if filter == "opensim"
                                else "") + " for no filtering)")
-    for c in osim.coordinates:  # a locked coordinate stays at its default (OpenSim's ID tool
-        if osim.coordinates[c].locked and c in cols:  # takes the IK's values): say when they
-            col = table.data[:, cols[c]]  # differ
+    for c in osim.coordinates:  # a locked coordinate held at its default: say when the IK
+        if osim.coordinates[c].locked and c in cols and c not in needed:  # moves it
+            col = table.data[:, cols[c]]
             dv = osim.coordinates[c].default_value
             col = np.deg2rad(col) if deg and osim.coordinates[c].motion == "rotational" else col
             if np.isfinite(col).all() and np.abs(col - dv).max() > 1e-6 * max(1.0, abs(dv)):
                 warnings.warn(
                     f"{ik_path}: coordinate {c!r} is locked in model {osim.source}: held at its "
-                    f"default {dv:g}, while the IK file's column spans {col.min():g} to "
-                    f"{col.max():g} (OpenSim's InverseDynamicsTool uses the IK values; unlock "
-                    "it to do the same)", UserWarning, stacklevel=2)
+                    f"default {dv:g}, as OpenSim's StaticOptimization holds it, while the IK "
+                    f"file's column spans {col.min():g} to {col.max():g} (OpenSim's "
+                    "InverseDynamicsTool follows the IK values)", UserWarning, stacklevel=2)
     check_time_range(raw_t, (lo, hi), ik_path)
     if filter == "opensim":
         ts, spline = opensim_coordinate_splines(raw_t, vals, cutoff_hz=lowpass_hz)
@@ -2375,7 +2390,7 @@ def _set_motion(fm: OsimFccfModel, needed: list[str], spline: BSpline, d1: BSpli
     fm.set_motion({
         c: tuple((lambda tt, k=k, o=o: cache(tt, o)[:, k]) for o in range(3))
         for k, c in enumerate(needed)
-    })
+    }, move_locked=True)  # (needed holds a locked coordinate only when it is to move)
     fm._motion_table = (cache, {c: k for k, c in enumerate(needed)})
 
 

@@ -3,7 +3,8 @@
 :func:`checks` compares a study's ``summary.json`` entries (:attr:`musclealloc.studies.
 StudyResult.summary`) with the thresholds of :class:`Checks` (``[checks]`` of a scenario):
 non-optimal allocation frames, the largest F/F0, the residual of the equations of motion, reserve
-use against the joint moment (OpenSim's guidelines), passive forces, segment lengths against the
+use against the joint moment and the residual actuators' peaks (OpenSim's guidelines), passive
+forces, segment lengths against the
 anthropometric ratios, the peak vertical GRF in body weights, the clean strides per leg and the
 cluster-fit residual. It reads each quantity by its name (a :class:`Checks` key's ``needs``, a
 name a result class ``provides``) wherever the summary holds it, in no kind's entry by the kind's
@@ -58,6 +59,13 @@ class Checks:
     max_reserve_fraction: float = field(default=_OPENSIM_RESERVE_FRACTION, metadata=toml_key(
         "max_reserve_fraction", "peak reserve / peak joint moment (OpenSim: 10 %)",
         positive=True, needs=("reserve_use",)))
+    max_residual_force_N: float = field(default=20.0, metadata=toml_key(
+        "max_residual_force_N", "peak force of a residual actuator, N (OpenSim: below 10-20 N)",
+        positive=True, needs=("residual_use",)))
+    max_residual_moment_Nm: float = field(default=75.0, metadata=toml_key(
+        "max_residual_moment_Nm",
+        "peak moment of a residual actuator, N·m (OpenSim: below 75 N·m)", positive=True,
+        needs=("residual_use",)))
     max_passive_f0: float = field(default=0.5, metadata=toml_key(
         "max_passive_f0", "largest passive muscle force, in F0", positive=True,
         needs=("max_passive_over_f0",)))
@@ -184,6 +192,16 @@ def checks(th: Checks, result: Mapping[str, Any]) -> list[dict[str, Any]]:
                    else f"(threshold {100 * limit_q:g} %; OpenSim: below "
                         f"{100 * _OPENSIM_RESERVE_FRACTION:g} %")
                 + ("; the muscles cannot carry the joint)" if fr > limit_q else ")")))
+        for name, ru in (a.get("residual_use") or {}).items():
+            force = ru["unit"] == "N"
+            lim = float(th.max_residual_force_N if force else th.max_residual_moment_Nm)
+            out.append(_check(
+                f"{key}: residual {name}", ru["peak"], lim, ru["peak"] <= lim,
+                f"{key}: the residual actuator {name} reaches {ru['peak']:.3g} {ru['unit']} "
+                f"(threshold {lim:g} {ru['unit']}; OpenSim: peak residual forces below 10-20 N, "
+                "moments below 75 N·m"
+                + ("; the kinematics, the mass distribution and the GRF disagree: a residual "
+                   "reduction (RRA) or the model's masses)" if ru["peak"] > lim else ")")))
         pas = a.get("max_passive_over_f0")
         limit_p = float(th.max_passive_f0)
         if pas is not None and not math.isnan(pas):

@@ -135,6 +135,9 @@ class OsimResult(StudyResult):
     per allocation key the activations and forces tables."""
     #: the sections of its report.html after the run table and the checks, in order
     #: (names of :data:`musclealloc.app.report.SECTIONS`)
+    #: summary quantities (:attr:`StudyResult.provides`): per allocation, of its actuators
+    #: (:meth:`musclealloc.studies.osim_so.StaticOptimizationStudy.actuator_use`)
+    provides: ClassVar[tuple[str, ...]] = ("reserve_use", "residual_use")
     report_sections: ClassVar[tuple[str, ...]] = (
         "generalized_forces", "activation_panels", "actuator_controls", "solvers",
         "frames", "settings")
@@ -204,7 +207,17 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
             time_range=tr)
     timings["problem"] = time.perf_counter() - t0
     idr = study.inverse_dynamics
-    if spec.mode == "opensim":
+    fm = idr.fccf
+    if any(fm.osim.coordinates[c].locked for c in fm.osim.coordinates):
+        # the static optimisation holds a locked coordinate at its default (as OpenSim's);
+        # inverse_dynamics.sto follows the IK file there, as OpenSim's InverseDynamicsTool
+        from fccf.bodies.osim import inverse_dynamics_from_ik
+
+        with stage("osim", "inverse dynamics"):
+            idr = inverse_dynamics_from_ik(
+                fm, spec.ik_file, spec.external_loads_file,
+                lowpass_hz=None if lp is None else float(lp), filter=spec.filter, time_range=tr)
+    elif spec.mode == "opensim":
         # the SO's accelerations are AnalyzeTool's (speeds spline); inverse_dynamics.sto is the
         # InverseDynamicsTool's (the coordinates' spline), as OpenSim writes it: the same
         # positions, velocities and loads, only q̈ and the multipliers again
@@ -262,7 +275,19 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
                                    "by_status": {k2: v for k2, v in by.items()
                                                  if k2 != "optimal"}},
             "max_force_over_f0": nanmax(ratio), "max_force_muscle": study.muscle_names[jmax],
+            **study.actuator_use(a),
         }
+    res0 = next(iter(result.allocations.values()), None)
+    for c, peak in (res0.unbalanced if res0 is not None else {}).items():
+        result.summary["notes"].append(
+            f"{c}: no muscle or actuator acts on it, so every frame whose inverse-dynamics force "
+            f"there exceeds epsilon is infeasible (peak {peak:.3g} N or N·m): give it an "
+            "actuator in [osim] actuators (e.g. OpenSim's residual or reserve actuators)")
+    only = next(iter(result.summary["allocations"].values()), {}).get("actuated_only") or {}
+    for c, use in only.items():  # (the same in every allocation: no muscle there)
+        result.summary["notes"].append(
+            f"{c}: no muscle spans it; its actuators carry the whole joint moment (peak "
+            f"{use['peak_reserve_Nm']:.3g} N·m), not checked against the reserve guideline")
     timings["allocation"] = time.perf_counter() - t0
     result.timings_s = timings
     return result

@@ -4,8 +4,10 @@
 ``.mot``, ExternalLoads ``.xml`` and an actuator force-set file (e.g. the reserve and residual
 actuators ``gait10dof_Reserve_Actuators.xml``) into one :class:`~musclealloc.allocation.problem.
 AllocationProblem` over all frames: every coordinate is a balanced row (its driver multiplier
-must vanish), the columns are the model's muscles then the force set's actuators (OpenSim's
-order: the model's ForceSet, then the appended file). :func:`solve_static_optimization` solves
+must vanish) but the locked ones, held at their default values as OpenSim's StaticOptimization
+holds them, with no equation (the lock's constraint takes their load); the columns are the
+model's muscles then the force set's actuators (OpenSim's order: the model's ForceSet, then the
+appended file). :func:`solve_static_optimization` solves
 it (``Σ |x|^p`` over all columns, any solver of :func:`musclealloc.allocation.core.allocate`) and
 :func:`write_static_optimization` writes activations and forces as CSV (``time_s`` then OpenSim's
 names) and as the ``.sto`` files OpenSim's StaticOptimization writes
@@ -45,10 +47,11 @@ changes the net moments the active forces must supply, at the knee and hip in la
 coordinate spline's second derivative (the InverseDynamicsTool's).
 
 Infinite control bounds (OpenSim's ±Inf) are replaced by ``±B`` with ``B`` a bound that cannot
-bind: ``B = 2 max_k ‖x̂_k‖_1 + 1`` for a feasible ``x̂`` of every frame (muscles at their
-lower bound, actuators solving the rest by least squares) in the 1-norm: for every p >= 1 an
-optimum has ``max_j |x_j| <= ‖x‖_p <= ‖x̂‖_p <= ‖x̂‖_1``, so the stand-in never binds. The solve
-checks that no column ends at ``±B``.
+bind: ``B = 2 max_k ‖x̂_k‖_1 + 1`` for a feasible ``x̂`` of every frame that has one (the
+bounded columns at their bound nearest 0, the unbounded ones solving the rest by least squares;
+where they cannot, a linear program over all the columns: :func:`_feasible_points`) in the
+1-norm: for every p >= 1 an optimum has ``max_j |x_j| <= ‖x‖_p <= ‖x̂‖_p <= ‖x̂‖_1``, so the
+stand-in never binds. The solve checks that no column ends at ``±B``.
 
 Shapes: frames first; activations/controls ``(n_frames, n_columns)``; generalized forces per
 unit control ``(n_frames, n_columns, n_coordinates)`` N·m or N, coordinates in OpenSim's
@@ -479,11 +482,65 @@ class StaticOptimizationStudy:
     inverse_dynamics: OsimInverseDynamics
     bound: float
     bounds_replaced: list[str] = field(default_factory=list)
+    ground_coordinates: list[str] = field(default_factory=list)
+    translational: list[str] = field(default_factory=list)
 
     @property
     def n_muscles(self) -> int:
         """Number of muscle columns (the first ones)."""
         return len(self.muscle_names)
+
+    def actuator_use(self, x: np.ndarray) -> dict[str, dict[str, dict[str, float | str]]]:
+        """What the actuators carry in the answer ``x: (n_frames, n_columns)`` (NaN frames
+        skipped), against OpenSim's guidelines (peak reserve below 10 % of the peak joint
+        moment; peak residual forces below 10-20 N, moments below 75 N·m):
+
+        - ``reserve_use``: per coordinate that a muscle spans (not one of the joints to the
+          ground), ``peak_reserve_Nm`` (the actuators' generalized force there),
+          ``peak_joint_moment_Nm`` (the inverse dynamics') and their ``fraction``;
+        - ``actuated_only``: the same for the coordinates no muscle spans (e.g. the lumbar
+          joint of gait10dof18musc): the actuators carry all of it by the model's design;
+        - ``residual_use``: per actuator acting only on the coordinates of the joints to the
+          ground (the residuals FX, FY, MZ on the pelvis), ``peak`` (its force or moment) and
+          ``unit`` (``N`` or ``N·m``).
+        """
+        nm = self.n_muscles
+        g = self.problem.chi[:, nm:, :]  # (n, n_actuators, n_q)
+        xa = np.asarray(x, float)[:, nm:]
+        gen = np.einsum("nj,njk->nk", xa, g)  # (NaN frames: NaN)
+        spanned = np.any(self.moment_arms != 0.0, axis=(0, 1))
+        acts_at = np.any(g != 0.0, axis=0)  # (n_actuators, n_q)
+        ground = set(self.ground_coordinates)
+        out: dict[str, dict[str, dict[str, float | str]]] = {
+            "reserve_use": {}, "actuated_only": {}, "residual_use": {}}
+        for r, c in enumerate(self.coordinates):
+            if c in ground or not acts_at[:, r].any():
+                continue
+            peak = _peak(gen[:, r])
+            joint = _peak(self.tau[:, r])
+            if not (np.isfinite(peak) and np.isfinite(joint)):
+                continue
+            out["reserve_use" if spanned[r] else "actuated_only"][c] = {
+                "peak_reserve_Nm": peak, "peak_joint_moment_Nm": joint,
+                "fraction": peak / joint if joint > 0 else (0.0 if peak == 0 else np.inf)}
+        for j, a in enumerate(self.actuators):
+            reach = [self.coordinates[r] for r in np.flatnonzero(acts_at[j])]
+            if not reach or not set(reach) <= ground:
+                continue
+            peak = _peak(xa[:, j] * a.optimal_force)
+            if not np.isfinite(peak):
+                continue
+            force = a.kind == "PointActuator" or (a.kind == "CoordinateActuator"
+                                                  and a.coordinate in self.translational)
+            out["residual_use"][a.name] = {"peak": peak, "unit": "N" if force else "N·m",
+                                           "kind": a.kind}
+        return out
+
+
+def _peak(v: np.ndarray) -> float:
+    """``max |v|`` over the finite entries (NaN when there are none)."""
+    v = np.abs(v[np.isfinite(v)])
+    return float(v.max()) if v.size else float("nan")
 
 
 def muscle_forces(settings: list[MillardMuscleSettings], muscles: list, lengths: np.ndarray,
@@ -571,6 +628,97 @@ def muscle_forces(settings: list[MillardMuscleSettings], muscles: list, lengths:
     return f_act, f_pas, lm, vm, cos_a
 
 
+def _feasible_points(chi: np.ndarray, b: np.ndarray, a_min: np.ndarray, a_max: np.ndarray
+                     ) -> np.ndarray:
+    """``(n, n_cols)``: a point of every frame with ``Σ_j x_j χ_j = −b`` and ``a_min <= x <=
+    a_max`` (infinite bounds allowed), NaN where the frame has none.
+
+    First the columns with a finite bound at it (at 0 if it is within them) and the unbounded
+    ones by least squares (one solve per frame when they are as many as the rows); the frames
+    where that misses the rows — unbounded columns that cannot balance every coordinate on
+    their own, e.g. a reserve removed or given finite bounds — by two linear programs over all
+    those frames at once (HiGHS, one block per frame): the least total row violation, then, on
+    the frames it leaves at 0, the least 1-norm of the unbounded columns."""
+    n, n_c, n_q = chi.shape
+    free = ~(np.isfinite(a_min) & np.isfinite(a_max))
+    base = np.where(free, 0.0, np.clip(0.0, a_min, a_max))
+    base = np.where(np.isfinite(base), base, 0.0)
+    rhs = -(b + np.einsum("nmk,m->nk", chi, base))  # what the free columns must supply
+    g = chi[:, free, :]  # (n, n_free, n_q)
+    xs = np.broadcast_to(base, (n, n_c)).copy()
+    x_free = None
+    if g.shape[1] == g.shape[2]:  # as many free columns as rows: one solve per frame
+        try:
+            x_free = np.linalg.solve(g.transpose(0, 2, 1), rhs[:, :, None])[:, :, 0]
+        except np.linalg.LinAlgError:
+            x_free = None
+    if x_free is None or not np.all(np.isfinite(x_free)):
+        x_free = np.einsum("nji,ni->nj", np.linalg.pinv(g.transpose(0, 2, 1)), rhs)
+    xs[:, free] = x_free
+    resid = np.abs(np.einsum("njk,nj->nk", g, x_free) - rhs).max(axis=1, initial=0.0)
+    miss = np.flatnonzero(~(resid <= 1e-6 * np.maximum(1.0, np.abs(rhs).max(axis=1,
+                                                                            initial=0.0))))
+    if miss.size:
+        xs[miss] = _feasible_points_lp(chi[miss], -b[miss], a_min, a_max)
+    return xs
+
+
+def _feasible_points_lp(chi: np.ndarray, target: np.ndarray, a_min: np.ndarray,
+                        a_max: np.ndarray) -> np.ndarray:
+    """:func:`_feasible_points` by linear programs, for frames ``chi: (k, n_c, n_q)``,
+    ``target: (k, n_q)``: phase 1 ``min Σ (s⁺ + s⁻)`` with ``χᵀx + s⁺ − s⁻ = target``, then on
+    the frames it balances (``s <= 1e-9`` of the row scale) ``min Σ_free |x_j|`` with
+    ``χᵀx = target``; NaN rows for the others."""
+    import scipy.sparse as sp
+    from scipy.optimize import linprog
+
+    k, n_c, n_q = chi.shape
+    out = np.full((k, n_c), np.nan)
+    lo = np.where(np.isfinite(a_min), a_min, -np.inf)
+    hi = np.where(np.isfinite(a_max), a_max, np.inf)
+
+    def blocks(idx: np.ndarray) -> sp.csr_matrix:  # χᵀ of each frame on the diagonal
+        return sp.block_diag([chi[i].T for i in idx], format="csr")
+
+    idx = np.arange(k)
+    eye = sp.identity(k * n_q, format="csr")
+    a_eq = sp.hstack([blocks(idx), eye, -eye], format="csr")
+    c = np.concatenate([np.zeros(k * n_c), np.ones(2 * k * n_q)])
+    bounds = np.concatenate([np.column_stack([np.tile(lo, k), np.tile(hi, k)]),
+                             np.column_stack([np.zeros(2 * k * n_q),
+                                              np.full(2 * k * n_q, np.inf)])])
+    r1 = linprog(c, A_eq=a_eq, b_eq=target.ravel(), bounds=bounds, method="highs")
+    if r1.status != 0:  # (phase 1 always has a point; a HiGHS failure leaves every frame NaN)
+        return out
+    slack = (r1.x[k * n_c:k * n_c + k * n_q] + r1.x[k * n_c + k * n_q:]).reshape(k, n_q)
+    scale = np.maximum(1.0, np.abs(target).max(axis=1))
+    ok = np.flatnonzero(slack.max(axis=1) <= 1e-9 * scale)
+    if not ok.size:
+        return out
+    free = ~(np.isfinite(a_min) & np.isfinite(a_max))
+    m = ok.size
+    # x = x_b (bounded columns as they are) and x_free = u − v, u, v >= 0: min Σ (u + v)
+    nb, nf = int((~free).sum()), int(free.sum())
+    gb, gf = chi[ok][:, ~free, :], chi[ok][:, free, :]
+    a_eq = sp.hstack([sp.block_diag([gb[i].T for i in range(m)], format="csr")
+                      if nb else sp.csr_matrix((m * n_q, 0)),
+                      sp.block_diag([gf[i].T for i in range(m)], format="csr"),
+                      -sp.block_diag([gf[i].T for i in range(m)], format="csr")], format="csr")
+    c = np.concatenate([np.zeros(m * nb), np.ones(2 * m * nf)])
+    bounds = np.concatenate([np.column_stack([np.tile(lo[~free], m), np.tile(hi[~free], m)]),
+                             np.column_stack([np.zeros(2 * m * nf), np.full(2 * m * nf, np.inf)])])
+    r2 = linprog(c, A_eq=a_eq, b_eq=target[ok].ravel(), bounds=bounds, method="highs")
+    if r2.status != 0:
+        return out
+    xb = r2.x[:m * nb].reshape(m, nb)
+    uv = r2.x[m * nb:].reshape(2, m, nf)
+    sol = np.empty((m, n_c))
+    sol[:, ~free] = xb
+    sol[:, free] = uv[0] - uv[1]
+    out[ok] = sol
+    return out
+
+
 def build_static_optimization(
     model: str | os.PathLike[str] | OsimFccfModel,
     ik: str | os.PathLike[str],
@@ -613,7 +761,8 @@ def build_static_optimization(
     fm = model if isinstance(model, OsimFccfModel) else build_fccf_model(read_osim(model))
     acc = "speeds_spline" if mode == "opensim" else "spline"
     idr = inverse_dynamics_from_ik(fm, ik, external_loads, lowpass_hz=lowpass_hz, filter=filter,
-                                   time_range=time_range, accelerations=acc, jacobians=True)
+                                   time_range=time_range, accelerations=acc, jacobians=True,
+                                   locked="default")
     t = idr.t
     n = t.shape[0]
     coords = list(fm.tree_coordinates)
@@ -682,25 +831,9 @@ def build_static_optimization(
     replaced: list[str] = []
     names = [m.name for m in mus] + [a.name for a in acts]
     if inf_cols:
-        base = np.where(np.isfinite(a_min), a_min, 0.0)
-        base[inf_cols] = 0.0
-        rhs = -(b + np.einsum("nmk,m->nk", chi, base))  # what the free columns must supply
-        g = chi[:, inf_cols, :]  # (n, n_free, n_q)
-        xs = None
-        if g.shape[1] == g.shape[2]:  # as many free columns as rows: one solve per frame
-            try:
-                xs = np.linalg.solve(g.transpose(0, 2, 1), rhs[:, :, None])[:, :, 0]
-            except np.linalg.LinAlgError:
-                xs = None
-        if xs is None or not np.all(np.isfinite(xs)):
-            xs = np.einsum("nji,ni->nj", np.linalg.pinv(g.transpose(0, 2, 1)), rhs)
-        resid = np.abs(np.einsum("njk,nj->nk", g, xs) - rhs).max()
-        if resid > 1e-6 * max(1.0, np.abs(rhs).max()):
-            raise AllocationError(
-                f"{src}: the actuators with unbounded controls cannot balance every coordinate "
-                f"(least-squares residual {resid:.3g}); give them finite control bounds")
-        norm1 = np.abs(base).sum() + np.abs(xs).sum(axis=1)
-        bound = float(2.0 * norm1.max() + 1.0)
+        xs = _feasible_points(chi, b, a_min, a_max)
+        norm1 = np.abs(xs).sum(axis=1)  # NaN: a frame with no feasible point (infeasible)
+        bound = float(2.0 * np.nanmax(norm1) + 1.0) if np.isfinite(norm1).any() else 1.0
         for j in inf_cols:
             if not np.isfinite(a_min[j]):
                 a_min[j] = -bound
@@ -711,7 +844,7 @@ def build_static_optimization(
     problem = AllocationProblem(
         phi_q=np.broadcast_to(np.eye(len(coords)), (n, len(coords), len(coords))).copy(),
         chi=chi, b=b, f_ce=f_ce, f_pe=f_pe, f0=f0,
-        balanced=list(range(len(coords))),
+        balanced=[k for k, c in enumerate(coords) if not fm.osim.coordinates[c].locked],
         muscle_names=names, multiplier_names=coords, time=t,
         a_min=a_min, a_max=a_max,
     )
@@ -720,6 +853,9 @@ def build_static_optimization(
         coordinates=coords, time=t, mode=mode, f_active=f_act, f_passive=f_pas,
         fiber_length=lm, fiber_velocity=vm, cos_alpha=cos_a, lengths=L, moment_arms=arms,
         tau=tau, inverse_dynamics=idr, bound=bound, bounds_replaced=replaced,
+        ground_coordinates=[c for j in fm.osim.joints if j.parent.body == "ground"
+                            for c in j.coordinates],
+        translational=[c for c in coords if fm.osim.coordinates[c].motion == "translational"],
     )
 
 
@@ -732,7 +868,11 @@ class StaticOptimizationResult:
     ``(n_frames,)`` ``Σ |x|^p`` over all columns; ``determined``: names of the columns fixed by
     their own rows (solved directly); ``block``: the :class:`AllocationResult` of the optimised
     block (its columns ``block_columns``, rows ``block_rows``); ``eom_residual``: ``(n_frames,)``
-    ``max_k |Σ_j τ_jk x_j − (τ_ID − τ_PE)_k|`` (N·m, N) over all rows; ``solve_s``: wall time."""
+    ``max_k |Σ_j τ_jk x_j − (τ_ID − τ_PE)_k|`` (N·m, N) over the balanced rows (every
+    coordinate but the locked ones); ``solve_s``: wall time.
+    Frames not ``optimal`` are NaN in ``activations``, ``objective`` and ``eom_residual``.
+    ``unactuated``: the coordinates no column acts on (a frame is infeasible where the inverse
+    dynamics' force there exceeds ε); ``unbalanced``: their peak |τ_ID − τ_PE| (N·m or N)."""
 
     activations: np.ndarray
     status: np.ndarray
@@ -745,6 +885,8 @@ class StaticOptimizationResult:
     solve_s: float
     p: float
     criterion: str
+    unactuated: list[str] = field(default_factory=list)
+    unbalanced: dict[str, float] = field(default_factory=dict)
 
 
 def _components(mask: np.ndarray) -> list[tuple[list[int], list[int]]]:
@@ -866,16 +1008,24 @@ def solve_static_optimization(study: StaticOptimizationStudy, *, p: float = 2.0,
     pw = {"quadratic": 2.0, "cubic": 3.0}.get(crit, p)
     g = pr.chi  # (n, cols, rows)
     rhs = -pr.b  # Σ_j g_j x_j = τ_ID − τ_PE
+    # the balanced rows: every coordinate but the locked ones (a locked coordinate has no
+    # equation in OpenSim's StaticOptimization: its lock's constraint force takes any load)
+    bal = np.arange(n_q)[pr.balanced_index()]
     mask = np.any(g != 0.0, axis=0)
     x = np.full((n, n_m), np.nan)
     status = np.full(n, "optimal", dtype=object)
     determined: list[str] = []
     free_rows: list[int] = []
     free_cols: list[int] = []
-    for rows, cols in _components(mask):
-        if not cols:
-            status[np.abs(rhs[:, rows]).max(axis=1) > pr.activation_max.max() * 0] = "infeasible"
-            free_rows += rows
+    unactuated: list[str] = []
+    comps = [([int(bal[r]) for r in rows], cols) for rows, cols in _components(mask[:, bal])]
+    idle = np.setdiff1d(np.arange(n_m), [j for _, cols in comps for j in cols])
+    # a column acting on no balanced row costs least at its bound nearest 0
+    x[:, idle] = np.clip(0.0, pr.activation_min[idle], pr.activation_max[idle])
+    for rows, cols in comps:
+        if not cols:  # no column acts there: balanced only where the ID's force is within ε
+            status[np.abs(rhs[:, rows]).max(axis=1) > _eps(kwargs)] = "infeasible"
+            unactuated += [study.coordinates[r] for r in rows]
             continue
         if len(cols) == len(rows):
             blk = g[:, cols][:, :, rows]  # (n, c, r); blkᵀ x = rhs
@@ -915,7 +1065,8 @@ def solve_static_optimization(study: StaticOptimizationStudy, *, p: float = 2.0,
         x[:, free_cols] = block.activations
         bad = block.status != "optimal"
         status[bad] = block.status[bad]
-    res_eom = np.abs(np.einsum("njk,nj->nk", g, x) - rhs).max(axis=1)
+    res_eom = np.abs(np.einsum("njk,nj->nk", g[:, :, bal], x) - rhs[:, bal]).max(axis=1,
+                                                                                 initial=0.0)
     if study.bounds_replaced:
         for name in study.bounds_replaced:
             j = study.names.index(name)
@@ -924,10 +1075,17 @@ def solve_static_optimization(study: StaticOptimizationStudy, *, p: float = 2.0,
                 raise AllocationError(f"column {name!r} reached the stand-in bound "
                                       f"{study.bound:g} of its infinite control bound")
     obj = (np.abs(x) ** pw).sum(axis=1)
+    failed = status != "optimal"
+    if failed.any():  # (as allocate: a frame not solved is NaN everywhere)
+        x[failed] = np.nan
+        obj[failed] = np.nan
+        res_eom[failed] = np.nan
     return StaticOptimizationResult(
         activations=x, status=np.asarray(status, dtype=str), objective=obj,
         determined=determined, block=block, block_columns=free_cols, block_rows=free_rows,
-        eom_residual=res_eom, solve_s=_time.perf_counter() - t0, p=pw, criterion=crit)
+        eom_residual=res_eom, solve_s=_time.perf_counter() - t0, p=pw, criterion=crit,
+        unactuated=unactuated,
+        unbalanced={c: _peak(rhs[:, study.coordinates.index(c)]) for c in unactuated})
 
 
 # ============================================================================ outputs
