@@ -170,3 +170,29 @@ def test_bad_problems_and_settings_are_one_line_errors():
     # p is ignored by min/max (it had divided by p = 0)
     res = allocate(prob, criterion="minmax", p=0, solver="HIGHS")
     np.testing.assert_allclose(res.activations[0], (10.0 - EPS) / 80.0, rtol=1e-9)
+
+
+def test_result_tables_hold_the_results_arrays():
+    """``AllocationResult.tables()`` / ``to_dataframe``: one row per frame, the result's own
+    arrays column by column (activations, forces in N, the frames' status, objective, residual,
+    certificate), ``time_s`` first from the problem's times; another table name is one line."""
+    from musclealloc.studies.analysis import analyse_gait
+
+    prob = analyse_gait(criteria=()).problem
+    res = allocate(prob, criterion="cubic")
+    t = res.tables(lambdas=True)
+    assert list(t) == ["activations", "forces", "frames", "lambdas"]
+    names = list(res.muscle_names)
+    np.testing.assert_array_equal(t["activations"]["time_s"], prob.time)
+    np.testing.assert_array_equal(t["activations"][names].to_numpy(), res.activations)
+    np.testing.assert_array_equal(res.to_dataframe("forces")[names].to_numpy(), res.forces)
+    fr = res.to_dataframe()
+    assert fr["status"].tolist() == res.status.tolist()
+    np.testing.assert_array_equal(fr["objective"], res.objective)
+    np.testing.assert_array_equal(fr["rel_duality_gap"], res.certificate.rel_gap)
+    np.testing.assert_array_equal(t["lambdas"][list(res.multiplier_names)].to_numpy(),
+                                  res.lambdas)
+    with pytest.raises(AllocationError) as err:
+        res.to_dataframe("activation")
+    assert str(err.value) == ("to_dataframe: unknown table 'activation' (use 'activations', "
+                              "'forces', 'frames', 'lambdas')")

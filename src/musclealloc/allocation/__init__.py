@@ -28,4 +28,13 @@ Examples:
     array([0.072])
     >>> allocate(problem, criterion="minmax", epsilon=0.0).activations
     array([[0.36, 0.36]])
+
+    The same as tables, one row per frame (``res.tables()``: activations, forces, frames):
+
+    >>> res.to_dataframe("forces")                  # N
+       long_arm  short_arm
+    0     400.0      200.0
+    >>> res.to_dataframe("frames")[["status", "objective", "n_saturated"]]
+        status  objective  n_saturated
+    0  optimal      0.072            0
 """

@@ -18,11 +18,15 @@ from __future__ import annotations
 
 from collections.abc import Iterator
 from dataclasses import dataclass, field
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from musclealloc.allocation.native import Certificate
 from musclealloc.allocation.solvers import STATUSES
+
+if TYPE_CHECKING:  # (pandas is imported when a table is asked for)
+    import pandas as pd
 
 __all__ = ["AllocationResult", "AllocationSummary", "FrameResult"]
 
@@ -179,6 +183,33 @@ class AllocationResult:
 
     def __iter__(self) -> Iterator[FrameResult]:
         return iter(self.frames)
+
+    def tables(self, *, lambdas: bool = False) -> dict[str, pd.DataFrame]:
+        """The result as tables, one row per frame (those a study writes as CSV files:
+        :func:`musclealloc.allocation.tables.allocation_tables`): ``activations``, ``forces``
+        (N), ``frames`` (status, objective, ``eom_residual``, the solve time in ms — column
+        ``solve_ms_share`` when frames were solved together —, reserves, the certificate) and,
+        with ``lambdas``, the multipliers; a ``time_s`` column first when the problem had
+        times."""
+        from musclealloc.allocation.tables import allocation_tables
+
+        out = allocation_tables(self, self.time, None, lambdas=lambdas)
+        return {name.removesuffix(".csv"): table for name, table in out.items()}
+
+    def to_dataframe(self, table: str = "frames") -> pd.DataFrame:
+        """One of :meth:`tables`: ``"activations"``, ``"forces"``, ``"frames"`` or
+        ``"lambdas"``.
+
+        Raises:
+            AllocationError: another name.
+        """
+        names = ("activations", "forces", "frames", "lambdas")
+        if table not in names:
+            from musclealloc.exceptions import AllocationError
+
+            raise AllocationError(f"to_dataframe: unknown table {table!r} (use "
+                                  f"{', '.join(map(repr, names))})")
+        return self.tables(lambdas=table == "lambdas")[table]
 
     def status_counts(self) -> dict[str, int]:
         """Number of frames per status (every status of :data:`STATUSES`, zeros included)."""

@@ -17,6 +17,7 @@ from typing import Any, ClassVar
 import numpy as np
 import pandas as pd
 
+from musclealloc.allocation.tables import allocation_tables
 from musclealloc.studies.base import (
     OrFalse,
     Step,
@@ -284,83 +285,6 @@ def allocate_problem(problem: Any, spec: AllocationSpec, progress: Step
 # ---------------------------------------------------------------------------------------------
 # Outputs of one allocation
 # ---------------------------------------------------------------------------------------------
-def allocation_tables(
-    res: Any, time_s: np.ndarray, stride_pct: np.ndarray, *, lambdas: bool = False
-) -> dict[str, pd.DataFrame]:
-    """The tables of one criterion × solver: ``activations.csv``, ``forces.csv``,
-    ``frames.csv`` (and ``lambdas.csv``).
-
-    ``frames.csv`` has one row per frame; its time column is ``solve_ms`` when each frame was
-    solved on its own, and ``solve_ms_share`` when frames were solved together (one vectorised
-    or block-diagonal solve, :attr:`AllocationResult.solve_time_shared`): then each row holds its
-    share of that joint solve (its time / its frames), not a time of its own. The certificate
-    columns follow (:func:`certificate_columns`).
-
-    Args:
-        res: the :class:`~musclealloc.allocation.solution.AllocationResult`.
-        time_s: ``(n_frames,)`` time of each frame, s.
-        stride_pct: ``(n_frames,)`` % of stride of each frame (NaN where none).
-        lambdas: also the multipliers table ``lambdas.csv``.
-
-    Returns:
-        File name -> table (one row per frame; activations dimensionless, forces N).
-    """
-    names = list(res.muscle_names or [f"muscle{j}" for j in range(res.activations.shape[1])])
-    lead = {"time_s": time_s, "stride_pct": stride_pct}
-    out = {
-        "activations.csv": pd.DataFrame(
-            {**lead, **{n: res.activations[:, j] for j, n in enumerate(names)}}),
-        "forces.csv": pd.DataFrame({**lead, **{n: res.forces[:, j] for j, n in enumerate(names)}}),
-    }
-    time_col = "solve_ms_share" if getattr(res, "solve_time_shared", True) else "solve_ms"
-    cols: dict[str, Any] = {
-        **lead,
-        "status": res.status,
-        "objective": res.objective,
-        "eom_residual": res.eom_residual,
-        time_col: np.asarray(res.solve_time) * 1e3,
-    }
-    bal = list(res.balanced_names or [f"balanced{j}" for j in range(res.reserves.shape[1])])
-    for j, b in enumerate(bal):
-        cols[f"reserve_{b}_Nm"] = res.reserves[:, j]
-    cols["bound_violation"] = res.bound_violation
-    cols.update(certificate_columns(res.certificate, bal))
-    cols["frame"] = np.arange(res.n_frames)
-    cols["formulation"] = res.formulation
-    cols["raw_status"] = res.raw_status
-    out["frames.csv"] = pd.DataFrame(cols)
-    if lambdas:
-        mult = list(res.multiplier_names or [f"lambda{j}" for j in range(res.lambdas.shape[1])])
-        out["lambdas.csv"] = pd.DataFrame({"time_s": time_s,
-                                           **{m: res.lambdas[:, j] for j, m in enumerate(mult)}})
-    return out
-
-
-def certificate_columns(cert: Any, balanced: Sequence[str]) -> dict[str, Any]:
-    """frames.csv columns of the per-frame certificate
-    (:class:`musclealloc.allocation.native.Certificate`)."""
-    if cert is None:
-        return {}
-    cols: dict[str, Any] = {
-        "duality_gap": cert.gap,
-        "rel_duality_gap": cert.rel_gap,
-    }
-    for j, b in enumerate(balanced):
-        cols[f"marginal_cost_{b}_per_Nm"] = cert.y[:, j]
-    joint = np.array([balanced[j] if j >= 0 else "" for j in cert.shortfall_joint], dtype=object)
-    cols.update({
-        "kkt_band_residual_Nm": cert.band_residual,
-        "kkt_stationarity": cert.stationarity,
-        "kkt_complementarity": cert.complementarity,
-        "n_saturated": cert.n_saturated,
-        "shortfall_joint": joint,
-        "shortfall_direction": cert.shortfall_direction,
-        "shortfall_required_Nm": cert.required,
-        "shortfall_capacity_Nm": cert.capacity,
-    })
-    return cols
-
-
 def allocation_summary(
     res: Any,
     notes: Sequence[str],
