@@ -321,3 +321,56 @@ def test_shipped_scenario_meets_the_targets_against_opensim_id(shipped_run):
             pct = 100 * np.sqrt(np.mean((ours - theirs) ** 2)) / np.max(np.abs(theirs))
             r = np.corrcoef(ours, theirs)[0, 1]
             assert pct <= limits[joint] and r >= 0.98, (side, joint, pct, r)
+
+
+def test_peak_joint_moment_per_kg_is_checked(shipped_run, tmp_path, capsys):
+    """The peak hip/knee/ankle moment over body mass in the strides, per leg (the value that of
+    joint_moments_<side>.csv's rows with a stride over [subject] mass_kg): 1.5-1.8 N·m/kg
+    here, within 6. The free torque written in N·mm (×1000, a unit slip of a lab export) had
+    given a complete run with a 2802 N·m hip; it is flagged (exit 3) at this check."""
+    summary = json.loads((shipped_run / "summary.json").read_text())
+    mass = summary["settings"]["subject"]["mass_kg"]
+    for side in ("right", "left"):
+        t = pd.read_csv(shipped_run / f"joint_moments_{side}.csv")
+        rows = t[t["stride"] >= 0]
+        peak = max(np.abs(rows[f"{j}_Nm"]).max() for j in ("hip", "knee", "ankle")) / mass
+        (c,) = [c for c in summary["checks"]
+                if c["name"] == f"{side} leg: peak joint moment / body mass"]
+        assert c["value"] == pytest.approx(peak, rel=1e-9) and c["pass"]
+        assert 1.0 < peak < 2.0
+
+    def edit(t):
+        for col in t.columns:
+            if "torque" in col:
+                t[col] = t[col] * 1000.0
+
+    grf = _grf_copy(tmp_path / "grf.mot", edit)
+    out = tmp_path / "out"
+    assert main(["run", str(_scenario(tmp_path, grf=grf)), "--out", str(out), "--quiet",
+                 "--set", "output.report=false"]) == 3
+    bad = json.loads((out / "bad" / "summary.json").read_text())
+    failed = [c for c in bad["checks"] if not c["pass"]]
+    assert {c["name"] for c in failed} >= {"right leg: peak joint moment / body mass",
+                                            "left leg: peak joint moment / body mass"}
+    assert all("N·mm" in c["message"] for c in failed if "per" in c["name"] or "mass" in
+               c["name"])
+
+
+def test_errors_name_their_key(tmp_path, capsys):
+    """A GRF that ends before the markers is an error at ``[motion] grf`` (it had been blamed
+    on ``[motion]``); a trial with a row left out is refused naming the line after the gap (its
+    rows are taken as evenly spaced: the filters and derivatives had turned the gap into hip
+    moments 28 N·m off across the trial, in a complete run)."""
+
+    table = read_mot(GRF)
+    grf = tmp_path / "grf.mot"
+    write_sto(grf, table[table["time"] <= 1.2], name="grf")
+    _run_fails(tmp_path, _scenario(tmp_path, grf=grf), capsys,
+               "[motion] grf: DataError: resample right foot GRF: new times")
+    lines = WALK.read_text().splitlines()
+    walk = tmp_path / "walk.trc"
+    walk.write_text("\n".join(lines[:6] + [ln for ln in lines[6:] if not ln.startswith("3\t")])
+                    + "\n")
+    _run_fails(tmp_path, _scenario(tmp_path, walk=walk), capsys,
+               f"[motion] markers: cannot read {walk}: DataError: {walk}, line 9: the time steps "
+               "from 0.017 s to 0.05 s, 1.98 samples at the DataRate 60 Hz")

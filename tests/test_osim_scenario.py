@@ -140,3 +140,17 @@ def test_report_of_an_osim_run(run_dir, tmp_path):
     assert svgs[2].count("<path") == 10 * 3
     for label in ("quadratic / NATIVE", "cubic / NATIVE", "minmax / NATIVE"):
         assert label in html
+
+
+def test_minmax_objective_is_the_largest_load(run_dir):
+    """min/max's objective (frames.csv, summary's objective_total) is its own cost, the largest
+    muscle force over F0 per frame, re-derived from forces.csv and the muscles' F0 of
+    summary.json (it had been Σ|x|³ over every column, 9.5e6 where the cost sums to ~45)."""
+    key = "minmax__NATIVE"
+    summary = json.loads((run_dir / "summary.json").read_text())
+    f0 = {m["name"]: m["f0"] for m in summary["muscles"]}
+    forces = pd.read_csv(run_dir / "allocation" / key / "forces.csv")
+    frames = pd.read_csv(run_dir / "allocation" / key / "frames.csv")
+    load = (forces[list(f0)] / pd.Series(f0)).max(axis=1).to_numpy()
+    np.testing.assert_allclose(frames["objective"], load, rtol=1e-9)
+    assert summary["allocations"][key]["objective_total"] == pytest.approx(load.sum(), rel=1e-9)

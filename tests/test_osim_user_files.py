@@ -306,3 +306,112 @@ def test_an_osim_run_with_a_locked_coordinate(files: Path):
     np.testing.assert_allclose(ours.to_numpy(), ref.to_numpy(), rtol=0, atol=1e-6)
     for key, table in r.activations.items():
         assert (table["lumbar_extension_reserve"] == 0).all(), key
+
+
+def test_minmax_refuses_actuator_bounds_it_cannot_honour():
+    """min/max takes the actuators as unbounded L1 reserves: a reserve with control bounds
+    [0.05, 0.1] is refused in one line (it had been put at 0 on every frame, in a complete
+    run); Σx² honours the same bounds."""
+    import dataclasses
+
+    from musclealloc.studies.osim_so import read_actuators, solve_static_optimization
+
+    acts = [dataclasses.replace(a, optimal_force=100.0, min_control=0.05, max_control=0.1)
+            if a.name == "hip_flexion_r_reserve" else a for a in read_actuators(DATA / ACTS)]
+    st = build_static_optimization(DATA / MODEL, DATA / IK, DATA / XML, acts,
+                                   time_range=(0.5, 0.6))
+    with pytest.raises(AllocationError) as err:
+        solve_static_optimization(st, criterion="minmax")
+    assert str(err.value) == (
+        "minmax takes the actuators as unbounded reserves (an L1 penalty), so it would not "
+        "honour the control bounds [0.05, 0.1] of CoordinateActuator 'hip_flexion_r_reserve': "
+        "use quadratic, cubic or polynomial for this force set, or give it -Inf/Inf")
+    x = solve_static_optimization(st, criterion="quadratic").activations
+    j = st.names.index("hip_flexion_r_reserve")
+    assert (x[:, j] >= 0.05 - 1e-12).all() and (x[:, j] <= 0.1 + 1e-12).all()
+
+
+def test_a_coordinate_no_actuator_balances_is_named_not_a_stand_in_bound():
+    """A reserve file without the lumbar reserve (no muscle spans the lumbar joint): every
+    frame is infeasible and a note names lumbar_extension with its peak moment, that of the
+    inverse dynamics (it had failed the run: "column 'FX' reached the stand-in bound 1")."""
+    from musclealloc.studies.osim_so import read_actuators, solve_static_optimization
+
+    tmp_acts = [a for a in read_actuators(DATA / ACTS) if a.name != "lumbar_extension_reserve"]
+
+    st = build_static_optimization(DATA / MODEL, DATA / IK, DATA / XML, tmp_acts,
+                                   time_range=(0.5, 0.6))
+    res = solve_static_optimization(st, criterion="cubic")
+    peak = np.abs(st.inverse_dynamics.generalized_forces["lumbar_extension_moment"]).max()
+    assert set(res.status) == {"infeasible"} and res.unactuated == ["lumbar_extension"]
+    assert res.unbalanced["lumbar_extension"] == pytest.approx(peak, rel=1e-12)
+
+
+def test_muscle_types_and_numbers_it_cannot_use_are_refused(files: Path):
+    """A muscle type the reader does not know is refused naming it (a Delp1990Muscle_Deprecated
+    had been left out of the allocation silently); out-of-range muscle and actuator numbers are
+    one line naming the file and the element (they had reached the solvers: 'SVD did not
+    converge', 'A_eq must not contain inf, nan', 'a_min > a_max for muscle ...')."""
+    from musclealloc.studies.osim_so import read_actuators
+
+    text = (files / MODEL).read_text()
+    k = text.index('<Millard2012EquilibriumMuscle name="tib_ant_l">')
+    j = text.index("</Millard2012EquilibriumMuscle>", k)
+    (files / "delp.osim").write_text(
+        text[:k] + '<Delp1990Muscle_Deprecated name="tib_ant_l">'
+        + text[k + len('<Millard2012EquilibriumMuscle name="tib_ant_l">'):j]
+        + "</Delp1990Muscle_Deprecated>" + text[j + len("</Millard2012EquilibriumMuscle>"):])
+    with pytest.raises(MuscleError, match=r"delp.osim: muscle 'tib_ant_l': type "
+                                          r"Delp1990Muscle_Deprecated is not supported"):
+        read_osim_muscles(build_fccf_model(read_osim(files / "delp.osim")))
+    for tag, value, rule in (("optimal_fiber_length", "0", "> 0"),
+                             ("max_isometric_force", "-2700", "> 0")):
+        k = text.index('<Millard2012EquilibriumMuscle name="hamstrings_r">')
+        i = text.index(f"<{tag}>", k)
+        j = text.index(f"</{tag}>", i)
+        (files / "bad.osim").write_text(text[:i] + f"<{tag}>{value}" + text[j:])
+        with pytest.raises(MuscleError) as err:
+            read_osim_muscles(build_fccf_model(read_osim(files / "bad.osim")))
+        assert str(err.value) == (f"{files / 'bad.osim'}: muscle 'hamstrings_r': <{tag}> "
+                                  f"{float(value)!r} is out of range ({rule})")
+    acts = (files / ACTS).read_text()
+    (files / "a1.xml").write_text(acts.replace("<optimal_force>1</optimal_force>",
+                                               "<optimal_force>NaN</optimal_force>", 1))
+    with pytest.raises(MuscleError, match=r"a1.xml: PointActuator 'FX': optimal_force must be "
+                                          r"a number > 0, got nan"):
+        read_actuators(files / "a1.xml")
+    k = acts.index('<CoordinateActuator name="hip_flexion_r_reserve">')
+    i = acts.index("<min_control>-Inf</min_control>", k)
+    (files / "a2.xml").write_text(acts[:i] + "<min_control>1</min_control>"
+                                  + acts[i + len("<min_control>-Inf</min_control>"):])
+    text2 = (files / "a2.xml").read_text()
+    i = text2.index("<max_control>Inf</max_control>", k)
+    (files / "a2.xml").write_text(text2[:i] + "<max_control>-1</max_control>"
+                                  + text2[i + len("<max_control>Inf</max_control>"):])
+    with pytest.raises(MuscleError) as err:
+        read_actuators(files / "a2.xml")
+    assert str(err.value) == (f"{files / 'a2.xml'}: CoordinateActuator 'hip_flexion_r_reserve': "
+                              "min_control 1.0 and max_control -1.0 must be min_control <= "
+                              "max_control (-Inf and Inf allowed)")
+
+
+def test_a_locked_muscle_spanned_coordinate_is_not_a_reserve_check(files: Path):
+    """knee_angle_l locked: the SO has no equation for it, so its reserve is not checked (it had
+    passed as "0 % of the peak joint moment", as if the muscles carried the knee: the lock
+    does); a note says it is locked."""
+    from musclealloc.studies import run
+    from musclealloc.studies.osim import OsimStudy
+
+    text = (files / MODEL).read_text()
+    k = text.index('<Coordinate name="knee_angle_l"')
+    j = text.index("<locked>false</locked>", k)
+    (files / MODEL).write_text(text[:j] + "<locked>true</locked>" + text[j + 22:])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        r = run(OsimStudy(model_file=str(files / MODEL), ik_file=str(files / IK),
+                          external_loads_file=str(files / XML), actuators_file=str(files / ACTS),
+                          time_range_s=(0.5, 0.6)))
+    for key, a in r.summary["allocations"].items():
+        assert "knee_angle_l" not in a["reserve_use"] and "knee_angle_r" in a["reserve_use"], key
+    assert any(n.startswith("knee_angle_l: locked, held at its default with no equation")
+               for n in r.summary["notes"])

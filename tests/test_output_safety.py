@@ -167,3 +167,35 @@ def test_the_grf_file_of_the_external_loads_counts_in_the_settings_hash(tmp_path
     grf = data / "subject01_walk_grf.mot"
     grf.write_text(grf.read_text().replace("\t745.4661142\t", "\t845.4661142\t", 1))
     assert load_scenario(scn).settings_hash != before
+
+
+def test_other_shipped_data_or_release_is_not_the_same_run(synergists: Path, tmp_path: Path,
+                                                           capsys, monkeypatch):
+    """The settings hash covers what the package ships: the same scenario is skipped on a
+    rerun, but not once a shipped data file differs (here a copy of the shipped data, one
+    muscle's F0 edited as an update of the package would) or the release differs (a run with
+    another soleus F0 had been kept as finished: 5 frames infeasible in a fresh run)."""
+    import musclealloc
+    from musclealloc.app import scenario as sc
+
+    out = tmp_path / "out"
+    assert _run(capsys, "run", str(synergists), "--out", str(out), "--quiet")[0] == 0
+    h0 = load_scenario(synergists).settings_hash
+    assert _run(capsys, "run", str(synergists), "--out", str(out))[1].startswith("skipped  ")
+    copies = []
+    for k, root in enumerate(sc.data_roots()):
+        shutil.copytree(root, tmp_path / f"data{k}", ignore=shutil.ignore_patterns("*.log"))
+        copies.append(tmp_path / f"data{k}")
+    monkeypatch.setattr(sc, "data_roots", lambda: copies)
+    assert load_scenario(synergists).settings_hash == h0  # (the same contents: the same hash)
+    toml = copies[1] / "muscles" / "gait2392_ankle.toml"
+    text = toml.read_text()
+    assert "3549" in text
+    toml.write_text(text.replace("3549", "1000", 1))
+    assert load_scenario(synergists).settings_hash != h0
+    code, text, _ = _run(capsys, "run", str(synergists), "--out", str(out))
+    assert code == 0 and not text.startswith("skipped")
+    monkeypatch.undo()  # (the shipped data again)
+    assert load_scenario(synergists).settings_hash == h0
+    monkeypatch.setattr(musclealloc, "__version__", "99.0")
+    assert load_scenario(synergists).settings_hash != h0

@@ -498,3 +498,37 @@ def test_report_and_health_name_no_kind_of_study():
         named = [n.value for n in ast.walk(tree)
                  if isinstance(n, ast.Constant) and isinstance(n.value, str) and n.value in kinds]
         assert not named, (name, named)
+
+
+def test_no_reserves_is_a_dash_not_zero(tmp_path):
+    """Winter's default run has no reserves (summary ``reserve_weight`` null) and its frames.csv
+    reserve column is zeros: the criteria × solvers table says "—" (it had said
+    "0 (ankle_r_Nm)", as if a reserve had been there, unused); with reserves on it gives the
+    largest |reserve| of frames.csv and its joint. The objective column says it is a sum over
+    the solved frames."""
+    from musclealloc.app.cli import main
+
+    winter = Path(__file__).resolve().parents[1] / "scenarios" / "winter_gait.toml"
+
+    def rows(*sets: str) -> tuple[list[str], list[list[str]], Path]:
+        out = tmp_path / str(len(sets))
+        args = ["run", str(winter), "--out", str(out), "--quiet"]
+        for s in sets:
+            args += ["--set", s]
+        assert main(args) in (0, 3)
+        run = out / "winter_gait"
+        table = re.search(r'<table class="solvers">(.*?)</table>',
+                          (run / "report.html").read_text("utf-8"), re.S).group(1)
+        head = re.findall(r"<th>(.*?)</th>", table)
+        body = [re.findall(r"<td>(.*?)</td>", r) for r in re.findall(r"<tr>(.*?)</tr>", table)]
+        return head, [b for b in body if b], run
+
+    head, body, _ = rows()
+    k = head.index("max |reserve|")
+    assert "objective (Σ solved frames)" in head
+    assert [b[k] for b in body] == ["—", "—"]
+    head, body, run = rows("allocation.reserves=true")
+    frames = pd.read_csv(run / "allocation" / "cubic__NATIVE" / "frames.csv")
+    cols = [c for c in frames.columns if c.startswith("reserve_")]
+    peak = max(np.abs(frames[c]).max() for c in cols)
+    assert body[0][k].split(" (")[0] == f"{peak:.4g}"

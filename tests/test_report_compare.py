@@ -228,3 +228,34 @@ def test_osim_max_reserve_from_the_force_sets_reserves(tmp_path):
     assert rows[0][0] == "sim" and rows[0][-2] == "35.25 (lumbar_extension_reserve)"
     rows = _solver_rows(write_report(run).read_text("utf-8"))
     assert rows[0][-2] == "35.25 (lumbar_extension_reserve)"
+
+
+def test_runs_of_one_name_are_labelled_by_what_sets_each_apart(tmp_path):
+    """Three winter_gait runs: the default, one with checks.max_force_f0 = 0.3, one with
+    another cutoff and solvers. Each label names the keys that part it from the others (the
+    first two had both been labelled by the first three differing keys alphabetically, the same
+    values, told apart by a trailing '); runs with the same settings get their folder."""
+    from types import SimpleNamespace
+
+    from musclealloc.app.report import _unique_labels
+
+    def run(folder: str, **settings) -> SimpleNamespace:
+        base = {"analysis": {"cutoff_hz": 6.0},
+                "allocation": {"solvers": {"cubic": ["NATIVE"], "minmax": ["NATIVE"]}},
+                "checks": {"max_force_f0": 1.5}}
+        for key, value in settings.items():
+            section, name = key.split("__")
+            base[section] = {**base[section], name: value}
+        return SimpleNamespace(name="winter_gait", summary={"settings": base},
+                               run_dir=tmp_path / folder / "winter_gait")
+
+    runs = [run("a"), run("b", checks__max_force_f0=0.3),
+            run("c", analysis__cutoff_hz=4.0,
+                allocation__solvers={"cubic": ["CLARABEL"], "minmax": ["HIGHS"]}),
+            run("d")]
+    labels = _unique_labels(runs)
+    assert labels[1] == "winter_gait [checks.max_force_f0=0.3, +3 more]"
+    assert labels[2] == 'winter_gait [allocation.solvers.cubic=["CLARABEL"], +3 more]'
+    assert labels[0] == ('winter_gait [allocation.solvers.cubic=["NATIVE"], '
+                         "checks.max_force_f0=1.5, +2 more, winter_gait]")
+    assert labels[3].endswith("d/winter_gait]") and len(set(labels)) == 4

@@ -274,7 +274,8 @@ def check_length_units(
     if _plausible(extent * factor, largest * factor):
         return
     guess = _guess_length_unit(extent, largest)
-    hint = f"; they look like {guess!r}: pass units={guess!r}" if guess else ""
+    hint = (f"; they look like {guess!r}: correct the file's Units header (or read it with "
+            f"units={guess!r})" if guess else "")
     raise DataError(
         f"{source}: implausible marker coordinates for units {units!r}: read as {units!r} the "
         f"vertical extent of the markers is {extent * factor:.4g} m and the largest coordinate "
@@ -433,6 +434,31 @@ def _check_rate(path: Path, declared: str, rate_hz: float, time: np.ndarray) -> 
         )
 
 
+def _check_steps(path: Path, time: np.ndarray, rate_hz: float, line_numbers: list[int]
+                 ) -> None:
+    """Every time step must be one sample of the rate, within half a sample (the filters and
+    the derivatives take the rows as evenly spaced: a row left out had moved the hip moment by
+    up to 98 N·m beside it, and by 28 N·m across the trial through the filter, in a run called
+    complete; times rounded to the millisecond stay well within).
+
+    Raises:
+        DataError: naming the file, the line after the gap, the two times and the step in
+            samples.
+    """
+    if time.shape[0] < 2 or not np.isfinite(rate_hz) or rate_hz <= 0:
+        return
+    steps = np.diff(time) * rate_hz
+    bad = np.flatnonzero(np.abs(steps - 1.0) > 0.5)
+    if bad.size:
+        k = int(bad[0])
+        raise DataError(
+            f"{path}, line {line_numbers[k + 1]}: the time steps from {time[k]:.6g} s to "
+            f"{time[k + 1]:.6g} s, {steps[k]:.3g} samples at the DataRate {rate_hz:g} Hz "
+            f"({bad.size} such step{'s' if bad.size > 1 else ''} in the file): rows must be "
+            "evenly spaced (a frame missing? re-export the trial with every frame, gaps as "
+            "empty cells)")
+
+
 def read_trc(
     path: str | os.PathLike[str],
     *,
@@ -569,6 +595,7 @@ def read_trc(
         bad = int(np.flatnonzero(np.diff(time) <= 0)[0]) + 1
         raise DataError(f"{path}, line {line_numbers[bad]}: time does not increase")
     _check_rate(path, header["DataRate"], rate_hz, time)
+    _check_steps(path, time, rate_hz, line_numbers)
     if "NumFrames" in header:
         try:
             declared_frames = int(float(header["NumFrames"]))

@@ -225,7 +225,8 @@ def fit_rigid_cluster(
         raise DataError(
             f"segment {segment!r}: fewer than 3 visible (non-collinear) cluster markers in "
             f"{bad.size} frame(s) (0-based): {_frames_text(bad)}; markers missing there: "
-            f"{', '.join(hidden) or 'none (collinear)'} — fill the gaps or use gaps='nan'"
+            f"{', '.join(hidden) or 'none (collinear)'} — fill the gaps in the trial (through "
+            "the API, gaps='nan' leaves those frames NaN)"
         )
     fitted = np.einsum("nij,mj->nmi", rot, a) + trans[:, None, :]
     sq = np.where(visible, ((fitted - b0) ** 2).sum(axis=2), 0.0)

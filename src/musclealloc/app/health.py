@@ -75,6 +75,10 @@ class Checks:
     max_fit_residual_m: float = field(default=0.003, metadata=toml_key(
         "max_fit_residual_m", "largest per-segment median cluster-fit residual (m)",
         positive=True, needs=("fit_residual_median_m",)))
+    max_joint_moment_Nm_per_kg: float = field(default=6.0, metadata=toml_key(
+        "max_joint_moment_Nm_per_kg",
+        "largest peak hip/knee/ankle moment per body mass in the strides, N·m/kg",
+        positive=True, needs=("peak_joint_moment_Nm_per_kg",)))
     min_strides: int = field(default=1, metadata=toml_key(
         "min_strides", "clean strides required per analysed leg", minimum=1,
         needs=("strides",)))
@@ -187,7 +191,7 @@ def checks(th: Checks, result: Mapping[str, Any]) -> list[dict[str, Any]]:
             out.append(_check(
                 f"{key}: reserve {joint}", fr, limit_q, fr <= limit_q,
                 f"{key}: the {joint} reserve reaches {ru['peak_reserve_Nm']:.3g} N·m, "
-                f"{100 * fr:.3g} % of the peak joint moment {ru['peak_joint_moment_Nm']:.3g} N·m "
+                f"{100 * fr:.4g} % of the peak joint moment {ru['peak_joint_moment_Nm']:.3g} N·m "
                 + (f"(OpenSim: below {100 * limit_q:g} %" if limit_q == _OPENSIM_RESERVE_FRACTION
                    else f"(threshold {100 * limit_q:g} %; OpenSim: below "
                         f"{100 * _OPENSIM_RESERVE_FRACTION:g} %")
@@ -253,6 +257,19 @@ def checks(th: Checks, result: Mapping[str, Any]) -> list[dict[str, Any]]:
             "cluster-fit residual (median, worst segment)", med[seg], limit, med[seg] <= limit,
             f"cluster {seg}: median fit residual {1e3 * med[seg]:.2f} mm (threshold "
             f"{1e3 * limit:.2g} mm; skin movement, a moved marker or swapped labels)"))
+    limit_m = float(th.max_joint_moment_Nm_per_kg)
+    for side, leg in _per_leg(result, "peak_joint_moment_Nm_per_kg"):
+        per_kg = leg["peak_joint_moment_Nm_per_kg"]
+        finite = {j: v for j, v in per_kg.items() if v is not None and math.isfinite(v)}
+        if not finite:
+            continue
+        joint = max(finite, key=lambda j: finite[j])
+        v = finite[joint]
+        out.append(_check(
+            f"{side} leg: peak joint moment / body mass", v, limit_m, v <= limit_m,
+            f"{side} leg: the {joint} moment peaks at {v:.3g} N·m/kg in the strides (threshold "
+            f"{limit_m:g} N·m/kg; walking peaks 1-2 N·m/kg: check the force and moment units "
+            "of the GRF file, e.g. a free torque in N·mm, and [subject] mass_kg)"))
     for side, leg in _per_leg(result, "peak_vertical_grf_bw"):
         grf = leg["peak_vertical_grf_bw"]
         out.append(_check(

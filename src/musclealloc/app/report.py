@@ -356,7 +356,10 @@ def _allocation_row(alloc: AllocationData, muscles: Sequence[str] | None = None
                     ) -> dict[str, str]:
     """The table row of one criterion × solver; summary values first, frames.csv as fallback.
 
-    The max |reserve| is of frames.csv's ``reserve_<joint>`` columns (N·m); without them (a
+    The objective is the sum of the per-frame criterion values over the solved frames (NaN
+    frames left out; the frames by status say how many). The max |reserve| is of frames.csv's
+    ``reserve_<joint>`` columns (N·m), "—" when the allocation had no reserves (its summary's
+    ``reserve_weight`` null: those columns are zeros); without them (a
     force set's actuators: the summary holds no reserve figure then), of forces.csv's columns
     that are no muscle of ``muscles``: those named ``<coordinate>_reserve`` when there are
     some (the residual actuators left out), else all of them; named by the column.
@@ -395,6 +398,8 @@ def _allocation_row(alloc: AllocationData, muscles: Sequence[str] | None = None
         reserves = [c for c in actuators if c.endswith("_reserve")] or actuators
         source = alloc.forces
     max_reserve = _max_abs(source, reserves)
+    if "reserve_weight" in s and s["reserve_weight"] is None:  # no reserves: frames.csv's
+        max_reserve = None  # reserve_ columns hold zeros, not an unused reserve
     reserve_joint = ""
     if max_reserve is not None:
         per_joint = {c: _max_abs(source, [c]) or 0.0 for c in reserves}
@@ -411,7 +416,7 @@ def _allocation_row(alloc: AllocationData, muscles: Sequence[str] | None = None
         "frames by status": status_text,
         "solve total (s)": _fmt(total_s),
         "solve (ms/frame)": _fmt(per_frame),
-        "objective": _fmt(objective),
+        "objective (Σ solved frames)": _fmt(objective),
         "max EOM residual": _fmt(residual),
         "max |reserve|": _fmt(max_reserve) + (f" ({reserve_joint})" if reserve_joint else ""),
         "max bound violation": _fmt(violation),
@@ -1484,8 +1489,11 @@ _LABEL_SKIP = ("allocation.runs", "scenario.name", "scenario.description")
 
 
 def _unique_labels(runs: Sequence[RunData]) -> list[str]:
-    """Scenario names; runs sharing a name are told apart by the settings that differ between
-    them (``winter_gait [analysis.cutoff_hz=4]``), else by their folder."""
+    """Scenario names; runs sharing a name are told apart by the settings that set each apart
+    from the others (``winter_gait [analysis.cutoff_hz=4]``: per run, the differing keys its
+    value shares with the fewest other runs first, each kept only if it parts the run from
+    some run not yet parted; at most 3 shown, ``+N more`` for the other differing keys), else
+    (the same settings) by their folder."""
     names = [r.name for r in runs]
     labels = []
     for run, name in zip(runs, names, strict=True):
@@ -1498,13 +1506,23 @@ def _unique_labels(runs: Sequence[RunData]) -> list[str]:
             differ = [k for k in keys if not k.startswith(_LABEL_SKIP)
                       and len({f.get(k) for f in flats}) > 1]
             mine = _flat(run.summary.get("settings") or {})
-            parts = [f"{k}={mine.get(k, '—')}" for k in differ[:3]]
-            if len(differ) > 3:
-                parts.append(f"+{len(differ) - 3} more")
-            label = f"{name} [{', '.join(parts)}]" if parts else f"{name} [{run.run_dir.name}]"
+            others = [f for r, f in zip(same, flats, strict=True) if r is not run]
+            order = sorted(differ, key=lambda k: (sum(f.get(k) == mine.get(k) for f in others),
+                                                  k))
+            chosen, left = [], others
+            for k in order:
+                if left and any(f.get(k) != mine.get(k) for f in left):
+                    chosen.append(k)
+                    left = [f for f in left if f.get(k) == mine.get(k)]
+            shown = chosen[:3]
+            parts = [f"{k}={mine.get(k, '—')}" for k in shown]
+            if len(differ) > len(shown):
+                parts.append(f"+{len(differ) - len(shown)} more")
+            label = (f"{name} [{', '.join(parts)}]" if chosen and not left
+                     else f"{name} [{', '.join([*parts, run.run_dir.name])}]")
         while label in labels:
-            label = f"{label} [{run.run_dir.name}]" if run.run_dir.name not in label \
-                else label + "'"
+            where = f"{run.run_dir.parent.name}/{run.run_dir.name}"
+            label = f"{label} [{where}]" if where not in label else label + "'"
         labels.append(label)
     return labels
 

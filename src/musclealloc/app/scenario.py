@@ -382,8 +382,11 @@ class Scenario:
 
     @property
     def settings_hash(self) -> str:
-        """SHA-256 of the resolved settings and of the data files' contents (hex)."""
-        h = hashlib.sha256()
+        """SHA-256 of the resolved settings, of the data files' contents (hex) and of what the
+        package ships (:func:`package_digest`: its version and its data), so that a run of
+        another release, or with other shipped data (Winter's trial, a muscle set), is not
+        taken for this one's."""
+        h = hashlib.sha256(package_digest())
         h.update(json.dumps(self.settings, sort_keys=True, default=str).encode())
         for key in sorted(self.files):
             h.update(key.encode())
@@ -392,6 +395,41 @@ class Scenario:
             except OSError:
                 h.update(b"<unreadable>")
         return h.hexdigest()
+
+
+def data_roots() -> list[Path]:
+    """The folders of the data the packages ship (``fccf/data``, ``musclealloc/data``)."""
+    import fccf
+    import musclealloc
+
+    return [Path(pkg.__file__).resolve().parent / "data" for pkg in (fccf, musclealloc)]
+
+
+_PACKAGE_DIGEST: dict[tuple, bytes] = {}
+
+
+def package_digest() -> bytes:
+    """SHA-256 of the package's version and of every shipped data file (:func:`data_roots`;
+    relative names and contents, ``.log`` files and caches left out; about 2 MB), hashed again
+    only when a file's size or modification time differs from the last call's."""
+    import musclealloc
+
+    files = []
+    for k, root in enumerate(data_roots()):
+        for path in sorted(root.rglob("*")):
+            if path.suffix != ".log" and "__pycache__" not in path.parts and path.is_file():
+                st = path.stat()
+                files.append((f"{k}/{path.relative_to(root).as_posix()}", path,
+                              st.st_size, st.st_mtime_ns))
+    key = (musclealloc.__version__, *((n, str(p), size, t) for n, p, size, t in files))
+    if key not in _PACKAGE_DIGEST:
+        h = hashlib.sha256(musclealloc.__version__.encode())
+        for name, path, _, _ in files:
+            h.update(name.encode())
+            h.update(hashlib.sha256(path.read_bytes()).digest())
+        _PACKAGE_DIGEST.clear()
+        _PACKAGE_DIGEST[key] = h.digest()
+    return _PACKAGE_DIGEST[key]
 
 
 def _suggest(text: str, name: str, allowed: Sequence[str]) -> str:

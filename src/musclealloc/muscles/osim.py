@@ -132,6 +132,10 @@ def _read_muscles(fccf: OsimFccfModel, names: Sequence[str] | None) -> list[Osim
     forces = force_set.find("objects") if force_set is not None else None
     out: list[OsimMuscle] = []
     for el in forces if forces is not None else []:
+        if (isinstance(el.tag, str) and "Muscle" in el.tag and el.tag not in _MUSCLE_TAGS
+                and enabled(el)):  # (it would have been left out of the allocation)
+            raise MuscleError(f"{osim.source}: muscle {el.get('name', '')!r}: type {el.tag} is "
+                              f"not supported (supported: {', '.join(_MUSCLE_TAGS)})")
         if not isinstance(el.tag, str) or el.tag not in _MUSCLE_TAGS or not enabled(el):
             continue  # (a muscle with appliesForce = false is off, as OpenSim takes it)
         name = el.get("name", "")
@@ -191,18 +195,21 @@ def _read_muscles(fccf: OsimFccfModel, names: Sequence[str] | None) -> list[Osim
                 raise MuscleError(f"{pw}: path point type {p.tag!r} is not supported")
         if len(points) < 2:
             raise MuscleError(f"{where}: a path needs >= 2 points, got {len(points)}")
-        out.append(
-            OsimMuscle(
-                name,
-                el.tag,
-                _num(el, "max_isometric_force", where),
-                _num(el, "optimal_fiber_length", where),
-                _num(el, "tendon_slack_length", where),
-                _num(el, "pennation_angle_at_optimal", where, 0.0),
-                _num(el, "max_contraction_velocity", where, 10.0),
-                tuple(points),
-            )
-        )
+        pars = {tag: _num(el, tag, where, default) for tag, default in (
+            ("max_isometric_force", None), ("optimal_fiber_length", None),
+            ("tendon_slack_length", None), ("pennation_angle_at_optimal", 0.0),
+            ("max_contraction_velocity", 10.0))}
+        for tag, ok in (("max_isometric_force", lambda v: 0 < v < np.inf),
+                        ("optimal_fiber_length", lambda v: 0 < v < np.inf),
+                        ("tendon_slack_length", lambda v: 0 <= v < np.inf),
+                        ("pennation_angle_at_optimal", lambda v: 0 <= v < np.pi / 2),
+                        ("max_contraction_velocity", lambda v: 0 < v < np.inf)):
+            if not ok(pars[tag]):  # (NaN too)
+                raise MuscleError(f"{where}: <{tag}> {pars[tag]!r} is out of range ("
+                                  + ("0 <= value < pi/2 rad" if tag.startswith("pennation")
+                                     else ">= 0 m" if tag.startswith("tendon") else "> 0")
+                                  + ")")
+        out.append(OsimMuscle(name, el.tag, *pars.values(), tuple(points)))
     return out
 
 

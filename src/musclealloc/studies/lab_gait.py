@@ -179,7 +179,8 @@ class LabGaitResult(StudyResult):
 
     #: summary quantities (:attr:`StudyResult.provides`): per leg, in ``lab_gait``
     provides: ClassVar[tuple[str, ...]] = ("strides", "peak_vertical_grf_bw",
-                                           "fit_residual_median_m")
+                                           "fit_residual_median_m",
+                                           "peak_joint_moment_Nm_per_kg")
     #: the sections of its report.html after the run table and the checks, in order
     #: (names of :data:`musclealloc.app.report.SECTIONS`)
     report_sections: ClassVar[tuple[str, ...]] = (
@@ -268,6 +269,12 @@ def _error_key(spec: LabGaitStudy, text: str) -> str:
         return "motion.marker_set"
     if text.startswith("segment '"):  # a cluster of the walking trial (gaps, fit residual)
         return "motion.markers"
+    if text.startswith(("resample right foot GRF", "resample left foot GRF")):
+        return "motion.grf"  # (the GRF's times against the markers')
+    if text.startswith("height "):
+        return "subject.height_m"
+    if text.startswith("mass "):
+        return "subject.mass_kg"
     return "motion"
 
 
@@ -367,6 +374,8 @@ def run_lab_gait(spec: LabGaitStudy, *, progress: Step | None = None) -> LabGait
             "peak_abs_Nm": {m: nanmax(np.abs(getattr(g, f"{m}_Nm"))[leg.stride >= 0])
                             for m in ("hip", "knee", "ankle")},
         }
+        legs[side]["peak_joint_moment_Nm_per_kg"] = {
+            m: v / float(sub.mass_kg) for m, v in legs[side]["peak_abs_Nm"].items()}
     residual = res.joint_centres.residual_m
     timings["outputs"] = time.perf_counter() - t0
     settings = dict(res.settings)

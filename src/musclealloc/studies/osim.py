@@ -11,6 +11,7 @@ eom_residual, frame) and OpenSim's ``<name>_StaticOptimization_activation.sto`` 
 from __future__ import annotations
 
 import time
+import warnings
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
@@ -84,7 +85,9 @@ class OsimStudy:
         from fccf.motion.io import read_storage
 
         try:
-            st = read_storage(self.ik_file)
+            with warnings.catch_warnings():  # (the run reads the file again and reports them)
+                warnings.simplefilter("ignore")
+                st = read_storage(self.ik_file)
             times = st.data[:, st.index()["time"]]
         except (FccfError, KeyError, OSError):
             return
@@ -277,6 +280,11 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
             "max_force_over_f0": nanmax(ratio), "max_force_muscle": study.muscle_names[jmax],
             **study.actuator_use(a),
         }
+    for c in study.locked:
+        result.summary["notes"].append(
+            f"{c}: locked, held at its default with no equation (its lock takes the joint's "
+            "load, as in OpenSim's StaticOptimization); not checked against the reserve "
+            "guideline")
     res0 = next(iter(result.allocations.values()), None)
     for c, peak in (res0.unbalanced if res0 is not None else {}).items():
         result.summary["notes"].append(

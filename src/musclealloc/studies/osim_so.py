@@ -210,8 +210,13 @@ def read_actuators(path: str | os.PathLike[str]) -> list[OsimActuator]:
                       optimal_force=_float(el, "optimal_force", where, 1.0),
                       min_control=_float(el, "min_control", where, -np.inf),
                       max_control=_float(el, "max_control", where, np.inf))
-        if common["optimal_force"] <= 0:
-            raise MuscleError(f"{where}: optimal_force must be > 0")
+        if not (0 < common["optimal_force"] < np.inf):  # (NaN too)
+            raise MuscleError(f"{where}: optimal_force must be a number > 0, got "
+                              f"{common['optimal_force']!r}")
+        lo, hi = common["min_control"], common["max_control"]
+        if np.isnan(lo) or np.isnan(hi) or lo > hi or lo == np.inf or hi == -np.inf:
+            raise MuscleError(f"{where}: min_control {lo!r} and max_control {hi!r} must be "
+                              "min_control <= max_control (-Inf and Inf allowed)")
         if el.tag == "CoordinateActuator":
             coord = _text(el, "coordinate")
             if not coord:
@@ -446,6 +451,9 @@ def _millard_settings(fm: OsimFccfModel) -> list[MillardMuscleSettings]:
             pen_min = 0.0
         lo_c = _float(el, "min_control", where, min_act)
         hi_c = _float(el, "max_control", where, 1.0)
+        if not (lo_c <= hi_c):  # (NaN too)
+            raise MuscleError(f"{where}: min_control {lo_c!r} and max_control {hi_c!r} must be "
+                              "min_control <= max_control")
         out.append(MillardMuscleSettings(m.name, cache[key], max(lo_c, 0.0), hi_c, lmin,
                                          max_pen, pen_min, el.tag, damping))
     return out
@@ -490,14 +498,21 @@ class StaticOptimizationStudy:
         """Number of muscle columns (the first ones)."""
         return len(self.muscle_names)
 
+    @property
+    def locked(self) -> list[str]:
+        """The coordinates with no equation (locked: held at their default values)."""
+        bal = set(np.arange(len(self.coordinates))[self.problem.balanced_index()].tolist())
+        return [c for k, c in enumerate(self.coordinates) if k not in bal]
+
     def actuator_use(self, x: np.ndarray) -> dict[str, dict[str, dict[str, float | str]]]:
         """What the actuators carry in the answer ``x: (n_frames, n_columns)`` (NaN frames
         skipped), against OpenSim's guidelines (peak reserve below 10 % of the peak joint
         moment; peak residual forces below 10-20 N, moments below 75 N·m):
 
         - ``reserve_use``: per coordinate that a muscle spans (not one of the joints to the
-          ground), ``peak_reserve_Nm`` (the actuators' generalized force there),
-          ``peak_joint_moment_Nm`` (the inverse dynamics') and their ``fraction``;
+          ground, not a locked one: :attr:`locked`), ``peak_reserve_Nm`` (the actuators'
+          generalized force there), ``peak_joint_moment_Nm`` (the inverse dynamics') and their
+          ``fraction``;
         - ``actuated_only``: the same for the coordinates no muscle spans (e.g. the lumbar
           joint of gait10dof18musc): the actuators carry all of it by the model's design;
         - ``residual_use``: per actuator acting only on the coordinates of the joints to the
@@ -511,10 +526,11 @@ class StaticOptimizationStudy:
         spanned = np.any(self.moment_arms != 0.0, axis=(0, 1))
         acts_at = np.any(g != 0.0, axis=0)  # (n_actuators, n_q)
         ground = set(self.ground_coordinates)
+        held = set(self.locked)
         out: dict[str, dict[str, dict[str, float | str]]] = {
             "reserve_use": {}, "actuated_only": {}, "residual_use": {}}
         for r, c in enumerate(self.coordinates):
-            if c in ground or not acts_at[:, r].any():
+            if c in ground or c in held or not acts_at[:, r].any():
                 continue
             peak = _peak(gen[:, r])
             joint = _peak(self.tau[:, r])
@@ -831,7 +847,12 @@ def build_static_optimization(
     replaced: list[str] = []
     names = [m.name for m in mus] + [a.name for a in acts]
     if inf_cols:
-        xs = _feasible_points(chi, b, a_min, a_max)
+        # (over the rows some column acts on and that have an equation: a row no column
+        # reaches leaves its frames infeasible whatever the columns do, and a locked one has
+        # none)
+        rows = np.flatnonzero(np.any(chi != 0.0, axis=(0, 1)) & np.array(
+            [not fm.osim.coordinates[c].locked for c in coords], dtype=bool))
+        xs = _feasible_points(chi[:, :, rows], b[:, rows], a_min, a_max)
         norm1 = np.abs(xs).sum(axis=1)  # NaN: a frame with no feasible point (infeasible)
         bound = float(2.0 * np.nanmax(norm1) + 1.0) if np.isfinite(norm1).any() else 1.0
         for j in inf_cols:
@@ -865,9 +886,11 @@ class StaticOptimizationResult:
 
     ``activations``: ``(n_frames, n_columns)`` controls (muscle activations, actuator controls);
     ``status``: ``(n_frames,)`` ``optimal`` or the optimised block's status; ``objective``:
-    ``(n_frames,)`` ``Σ |x|^p`` over all columns; ``determined``: names of the columns fixed by
-    their own rows (solved directly); ``block``: the :class:`AllocationResult` of the optimised
-    block (its columns ``block_columns``, rows ``block_rows``); ``eom_residual``: ``(n_frames,)``
+    ``(n_frames,)`` ``Σ |x|^p`` over all columns (OpenSim's cost), for ``minmax`` the block's
+    min/max cost (its muscles' largest normalised load, as ``allocate``'s; ``p`` is then
+    NaN); ``determined``: names of the columns fixed by their own rows (solved directly);
+    ``block``: the :class:`AllocationResult` of the optimised block (its columns
+    ``block_columns``, rows ``block_rows``); ``eom_residual``: ``(n_frames,)``
     ``max_k |Σ_j τ_jk x_j − (τ_ID − τ_PE)_k|`` (N·m, N) over the balanced rows (every
     coordinate but the locked ones); ``solve_s``: wall time.
     Frames not ``optimal`` are NaN in ``activations``, ``objective`` and ``eom_residual``.
@@ -939,6 +962,12 @@ def _minmax_block(study: StaticOptimizationStudy, rows: list[int], cols: list[in
         if act.kind != "CoordinateActuator" or len(nz) != 1 or nz[0] in row_of.values():
             raise AllocationError(f"minmax takes actuators only as one reserve per coordinate; "
                                   f"{act.kind} {act.name!r} does not fit")
+        if np.isfinite(act.min_control) or np.isfinite(act.max_control):
+            raise AllocationError(
+                f"minmax takes the actuators as unbounded reserves (an L1 penalty), so it would "
+                f"not honour the control bounds [{act.min_control:g}, {act.max_control:g}] of "
+                f"{act.kind} {act.name!r}: use quadratic, cubic or polynomial for this force "
+                "set, or give it -Inf/Inf")
         row_of[j] = nz[0]
     k = len(rows)
     weight = kwargs.pop("reserves", None) or DEFAULT_RESERVE_WEIGHT
@@ -1067,6 +1096,10 @@ def solve_static_optimization(study: StaticOptimizationStudy, *, p: float = 2.0,
         status[bad] = block.status[bad]
     res_eom = np.abs(np.einsum("njk,nj->nk", g[:, :, bal], x) - rhs[:, bal]).max(axis=1,
                                                                                  initial=0.0)
+    failed = status != "optimal"
+    if failed.any():  # (as allocate: a frame not solved is NaN everywhere)
+        x[failed] = np.nan
+        res_eom[failed] = np.nan
     if study.bounds_replaced:
         for name in study.bounds_replaced:
             j = study.names.index(name)
@@ -1074,12 +1107,13 @@ def solve_static_optimization(study: StaticOptimizationStudy, *, p: float = 2.0,
             if np.any(np.abs(col[np.isfinite(col)]) >= 0.999 * study.bound):
                 raise AllocationError(f"column {name!r} reached the stand-in bound "
                                       f"{study.bound:g} of its infinite control bound")
-    obj = (np.abs(x) ** pw).sum(axis=1)
-    failed = status != "optimal"
-    if failed.any():  # (as allocate: a frame not solved is NaN everywhere)
-        x[failed] = np.nan
-        obj[failed] = np.nan
-        res_eom[failed] = np.nan
+    if crit == "minmax":  # min/max's own cost (its largest load), not a power sum
+        obj = (np.array(block.objective, dtype=float) if block is not None
+               else np.zeros(n))
+        pw = float("nan")
+    else:
+        obj = (np.abs(x) ** pw).sum(axis=1)
+    obj[failed] = np.nan
     return StaticOptimizationResult(
         activations=x, status=np.asarray(status, dtype=str), objective=obj,
         determined=determined, block=block, block_columns=free_cols, block_rows=free_rows,
