@@ -374,3 +374,51 @@ def test_errors_name_their_key(tmp_path, capsys):
     _run_fails(tmp_path, _scenario(tmp_path, walk=walk), capsys,
                f"[motion] markers: cannot read {walk}: DataError: {walk}, line 9: the time steps "
                "from 0.017 s to 0.05 s, 1.98 samples at the DataRate 60 Hz")
+
+
+def _turned(tmp_path: Path) -> tuple[Path, Path]:
+    """The walking trial and its GRF turned 180° about the vertical (x, z -> -x, -z)."""
+    lines = WALK.read_text().splitlines()
+    out = lines[:6]
+    for ln in lines[6:]:
+        cells = ln.split("\t")
+        for k in range(2, len(cells)):
+            if (k - 2) % 3 in (0, 2) and cells[k].strip():
+                cells[k] = repr(-float(cells[k]))
+        out.append("\t".join(cells))
+    walk = tmp_path / "walk_turned.trc"
+    walk.write_text("\n".join(out) + "\n")
+    table = read_mot(GRF)
+    for col in table.columns:
+        if col.endswith(("vx", "vz", "px", "pz", "torque_x", "torque_z")):
+            table[col] = -table[col]
+    grf = tmp_path / "grf_turned.mot"
+    write_sto(grf, table, name="grf")
+    return walk, grf
+
+
+def test_no_clean_stride_says_the_likely_cause(tmp_path, capsys):
+    """The GRF given as the force of the foot on the plate (sign flipped), or a trial walking
+    along −X read with forward = "X": no clean stride, and the error says why (it had named
+    only the symptom); the turned trial with forward = "-X" runs."""
+    def flip(t):
+        for col in t.columns:
+            if "_force_v" in col:
+                t[col] = -t[col]
+
+    grf = _grf_copy(tmp_path / "grf.mot", flip)
+    _run_fails(tmp_path, _scenario(tmp_path, grf=grf), capsys,
+               "no clean stride of the right foot", "the plates' vertical force points down",
+               "(flip the force's sign)")
+    walk, grf = _turned(tmp_path)
+    scn = _scenario(tmp_path, walk=walk, grf=grf)  # (kinematics from the markers: the model
+    text = scn.read_text()  # IK would need the model turned too)
+    assert 'kinematics_from = "model_ik"' in text and 'forward = "X"' in text
+    scn.write_text(text.replace('kinematics_from = "model_ik"', 'kinematics_from = "markers"')
+                   .replace('knee_moment = "generalized"', ""))
+    _run_fails(tmp_path, scn, capsys,
+               "no clean stride of the right foot", "the heel is behind the pelvis along "
+               "forward = 'X': the trial walks the other way")
+    scn.write_text(scn.read_text().replace('forward = "X"', 'forward = "-X"'))
+    assert main(["run", str(scn), "--out", str(tmp_path / "ok"), "--quiet", "--set",
+                 "output.report=false"]) == 0

@@ -804,6 +804,8 @@ def lab_gait_inverse_dynamics(
                 f"{walk.source}: no clean stride of the {s} foot (a heel strike on a force plate "
                 f"and the next heel strike of that foot inside the trial; strides found: "
                 f"{len(strides.get(s, []))})"
+                + _stride_hints(plates, [c for c in contacts if c.foot == s and c.starts_inside],
+                                feet[s][0], pelvis, t_m, forward, up)
             )
         load = loads[s]
         ankle = sag[f"ankle_{s[0]}"]
@@ -931,6 +933,29 @@ def _check_lengths(walk: JointCentres, static: JointCentres, sides: Sequence[str
                     f"{1e3 * tol:.0f} mm): the static and walking markers differ (cluster labels "
                     "swapped or markers moved?)"
                 )
+
+
+def _stride_hints(plates: Sequence[ForcePlateData], starts: Sequence[Contact],
+                  heel_xyz: np.ndarray, pelvis_xyz: np.ndarray, t_m: np.ndarray, forward: str,
+                  up: str) -> str:
+    """Likely causes of a foot with no clean stride, as text for its error ("" when none is
+    seen): the plates' vertical force pointing down (the force of the foot on the plate, not of
+    the plate on the foot), or the heel behind the pelvis along ``forward`` at every heel strike
+    on a plate (the trial walks the other way)."""
+    hints = []
+    fy = np.concatenate([p.sagittal(forward=forward, up=up)[0][:, 1] for p in plates])
+    fy = fy[np.isfinite(fy)]
+    if fy.size and -fy.min() > max(fy.max(), 0.0) and -fy.min() > 50.0:
+        hints.append(f"the plates' vertical force points down (to {fy.min():.4g} N, up to "
+                     f"{fy.max():.4g} N): the file gives the force of the foot on the plate; "
+                     "the force on the foot is its opposite (flip the force's sign)")
+    e = _basis(forward, up)[:, 0]
+    ahead = [float(np.interp(c.start_s, t_m, (heel_xyz - pelvis_xyz) @ e)) for c in starts]
+    if ahead and max(ahead) < 0.0:
+        hints.append(f"at each of the {len(ahead)} plate heel strike(s) the heel is behind the "
+                     f"pelvis along forward = {forward!r}: the trial walks the other way (give "
+                     "forward the opposite sign)")
+    return "; " + "; ".join(hints) if hints else ""
 
 
 def _basis(forward: str, up: str) -> np.ndarray:
