@@ -196,3 +196,29 @@ def test_result_tables_hold_the_results_arrays():
         res.to_dataframe("activation")
     assert str(err.value) == ("to_dataframe: unknown table 'activation' (use 'activations', "
                               "'forces', 'frames', 'lambdas')")
+
+
+def test_rounding_of_a_muscle_that_spans_no_joint_is_zero():
+    """min/max with 2 balanced rows (shoulder, elbow) and brachialis, biceps, triceps, as a
+    user's arm gives them after the elimination: the triceps, which does not cross the
+    shoulder, has B = 4.2e-15 there (rounding). Worked by hand (B_ZERO_RTOL takes it as 0):
+    the shoulder row holds only the biceps, so β* = α₂ a₂ with a₂ = (M₀ − ε)/B₀₁; the elbow row
+    is then met by the brachialis and the triceps (loads within β*), the least a₁² + a₃² at
+    a₁ = 0 and the triceps at the band's edge nearest 0, a₃ = (B₁₁ a₂ − M₁ − ε)/|B₁₃|. The
+    rounding had fixed the triceps at the end of its box, β*/α₃ = 0.562 (brachialis 0.026),
+    Σa² 0.321 for 0.243, in a frame certified optimal."""
+    eps = DEFAULT_EPSILON
+    B = np.array([[0.0, 81.515642097991815, 4.2176498018008395e-15],
+                  [19.389007991278604, 86.745951187871043, -6.7973548126956898]])
+    M = np.array([5.570317928831812, 2.6082963557766668])
+    alpha = np.array([0.7531225188875436, 1.1859139414514985, 0.1442132539801643])
+    prob = AllocationProblem(phi_q=np.eye(2)[None], chi=B.T[None], b=-M[None],
+                             f_ce=1000.0 * alpha[None], f_pe=np.zeros((1, 3)),
+                             f0=np.full(3, 1000.0), balanced=[0, 1])
+    a2 = (M[0] - eps) / B[0, 1]
+    a3 = (B[1, 1] * a2 - M[1] - eps) / -B[1, 2]
+    for solver in ("NATIVE", "HIGHS", "CLARABEL"):
+        res = allocate(prob, criterion="minmax", solver=solver)
+        assert res.status.tolist() == ["optimal"], solver
+        np.testing.assert_allclose(res.activations[0], [0.0, a2, a3], rtol=0, atol=1e-9)
+        assert res.objective[0] == pytest.approx(alpha[1] * a2, rel=1e-12)

@@ -430,3 +430,28 @@ def test_every_solver_returns_the_same_activations(scenario: str, tmp_path: Path
             assert set(data["frames"]["status"]) == {"optimal"}, (crit, name)
             np.testing.assert_allclose(data["activations"].iloc[:, 2:].to_numpy(), ref,
                                        rtol=0, atol=1e-9, err_msg=f"{crit} {name}")
+
+
+def test_static_postures_far_apart_stay_on_their_branch(arm: Arm, tmp_path: Path):
+    """Static postures 160° and 80° apart (elbow 10°, 170°, 90°): each frame's forearm angle is
+    −90° + elbow and its moment the closed form (Arm.moment). Newton from the previous posture
+    had landed on the other root of sin(θ_ij − θ) = 0, the forearm at θ + 180° (−100° for 80°,
+    then 180° for 0°), with the moments of that posture, in a run called complete."""
+    text = (SUITE_DIR / "single_flexor.toml").read_text()
+    text = text.replace("drivers = { elbow = [60.0, 60.0, 60.0, 90.0, 90.0, 90.0, 120.0, 120.0, "
+                        "120.0] }", "drivers = { elbow = [10.0, 170.0, 90.0] }")
+    i = text.index("[[loads]]")
+    j = text.index("[muscles]")
+    text = text[:i] + text[j:]
+    text = text.replace('"../models/', f'"{MODELS}/')
+    scn = tmp_path / "far.toml"
+    scn.write_text(text)
+    assert main(["run", str(scn), "--out", str(tmp_path / "out"), "--quiet",
+                 "--set", "output.report=false", "--allow-failed-checks"]) == 0
+    run = tmp_path / "out" / "far"
+    kin = pd.read_csv(run / "kinematics.csv")
+    elbow = np.array([10.0, 170.0, 90.0])
+    np.testing.assert_allclose(kin["forearm_angle_deg"], elbow - 90.0, atol=1e-9)
+    jm = pd.read_csv(run / "joint_moments.csv")
+    M = [arm.moment(math.radians(e), 0.0) for e in elbow]
+    np.testing.assert_allclose(jm["elbow_Nm"], M, rtol=1e-9, atol=1e-12)

@@ -199,3 +199,19 @@ def test_other_shipped_data_or_release_is_not_the_same_run(synergists: Path, tmp
     assert load_scenario(synergists).settings_hash == h0
     monkeypatch.setattr(musclealloc, "__version__", "99.0")
     assert load_scenario(synergists).settings_hash != h0
+
+
+def test_a_failed_rerun_says_the_folder_holds_an_earlier_run(synergists: Path, tmp_path: Path,
+                                                             capsys):
+    """The muscle file broken after a first run: the rerun fails, and its line says that the
+    run folder still holds the earlier run of other settings (it had said only FAILED, and the
+    folder kept reading as the current, complete result)."""
+    out = tmp_path / "out"
+    assert _run(capsys, "run", str(synergists), "--out", str(out), "--quiet")[0] == 0
+    muscles = tmp_path / "models" / "elbow_muscles.toml"
+    muscles.write_text(muscles.read_text() + "\nbroken = = \n")
+    code, _, err = _run(capsys, "run", str(synergists), "--out", str(out))
+    assert code == 1
+    assert (f"({out / 'synergists'} still holds an earlier run, complete, with other settings: "
+            "not this one's results)") in err
+    assert json.loads((out / "synergists" / "summary.json").read_text())["status"] == "complete"

@@ -451,3 +451,17 @@ def test_an_interrupted_parallel_run_starts_nothing_more_and_leaves_no_partial_f
 
     time.sleep(2.0)  # a worker left running would still write
     assert sorted(p.name for p in out.iterdir()) == left
+
+
+def test_an_unreachable_dask_scheduler_is_one_line(tmp_path: Path, monkeypatch):
+    """``--dask tcp://127.0.0.1:1`` (nothing listens): refused naming the address and the cause
+    (it had said only "OSError" after ~30 s)."""
+    pytest.importorskip("dask.distributed")
+    import musclealloc.app.runner as runner
+
+    monkeypatch.setattr(runner, "DASK_CONNECT_TIMEOUT_S", 1.0)
+    with pytest.raises(MuscleallocError) as info:
+        run_scenarios(entries()[:1], tmp_path, dask="tcp://127.0.0.1:1",
+                      progress=Progress(enabled=False))
+    assert str(info.value).startswith("--dask tcp://127.0.0.1:1: cannot connect to the "
+                                      "scheduler (")

@@ -212,3 +212,39 @@ def test_lab_gait_ik_mot_scenario_runs_without_a_static_trial(tmp_path: Path, ca
         for name in (f"joint_moments_{side}.csv", f"joint_moments_{side}_mean_sd.csv"):
             pd.testing.assert_frame_equal(pd.read_csv(out / "without" / name),
                                           pd.read_csv(out / "with_static" / name))
+
+
+def test_mtu_inline_parameters_as_an_array_of_tables(tmp_path: Path):
+    """``[[muscles.parameters]]`` (two inline muscles) is taken, as docs/scenarios.md says ("table
+    or array of tables"; it had been refused: "must be a table, got an array"); each muscle's
+    passive force at l/l_o = 1.05 (no pennation for "b", pennation 0.3 rad for "a") is its F0
+    times the same f_PE and cos α of its own geometry: the two muscles' f_PE agree and their
+    forces scale as F0 cos α."""
+    scn = tmp_path / "two.toml"
+    scn.write_text("""[scenario]
+kind = "mtu"
+[[muscles.parameters]]
+name = "a"
+max_isometric_force_N = 1000.0
+optimal_fiber_length_m = 0.1
+tendon_slack_length_m = 0.2
+pennation_at_optimal_rad = 0.3
+[[muscles.parameters]]
+name = "b"
+max_isometric_force_N = 500.0
+optimal_fiber_length_m = 0.1
+tendon_slack_length_m = 0.2
+pennation_at_optimal_rad = 0.0
+[mtu]
+sweep = "passive"
+""")
+    assert main(["run", str(scn), "--out", str(tmp_path / "out"), "--quiet",
+                 "--set", "output.report=false"]) == 0
+    c = pd.read_csv(tmp_path / "out" / "two" / "curves.csv")
+    assert sorted(set(c["muscle"])) == ["a", "b"]
+    a = c[(c["muscle"] == "a") & np.isclose(c["lm_norm"], 1.05)].iloc[0]
+    b = c[(c["muscle"] == "b") & np.isclose(c["lm_norm"], 1.05)].iloc[0]
+    assert a["f_PE"] == pytest.approx(b["f_PE"], rel=1e-9) and b["cos_alpha"] == 1.0
+    h = 0.1 * np.sin(0.3)  # the fibre's constant thickness
+    assert a["cos_alpha"] == pytest.approx(np.sqrt(1 - (h / 0.105) ** 2), rel=1e-9)
+    assert a["force_N"] / b["force_N"] == pytest.approx(2.0 * a["cos_alpha"], rel=1e-9)  # (%.10g)

@@ -707,13 +707,26 @@ class _Reduced:
                     and not (lo > hi).any())
 
 
+#: entries of a balanced row of the reduced ``B`` at or below this fraction of the row's largest
+#: are the elimination's rounding (a muscle that does not span the joint) and are taken as 0
+B_ZERO_RTOL: float = 1e-12
+
+
 def _separable(lam0: np.ndarray, B: np.ndarray, bal: np.ndarray | slice, eps: float,
                cols: _Columns, *, finite: bool = False) -> _Reduced:
     """The balanced rows ``bal`` (the problem's :meth:`~AllocationProblem.balanced_index`) of
     the frames; ``finite``: ``lam0`` and ``B`` are known finite (the elimination's verdict), so
     the solver's checks reduce to those of the columns."""
     lam_b = lam0[:, bal]
-    return _Reduced(B=B[:, bal, :], lo=-eps - lam_b, hi=eps - lam_b, cols=cols, finite=finite)
+    Bb = B[:, bal, :]
+    # a muscle that does not span a balanced joint has B = 0 there; the elimination leaves its
+    # rounding, ~1e-15 of the row (entries <= B_ZERO_RTOL of the row's largest are set to 0: a
+    # reduced cost of rounding size had fixed a muscle at the end of its min/max box, 0.56 for a
+    # least-Σa² answer of 0.49, in a frame certified optimal)
+    tiny = np.abs(Bb) <= B_ZERO_RTOL * np.abs(Bb).max(axis=2, keepdims=True)
+    if bool(tiny.any()):
+        Bb = np.where(tiny, 0.0, Bb)
+    return _Reduced(B=Bb, lo=-eps - lam_b, hi=eps - lam_b, cols=cols, finite=finite)
 
 
 def _polished_lp_settings(solver: str, settings: Mapping[str, Any], n_cols: int = 0

@@ -179,7 +179,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         if debug:
             raise
         where = f"{exc.filename}: " if exc.filename else ""
-        _err(sys.stderr, f"{where}{exc.strerror or type(exc).__name__}")
+        said = str(exc).strip()
+        what = exc.strerror or (said.splitlines()[0] if said else "") or type(exc).__name__
+        _err(sys.stderr, f"{where}{what}")
         return 2
     except Exception as exc:  # noqa: BLE001 - a bug: one line unless --debug
         if debug:

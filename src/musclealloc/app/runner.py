@@ -575,6 +575,11 @@ def run_scenario(
             msg = first_line(str(exc))
         else:
             msg = first_line(f"{scn.label}: {type(exc).__name__}: {exc}")
+        if previous and previous.get("status") in FINISHED:  # (left as it was)
+            same = previous.get("settings_hash") == shash
+            msg += (f" ({final} still holds an earlier run, {previous.get('status')}, "
+                    + ("of the same settings)" if same else
+                       "with other settings: not this one's results)"))
         return ScenarioOutcome(scn.name, "failed", final, msg, time.perf_counter() - t_start,
                                source=str(scn.source or ""), traceback=_traceback.format_exc())
     problems, n_failed = problems_of(summary)
@@ -591,6 +596,10 @@ def _worker(scn: Scenario | InvalidScenario, out: str, force: bool) -> ScenarioO
 # ---------------------------------------------------------------------------------------------
 # Many scenarios
 # ---------------------------------------------------------------------------------------------
+#: how long ``--dask ADDRESS`` waits for its scheduler before the run is refused
+DASK_CONNECT_TIMEOUT_S = 10.0
+
+
 def _dask_client(address: str | None, jobs: int) -> tuple[Any, Any]:
     try:
         from dask.distributed import Client, LocalCluster
@@ -602,7 +611,11 @@ def _dask_client(address: str | None, jobs: int) -> tuple[Any, Any]:
     if address in (None, "", "local"):
         cluster = LocalCluster(n_workers=max(jobs, 1), threads_per_worker=1, processes=True)
         return Client(cluster), cluster
-    return Client(address), None
+    try:
+        return Client(address, timeout=f"{DASK_CONNECT_TIMEOUT_S:g}s"), None
+    except (OSError, TimeoutError) as exc:  # (distributed raises OSError on a timeout)
+        raise MuscleallocError(f"--dask {address}: cannot connect to the scheduler "
+                               f"({first_line(str(exc)) or type(exc).__name__})") from None
 
 
 def run_scenarios(

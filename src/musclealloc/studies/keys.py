@@ -298,6 +298,16 @@ def _table(key: str, value: Any, base: Path, b: _Bounds) -> Any:
     return copy.deepcopy(dict(value))
 
 
+def _tables(key: str, value: Any, base: Path, b: _Bounds) -> Any:
+    """A table or an array of tables (each checked by the kind's rules)."""
+    if isinstance(value, Mapping):
+        return copy.deepcopy(dict(value))
+    if isinstance(value, list) and value and all(isinstance(v, Mapping) for v in value):
+        return [copy.deepcopy(dict(v)) for v in value]
+    raise StudyError(key, f"must be a table or an array of tables, got {type_name(value)} "
+                          f"{value!r}")
+
+
 def _point(key: str, value: Any, base: Path, b: _Bounds) -> Any:
     if isinstance(value, str):
         return value
@@ -357,8 +367,8 @@ def _form_of(tp: Any) -> _Form:
             return _Form(_str_list, "array of strings")
         if args == (FilePath, Ellipsis):
             return _Form(_path_list, "array of paths")
-        if len(items) == 1 and _is_mapping(items[0]):
-            return _Form(_table, "table")  # tables checked (and listed) by the kind's rules
+        if len(items) == 1 and _is_mapping(items[0]):  # (checked by the kind's rules)
+            return _Form(_tables, "table or array of tables")
     if origin in (typing.Union, types.UnionType) and frozenset(args) in _UNIONS:
         return _UNIONS[frozenset(args)]
     raise TypeError(f"no scenario-file form for the type {tp!r} (musclealloc.studies.keys)")
@@ -440,7 +450,7 @@ def is_table(tp: Any) -> bool:
     Args:
         tp: a spec field's type annotation.
     """
-    return _form(tp).check is _table
+    return _form(tp).check in (_table, _tables)
 
 
 # ---------------------------------------------------------------------------------------------

@@ -17,6 +17,7 @@ import dataclasses
 import itertools
 import math
 import time
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -432,11 +433,19 @@ def _drive(spec: ModelStudy, model: Any, hm: Any, t: np.ndarray
         Scaled,
         as_time_function,
     )
-    from fccf.engine.kinematics import analyse_kinematics, solve_positions
+    from fccf.engine.kinematics import analyse_kinematics
 
     n = int(t.shape[0])
     k = math.pi / 180.0 if spec.angle_unit == "deg" else 1.0
     specs = _driver_specs(spec, model, hm)
+    if k == 1.0:  # radians: a value beyond 2π was probably meant in degrees
+        for value, _, key in specs.values():
+            if not isinstance(value, Mapping):
+                big = np.abs(np.asarray(value, float)).max(initial=0.0)
+                if big > 2.0 * math.pi:
+                    warnings.warn(f"{key}: angles up to {big:g} rad (beyond 2π) were probably "
+                                  'meant in degrees: set [motion] angle_unit = "deg"',
+                                  UserWarning, stacklevel=2)
 
     def to_rel(values: np.ndarray, joint: Any) -> np.ndarray:
         rad = k * np.asarray(values, float)
@@ -467,11 +476,11 @@ def _drive(spec: ModelStudy, model: Any, hm: Any, t: np.ndarray
                               joint)
             model.set_driver_function(dname, FrameValues(t, vals))
         q = np.zeros((n, model.n_q))
-        prev = None
+        x = model.q_from_poses()
         for f in range(n):
-            with stage("motion", f"position analysis of frame {f}"):
-                q[f] = solve_positions(model, t[f:f + 1], q0=prev)[0][0]
-            prev = q[f]
+            with stage("motion", f"position analysis of frame {f} (t = {t[f]:g} s)"):
+                x = _static_posture(model, t[f:f + 1], x)
+            q[f] = x
         zeros = np.zeros_like(q)
         return q, zeros, zeros.copy()
     for dname, (value, joint, key) in specs.items():
@@ -479,6 +488,37 @@ def _drive(spec: ModelStudy, model: Any, hm: Any, t: np.ndarray
     with stage("motion", "kinematic analysis"):
         kin = analyse_kinematics(model, t)
     return kin.q, kin.qd, kin.qdd
+
+
+#: largest change of an angle driver (rad) between two postures solved in sequence: a static
+#: posture further from the previous one is reached through intermediate ones
+_POSTURE_STEP = 0.25
+
+
+def _static_posture(model: Any, tf: np.ndarray, x: np.ndarray) -> np.ndarray:
+    """The posture of frame time ``tf: (1,)`` from the previous posture ``x: (n_q,)``, its
+    angle drivers moved there in steps of at most :data:`_POSTURE_STEP`: Newton from a posture
+    far away can end on the other root of an angle driver's equation, θ + π (a forearm had been
+    solved at −150° for +30°, in a run called complete)."""
+    from fccf.engine.constraints import AngleDriver
+    from fccf.engine.kinematics import solve_positions
+
+    angles = [c for c in model.drivers if isinstance(c, AngleDriver)]
+    goal = np.array([float(c.angle.value(tf)[0]) for c in angles])
+    cur = np.array([float(c.measured(x[None, :])[0]) for c in angles])
+    diff = np.angle(np.exp(1j * (goal - cur))) if angles else np.zeros(0)
+    steps = int(np.ceil(np.abs(diff).max(initial=0.0) / _POSTURE_STEP))
+    if steps > 1:
+        saved = [c.angle for c in angles]
+        try:
+            for k in range(1, steps):
+                for c, v in zip(angles, cur + k / steps * diff, strict=True):
+                    model.set_driver_function(c.name, float(v))
+                x = solve_positions(model, tf, q0=x)[0][0]
+        finally:
+            for c, f in zip(angles, saved, strict=True):
+                model.set_driver_function(c.name, f)
+    return solve_positions(model, tf, q0=x)[0][0]
 
 
 def _loads(spec: ModelStudy, model: Any, n: int) -> list[Any]:
