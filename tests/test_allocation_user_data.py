@@ -222,3 +222,26 @@ def test_rounding_of_a_muscle_that_spans_no_joint_is_zero():
         assert res.status.tolist() == ["optimal"], solver
         np.testing.assert_allclose(res.activations[0], [0.0, a2, a3], rtol=0, atol=1e-9)
         assert res.objective[0] == pytest.approx(alpha[1] * a2, rel=1e-12)
+
+
+@pytest.mark.parametrize("criterion", ["cubic", "minmax"])
+def test_rows_infeasible_only_together_are_named_with_their_combination(criterion):
+    """Two rows each muscle set can meet alone but not together: shoulder a₁ + a₂ = 1.5 and elbow
+    a₁ − a₂ = 0.8 (± ε), 0 <= a <= 1, need a₁ = 1.15. Worked by hand (Farkas): the rows' sum
+    2 a₁ = 2.3 − 2ε cannot be met, as 2 a₁ <= 2; that combination, w = (1, 1), is the one of
+    least violation (0.3: any other w ∈ [−1, 1]² gives less). The shortfall names both rows,
+    with that sum's required moment and capacity (the fields had been empty)."""
+    eps = DEFAULT_EPSILON
+    B = np.array([[1.0, 1.0], [1.0, -1.0]])
+    prob = AllocationProblem(phi_q=np.eye(2)[None], chi=B.T[None], b=-np.array([[1.5, 0.8]]),
+                             f_ce=np.ones((1, 2)), f_pe=np.zeros((1, 2)), f0=np.ones(2),
+                             balanced=[0, 1], multiplier_names=["shoulder", "elbow"])
+    res = allocate(prob, criterion=criterion)
+    assert res.status.tolist() == ["infeasible"]
+    c = res.certificate
+    assert c.shortfall_joint[0] == -2 and c.shortfall_direction[0] == 0
+    np.testing.assert_allclose(c.shortfall_weights[0], [1.0, 1.0], atol=1e-9)
+    assert c.required[0] == pytest.approx(2.3 - 2 * eps, abs=1e-9)
+    assert c.capacity[0] == pytest.approx(2.0, abs=1e-9)
+    frames = res.to_dataframe("frames")
+    assert frames["shortfall_joint"].tolist() == ["shoulder+elbow"]

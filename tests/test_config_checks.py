@@ -207,3 +207,22 @@ def test_an_osim_time_range_beyond_the_ik_data_is_a_configuration_error(tmp_path
                            "the IK data's times (0 to 2.5 s); give a range within them")
     (tmp_path / "ok.toml").write_text(text)
     assert _run(capsys, "validate", str(tmp_path / "ok.toml"))[0] == 0
+
+
+def test_a_name_given_twice_is_refused_at_validation(tmp_path: Path, capsys):
+    """``balanced = ["ankle", "ankle"]`` had failed at run time with internal indices
+    ("balanced has repeated multipliers: [11, 11]"); a muscle twice in ``select`` had blamed the
+    muscle set. Both are configuration errors naming the key (exit 2, nothing written)."""
+    line = _refused_set(capsys, tmp_path, 'allocation.balanced=["ankle", "ankle"]')
+    assert "[allocation] balanced: names 'ankle' twice" in line
+    line = _refused_set(capsys, tmp_path, 'muscles.select=["soleus_r", "soleus_r"]')
+    assert "[muscles] select: names 'soleus_r' twice" in line
+
+
+def test_a_rule_between_keys_names_the_one_given_by_set(tmp_path: Path, capsys):
+    """Winter's file gives ``solvers``; ``--set allocation.solver=NATIVE`` conflicts with it:
+    the error names the --set key and value (it had pointed at the file's key alone)."""
+    line = _refused_set(capsys, tmp_path, "allocation.solver=NATIVE")
+    assert line.endswith("[allocation] solvers: give either solver (all criteria) or solvers "
+                         "(per criterion) (allocation.solver = 'NATIVE' given by --set or a "
+                         "suite's [overrides], not by the file)")

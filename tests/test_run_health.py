@@ -300,3 +300,16 @@ def test_checks_of_non_finite_values():
     assert not got["k: residual"]["pass"]
     (c,) = checks(Checks(), {"gait": {"inverse_dynamics_residual": nan}})
     assert c["name"] == "inverse dynamics residual" and not c["pass"] and c["value"] is None
+
+
+def test_peak_joint_moment_per_kg_of_winters_stride(default_run):
+    """The gait kind checks the peak |hip|, |knee|, |ankle| moment of the stride over the body
+    mass too: the value that of joint_moments.csv's stride rows (Winter's peaks: the ankle's
+    1.56 N·m/kg, docs/gait.md), within the default 6 N·m/kg."""
+    _, summary, run = default_run
+    rows = _stride_rows(run)
+    mass = summary["gait"]["body_mass_kg"]
+    peak = max(np.abs(rows[f"{j}_Nm"]).max() for j in ("hip", "knee", "ankle")) / mass
+    c = _check(summary, "peak joint moment / body mass")
+    assert c["value"] == pytest.approx(peak, rel=1e-9) and c["pass"] and c["threshold"] == 6.0
+    assert 1.5 < peak < 1.6

@@ -1293,6 +1293,7 @@ def allocate(
                                      for r in fb.raw]
                     # (the native attempt's certificate is not the fallback answer's)
                     cert.put(sub, Certificate.empty(len(sub), n_b))
+                    _name_shortfalls(sep, out, cert, frames)  # (the fallback's infeasible ones)
                     out.seconds[fail] += (_time.perf_counter() - t1) / len(sub)
             else:
                 lp_solver = group_solver
@@ -1359,6 +1360,7 @@ def allocate(
                         sub_cert = Certificate.empty(len(sub), n_b)
                         sub_cert.primal[:] = fb.z[:, lay.beta0]
                         cert.put(sub, sub_cert)
+                        _name_shortfalls(sep, out, cert, frames)
                         out.seconds[fail] += (_time.perf_counter() - t1) / len(sub)
                 else:
                     if crit.is_minmax and tie_break and weight is None:

@@ -883,13 +883,17 @@ def _without_unspanned_rows(prob: MinMaxProblem, spanned: np.ndarray) -> NativeO
     a, beta, status = o.a.copy(), o.beta.copy(), o.status.copy()
     cert = Certificate.empty(n_f, m)
     part = o.certificate
-    for name in cert.__dataclass_fields__:  # (per frame; the rows' y and joint below)
-        if name not in ("y", "shortfall_joint"):
+    for name in cert.__dataclass_fields__:  # (per frame; the rows' y, weights, joint below)
+        if name not in ("y", "shortfall_joint", "shortfall_weights"):
             getattr(cert, name)[:] = getattr(part, name)
     cert.y[:, keep] = part.y
     cert.y[:, zero] = 0.0
+    cert.shortfall_weights[:, keep] = part.shortfall_weights
+    cert.shortfall_weights[:, zero] = np.where(
+        np.isfinite(part.shortfall_weights).any(axis=1), 0.0, np.nan)[:, None]
     cert.shortfall_joint[:] = np.where(part.shortfall_joint >= 0,
-                                       keep[np.maximum(part.shortfall_joint, 0)], -1)
+                                       keep[np.maximum(part.shortfall_joint, 0)],
+                                       part.shortfall_joint)
     bad = np.flatnonzero(~holds)
     if bad.size:
         a[bad] = np.nan
@@ -902,6 +906,8 @@ def _without_unspanned_rows(prob: MinMaxProblem, spanned: np.ndarray) -> NativeO
         cert.shortfall_direction[bad] = np.where(up, 1, -1)
         cert.required[bad] = np.where(up, lo0[bad, j], hi0[bad, j])
         cert.capacity[bad] = 0.0
+        cert.shortfall_weights[bad] = 0.0
+        cert.shortfall_weights[bad, zero[j]] = np.where(up, 1.0, -1.0)
     return NativeOutcome(a=a, rho=np.zeros((n_f, m)), status=status, iterations=o.iterations,
                          certificate=cert, beta=beta)
 

@@ -224,10 +224,16 @@ class Certificate:
             the muscle's cost scale.
         complementarity: largest ``|y_j|·(distance of row j from its active side)`` (cost units).
         n_saturated: muscles at their upper bound.
-        shortfall_joint: for infeasible frames the index of the row that cannot be met (−1 else).
-        shortfall_direction: +1 (more positive moment needed), −1, or 0.
+        shortfall_joint: for infeasible frames the index of the row that cannot be met, −2 where
+            no row alone fails but some together do (``shortfall_weights`` says which), −1 else.
+        shortfall_direction: +1 (more positive moment needed), −1, or 0 (rows together).
         required, capacity: the row's required moment and the largest the muscles can make in that
-            direction (N·m); NaN for feasible frames.
+            direction (N·m); for rows together, those of their combination ``w`` (``Σ w_j t_j``,
+            ``t_j`` the side of row j that ``w_j`` pushes, against ``max Σ w_j (B a)_j`` over the
+            bounds: required > capacity proves the frame infeasible, Farkas); NaN for feasible
+            frames.
+        shortfall_weights: ``(n_f, m)`` that combination (largest |w_j| = 1; the unit vector
+            ``±e_j`` for one row), NaN for feasible frames.
     """
 
     primal: np.ndarray
@@ -243,6 +249,7 @@ class Certificate:
     shortfall_direction: np.ndarray
     required: np.ndarray
     capacity: np.ndarray
+    shortfall_weights: np.ndarray
 
     @classmethod
     def empty(cls, n_f: int, m: int) -> Certificate:
@@ -256,7 +263,7 @@ class Certificate:
             primal=nan[0], dual=nan[1], gap=nan[2], rel_gap=nan[3], y=np.full((n_f, m), np.nan),
             band_residual=nan[4], stationarity=nan[5], complementarity=nan[6],
             n_saturated=ints[0], shortfall_joint=ints[1], shortfall_direction=ints[2],
-            required=nan[7], capacity=nan[8])
+            required=nan[7], capacity=nan[8], shortfall_weights=np.full((n_f, m), np.nan))
         return obj
 
     def take(self, rows: np.ndarray) -> Certificate:
@@ -952,6 +959,47 @@ def certify_shortfall(prob: SeparableProblem, bad: np.ndarray, cert: Certificate
     cert.shortfall_direction[idx] = np.where(single, np.where(up, 1, -1), 0)
     cert.required[idx] = np.where(single, np.where(up, lo[r, j], hi[r, j]), np.nan)
     cert.capacity[idx] = np.where(single, np.where(up, smax[r, j], smin[r, j]), np.nan)
+    w = np.zeros((len(idx), lo.shape[1]))
+    w[r, j] = np.where(up, 1.0, -1.0)
+    w[~single] = np.nan
+    cert.shortfall_weights[idx] = w
+    for k in np.flatnonzero(~single):  # no row alone: the rows together (a linear program)
+        f = idx[k]
+        found = _joint_shortfall(prob.B[f], prob.lo[f], prob.hi[f], prob.lb[f], prob.ub[f])
+        if found is not None:
+            cert.shortfall_weights[f], cert.required[f], cert.capacity[f] = found
+            cert.shortfall_joint[f] = -2
+
+
+def _joint_shortfall(B: np.ndarray, lo: np.ndarray, hi: np.ndarray, lb: np.ndarray,
+                     ub: np.ndarray) -> tuple[np.ndarray, float, float] | None:
+    """The rows of one frame that cannot be met together: ``(w, required, capacity)`` with
+    ``w: (m,)`` the combination (largest |w_j| = 1) from the duals of the least total violation
+    ``min Σ (s⁺ + s⁻)`` over ``lo − s⁻ <= B a <= hi + s⁺``, ``lb <= a <= ub`` (HiGHS), ``required =
+    Σ_j max(w_j lo_j, w_j hi_j)``... the side each ``w_j`` pushes, and ``capacity = max_a wᵀB a``
+    over the bounds; None when the program finds no violation (the frame is feasible to
+    rounding) or HiGHS fails."""
+    from scipy.optimize import linprog
+
+    m, n = B.shape
+    # x = (a, s_lo, s_hi): −B a − s_lo <= −lo, B a − s_hi <= hi
+    a_ub = np.block([[-B, -np.eye(m), np.zeros((m, m))], [B, np.zeros((m, m)), -np.eye(m)]])
+    b_ub = np.concatenate([-lo, hi])
+    c = np.concatenate([np.zeros(n), np.ones(2 * m)])
+    bounds = [(lb[i], ub[i]) for i in range(n)] + [(0.0, None)] * (2 * m)
+    res = linprog(c, A_ub=a_ub, b_ub=b_ub, bounds=bounds, method="highs")
+    if res.status != 0 or not res.fun > 0.0:
+        return None
+    mu = np.asarray(res.ineqlin.marginals, float)  # <= 0 for these <= rows
+    w = mu[m:] - mu[:m]  # the multiplier of "B a >= lo" less that of "B a <= hi"
+    top = np.abs(w).max()
+    if not top > 0.0:
+        return None
+    w = w / top
+    required = float(np.where(w > 0, w * lo, w * hi).sum())
+    cw = w @ B
+    capacity = float(np.maximum(cw * lb, cw * ub).sum())
+    return w, required, capacity
 
 
 def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho: np.ndarray,
@@ -1029,7 +1077,7 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
         rel_gap=np.asarray(rel, dtype=float), y=np.array(y, dtype=float), band_residual=band,
         stationarity=stat, complementarity=comp, n_saturated=sat.dot(ones).astype(np.int64),
         shortfall_joint=ints[0], shortfall_direction=ints[1], required=nan[0],
-        capacity=nan[1])
+        capacity=nan[1], shortfall_weights=np.full((n_f, m), np.nan))
     return cert
 
 

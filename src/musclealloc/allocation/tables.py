@@ -89,7 +89,15 @@ def certificate_columns(cert: Any, balanced: Sequence[str]) -> dict[str, Any]:
     }
     for j, b in enumerate(balanced):
         cols[f"marginal_cost_{b}_per_Nm"] = cert.y[:, j]
-    joint = np.array([balanced[j] if j >= 0 else "" for j in cert.shortfall_joint], dtype=object)
+    def named(k: int, j: int) -> str:  # (−2: the rows of the combination, "shoulder+elbow")
+        if j >= 0:
+            return balanced[j]
+        if j == -2:
+            w = cert.shortfall_weights[k]
+            return "+".join(b for b, v in zip(balanced, w, strict=True) if v != 0.0)
+        return ""
+
+    joint = np.array([named(k, j) for k, j in enumerate(cert.shortfall_joint)], dtype=object)
     cols.update({
         "kkt_band_residual_Nm": cert.band_residual,
         "kkt_stationarity": cert.stationarity,

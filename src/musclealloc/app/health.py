@@ -258,16 +258,19 @@ def checks(th: Checks, result: Mapping[str, Any]) -> list[dict[str, Any]]:
             f"cluster {seg}: median fit residual {1e3 * med[seg]:.2f} mm (threshold "
             f"{1e3 * limit:.2g} mm; skin movement, a moved marker or swapped labels)"))
     limit_m = float(th.max_joint_moment_Nm_per_kg)
-    for side, leg in _per_leg(result, "peak_joint_moment_Nm_per_kg"):
-        per_kg = leg["peak_joint_moment_Nm_per_kg"]
+    whole_kg = _whole(result, "peak_joint_moment_Nm_per_kg")
+    for side, per_kg in ([("", whole_kg)] if whole_kg else []) + [
+            (side, leg["peak_joint_moment_Nm_per_kg"])
+            for side, leg in _per_leg(result, "peak_joint_moment_Nm_per_kg")]:
         finite = {j: v for j, v in per_kg.items() if v is not None and math.isfinite(v)}
         if not finite:
             continue
         joint = max(finite, key=lambda j: finite[j])
         v = finite[joint]
+        leg = f"{side} leg: " if side else ""
         out.append(_check(
-            f"{side} leg: peak joint moment / body mass", v, limit_m, v <= limit_m,
-            f"{side} leg: the {joint} moment peaks at {v:.3g} N·m/kg in the strides (threshold "
+            f"{leg}peak joint moment / body mass", v, limit_m, v <= limit_m,
+            f"{leg}the {joint} moment peaks at {v:.3g} N·m/kg in the strides (threshold "
             f"{limit_m:g} N·m/kg; walking peaks 1-2 N·m/kg: check the force and moment units "
             "of the GRF file, e.g. a free torque in N·mm, and [subject] mass_kg)"))
     for side, leg in _per_leg(result, "peak_vertical_grf_bw"):

@@ -499,6 +499,13 @@ class _Ctx:
         if key in self.overridden:  # (not the file's value: say where it came from)
             problem = (f"{problem} (the value {self.overridden[key]!r} is given by --set or a "
                        "suite's [overrides], not by the file)")
+        elif key is not None:  # a rule between keys: one of them given by --set
+            section = key.rsplit(".", 1)[0] if "." in key else ""
+            given = [k for k in self.overridden if section and k.rsplit(".", 1)[0] == section
+                     and re.search(rf"\b{re.escape(k.rsplit('.', 1)[-1])}\b", problem)]
+            if given:
+                problem = (f"{problem} ({', '.join(f'{k} = {self.overridden[k]!r}' for k in given)}"
+                           " given by --set or a suite's [overrides], not by the file)")
         return cls(_message(self.label, key, problem))
 
     def labelled(self, exc: StudyError) -> ScenarioError:

@@ -115,6 +115,10 @@ class AllocationSpec:
         if "balanced" in f.given_in("allocation") and not al["balanced"]:
             raise StudyError("allocation.balanced", "must name at least one joint or driver "
                                                     "(omit the key for the kind's default)")
+        bal = list(al.get("balanced") or ())
+        twice = sorted({b for b in bal if bal.count(b) > 1})
+        if twice:
+            raise StudyError("allocation.balanced", f"names {', '.join(map(repr, twice))} twice")
         if al["reserves"] is True:
             from musclealloc.allocation.core import DEFAULT_RESERVE_WEIGHT
 

@@ -268,6 +268,10 @@ class MuscleSource:
         from musclealloc.studies.keys import unknown
 
         mus = f["muscles"]
+        sel = list(mus.get("select") or ())
+        twice = sorted({n for n in sel if sel.count(n) > 1})
+        if twice:
+            raise StudyError("muscles.select", f"names {', '.join(map(repr, twice))} twice")
         sources = [k for k in ("set", "file", "parameters") if k in f.given_in("muscles")]
         if len(sources) > 1:
             raise StudyError(f"muscles.{sources[1]}", "give only one of set, file or "

@@ -195,6 +195,7 @@ class GaitResult(StudyResult):
     #: summary quantities and optional outputs (:attr:`StudyResult.provides`)
     provides: ClassVar[tuple[str, ...]] = (
         "inverse_dynamics_residual", "segment_lengths", "peak_vertical_grf_bw", "reserve_use",
+        "peak_joint_moment_Nm_per_kg",
         "max_passive_over_f0", "lambdas")
     #: the sections of its report.html after the run table and the checks, in order
     #: (names of :data:`musclealloc.app.report.SECTIONS`)
@@ -310,6 +311,17 @@ _MEASURED_SEGMENTS = {"thigh": "hip -> knee markers", "leg": "knee -> ankle mark
                       "foot": "ankle -> met5 markers"}
 
 
+def _peak_moments_per_kg(gait: Any) -> dict[str, float]:
+    """The peak |hip|, |knee|, |ankle| moment over the stride's frames (all frames without a
+    stride), per kg of body mass (N·m/kg)."""
+    sel = np.asarray(gait.in_stride, bool)
+    if not sel.any():
+        sel = np.ones(sel.shape, bool)
+    mass = float(gait.body_mass_kg)
+    return {m: nanmax(np.abs(np.asarray(getattr(gait, f"{m}_Nm"), float))[sel]) / mass
+            for m in ("hip", "knee", "ankle")}
+
+
 def _segment_length_ratios(spec: GaitStudy, gait: Any) -> dict[str, dict[str, Any]]:
     """Each leg segment's marker length against ``length_fraction × height`` of the study's
     anthropometry (Winter: Drillis & Contini, greater trochanter -> femoral condyles ->
@@ -419,7 +431,8 @@ def run_gait(spec: GaitStudy, *, progress: Step | None = None) -> GaitResult:
         / (float(gait.body_mass_kg) * 9.81),
         "inverse_dynamics_residual": float(gait.settings.get("inverse_dynamics_residual", 0.0)),
         "filter_edge_frames": int(gait.settings.get("filter_edge_frames", 0)),
-        "segment_lengths": _segment_length_ratios(spec, gait)}
+        "segment_lengths": _segment_length_ratios(spec, gait),
+        "peak_joint_moment_Nm_per_kg": _peak_moments_per_kg(gait)}
     result.summary["notices"] = _gait_notices(gait, ga)
     if ga is not None:
         f0 = np.asarray(ga.muscle_forces.f0, float)
