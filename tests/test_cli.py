@@ -292,3 +292,20 @@ def test_report_shows_the_run_health(default_run: dict):
     assert "Run health" in text and f"All {len(s['checks'])} checks passed." in text
     for c in s["checks"]:
         assert f"<td>{c['name']}</td>" in text
+
+
+def test_a_closed_stdout_leaves_the_runs_and_the_exit_code(tmp_path: Path):
+    """``musclealloc run suite.toml | head -0``: the reader closes the pipe at once; every
+    scenario still runs and the exit code is the runs' (it had been "musclealloc: error:
+    Broken pipe", exit 2, after the first line)."""
+    suite = ROOT / "scenarios" / "muscle_model" / "suite.toml"
+    out = tmp_path / "out"
+    proc = subprocess.Popen([sys.executable, "-m", "musclealloc.app.cli", "run", str(suite),
+                             "--out", str(out), "--set", "output.report=false"],
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                            env={**os.environ, "PYTHONPATH": str(ROOT / "src")})
+    proc.stdout.close()
+    err = proc.stderr.read().decode()
+    assert proc.wait(timeout=300) == 0, err
+    assert "Broken pipe" not in err and "Traceback" not in err
+    assert len([d for d in out.iterdir() if (d / "summary.json").is_file()]) == 8

@@ -415,3 +415,17 @@ def test_a_locked_muscle_spanned_coordinate_is_not_a_reserve_check(files: Path):
         assert "knee_angle_l" not in a["reserve_use"] and "knee_angle_r" in a["reserve_use"], key
     assert any(n.startswith("knee_angle_l: locked, held at its default with no equation")
                for n in r.summary["notes"])
+
+
+def test_a_millard_min_control_below_its_minimum_activation_is_refused(files: Path):
+    """OpenSim 4.6 will not load a Millard muscle whose min_control is below its
+    minimum_activation ("Minimum control cannot be less than minimum activation"); the package
+    had used the bound as given (0, where OpenSim's floor is 0.01)."""
+    _edit(files / MODEL, '<Millard2012EquilibriumMuscle name="soleus_r">',
+          '<Millard2012EquilibriumMuscle name="soleus_r"><min_control>0</min_control>')
+    with pytest.raises(MuscleError) as err:
+        build_static_optimization(files / MODEL, files / IK, files / XML, files / ACTS,
+                                  time_range=(0.5, 0.6))
+    assert str(err.value) == (f"{files / MODEL}: muscle 'soleus_r': min_control 0 is below its "
+                              "minimum_activation 0.01 (OpenSim refuses such a muscle: \"Minimum "
+                              "control cannot be less than minimum activation\")")

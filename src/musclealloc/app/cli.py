@@ -143,6 +143,17 @@ def _normalise_argv(argv: Sequence[str]) -> list[str]:
     return ["run", *args]  # `musclealloc PATH ...` and `musclealloc --out X`
 
 
+def _stdout_to_devnull() -> None:
+    """Point stdout at the null device (a reader that closed the pipe, ``| head``): what is
+    left to print is dropped, the runs and the exit code are unchanged (Python's own advice for
+    SIGPIPE)."""
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        os.dup2(devnull, sys.stdout.fileno())
+    except (OSError, ValueError):  # (no file descriptor: a replaced sys.stdout)
+        pass
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``musclealloc`` console script; returns the exit code.
 
@@ -279,6 +290,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     progress = Progress(enabled=False) if quiet else Progress()
 
     def show(outcome: Any) -> None:
+        try:
+            _show(outcome)
+        except BrokenPipeError:  # (stdout closed early, `| head`: the runs go on unprinted)
+            _stdout_to_devnull()
+
+    def _show(outcome: Any) -> None:
         first, *rest = outcome.lines()
         if outcome.status == "failed":
             sys.stderr.write("".join(ln + "\n" for ln in (first, *rest)))
@@ -302,9 +319,13 @@ def _cmd_run(args: argparse.Namespace) -> int:
         checks = f", {n_checks} failed check{'s' if n_checks != 1 else ''}" if n_checks else ""
         where = (f"-> {args.out}" if Path(args.out).is_dir()
                  else f"(nothing written: {args.out} not made)")
-        sys.stdout.write(f"{c['complete']} complete, {c['flagged']} flagged, {c['skipped']} "
-                         f"skipped, {c['failed']} failed{checks} in {report.seconds:.1f} s "
-                         f"{where}\n")
+        try:
+            sys.stdout.write(f"{c['complete']} complete, {c['flagged']} flagged, "
+                             f"{c['skipped']} skipped, {c['failed']} failed{checks} in "
+                             f"{report.seconds:.1f} s {where}\n")
+            sys.stdout.flush()
+        except BrokenPipeError:
+            _stdout_to_devnull()
     if code == 3:
         s = "s" if n_checks != 1 else ""
         if args.allow_failed_checks:

@@ -454,6 +454,10 @@ def _millard_settings(fm: OsimFccfModel) -> list[MillardMuscleSettings]:
         if not (lo_c <= hi_c):  # (NaN too)
             raise MuscleError(f"{where}: min_control {lo_c!r} and max_control {hi_c!r} must be "
                               "min_control <= max_control")
+        if el.tag == "Millard2012EquilibriumMuscle" and lo_c < min_act:
+            raise MuscleError(f"{where}: min_control {lo_c:g} is below its minimum_activation "
+                              f"{min_act:g} (OpenSim refuses such a muscle: \"Minimum control "
+                              "cannot be less than minimum activation\")")
         out.append(MillardMuscleSettings(m.name, cache[key], max(lo_c, 0.0), hi_c, lmin,
                                          max_pen, pen_min, el.tag, damping))
     return out
