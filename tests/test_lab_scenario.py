@@ -366,7 +366,7 @@ def test_errors_name_their_key(tmp_path, capsys):
     grf = tmp_path / "grf.mot"
     write_sto(grf, table[table["time"] <= 1.2], name="grf")
     _run_fails(tmp_path, _scenario(tmp_path, grf=grf), capsys,
-               "[motion] grf: DataError: resample right foot GRF: new times")
+               f"[motion] grf: DataError: {grf}: resample right foot GRF: new times")
     lines = WALK.read_text().splitlines()
     walk = tmp_path / "walk.trc"
     walk.write_text("\n".join(lines[:6] + [ln for ln in lines[6:] if not ln.startswith("3\t")])

@@ -154,3 +154,7 @@ def test_minmax_objective_is_the_largest_load(run_dir):
     load = (forces[list(f0)] / pd.Series(f0)).max(axis=1).to_numpy()
     np.testing.assert_allclose(frames["objective"], load, rtol=1e-9)
     assert summary["allocations"][key]["objective_total"] == pytest.approx(load.sum(), rel=1e-9)
+    # (and the run says what min/max takes differently: no Millard floor, L1 reserves)
+    assert any(n.startswith("minmax: the muscles' activations lie in [0, 1]")
+               for n in summary["notes"])
+    assert forces[list(f0)].to_numpy().min() >= -1e-9

@@ -313,8 +313,14 @@ def foot_loads(
                              correct_dual_pass=correct_dual_pass, label=f"{foot} foot GRF")
             notes.append(f"GRF and moment low-pass {grf_cutoff_hz:g} Hz (order {filter_order}, "
                          "zero lag)")
-        res = resample(values, time=t_p, new_time=t_m, antialias_cutoff_hz=antialias_hz,
-                       label=f"{foot} foot GRF")
+        try:
+            res = resample(values, time=t_p, new_time=t_m, antialias_cutoff_hz=antialias_hz,
+                           label=f"{foot} foot GRF")
+        except DataError as exc:  # (the GRF's times against the markers': name the file)
+            where = plates[0].source if plates and plates[0].source else ""
+            if not where:
+                raise
+            raise DataError(f"{where}: {exc}") from None
         notes.append(res.message)
         cop_m = np.column_stack([np.interp(t_m, t_p, cop[:, k]) for k in range(2)])
         force = res.data[:, 0:2]

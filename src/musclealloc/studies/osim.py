@@ -280,6 +280,14 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
             "max_force_over_f0": nanmax(ratio), "max_force_muscle": study.muscle_names[jmax],
             **study.actuator_use(a),
         }
+    if any(crit == "minmax" for crit, _ in result.allocations):
+        from musclealloc.allocation.core import DEFAULT_RESERVE_WEIGHT
+
+        result.summary["notes"].append(
+            "minmax: the muscles' activations lie in [0, 1] (min/max takes no other bounds: "
+            "Millard's minimum_activation is not applied) and the coordinate reserves are the "
+            f"allocation's L1-penalised reserves (weight {DEFAULT_RESERVE_WEIGHT:g} per N·m), "
+            "mapped to their columns (docs/osim.md)")
     for c in study.locked:
         result.summary["notes"].append(
             f"{c}: locked, held at its default with no equation (its lock takes the joint's "
