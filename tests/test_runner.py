@@ -465,3 +465,35 @@ def test_an_unreachable_dask_scheduler_is_one_line(tmp_path: Path, monkeypatch):
                       progress=Progress(enabled=False))
     assert str(info.value).startswith("--dask tcp://127.0.0.1:1: cannot connect to the "
                                       "scheduler (")
+
+
+def test_a_run_committed_by_a_stopped_worker_is_reported(tmp_path: Path):
+    """The race behind an interrupted ``--jobs`` run: a worker commits its run folder, then is
+    stopped before its outcome reaches the parent. The folder (finished during this run, with
+    these settings) is recorded from its summary, so every folder left is a reported run; one
+    finished before the run started is not taken for this run's."""
+    import concurrent.futures as cf
+    import datetime as dt
+
+    from musclealloc.app.runner import _stop_pool, run_scenario
+
+    e = load_scenario(SCENARIOS / "muscle_model" / "single_flexor.toml",
+                      overrides={"output.report": False})
+    before = dt.datetime.now(dt.UTC).replace(microsecond=0)
+    assert run_scenario(e, tmp_path, progress=Progress(enabled=False)).status == "complete"
+    got: list = []
+    outcomes = [None]
+
+    def record(i, o):
+        outcomes[i] = o
+        got.append(o)
+
+    pool = cf.ProcessPoolExecutor(max_workers=1)
+    _stop_pool(pool, {}, [e], str(tmp_path), outcomes, record, before)
+    assert [(o.name, o.status) for o in got] == [("single_flexor", "complete")]
+    got.clear()
+    outcomes[0] = None
+    later = dt.datetime.now(dt.UTC).replace(microsecond=0) + dt.timedelta(seconds=5)
+    _stop_pool(cf.ProcessPoolExecutor(max_workers=1), {}, [e], str(tmp_path), outcomes, record,
+               later)
+    assert got == []

@@ -646,6 +646,7 @@ def run_scenarios(
     """
     progress = progress if progress is not None else Progress()
     t0 = time.perf_counter()
+    started = _dt.datetime.now(_dt.UTC).replace(microsecond=0)
     entries = list(entries)
     outcomes: list[ScenarioOutcome | None] = [None] * len(entries)
     progress.start(len(entries))
@@ -693,7 +694,7 @@ def run_scenarios(
                         o = _crashed(entries[i], out_s, exc)
                     record(i, o)
             except KeyboardInterrupt:
-                _stop_pool(pool, futs, entries, out_s, outcomes, record)
+                _stop_pool(pool, futs, entries, out_s, outcomes, record, started)
                 raise
             pool.shutdown(wait=True)
         else:
@@ -707,8 +708,8 @@ def run_scenarios(
 
 def _stop_pool(pool: cf.ProcessPoolExecutor, futs: Mapping[cf.Future, int],
                entries: Sequence[Scenario | InvalidScenario], out: str,
-               outcomes: list[ScenarioOutcome | None], record: Callable[[int, Any], None]
-               ) -> None:
+               outcomes: list[ScenarioOutcome | None], record: Callable[[int, Any], None],
+               started: _dt.datetime | None = None) -> None:
     """An interrupted parallel run: no scenario starts any more (the queued ones are
     cancelled, the workers stopped; a scenario they were running leaves no folder, as in a
     serial run: its temporary folder is removed), and the scenarios that finished before are
@@ -729,6 +730,23 @@ def _stop_pool(pool: cf.ProcessPoolExecutor, futs: Mapping[cf.Future, int],
         if outcomes[i] is None and fut.done() and not fut.cancelled() \
                 and fut.exception() is None:
             record(i, fut.result())
+    # a worker stopped between committing its run folder and returning its outcome: the run is
+    # there, finished during this run with these settings; it is recorded from its summary
+    for i, e in enumerate(entries):
+        if outcomes[i] is not None or isinstance(e, InvalidScenario) or started is None:
+            continue
+        final = Path(out) / e.name
+        summary = read_summary(final)
+        try:
+            when = _dt.datetime.fromisoformat(str((summary or {}).get("finished")))
+        except ValueError:
+            continue
+        if (summary.get("status") in FINISHED and summary.get("settings_hash") == e.settings_hash
+                and when >= started):
+            problems, n_failed = problems_of(summary)
+            record(i, ScenarioOutcome(e.name, summary["status"], final, "", 0.0,
+                                      int(summary.get("n_frames", 0)), str(e.source or ""),
+                                      problems=problems, checks_failed=n_failed))
 
 def _crashed(entry: Scenario | InvalidScenario, out: str, exc: BaseException) -> ScenarioOutcome:
     src = getattr(entry, "source", None)
