@@ -975,10 +975,11 @@ def _joint_shortfall(B: np.ndarray, lo: np.ndarray, hi: np.ndarray, lb: np.ndarr
                      ub: np.ndarray) -> tuple[np.ndarray, float, float] | None:
     """The rows of one frame that cannot be met together: ``(w, required, capacity)`` with
     ``w: (m,)`` the combination (largest |w_j| = 1) from the duals of the least total violation
-    ``min Σ (s⁺ + s⁻)`` over ``lo − s⁻ <= B a <= hi + s⁺``, ``lb <= a <= ub`` (HiGHS), ``required =
-    Σ_j max(w_j lo_j, w_j hi_j)``... the side each ``w_j`` pushes, and ``capacity = max_a wᵀB a``
-    over the bounds; None when the program finds no violation (the frame is feasible to
-    rounding) or HiGHS fails."""
+    ``min Σ (s⁺ + s⁻)`` over ``lo − s⁻ <= B a <= hi + s⁺``, ``lb <= a <= ub`` (HiGHS),
+    ``required = Σ_j ℓ_j(w_j)`` (``lo_j w_j`` for ``w_j >= 0``, ``hi_j w_j`` below: the side
+    each row is pushed against, :func:`_ell`) and ``capacity = max_a wᵀB a`` over the bounds;
+    None when the program finds no violation (the frame is feasible to rounding) or HiGHS
+    fails."""
     from scipy.optimize import linprog
 
     m, n = B.shape
@@ -996,7 +997,7 @@ def _joint_shortfall(B: np.ndarray, lo: np.ndarray, hi: np.ndarray, lb: np.ndarr
     if not top > 0.0:
         return None
     w = w / top
-    required = float(np.where(w > 0, w * lo, w * hi).sum())
+    required = float(_ell(w, lo, hi).sum())
     cw = w @ B
     capacity = float(np.maximum(cw * lb, cw * ub).sum())
     return w, required, capacity

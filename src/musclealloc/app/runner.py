@@ -709,7 +709,7 @@ def run_scenarios(
 def _stop_pool(pool: cf.ProcessPoolExecutor, futs: Mapping[cf.Future, int],
                entries: Sequence[Scenario | InvalidScenario], out: str,
                outcomes: list[ScenarioOutcome | None], record: Callable[[int, Any], None],
-               started: _dt.datetime | None = None) -> None:
+               started: _dt.datetime) -> None:
     """An interrupted parallel run: no scenario starts any more (the queued ones are
     cancelled, the workers stopped; a scenario they were running leaves no folder, as in a
     serial run: its temporary folder is removed), and the scenarios that finished before are
@@ -733,16 +733,17 @@ def _stop_pool(pool: cf.ProcessPoolExecutor, futs: Mapping[cf.Future, int],
     # a worker stopped between committing its run folder and returning its outcome: the run is
     # there, finished during this run with these settings; it is recorded from its summary
     for i, e in enumerate(entries):
-        if outcomes[i] is not None or isinstance(e, InvalidScenario) or started is None:
+        if outcomes[i] is not None or isinstance(e, InvalidScenario):
             continue
         final = Path(out) / e.name
         summary = read_summary(final)
-        try:
-            when = _dt.datetime.fromisoformat(str((summary or {}).get("finished")))
-        except ValueError:
+        if not _finished(summary, e.settings_hash):
             continue
-        if (summary.get("status") in FINISHED and summary.get("settings_hash") == e.settings_hash
-                and when >= started):
+        try:
+            when = _dt.datetime.fromisoformat(summary["finished"])
+        except (KeyError, TypeError, ValueError):
+            continue
+        if when >= started:
             problems, n_failed = problems_of(summary)
             record(i, ScenarioOutcome(e.name, summary["status"], final, "", 0.0,
                                       int(summary.get("n_frames", 0)), str(e.source or ""),

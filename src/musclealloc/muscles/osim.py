@@ -55,6 +55,17 @@ _MUSCLE_TAGS = (
 )
 
 
+#: a muscle's numbers, in OsimMuscle's order: tag, default (None: required), the range's test
+#: and its text
+_MUSCLE_NUMBERS = (
+    ("max_isometric_force", None, lambda v: 0 < v < np.inf, "> 0"),
+    ("optimal_fiber_length", None, lambda v: 0 < v < np.inf, "> 0"),
+    ("tendon_slack_length", None, lambda v: 0 <= v < np.inf, ">= 0 m"),
+    ("pennation_angle_at_optimal", 0.0, lambda v: 0 <= v < np.pi / 2, "0 <= value < pi/2 rad"),
+    ("max_contraction_velocity", 10.0, lambda v: 0 < v < np.inf, "> 0"),
+)
+
+
 @dataclass(frozen=True)
 class OsimPathPoint:
     """One path point: ``kind`` ``"fixed"``, ``"conditional"`` or ``"moving"``; ``location (3,)``
@@ -195,21 +206,13 @@ def _read_muscles(fccf: OsimFccfModel, names: Sequence[str] | None) -> list[Osim
                 raise MuscleError(f"{pw}: path point type {p.tag!r} is not supported")
         if len(points) < 2:
             raise MuscleError(f"{where}: a path needs >= 2 points, got {len(points)}")
-        pars = {tag: _num(el, tag, where, default) for tag, default in (
-            ("max_isometric_force", None), ("optimal_fiber_length", None),
-            ("tendon_slack_length", None), ("pennation_angle_at_optimal", 0.0),
-            ("max_contraction_velocity", 10.0))}
-        for tag, ok in (("max_isometric_force", lambda v: 0 < v < np.inf),
-                        ("optimal_fiber_length", lambda v: 0 < v < np.inf),
-                        ("tendon_slack_length", lambda v: 0 <= v < np.inf),
-                        ("pennation_angle_at_optimal", lambda v: 0 <= v < np.pi / 2),
-                        ("max_contraction_velocity", lambda v: 0 < v < np.inf)):
-            if not ok(pars[tag]):  # (NaN too)
-                raise MuscleError(f"{where}: <{tag}> {pars[tag]!r} is out of range ("
-                                  + ("0 <= value < pi/2 rad" if tag.startswith("pennation")
-                                     else ">= 0 m" if tag.startswith("tendon") else "> 0")
-                                  + ")")
-        out.append(OsimMuscle(name, el.tag, *pars.values(), tuple(points)))
+        pars = []
+        for tag, default, ok, rule in _MUSCLE_NUMBERS:
+            v = _num(el, tag, where, default)
+            if not ok(v):  # (NaN too)
+                raise MuscleError(f"{where}: <{tag}> {v!r} is out of range ({rule})")
+            pars.append(v)
+        out.append(OsimMuscle(name, el.tag, *pars, tuple(points)))
     return out
 
 

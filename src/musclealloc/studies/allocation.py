@@ -26,6 +26,7 @@ from musclealloc.studies.base import (
     frame_ranges,
     largest_column,
     nanmax,
+    repeated,
     setting,
     stage,
     toml_key,
@@ -115,8 +116,7 @@ class AllocationSpec:
         if "balanced" in f.given_in("allocation") and not al["balanced"]:
             raise StudyError("allocation.balanced", "must name at least one joint or driver "
                                                     "(omit the key for the kind's default)")
-        bal = list(al.get("balanced") or ())
-        twice = sorted({b for b in bal if bal.count(b) > 1})
+        twice = repeated(al.get("balanced"))
         if twice:
             raise StudyError("allocation.balanced", f"names {', '.join(map(repr, twice))} twice")
         if al["reserves"] is True:

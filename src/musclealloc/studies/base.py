@@ -268,8 +268,7 @@ class MuscleSource:
         from musclealloc.studies.keys import unknown
 
         mus = f["muscles"]
-        sel = list(mus.get("select") or ())
-        twice = sorted({n for n in sel if sel.count(n) > 1})
+        twice = repeated(mus.get("select"))
         if twice:
             raise StudyError("muscles.select", f"names {', '.join(map(repr, twice))} twice")
         sources = [k for k in ("set", "file", "parameters") if k in f.given_in("muscles")]
@@ -540,6 +539,12 @@ def nanmax(x: Any) -> float:
 
     x = np.asarray(x, float)
     return float(np.nanmax(x)) if x.size and np.any(np.isfinite(x)) else float("nan")
+
+
+def repeated(values: Any) -> list[Any]:
+    """The values that occur more than once in ``values`` (sorted; [] for None)."""
+    vals = list(values or ())
+    return sorted({v for v in vals if vals.count(v) > 1})
 
 
 def total_or_none(x: Any) -> float | None:

@@ -269,8 +269,6 @@ def _error_key(spec: LabGaitStudy, text: str) -> str:
         return "motion.marker_set"
     if text.startswith("segment '"):  # a cluster of the walking trial (gaps, fit residual)
         return "motion.markers"
-    if text.startswith(("resample right foot GRF", "resample left foot GRF")):
-        return "motion.grf"  # (the GRF's times against the markers')
     if text.startswith("height "):
         return "subject.height_m"
     if text.startswith("mass "):

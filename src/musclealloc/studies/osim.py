@@ -136,11 +136,11 @@ class OsimResult(StudyResult):
     (:class:`musclealloc.studies.osim_so.StaticOptimizationStudy`), the inverse dynamics written,
     and
     per allocation key the activations and forces tables."""
-    #: the sections of its report.html after the run table and the checks, in order
-    #: (names of :data:`musclealloc.app.report.SECTIONS`)
     #: summary quantities (:attr:`StudyResult.provides`): per allocation, of its actuators
     #: (:meth:`musclealloc.studies.osim_so.StaticOptimizationStudy.actuator_use`)
     provides: ClassVar[tuple[str, ...]] = ("reserve_use", "residual_use")
+    #: the sections of its report.html after the run table and the checks, in order
+    #: (names of :data:`musclealloc.app.report.SECTIONS`)
     report_sections: ClassVar[tuple[str, ...]] = (
         "generalized_forces", "activation_panels", "actuator_controls", "solvers",
         "frames", "settings")
@@ -210,15 +210,14 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
             time_range=tr)
     timings["problem"] = time.perf_counter() - t0
     idr = study.inverse_dynamics
-    fm = idr.fccf
-    if any(fm.osim.coordinates[c].locked for c in fm.osim.coordinates):
+    if study.locked:
         # the static optimisation holds a locked coordinate at its default (as OpenSim's);
         # inverse_dynamics.sto follows the IK file there, as OpenSim's InverseDynamicsTool
         from fccf.bodies.osim import inverse_dynamics_from_ik
 
         with stage("osim", "inverse dynamics"):
             idr = inverse_dynamics_from_ik(
-                fm, spec.ik_file, spec.external_loads_file,
+                idr.fccf, spec.ik_file, spec.external_loads_file,
                 lowpass_hz=None if lp is None else float(lp), filter=spec.filter, time_range=tr)
     elif spec.mode == "opensim":
         # the SO's accelerations are AnalyzeTool's (speeds spline); inverse_dynamics.sto is the

@@ -494,13 +494,23 @@ class StaticOptimizationStudy:
     inverse_dynamics: OsimInverseDynamics
     bound: float
     bounds_replaced: list[str] = field(default_factory=list)
-    ground_coordinates: list[str] = field(default_factory=list)
-    translational: list[str] = field(default_factory=list)
 
     @property
     def n_muscles(self) -> int:
         """Number of muscle columns (the first ones)."""
         return len(self.muscle_names)
+
+    @property
+    def ground_coordinates(self) -> list[str]:
+        """The coordinates of the model's joints to the ground (the pelvis' of a gait model)."""
+        osim = self.inverse_dynamics.fccf.osim
+        return [c for j in osim.joints if j.parent.body == "ground" for c in j.coordinates]
+
+    @property
+    def translational(self) -> list[str]:
+        """The translational coordinates (m; their generalized forces in N)."""
+        osim = self.inverse_dynamics.fccf.osim
+        return [c for c in self.coordinates if osim.coordinates[c].motion == "translational"]
 
     @property
     def locked(self) -> list[str]:
@@ -694,15 +704,10 @@ def _feasible_points_lp(chi: np.ndarray, target: np.ndarray, a_min: np.ndarray,
 
     k, n_c, n_q = chi.shape
     out = np.full((k, n_c), np.nan)
-    lo = np.where(np.isfinite(a_min), a_min, -np.inf)
-    hi = np.where(np.isfinite(a_max), a_max, np.inf)
-
-    def blocks(idx: np.ndarray) -> sp.csr_matrix:  # χᵀ of each frame on the diagonal
-        return sp.block_diag([chi[i].T for i in idx], format="csr")
-
-    idx = np.arange(k)
+    lo, hi = a_min, a_max  # (±inf where unbounded, as linprog takes them)
     eye = sp.identity(k * n_q, format="csr")
-    a_eq = sp.hstack([blocks(idx), eye, -eye], format="csr")
+    a_eq = sp.hstack([sp.block_diag(list(chi.transpose(0, 2, 1)), format="csr"), eye, -eye],
+                     format="csr")  # (χᵀ of each frame on the diagonal)
     c = np.concatenate([np.zeros(k * n_c), np.ones(2 * k * n_q)])
     bounds = np.concatenate([np.column_stack([np.tile(lo, k), np.tile(hi, k)]),
                              np.column_stack([np.zeros(2 * k * n_q),
@@ -720,10 +725,9 @@ def _feasible_points_lp(chi: np.ndarray, target: np.ndarray, a_min: np.ndarray,
     # x = x_b (bounded columns as they are) and x_free = u − v, u, v >= 0: min Σ (u + v)
     nb, nf = int((~free).sum()), int(free.sum())
     gb, gf = chi[ok][:, ~free, :], chi[ok][:, free, :]
-    a_eq = sp.hstack([sp.block_diag([gb[i].T for i in range(m)], format="csr")
-                      if nb else sp.csr_matrix((m * n_q, 0)),
-                      sp.block_diag([gf[i].T for i in range(m)], format="csr"),
-                      -sp.block_diag([gf[i].T for i in range(m)], format="csr")], format="csr")
+    g_free = sp.block_diag(list(gf.transpose(0, 2, 1)), format="csr")
+    a_eq = sp.hstack([sp.block_diag(list(gb.transpose(0, 2, 1)), format="csr")
+                      if nb else sp.csr_matrix((m * n_q, 0)), g_free, -g_free], format="csr")
     c = np.concatenate([np.zeros(m * nb), np.ones(2 * m * nf)])
     bounds = np.concatenate([np.column_stack([np.tile(lo[~free], m), np.tile(hi[~free], m)]),
                              np.column_stack([np.zeros(2 * m * nf), np.full(2 * m * nf, np.inf)])])
@@ -844,6 +848,7 @@ def build_static_optimization(
     tau_pe = np.einsum("nmk,nm->nk", arms, f_pas)
     b = tau_pe - tau
 
+    has_eq = np.array([not fm.osim.coordinates[c].locked for c in coords], dtype=bool)
     # finite stand-ins for infinite bounds: twice the largest feasible-point norm
     inf_cols = [j for j in range(len(a_min)) if not (np.isfinite(a_min[j])
                                                       and np.isfinite(a_max[j]))]
@@ -854,8 +859,7 @@ def build_static_optimization(
         # (over the rows some column acts on and that have an equation: a row no column
         # reaches leaves its frames infeasible whatever the columns do, and a locked one has
         # none)
-        rows = np.flatnonzero(np.any(chi != 0.0, axis=(0, 1)) & np.array(
-            [not fm.osim.coordinates[c].locked for c in coords], dtype=bool))
+        rows = np.flatnonzero(np.any(chi != 0.0, axis=(0, 1)) & has_eq)
         xs = _feasible_points(chi[:, :, rows], b[:, rows], a_min, a_max)
         norm1 = np.abs(xs).sum(axis=1)  # NaN: a frame with no feasible point (infeasible)
         bound = float(2.0 * np.nanmax(norm1) + 1.0) if np.isfinite(norm1).any() else 1.0
@@ -869,7 +873,7 @@ def build_static_optimization(
     problem = AllocationProblem(
         phi_q=np.broadcast_to(np.eye(len(coords)), (n, len(coords), len(coords))).copy(),
         chi=chi, b=b, f_ce=f_ce, f_pe=f_pe, f0=f0,
-        balanced=[k for k, c in enumerate(coords) if not fm.osim.coordinates[c].locked],
+        balanced=np.flatnonzero(has_eq).tolist(),
         muscle_names=names, multiplier_names=coords, time=t,
         a_min=a_min, a_max=a_max,
     )
@@ -878,9 +882,6 @@ def build_static_optimization(
         coordinates=coords, time=t, mode=mode, f_active=f_act, f_passive=f_pas,
         fiber_length=lm, fiber_velocity=vm, cos_alpha=cos_a, lengths=L, moment_arms=arms,
         tau=tau, inverse_dynamics=idr, bound=bound, bounds_replaced=replaced,
-        ground_coordinates=[c for j in fm.osim.joints if j.parent.body == "ground"
-                            for c in j.coordinates],
-        translational=[c for c in coords if fm.osim.coordinates[c].motion == "translational"],
     )
 
 
@@ -912,8 +913,12 @@ class StaticOptimizationResult:
     solve_s: float
     p: float
     criterion: str
-    unactuated: list[str] = field(default_factory=list)
     unbalanced: dict[str, float] = field(default_factory=dict)
+
+    @property
+    def unactuated(self) -> list[str]:
+        """The coordinates no column acts on (those of :attr:`unbalanced`)."""
+        return list(self.unbalanced)
 
 
 def _components(mask: np.ndarray) -> list[tuple[list[int], list[int]]]:
@@ -1050,7 +1055,7 @@ def solve_static_optimization(study: StaticOptimizationStudy, *, p: float = 2.0,
     determined: list[str] = []
     free_rows: list[int] = []
     free_cols: list[int] = []
-    unactuated: list[str] = []
+    unbalanced: dict[str, float] = {}
     comps = [([int(bal[r]) for r in rows], cols) for rows, cols in _components(mask[:, bal])]
     idle = np.setdiff1d(np.arange(n_m), [j for _, cols in comps for j in cols])
     # a column acting on no balanced row costs least at its bound nearest 0
@@ -1058,7 +1063,7 @@ def solve_static_optimization(study: StaticOptimizationStudy, *, p: float = 2.0,
     for rows, cols in comps:
         if not cols:  # no column acts there: balanced only where the ID's force is within ε
             status[np.abs(rhs[:, rows]).max(axis=1) > _eps(kwargs)] = "infeasible"
-            unactuated += [study.coordinates[r] for r in rows]
+            unbalanced.update({study.coordinates[r]: _peak(rhs[:, r]) for r in rows})
             continue
         if len(cols) == len(rows):
             blk = g[:, cols][:, :, rows]  # (n, c, r); blkᵀ x = rhs
@@ -1122,8 +1127,7 @@ def solve_static_optimization(study: StaticOptimizationStudy, *, p: float = 2.0,
         activations=x, status=np.asarray(status, dtype=str), objective=obj,
         determined=determined, block=block, block_columns=free_cols, block_rows=free_rows,
         eom_residual=res_eom, solve_s=_time.perf_counter() - t0, p=pw, criterion=crit,
-        unactuated=unactuated,
-        unbalanced={c: _peak(rhs[:, study.coordinates.index(c)]) for c in unactuated})
+        unbalanced=unbalanced)
 
 
 # ============================================================================ outputs
