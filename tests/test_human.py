@@ -452,3 +452,29 @@ def test_a_table_in_cm_and_a_short_root_position_are_refused():
     with pytest.raises(ModelError) as err:
         posture(build_human_model(table), root_position=(0,))
     assert str(err.value) == "posture: root_position (x, y in m) must be 2 numbers, got (0,)"
+
+
+def test_a_foot_row_from_the_malleolus_is_refused_unless_its_geometry_is_given():
+    """Winter's foot row runs lateral malleolus -> 2nd metatarsal head (0.152 H, CoM midway);
+    the model's foot runs heel -> toe tip (0.148 H for de Leva's, CoM from the heel). Read as
+    one, the 1.80 m man's foot came out 0.152 m heel to toe (de Leva's: 0.267 m) with the ankle
+    0.038 m above the floor, silently. Refused, naming the row's landmarks; a foot whose heel,
+    toe and CoM are all given in ``landmarks`` is built as given."""
+    from fccf.bodies.anthropometry import winter_table
+
+    w = segment_table(height=1.8, mass=80.0, sex="male", age_group="adult", source="winter")
+    with pytest.raises(ModelError, match=r"segment 'foot_r': the table's foot row runs 'LMAL' "
+                                         r"-> 'MT2', but the model's foot runs heel -> toe tip"):
+        build_human_model(w, segments=RIGHT_LEG)
+    t = winter_table(mass=80.0, lengths={"thigh": 0.44, "leg": 0.44, "foot": 0.15})
+    with pytest.raises(ModelError, match="'lateral malleolus' -> 'head metatarsal II'"):
+        build_human_model(t, segments=RIGHT_LEG)
+    feet = {"heel": (-0.05, -0.07), "toe": (0.2, -0.07), "com": (0.075, -0.02)}
+    hm = build_human_model(t, segments=RIGHT_LEG, landmarks={"foot_r": feet})
+    pts = hm.landmark_positions(standing_posture(hm))
+    assert pts["toe_r"][0, 0] - pts["heel_r"][0, 0] == pytest.approx(0.25, abs=1e-12)
+    # the heel -> toe tables build: de Leva's foot, 0.1482 H
+    d = segment_table(height=1.8, mass=80.0, sex="male", age_group="adult", source="deleva")
+    hm = build_human_model(d, segments=RIGHT_LEG)
+    pts = hm.landmark_positions(standing_posture(hm))
+    assert pts["toe_r"][0, 0] - pts["heel_r"][0, 0] == pytest.approx(0.1482 * 1.8, abs=1e-12)

@@ -178,11 +178,13 @@ def _blank_markers(src: Path, dst: Path, markers: tuple[str, ...], frames: range
 
 
 def test_cluster_with_two_visible_markers_fails_the_run(tmp_path, capsys):
+    """The message names the trial's file too (it had named only the segment)."""
     walk = tmp_path / "walk.trc"
     _blank_markers(WALK, walk, ("R.Thigh.Front", "R.Thigh.Rear"), range(50, 53))
     assert np.isnan(read_trc(walk).marker("R.Thigh.Front")[50:53]).all()
     _run_fails(tmp_path, _scenario(tmp_path, walk=walk), capsys,
-               "[motion] markers", "thigh_r", "fewer than 3 visible", "50, 51, 52")
+               "[motion] markers", f"{walk}: segment 'thigh_r'", "fewer than 3 visible",
+               "50, 51, 52")
 
 
 def _grf_copy(dst: Path, edit) -> Path:

@@ -101,6 +101,20 @@ def test_coordinate_flags_are_read():
     assert c.locked and c.clamped and c.range == (-3.0, 3.0)
 
 
+def test_a_prescribed_coordinate_is_refused_and_the_flag_alone_is_not():
+    """A coordinate prescribed by a function of time moves by that function in OpenSim, not by
+    the IK file; the package does not read those functions, so such a model is refused naming
+    the coordinate (it had been read as a free coordinate). ``<prescribed>true`` without a
+    function is ignored, as OpenSim ignores it."""
+    pin = syn.pin("p", "ground", "rod", "q")
+    flagged = pin.replace("<locked>false", "<prescribed>true</prescribed><locked>false")
+    assert parse_osim(syn.document([syn.body("rod")], [flagged])).coordinates["q"]
+    fn = ("<prescribed>true</prescribed><prescribed_function>" + syn.linear(2.0) +
+          "</prescribed_function><locked>false")
+    with pytest.raises(ModelFileError, match=r"coordinate 'q': prescribed by a function of time"):
+        parse_osim(syn.document([syn.body("rod")], [pin.replace("<locked>false", fn)]))
+
+
 # ----------------------------------------------------------------------------- functions
 def test_simmspline_equals_opensim():
     """OpenSim's SimmSpline (×1.14724, knee_r translations) on a grid reaching beyond the knots:

@@ -298,6 +298,23 @@ def test_thelen_and_degroote_curves_equal_opensim():
                                        err_msg=f"{m.name} {curve}")
 
 
+def test_a_degroote_muscle_with_an_optimal_force_is_refused(tmp_path: Path):
+    """OpenSim 4.6 will not load a DeGrooteFregly2016Muscle with an ``<optimal_force>`` element,
+    even one of 1 ("The optimal_force property is ignored for this Force; use
+    max_isometric_force instead", checked by loading such a file in OpenSim); the package had
+    read the model."""
+    from musclealloc.studies.osim_so import muscle_settings
+
+    text = ONE.read_text()
+    tag = '<DeGrooteFregly2016Muscle name="degroote_custom">'
+    bad = tmp_path / "one.osim"
+    bad.write_text(text.replace(tag, tag + "<optimal_force>1</optimal_force>"))
+    with pytest.raises(MuscleError) as err:
+        muscle_settings(build_fccf_model(read_osim(bad)))
+    assert str(err.value).startswith(f"{bad}: muscle 'degroote_custom': a "
+                                     "DeGrooteFregly2016Muscle takes no <optimal_force>")
+
+
 def test_thelen_and_degroote_force_per_activation_equals_opensim():
     """``muscle_forces(mode="opensim")`` against OpenSim's
     ``calcInextensibleTendonActiveFiberForce(s, 1)`` (what its StaticOptimization multiplies by

@@ -455,16 +455,19 @@ def test_an_interrupted_parallel_run_starts_nothing_more_and_leaves_no_partial_f
 
 def test_an_unreachable_dask_scheduler_is_one_line(tmp_path: Path, monkeypatch):
     """``--dask tcp://127.0.0.1:1`` (nothing listens): refused naming the address and the cause
-    (it had said only "OSError" after ~30 s)."""
+    (it had said only "OSError" after ~30 s), and no output folder is left behind (an empty
+    one had been)."""
     pytest.importorskip("dask.distributed")
     import musclealloc.app.runner as runner
 
     monkeypatch.setattr(runner, "DASK_CONNECT_TIMEOUT_S", 1.0)
+    out = tmp_path / "out"
     with pytest.raises(MuscleallocError) as info:
-        run_scenarios(entries()[:1], tmp_path, dask="tcp://127.0.0.1:1",
+        run_scenarios(entries()[:1], out, dask="tcp://127.0.0.1:1",
                       progress=Progress(enabled=False))
     assert str(info.value).startswith("--dask tcp://127.0.0.1:1: cannot connect to the "
                                       "scheduler (")
+    assert not out.exists()
 
 
 def test_a_run_committed_by_a_stopped_worker_is_reported(tmp_path: Path):

@@ -433,6 +433,29 @@ def _overrides_for(
     return out
 
 
+#: the foot rows' landmarks the model's heel → toe-tip foot takes (a table's codes and names)
+_HEEL_TOE = {("HEEL", "TTIP"), ("heel", "toe tip"), ("heel", "tip of the longest toe")}
+
+
+def _check_foot_landmarks(table: pd.DataFrame, segment: str) -> None:
+    """A foot row that states other landmarks than heel → toe tip (Winter's lateral malleolus →
+    2nd metatarsal head, 0.152 H) would be read as one: a foot 0.57 times too short, its CoM
+    placed from the heel. Refused; a table without landmark columns is taken as heel → toe, and
+    a foot whose ``heel``, ``toe`` and ``com`` are all given in ``landmarks`` is taken as given."""
+    if "proximal_landmark" not in table.columns or "distal_landmark" not in table.columns:
+        return
+    row = table.loc[_SEGMENT_DEFS[segment].table]
+    prox, dist = str(row["proximal_landmark"]).strip(), str(row["distal_landmark"]).strip()
+    if (prox, dist) in _HEEL_TOE or (prox.lower(), dist.lower()) in _HEEL_TOE:
+        return
+    raise ModelError(
+        f"segment {segment!r}: the table's foot row runs {prox!r} -> {dist!r}, but the model's "
+        "foot runs heel -> toe tip (its length and CoM from the heel): use a table whose foot "
+        "is heel -> toe (source 'default' or 'deleva'), give the row in heel -> toe terms "
+        "with proximal_landmark 'HEEL' and distal_landmark 'TTIP', or give the foot's heel, toe "
+        "and com in landmarks")
+
+
 def _geometry(
     table: pd.DataFrame,
     segment: str,
@@ -443,7 +466,10 @@ def _geometry(
     points: dict[str, tuple[float, float]] = {sd.origin: (0.0, 0.0)}
     for p, fd, fn in sd.points:
         points[p] = (fd * length, fn * length)
-    points.update(_overrides_for(segment, landmarks))
+    given = _overrides_for(segment, landmarks)
+    if sd.table == "foot" and not {"heel", "toe", "com"} <= set(given):
+        _check_foot_landmarks(table, segment)  # (unless its heel, toe and CoM are all given)
+    points.update(given)
     if "com" in points:  # an explicit centre of mass (d, n) overrides the table's placement
         com_dn = points.pop("com")
     elif sd.table == "foot":

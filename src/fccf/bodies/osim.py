@@ -976,6 +976,12 @@ def _parse_joint(
     for c in j.iterfind("coordinates/Coordinate"):
         cname = c.get("name", "")
         cw = f"{where}, coordinate {cname!r}"
+        fn = c.find("prescribed_function")
+        if _bool(_child_text(c, "prescribed", cw, "false")) and fn is not None and len(fn):
+            # (OpenSim ignores the flag without a function)
+            raise ModelFileError(
+                f"{cw}: prescribed by a function of time, which is not supported (set "
+                "<prescribed>false</prescribed> for the IK file to move it)")
         rng = _floats(_child_text(c, "range", cw, "-1e30 1e30"), 2, cw + " range")
         coords[cname] = OsimCoordinate(
             cname,

@@ -395,9 +395,12 @@ def reconstruct_landmarks(
             f"differ); markers here: {', '.join(markers)}"
         )
     b = np.stack([np.asarray(markers[m], dtype=float) for m in calibration.cluster], axis=1)
-    fit = fit_rigid_cluster(
-        calibration.cluster_local, b, segment=seg, marker_names=calibration.cluster, gaps=gaps
-    )
+    try:
+        fit = fit_rigid_cluster(
+            calibration.cluster_local, b, segment=seg, marker_names=calibration.cluster, gaps=gaps
+        )
+    except DataError as exc:  # (the frames without a cluster: name the trial's file)
+        raise DataError(f"{source}: {exc}") from None
     if max_residual_m is not None and fit.valid.any():
         med = float(np.median(fit.residual_m[fit.valid]))
         if med > max_residual_m:

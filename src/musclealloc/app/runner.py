@@ -659,27 +659,25 @@ def run_scenarios(
             on_outcome(o)
 
     out_s = str(Path(out))
-    if any(not isinstance(e, InvalidScenario) for e in entries):  # (only invalid ones: none
-        Path(out_s).mkdir(parents=True, exist_ok=True)  # runs, nothing is written)
+    client = cluster = None
     try:
+        # the scheduler first: one that cannot be reached leaves no output folder behind
         if dask is not None:
             client, cluster = _dask_client(dask, jobs)
-            try:
-                futures = {client.submit(_worker, e, out_s, force, pure=False): i
-                           for i, e in enumerate(entries)}
-                from dask.distributed import as_completed
+        if any(not isinstance(e, InvalidScenario) for e in entries):  # (only invalid ones:
+            Path(out_s).mkdir(parents=True, exist_ok=True)  # none runs, nothing is written)
+        if client is not None:
+            futures = {client.submit(_worker, e, out_s, force, pure=False): i
+                       for i, e in enumerate(entries)}
+            from dask.distributed import as_completed
 
-                for fut in as_completed(list(futures)):
-                    i = futures[fut]
-                    try:
-                        o = fut.result()
-                    except Exception as exc:  # noqa: BLE001 - a lost worker fails its scenario
-                        o = _crashed(entries[i], out_s, exc)
-                    record(i, o)
-            finally:
-                client.close()
-                if cluster is not None:
-                    cluster.close()
+            for fut in as_completed(list(futures)):
+                i = futures[fut]
+                try:
+                    o = fut.result()
+                except Exception as exc:  # noqa: BLE001 - a lost worker fails its scenario
+                    o = _crashed(entries[i], out_s, exc)
+                record(i, o)
         elif jobs > 1 and len(entries) > 1:
             ctx = multiprocessing.get_context("spawn")
             pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx)
@@ -703,6 +701,10 @@ def run_scenarios(
                 record(i, run_scenario(e, out_s, force=force, progress=progress))
     finally:
         progress.close()
+        if client is not None:
+            client.close()
+        if cluster is not None:
+            cluster.close()
     return RunReport([o for o in outcomes if o is not None], time.perf_counter() - t0)
 
 

@@ -440,6 +440,10 @@ def _millard_settings(fm: OsimFccfModel) -> list[MillardMuscleSettings]:
             min_act = _float(el, "minimum_activation", where, 0.01)
             lmin = pen_min
         else:  # DeGrooteFregly2016Muscle: no minimum fibre length, no pennation clamp
+            if el.find("optimal_force") is not None:  # (OpenSim 4.6 refuses the model, even at 1)
+                raise MuscleError(f"{where}: a DeGrooteFregly2016Muscle takes no <optimal_force> "
+                                  "(OpenSim refuses such a muscle: \"The optimal_force property "
+                                  "is ignored for this Force; use max_isometric_force instead\")")
             pars = _props(el, _DEGROOTE, where)
             ignore = _bool(el, "ignore_passive_fiber_force", False)
             key = ("degroote", tuple(sorted(pars.items())), ignore)
