@@ -13,12 +13,15 @@ near edge, ``ε`` = ``DEFAULT_EPSILON``)::
 
 from __future__ import annotations
 
+import warnings
+
 import numpy as np
 import pytest
 
 from musclealloc.allocation.core import DEFAULT_EPSILON, allocate
 from musclealloc.allocation.native import SeparableProblem, solve_separable
 from musclealloc.allocation.problem import AllocationProblem
+from musclealloc.allocation.solvers import InaccurateSolutionWarning
 from musclealloc.exceptions import AllocationError, SolverError
 
 EPS = DEFAULT_EPSILON
@@ -48,8 +51,11 @@ def test_an_answer_that_misses_its_band_is_not_optimal():
     out = solve_separable(sep)
     assert out.status.tolist() == ["solver_error"]
     assert out.certificate.band_residual[0] == pytest.approx(0.5 - EPS)
-    res = allocate(prob, criterion="polynomial", p=160.0)
-    assert res.status.tolist() == ["optimal"] and "fallback" in res.raw_status[0]
+    # (the conic fallback's answer, which the exact solve cannot confirm here: uncertified)
+    with pytest.warns(InaccurateSolutionWarning):
+        res = allocate(prob, criterion="polynomial", p=160.0)
+    assert res.status.tolist() == ["optimal_inaccurate"] and "fallback" in res.raw_status[0]
+    assert "uncertified" in res.raw_status[0]
     assert 0.5 - EPS - 1e-9 <= res.activations[0] @ [50.0, 30.0] <= 0.5 + EPS + 1e-9
     assert np.isnan(res.certificate.band_residual[0])  # (not the failed attempt's)
     exact = allocate(prob, criterion="polynomial", p=100.0)
@@ -245,3 +251,46 @@ def test_rows_infeasible_only_together_are_named_with_their_combination(criterio
     assert c.capacity[0] == pytest.approx(2.0, abs=1e-9)
     frames = res.to_dataframe("frames")
     assert frames["shortfall_joint"].tolist() == ["shoulder+elbow"]
+
+
+def _random_rows(seed: int, n_f: int = 10, n_m: int = 15, m: int = 3, n_q: int = 5
+                 ) -> AllocationProblem:
+    """A feasible random problem: Φ_q = I + 0.3 N(0, 1), moment arms U(±5 cm), F0 200–2000 N,
+    per-column upper bounds 0.5–1 and weights 0.5–3; b from activations drawn in [0, 0.6 a_max]
+    (so every frame is feasible), the m balanced multipliers 0 there."""
+    rng = np.random.default_rng(seed)
+    phi = np.eye(n_q)[None] + 0.3 * rng.standard_normal((n_f, n_q, n_q))
+    f0 = rng.uniform(200, 2000, n_m)
+    f_ce = f0 * rng.uniform(0.3, 1.0, (n_f, n_m))
+    chi = rng.uniform(-0.05, 0.05, (n_f, n_m, n_q)) * f_ce[:, :, None]
+    a_max = rng.uniform(0.5, 1.0, n_m)
+    w = rng.uniform(0.5, 3.0, n_m)
+    a_t = rng.uniform(0, 0.6 * a_max, (n_f, n_m))
+    lam = rng.standard_normal((n_f, n_q)) * 10
+    lam[:, :m] = 0.0
+    b = np.einsum("kcq,kc->kq", phi, lam) - np.einsum("kmq,km->kq", chi, a_t)
+    return AllocationProblem(phi_q=phi, chi=chi, b=b, f_ce=f_ce, f_pe=np.zeros((n_f, n_m)),
+                             f0=f0, balanced=list(range(m)), a_max=a_max, weights=w)
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_a_frame_native_hands_to_its_fallback_is_certified_or_says_it_is_not(seed):
+    """Σ w a^10 with 3 balanced rows: NATIVE's dual Newton leaves some frames unconverged and
+    hands them to CLARABEL. That answer had been kept unpolished as ``optimal`` (0.9 % above
+    the optimum in a user's frame; 5× here, seed 1 frame 5), with no certificate. Now it is
+    polished: an optimal frame has its certificate (relative gap <= 1e-9) and an objective no
+    higher than CLARABEL's own polished one where that is optimal; a frame the exact solve
+    cannot confirm is ``optimal_inaccurate`` and says "uncertified"."""
+    prob = _random_rows(seed)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", InaccurateSolutionWarning)
+        nat = allocate(prob, criterion="polynomial", p=10.0)
+        cla = allocate(prob, criterion="polynomial", p=10.0, solver="CLARABEL")
+    assert any("fallback" in r for r in nat.raw_status)
+    for k in range(prob.n_frames):
+        if nat.status[k] == "optimal":
+            assert nat.certificate.rel_gap[k] <= 1e-9, k
+            if cla.status[k] == "optimal":
+                assert nat.objective[k] <= cla.objective[k] * (1 + 1e-9), k
+        else:
+            assert nat.status[k] == "optimal_inaccurate" and "uncertified" in nat.raw_status[k]

@@ -135,6 +135,72 @@ def test_four_bar_closed_form_coupler_angle():
     np.testing.assert_allclose(w_fccf, w3, rtol=1e-6, atol=1e-6)
 
 
+def _four_bar(w: float) -> tuple[Model, object]:
+    """The four-bar above, its crank at 1 + w t rad, and its coupler's closed form."""
+    a, b, c, d = 0.2, 0.5, 0.4, 0.55
+    th2 = Polynomial((1.0, w))
+    mod = Model("four-bar")
+    mod.add_body("crank", mass=1, inertia=0.01, points={"O": (-a / 2, 0), "A": (a / 2, 0)},
+                 pose=(a / 2 * np.cos(1), a / 2 * np.sin(1), 1.0))
+    mod.add_body("coupler", mass=1, inertia=0.01, points={"A": (-b / 2, 0), "B": (b / 2, 0)},
+                 pose=(0.33, 0.2, -0.2))
+    mod.add_body("rocker", mass=1, inertia=0.01, points={"B": (-c / 2, 0), "O": (c / 2, 0)},
+                 pose=(0.62, 0.17, -1.8))
+    mod.add_revolute("O2", body_i="crank", point_i="O", ground=(0, 0))
+    mod.add_revolute("A", body_i="crank", point_i="A", body_j="coupler", point_j="A")
+    mod.add_revolute("B", body_i="coupler", point_i="B", body_j="rocker", point_j="B")
+    mod.add_revolute("O4", body_i="rocker", point_i="O", ground=(d, 0))
+    mod.add_absolute_angle_driver("crank_angle", body="crank", angle=th2)
+
+    def closed(tt):
+        p = th2.value(tt)
+        ex, ey = d - a * np.cos(p), -a * np.sin(p)
+        e = np.hypot(ex, ey)
+        return np.arctan2(ey, ex) + np.arccos((b**2 + e**2 - c**2) / (2 * b * e))
+
+    return mod, closed
+
+
+@pytest.mark.parametrize("times", ["in order", "shuffled", "decreasing"])
+def test_four_bar_stays_on_its_branch_at_ten_frames_a_turn(times):
+    """The crank at 0.63 rad per frame (10 frames a turn), 40 frames: every frame on the open
+    branch of the closed form above. Frames 10–13 had jumped to the crossed branch (every 8th
+    frame was solved in sequence, 5 rad apart), and with the times shuffled (allowed) 14 of 31,
+    with tiny residuals; the frames are now solved in time order and an angle target that
+    changes by more than 0.5 rad is reached in steps."""
+    mod, closed = _four_bar(2.0)
+    t = np.arange(40.0) * 0.315
+    if times == "shuffled":
+        t = np.random.default_rng(1).permutation(t)
+    elif times == "decreasing":
+        t = t[::-1]
+    k = analyse_kinematics(mod, t)
+    err = np.angle(np.exp(1j * (mod.body_angle(k.q, "coupler") - closed(t))))
+    assert np.abs(err).max() < 1e-9
+
+
+def test_an_angle_driver_far_from_the_pose_is_met_at_its_angle_not_its_opposite():
+    """A rod (m = 1 kg, L = 1 m, J = 1/12) pinned at its end, driven at θ = 2 + 0.5 sin 2πt,
+    no pose given (the guess: angle 0). Its equation sin(θ − θ(t)) = 0 also holds at θ(t) + π,
+    where Newton from 0 had landed: the body angle off by π in every frame and the torque off
+    by up to 14.5 N·m. Closed form: τ = (J + m L²/4) θ̈ + m g (L/2) cos θ."""
+    mod = Model("rod")
+    mod.add_body("rod", mass=1.0, inertia=1 / 12, points={"pin": (-0.5, 0.0)})
+    mod.add_revolute("pin", body_i="rod", point_i="pin", ground=(0.0, 0.0))
+    mod.add_absolute_angle_driver(
+        "d", body="rod", angle={"sine": {"amplitude": 0.5, "frequency": 1.0, "offset": 2.0}})
+    t = np.linspace(0.0, 1.0, 41)
+    k = analyse_kinematics(mod, t)
+    th = 2.0 + 0.5 * np.sin(2 * np.pi * t)
+    np.testing.assert_allclose(mod.body_angle(k.q, "rod"), th, atol=1e-10)
+    from fccf.engine.inverse import inverse_dynamics
+
+    tau = inverse_dynamics(mod, k.q, k.qd, k.qdd, t).driver_moments["d"]
+    thdd = -0.5 * (2 * np.pi) ** 2 * np.sin(2 * np.pi * t)
+    np.testing.assert_allclose(tau, (1 / 12 + 0.25) * thdd + 9.81 * 0.5 * np.cos(th),
+                               atol=1e-8)
+
+
 def test_not_fully_driven_model_is_reported():
     """A free pendulum (1 DOF, no driver) cannot be analysed kinematically: the error says why."""
     mod = Model("free")

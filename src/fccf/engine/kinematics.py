@@ -601,14 +601,15 @@ def _not_finite(model: Model, rows: np.ndarray, k: int, t: float, what: str) -> 
 
 
 def _newton_frame(
-    model: Model, x: np.ndarray, t: np.ndarray, k: int, tol: float, max_iter: int
+    model: Model, x: np.ndarray, t: np.ndarray, k: int, tol: float, max_iter: int, tt=None
 ) -> tuple[np.ndarray, int]:
     """Damped Newton–Raphson on one frame (``t: (1,)``); raises ConvergenceError naming frame k.
 
-    The driver functions are evaluated once for the frame, the residual of the accepted step is
-    that of the next iteration, and the small square Φ_q is solved densely."""
+    The driver functions are evaluated once for the frame (``tt``: given, e.g. with the angle
+    targets of a continuation step), the residual of the accepted step is that of the next
+    iteration, and the small square Φ_q is solved densely."""
     asm = model._assembly()
-    tt = asm.times(t)
+    tt = asm.times(t) if tt is None else tt
     x = x.copy()
     f = asm.phi(x[None, :], tt)[0]
     for it in range(max_iter + 1):
@@ -644,6 +645,88 @@ def _newton_frame(
             step *= 0.5
         x, f = trial, f_trial
     return x, max_iter  # pragma: no cover (loop always returns or raises)
+
+
+#: the largest change of an angle driver's target (rad) taken in one Newton solve from a solved
+#: configuration: Newton started within it stays on the branch (θ, not θ + π; the assembly's
+#: branch of a closed loop); larger changes are taken in steps (continuation)
+MAX_ANGLE_STEP = 0.5
+
+
+def _measured_angles(asm, x: np.ndarray) -> np.ndarray:
+    """The angle drivers' angles θ_ij of configurations ``x: (n, n_q)``, ``(n, n_angle)``."""
+    ui, uj = asm._angle_vectors(x)
+    return np.arctan2(ui[..., 0] * uj[..., 1] - ui[..., 1] * uj[..., 0],
+                      np.sum(ui * uj, axis=-1))
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return np.angle(np.exp(1j * a))
+
+
+def _flipped(model: Model, x: np.ndarray, tt) -> np.ndarray:
+    """Indices of the angle drivers that ``x: (n_q,)`` meets at θ(t) + π (their equation
+    ``sin(θ − θ(t)) = 0`` holds on both branches)."""
+    asm = model._assembly()
+    if not asm.n_ang:
+        return np.zeros(0, dtype=int)
+    off = _wrap(_measured_angles(asm, x[None, :])[0] - tt.angle(0)[0])
+    return np.flatnonzero(np.abs(off) > 0.5 * np.pi)
+
+
+def _assemble(model: Model, x: np.ndarray, t: np.ndarray, k: int, tol: float, max_iter: int,
+              tt=None) -> tuple[np.ndarray, int]:
+    """Frame ``k`` (``t: (1,)``) from a guess ``x`` that is not a solution (the pose, ``q0``):
+    where an angle driver's target is more than :data:`MAX_ANGLE_STEP` from the guess's angle,
+    its target is moved from the guess's angle to θ(t) in steps, Newton at each (without them
+    Newton from a guess 2 rad away had met the driver at θ(t) + π); raises ConvergenceError
+    naming the driver when the frame still ends on the opposite branch."""
+    asm = model._assembly()
+    tt = asm.times(t) if tt is None else tt
+    its = 0
+    if asm.n_ang:
+        start = _measured_angles(asm, x[None, :])[0]
+        delta = _wrap(tt.angle(0)[0] - start)
+        n_steps = int(np.ceil(np.max(np.abs(delta)) / MAX_ANGLE_STEP))
+        for i in range(1, n_steps):
+            step = asm.times(t)
+            step._angle[0] = (start + delta * (i / n_steps))[None, :]
+            x, it = _newton_frame(model, x, t, k, tol, max_iter, step)
+            its += it
+    x, it = _newton_frame(model, x, t, k, tol, max_iter, tt)
+    _check_branch(model, x, tt, k, t)
+    return x, its + it
+
+
+def _track(model: Model, x: np.ndarray, t_from: float, t: np.ndarray, k: int, tol: float,
+           max_iter: int, tt=None) -> tuple[np.ndarray, int]:
+    """Frame ``k`` (``t: (1,)``) from the solution ``x`` at ``t_from``: where the angle targets
+    change by more than :data:`MAX_ANGLE_STEP` between the two times, Newton at intermediate
+    times (continuation in time), so that the frame stays on the branch of ``x``."""
+    asm = model._assembly()
+    tt = asm.times(t) if tt is None else tt
+    its = 0
+    if asm.n_ang and t_from != t[0]:
+        change = np.max(np.abs(tt.angle(0)[0] - asm.times(np.array([t_from])).angle(0)[0]))
+        n_steps = int(np.ceil(change / MAX_ANGLE_STEP)) if np.isfinite(change) else 1
+        for i in range(1, n_steps):
+            ti = np.array([t_from + (t[0] - t_from) * i / n_steps])
+            x, it = _newton_frame(model, x, ti, k, tol, max_iter)
+            its += it
+    x, it = _newton_frame(model, x, t, k, tol, max_iter, tt)
+    _check_branch(model, x, tt, k, t)
+    return x, its + it
+
+
+def _check_branch(model: Model, x: np.ndarray, tt, k: int, t: np.ndarray) -> None:
+    bad = _flipped(model, x, tt)
+    if bad.size:
+        c = model._assembly().ang_cons[int(bad[0])]
+        raise ConvergenceError(
+            f"model {model.name!r}: position analysis at frame {k} (t = {t[0]:g} s): angle "
+            f"driver {c.name!r} is met at its angle + pi (the opposite branch); give a pose or "
+            "q0 nearer the driven angles"
+        )
 
 
 def _newton_batch(
@@ -771,8 +854,17 @@ def _solve_positions(
 ) -> tuple[np.ndarray, np.ndarray, np.ndarray | None]:
     """:func:`solve_positions` on arguments checked by :func:`_check_newton`, also returning
     Φ at the solution when the batched pass gave every frame (None when some frame was solved
-    again alone)."""
+    again alone). The frames are solved in the order of their times (any given order is
+    allowed): ``q0`` is the guess of the earliest one."""
     n = t.shape[0]
+    order = None
+    if n > 1 and bool((np.diff(t) < 0).any()):  # in time order, then back
+        order = np.argsort(t, kind="stable")
+        t = t[order]
+        q_guess = None if q_guess is None else q_guess[order]
+        _times = None if _times is None else _times.take(order)
+    asm = model._assembly()
+    tt = asm.times(t) if _times is None else _times
     # the start of the coarse pass (the reference pose not needed with guesses for every frame)
     if q0 is not None:
         guess = q0.copy()
@@ -780,30 +872,72 @@ def _solve_positions(
         guess = model.q_from_poses() if q_guess is None else None
     coarse_q = None
     if q_guess is None:
-        # every 8th frame (and the last) in sequence, the others in one batched pass
-        coarse = np.unique(np.append(np.arange(0, n, 8), n - 1))
+        coarse = _coarse_frames(asm, t, tt)
         qc = np.zeros((coarse.size, model.n_q))
-        x = guess
         for m, k in enumerate(coarse):
-            if m >= 2 and t[coarse[m - 1]] != t[coarse[m - 2]]:
-                # linear extrapolation in time from the two previous coarse solutions (not
-                # from two at the same time: repeated times are allowed)
-                w = (t[k] - t[coarse[m - 1]]) / (t[coarse[m - 1]] - t[coarse[m - 2]])
-                x = qc[m - 1] + w * (qc[m - 1] - qc[m - 2])
-            qc[m], _ = _newton_frame(model, x, t[k : k + 1], int(k), tol, max_iter)
-            x = qc[m]
+            tk = t[k : k + 1]
+            if m == 0:  # from the pose or q0: continuation in the angle targets
+                qc[m], _ = _assemble(model, guess, tk, int(k), tol, max_iter, tt.take(coarse[:1]))
+                continue
+            prev = int(coarse[m - 1])
+            near = not asm.n_ang or np.max(np.abs(tt.angle(0)[k] - tt.angle(0)[prev])) \
+                <= MAX_ANGLE_STEP
+            if near:
+                x = qc[m - 1]
+                if m >= 2 and t[prev] != t[coarse[m - 2]]:
+                    # linear extrapolation in time from the two previous coarse solutions (not
+                    # from two at the same time: repeated times are allowed)
+                    w = (t[k] - t[prev]) / (t[prev] - t[coarse[m - 2]])
+                    x = qc[m - 1] + w * (qc[m - 1] - qc[m - 2])
+                qc[m], _ = _newton_frame(model, x, tk, int(k), tol, max_iter)
+                if _flipped(model, qc[m], tt.take(coarse[m : m + 1])).size:
+                    qc[m], _ = _track(model, qc[m - 1], float(t[prev]), tk, int(k), tol,
+                                      max_iter)
+            else:  # a fast change between neighbouring frames: continuation in time
+                qc[m], _ = _track(model, qc[m - 1], float(t[prev]), tk, int(k), tol, max_iter)
         q_guess = np.stack([np.interp(t, t[coarse], qc[:, j]) for j in range(model.n_q)], axis=1)
         q_guess[coarse] = qc
         coarse_q = (coarse, qc)
-    # ``_times``: the assembly's driver functions at ``t`` (analyse_kinematics shares them)
-    q, ok, iters, phi = _newton_batch(model, q_guess, t, tol, max_iter, _times)
-    ok &= _same_branch(model, q, q_guess, t, coarse_q, _times)
+    # ``tt``: the assembly's driver functions at ``t`` (analyse_kinematics shares them)
+    q, ok, iters, phi = _newton_batch(model, q_guess, t, tol, max_iter, tt)
+    ok &= _same_branch(model, q, q_guess, t, coarse_q, tt)
     again = np.nonzero(~ok)[0]
     for k in again:
-        start = q[k - 1] if k > 0 and ok[k - 1] else q_guess[k]
-        q[k], iters[k] = _newton_frame(model, start, t[k : k + 1], int(k), tol, max_iter)
+        tk = t[k : k + 1]
+        if k > 0 and ok[k - 1]:
+            q[k], iters[k] = _track(model, q[k - 1], float(t[k - 1]), tk, int(k), tol, max_iter)
+        else:
+            q[k], iters[k] = _assemble(model, q_guess[k], tk, int(k), tol, max_iter)
         ok[k] = True
-    return q, iters, (phi if again.size == 0 else None)
+    phi = phi if again.size == 0 else None
+    if order is not None:
+        back = np.empty_like(order)
+        back[order] = np.arange(n)
+        q, iters = q[back], iters[back]
+        phi = None if phi is None else phi[back]
+    return q, iters, phi
+
+
+def _coarse_frames(asm, t: np.ndarray, tt) -> np.ndarray:
+    """The frames solved in sequence (the others from their interpolation, in one batched
+    pass): every 8th frame and the last, nearer where an angle target changes by more than
+    :data:`MAX_ANGLE_STEP` in 8 frames (every frame, where it does from frame to frame)."""
+    n = t.shape[0]
+    regular = np.unique(np.append(np.arange(0, n, 8), n - 1))
+    if not asm.n_ang or n < 3:
+        return regular
+    th = tt.angle(0)
+    change = np.max(np.abs(np.diff(th, axis=0)), axis=1) if th.shape[1] else np.zeros(n - 1)
+    if not np.isfinite(change).all() or np.max(change) * 8 <= MAX_ANGLE_STEP:
+        return regular
+    out, k = [0], 0
+    while k < n - 1:
+        j = min(k + 8, n - 1)
+        while j > k + 1 and np.max(np.abs(th[j] - th[k])) > MAX_ANGLE_STEP:
+            j -= 1
+        out.append(j)
+        k = j
+    return np.array(out)
 
 
 def solve_velocities(model: Model, q: np.ndarray, t: np.ndarray) -> np.ndarray:

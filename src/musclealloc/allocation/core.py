@@ -825,9 +825,13 @@ def _polish_separable(red: _Reduced, crit: Criterion, weight: float | None, a_s:
         agree[inf] = True  # (dealt with)
     bad = idx[~agree]
     out.raw[bad] = [f"{r}; polish failed (native {st}, objective {on:.6g} vs {os_:.6g}): the "
-                    "solver's answer is kept" for r, st, on, os_ in
+                    "solver's answer is kept, uncertified" for r, st, on, os_ in
                     zip(out.raw[bad], o.status[~agree], obj_n[~agree], obj_s[~agree],
                         strict=True)]
+    # an answer the exact solve could not confirm is not certified optimal (at p = 100 one with
+    # max a 0.72 for the optimum's 0.43 had been "optimal"): optimal_inaccurate, with its warning
+    out.status[bad] = np.where(out.status[bad] == "optimal", "optimal_inaccurate",
+                               out.status[bad])
     return a_s, rho_s
 
 
@@ -1293,6 +1297,15 @@ def allocate(
                                      for r in fb.raw]
                     # (the native attempt's certificate is not the fallback answer's)
                     cert.put(sub, Certificate.empty(len(sub), n_b))
+                    # the fallback's answer polished, as that solver's own is: unpolished, an
+                    # interior-point answer 0.9 % above the optimum had passed as optimal (p = 10)
+                    fb_out = _GroupOutcome(z=np.zeros((len(sub), 0)), status=out.status[fail],
+                                           raw=out.raw[fail], seconds=np.zeros(len(sub)))
+                    a_g[fail], rho_g[fail] = _polish_separable(
+                        _Reduced(B=sep.B[fail], lo=sep.lo[fail], hi=sep.hi[fail],
+                                 cols=sep.cols, finite=sep.finite),
+                        crit, weight, a_g[fail], rho_g[fail], fb_out, cert, sub)
+                    out.status[fail], out.raw[fail] = fb_out.status, fb_out.raw
                     _name_shortfalls(sep, out, cert, frames)  # (the fallback's infeasible ones)
                     out.seconds[fail] += (_time.perf_counter() - t1) / len(sub)
             else:
