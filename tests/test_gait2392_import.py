@@ -336,3 +336,31 @@ def test_out_of_plane_offsets_round_trip_and_scale(tmp_path):
     scaled = scale_muscle_set(ms, segment_scales={"thigh": 1.1, "leg": 0.9, "foot": 1.2})
     assert scaled["soleus_r"].path[0].w == pytest.approx(0.0071 * 0.9)
     assert scaled["soleus_r"].path[-1].w == pytest.approx(ms["soleus_r"].path[-1].w * 1.2)
+
+
+def test_a_held_coordinate_that_moves_in_the_ik_file_is_said(projected, tmp_path):
+    """The projection holds hip_adduction_r at 0; an IK file (in degrees) that moves it −7.5 to
+    6° (as OpenSim's gait2354 subject01 walk does) is followed by OpenSim's tools, whose inverse
+    dynamics then differ from the package's by up to 15 N·m. The package had dropped the column
+    without a word; it now warns, naming it, its held value and its span in rad (−7.5° =
+    −0.1309 rad); a held column at its held value says nothing."""
+    import warnings
+
+    from fccf.bodies.osim import inverse_dynamics_from_ik
+    from fccf.motion.io import write_sto
+
+    t = np.linspace(0.0, 1.0, 51)
+    cols = {"time": t}
+    for c in projected.coordinate_names:
+        cols[c] = np.zeros_like(t)
+    cols["pelvis_ty"] = np.full_like(t, 0.9)
+    cols["hip_adduction_r"] = -7.5 + 13.5 * t
+    cols["pelvis_list"] = np.zeros_like(t)
+    ik = write_sto(tmp_path / "ik.mot", cols, in_degrees=True)
+    with warnings.catch_warnings(record=True) as w:
+        warnings.simplefilter("always")
+        inverse_dynamics_from_ik(projected, ik)
+    said = [str(x.message) for x in w if "planar projection" in str(x.message)]
+    assert len(said) == 1, said
+    assert "coordinate 'hip_adduction_r' is held at 0 " in said[0]
+    assert f"spans {np.deg2rad(-7.5):g} to {np.deg2rad(6.0):g}" in said[0]

@@ -208,6 +208,32 @@ def _bad(doc: str, match: str) -> None:
         build_fccf_model(parse_osim(doc, source="bad.osim"))
 
 
+def test_a_translation_axis_is_normalised_as_opensim_does():
+    """A CustomJoint to ground whose translation1 axis is written ``2 0 0``, driven by its
+    coordinate ``tx``: OpenSim normalises every axis, so at tx = 0.5 the body is 0.5 m along x
+    (OpenSim 4.6 puts it there, checked by loading such a file); the package had used the axis
+    as written, 1.0 m (a model's ID then 192 N off OpenSim's)."""
+    axes = syn.planar_pendulum_axes([
+        syn.transform_axis("translation1", "tx", "2 0 0", syn.linear()),
+        syn.transform_axis("translation2", "", "0 1 0", syn.constant()),
+        syn.transform_axis("translation3", "", "0 0 1", syn.constant()),
+    ])
+    doc = syn.document([syn.body("rod")],
+                       [syn.custom("j1", "ground", "rod", ["q", "tx"], axes)])
+    fm = build_fccf_model(parse_osim(doc))
+    origin, _ = fm.body_transforms({"q": np.array([0.0]), "tx": np.array([0.5])})["rod"]
+    np.testing.assert_allclose(origin[0, :2], [0.5, 0.0], atol=1e-15)
+
+
+def test_collinear_rotation_axes_are_refused_as_opensim_refuses_them():
+    """Two rotation axes along z in one CustomJoint: OpenSim 4.6 will not load the model
+    ("CustomJoint ... has collinear axes"); the package had summed the rotations."""
+    axes = syn.planar_pendulum_axes()
+    axes[1] = syn.transform_axis("rotation2", "", "0 0 2", syn.constant())
+    doc = syn.document([syn.body("rod")], [syn.custom("j1", "ground", "rod", ["q"], axes)])
+    _bad(doc, r"bad.osim: joint 'j1': rotation axes 'rotation1' and 'rotation2' are collinear")
+
+
 def test_rotation_about_x_driven_by_a_coordinate_is_rejected():
     axes = syn.planar_pendulum_axes()
     axes[1] = syn.transform_axis("rotation2", "q", "1 0 0", syn.linear())

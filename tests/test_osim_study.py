@@ -355,3 +355,19 @@ def test_thelen_and_degroote_by_hand():
     assert dg.force_velocity(0.0) == pytest.approx(1.0, abs=1e-12)
     assert dg.passive_force_length(1.6) == pytest.approx(1.0, rel=1e-14)
     assert dg.passive_force_length(0.2) == pytest.approx(0.0, abs=1e-15)
+
+
+def test_a_model_without_muscles_has_empty_paths():
+    """A double pendulum without muscles (as OpenSim's DoublePendulum model): its paths are
+    empty arrays of the frames' length, not a numpy broadcast error."""
+    import osim_synth as syn
+
+    from fccf.bodies.osim import parse_osim
+    from musclealloc.muscles.osim import OsimMusclePaths
+
+    doc = syn.document([syn.body("a"), syn.body("b")],
+                       [syn.pin("p1", "ground", "a", "q1"), syn.pin("p2", "a", "b", "q2")])
+    paths = OsimMusclePaths(build_fccf_model(parse_osim(doc)))
+    q = {"q1": np.zeros(3), "q2": np.ones(3)}
+    assert paths.lengths(q).shape == (3, 0)
+    assert paths.moment_arms(q).shape == (3, 0, 2)

@@ -828,6 +828,8 @@ class OsimProjection:
     held: dict[str, float] = field(default_factory=dict)
     folded: dict[str, tuple[str, tuple[float, float, float], float]] = field(default_factory=dict)
     requested: dict[str, float | None] = field(default_factory=dict)
+    #: held coordinate -> ``"rotational"`` (it drives a rotation) or ``"translational"``
+    held_motion: dict[str, str] = field(default_factory=dict)
 
 
 def _projection_options(
@@ -925,6 +927,8 @@ def _project_joint(
             out.append(a)
     for c in held:
         del coords[c]
+        proj.held_motion[c] = ("rotational" if any(a.kind == "rotation" and a.coordinate == c
+                                                   for a in axes) else "translational")
     proj.held.update(held)
     return out, [c for c in cnames if c not in held]
 
@@ -1022,8 +1026,21 @@ def _parse_joint(
             if cname is not None and cname not in cnames:
                 raise ModelFileError(f"{aw}: coordinate {cname!r} is not one of the joint's")
             axis = _floats(_child_text(ta, "axis", aw), 3, aw + " axis")
+            norm = float(np.linalg.norm(axis))
+            if not norm > 0.0:  # (NaN too)
+                raise ModelFileError(f"{aw}: axis {' '.join(f'{v:g}' for v in axis)} has no "
+                                     "direction")
+            axis = tuple(float(v) / norm for v in axis)  # (OpenSim normalises every axis)
             fun = _function_of(ta, aw)
             axes.append(TransformAxis(aname, kind, cname, axis, fun))  # type: ignore[arg-type]
+        for kind in ("rotation", "translation"):  # OpenSim refuses such a joint
+            same = [a for a in axes if a.kind == kind]
+            for i, a in enumerate(same):
+                for b in same[i + 1:]:
+                    if np.linalg.norm(np.cross(a.axis, b.axis)) < 1e-8:
+                        raise ModelFileError(
+                            f"{where}: {kind} axes {a.name!r} and {b.name!r} are collinear "
+                            "(OpenSim refuses such a CustomJoint)")
     if proj is not None:
         axes, cnames = _project_joint(where, jname, axes, cnames, coords, proj)
     for ax in axes:
@@ -2318,6 +2335,19 @@ def inverse_dynamics_from_ik(
                     f"default {dv:g}, as OpenSim's StaticOptimization holds it, while the IK "
                     f"file's column spans {col.min():g} to {col.max():g} (OpenSim's "
                     "InverseDynamicsTool follows the IK values)", UserWarning, stacklevel=2)
+    held = osim.projection.held if osim.projection is not None else {}
+    for c, hv in held.items():  # a coordinate the projection holds, moved by the IK file
+        inside = (raw_t >= lo - 1e-12) & (raw_t <= hi + 1e-12)
+        if c in cols and inside.any():
+            col = table.data[inside, cols[c]]  # (over the frames analysed)
+            if deg and osim.projection.held_motion.get(c) == "rotational":
+                col = np.deg2rad(col)
+            if np.isfinite(col).all() and np.abs(col - hv).max() > 1e-6 * max(1.0, abs(hv)):
+                warnings.warn(
+                    f"{ik_path}: coordinate {c!r} is held at {hv:g} by the planar projection of "
+                    f"{osim.source}, while the IK file's column spans {col.min():g} to "
+                    f"{col.max():g} (OpenSim's tools follow it: where it moves, their inverse "
+                    "dynamics differ)", UserWarning, stacklevel=2)
     check_time_range(raw_t, (lo, hi), ik_path)
     if filter == "opensim":
         ts, spline = opensim_coordinate_splines(raw_t, vals, cutoff_hz=lowpass_hz)

@@ -299,6 +299,9 @@ class OsimMusclePaths:
         ∂θ_B/∂q``, so the weights are summed per muscle and body, as ``(w_x, w_y, r × w)``
         against the bodies' ``(∂o_x, ∂o_y, ∂θ)``; moving points add ``w · R ∂loc/∂q``."""
         val = self._values(values)
+        if not self.muscles:  # (a model without muscles: reserves only)
+            n, nc = len(next(iter(val.values()))), len(self.coordinates)
+            return np.zeros((n, 0)), (np.zeros((n, 0, nc)) if derivative else None)
         if not hasattr(self, "_pts"):
             self._build()
         if kinematics is not None:
