@@ -47,7 +47,7 @@ Run::
     python benchmarks/opensim_reference.py [--data DIR] [--no-fixture] [--no-plot] [--q-ref Q]
 
 ``--data`` (or the environment variable ``GAIT10DOF18MUSC_DIR``) is the folder with the OpenSim
-files (default ``../shared/data/opensim-gait10dof18musc`` beside the repository).
+files (default the package's own copy, ``src/fccf/data/opensim_gait10dof18musc``).
 """
 
 from __future__ import annotations
@@ -74,7 +74,8 @@ REPO = Path(__file__).resolve().parents[1]
 DEFAULT_DATA = Path(
     os.environ.get(
         "GAIT10DOF18MUSC_DIR",
-        str(Path(__file__).resolve().parents[2] / "shared" / "data" / "opensim-gait10dof18musc"),
+        str(Path(__file__).resolve().parents[1] / "src" / "fccf" / "data"
+            / "opensim_gait10dof18musc"),  # (the package's own copy, as a fresh clone has it)
     )
 )
 OUT = REPO / "benchmarks" / "out"

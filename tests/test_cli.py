@@ -247,6 +247,17 @@ def test_validate(capsys, tmp_path: Path):
     assert "INVALID bad:" in capsys.readouterr().err
 
 
+def test_quadratic_reserves_with_minmax_are_invalid_not_a_failed_run(capsys):
+    """``reserve_penalty = "quadratic"`` with min/max: ``allocate`` refuses the pair, so the run
+    had failed (exit 1, nothing written, the cubic allocation lost) after ``validate`` said ok;
+    it is now a configuration error naming the key (exit 2) before anything runs."""
+    args = [str(SCENARIOS / "winter_gait.toml"), "--set", "allocation.reserves=true",
+            "--set", 'allocation.reserve_penalty="quadratic"']
+    assert main(["validate", *args]) == 2
+    err = capsys.readouterr().err
+    assert "[allocation] reserve_penalty: quadratic reserves do not go with minmax" in err
+
+
 def test_jobs_2_from_the_command_line(tmp_path: Path, capsys):
     suite = SCENARIOS / "muscle_model" / "suite.toml"
     args = ["--set", "output.report=false", "--quiet"]

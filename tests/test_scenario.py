@@ -196,6 +196,9 @@ def test_model_errors(tmp_path: Path):
     assert "[subject] sex: applies only with model.segments" in msg
     msg = error_of(write(tmp_path, "[model]\nsegments = ['forearm_r']\n"))
     assert "[subject] mass_kg: is required" in msg
+    # the height too (its 1.70 m default had built every segment of a subject without one)
+    msg = error_of(write(tmp_path, "[model]\nsegments = ['forearm_r']\n[subject]\nmass_kg = 60\n"))
+    assert "[subject] height_m: is required to build a model from the subject" in msg
 
 
 def test_gait_user_trial_needs_both_files(tmp_path: Path):
@@ -571,3 +574,27 @@ def test_a_new_kind_needs_no_change_of_the_shared_modules(tmp_path):
     assert [r[2] for r in rep["tables"][1:] if r[0].endswith(("forces.csv", "activations.csv"))
             ] == ["4"] * 4
     assert rep["solvers"] == 3  # header + cubic + minmax
+
+
+def test_a_gait_subjects_age_group_reaches_the_analysis(tmp_path: Path):
+    """``[subject] age_group`` in a gait scenario had been accepted and ignored (a child's run
+    byte-identical to the adult's). With de Leva's tables it now reaches the inverse dynamics,
+    which then equal the pipeline's own with that age group; with Winter's adult table another
+    age group is a configuration error naming the key."""
+    import numpy as np
+
+    from fccf.gait.pipeline import gait_inverse_dynamics
+    from musclealloc.studies import run
+
+    head = "[scenario]\nkind = 'gait'\n[analysis]\nallocation = false\n"
+    msg = error_of(write(tmp_path, head + "[subject]\nage_group = 'child'\n"))
+    assert "[subject] age_group: 'child' needs an anthropometry with age groups" in msg
+    scn = load_scenario(write(tmp_path, head.replace("allocation = false",
+                                                     "allocation = false\nanthropometry = 'deleva'")
+                              + "[subject]\nage_group = 'child'\nheight_m = 1.5\n"))
+    got = run(scn.spec).gait
+    ref = gait_inverse_dynamics(anthropometry="deleva", age_group="child", height=1.5,
+                                cutoff_hz=6.0)
+    adult = gait_inverse_dynamics(anthropometry="deleva", height=1.5, cutoff_hz=6.0)
+    np.testing.assert_allclose(got.hip_Nm, ref.hip_Nm, rtol=0, atol=1e-12)
+    assert np.abs(got.hip_Nm - adult.hip_Nm).max() > 1.0

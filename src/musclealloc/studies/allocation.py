@@ -125,6 +125,12 @@ class AllocationSpec:
             al["reserves"] = DEFAULT_RESERVE_WEIGHT
         elif al["reserves"] is False:
             al["reserves"] = None
+        if al["reserve_penalty"] == "quadratic" and al["reserves"] is not None \
+                and "minmax" in al["criteria"]:  # (allocate refuses it at run time)
+            raise StudyError("allocation.reserve_penalty",
+                             "quadratic reserves do not go with minmax (its reserves are "
+                             "L1-penalised): use reserve_penalty = \"L1\", or drop minmax from "
+                             "allocation.criteria")
         if {"solver", "solvers"} <= f.given_in("allocation"):
             raise StudyError("allocation.solvers", "give either solver (all criteria) or "
                                                    "solvers (per criterion)")

@@ -178,6 +178,11 @@ class GaitStudy:
                 raise unknown("allocation.balanced", j, ["hip", "knee", "ankle"], "joint")
         f.low_high("checks.grf_bw_range")
         f.off("analysis.cutoff_hz", "must be a frequency (Hz) or false")
+        sub = f["subject"]
+        if sub["age_group"] != "adult" and f["analysis"]["anthropometry"] == "winter":
+            raise StudyError("subject.age_group", f"{sub['age_group']!r} needs an anthropometry "
+                             "with age groups (analysis.anthropometry = \"deleva\" or "
+                             "\"default\"): Winter's table is an adult one")
 
 
 @dataclass
@@ -299,7 +304,7 @@ def _check_stride_events(spec: GaitStudy, trial: Any) -> None:
 
 def _gait_options(spec: GaitStudy) -> dict[str, Any]:
     sub = spec.subject
-    opts: dict[str, Any] = {"sex": sub.sex, "height": sub.height_m}
+    opts: dict[str, Any] = {"sex": sub.sex, "height": sub.height_m, "age_group": sub.age_group}
     if sub.mass_kg is not None:
         opts["body_mass_kg"] = sub.mass_kg
     return opts

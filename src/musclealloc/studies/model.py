@@ -200,6 +200,11 @@ class ModelStudy:
             if s["subject"]["mass_kg"] is None:
                 raise StudyError("subject.mass_kg", "is required to build a model from the "
                                                     "subject")
+            if "height_m" not in f.given_in("subject"):  # (its 1.70 m default had built every
+                # segment, silently)
+                raise StudyError("subject.height_m", "is required to build a model from the "
+                                                     "subject (every segment length scales "
+                                                     "with it)")
         mo = s["motion"]
         resolved: dict[str, Any] = {}
         lengths = set()
