@@ -294,3 +294,19 @@ def test_a_frame_native_hands_to_its_fallback_is_certified_or_says_it_is_not(see
                 assert nat.objective[k] <= cla.objective[k] * (1 + 1e-9), k
         else:
             assert nat.status[k] == "optimal_inaccurate" and "uncertified" in nat.raw_status[k]
+
+
+def test_names_flags_and_complex_arrays_are_checked():
+    """Inputs that had been taken silently: a muscle name twice (the tables, keyed by name,
+    dropped one of the two columns), ``balanced=[True]`` (taken as index 1), ``batch="no"``
+    (true), and a complex ``chi`` (its imaginary part dropped with a numpy warning only)."""
+    base = dict(phi_q=np.eye(1)[None], chi=np.ones((1, 2, 1)), b=np.array([[-1.0]]),
+                f_ce=np.ones((1, 2)), f_pe=np.zeros((1, 2)), f0=np.ones(2), balanced=[0])
+    with pytest.raises(AllocationError, match="muscle_names repeats 'sol'"):
+        AllocationProblem(**base, muscle_names=["sol", "sol"])
+    with pytest.raises(AllocationError, match="balanced index True is not an integer"):
+        AllocationProblem(**{**base, "balanced": [True]})
+    with pytest.raises(AllocationError, match="chi must be real"):
+        AllocationProblem(**{**base, "chi": np.ones((1, 2, 1)) * (1 + 1j)})
+    with pytest.raises(AllocationError, match="batch must be True or False, got 'no'"):
+        allocate(AllocationProblem(**base), batch="no")

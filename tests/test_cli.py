@@ -145,10 +145,11 @@ def test_bad_files_give_one_clear_line(tmp_path: Path, capsys, name: str):
     assert "Traceback" not in captured.err
     # one line per configuration error: both missing files of missing_file.toml are named
     assert len(lines) == (2 if name == "missing_file.toml" else 1), captured.err
-    assert all(ln.startswith(f"FAILED {p.stem}: {p}: [") for ln in lines)
-    assert lines[0].startswith(f"FAILED {p.stem}: {p}: {key}")
+    # (INVALID, as validate says: exit 2; FAILED is a failure while running, exit 1)
+    assert all(ln.startswith(f"INVALID {p.stem}: {p}: [") for ln in lines)
+    assert lines[0].startswith(f"INVALID {p.stem}: {p}: {key}")
     if name == "missing_file.toml":
-        assert lines[1].startswith(f"FAILED {p.stem}: {p}: [motion] grf: file not found")
+        assert lines[1].startswith(f"INVALID {p.stem}: {p}: [motion] grf: file not found")
     assert not (tmp_path / "out" / p.stem).exists()
 
 
@@ -160,9 +161,9 @@ def test_a_failing_scenario_does_not_stop_the_others(tmp_path: Path, capsys):
                  "--set", "output.report=false"])
     captured = capsys.readouterr()
     assert code == 2  # bad.toml is a configuration error; the good one still ran
-    assert "FAILED bad:" in captured.err
+    assert "INVALID bad:" in captured.err
     assert "complete passive_stretch" in captured.out
-    assert "1 complete, 0 flagged, 0 skipped, 1 failed" in captured.out
+    assert "1 complete, 0 flagged, 0 skipped, 0 failed, 1 invalid" in captured.out
 
 
 def test_configuration_errors_exit_2(tmp_path: Path, capsys):
@@ -197,7 +198,7 @@ def test_subprocess_error_has_no_traceback(tmp_path: Path):
     assert proc.returncode == 2
     assert "Traceback" not in proc.stderr
     assert proc.stderr.strip().splitlines() == [
-        f"FAILED typo: {p}: [allocation] epsilon: must be a number, got a string 'tiny'"]
+        f"INVALID typo: {p}: [allocation] epsilon: must be a number, got a string 'tiny'"]
 
 
 # --------------------------------------------------------------------------------------------

@@ -296,9 +296,9 @@ def test_two_misspelt_keys_are_both_named(data: Path, out: Path, capsys):
     code, err, _ = _run(capsys, "run", str(p), "--out", str(out), "--force")
     assert code == 2
     assert len(err) == 2, err
-    assert err[0].startswith(f"FAILED typos: {p}: [analysis] cutof_hz: unknown key 'cutof_hz'")
+    assert err[0].startswith(f"INVALID typos: {p}: [analysis] cutof_hz: unknown key 'cutof_hz'")
     assert "did you mean 'cutoff_hz'?" in err[0]
-    assert err[1].startswith(f"FAILED typos: {p}: [allocation] criterias: unknown key")
+    assert err[1].startswith(f"INVALID typos: {p}: [allocation] criterias: unknown key")
     assert _snapshot(out) == before
     code, err, _ = _run(capsys, "validate", str(p))
     assert code == 2 and len(err) == 2 and all(ln.startswith("INVALID typos: ") for ln in err)

@@ -201,6 +201,44 @@ def test_an_angle_driver_far_from_the_pose_is_met_at_its_angle_not_its_opposite(
                                atol=1e-8)
 
 
+def test_a_frame_at_a_singular_configuration_is_said():
+    """A parallelogram four-bar (crank = rocker = 0.3 m, coupler = ground = 0.6 m), its crank
+    driven through θ = 0, where all links are collinear and Φ_q is singular (a bifurcation).
+    The frame at θ = 0 had come out with the rocker turning backwards and a crank torque of
+    −4.6e5 N·m between neighbours of 8.8, without a word (its residuals tiny). Its condition
+    number (4e7; its neighbours' 1.6e3, a well-posed model's 5–15) is now estimated and the
+    frame named in a SingularConfigurationWarning; a model away from it says nothing."""
+    import warnings
+
+    from fccf.engine.kinematics import SINGULAR_CONDITION, SingularConfigurationWarning
+
+    a, b = 0.3, 0.6
+
+    def parallelogram(th0: float) -> Model:
+        m = Model("par")
+        m.add_body("crank", mass=1, inertia=a * a / 12, points={"A": (-a / 2, 0), "B": (a / 2, 0)},
+                   pose=(a / 2 * np.cos(th0), a / 2 * np.sin(th0), th0))
+        m.add_body("coupler", mass=2, inertia=b * b / 3, points={"B": (-b / 2, 0), "C": (b / 2, 0)},
+                   pose=(a * np.cos(th0) + b / 2, a * np.sin(th0), 0))
+        m.add_body("rocker", mass=1, inertia=a * a / 12, points={"D": (-a / 2, 0), "C": (a / 2, 0)},
+                   pose=(b + a / 2 * np.cos(th0), a / 2 * np.sin(th0), th0))
+        m.add_revolute("A", body_i="crank", point_i="A", ground=(0, 0))
+        m.add_revolute("B", body_i="crank", point_i="B", body_j="coupler", point_j="B")
+        m.add_revolute("C", body_i="coupler", point_i="C", body_j="rocker", point_j="C")
+        m.add_revolute("D", body_i="rocker", point_i="D", ground=(b, 0))
+        m.add_absolute_angle_driver("drive", body="crank", angle={"polynomial": [th0, 1.0]})
+        return m
+
+    t = np.linspace(0.0, 1.0, 101)  # θ = −0.5 + t: θ = 0 at frame 50
+    with pytest.warns(SingularConfigurationWarning, match=r"1 frame\(s\) near a singular "
+                      r"configuration .* at frame 50, t = 0.5 s"):
+        k = analyse_kinematics(parallelogram(-0.5), t)
+    assert k.condition[50] > SINGULAR_CONDITION > k.condition[[40, 60]].max()
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", SingularConfigurationWarning)
+        analyse_kinematics(parallelogram(0.2), np.linspace(0.0, 1.0, 11))  # θ in 0.2 .. 1.2
+
+
 def test_not_fully_driven_model_is_reported():
     """A free pendulum (1 DOF, no driver) cannot be analysed kinematically: the error says why."""
     mod = Model("free")

@@ -240,7 +240,7 @@ def test_invalid_entries_are_reported_not_run(tmp_path: Path):
     bad = InvalidScenario("bad", tmp_path / "bad.toml", "bad.toml: [allocation] solver: nope")
     report = run_scenarios([bad], tmp_path, progress=Progress(enabled=False))
     (o,) = report.outcomes
-    assert o.status == "failed" and o.line() == "FAILED bad: bad.toml: [allocation] solver: nope"
+    assert o.status == "failed" and o.line() == "INVALID bad: bad.toml: [allocation] solver: nope"
     assert o.config_error
     assert report.exit_code == 2  # a configuration error
 
@@ -393,7 +393,8 @@ def test_run_scenarios_keeps_the_given_order(tmp_path: Path):
     assert [o.name for o in report.outcomes] == [e.name for e in es]
     again = run_scenarios(es, tmp_path, jobs=2, progress=Progress(enabled=False))
     assert {o.status for o in again.outcomes} == {"skipped"}
-    assert again.counts() == {"complete": 0, "flagged": 0, "skipped": len(es), "failed": 0}
+    assert again.counts() == {"complete": 0, "flagged": 0, "skipped": len(es), "failed": 0,
+                              "invalid": 0}
 
 
 def test_frame_solve_times_are_each_frames_own_or_named_a_share(tmp_path: Path):

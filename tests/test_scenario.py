@@ -598,3 +598,11 @@ def test_a_gait_subjects_age_group_reaches_the_analysis(tmp_path: Path):
     adult = gait_inverse_dynamics(anthropometry="deleva", height=1.5, cutoff_hz=6.0)
     np.testing.assert_allclose(got.hip_Nm, ref.hip_Nm, rtol=0, atol=1e-12)
     assert np.abs(got.hip_Nm - adult.hip_Nm).max() > 1.0
+
+
+def test_an_unknown_section_made_by_set_says_so(tmp_path: Path):
+    """``--set nosection.x=1``: the unknown section's error says the key came from --set, as
+    every other --set error does (it had not)."""
+    msg = error_of(write(tmp_path, "[scenario]\nkind = 'gait'\n"), overrides={"nosection.x": 1})
+    assert "[nosection]: unknown section 'nosection'" in msg
+    assert msg.endswith("(nosection.x given by --set or a suite's [overrides], not by the file)")

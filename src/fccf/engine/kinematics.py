@@ -40,6 +40,7 @@ Examples:
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -78,6 +79,39 @@ class KinematicsResult:
     #: positions solves Φ_qᵀ λ = g − M q̈ with the same factorisation.
     jacobian: Jacobian | None = field(default=None, repr=False, compare=False)
     factor: FrameFactor | None = field(default=None, repr=False, compare=False)
+    #: per frame, an estimate of the 1-norm condition number of Φ_q (``(n_frames,)``; see
+    #: :data:`SINGULAR_CONDITION`)
+    condition: np.ndarray | None = field(default=None, repr=False, compare=False)
+
+
+#: the estimated 1-norm condition number of Φ_q above which a frame is near a singular
+#: configuration (a four-bar's dead point, a chain at full reach): its velocities, accelerations
+#: and multipliers there are unreliable (a parallelogram through its collinear position gave a
+#: torque of −4.6e5 N·m between neighbours of 8.8, and the rocker turning backwards, with tiny
+#: residuals). Well-posed models are at 5–15 (Winter's leg 5.7, gait10dof18musc 10, the 15-body
+#: model 14); that frame was at 4e7, its neighbours at 1.6e3.
+SINGULAR_CONDITION = 1e6
+
+
+class SingularConfigurationWarning(UserWarning):
+    """Frames whose Φ_q is nearly singular (:data:`SINGULAR_CONDITION`)."""
+
+
+def _condition(jac: Jacobian, lu: FrameFactor) -> np.ndarray:
+    """``‖Φ_q‖₁ · est(‖Φ_q⁻¹‖₁)`` per frame, Hager's estimate of the inverse's norm (a lower
+    bound, as a rule within a small factor): three solves vectorised over the frames."""
+    n_f, n = jac.n_frames, jac.shape[1]
+    if n == 0:
+        return np.ones(n_f)
+    y = lu.solve(np.full((n_f, n), 1.0 / n))
+    est = np.abs(y).sum(axis=1)
+    xi = np.where(y >= 0.0, 1.0, -1.0)
+    z = lu.solve(xi, transpose=True)
+    e = np.zeros((n_f, n))
+    e[np.arange(n_f), np.argmax(np.abs(z), axis=1)] = 1.0
+    est = np.maximum(est, np.abs(lu.solve(e)).sum(axis=1))
+    col = (lu._scatter(True) @ np.abs(jac.values).T).T  # (n_f, n): column sums of |Φ_q|
+    return col.max(axis=1) * est
 
 
 def _require_square(model: Model) -> None:
@@ -1030,4 +1064,13 @@ def analyse_kinematics(
     res_p = float(np.max(np.abs(asm.phi(q, tt) if phi is None else phi)))  # Φ(q) kept
     res_v = float(np.max(np.abs(lu.matvec(qd) + phit)))
     res_a = float(np.max(np.abs(lu.matvec(qdd) - gam)))
-    return KinematicsResult(t, q, qd, qdd, res_p, res_v, res_a, iters, jac, lu)
+    cond = _condition(jac, lu)
+    near = np.flatnonzero(~(cond <= SINGULAR_CONDITION))
+    if near.size:
+        k = int(near[np.argmax(np.nan_to_num(cond[near], nan=np.inf))])
+        warnings.warn(
+            f"model {model.name!r}: {near.size} frame(s) near a singular configuration "
+            f"(Φ_q's condition number up to {cond[k]:.2g} at frame {k}, t = {t[k]:g} s; "
+            f"{_frame_list(near)}): velocities, accelerations and multipliers there are "
+            "unreliable", SingularConfigurationWarning, stacklevel=2)
+    return KinematicsResult(t, q, qd, qdd, res_p, res_v, res_a, iters, jac, lu, cond)

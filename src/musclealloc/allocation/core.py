@@ -1142,6 +1142,9 @@ def allocate(
         raise AllocationError(
             f"problem must be an AllocationProblem, got {type(problem).__name__}"
         )
+    for flag, value in (("batch", batch), ("tie_break", tie_break), ("polish", polish)):
+        if not isinstance(value, bool | np.bool_):  # ("no" had counted as true)
+            raise AllocationError(f"{flag} must be True or False, got {value!r}")
     crit = make_criterion(criterion, p=p, normalization=normalization)
     eps = _check_epsilon(epsilon)
     weight = _reserve_weight(reserves)

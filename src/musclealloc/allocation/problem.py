@@ -42,6 +42,8 @@ __all__ = ["AllocationProblem"]
 
 def _as_array(name: str, value: object, ndim: int,
               muscles: Sequence[str] | None = None) -> np.ndarray:
+    if np.iscomplexobj(value):  # (float() would drop the imaginary part with a warning only)
+        raise AllocationError(f"{name} must be real, got a complex array")
     try:
         arr = np.array(value, dtype=float)
     except (TypeError, ValueError) as exc:
@@ -179,6 +181,10 @@ class AllocationProblem:
                 raise AllocationError(
                     f"muscle_names has {len(self.muscle_names)} names, expected n_m = {n_m}"
                 )
+            twice = sorted({m for m in self.muscle_names if self.muscle_names.count(m) > 1})
+            if twice:  # (the result's tables, keyed by name, had dropped one of them)
+                raise AllocationError(f"muscle_names repeats {', '.join(map(repr, twice))}: "
+                                      "every column needs its own name")
         if self.multiplier_names is not None:
             self.multiplier_names = tuple(str(s) for s in self.multiplier_names)
             if len(self.multiplier_names) != n_c:
@@ -291,6 +297,8 @@ class AllocationProblem:
                     )
                 idx.append(self.multiplier_names.index(item))
             else:
+                if isinstance(item, bool | np.bool_):  # (True is 1: not an index)
+                    raise AllocationError(f"balanced index {item!r} is not an integer")
                 try:
                     j = int(item)
                 except (TypeError, ValueError) as exc:

@@ -320,8 +320,9 @@ def _cmd_run(args: argparse.Namespace) -> int:
         where = (f"-> {args.out}" if Path(args.out).is_dir()
                  else f"(nothing written: {args.out} not made)")
         try:
+            invalid = f", {c['invalid']} invalid" if c["invalid"] else ""
             sys.stdout.write(f"{c['complete']} complete, {c['flagged']} flagged, "
-                             f"{c['skipped']} skipped, {c['failed']} failed{checks} in "
+                             f"{c['skipped']} skipped, {c['failed']} failed{invalid}{checks} in "
                              f"{report.seconds:.1f} s {where}\n")
             sys.stdout.flush()
         except BrokenPipeError:

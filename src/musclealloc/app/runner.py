@@ -235,8 +235,8 @@ class ScenarioOutcome:
 
     def line(self) -> str:
         """A one-line report."""
-        if self.status == "failed":
-            return f"FAILED {self.name}: {self.message}"
+        if self.status == "failed":  # (INVALID: a configuration error, as validate says)
+            return f"{'INVALID' if self.config_error else 'FAILED'} {self.name}: {self.message}"
         n = self.checks_failed
         bad = f"{n} failed check{'s' if n != 1 else ''}" if n else ""
         if self.status == "skipped":
@@ -249,7 +249,8 @@ class ScenarioOutcome:
     def lines(self) -> list[str]:
         """:meth:`line`, then one line per further error or per problem."""
         if self.status == "failed":
-            return [self.line(), *(f"FAILED {self.name}: {m}" for m in self.more)]
+            tag = "INVALID" if self.config_error else "FAILED"
+            return [self.line(), *(f"{tag} {self.name}: {m}" for m in self.more)]
         return [self.line(), *(f"WARNING {self.name}: {m}" for m in self.problems)]
 
 
@@ -282,9 +283,10 @@ class RunReport:
 
     def counts(self) -> dict[str, int]:
         """Outcomes per status."""
-        out = {"complete": 0, "flagged": 0, "skipped": 0, "failed": 0}
+        out = {"complete": 0, "flagged": 0, "skipped": 0, "failed": 0, "invalid": 0}
         for o in self.outcomes:
-            out[o.status] = out.get(o.status, 0) + 1
+            st = "invalid" if o.status == "failed" and o.config_error else o.status
+            out[st] = out.get(st, 0) + 1
         return out
 
 

@@ -499,6 +499,11 @@ class _Ctx:
         if key in self.overridden:  # (not the file's value: say where it came from)
             problem = (f"{problem} (the value {self.overridden[key]!r} is given by --set or a "
                        "suite's [overrides], not by the file)")
+        elif key is not None and "." not in key and any(
+                k.startswith(key + ".") for k in self.overridden):  # a section --set made
+            ks = [k for k in self.overridden if k.startswith(key + ".")]
+            problem = (f"{problem} ({', '.join(ks)} given by --set or a suite's [overrides], "
+                       "not by the file)")
         elif key is not None:  # a rule between keys: one of them given by --set
             section = key.rsplit(".", 1)[0] if "." in key else ""
             given = [k for k in self.overridden if section and k.rsplit(".", 1)[0] == section
