@@ -514,3 +514,17 @@ def test_winter_table_refuses_one_segment_given_twice():
     with pytest.raises(AnthropometryError) as err:
         an.winter_table(mass=70.0, lengths={"thigh": 0.40, "Thigh": 0.45})
     assert str(err.value) == "lengths gives segment 'thigh' twice (as 'thigh' and 'Thigh')"
+
+
+def test_a_height_and_mass_implausible_together_are_refused():
+    """Each in its own range but not together: 2.3 m and 9 kg (body mass index 1.7 kg/m²), 0.6 m
+    and 290 kg (806): refused naming both and the index; 1.8 m and 80 kg (24.7) build, and so
+    do the extremes of children and adults (1.20 m and 16 kg: 11.1; 1.60 m and 170 kg: 66)."""
+    for h, m, bmi in ((2.3, 9.0, "1.7"), (0.6, 290.0, "806")):
+        with pytest.raises(AnthropometryError, match=rf"height {h:g} m and mass {m:g} kg "
+                                                     rf"together are implausible \(body mass "
+                                                     rf"index {bmi} kg/m²"):
+            an.segment_table(height=h, mass=m, sex="male", age_group="adult")
+    for h, m, group in ((1.8, 80.0, "adult"), (1.2, 16.0, "child"), (1.6, 170.0, "adult")):
+        t = an.segment_table(height=h, mass=m, sex="female", age_group=group)
+        assert t.loc["thigh", "mass_kg"] == pytest.approx(m * t.loc["thigh", "mass_fraction"])

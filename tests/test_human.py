@@ -478,3 +478,21 @@ def test_a_foot_row_from_the_malleolus_is_refused_unless_its_geometry_is_given()
     hm = build_human_model(d, segments=RIGHT_LEG)
     pts = hm.landmark_positions(standing_posture(hm))
     assert pts["toe_r"][0, 0] - pts["heel_r"][0, 0] == pytest.approx(0.1482 * 1.8, abs=1e-12)
+
+
+def test_unit_slips_in_a_users_table_are_named():
+    """A thigh of 8000 "kg" (grams: it had made a 16 t body) and an inertia of 1500 (kg·cm²: a
+    radius of gyration of 13.6 m on a 0.44 m thigh) are refused naming the segment and the
+    likely unit; the table as given builds."""
+    t = segment_table(height=1.8, mass=80.0, sex="male", age_group="adult")
+    build_human_model(t, segments=RIGHT_LEG)
+    grams = t.copy()
+    grams.loc["thigh", "mass_kg"] = 8000.0
+    with pytest.raises(ModelError, match=r"segment 'thigh_r': mass_kg = 8000 kg .*grams\?"):
+        build_human_model(grams, segments=RIGHT_LEG)
+    cm2 = t.copy()
+    cm2.loc["thigh", "inertia_kgm2"] = 1500.0
+    rg = np.sqrt(1500.0 / t.loc["thigh", "mass_kg"])
+    with pytest.raises(ModelError, match=rf"radius of gyration of {rg:.3g} m, longer than the "
+                                         r"segment .*kg·cm²"):
+        build_human_model(cm2, segments=RIGHT_LEG)

@@ -240,6 +240,21 @@ def _check_mass(mass: object) -> float:
     raise AnthropometryError(msg)
 
 
+#: body mass index (kg/m²) beyond which a height and mass together are taken as a mistake (each
+#: alone in its range: a 2.3 m subject of 9 kg, a 0.6 m one of 290 kg); the extremes of
+#: children and adults (severe thinness ~11, class III obesity to ~70) lie within
+BMI_RANGE = (8.0, 100.0)
+
+
+def _check_bmi(height_m: float, mass_kg: float) -> None:
+    bmi = mass_kg / height_m**2
+    lo, hi = BMI_RANGE
+    if not lo <= bmi <= hi:
+        raise AnthropometryError(
+            f"height {height_m:g} m and mass {mass_kg:g} kg together are implausible (body mass "
+            f"index {bmi:.3g} kg/m², expected {lo:g} to {hi:g}): check both, and their units")
+
+
 def _check_length(segment: str, length: object) -> float:
     L = _number(f"length of {segment!r}", length, "m")
     if L > _MAX_SEGMENT_LENGTH_M:
@@ -394,6 +409,7 @@ def segment_table(
         raise AnthropometryError(f"normalize_mass must be True or False; got {normalize_mass!r}")
     height_m = _check_height(height)
     mass_kg = _check_mass(mass)
+    _check_bmi(height_m, mass_kg)
 
     base = _adult_base(source, sex)
     df = pd.DataFrame(index=pd.Index(list(SEGMENTS), name="segment"))

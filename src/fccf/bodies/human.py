@@ -381,6 +381,8 @@ def _prepare_table(table: pd.DataFrame) -> pd.DataFrame:
 
 #: the longest segment length a table may give, m (the trunk of a 2.5 m person is ~0.8 m)
 _MAX_SEGMENT_M = 1.5
+#: the heaviest segment a table may give, kg (the trunk of a 300 kg person is ~150 kg)
+_MAX_SEGMENT_KG = 200.0
 
 
 def _row_values(table: pd.DataFrame, segment: str) -> tuple[float, float, float, float]:
@@ -412,6 +414,14 @@ def _row_values(table: pd.DataFrame, segment: str) -> tuple[float, float, float,
         raise ModelError(
             f"segment {segment!r}: com_from_proximal_m = {com} exceeds length_m = {length}"
         )
+    if mass > _MAX_SEGMENT_KG:  # (a thigh of 8000 had made a body of 16 t)
+        raise ModelError(f"segment {segment!r}: mass_kg = {mass:g} kg is heavier than any body "
+                         f"segment ({_MAX_SEGMENT_KG:g} kg): grams? (give kg)")
+    if mass > 0 and inertia > mass * length**2:  # radius of gyration beyond the segment's length
+        raise ModelError(
+            f"segment {segment!r}: inertia_kgm2 = {inertia:g} gives a radius of gyration of "
+            f"{np.sqrt(inertia / mass):.3g} m, longer than the segment ({length:g} m): kg·cm² or "
+            "g·m²? (give kg·m² about the centre of mass)")
     return length, mass, com, inertia
 
 

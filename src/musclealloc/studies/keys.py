@@ -88,9 +88,18 @@ def unknown_text(name: Any, allowed: Sequence[str], what: str = "key") -> str:
         allowed: the names allowed there.
         what: what ``name`` is (``"key"``, ``"value"``, ``"muscle set"``).
     """
-    hint = difflib.get_close_matches(name, list(allowed), n=1)
+    synonym = _SYNONYMS.get(str(name).lower()) if isinstance(name, str) else None
+    hint = ([synonym] if synonym in allowed else
+            difflib.get_close_matches(name, list(allowed), n=1))
     more = f"; did you mean {hint[0]!r}?" if hint else ""
     return f"unknown {what} {name!r} (allowed: {allowed_text(allowed)}){more}"
+
+
+#: names a user may write for a key, by meaning rather than spelling (``weight_kg`` had been
+#: taken for a misspelt ``height_m``)
+_SYNONYMS = {"weight_kg": "mass_kg", "weight": "mass_kg", "body_mass": "mass_kg",
+             "mass": "mass_kg", "height": "height_m", "stature": "height_m",
+             "stature_m": "height_m", "gender": "sex", "age": "age_group"}
 
 
 def unknown(key: str, name: Any, allowed: Sequence[str], what: str = "key") -> StudyError:

@@ -248,8 +248,11 @@ class ModelStudy:
         MuscleSource.check_source(f)
         if s["analysis"]["allocation"] or s["analysis"]["moment_arms"]:
             if mus["set"] is None and mus["file"] is None:
+                why = ("the allocation" if s["analysis"]["allocation"] else
+                       "analysis.moment_arms (true by default; false for the inverse dynamics "
+                       "alone)")
                 raise StudyError("muscles.file", "is missing: give a muscle-set file or a set "
-                                                 "name")
+                                                 f"name (needed by {why})")
         for key in ("bodies", "origins"):
             for seg, val in (mus[key] or {}).items():
                 if not isinstance(val, str):
@@ -404,7 +407,7 @@ def _driver_name(model: Any, hm: Any, name: str, key: str) -> tuple[str, Any]:
         return name, None
     if hm is not None and name in hm.joints and hm.joints[name].driver:
         return hm.joints[name].driver, hm.joints[name]
-    known = list(drivers) + (list(hm.joints) if hm is not None else [])
+    known = list(dict.fromkeys(list(drivers) + (list(hm.joints) if hm is not None else [])))
     raise StudyError(key, f"unknown driver {name!r} of model {model.name!r} "
                           f"(drivers: {', '.join(known)})")
 
