@@ -253,8 +253,8 @@ def test_rows_infeasible_only_together_are_named_with_their_combination(criterio
     assert frames["shortfall_joint"].tolist() == ["shoulder+elbow"]
 
 
-def _random_rows(seed: int, n_f: int = 10, n_m: int = 15, m: int = 3, n_q: int = 5
-                 ) -> AllocationProblem:
+def _random_rows(seed: int, n_f: int = 10, n_m: int = 15, m: int = 3, n_q: int = 5,
+                 b_scale: float = 1.0) -> AllocationProblem:
     """A feasible random problem: Φ_q = I + 0.3 N(0, 1), moment arms U(±5 cm), F0 200–2000 N,
     per-column upper bounds 0.5–1 and weights 0.5–3; b from activations drawn in [0, 0.6 a_max]
     (so every frame is feasible), the m balanced multipliers 0 there."""
@@ -268,7 +268,7 @@ def _random_rows(seed: int, n_f: int = 10, n_m: int = 15, m: int = 3, n_q: int =
     a_t = rng.uniform(0, 0.6 * a_max, (n_f, n_m))
     lam = rng.standard_normal((n_f, n_q)) * 10
     lam[:, :m] = 0.0
-    b = np.einsum("kcq,kc->kq", phi, lam) - np.einsum("kmq,km->kq", chi, a_t)
+    b = (np.einsum("kcq,kc->kq", phi, lam) - np.einsum("kmq,km->kq", chi, a_t)) * b_scale
     return AllocationProblem(phi_q=phi, chi=chi, b=b, f_ce=f_ce, f_pe=np.zeros((n_f, n_m)),
                              f0=f0, balanced=list(range(m)), a_max=a_max, weights=w)
 
@@ -310,3 +310,24 @@ def test_names_flags_and_complex_arrays_are_checked():
         AllocationProblem(**{**base, "chi": np.ones((1, 2, 1)) * (1 + 1j)})
     with pytest.raises(AllocationError, match="batch must be True or False, got 'no'"):
         allocate(AllocationProblem(**base), batch="no")
+
+
+@pytest.mark.parametrize("solver", ["ECOS", "CLARABEL"])
+def test_with_reserves_no_frame_is_infeasible_whatever_the_solver_said(solver):
+    """Moments 50 times what the muscles can make, quadratic reserves (w = 50): every frame is
+    feasible, the reserves making up the rest. ECOS had called every frame infeasible, with a
+    shortfall "proof" that ignored the reserves, and CLARABEL one a solver error; those frames
+    are now solved natively, to NATIVE's own answer."""
+    pytest.importorskip(solver.lower())
+    prob = _random_rows(3, n_f=4, n_m=6, m=3, b_scale=50.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", InaccurateSolutionWarning)
+        nat = allocate(prob, criterion="cubic", reserves=50.0, reserve_penalty="quadratic")
+        other = allocate(prob, criterion="cubic", reserves=50.0, reserve_penalty="quadratic",
+                         solver=solver)
+    assert nat.status.tolist() == ["optimal"] * 4
+    assert other.status.tolist() == ["optimal"] * 4, other.raw_status
+    assert np.abs(nat.reserves).max() > 100.0  # (the reserves do carry the frames)
+    np.testing.assert_allclose(other.activations, nat.activations, atol=1e-9)
+    np.testing.assert_allclose(other.reserves, nat.reserves, rtol=1e-9, atol=1e-9)
+    assert (other.certificate.shortfall_joint == -1).all()

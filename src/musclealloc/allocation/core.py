@@ -835,6 +835,31 @@ def _polish_separable(red: _Reduced, crit: Criterion, weight: float | None, a_s:
     return a_s, rho_s
 
 
+def _solve_with_reserves(red: _Reduced, crit: Criterion, weight: float, a_s: np.ndarray,
+                         rho_s: np.ndarray, out: _GroupOutcome, cert: Certificate,
+                         frames: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """With reserves every frame is feasible (a reserve can make any moment): the frames another
+    solver left ``infeasible`` or ``solver_error`` (ECOS had called every frame of a
+    quadratic-reserve problem infeasible, with a shortfall "proof" that ignored the reserves)
+    are solved natively from scratch; one the native solver cannot solve either is
+    ``solver_error``, never ``infeasible``."""
+    idx = np.flatnonzero(np.isin(out.status, ("infeasible", "solver_error")))
+    if not idx.size:
+        return a_s, rho_s
+    o = solve_separable(red.separable(idx, p=crit.p, weight=weight))
+    good = o.status == "optimal"
+    a_s, rho_s = a_s.copy(), rho_s.copy()
+    a_s[idx[good]], rho_s[idx[good]] = o.a[good], o.rho[good]
+    cert.put(frames[idx[good]], o.certificate.take(np.flatnonzero(good)))
+    out.raw[idx] = [f"{r}; the solver said {st}, but reserves make every frame feasible: "
+                    + ("solved natively (exact KKT)" if g else f"native: {ns}")
+                    for r, st, g, ns in zip(out.raw[idx], out.status[idx], good, o.status,
+                                            strict=True)]
+    out.status[idx] = np.where(good, "optimal", "solver_error")
+    a_s[idx[~good]] = np.nan
+    return a_s, rho_s
+
+
 def _name_shortfalls(red: _Reduced, out: _GroupOutcome, cert: Certificate,
                      frames: np.ndarray) -> None:
     """The shortfall (the joint, the direction, the required moment against the muscles'
@@ -1389,8 +1414,11 @@ def allocate(
                         t1 = _time.perf_counter()
                         a_g, rho_g = _polish_separable(sep, crit, weight, a_g, rho_g, out,
                                                        cert, frames)
+                        if weight is not None:
+                            a_g, rho_g = _solve_with_reserves(sep, crit, weight, a_g, rho_g, out,
+                                                              cert, frames)
                         out.seconds += (_time.perf_counter() - t1) / len(frames)
-                    if name == "reduced" and not crit.is_minmax:
+                    if name == "reduced" and not crit.is_minmax and weight is None:
                         _name_shortfalls(sep, out, cert, frames)
                 if native and name == "full":
                     out.raw[:] = [f"{r} (full formulation: solved by {group_solver}; NATIVE "
