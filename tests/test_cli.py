@@ -321,3 +321,14 @@ def test_a_closed_stdout_leaves_the_runs_and_the_exit_code(tmp_path: Path):
     assert proc.wait(timeout=300) == 0, err
     assert "Broken pipe" not in err and "Traceback" not in err
     assert len([d for d in out.iterdir() if (d / "summary.json").is_file()]) == 8
+
+
+def test_a_misspelt_command_is_named_as_one(capsys, tmp_path: Path, monkeypatch):
+    """``musclealloc rnu``: taken as a scenario path, it had said only "no such scenario file or
+    folder"; it now suggests the command. A missing .toml is still a missing file."""
+    monkeypatch.chdir(tmp_path)
+    assert main(["rnu"]) == 2
+    assert "rnu: no such scenario file or folder, nor a command; did you mean 'run'?" in \
+        capsys.readouterr().err
+    assert main(["nothing.toml"]) == 2
+    assert capsys.readouterr().err.strip().endswith("nothing.toml: no such scenario file or folder")

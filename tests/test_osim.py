@@ -300,7 +300,8 @@ def test_broken_documents_are_rejected():
         parse_osim(old.replace('Version="40000"', 'Version="30000"'), source="bad.osim")
     unknown = syn.document([syn.body("rod")], [syn.pin("p", "ground", "rod", "q")
                                                 .replace("/bodyset/rod", "/bodyset/rot")])
-    with pytest.raises(ModelFileError, match="frame 'rod_offset' is on unknown body 'rot'"):
+    with pytest.raises(ModelFileError,
+                       match="frame 'rod_offset' is attached to 'rot', which is not a body"):
         parse_osim(unknown, source="bad.osim")
     with pytest.raises(ModelFileError, match="nothing.osim: cannot read"):
         read_osim("nothing.osim")

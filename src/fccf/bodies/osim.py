@@ -975,7 +975,9 @@ def _parse_joint(
     parent, child = frame("socket_parent_frame"), frame("socket_child_frame")
     for fr in (parent, child):
         if fr.body != "ground" and fr.body not in bodies:
-            raise ModelFileError(f"{where}: frame {fr.name!r} is on unknown body {fr.body!r}")
+            raise ModelFileError(f"{where}: frame {fr.name!r} is attached to {fr.body!r}, which "
+                                 "is not a body of the model (a frame on another frame is not "
+                                 "read: attach it to the body)")
     cnames: list[str] = []
     for c in j.iterfind("coordinates/Coordinate"):
         cname = c.get("name", "")

@@ -41,8 +41,8 @@ interrupted run never leaves a half-written result and never damages a finished 
         activations.csv           time_s, stride_pct, one column per muscle (dimensionless)
         forces.csv                time_s, stride_pct, one column per muscle (N)
         frames.csv                time_s, stride_pct, status, objective, eom_residual,
-                                  solve_ms (frames solved one by one) or solve_ms_share (the
-                                  frame's share of a joint block-diagonal solve, allocation.batch),
+                                  solve_ms (each frame's own time) or solve_ms_share (its
+                                  share of a joint solve or of the native polish),
                                   reserve_<balanced>_Nm..., bound_violation, frame,
                                   formulation, raw_status
         lambdas.csv               (output.lambdas) time_s, one column per multiplier

@@ -1075,6 +1075,11 @@ def expand_paths(
         elif p.is_file():
             files = [p]
         else:
+            commands = ("run", "report", "solvers", "validate")
+            near = difflib.get_close_matches(str(p), commands, n=1)
+            if near and not Path(p).suffix and len(Path(p).parts) == 1:  # (`musclealloc rnu`)
+                raise ScenarioError(f"{p}: no such scenario file or folder, nor a command; did "
+                                    f"you mean {near[0]!r}?")
             raise ScenarioError(f"{p}: no such scenario file or folder")
         for f in files:
             if is_suite_file(f):

@@ -171,7 +171,8 @@ def _read_muscles(fccf: OsimFccfModel, names: Sequence[str] | None) -> list[Osim
                 raise MuscleError(f"{pw}: no socket_parent_frame")
             body = _coord_of(parent.text)
             if body != "ground" and body not in fccf.body_of:
-                raise MuscleError(f"{pw}: unknown body {body!r}")
+                raise MuscleError(f"{pw}: attached to {body!r}, which is not a body of the model "
+                                  "(a path point on a frame is not read: attach it to the body)")
             if p.tag == "PathPoint":
                 loc = _vec3(p.findtext("location"), pw + " location")
                 points.append(OsimPathPoint(pname, body, "fixed", loc))
