@@ -413,9 +413,13 @@ class LegResult:
         scale = 1.0 / self.gait.body_mass_kg if per_kg else 1.0
         unit = "N·m/kg" if per_kg else "N·m"
         ms = self.mean_sd()
-        fig = Figure(figsize=(9.0, 6.5), layout="constrained")
+        # fixed margins, not the constrained layout: its text-extent passes had been 2/3 of the
+        # figure's time (~0.6 of 0.9 s a leg)
+        fig = Figure(figsize=(9.0, 6.5))
         FigureCanvasAgg(fig)
-        axes = fig.subplots(2, 2, sharex=True)
+        axes = fig.subplots(2, 2, sharex=True,
+                            gridspec_kw={"left": 0.08, "right": 0.97, "bottom": 0.08,
+                                         "top": 0.9, "wspace": 0.22, "hspace": 0.2})
         titles = ("hip (+ extensor)", "knee (+ extensor)", "ankle (+ plantarflexor)",
                   "support (hip + knee + ankle)")
         for ax, name, title in zip(axes.ravel(), _MOMENTS, titles, strict=True):
