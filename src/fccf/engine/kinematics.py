@@ -841,20 +841,24 @@ def solve_positions(
 ) -> tuple[np.ndarray, np.ndarray]:
     """Positions ``(n_frames, n_q)`` by Newton–Raphson; returns ``(q, iterations)``.
 
-    ``q0: (n_q,)`` is the starting guess of the first frame (default: the model's reference
+    ``q0: (n_q,)`` is the starting guess of the earliest frame (default: the model's reference
     pose); ``q_guess: (n_frames, n_q)`` gives a guess per frame instead.
 
-    Strategy: without ``q_guess``, a coarse subset of frames is solved in sequence (each from the
-    previous solution), the coarse solutions are interpolated as guesses for every frame, and all
-    frames are then solved together with one sparse LU per iteration. Frames that the batched pass
-    does not converge are re-solved one by one from their predecessor with a damped Newton method.
+    Strategy: the frames in time order (whatever order ``t`` has; the answer in ``t``'s order).
+    Without ``q_guess``, a coarse subset of frames is solved in sequence (each from the previous
+    solution; an angle target more than :data:`MAX_ANGLE_STEP` away reached in steps, from the
+    pose in the targets and between frames in time), the coarse solutions are interpolated as
+    guesses for every frame, and all frames are then solved together with one sparse LU per
+    iteration. Frames that the batched pass does not converge, or leaves on another branch, are
+    re-solved one by one from their predecessor with a damped Newton method; a frame that meets
+    an angle driver at θ(t) + π raises.
     Raises :class:`~fccf.exceptions.ConvergenceError` naming the frame, time and the constraint
     with the largest residual when a frame does not converge.
 
     Args:
         model: a fully driven model (``n_c == n_q``).
         t: times ``(n_frames,)``, s.
-        q0: starting guess ``(n_q,)`` of the first frame (above).
+        q0: starting guess ``(n_q,)`` of the earliest frame (above).
         q_guess: guesses ``(n_frames, n_q)``, one per frame (above).
         tol: Newton stops when max |Φ| < ``tol`` (m for the position equations).
         max_iter: Newton iterations per frame before a frame is declared not converged.
