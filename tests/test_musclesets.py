@@ -410,3 +410,63 @@ def test_bad_file_type_and_missing_file(tmp_path):
     (tmp_path / "broken.toml").write_text("name = ")
     with pytest.raises(MuscleSetError, match="broken.toml.*invalid TOML"):
         read_muscle_set(tmp_path / "broken.toml")
+
+
+_HEAD = ("muscle,group,max_isometric_force_N,optimal_fiber_length_m,tendon_slack_length_m,"
+         "pennation_at_optimal_rad,segment,d_m,n_m")
+_SOL = ("sol,pf,3549,0.05,0.25,0.436332,leg,0.1533,-0.0024\n"
+        "sol,,,,,,foot,-0.0488,-0.011\n")
+_TA = "ta,df,905,0.098,0.223,0.087266,leg,0.1794,0.0115\nta,,,,,,foot,0.1166,0.0178\n"
+_TOML = """[[muscles]]
+name = "sol"
+max_isometric_force_N = 3549.0
+optimal_fiber_length_m = 0.05
+tendon_slack_length_m = 0.25
+pennation_at_optimal_rad = 0.436332
+path = [{segment = "leg", d_m = 0.1533, n_m = -0.0024},
+        {segment = "foot", d_m = -0.0488, n_m = -0.011}]
+"""
+
+
+@pytest.mark.parametrize(("name", "text", "match"), [
+    # a muscle's rows apart: they had been merged into one leg -> foot -> leg -> foot path
+    ("apart.csv", f"{_HEAD}\n{_SOL}{_TA}{_SOL}", r"muscle 'sol': field 'muscle': its rows are "
+                                                 r"not together \(data row 5 follows rows of "
+                                                 r"'ta'\)"),
+    # unknown columns and keys had been dropped (w for w_m: an offset of 0; condtion: an
+    # always-active via point)
+    ("w.csv", f"{_HEAD},w\n" + _SOL.replace("\n", ",0.02\n"), r"field 'column w': unknown key"),
+    ("typo.toml", _TOML.replace("n_m = -0.0024}", "n_m = -0.0024, condtion = {joint = 'knee', "
+                                                  "lower_rad = 0, upper_rad = 1}}"),
+     r"field 'path\[0\].condtion': unknown key .*did you mean 'condition'\?"),
+    ("key.toml", _TOML.replace("tendon_slack_length_m", "tendon_slack_lenght_m"),
+     r"field 'tendon_slack_lenght_m': unknown key .*did you mean 'tendon_slack_length_m'\?"),
+    # other units: fibres in cm, F0 in kN, a point in cm, a condition in degrees
+    ("cm.toml", _TOML.replace("= 0.05", "= 5.0"), r"optimal_fiber_length_m': 5.0 is "
+                                                  r"implausible: longer than any muscle fibre"),
+    ("kn.toml", _TOML.replace("3549.0", "3.549"), r"max_isometric_force_N': 3.549 is "
+                                                  r"implausible: below 10 N: kN\?"),
+    ("pt.toml", _TOML.replace("d_m = 0.1533", "d_m = 15.33"), r"path\[0\].d_m': 15.33 m is "
+                                                              r"farther .*cm\?"),
+    ("deg.toml", _TOML.replace("n_m = -0.0024}", "n_m = -0.0024, condition = {joint = 'knee', "
+                                                 "lower_rad = -10, upper_rad = 45}}"),
+     r"condition.lower_rad': -10.0 rad is more than a turn: degrees\?"),
+    ("semi.csv", _HEAD.replace(",", ";") + "\n" + _SOL.replace(",", ";"),
+     "the header is one column holding ';'"),
+])
+def test_a_muscle_set_file_that_says_something_else_is_refused(tmp_path, name, text, match):
+    """Muscle-set files that had loaded with other numbers than their author meant: each is
+    refused, naming the file, the muscle and the field."""
+    path = tmp_path / name
+    path.write_text(text, encoding="utf-8")
+    with pytest.raises(MuscleSetError, match=match):
+        read_muscle_set(path)
+
+
+def test_a_csv_with_a_byte_order_mark_reads(tmp_path):
+    """Excel's "CSV UTF-8" starts with a byte-order mark, which had hidden the `muscle` column
+    ("column is missing"); it reads as the same file without it."""
+    (tmp_path / "bom.csv").write_text("\ufeff" + f"{_HEAD}\n{_SOL}{_TA}", encoding="utf-8")
+    (tmp_path / "plain.csv").write_text(f"{_HEAD}\n{_SOL}{_TA}", encoding="utf-8")
+    a, b = read_muscle_set(tmp_path / "bom.csv"), read_muscle_set(tmp_path / "plain.csv")
+    assert [m.params for m in a.muscles] == [m.params for m in b.muscles]

@@ -371,3 +371,28 @@ def test_a_model_without_muscles_has_empty_paths():
     q = {"q1": np.zeros(3), "q2": np.ones(3)}
     assert paths.lengths(q).shape == (3, 0)
     assert paths.moment_arms(q).shape == (3, 0, 2)
+
+
+def test_a_damped_millard_fibres_active_floor_is_zero_as_opensim_makes_it(tmp_path: Path):
+    """OpenSim 4.6 sets a Millard2012 muscle's active force-length ``minimum_value`` to 0 when
+    its ``fiber_damping`` is > 0 (the default 0.1), whatever the file says: gait10dof18musc
+    with soleus_r's floor written 0.1 reads back 0.0 in OpenSim (checked by loading it). The
+    package had kept 0.1 (f_L 0.1 instead of 0 at l̃ = 0.3, 19 % high at 0.5); with the damping
+    0 the floor stays 0.1, as in OpenSim."""
+    from musclealloc.muscles.osim import read_osim_muscles
+    from musclealloc.studies.osim_so import muscle_settings
+
+    text = (DATA / "gait10dof18musc.osim").read_text()
+    i = text.index('name="soleus_r"')
+    j = text.index("<minimum_value>", i)
+    k = text.index("</minimum_value>", j)
+    text = text[:j] + "<minimum_value>0.1" + text[k:]
+    for damping, floor in (("0.1", 0.0), ("0", 0.1)):
+        tag = '<Millard2012EquilibriumMuscle name="soleus_r">'
+        path = tmp_path / f"g_{damping}.osim"
+        path.write_text(text.replace(tag, tag + f"<fiber_damping>{damping}</fiber_damping>"))
+        fm = build_fccf_model(read_osim(path))
+        names = [m.name for m in read_osim_muscles(fm)]
+        sol = muscle_settings(fm)[names.index("soleus_r")]
+        assert float(sol.curves.active_force_length(np.array([0.3]))[0]) == pytest.approx(
+            floor, abs=1e-12)

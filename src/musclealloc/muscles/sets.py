@@ -65,11 +65,12 @@ and the field.
 from __future__ import annotations
 
 import csv
+import difflib
 import io
 import json
 import math
 import tomllib
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from importlib import resources
 from pathlib import Path
@@ -530,6 +531,8 @@ def _parse_params(ctx: _Ctx, name: str, rec: Mapping[str, Any]) -> MuscleParamet
         ok, rule = _PARAM_RULES[key]
         if not ok(value):
             raise ctx.error(name, key, f"must be {rule}, got {value!r}")
+        if key in _PLAUSIBLE and not _PLAUSIBLE[key][0](value):  # (another unit: cm, kN)
+            raise ctx.error(name, key, f"{value!r} is implausible: {_PLAUSIBLE[key][1]}")
         kwargs[attr] = value
     try:
         return MuscleParameters(name=name, **kwargs)
@@ -537,8 +540,41 @@ def _parse_params(ctx: _Ctx, name: str, rec: Mapping[str, Any]) -> MuscleParamet
         raise ctx.error(name, None, str(exc)) from None
 
 
+#: bounds beyond which a muscle's number is in another unit (fibres 5 m long, tendons 25 m,
+#: 3.5 N for 3.5 kN had loaded): (test, what to say)
+_PLAUSIBLE: dict[str, tuple[Callable[[float], bool], str]] = {
+    "max_isometric_force_N": (lambda v: v >= 10.0, "below 10 N: kN? (give N)"),
+    "optimal_fiber_length_m": (lambda v: v <= 1.0, "longer than any muscle fibre (1 m): cm? "
+                                                    "(give m)"),
+    "tendon_slack_length_m": (lambda v: v <= 2.0, "longer than any tendon (2 m): cm? (give m)"),
+}
+#: path point coordinates (m) beyond which they are in another unit; condition bounds (rad)
+_MAX_POINT_M = 1.5
+_MAX_CONDITION_RAD = 2.0 * math.pi
+
+
+#: the keys a muscle-set file's muscle, path point and condition take (an unknown one had been
+#: dropped: ``condtion`` made an always-active via point, ``w`` an offset of 0)
+_MUSCLE_KEYS = ("name", "group", "path", *(k for k, _, _ in _PARAM_KEYS))
+_POINT_KEYS = ("segment", "d_m", "n_m", "w_m", "condition")
+_CONDITION_KEYS = ("joint", "lower_rad", "upper_rad")
+
+
+def _no_unknown(ctx: _Ctx, name: str | None, where: str, keys: Iterable[str],
+                allowed: Sequence[str]) -> None:
+    for key in keys:
+        if key not in allowed:
+            hint = difflib.get_close_matches(str(key), list(allowed), n=1)
+            more = f"; did you mean {hint[0]!r}?" if hint else ""
+            raise ctx.error(name, f"{where}{key}",
+                            f"unknown key (allowed: {', '.join(allowed)}){more}")
+
+
 def _parse_point(ctx: _Ctx, name: str, i: int, rec: Mapping[str, Any]) -> PathPointDef:
     where = f"path[{i}]"
+    _no_unknown(ctx, name, f"{where}.", rec, _POINT_KEYS)
+    if isinstance(rec.get("condition"), Mapping):
+        _no_unknown(ctx, name, f"{where}.condition.", rec["condition"], _CONDITION_KEYS)
     seg = rec.get("segment")
     if _blank(seg):
         raise ctx.error(name, f"{where}.segment", "is missing")
@@ -552,6 +588,10 @@ def _parse_point(ctx: _Ctx, name: str, i: int, rec: Mapping[str, Any]) -> PathPo
         if _blank(rec.get(key)):
             raise ctx.error(name, f"{where}.{key}", "is missing")
         coords[key] = _number(ctx, name, f"{where}.{key}", rec.get(key))
+        if abs(coords[key]) > _MAX_POINT_M:
+            raise ctx.error(name, f"{where}.{key}", f"{coords[key]!r} m is farther from its "
+                            f"segment's origin than any body point ({_MAX_POINT_M:g} m): cm? "
+                            "(give m)")
     cond = rec.get("condition")
     condition = None
     if cond is not None:
@@ -567,6 +607,10 @@ def _parse_point(ctx: _Ctx, name: str, i: int, rec: Mapping[str, Any]) -> PathPo
                             f"unknown joint {joint!r} (known: {', '.join(JOINTS)})")
         lo = _number(ctx, name, f"{where}.condition.lower_rad", cond["lower_rad"])
         hi = _number(ctx, name, f"{where}.condition.upper_rad", cond["upper_rad"])
+        for key, v in (("lower_rad", lo), ("upper_rad", hi)):
+            if abs(v) > _MAX_CONDITION_RAD:
+                raise ctx.error(name, f"{where}.condition.{key}", f"{v!r} rad is more than a "
+                                "turn: degrees? (give rad)")
         if lo > hi:
             raise ctx.error(name, f"{where}.condition", f"lower_rad {lo} > upper_rad {hi}")
         condition = PathCondition(joint, lo, hi)
@@ -626,6 +670,7 @@ def _from_toml(ctx: _Ctx, text: str) -> tuple[dict[str, Any], list[MuscleDefinit
             raise ctx.error(name, "path", "is missing")
         if not isinstance(path, list) or not all(isinstance(p, Mapping) for p in path):
             raise ctx.error(name, "path", "must be an array of tables {segment, d_m, n_m}")
+        _no_unknown(ctx, name.strip(), "", rec, _MUSCLE_KEYS)
         muscles.append(_build_muscle(ctx, name.strip(), rec, path))
     meta = {
         "name": doc.get("name"),
@@ -660,9 +705,13 @@ def _from_csv(ctx: _Ctx, text: str) -> tuple[dict[str, Any], list[MuscleDefiniti
     if reader.fieldnames is None:
         raise ctx.error(None, None, "no CSV header found")
     header = [h.strip() for h in reader.fieldnames]
+    if len(header) == 1 and ";" in header[0]:
+        raise ctx.error(None, None, "the header is one column holding ';': give a "
+                                    "comma-separated file")
     for required in ("muscle", "segment", "d_m", "n_m"):
         if required not in header:
             raise ctx.error(None, required, "column is missing")
+    _no_unknown(ctx, None, "column ", [h for h in header if h], (*_CSV_COLUMNS, "w_m"))
     order: list[str] = []
     recs: dict[str, dict[str, Any]] = {}
     points: dict[str, list[dict[str, Any]]] = {}
@@ -675,6 +724,10 @@ def _from_csv(ctx: _Ctx, text: str) -> tuple[dict[str, Any], list[MuscleDefiniti
             order.append(name)
             recs[name] = {}
             points[name] = []
+        elif order[-1] != name:  # (rows of another muscle between: they had been merged)
+            raise ctx.error(name, "muscle", f"its rows are not together (data row {line_no - 1} "
+                                            f"follows rows of {order[-1]!r}): one block of rows "
+                                            "per muscle, or another name")
         rec = recs[name]
         for key in ("group", *(k for k, _, _ in _PARAM_KEYS)):
             value = row.get(key)
@@ -727,7 +780,7 @@ def read_muscle_set(
     if suffix not in (".toml", ".csv"):
         raise ctx.error(None, None, f"unknown muscle-set file type {p.suffix!r} (.toml or .csv)")
     try:
-        text = p.read_text(encoding="utf-8")
+        text = p.read_text(encoding="utf-8-sig")  # (a byte-order mark, Excel's "CSV UTF-8")
     except OSError as exc:
         raise ctx.error(None, None, f"cannot read file: {exc}") from None
     if suffix == ".toml":

@@ -421,6 +421,11 @@ def _millard_settings(fm: OsimFccfModel) -> list[MillardMuscleSettings]:
         damping = 0.0
         if el.tag == "Millard2012EquilibriumMuscle":
             afl = _props(el.find("ActiveForceLengthCurve"), _AFL, where)
+            if _float(el, "fiber_damping", where, 0.1) > 0.0:
+                # OpenSim 4.6 sets the active curve's floor to 0 for a damped fibre, whatever
+                # the file says (read back after loading: 0 for a file's 0.1); it had been 0.1
+                # here, f_L 19 % high at l̃ = 0.5 where a file left the floor out
+                afl["minimum_value"] = 0.0
             fv = _props(el.find("ForceVelocityCurve"), _FV, where)
             fpe = _props(el.find("FiberForceLengthCurve"), _FPE, where)
             key = ("millard", tuple(sorted(afl.items())), tuple(sorted(fv.items())),
