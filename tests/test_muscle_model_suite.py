@@ -455,3 +455,51 @@ def test_static_postures_far_apart_stay_on_their_branch(arm: Arm, tmp_path: Path
     jm = pd.read_csv(run / "joint_moments.csv")
     M = [arm.moment(math.radians(e), 0.0) for e in elbow]
     np.testing.assert_allclose(jm["elbow_Nm"], M, rtol=1e-9, atol=1e-12)
+
+
+def test_a_muscle_slack_in_every_frame_is_said(tmp_path: Path):
+    """A forearm muscle whose path (about 0.25 m) is shorter than its 0.50 m tendon slack
+    length in every posture: its force is 0 (``on_slack = "zero"``, the default), which had
+    passed without a word; the run's notes now say so (rigid tendon: slack when
+    l_mt <= l_ts)."""
+    repo = Path(__file__).resolve().parents[1]
+    mset = tmp_path / "arm.toml"
+    mset.write_text("""name = "arm"
+[[muscles]]
+name = "flexor"
+max_isometric_force_N = 1000.0
+optimal_fiber_length_m = 0.10
+tendon_slack_length_m = 0.14
+pennation_at_optimal_rad = 0.0
+path = [{ segment = "upper_arm", d_m = 0.05, n_m = 0.02 },
+        { segment = "forearm", d_m = 0.04, n_m = 0.01 }]
+[[muscles]]
+name = "slackone"
+max_isometric_force_N = 1000.0
+optimal_fiber_length_m = 0.10
+tendon_slack_length_m = 0.50
+pennation_at_optimal_rad = 0.0
+path = [{ segment = "upper_arm", d_m = 0.25, n_m = 0.02 },
+        { segment = "forearm", d_m = 0.20, n_m = 0.01 }]
+""")
+    scn = tmp_path / "slack.toml"
+    scn.write_text(f"""[model]
+file = "{repo / 'scenarios' / 'models' / 'forearm.toml'}"
+[motion]
+time_s = {{ start = 0.0, stop = 1.0, num = 5 }}
+static = true
+angle_unit = "deg"
+drivers = {{ elbow = {{ start = 60.0, stop = 100.0, num = 5 }} }}
+[muscles]
+file = "{mset}"
+bodies = {{ upper_arm = "upper_arm", forearm = "forearm" }}
+[allocation]
+criteria = ["cubic"]
+balanced = ["elbow"]
+""")
+    assert main(["run", str(scn), "--out", str(tmp_path / "out"), "--quiet",
+                 "--set", "output.report=false"]) in (0, 3)
+    notes = json.loads((tmp_path / "out" / "slack" / "summary.json").read_text())["notes"]
+    assert ("muscle 'slackone' is slack (its path shorter than its tendon slack length 0.5 m) "
+            "in every frame: no force there") in notes
+    assert not any("'flexor' is slack" in n for n in notes)

@@ -637,6 +637,15 @@ def run_model(spec: ModelStudy, *, progress: Step | None = None) -> ModelResult:
             mf = muscle_generalized_forces(paths, q, qd, curves=get_curve_set(
                 spec.muscles.curves), on_slack=spec.on_slack)
     result.muscle_forces = mf
+    slack = np.asarray(mf.state.slack, bool)
+    if slack.size and slack.any():  # zero force there (on_slack = "zero"): say where
+        for j in np.flatnonzero(slack.any(axis=0)):
+            k = int(slack[:, j].sum())
+            where = "every frame" if k == n else f"{k} of {n} frames"
+            lts = paths.parameters[j].tendon_slack_length
+            result.summary.setdefault("notes", []).append(
+                f"muscle {mf.names[j]!r} is slack (its path shorter than its tendon slack length "
+                f"{lts:.4g} m) in {where}: no force there")
     if spec.write_muscle_geometry:
         from musclealloc.muscles.moment_arms import moment_arms
 
