@@ -179,6 +179,67 @@ def test_four_bar_stays_on_its_branch_at_ten_frames_a_turn(times):
     assert np.abs(err).max() < 1e-9
 
 
+def test_an_oscillating_crank_and_a_long_spin_stay_on_the_branch():
+    """The four-bar's crank oscillating, θ₂ = 1 + sin 2πt at 25 frames a period (≤ 0.25 rad a
+    frame), 60 frames: every frame on the closed form's open branch (a first version of the
+    continuation had skipped the turning points and put frames 18–59 on the crossed branch,
+    1.3–1.8 rad off); and the crank spinning at 2 rad/s to t = 1e9 s in 3 frames: the same
+    configuration as θ₂ mod 2π, in a moment (the continuation takes wrapped angles: it had
+    counted 4e9 steps)."""
+    from fccf.engine.functions import Analytic
+
+    mod, closed = _four_bar(2.0)
+    a, b, c, d = 0.2, 0.5, 0.4, 0.55
+
+    def closed_at(p):
+        ex, ey = d - a * np.cos(p), -a * np.sin(p)
+        e = np.hypot(ex, ey)
+        return np.arctan2(ey, ex) + np.arccos((b**2 + e**2 - c**2) / (2 * b * e))
+
+    w = 2 * np.pi
+    mod.set_driver_function("crank_angle", Analytic(lambda t: 1 + np.sin(w * t),
+                                                    lambda t: w * np.cos(w * t),
+                                                    lambda t: -w * w * np.sin(w * t)))
+    t = np.arange(60) / 25.0
+    k = analyse_kinematics(mod, t)
+    err = np.angle(np.exp(1j * (mod.body_angle(k.q, "coupler") - closed_at(1 + np.sin(w * t)))))
+    assert np.abs(err).max() < 1e-9
+    mod, closed = _four_bar(2.0)
+    t = np.array([0.0, 5e8, 1e9])
+    k = analyse_kinematics(mod, t)
+    err = np.angle(np.exp(1j * (mod.body_angle(k.q, "coupler") - closed(t))))
+    assert np.abs(err).max() < 1e-6
+
+
+def test_a_point_driven_arm_keeps_its_elbow():
+    """A two-link arm (0.5 m links, shoulder at the origin), its tip driven round a 0.9 m
+    circle at 0.4 rad a frame, the pose elbow-down: the relative angle stays
+    +acos((r² − 2l²)/(2l²)) = +0.902 rad in every frame (it had flipped to −0.902 in 17 of 30
+    frames: a point target moving 0.36 m a frame, 8 frames between the coarse ones, is now
+    reached in steps too)."""
+    from fccf.engine.functions import Analytic
+
+    l, r = 0.5, 0.9
+    q2 = np.arccos((r * r - 2 * l * l) / (2 * l * l))
+    q1 = -np.arctan2(l * np.sin(q2), l + l * np.cos(q2))
+    mod = Model("arm")
+    mod.add_body("l1", mass=1, inertia=l * l / 12, points={"p": (-l / 2, 0), "d": (l / 2, 0)},
+                 pose=(l / 2 * np.cos(q1), l / 2 * np.sin(q1), q1))
+    mod.add_body("l2", mass=1, inertia=l * l / 12, points={"p": (-l / 2, 0), "tip": (l / 2, 0)},
+                 pose=(l * np.cos(q1) + l / 2 * np.cos(q1 + q2),
+                       l * np.sin(q1) + l / 2 * np.sin(q1 + q2), q1 + q2))
+    mod.add_revolute("sh", body_i="l1", point_i="p", ground=(0, 0))
+    mod.add_revolute("el", body_i="l1", point_i="d", body_j="l2", point_j="p")
+    mod.add_point_driver("tip", body="l2", point="tip", trajectory=Analytic(
+        lambda t: r * np.stack([np.cos(t), np.sin(t)], -1),
+        lambda t: r * np.stack([-np.sin(t), np.cos(t)], -1),
+        lambda t: -r * np.stack([np.cos(t), np.sin(t)], -1)))
+    t = np.arange(30) * 0.4
+    k = analyse_kinematics(mod, t)
+    rel = np.angle(np.exp(1j * (mod.body_angle(k.q, "l2") - mod.body_angle(k.q, "l1"))))
+    np.testing.assert_allclose(rel, q2, atol=1e-9)
+
+
 def test_an_angle_driver_far_from_the_pose_is_met_at_its_angle_not_its_opposite():
     """A rod (m = 1 kg, L = 1 m, J = 1/12) pinned at its end, driven at θ = 2 + 0.5 sin 2πt,
     no pose given (the guess: angle 0). Its equation sin(θ − θ(t)) = 0 also holds at θ(t) + π,
@@ -206,7 +267,7 @@ def test_a_frame_at_a_singular_configuration_is_said():
     driven through θ = 0, where all links are collinear and Φ_q is singular (a bifurcation).
     The frame at θ = 0 had come out with the rocker turning backwards and a crank torque of
     −4.6e5 N·m between neighbours of 8.8, without a word (its residuals tiny). Its condition
-    number (4e7; its neighbours' 1.6e3, a well-posed model's 5–15) is now estimated and the
+    number (4e7; its neighbours' 1.6e3, a well-posed model's 5–150) is now estimated and the
     frame named in a SingularConfigurationWarning; a model away from it says nothing."""
     import warnings
 

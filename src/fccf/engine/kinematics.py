@@ -88,8 +88,9 @@ class KinematicsResult:
 #: configuration (a four-bar's dead point, a chain at full reach): its velocities, accelerations
 #: and multipliers there are unreliable (a parallelogram through its collinear position gave a
 #: torque of −4.6e5 N·m between neighbours of 8.8, and the rocker turning backwards, with tiny
-#: residuals). Well-posed models are at 5–15 (Winter's leg 5.7, gait10dof18musc 10, the 15-body
-#: model 14); that frame was at 4e7, its neighbours at 1.6e3.
+#: residuals). Well-posed models in metres are at 5–150 (Winter's leg 5.7, gait10dof18musc 10,
+#: the 15-body model 14 standing, 110–134 walking); that frame was at 4e7, its neighbours at
+#: 1.6e3. The number grows with the ratio of the model's lengths to 1 m.
 SINGULAR_CONDITION = 1e6
 
 
@@ -708,45 +709,54 @@ def _flipped(model: Model, x: np.ndarray, tt) -> np.ndarray:
     return np.flatnonzero(np.abs(off) > 0.5 * np.pi)
 
 
+def _length_scale(model: Model) -> float:
+    """A length of the model (m): twice the largest distance of a body point from its body's
+    centre of mass (1 m without points); a point driver's target moving by more than
+    :data:`MAX_POINT_STEP` of it is reached in steps."""
+    d = [float(np.hypot(*p)) for b in model.bodies for p in b.points.values()]
+    return 2.0 * max(d) if d and max(d) > 0.0 else 1.0
+
+
+#: the largest move of a point driver's target, as a fraction of the model's length
+#: (:func:`_length_scale`), taken in one Newton solve (a two-link arm whose tip moved 0.36 m a
+#: frame, 0.4 rad of its 0.9 m reach, had flipped its elbow)
+MAX_POINT_STEP = 0.25
+
+
 def _assemble(model: Model, x: np.ndarray, t: np.ndarray, k: int, tol: float, max_iter: int,
               tt=None) -> tuple[np.ndarray, int]:
-    """Frame ``k`` (``t: (1,)``) from a guess ``x`` that is not a solution (the pose, ``q0``):
-    where an angle driver's target is more than :data:`MAX_ANGLE_STEP` from the guess's angle,
-    its target is moved from the guess's angle to θ(t) in steps, Newton at each (without them
-    Newton from a guess 2 rad away had met the driver at θ(t) + π); raises ConvergenceError
-    naming the driver when the frame still ends on the opposite branch."""
+    """Frame ``k`` (``t: (1,)``) from the configuration ``x`` (the pose or ``q0``, or the
+    solution of a neighbouring frame): where an angle driver's target is more than
+    :data:`MAX_ANGLE_STEP` from ``x``'s angle (wrapped: the equation is periodic), or a point
+    driver's target more than :data:`MAX_POINT_STEP` of the model's length from ``x``'s point,
+    the targets move from ``x``'s to the frame's in steps, Newton at each (continuation: from a
+    guess 2 rad away Newton had met the driver at θ(t) + π, and a four-bar 5 rad on had jumped
+    to its crossed assembly); raises ConvergenceError naming the driver when the frame still
+    ends on the opposite branch."""
     asm = model._assembly()
     tt = asm.times(t) if tt is None else tt
     its = 0
+    n_steps, a_start, a_delta, p_start, p_delta = 1, None, None, None, None
     if asm.n_ang:
-        start = _measured_angles(asm, x[None, :])[0]
-        delta = _wrap(tt.angle(0)[0] - start)
-        n_steps = int(np.ceil(np.max(np.abs(delta)) / MAX_ANGLE_STEP))
-        for i in range(1, n_steps):
-            step = asm.times(t)
-            step._angle[0] = (start + delta * (i / n_steps))[None, :]
-            x, it = _newton_frame(model, x, t, k, tol, max_iter, step)
-            its += it
-    x, it = _newton_frame(model, x, t, k, tol, max_iter, tt)
-    _check_branch(model, x, tt, k, t)
-    return x, its + it
-
-
-def _track(model: Model, x: np.ndarray, t_from: float, t: np.ndarray, k: int, tol: float,
-           max_iter: int, tt=None) -> tuple[np.ndarray, int]:
-    """Frame ``k`` (``t: (1,)``) from the solution ``x`` at ``t_from``: where the angle targets
-    change by more than :data:`MAX_ANGLE_STEP` between the two times, Newton at intermediate
-    times (continuation in time), so that the frame stays on the branch of ``x``."""
-    asm = model._assembly()
-    tt = asm.times(t) if tt is None else tt
-    its = 0
-    if asm.n_ang and t_from != t[0]:
-        change = np.max(np.abs(tt.angle(0)[0] - asm.times(np.array([t_from])).angle(0)[0]))
-        n_steps = int(np.ceil(change / MAX_ANGLE_STEP)) if np.isfinite(change) else 1
-        for i in range(1, n_steps):
-            ti = np.array([t_from + (t[0] - t_from) * i / n_steps])
-            x, it = _newton_frame(model, x, ti, k, tol, max_iter)
-            its += it
+        a_start = _measured_angles(asm, x[None, :])[0]
+        a_delta = _wrap(tt.angle(0)[0] - a_start)
+        if np.isfinite(a_delta).all():
+            n_steps = max(n_steps, int(np.ceil(np.max(np.abs(a_delta)) / MAX_ANGLE_STEP)))
+    if asm.n_pt:
+        target = tt.point(0)[0]
+        p_start = asm.phi(x[None, :], tt)[0, asm.p_rows] + target  # x's driven points
+        p_delta = target - p_start
+        move = float(np.max(np.hypot(p_delta[:, 0], p_delta[:, 1])))
+        if np.isfinite(move):
+            n_steps = max(n_steps, int(np.ceil(move / (MAX_POINT_STEP * _length_scale(model)))))
+    for i in range(1, n_steps):
+        step = asm.times(t)
+        if a_start is not None:
+            step._angle[0] = (a_start + a_delta * (i / n_steps))[None, :]
+        if p_start is not None:
+            step._point[0] = (p_start + p_delta * (i / n_steps))[None, :]
+        x, it = _newton_frame(model, x, t, k, tol, max_iter, step)
+        its += it
     x, it = _newton_frame(model, x, t, k, tol, max_iter, tt)
     _check_branch(model, x, tt, k, t)
     return x, its + it
@@ -910,7 +920,7 @@ def _solve_positions(
         guess = model.q_from_poses() if q_guess is None else None
     coarse_q = None
     if q_guess is None:
-        coarse = _coarse_frames(asm, t, tt)
+        coarse = _coarse_frames(model, asm, t, tt)
         qc = np.zeros((coarse.size, model.n_q))
         for m, k in enumerate(coarse):
             tk = t[k : k + 1]
@@ -918,21 +928,20 @@ def _solve_positions(
                 qc[m], _ = _assemble(model, guess, tk, int(k), tol, max_iter, tt.take(coarse[:1]))
                 continue
             prev = int(coarse[m - 1])
-            near = not asm.n_ang or np.max(np.abs(tt.angle(0)[k] - tt.angle(0)[prev])) \
-                <= MAX_ANGLE_STEP
-            if near:
+            if _near(model, asm, tt, prev, k):
                 x = qc[m - 1]
                 if m >= 2 and t[prev] != t[coarse[m - 2]]:
                     # linear extrapolation in time from the two previous coarse solutions (not
-                    # from two at the same time: repeated times are allowed)
-                    w = (t[k] - t[prev]) / (t[prev] - t[coarse[m - 2]])
+                    # from two at the same time: repeated times are allowed), at most one
+                    # step ahead (uneven coarse frames had extrapolated 4-7 steps: a guess off
+                    # its assembly)
+                    w = min((t[k] - t[prev]) / (t[prev] - t[coarse[m - 2]]), 1.0)
                     x = qc[m - 1] + w * (qc[m - 1] - qc[m - 2])
                 qc[m], _ = _newton_frame(model, x, tk, int(k), tol, max_iter)
                 if _flipped(model, qc[m], tt.take(coarse[m : m + 1])).size:
-                    qc[m], _ = _track(model, qc[m - 1], float(t[prev]), tk, int(k), tol,
-                                      max_iter)
-            else:  # a fast change between neighbouring frames: continuation in time
-                qc[m], _ = _track(model, qc[m - 1], float(t[prev]), tk, int(k), tol, max_iter)
+                    qc[m], _ = _assemble(model, qc[m - 1], tk, int(k), tol, max_iter)
+            else:  # a large change from the previous frame: continuation from it
+                qc[m], _ = _assemble(model, qc[m - 1], tk, int(k), tol, max_iter)
         q_guess = np.stack([np.interp(t, t[coarse], qc[:, j]) for j in range(model.n_q)], axis=1)
         q_guess[coarse] = qc
         coarse_q = (coarse, qc)
@@ -943,7 +952,7 @@ def _solve_positions(
     for k in again:
         tk = t[k : k + 1]
         if k > 0 and ok[k - 1]:
-            q[k], iters[k] = _track(model, q[k - 1], float(t[k - 1]), tk, int(k), tol, max_iter)
+            q[k], iters[k] = _assemble(model, q[k - 1], tk, int(k), tol, max_iter)
         else:
             q[k], iters[k] = _assemble(model, q_guess[k], tk, int(k), tol, max_iter)
         ok[k] = True
@@ -956,26 +965,53 @@ def _solve_positions(
     return q, iters, phi
 
 
-def _coarse_frames(asm, t: np.ndarray, tt) -> np.ndarray:
+def _coarse_frames(model: Model, asm, t: np.ndarray, tt) -> np.ndarray:
     """The frames solved in sequence (the others from their interpolation, in one batched
-    pass): every 8th frame and the last, nearer where an angle target changes by more than
-    :data:`MAX_ANGLE_STEP` in 8 frames (every frame, where it does from frame to frame)."""
+    pass): every 8th frame and the last, nearer where a driver's target moves by more than one
+    Newton solve's reach (:func:`_near`) from a coarse frame within the next 8 frames (every
+    frame, where it does from frame to frame): no frame between two coarse ones is further from
+    either's targets (the ends alone had skipped an oscillating crank's turning points)."""
     n = t.shape[0]
     regular = np.unique(np.append(np.arange(0, n, 8), n - 1))
-    if not asm.n_ang or n < 3:
+    if not (asm.n_ang or asm.n_pt) or n < 3:
         return regular
-    th = tt.angle(0)
-    change = np.max(np.abs(np.diff(th, axis=0)), axis=1) if th.shape[1] else np.zeros(n - 1)
-    if not np.isfinite(change).all() or np.max(change) * 8 <= MAX_ANGLE_STEP:
+    th = tt.angle(0) if asm.n_ang else np.zeros((n, 0))
+    pt = tt.point(0) if asm.n_pt else np.zeros((n, 0, 2))
+    if not (np.isfinite(th).all() and np.isfinite(pt).all()):
+        return regular
+    reach = MAX_POINT_STEP * _length_scale(model)
+
+    def far_from(k: int, j: int) -> np.ndarray:  # frames k+1..j: beyond one solve from k
+        out = np.zeros(j - k, dtype=bool)
+        if th.shape[1]:
+            out |= np.abs(_wrap(th[k + 1 : j + 1] - th[k])).max(axis=1) > MAX_ANGLE_STEP
+        if pt.shape[1]:
+            d = pt[k + 1 : j + 1] - pt[k]
+            out |= np.hypot(d[..., 0], d[..., 1]).max(axis=1) > reach
+        return out
+
+    if not far_from(0, n - 1).any():
         return regular
     out, k = [0], 0
     while k < n - 1:
         j = min(k + 8, n - 1)
-        while j > k + 1 and np.max(np.abs(th[j] - th[k])) > MAX_ANGLE_STEP:
-            j -= 1
+        far = np.flatnonzero(far_from(k, j))
+        j = k + max(int(far[0]), 1) if far.size else j  # (the last frame before the first far)
         out.append(j)
         k = j
     return np.array(out)
+
+
+def _near(model: Model, asm, tt, a: int, b: int) -> bool:
+    """Frames ``a`` and ``b``'s targets within one Newton solve of each other
+    (:data:`MAX_ANGLE_STEP`, wrapped; :data:`MAX_POINT_STEP` of the model's length)."""
+    if asm.n_ang and np.max(np.abs(_wrap(tt.angle(0)[b] - tt.angle(0)[a]))) > MAX_ANGLE_STEP:
+        return False
+    if asm.n_pt:
+        d = tt.point(0)[b] - tt.point(0)[a]
+        if np.max(np.hypot(d[:, 0], d[:, 1])) > MAX_POINT_STEP * _length_scale(model):
+            return False
+    return True
 
 
 def solve_velocities(model: Model, q: np.ndarray, t: np.ndarray) -> np.ndarray:
