@@ -399,6 +399,22 @@ def _turned(tmp_path: Path) -> tuple[Path, Path]:
     return walk, grf
 
 
+def test_a_grf_in_body_weights_is_named_as_the_cause(tmp_path, capsys):
+    """The GRF divided by the body weight (72.6 kg × 9.81): no plate's vertical force reaches
+    the 20 N contact threshold, so there is no stride; the error had said only "no clean
+    stride" (naming the markers file), now also that the force never reaches the threshold."""
+    def in_bw(t):
+        for col in t.columns:
+            if "_force_v" in col:
+                t[col] = t[col] / (72.6 * 9.81)
+
+    grf = _grf_copy(tmp_path / "grf.mot", in_bw)
+    _run_fails(tmp_path, _scenario(tmp_path, grf=grf), capsys,
+               "no clean stride of the right foot",
+               "no plate's vertical force reaches the contact threshold 20 N",
+               "the GRF in body weights or another unit")
+
+
 def test_no_clean_stride_says_the_likely_cause(tmp_path, capsys):
     """The GRF given as the force of the foot on the plate (sign flipped), or a trial walking
     along −X read with forward = "X": no clean stride, and the error says why (it had named
@@ -424,3 +440,34 @@ def test_no_clean_stride_says_the_likely_cause(tmp_path, capsys):
     scn.write_text(scn.read_text().replace('forward = "X"', 'forward = "-X"'))
     assert main(["run", str(scn), "--out", str(tmp_path / "ok"), "--quiet", "--set",
                  "output.report=false"]) == 0
+
+
+def test_a_z_up_trc_is_unit_checked_on_z(tmp_path):
+    """A Y-forward, Z-up .trc (subject01's 30 frames turned, in mm) with a walkway marker 7 m
+    along Y: its unit check had looked at Y, taken the walkway's 7.5 m for a height and refused
+    the file; with ``up = "Z"`` it is checked on Z, as a C3D was."""
+    import types
+
+    from musclealloc.studies.base import StudyError
+    from musclealloc.studies.lab_gait import _read_markers
+
+    src = ROOT / "tests" / "data" / "subject01_walk_30frames.trc"
+    lines = src.read_text().splitlines()
+    lines[3] += "\tWALKWAY"
+    n = len(lines[4].split("\t"))
+    lines[4] += f"\tX{n // 3 + 1}\tY{n // 3 + 1}\tZ{n // 3 + 1}"
+    lines[2] = lines[2].replace("\t41\t", "\t42\t", 1)
+    for i in range(5, len(lines)):
+        if not lines[i].strip():
+            continue
+        cells = lines[i].split("\t")
+        for c in range(2, len(cells) - 2, 3):  # (x, y, z) -> (z, x, y): Y forward, Z up
+            x, y, z = cells[c : c + 3]
+            cells[c : c + 3] = [z, x, y]
+        lines[i] = "\t".join(cells + ["0", "7000", "0"])
+    path = tmp_path / "zup.trc"
+    path.write_text("\n".join(lines) + "\n")
+    data = _read_markers(types.SimpleNamespace(up_axis="Z"), "markers", str(path))
+    assert data.units == "mm" and "WALKWAY" in data.names
+    with pytest.raises(StudyError, match="vertical extent of the markers is 6.9"):
+        _read_markers(types.SimpleNamespace(up_axis="Y"), "markers", str(path))

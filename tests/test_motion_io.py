@@ -66,6 +66,25 @@ def test_read_trc_values_from_file_text():
     assert data.marker("R.ASIS")[0, 2] > data.marker("L.ASIS")[0, 2]
 
 
+def test_a_marker_at_exactly_the_origin_is_taken_as_missing(tmp_path):
+    """Some systems write a marker they did not see as 0, 0, 0. Read as a position, a thigh
+    marker at the origin in five frames had moved subject01's hip moment by 2 N·m/kg in a
+    complete run; it is now missing (NaN), with a warning naming the marker and frames, so
+    that the gap checks refuse or skip it as an empty cell. The other markers are untouched."""
+    lines = _trc_lines()
+    rows = [i for i in range(5, len(lines)) if lines[i].strip()]  # the data lines
+    for i in rows[3:5]:  # frames 4 and 5: R.ASIS (the first marker) at 0, 0, 0
+        cells = lines[i].split("\t")
+        cells[2:5] = ["0", "0", "0"]
+        lines[i] = "\t".join(cells)
+    with pytest.warns(UserWarning, match=r"marker\(s\) at exactly \(0, 0, 0\), taken as not "
+                                         r"seen \(missing\): R.ASIS \(2 frame\(s\) from t = "):
+        data = read_trc(_write(tmp_path, "zeros.trc", lines))
+    assert np.isnan(data.marker("R.ASIS")[3:5]).all()
+    np.testing.assert_array_equal(data.marker("R.ASIS")[:3], read_trc(TRC).marker("R.ASIS")[:3])
+    np.testing.assert_array_equal(data.marker("L.ASIS"), read_trc(TRC).marker("L.ASIS"))
+
+
 def test_trc_to_metres_and_sagittal_projection():
     data = read_trc(TRC)
     metres = data.to_metres()

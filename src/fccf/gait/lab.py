@@ -815,7 +815,7 @@ def lab_gait_inverse_dynamics(
                 f"and the next heel strike of that foot inside the trial; strides found: "
                 f"{len(strides.get(s, []))})"
                 + _stride_hints(plates, [c for c in contacts if c.foot == s and c.starts_inside],
-                                feet[s][0], pelvis, t_m, forward, up)
+                                feet[s][0], pelvis, t_m, forward, up, contact_threshold_n)
             )
         load = loads[s]
         ankle = sag[f"ankle_{s[0]}"]
@@ -947,15 +947,20 @@ def _check_lengths(walk: JointCentres, static: JointCentres, sides: Sequence[str
 
 def _stride_hints(plates: Sequence[ForcePlateData], starts: Sequence[Contact],
                   heel_xyz: np.ndarray, pelvis_xyz: np.ndarray, t_m: np.ndarray, forward: str,
-                  up: str) -> str:
+                  up: str, threshold_n: float = 20.0) -> str:
     """Likely causes of a foot with no clean stride, as text for its error ("" when none is
-    seen): the plates' vertical force pointing down (the force of the foot on the plate, not of
-    the plate on the foot), or the heel behind the pelvis along ``forward`` at every heel strike
-    on a plate (the trial walks the other way)."""
+    seen): no plate's vertical force reaching the contact threshold (a GRF in body weights),
+    the plates' vertical force pointing down (the force of the foot on the plate, not of the
+    plate on the foot), or the heel behind the pelvis along ``forward`` at every heel strike on
+    a plate (the trial walks the other way)."""
     hints = []
     fy = np.concatenate([p.sagittal(forward=forward, up=up)[0][:, 1] for p in plates])
     fy = fy[np.isfinite(fy)]
-    if fy.size and -fy.min() > max(fy.max(), 0.0) and -fy.min() > 50.0:
+    if fy.size and np.abs(fy).max() < threshold_n:
+        hints.append(f"no plate's vertical force reaches the contact threshold {threshold_n:g} N "
+                     f"(largest {np.abs(fy).max():.4g}): the GRF in body weights or another unit "
+                     "(give newtons)")
+    elif fy.size and -fy.min() > max(fy.max(), 0.0) and -fy.min() > 50.0:
         hints.append(f"the plates' vertical force points down (to {fy.min():.4g} N, up to "
                      f"{fy.max():.4g} N): the file gives the force of the foot on the plate; "
                      "the force on the foot is its opposite (flip the force's sign)")

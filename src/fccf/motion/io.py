@@ -616,6 +616,7 @@ def read_trc(
     positions = {
         name: data[:, 2 + k * n_ax : 2 + (k + 1) * n_ax].copy() for k, name in enumerate(names)
     }
+    _zeros_as_missing(path, positions, time)
     frame_numbers = data[:, 0]
     frames = (
         frame_numbers.astype(int)
@@ -640,6 +641,24 @@ def read_trc(
         source=str(path),
         header=header,
     )
+
+
+def _zeros_as_missing(path: Path, positions: dict[str, np.ndarray], time: np.ndarray) -> None:
+    """A marker at exactly (0, 0, 0) is one some systems write for "not seen" (no marker sits at
+    the lab's origin to the last digit): it is made missing (NaN), with a warning naming the
+    markers and frames, so that the gap checks see it (read as a position, a thigh marker at 0 in
+    five frames had moved the hip moment by 2 N·m/kg in a complete run)."""
+    said = []
+    for name, xyz in positions.items():
+        zero = np.all(xyz == 0.0, axis=1)
+        if zero.any():
+            xyz[zero] = np.nan
+            k = np.flatnonzero(zero)
+            said.append(f"{name} ({k.size} frame(s) from t = {time[k[0]]:g} s)")
+    if said:
+        warnings.warn(f"{path}: marker(s) at exactly (0, 0, 0), taken as not seen (missing): "
+                      + ", ".join(said[:6]) + (f" and {len(said) - 6} more" if len(said) > 6
+                                               else ""), UserWarning, stacklevel=3)
 
 
 # --------------------------------------------------------------------------------------------

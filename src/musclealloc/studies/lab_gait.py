@@ -277,13 +277,15 @@ def _error_key(spec: LabGaitStudy, text: str) -> str:
 
 
 def _read_markers(spec: LabGaitStudy, key: str, path: str) -> Any:
-    """A ``.trc`` or C3D marker trial (the C3D unit check on the ``up`` axis)."""
+    """A ``.trc`` or C3D marker trial (the unit check on the ``up`` axis: a Z-up ``.trc`` had been
+    checked on Y, its walkway's length taken for a height of 7.5 m)."""
     from fccf.motion.io import read_c3d, read_trc
 
+    up = "XYZ".index(spec.up_axis.lstrip("+-").upper())
     with stage(f"motion.{key}", f"cannot read {path}"):
         if Path(path).suffix.lower() == ".c3d":
-            return read_c3d(path, vertical_axis="XYZ".index(spec.up_axis.lstrip("+-").upper()))
-        return read_trc(path)
+            return read_c3d(path, vertical_axis=up)
+        return read_trc(path, vertical_axis=up)
 
 
 def _read_plates(spec: LabGaitStudy) -> Any:
