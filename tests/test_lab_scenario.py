@@ -471,3 +471,19 @@ def test_a_z_up_trc_is_unit_checked_on_z(tmp_path):
     assert data.units == "mm" and "WALKWAY" in data.names
     with pytest.raises(StudyError, match="vertical extent of the markers is 6.9"):
         _read_markers(types.SimpleNamespace(up_axis="Y"), "markers", str(path))
+
+
+def test_files_that_share_no_time_are_named_as_such(tmp_path, capsys):
+    """The walking trial's times shifted by 3.2 s (3.2–5.7 s) against the GRF's 0–2.5 s: the
+    error had blamed the feet's distance from the centre of pressure (the markers clamped at
+    their ends); it now says the files do not overlap in time, naming both."""
+    lines = WALK.read_text().splitlines()
+    for i in range(5, len(lines)):
+        cells = lines[i].split("\t")
+        if len(cells) > 2 and cells[1].strip():
+            cells[1] = f"{float(cells[1]) + 3.2:.6f}"
+            lines[i] = "\t".join(cells)
+    walk = tmp_path / "walk.trc"
+    walk.write_text("\n".join(lines) + "\n")
+    _run_fails(tmp_path, _scenario(tmp_path, walk=walk), capsys,
+               f"{GRF}: its times 0-2.5 s do not overlap the markers' 3.2-5.7 s of {walk}")

@@ -149,3 +149,28 @@ def test_a_foot_on_two_plates_at_once_is_not_a_clean_stride(walk):
     assert (stride.start_s, stride.end_s) == pytest.approx((0.6183, 1.8533), abs=1e-4)
     assert not stride.clean
     assert strides["left"][0].clean
+
+
+def test_a_contact_loaded_from_the_markers_first_frame_is_not_a_heel_strike(walk, tmp_path):
+    """subject01's GRF padded with 0.5 s of zeros before its start (a lab's export aligned to a
+    longer recording): the right foot is already on its plate (745 N) when the markers start
+    at 0 s. That contact's start is the markers' start, not a heel strike seen in the trial:
+    the padding had made it one (a 0–0.62 s "stride" kept as clean). The heel strikes the
+    force shows inside the markers' time (threshold crossings computed here) stay."""
+    import pandas as pd
+
+    wk, feet = walk
+    table = read_mot(GRF)
+    dt = float(table["time"].iloc[1] - table["time"].iloc[0])
+    pad = pd.DataFrame(0.0, index=range(300), columns=table.columns)
+    pad["time"] = table["time"].iloc[0] - dt * np.arange(300, 0, -1)
+    padded = write_sto(tmp_path / "padded.mot", pd.concat([pad, table], ignore_index=True))
+    plates = [read_grf_mot(padded, plate=k) for k in (0, 1)]
+    contacts = assign_plates(plates, feet, wk.time)
+    first = min((c for c in contacts if c.foot == "right"), key=lambda c: c.start_s)
+    assert first.start_s == pytest.approx(wk.time[0]) and first.start > 0
+    assert not first.starts_inside
+    strikes = _heel_strikes_from_force(read_grf_mot(GRF, plate=0).force[:, 1],
+                                       read_grf_mot(GRF, plate=0).time)
+    assert sorted(c.start_s for c in contacts if c.foot == "right" and c.starts_inside) == \
+        pytest.approx(list(strikes), abs=1e-9)

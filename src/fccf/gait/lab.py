@@ -776,6 +776,13 @@ def lab_gait_inverse_dynamics(
         return x
 
     feet = {s: (marker3(f"heel_{s[0]}"), marker3(f"toe_{s[0]}")) for s in SIDES}
+    for pl in plates[:1]:  # (the times first: plates out of the markers' time had been blamed
+        pt = np.asarray(pl.time, float)  # on the feet's distance from the CoP)
+        if pt.size and (pt[-1] < t_m[0] or pt[0] > t_m[-1]):
+            raise DataError(
+                f"{pl.source or 'the GRF'}: its times {pt[0]:.4g}-{pt[-1]:.4g} s do not overlap "
+                f"the markers' {t_m[0]:.4g}-{t_m[-1]:.4g} s of {walk.source} (a trial's files "
+                "must share one clock)")
     contacts = assign_plates(plates, feet, t_m, threshold_n=contact_threshold_n, up=up,
                              max_distance_m=max_plate_distance_m)
     if "sacrum" in ms.markers:

@@ -244,10 +244,15 @@ def assign_plates(
                     f"{label}: no foot within {1e3 * max_distance_m:.0f} mm of the centre of "
                     f"pressure in {when} (median distances: {dists})"
                 )
+            # a contact loaded from the markers' first sample on (or to their last) may have
+            # begun before (or ended after) them: not a heel strike (a toe-off) seen inside the
+            # trial (a GRF padded with zeros before the markers had made one at their start)
+            dt = 0.5 * (t_m[-1] - t_m[0]) / max(len(t_m) - 1, 1)
             out.append(
                 Contact(
                     plate=c.plate, foot=foot, start=c.start, end=c.end, start_s=c.start_s,
-                    end_s=c.end_s, starts_inside=c.starts_inside, ends_inside=c.ends_inside,
+                    end_s=c.end_s, starts_inside=c.starts_inside and c.start_s > t_m[0] + dt,
+                    ends_inside=c.ends_inside and c.end_s < t_m[-1] - dt,
                     distance_m=median,
                 )
             )
