@@ -208,7 +208,9 @@ class ScenarioOutcome:
         n_frames: frames analysed (0 when skipped/failed).
         source: the scenario file.
         more: further error lines (every configuration error of the file, one line each).
-        config_error: the scenario was invalid before running (exit code 2).
+        config_error: the scenario was invalid before running, or its output folder is not a
+            run of it (exit code 2).
+        invalid: the scenario did not validate (its lines say INVALID, as ``validate``'s do).
         problems: one line per problem of a finished run (failed checks, non-optimal frames,
             data and solver warnings), as in ``summary.json`` ``checks`` and ``warnings``.
         checks_failed: number of failed checks (> 0: the command exits 3).
@@ -224,6 +226,7 @@ class ScenarioOutcome:
     source: str = ""
     more: list[str] = field(default_factory=list)
     config_error: bool = False
+    invalid: bool = False
     problems: list[str] = field(default_factory=list)
     checks_failed: int = 0
     traceback: str = ""
@@ -235,8 +238,8 @@ class ScenarioOutcome:
 
     def line(self) -> str:
         """A one-line report."""
-        if self.status == "failed":  # (INVALID: a configuration error, as validate says)
-            return f"{'INVALID' if self.config_error else 'FAILED'} {self.name}: {self.message}"
+        if self.status == "failed":  # (INVALID: a scenario that did not validate)
+            return f"{'INVALID' if self.invalid else 'FAILED'} {self.name}: {self.message}"
         n = self.checks_failed
         bad = f"{n} failed check{'s' if n != 1 else ''}" if n else ""
         if self.status == "skipped":
@@ -249,7 +252,7 @@ class ScenarioOutcome:
     def lines(self) -> list[str]:
         """:meth:`line`, then one line per further error or per problem."""
         if self.status == "failed":
-            tag = "INVALID" if self.config_error else "FAILED"
+            tag = "INVALID" if self.invalid else "FAILED"
             return [self.line(), *(f"{tag} {self.name}: {m}" for m in self.more)]
         return [self.line(), *(f"WARNING {self.name}: {m}" for m in self.problems)]
 
@@ -285,7 +288,7 @@ class RunReport:
         """Outcomes per status."""
         out = {"complete": 0, "flagged": 0, "skipped": 0, "failed": 0, "invalid": 0}
         for o in self.outcomes:
-            st = "invalid" if o.status == "failed" and o.config_error else o.status
+            st = "invalid" if o.status == "failed" and o.invalid else o.status
             out[st] = out.get(st, 0) + 1
         return out
 
@@ -482,7 +485,8 @@ def run_scenario(
     if isinstance(scn, InvalidScenario):
         lines = [ln.strip() for ln in str(scn.message).strip().splitlines() if ln.strip()]
         return ScenarioOutcome(scn.name, "failed", None, lines[0] if lines else "",
-                               source=str(scn.source or ""), more=lines[1:], config_error=True)
+                               source=str(scn.source or ""), more=lines[1:], config_error=True,
+                               invalid=True)
     root = Path(out)
     final = root / scn.name
     t_start = time.perf_counter()
