@@ -487,3 +487,27 @@ def test_files_that_share_no_time_are_named_as_such(tmp_path, capsys):
     walk.write_text("\n".join(lines) + "\n")
     _run_fails(tmp_path, _scenario(tmp_path, walk=walk), capsys,
                f"{GRF}: its times 0-2.5 s do not overlap the markers' 3.2-5.7 s of {walk}")
+
+
+def test_a_marker_moved_in_a_few_frames_flags_the_run(tmp_path, capsys):
+    """R.Thigh.Front 50 mm off in frames 40–45 (a mislabelled or jumping marker): the cluster's
+    median fit residual stays ~1 mm, so the median check passed and the run was complete with
+    hip moments off; the worst frame's residual (tens of mm; subject01's own worst is 2.9 mm)
+    is now checked against ``max_fit_residual_peak_m`` (10 mm): flagged, exit 3."""
+    lines = WALK.read_text().splitlines()
+    names = [c for c in lines[3].split("\t")[2:] if c]
+    col = 2 + 3 * names.index("R.Thigh.Front")
+    rows = [i for i in range(5, len(lines)) if lines[i].strip()]
+    for i in rows[40:46]:
+        cells = lines[i].split("\t")
+        cells[col] = f"{float(cells[col]) + 50.0:.5f}"
+        lines[i] = "\t".join(cells)
+    walk = tmp_path / "walk.trc"
+    walk.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out"
+    assert main(["run", str(_scenario(tmp_path, walk=walk)), "--out", str(out), "--quiet",
+                 "--set", "output.report=false"]) == 3
+    s = json.loads((out / "bad" / "summary.json").read_text())
+    bad = [c for c in s["checks"] if not c["pass"]]
+    assert [c["name"] for c in bad] == ["cluster-fit residual (worst frame and segment)"]
+    assert bad[0]["message"].startswith("cluster thigh_r: fit residual up to ")

@@ -75,6 +75,9 @@ class Checks:
     max_fit_residual_m: float = field(default=0.003, metadata=toml_key(
         "max_fit_residual_m", "largest per-segment median cluster-fit residual (m)",
         positive=True, needs=("fit_residual_median_m",)))
+    max_fit_residual_peak_m: float = field(default=0.01, metadata=toml_key(
+        "max_fit_residual_peak_m", "largest cluster-fit residual of any frame and segment (m)",
+        positive=True, needs=("fit_residual_max_m",)))
     max_joint_moment_Nm_per_kg: float = field(default=6.0, metadata=toml_key(
         "max_joint_moment_Nm_per_kg",
         "largest peak hip/knee/ankle moment per body mass in the strides, N·m/kg",
@@ -257,6 +260,17 @@ def checks(th: Checks, result: Mapping[str, Any]) -> list[dict[str, Any]]:
             "cluster-fit residual (median, worst segment)", med[seg], limit, med[seg] <= limit,
             f"cluster {seg}: median fit residual {1e3 * med[seg]:.2f} mm (threshold "
             f"{1e3 * limit:.2g} mm; skin movement, a moved marker or swapped labels)"))
+    peak_limit = float(th.max_fit_residual_peak_m)
+    peak = _whole(result, "fit_residual_max_m") or {}
+    peak = {k: v for k, v in peak.items() if v is not None and math.isfinite(v)}
+    if peak:  # (a marker moved or mislabelled in a few frames: the median does not see it)
+        seg = max(peak, key=lambda k: peak[k])
+        out.append(_check(
+            "cluster-fit residual (worst frame and segment)", peak[seg], peak_limit,
+            peak[seg] <= peak_limit,
+            f"cluster {seg}: fit residual up to {1e3 * peak[seg]:.3g} mm in a frame (threshold "
+            f"{1e3 * peak_limit:.2g} mm; a marker moved, swapped or written as a position in "
+            "some frames)"))
     limit_m = float(th.max_joint_moment_Nm_per_kg)
     whole_kg = _whole(result, "peak_joint_moment_Nm_per_kg")
     for side, per_kg in ([("", whole_kg)] if whole_kg else []) + [

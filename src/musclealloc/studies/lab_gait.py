@@ -179,7 +179,7 @@ class LabGaitResult(StudyResult):
 
     #: summary quantities (:attr:`StudyResult.provides`): per leg, in ``lab_gait``
     provides: ClassVar[tuple[str, ...]] = ("strides", "peak_vertical_grf_bw",
-                                           "fit_residual_median_m",
+                                           "fit_residual_median_m", "fit_residual_max_m",
                                            "peak_joint_moment_Nm_per_kg")
     #: the sections of its report.html after the run table and the checks, in order
     #: (names of :data:`musclealloc.app.report.SECTIONS`)
