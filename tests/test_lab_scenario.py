@@ -511,3 +511,44 @@ def test_a_marker_moved_in_a_few_frames_flags_the_run(tmp_path, capsys):
     bad = [c for c in s["checks"] if not c["pass"]]
     assert [c["name"] for c in bad] == ["cluster-fit residual (worst frame and segment)"]
     assert bad[0]["message"].startswith("cluster thigh_r: fit residual up to ")
+
+
+def test_a_y_forward_z_up_lab_runs_model_ik_as_opensims_frame(tmp_path):
+    """subject01's files turned into a lab frame with Y forward and Z up (a proper rotation:
+    file (x, y, z) = OpenSim (z, x, y); markers, plates' forces, points and torques) and
+    ``forward = "Y"``, ``up = "Z"``: with ``kinematics_from = "model_ik"`` the model is posed
+    in its own frame (OpenSim's) and its points turned back, so the moments equal those of the
+    files as shipped (the IK had not converged in any frame: the markers were given to the
+    model in the lab's axes)."""
+    def turn_trc(src: Path, dst: Path) -> Path:
+        lines = src.read_text().splitlines()
+        for i in range(5, len(lines)):
+            cells = lines[i].split("\t")
+            for c in range(2, len(cells) - 2, 3):
+                cells[c : c + 3] = [cells[c + 2], cells[c], cells[c + 1]]
+            lines[i] = "\t".join(cells)
+        dst.write_text("\n".join(lines) + "\n")
+        return dst
+
+    def turn_grf(t):
+        for col in [c for c in t.columns if c.endswith("x")]:
+            stem = col[:-1]
+            if stem + "y" in t.columns and stem + "z" in t.columns:
+                x, y, z = (t[stem + a].to_numpy().copy() for a in "xyz")
+                t[stem + "x"], t[stem + "y"], t[stem + "z"] = z, x, y
+
+    walk = turn_trc(WALK, tmp_path / "walk.trc")
+    static = turn_trc(STATIC, tmp_path / "static.trc")
+    grf = _grf_copy(tmp_path / "grf.mot", turn_grf)
+    scn = _scenario(tmp_path, walk=walk, grf=grf, name="turned")
+    text = scn.read_text().replace(str(STATIC), str(static))
+    assert 'kinematics_from = "model_ik"' in text and 'forward = "X"\nup = "Y"' in text
+    scn.write_text(text.replace('forward = "X"\nup = "Y"', 'forward = "Y"\nup = "Z"'))
+    out = tmp_path / "out"
+    assert main(["run", str(scn), str(SCN), "--out", str(out), "--quiet",
+                 "--set", "output.report=false"]) == 0
+    for side in ("right", "left"):
+        a = pd.read_csv(out / "turned" / f"joint_moments_{side}.csv")
+        b = pd.read_csv(out / SCN.stem / f"joint_moments_{side}.csv")
+        for j in ("hip", "knee", "ankle"):
+            np.testing.assert_allclose(a[f"{j}_Nm"], b[f"{j}_Nm"], atol=1e-6, err_msg=j)

@@ -719,11 +719,18 @@ def lab_gait_inverse_dynamics(
             check_centre_gaps(gaps, max_centre_gap_m, source=str(walk.source))
     ik_result = None
     model_feet: dict[str, np.ndarray] = {}
+    # the model's own frame is OpenSim's (x forward, y up, z = x × y): a lab's files in other
+    # axes are turned into it for the model and the model's points turned back (the IK had
+    # failed to converge in every frame of a Z-up or Y-forward trial)
+    to_model = _basis3(forward, up)
+    turned = not np.allclose(to_model, np.eye(3))
     if posed:
         if kinematics == "model_ik":
             weights = (read_ik_task_weights(ik_weights)
                        if isinstance(ik_weights, (str, os.PathLike)) else ik_weights)
-            ik_result = inverse_kinematics(mk, walk.positions, weights, source=str(walk.source))
+            pos = ({k: np.asarray(v, float) @ to_model.T for k, v in walk.positions.items()}
+                   if turned else walk.positions)
+            ik_result = inverse_kinematics(mk, pos, weights, source=str(walk.source))
             values = ik_result.coordinates
             how = f"IK of {mk.source} on {walk.source}"
         else:
@@ -735,11 +742,14 @@ def lab_gait_inverse_dynamics(
             how = f"{mk.source} posed by {ik_mot}"
         centres3 = mk.joint_centres(values, wanted)
         knee_dpdq = {}
-        if knee_moment == "generalized":
-            knee_dpdq = _knee_dpdq(mk, values, sides, _basis(forward, up))
+        if knee_moment == "generalized":  # (the model's own sagittal axes: x forward, y up)
+            knee_dpdq = _knee_dpdq(mk, values, sides, _basis("X", "Y"))
         feet_labels = [ms.markers[r] for s in sides for r in (f"heel_{s[0]}", f"toe_{s[0]}")
                        if r in ms.markers and ms.markers[r] in mk.markers]
         model_feet = mk.marker_positions(values, feet_labels)
+        if turned:  # (back into the file's axes, those of the markers and plates)
+            centres3 = {k: np.asarray(v, float) @ to_model for k, v in centres3.items()}
+            model_feet = {k: np.asarray(v, float) @ to_model for k, v in model_feet.items()}
         if static is None:
             jc = JointCentres(time=t_m, centres=centres3, landmarks={},
                               residual_m=pd.DataFrame(), valid=pd.DataFrame(
@@ -978,6 +988,16 @@ def _stride_hints(plates: Sequence[ForcePlateData], starts: Sequence[Contact],
                      f"pelvis along forward = {forward!r}: the trial walks the other way (give "
                      "forward the opposite sign)")
     return "; " + "; ".join(hints) if hints else ""
+
+
+def _basis3(forward: str, up: str) -> np.ndarray:
+    """``(3, 3)``: file xyz -> the model frame (x forward, y up, z = x × y), its rows the file's
+    forward, up and their cross product."""
+    b = _basis(forward, up)
+    f, u = b[:, 0], b[:, 1]
+    if abs(float(f @ u)) > 0.5:
+        raise DataError(f"forward {forward!r} and up {up!r} are the same axis")
+    return np.stack([f, u, np.cross(f, u)])
 
 
 def _basis(forward: str, up: str) -> np.ndarray:
