@@ -414,3 +414,13 @@ def test_body_block_inverses_equal_lapack():
     q[4, 2:4] = 0.0  # the first body's unit vector: its block is singular in frame 4
     with pytest.raises(ModelError, match="frame 4"):
         K.factor_frames(mod.jacobian(q, np.zeros(6)))
+
+
+def test_complex_times_are_refused():
+    """Complex times had been taken with their imaginary part dropped (a numpy warning only)."""
+    mod = Model("rod")
+    mod.add_body("rod", mass=1.0, inertia=1 / 12, points={"pin": (-0.5, 0.0)})
+    mod.add_revolute("pin", body_i="rod", point_i="pin", ground=(0.0, 0.0))
+    mod.add_absolute_angle_driver("d", body="rod", angle=0.3)
+    with pytest.raises(ModelError, match="t must be real numbers .* got complex ones"):
+        analyse_kinematics(mod, np.array([0.0, 1.0 + 1.0j]))

@@ -142,6 +142,8 @@ def _frame_list(idx: np.ndarray, limit: int = 5) -> str:
 
 def _as_float(value: object, name: str, who: str, expected: str) -> np.ndarray:
     """``value`` as a float array, or a :class:`ModelError` naming ``name`` (not numpy's)."""
+    if np.iscomplexobj(value):  # (float() would drop the imaginary part, with a warning only)
+        raise ModelError(f"{who}: {name} must be real numbers {expected}, got complex ones")
     try:
         return np.asarray(value, dtype=float)
     except (TypeError, ValueError):
