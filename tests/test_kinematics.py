@@ -424,3 +424,20 @@ def test_complex_times_are_refused():
     mod.add_absolute_angle_driver("d", body="rod", angle=0.3)
     with pytest.raises(ModelError, match="t must be real numbers .* got complex ones"):
         analyse_kinematics(mod, np.array([0.0, 1.0 + 1.0j]))
+
+
+def test_an_unreachable_target_names_the_driver():
+    """A two-link arm (0.5 m links) whose tip is driven to (1.5, 0) m, beyond its 1 m reach:
+    Newton's largest residual is then in a unit vector, which the error had named alone; it now
+    lists the drivers (here 'tip') and suggests an unreachable target."""
+    mod = Model("arm")
+    mod.add_body("l1", mass=1, inertia=0.02, points={"p": (-0.25, 0), "d": (0.25, 0)},
+                 pose=(0.25, 0.0, 0.0))
+    mod.add_body("l2", mass=1, inertia=0.02, points={"p": (-0.25, 0), "tip": (0.25, 0)},
+                 pose=(0.75, 0.0, 0.0))
+    mod.add_revolute("sh", body_i="l1", point_i="p", ground=(0, 0))
+    mod.add_revolute("el", body_i="l1", point_i="d", body_j="l2", point_j="p")
+    mod.add_point_driver("tip", body="l2", point="tip", trajectory=(1.5, 0.0))
+    with pytest.raises(ConvergenceError, match=r"the drivers' residuals: 'tip' .*a target the "
+                                               r"model cannot reach"):
+        analyse_kinematics(mod, np.array([0.0]))

@@ -637,6 +637,24 @@ def _not_finite(model: Model, rows: np.ndarray, k: int, t: float, what: str) -> 
     )
 
 
+def _drivers_at_fault(model: Model, f: np.ndarray, worst) -> str:
+    """When the largest residual is not a driver's (an unreachable target shows in a joint or a
+    unit vector), the drivers with the largest residuals, as text for the error."""
+    if worst in model.drivers:
+        return ""
+    res: dict[str, float] = {}
+    k = 0
+    for c in model.constraints:
+        if c in model.drivers:
+            res[c.name] = float(np.max(np.abs(f[k : k + c.n_eq])))
+        k += c.n_eq
+    top = sorted(res.items(), key=lambda kv: -kv[1])[:3]
+    if not top:
+        return ""
+    return ("; the drivers' residuals: " + ", ".join(f"{n!r} {v:.3g}" for n, v in top)
+            + " (a target the model cannot reach at this time, or a guess too far from it?)")
+
+
 def _newton_frame(
     model: Model, x: np.ndarray, t: np.ndarray, k: int, tol: float, max_iter: int, tt=None
 ) -> tuple[np.ndarray, int]:
@@ -662,6 +680,7 @@ def _newton_frame(
                 f"model {model.name!r}: position analysis did not converge at frame {k} "
                 f"(t = {t[0]:g} s) after {max_iter} iterations; largest residual "
                 f"{err:.3g} in {c.kind} constraint {c.name!r} (equation {r})"
+                + _drivers_at_fault(model, f, c)
             )
         jac = asm.dense(asm.jacobian_values(x[None, :], tt)[0])
         if not np.isfinite(jac).all():
