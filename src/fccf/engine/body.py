@@ -38,6 +38,15 @@ __all__ = [
 ]
 
 
+def holds_complex(value: object) -> bool:
+    """Whether ``value`` holds complex numbers (False for what numpy cannot type: a ragged list
+    is refused by the float conversion with its own message)."""
+    try:
+        return bool(np.iscomplexobj(value))
+    except (TypeError, ValueError):
+        return False
+
+
 def as_numbers(value: object, n: int, what: str) -> tuple[float, ...]:
     """``value`` as ``n`` finite floats (a sequence of ``n`` numbers; ``n = 1`` also takes one
     number), for the inputs of a model: a position, a direction, gravity, a pose.

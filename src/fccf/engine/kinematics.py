@@ -46,6 +46,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import scipy.sparse as sp
 
+from fccf.engine.body import holds_complex
 from fccf.engine.constraints import AngleDriver
 from fccf.engine.graphs import maximum_matching, strong_components
 from fccf.engine.model import Jacobian, Model
@@ -142,7 +143,7 @@ def _frame_list(idx: np.ndarray, limit: int = 5) -> str:
 
 def _as_float(value: object, name: str, who: str, expected: str) -> np.ndarray:
     """``value`` as a float array, or a :class:`ModelError` naming ``name`` (not numpy's)."""
-    if np.iscomplexobj(value):  # (float() would drop the imaginary part, with a warning only)
+    if holds_complex(value):  # (float() would drop the imaginary part, with a warning only)
         raise ModelError(f"{who}: {name} must be real numbers {expected}, got complex ones")
     try:
         return np.asarray(value, dtype=float)

@@ -35,6 +35,7 @@ from typing import Any
 import numpy as np
 import scipy.sparse as sp
 
+from fccf.engine.body import holds_complex
 from musclealloc.exceptions import AllocationError
 
 __all__ = ["AllocationProblem"]
@@ -42,7 +43,7 @@ __all__ = ["AllocationProblem"]
 
 def _as_array(name: str, value: object, ndim: int,
               muscles: Sequence[str] | None = None) -> np.ndarray:
-    if np.iscomplexobj(value):  # (float() would drop the imaginary part with a warning only)
+    if holds_complex(value):  # (float() would drop the imaginary part with a warning only)
         raise AllocationError(f"{name} must be real, got a complex array")
     try:
         arr = np.array(value, dtype=float)
