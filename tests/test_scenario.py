@@ -128,6 +128,18 @@ def test_mtu_defaults(tmp_path: Path):
     assert scn.get("muscles.side") == "r"
 
 
+def test_an_inline_muscle_number_is_named_by_its_key(tmp_path: Path):
+    """A pennation of 25 (degrees) in ``[muscles] parameters``: the error named the dataclass
+    field ``pennation_at_optimal``; it now names the file's key."""
+    p = write(tmp_path, "[scenario]\nkind = 'mtu'\n[mtu]\nsweep = 'passive'\n[muscles]\n"
+                        "parameters = { name = 'x', max_isometric_force_N = 1000.0, "
+                        "optimal_fiber_length_m = 0.1, tendon_slack_length_m = 0.2, "
+                        "pennation_at_optimal_rad = 25.0 }\n")
+    msg = error_of(p)
+    assert "[muscles] parameters[0].pennation_at_optimal_rad: muscle 'x': " \
+           "'pennation_at_optimal_rad' must be" in msg
+
+
 # --------------------------------------------------------------------------------------------
 # one-line errors naming the file and the key
 # --------------------------------------------------------------------------------------------

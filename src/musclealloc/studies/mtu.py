@@ -225,8 +225,13 @@ def _file_parameters(i: int, p: Any) -> dict[str, Any]:
             out[k] = finite_number(f"{key}.{k}", p[k])
     try:
         muscle_parameters(out)
-    except MuscleError as exc:
-        raise StudyError(key, str(exc)) from None
+    except MuscleError as exc:  # (named by the file's key, not the dataclass field)
+        msg = str(exc)
+        for file_key, attr in PARAMETER_FIELDS.items():
+            if f"field {attr!r}" in msg:
+                raise StudyError(f"{key}.{file_key}", msg.replace(f"field {attr!r}",
+                                                                  f"{file_key!r}")) from None
+        raise StudyError(key, msg) from None
     return out
 
 
