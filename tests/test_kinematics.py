@@ -441,3 +441,27 @@ def test_an_unreachable_target_names_the_driver():
     with pytest.raises(ConvergenceError, match=r"the drivers' residuals: 'tip' .*a target the "
                                                r"model cannot reach"):
         analyse_kinematics(mod, np.array([0.0]))
+
+
+def test_a_long_chain_turns_its_last_link_by_all_its_joints():
+    """An open chain of 25 links (0.4 m) pinned at the origin, no pose given, link 0 driven at
+    0.2 + t and every relative angle at 0.1 + 0.5 t, 21 frames on [0, 1]: the last link's
+    absolute angle is 0.2 + t + 24 (0.1 + 0.5 t) (one solution per frame). Each joint's change
+    alone had been kept under the continuation's step while the last link turned 5.4 rad: no
+    convergence; the change summed along the chain is now stepped."""
+    n, L = 25, 0.4
+    mod = Model("chain")
+    for i in range(n):
+        mod.add_body(f"b{i}", mass=1, inertia=L * L / 12,
+                     points={"p": (-L / 2, 0), "d": (L / 2, 0)})
+    mod.add_revolute("j0", body_i="b0", point_i="p", ground=(0, 0))
+    mod.add_absolute_angle_driver("d0", body="b0", angle=Polynomial((0.2, 1.0)))
+    for i in range(1, n):
+        mod.add_revolute(f"j{i}", body_i=f"b{i - 1}", point_i="d", body_j=f"b{i}", point_j="p")
+        mod.add_relative_angle_driver(f"d{i}", body_i=f"b{i - 1}", body_j=f"b{i}",
+                                      angle=Polynomial((0.1, 0.5)))
+    t = np.linspace(0, 1, 21)
+    k = analyse_kinematics(mod, t)
+    want = 0.2 + t + (n - 1) * (0.1 + 0.5 * t)
+    err = np.angle(np.exp(1j * (mod.body_angle(k.q, f"b{n - 1}") - want)))
+    assert np.abs(err).max() < 1e-9

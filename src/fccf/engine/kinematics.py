@@ -47,7 +47,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from fccf.engine.body import holds_complex
-from fccf.engine.constraints import AngleDriver
+from fccf.engine.constraints import GROUND, AngleDriver
 from fccf.engine.graphs import maximum_matching, strong_components
 from fccf.engine.model import Jacobian, Model
 from fccf.exceptions import ConvergenceError, ModelError
@@ -731,6 +731,26 @@ def _flipped(model: Model, x: np.ndarray, tt) -> np.ndarray:
     return np.flatnonzero(np.abs(off) > 0.5 * np.pi)
 
 
+def _turns(asm, delta: np.ndarray) -> np.ndarray:
+    """Per angle driver ``(..., n_angle)``, the larger of its own change ``|Δθ|`` and its driven
+    body's turn, the changes summed along the body's chain of relative drivers to the ground
+    (a chain's last link turns by all its joints' changes; each joint's alone had been taken,
+    and a 25-link chain did not converge)."""
+    paths = getattr(asm, "_angle_paths", None)
+    if paths is None:
+        cons = asm.ang_cons
+        by_child = {c.body_j: k for k, c in enumerate(cons)}
+        paths = np.zeros((len(cons), len(cons)))
+        for k in range(len(cons)):
+            j, seen = k, set()
+            while j is not None and j not in seen:
+                seen.add(j)
+                paths[k, j] = 1.0
+                j = by_child.get(cons[j].body_i) if cons[j].body_i != GROUND else None
+        asm._angle_paths = paths
+    return np.maximum(np.abs(delta), np.abs(delta @ paths.T))
+
+
 def _length_scale(model: Model) -> float:
     """A length of the model (m): twice the largest distance of a body point from its body's
     centre of mass (1 m without points); a point driver's target moving by more than
@@ -763,7 +783,7 @@ def _assemble(model: Model, x: np.ndarray, t: np.ndarray, k: int, tol: float, ma
         a_start = _measured_angles(asm, x[None, :])[0]
         a_delta = _wrap(tt.angle(0)[0] - a_start)
         if np.isfinite(a_delta).all():
-            n_steps = max(n_steps, int(np.ceil(np.max(np.abs(a_delta)) / MAX_ANGLE_STEP)))
+            n_steps = max(n_steps, int(np.ceil(np.max(_turns(asm, a_delta)) / MAX_ANGLE_STEP)))
     if asm.n_pt:
         target = tt.point(0)[0]
         p_start = asm.phi(x[None, :], tt)[0, asm.p_rows] + target  # x's driven points
@@ -1006,7 +1026,7 @@ def _coarse_frames(model: Model, asm, t: np.ndarray, tt) -> np.ndarray:
     def far_from(k: int, j: int) -> np.ndarray:  # frames k+1..j: beyond one solve from k
         out = np.zeros(j - k, dtype=bool)
         if th.shape[1]:
-            out |= np.abs(_wrap(th[k + 1 : j + 1] - th[k])).max(axis=1) > MAX_ANGLE_STEP
+            out |= _turns(asm, _wrap(th[k + 1 : j + 1] - th[k])).max(axis=1) > MAX_ANGLE_STEP
         if pt.shape[1]:
             d = pt[k + 1 : j + 1] - pt[k]
             out |= np.hypot(d[..., 0], d[..., 1]).max(axis=1) > reach
@@ -1027,7 +1047,8 @@ def _coarse_frames(model: Model, asm, t: np.ndarray, tt) -> np.ndarray:
 def _near(model: Model, asm, tt, a: int, b: int) -> bool:
     """Frames ``a`` and ``b``'s targets within one Newton solve of each other
     (:data:`MAX_ANGLE_STEP`, wrapped; :data:`MAX_POINT_STEP` of the model's length)."""
-    if asm.n_ang and np.max(np.abs(_wrap(tt.angle(0)[b] - tt.angle(0)[a]))) > MAX_ANGLE_STEP:
+    if asm.n_ang and np.max(_turns(asm, _wrap(tt.angle(0)[b] - tt.angle(0)[a]))) \
+            > MAX_ANGLE_STEP:
         return False
     if asm.n_pt:
         d = tt.point(0)[b] - tt.point(0)[a]
