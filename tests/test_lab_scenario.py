@@ -552,3 +552,28 @@ def test_a_y_forward_z_up_lab_runs_model_ik_as_opensims_frame(tmp_path):
         b = pd.read_csv(out / SCN.stem / f"joint_moments_{side}.csv")
         for j in ("hip", "knee", "ankle"):
             np.testing.assert_allclose(a[f"{j}_Nm"], b[f"{j}_Nm"], atol=1e-6, err_msg=j)
+
+
+def test_a_marker_far_from_the_posed_model_flags_the_run(tmp_path):
+    """Sternum 0.4 m off in frames 40–45: no cluster carries it, so the cluster checks pass,
+    but the model IK's marker error there is ~0.4 m (subject01's own worst, at the acromia that
+    the lower-body model does not follow, is 113 mm); ``max_ik_marker_error_m`` (0.2 m) now
+    flags it, exit 3 (the IK's errors had not been checked)."""
+    lines = WALK.read_text().splitlines()
+    names = [c for c in lines[3].split("\t")[2:] if c]
+    col = 2 + 3 * names.index("Sternum")
+    rows = [i for i in range(5, len(lines)) if lines[i].strip()]
+    for i in rows[40:46]:
+        cells = lines[i].split("\t")
+        cells[col] = f"{float(cells[col]) + 400.0:.5f}"
+        lines[i] = "\t".join(cells)
+    walk = tmp_path / "walk.trc"
+    walk.write_text("\n".join(lines) + "\n")
+    out = tmp_path / "out"
+    assert main(["run", str(_scenario(tmp_path, walk=walk)), "--out", str(out), "--quiet",
+                 "--set", "output.report=false"]) == 3
+    s = json.loads((out / "bad" / "summary.json").read_text())
+    bad = [c for c in s["checks"] if not c["pass"]]
+    assert [c["name"] for c in bad] == ["IK marker error (worst frame and marker)"]
+    assert bad[0]["message"].startswith("marker Sternum: the posed model's marker up to ")
+    assert 0.3 < s["lab_gait"]["ik_marker_error_max_m"]["Sternum"] < 0.5

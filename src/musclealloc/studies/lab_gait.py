@@ -180,6 +180,7 @@ class LabGaitResult(StudyResult):
     #: summary quantities (:attr:`StudyResult.provides`): per leg, in ``lab_gait``
     provides: ClassVar[tuple[str, ...]] = ("strides", "peak_vertical_grf_bw",
                                            "fit_residual_median_m", "fit_residual_max_m",
+                                           "ik_marker_error_max_m",
                                            "peak_joint_moment_Nm_per_kg")
     #: the sections of its report.html after the run table and the checks, in order
     #: (names of :data:`musclealloc.app.report.SECTIONS`)
@@ -393,6 +394,10 @@ def run_lab_gait(spec: LabGaitStudy, *, progress: Step | None = None) -> LabGait
                       "end_s": c.end_s} for c in res.contacts],
         "settings": settings,
     }
+    if res.model_ik is not None:  # the IK's worst distance model marker - trial marker
+        err = res.model_ik.marker_error_m
+        summary["ik_marker_error_max_m"] = {str(c): nanmax(err[c].to_numpy())
+                                            for c in err.columns}
     notices = []
     if spec.static_markers_file is None:
         notices.append({"kind": "no_static_trial", "message": (
