@@ -465,3 +465,15 @@ def test_a_long_chain_turns_its_last_link_by_all_its_joints():
     want = 0.2 + t + (n - 1) * (0.1 + 0.5 * t)
     err = np.angle(np.exp(1j * (mod.body_angle(k.q, f"b{n - 1}") - want)))
     assert np.abs(err).max() < 1e-9
+
+
+def test_q0_and_q_guess_together_are_refused():
+    """``q0`` had been ignored without a word when ``q_guess`` was given too."""
+    mod = Model("rod")
+    mod.add_body("rod", mass=1.0, inertia=1 / 12, points={"pin": (-0.5, 0.0)})
+    mod.add_revolute("pin", body_i="rod", point_i="pin", ground=(0.0, 0.0))
+    mod.add_absolute_angle_driver("d", body="rod", angle=0.3)
+    t = np.array([0.0, 1.0])
+    q = analyse_kinematics(mod, t).q
+    with pytest.raises(ModelError, match="give q0 .* or q_guess .*, not both"):
+        analyse_kinematics(mod, t, q0=q[0], q_guess=q)

@@ -216,6 +216,9 @@ def _check_newton(model: Model, t: object, q0: object, q_guess: object, tol: obj
             entry).
     """
     t = _check_times(t, who)
+    if q0 is not None and q_guess is not None:  # (q0 had been ignored without a word)
+        raise ModelError(f"{who}: give q0 (the earliest frame's guess) or q_guess (one per "
+                         "frame), not both")
     if q_guess is not None:
         q_guess = _check_frames(q_guess, "q_guess", model, who, t.shape[0])
         _check_finite(q_guess, "q_guess", model, who, t)
