@@ -477,3 +477,15 @@ def test_q0_and_q_guess_together_are_refused():
     q = analyse_kinematics(mod, t).q
     with pytest.raises(ModelError, match="give q0 .* or q_guess .*, not both"):
         analyse_kinematics(mod, t, q0=q[0], q_guess=q)
+
+
+def test_the_sequential_frames_count_their_iterations():
+    """The frames solved in sequence (every 8th) had reported 0 Newton iterations, their
+    batched pass starting from their own solution; the first frame, solved from the pose 2 rad
+    away in steps of at most 0.5 rad, takes several."""
+    mod = Model("rod")
+    mod.add_body("rod", mass=1.0, inertia=1 / 12, points={"pin": (-0.5, 0.0)})
+    mod.add_revolute("pin", body_i="rod", point_i="pin", ground=(0.0, 0.0))
+    mod.add_absolute_angle_driver("d", body="rod", angle=2.0)
+    k = analyse_kinematics(mod, np.linspace(0.0, 1.0, 17))
+    assert k.iterations[0] >= 4 and (k.iterations[1:8] == 0).all()

@@ -967,10 +967,12 @@ def _solve_positions(
     if q_guess is None:
         coarse = _coarse_frames(model, asm, t, tt)
         qc = np.zeros((coarse.size, model.n_q))
+        its_c = np.zeros(coarse.size, dtype=int)  # (the sequential solves' iterations)
         for m, k in enumerate(coarse):
             tk = t[k : k + 1]
             if m == 0:  # from the pose or q0: continuation in the angle targets
-                qc[m], _ = _assemble(model, guess, tk, int(k), tol, max_iter, tt.take(coarse[:1]))
+                qc[m], its_c[m] = _assemble(model, guess, tk, int(k), tol, max_iter,
+                                            tt.take(coarse[:1]))
                 continue
             prev = int(coarse[m - 1])
             if _near(model, asm, tt, prev, k):
@@ -982,16 +984,20 @@ def _solve_positions(
                     # its assembly)
                     w = min((t[k] - t[prev]) / (t[prev] - t[coarse[m - 2]]), 1.0)
                     x = qc[m - 1] + w * (qc[m - 1] - qc[m - 2])
-                qc[m], _ = _newton_frame(model, x, tk, int(k), tol, max_iter)
+                qc[m], its_c[m] = _newton_frame(model, x, tk, int(k), tol, max_iter)
                 if _flipped(model, qc[m], tt.take(coarse[m : m + 1])).size:
-                    qc[m], _ = _assemble(model, qc[m - 1], tk, int(k), tol, max_iter)
+                    qc[m], it = _assemble(model, qc[m - 1], tk, int(k), tol, max_iter)
+                    its_c[m] += it
             else:  # a large change from the previous frame: continuation from it
-                qc[m], _ = _assemble(model, qc[m - 1], tk, int(k), tol, max_iter)
+                qc[m], its_c[m] = _assemble(model, qc[m - 1], tk, int(k), tol, max_iter)
         q_guess = np.stack([np.interp(t, t[coarse], qc[:, j]) for j in range(model.n_q)], axis=1)
         q_guess[coarse] = qc
-        coarse_q = (coarse, qc)
+        coarse_q = (coarse, qc, its_c)
     # ``tt``: the assembly's driver functions at ``t`` (analyse_kinematics shares them)
     q, ok, iters, phi = _newton_batch(model, q_guess, t, tol, max_iter, tt)
+    if coarse_q is not None:
+        iters[coarse_q[0]] += coarse_q[2]
+        coarse_q = coarse_q[:2]
     ok &= _same_branch(model, q, q_guess, t, coarse_q, tt)
     again = np.nonzero(~ok)[0]
     for k in again:
