@@ -153,8 +153,8 @@ def _build_registry() -> dict[str, SolverInfo]:
     importing the package does not load every solver (cvxpy alone takes ~0.2 s)."""
     registry: dict[str, SolverInfo] = {}
     for name, package, install, classes, backend in _SPECS:
-        if name == "NATIVE":
-            available, version = True, None
+        if name == "NATIVE":  # (part of the package: its version)
+            available, version = True, _version("musclealloc")
         else:
             needs = (package, "cvxpy") if name == "ECOS" else (package,)
             available = all(_installed(p) for p in needs)
