@@ -768,8 +768,22 @@ def _length_scale(model: Model) -> float:
 MAX_POINT_STEP = 0.25
 
 
+def _solves_apart(asm, d_angle: np.ndarray, d_point: np.ndarray, reach: float) -> np.ndarray:
+    """How many Newton solves' reach target changes span, per frame ``(k,)``: the angle
+    changes ``(k, n_angle)`` (wrapped: the equation is periodic) by their turns
+    (:func:`_turns`) over :data:`MAX_ANGLE_STEP`, the point moves ``(k, n_point, 2)`` over
+    ``reach`` (m; :data:`MAX_POINT_STEP` of :func:`_length_scale`); above 1 is beyond one
+    solve. A NaN change is left out where the other kind is finite."""
+    out = np.zeros(d_angle.shape[0])
+    if d_angle.shape[1]:
+        out = _turns(asm, _wrap(d_angle)).max(axis=1) / MAX_ANGLE_STEP
+    if d_point.shape[1]:
+        out = np.fmax(out, np.hypot(d_point[..., 0], d_point[..., 1]).max(axis=1) / reach)
+    return out
+
+
 def _assemble(model: Model, x: np.ndarray, t: np.ndarray, k: int, tol: float, max_iter: int,
-              tt=None) -> tuple[np.ndarray, int]:
+              reach: float, tt=None) -> tuple[np.ndarray, int]:
     """Frame ``k`` (``t: (1,)``) from the configuration ``x`` (the pose or ``q0``, or the
     solution of a neighbouring frame): where an angle driver's target is more than
     :data:`MAX_ANGLE_STEP` from ``x``'s angle (wrapped: the equation is periodic), or a point
@@ -781,24 +795,20 @@ def _assemble(model: Model, x: np.ndarray, t: np.ndarray, k: int, tol: float, ma
     asm = model._assembly()
     tt = asm.times(t) if tt is None else tt
     its = 0
-    n_steps, a_start, a_delta, p_start, p_delta = 1, None, None, None, None
-    if asm.n_ang:
-        a_start = _measured_angles(asm, x[None, :])[0]
-        a_delta = _wrap(tt.angle(0)[0] - a_start)
-        if np.isfinite(a_delta).all():
-            n_steps = max(n_steps, int(np.ceil(np.max(_turns(asm, a_delta)) / MAX_ANGLE_STEP)))
+    a_start = _measured_angles(asm, x[None, :])[0] if asm.n_ang else np.zeros(0)
+    a_delta = _wrap(tt.angle(0)[0] - a_start) if asm.n_ang else np.zeros(0)
+    p_start = p_delta = np.zeros((0, 2))
     if asm.n_pt:
         target = tt.point(0)[0]
         p_start = asm.phi(x[None, :], tt)[0, asm.p_rows] + target  # x's driven points
         p_delta = target - p_start
-        move = float(np.max(np.hypot(p_delta[:, 0], p_delta[:, 1])))
-        if np.isfinite(move):
-            n_steps = max(n_steps, int(np.ceil(move / (MAX_POINT_STEP * _length_scale(model)))))
+    apart = float(_solves_apart(asm, a_delta[None], p_delta[None], reach)[0])
+    n_steps = int(np.ceil(apart)) if np.isfinite(apart) and apart > 1.0 else 1
     for i in range(1, n_steps):
         step = asm.times(t)
-        if a_start is not None:
+        if asm.n_ang:
             step._angle[0] = (a_start + a_delta * (i / n_steps))[None, :]
-        if p_start is not None:
+        if asm.n_pt:
             step._point[0] = (p_start + p_delta * (i / n_steps))[None, :]
         x, it = _newton_frame(model, x, t, k, tol, max_iter, step)
         its += it
@@ -867,13 +877,10 @@ def _same_branch(
     grouped = set(map(id, asm.ang_cons))
     if asm.n_ang:  # the assembly's angle drivers at once: θ_ij(q) against θ(t) + offset
         tt = asm.times(t) if tt is None else tt
-        ui, uj = asm._angle_vectors(q)
-        theta = np.arctan2(ui[..., 0] * uj[..., 1] - ui[..., 1] * uj[..., 0],
-                           np.sum(ui * uj, axis=-1))
-        good &= np.all(np.abs(np.angle(np.exp(1j * (theta - tt.angle(0))))) < 0.5, axis=1)
+        good &= np.all(np.abs(_wrap(_measured_angles(asm, q) - tt.angle(0))) < 0.5, axis=1)
     for c in model.drivers + model.joints:
         if isinstance(c, AngleDriver) and id(c) not in grouped:
-            good &= np.abs(np.angle(np.exp(1j * (c.measured(q) + c.offset - c.target(t))))) < 0.5
+            good &= np.abs(_wrap(c.measured(q) + c.offset - c.target(t))) < 0.5
     if coarse is not None:
         idx, qc = coarse
         step = np.max(np.abs(np.diff(qc, axis=0)), axis=1) if len(idx) > 1 else np.zeros(1)
@@ -958,6 +965,7 @@ def _solve_positions(
         _times = None if _times is None else _times.take(order)
     asm = model._assembly()
     tt = asm.times(t) if _times is None else _times
+    reach = MAX_POINT_STEP * _length_scale(model)  # (a point driver's target within one solve)
     # the start of the coarse pass (the reference pose not needed with guesses for every frame)
     if q0 is not None:
         guess = q0.copy()
@@ -965,17 +973,19 @@ def _solve_positions(
         guess = model.q_from_poses() if q_guess is None else None
     coarse_q = None
     if q_guess is None:
-        coarse = _coarse_frames(model, asm, t, tt)
+        coarse = _coarse_frames(asm, t, tt, reach)
         qc = np.zeros((coarse.size, model.n_q))
         its_c = np.zeros(coarse.size, dtype=int)  # (the sequential solves' iterations)
         for m, k in enumerate(coarse):
             tk = t[k : k + 1]
             if m == 0:  # from the pose or q0: continuation in the angle targets
-                qc[m], its_c[m] = _assemble(model, guess, tk, int(k), tol, max_iter,
+                qc[m], its_c[m] = _assemble(model, guess, tk, int(k), tol, max_iter, reach,
                                             tt.take(coarse[:1]))
                 continue
             prev = int(coarse[m - 1])
-            if _near(model, asm, tt, prev, k):
+            d_point = tt.point(0)[[k]] - tt.point(0)[[prev]] if asm.n_pt else np.zeros((1, 0, 2))
+            d_angle = tt.angle(0)[[k]] - tt.angle(0)[[prev]] if asm.n_ang else np.zeros((1, 0))
+            if not _solves_apart(asm, d_angle, d_point, reach)[0] > 1.0:
                 x = qc[m - 1]
                 if m >= 2 and t[prev] != t[coarse[m - 2]]:
                     # linear extrapolation in time from the two previous coarse solutions (not
@@ -986,10 +996,10 @@ def _solve_positions(
                     x = qc[m - 1] + w * (qc[m - 1] - qc[m - 2])
                 qc[m], its_c[m] = _newton_frame(model, x, tk, int(k), tol, max_iter)
                 if _flipped(model, qc[m], tt.take(coarse[m : m + 1])).size:
-                    qc[m], it = _assemble(model, qc[m - 1], tk, int(k), tol, max_iter)
+                    qc[m], it = _assemble(model, qc[m - 1], tk, int(k), tol, max_iter, reach)
                     its_c[m] += it
             else:  # a large change from the previous frame: continuation from it
-                qc[m], its_c[m] = _assemble(model, qc[m - 1], tk, int(k), tol, max_iter)
+                qc[m], its_c[m] = _assemble(model, qc[m - 1], tk, int(k), tol, max_iter, reach)
         q_guess = np.stack([np.interp(t, t[coarse], qc[:, j]) for j in range(model.n_q)], axis=1)
         q_guess[coarse] = qc
         coarse_q = (coarse, qc, its_c)
@@ -1001,11 +1011,8 @@ def _solve_positions(
     ok &= _same_branch(model, q, q_guess, t, coarse_q, tt)
     again = np.nonzero(~ok)[0]
     for k in again:
-        tk = t[k : k + 1]
-        if k > 0 and ok[k - 1]:
-            q[k], iters[k] = _assemble(model, q[k - 1], tk, int(k), tol, max_iter)
-        else:
-            q[k], iters[k] = _assemble(model, q_guess[k], tk, int(k), tol, max_iter)
+        start = q[k - 1] if k > 0 and ok[k - 1] else q_guess[k]
+        q[k], iters[k] = _assemble(model, start, t[k : k + 1], int(k), tol, max_iter, reach)
         ok[k] = True
     phi = phi if again.size == 0 else None
     if order is not None:
@@ -1016,12 +1023,13 @@ def _solve_positions(
     return q, iters, phi
 
 
-def _coarse_frames(model: Model, asm, t: np.ndarray, tt) -> np.ndarray:
+def _coarse_frames(asm, t: np.ndarray, tt, reach: float) -> np.ndarray:
     """The frames solved in sequence (the others from their interpolation, in one batched
     pass): every 8th frame and the last, nearer where a driver's target moves by more than one
-    Newton solve's reach (:func:`_near`) from a coarse frame within the next 8 frames (every
-    frame, where it does from frame to frame): no frame between two coarse ones is further from
-    either's targets (the ends alone had skipped an oscillating crank's turning points)."""
+    Newton solve's reach (:func:`_solves_apart`) from a coarse frame within the next 8 frames
+    (every frame, where it does from frame to frame): no frame between two coarse ones is
+    further from either's targets (the ends alone had skipped an oscillating crank's turning
+    points)."""
     n = t.shape[0]
     regular = np.unique(np.append(np.arange(0, n, 8), n - 1))
     if not (asm.n_ang or asm.n_pt) or n < 3:
@@ -1030,16 +1038,10 @@ def _coarse_frames(model: Model, asm, t: np.ndarray, tt) -> np.ndarray:
     pt = tt.point(0) if asm.n_pt else np.zeros((n, 0, 2))
     if not (np.isfinite(th).all() and np.isfinite(pt).all()):
         return regular
-    reach = MAX_POINT_STEP * _length_scale(model)
 
     def far_from(k: int, j: int) -> np.ndarray:  # frames k+1..j: beyond one solve from k
-        out = np.zeros(j - k, dtype=bool)
-        if th.shape[1]:
-            out |= _turns(asm, _wrap(th[k + 1 : j + 1] - th[k])).max(axis=1) > MAX_ANGLE_STEP
-        if pt.shape[1]:
-            d = pt[k + 1 : j + 1] - pt[k]
-            out |= np.hypot(d[..., 0], d[..., 1]).max(axis=1) > reach
-        return out
+        return _solves_apart(asm, th[k + 1 : j + 1] - th[k], pt[k + 1 : j + 1] - pt[k],
+                             reach) > 1.0
 
     if not far_from(0, n - 1).any():
         return regular
@@ -1051,19 +1053,6 @@ def _coarse_frames(model: Model, asm, t: np.ndarray, tt) -> np.ndarray:
         out.append(j)
         k = j
     return np.array(out)
-
-
-def _near(model: Model, asm, tt, a: int, b: int) -> bool:
-    """Frames ``a`` and ``b``'s targets within one Newton solve of each other
-    (:data:`MAX_ANGLE_STEP`, wrapped; :data:`MAX_POINT_STEP` of the model's length)."""
-    if asm.n_ang and np.max(_turns(asm, _wrap(tt.angle(0)[b] - tt.angle(0)[a]))) \
-            > MAX_ANGLE_STEP:
-        return False
-    if asm.n_pt:
-        d = tt.point(0)[b] - tt.point(0)[a]
-        if np.max(np.hypot(d[:, 0], d[:, 1])) > MAX_POINT_STEP * _length_scale(model):
-            return False
-    return True
 
 
 def solve_velocities(model: Model, q: np.ndarray, t: np.ndarray) -> np.ndarray:
