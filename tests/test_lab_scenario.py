@@ -164,17 +164,55 @@ def _run_fails(tmp_path: Path, scn: Path, capsys, *patterns: str) -> str:
     return line
 
 
+def _edit_trc(src: Path, dst: Path, edit) -> Path:
+    """Copy a .trc with ``edit(frame, cells)`` applied to the cells of every data row (frame
+    0-based; ``cells[1]`` the time, ``cells[2 + 3 j : 5 + 3 j]`` marker j's x, y, z)."""
+    lines = src.read_text().splitlines()
+    for f, i in enumerate(i for i in range(5, len(lines)) if lines[i].strip()):
+        cells = lines[i].split("\t")
+        edit(f, cells)
+        lines[i] = "\t".join(cells)
+    dst.write_text("\n".join(lines) + "\n")
+    return dst
+
+
+def _marker_column(src: Path, marker: str) -> int:
+    """The cell of ``marker``'s x in a data row of ``src``."""
+    names = [c for c in src.read_text().splitlines()[3].split("\t")[2:] if c]
+    return 2 + 3 * names.index(marker)
+
+
 def _blank_markers(src: Path, dst: Path, markers: tuple[str, ...], frames: range) -> None:
     """Copy a .trc with the cells of ``markers`` blank (not visible) in ``frames`` (0-based)."""
-    lines = src.read_text().splitlines()
-    names = [c for c in lines[3].split("\t")[2:] if c]
-    cols = [2 + 3 * names.index(m) + k for m in markers for k in range(3)]
-    for f in frames:
-        cells = lines[6 + f].split("\t")
-        for c in cols:
-            cells[c] = ""
-        lines[6 + f] = "\t".join(cells)
-    dst.write_text("\n".join(lines) + "\n")
+    cols = [_marker_column(src, m) + k for m in markers for k in range(3)]
+
+    def blank(f: int, cells: list[str]) -> None:
+        if f in frames:
+            for c in cols:
+                cells[c] = ""
+
+    _edit_trc(src, dst, blank)
+
+
+def _shift_marker(dst: Path, marker: str, frames: range, dx_mm: float) -> Path:
+    """The walking trial with ``marker``'s x moved by ``dx_mm`` in ``frames`` (0-based)."""
+    col = _marker_column(WALK, marker)
+
+    def shift(f: int, cells: list[str]) -> None:
+        if f in frames:
+            cells[col] = f"{float(cells[col]) + dx_mm:.5f}"
+
+    return _edit_trc(WALK, dst, shift)
+
+
+def _failed_checks(tmp_path: Path, walk: Path) -> tuple[dict, list[dict]]:
+    """Run the scenario on the walking trial ``walk``: flagged (exit 3); its summary and its
+    failed checks."""
+    out = tmp_path / "out"
+    assert main(["run", str(_scenario(tmp_path, walk=walk)), "--out", str(out), "--quiet",
+                 "--set", "output.report=false"]) == 3
+    s = json.loads((out / "bad" / "summary.json").read_text())
+    return s, [c for c in s["checks"] if not c["pass"]]
 
 
 def test_cluster_with_two_visible_markers_fails_the_run(tmp_path, capsys):
@@ -477,38 +515,21 @@ def test_files_that_share_no_time_are_named_as_such(tmp_path, capsys):
     """The walking trial's times shifted by 3.2 s (3.2–5.7 s) against the GRF's 0–2.5 s: the
     error had blamed the feet's distance from the centre of pressure (the markers clamped at
     their ends); it now says the files do not overlap in time, naming both."""
-    lines = WALK.read_text().splitlines()
-    for i in range(5, len(lines)):
-        cells = lines[i].split("\t")
-        if len(cells) > 2 and cells[1].strip():
-            cells[1] = f"{float(cells[1]) + 3.2:.6f}"
-            lines[i] = "\t".join(cells)
-    walk = tmp_path / "walk.trc"
-    walk.write_text("\n".join(lines) + "\n")
+    def later(f: int, cells: list[str]) -> None:
+        cells[1] = f"{float(cells[1]) + 3.2:.6f}"
+
+    walk = _edit_trc(WALK, tmp_path / "walk.trc", later)
     _run_fails(tmp_path, _scenario(tmp_path, walk=walk), capsys,
                f"{GRF}: its times 0-2.5 s do not overlap the markers' 3.2-5.7 s of {walk}")
 
 
-def test_a_marker_moved_in_a_few_frames_flags_the_run(tmp_path, capsys):
+def test_a_marker_moved_in_a_few_frames_flags_the_run(tmp_path):
     """R.Thigh.Front 50 mm off in frames 40–45 (a mislabelled or jumping marker): the cluster's
     median fit residual stays ~1 mm, so the median check passed and the run was complete with
     hip moments off; the worst frame's residual (tens of mm; subject01's own worst is 2.9 mm)
     is now checked against ``max_fit_residual_peak_m`` (10 mm): flagged, exit 3."""
-    lines = WALK.read_text().splitlines()
-    names = [c for c in lines[3].split("\t")[2:] if c]
-    col = 2 + 3 * names.index("R.Thigh.Front")
-    rows = [i for i in range(5, len(lines)) if lines[i].strip()]
-    for i in rows[40:46]:
-        cells = lines[i].split("\t")
-        cells[col] = f"{float(cells[col]) + 50.0:.5f}"
-        lines[i] = "\t".join(cells)
-    walk = tmp_path / "walk.trc"
-    walk.write_text("\n".join(lines) + "\n")
-    out = tmp_path / "out"
-    assert main(["run", str(_scenario(tmp_path, walk=walk)), "--out", str(out), "--quiet",
-                 "--set", "output.report=false"]) == 3
-    s = json.loads((out / "bad" / "summary.json").read_text())
-    bad = [c for c in s["checks"] if not c["pass"]]
+    walk = _shift_marker(tmp_path / "walk.trc", "R.Thigh.Front", range(40, 46), 50.0)
+    _, bad = _failed_checks(tmp_path, walk)
     assert [c["name"] for c in bad] == ["cluster-fit residual (worst frame and segment)"]
     assert bad[0]["message"].startswith("cluster thigh_r: fit residual up to ")
 
@@ -520,15 +541,9 @@ def test_a_y_forward_z_up_lab_runs_model_ik_as_opensims_frame(tmp_path):
     in its own frame (OpenSim's) and its points turned back, so the moments equal those of the
     files as shipped (the IK had not converged in any frame: the markers were given to the
     model in the lab's axes)."""
-    def turn_trc(src: Path, dst: Path) -> Path:
-        lines = src.read_text().splitlines()
-        for i in range(5, len(lines)):
-            cells = lines[i].split("\t")
-            for c in range(2, len(cells) - 2, 3):
-                cells[c : c + 3] = [cells[c + 2], cells[c], cells[c + 1]]
-            lines[i] = "\t".join(cells)
-        dst.write_text("\n".join(lines) + "\n")
-        return dst
+    def turn(f: int, cells: list[str]) -> None:
+        for c in range(2, len(cells) - 2, 3):
+            cells[c : c + 3] = [cells[c + 2], cells[c], cells[c + 1]]
 
     def turn_grf(t):
         for col in [c for c in t.columns if c.endswith("x")]:
@@ -537,8 +552,8 @@ def test_a_y_forward_z_up_lab_runs_model_ik_as_opensims_frame(tmp_path):
                 x, y, z = (t[stem + a].to_numpy().copy() for a in "xyz")
                 t[stem + "x"], t[stem + "y"], t[stem + "z"] = z, x, y
 
-    walk = turn_trc(WALK, tmp_path / "walk.trc")
-    static = turn_trc(STATIC, tmp_path / "static.trc")
+    walk = _edit_trc(WALK, tmp_path / "walk.trc", turn)
+    static = _edit_trc(STATIC, tmp_path / "static.trc", turn)
     grf = _grf_copy(tmp_path / "grf.mot", turn_grf)
     scn = _scenario(tmp_path, walk=walk, grf=grf, name="turned")
     text = scn.read_text().replace(str(STATIC), str(static))
@@ -559,21 +574,8 @@ def test_a_marker_far_from_the_posed_model_flags_the_run(tmp_path):
     but the model IK's marker error there is ~0.4 m (subject01's own worst, at the acromia that
     the lower-body model does not follow, is 113 mm); ``max_ik_marker_error_m`` (0.2 m) now
     flags it, exit 3 (the IK's errors had not been checked)."""
-    lines = WALK.read_text().splitlines()
-    names = [c for c in lines[3].split("\t")[2:] if c]
-    col = 2 + 3 * names.index("Sternum")
-    rows = [i for i in range(5, len(lines)) if lines[i].strip()]
-    for i in rows[40:46]:
-        cells = lines[i].split("\t")
-        cells[col] = f"{float(cells[col]) + 400.0:.5f}"
-        lines[i] = "\t".join(cells)
-    walk = tmp_path / "walk.trc"
-    walk.write_text("\n".join(lines) + "\n")
-    out = tmp_path / "out"
-    assert main(["run", str(_scenario(tmp_path, walk=walk)), "--out", str(out), "--quiet",
-                 "--set", "output.report=false"]) == 3
-    s = json.loads((out / "bad" / "summary.json").read_text())
-    bad = [c for c in s["checks"] if not c["pass"]]
+    walk = _shift_marker(tmp_path / "walk.trc", "Sternum", range(40, 46), 400.0)
+    s, bad = _failed_checks(tmp_path, walk)
     assert [c["name"] for c in bad] == ["IK marker error (worst frame and marker)"]
     assert bad[0]["message"].startswith("marker Sternum: the posed model's marker up to ")
     assert 0.3 < s["lab_gait"]["ik_marker_error_max_m"]["Sternum"] < 0.5

@@ -97,6 +97,15 @@ class Checks:
                       for k, v in (table or {}).items() if k in names})
 
 
+def _largest(values: Mapping[str, Any] | None) -> tuple[str, float] | None:
+    """The key and value of the largest finite entry of ``values`` (None: none finite)."""
+    finite = {k: v for k, v in (values or {}).items() if v is not None and math.isfinite(v)}
+    if not finite:
+        return None
+    key = max(finite, key=lambda k: finite[k])
+    return key, finite[key]
+
+
 def warning_lines(caught: Sequence[warnings.WarningMessage]) -> list[str]:
     """Distinct warnings, one line each, in the order first seen (RuntimeWarnings name where).
 
@@ -264,24 +273,21 @@ def checks(th: Checks, result: Mapping[str, Any]) -> list[dict[str, Any]]:
             f"cluster {seg}: median fit residual {1e3 * med[seg]:.2f} mm (threshold "
             f"{1e3 * limit:.2g} mm; skin movement, a moved marker or swapped labels)"))
     peak_limit = float(th.max_fit_residual_peak_m)
-    peak = _whole(result, "fit_residual_max_m") or {}
-    peak = {k: v for k, v in peak.items() if v is not None and math.isfinite(v)}
-    if peak:  # (a marker moved or mislabelled in a few frames: the median does not see it)
-        seg = max(peak, key=lambda k: peak[k])
+    worst = _largest(_whole(result, "fit_residual_max_m"))
+    if worst:  # (a marker moved or mislabelled in a few frames: the median does not see it)
+        seg, v = worst
         out.append(_check(
-            "cluster-fit residual (worst frame and segment)", peak[seg], peak_limit,
-            peak[seg] <= peak_limit,
-            f"cluster {seg}: fit residual up to {1e3 * peak[seg]:.3g} mm in a frame (threshold "
+            "cluster-fit residual (worst frame and segment)", v, peak_limit, v <= peak_limit,
+            f"cluster {seg}: fit residual up to {1e3 * v:.3g} mm in a frame (threshold "
             f"{1e3 * peak_limit:.2g} mm; a marker moved, swapped or written as a position in "
             "some frames)"))
     ik_limit = float(th.max_ik_marker_error_m)
-    ik = _whole(result, "ik_marker_error_max_m") or {}
-    ik = {k: v for k, v in ik.items() if v is not None and math.isfinite(v)}
-    if ik:  # (subject01's arm markers, which the lower-body model does not follow: 113 mm)
-        mk = max(ik, key=lambda k: ik[k])
+    worst = _largest(_whole(result, "ik_marker_error_max_m"))
+    if worst:  # (subject01's arm markers, which the lower-body model does not follow: 113 mm)
+        mk, v = worst
         out.append(_check(
-            "IK marker error (worst frame and marker)", ik[mk], ik_limit, ik[mk] <= ik_limit,
-            f"marker {mk}: the posed model's marker up to {1e3 * ik[mk]:.4g} mm from the trial's "
+            "IK marker error (worst frame and marker)", v, ik_limit, v <= ik_limit,
+            f"marker {mk}: the posed model's marker up to {1e3 * v:.4g} mm from the trial's "
             f"(threshold {1e3 * ik_limit:.4g} mm; a marker moved, swapped or written as a "
             "position in some frames, or placed elsewhere on the model)"))
     limit_m = float(th.max_joint_moment_Nm_per_kg)
@@ -289,11 +295,10 @@ def checks(th: Checks, result: Mapping[str, Any]) -> list[dict[str, Any]]:
     for side, per_kg in ([("", whole_kg)] if whole_kg else []) + [
             (side, leg["peak_joint_moment_Nm_per_kg"])
             for side, leg in _per_leg(result, "peak_joint_moment_Nm_per_kg")]:
-        finite = {j: v for j, v in per_kg.items() if v is not None and math.isfinite(v)}
-        if not finite:
+        worst = _largest(per_kg)
+        if not worst:
             continue
-        joint = max(finite, key=lambda j: finite[j])
-        v = finite[joint]
+        joint, v = worst
         leg = f"{side} leg: " if side else ""
         out.append(_check(
             f"{leg}peak joint moment / body mass", v, limit_m, v <= limit_m,
