@@ -2326,25 +2326,33 @@ def inverse_dynamics_from_ik(
                             f"the IK data's Nyquist frequency {nyquist:.4g} Hz (None"
                             + (", or a negative value as OpenSim's," if filter == "opensim"
                                else "") + " for no filtering)")
+    def moved(c: str, value: float, rotational: bool, rows: np.ndarray | slice
+              ) -> np.ndarray | None:
+        """The IK file's column of ``c`` (rad where rotational) over ``rows`` when it moves
+        away from ``value``, the value the package holds it at; else None."""
+        col = table.data[rows, cols[c]]
+        col = np.deg2rad(col) if deg and rotational else col
+        if col.size and np.isfinite(col).all() and \
+                np.abs(col - value).max() > 1e-6 * max(1.0, abs(value)):
+            return col
+        return None
+
     for c in osim.coordinates:  # a locked coordinate held at its default: say when the IK
         if osim.coordinates[c].locked and c in cols and c not in needed:  # moves it
-            col = table.data[:, cols[c]]
             dv = osim.coordinates[c].default_value
-            col = np.deg2rad(col) if deg and osim.coordinates[c].motion == "rotational" else col
-            if np.isfinite(col).all() and np.abs(col - dv).max() > 1e-6 * max(1.0, abs(dv)):
+            col = moved(c, dv, osim.coordinates[c].motion == "rotational", slice(None))
+            if col is not None:
                 warnings.warn(
                     f"{ik_path}: coordinate {c!r} is locked in model {osim.source}: held at its "
                     f"default {dv:g}, as OpenSim's StaticOptimization holds it, while the IK "
                     f"file's column spans {col.min():g} to {col.max():g} (OpenSim's "
                     "InverseDynamicsTool follows the IK values)", UserWarning, stacklevel=2)
     held = osim.projection.held if osim.projection is not None else {}
+    inside = (raw_t >= lo - 1e-12) & (raw_t <= hi + 1e-12)  # (the frames analysed)
     for c, hv in held.items():  # a coordinate the projection holds, moved by the IK file
-        inside = (raw_t >= lo - 1e-12) & (raw_t <= hi + 1e-12)
-        if c in cols and inside.any():
-            col = table.data[inside, cols[c]]  # (over the frames analysed)
-            if deg and osim.projection.held_motion.get(c) == "rotational":
-                col = np.deg2rad(col)
-            if np.isfinite(col).all() and np.abs(col - hv).max() > 1e-6 * max(1.0, abs(hv)):
+        if c in cols:
+            col = moved(c, hv, osim.projection.held_motion.get(c) == "rotational", inside)
+            if col is not None:
                 warnings.warn(
                     f"{ik_path}: coordinate {c!r} is held at {hv:g} by the planar projection of "
                     f"{osim.source}, while the IK file's column spans {col.min():g} to "

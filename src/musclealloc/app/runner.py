@@ -84,7 +84,7 @@ import time
 import traceback as _traceback
 import uuid
 import warnings
-from collections.abc import Callable, Iterator, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from glob import escape as glob_escape
 from pathlib import Path
@@ -665,6 +665,18 @@ def run_scenarios(
             on_outcome(o)
 
     out_s = str(Path(out))
+
+    def collect(done: Iterable[Any], index: Mapping[Any, int]) -> None:
+        """Record each finished future (Dask's or the pool's) as it arrives; one that raised
+        (a lost or crashed worker) fails its scenario."""
+        for fut in done:
+            i = index[fut]
+            try:
+                o = fut.result()
+            except Exception as exc:  # noqa: BLE001 - a lost worker fails its scenario
+                o = _crashed(entries[i], out_s, exc)
+            record(i, o)
+
     client = cluster = None
     try:
         # the scheduler first: one that cannot be reached leaves no output folder behind
@@ -677,26 +689,14 @@ def run_scenarios(
                        for i, e in enumerate(entries)}
             from dask.distributed import as_completed
 
-            for fut in as_completed(list(futures)):
-                i = futures[fut]
-                try:
-                    o = fut.result()
-                except Exception as exc:  # noqa: BLE001 - a lost worker fails its scenario
-                    o = _crashed(entries[i], out_s, exc)
-                record(i, o)
+            collect(as_completed(list(futures)), futures)
         elif jobs > 1 and len(entries) > 1:
             ctx = multiprocessing.get_context("spawn")
             pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx)
             futs: dict[cf.Future, int] = {}
             try:
                 futs = {pool.submit(_worker, e, out_s, force): i for i, e in enumerate(entries)}
-                for fut in cf.as_completed(futs):
-                    i = futs[fut]
-                    try:
-                        o = fut.result()
-                    except Exception as exc:  # noqa: BLE001 - a crashed worker fails its scenario
-                        o = _crashed(entries[i], out_s, exc)
-                    record(i, o)
+                collect(cf.as_completed(futs), futs)
             except KeyboardInterrupt:
                 _stop_pool(pool, futs, entries, out_s, outcomes, record, started)
                 raise
