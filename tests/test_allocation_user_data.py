@@ -230,6 +230,98 @@ def test_rounding_of_a_muscle_that_spans_no_joint_is_zero():
         assert res.objective[0] == pytest.approx(alpha[1] * a2, rel=1e-12)
 
 
+def test_a_huge_arm_does_not_zero_the_other_muscles_arms():
+    """One joint, M = 2.3 N·m; muscle 0 pushes the wrong way with an arm of χ = −1e15 N·m,
+    muscles 1 and 2 help with χ = 27.5 and 18.8. Worked by hand: muscle 0 stays at 0, and
+    min Σa³ with χ₁a₁ + χ₂a₂ = M − ε gives 3a_i² = yχ_i, so a_i = √χ_i (M − ε)/Σ_j χ_j^{3/2};
+    min/max (loads a_i, F0 = f_ce) gives a₁ = a₂ = β* = (M − ε)/(χ₁ + χ₂). The rounding rule
+    had zeroed every entry ≤ 1e-12 of the row's largest (1e15): both helpers, so the frame was
+    "infeasible" with a capacity of 0."""
+    chi = np.array([-1e15, 27.5, 18.8])
+    prob = one_joint([2.3], r=chi / 1000.0, f0=(1000.0,) * 3)
+    need = 2.3 - EPS
+    a_cubic = np.sqrt(chi[1:]) * need / (chi[1:] ** 1.5).sum()
+    res = allocate(prob, criterion="cubic")
+    assert res.status.tolist() == ["optimal"]
+    np.testing.assert_allclose(res.activations[0], [0.0, *a_cubic], rtol=1e-12, atol=1e-15)
+    beta = need / chi[1:].sum()
+    res = allocate(prob, criterion="minmax")
+    assert res.status.tolist() == ["optimal"]
+    np.testing.assert_allclose(res.activations[0], [0.0, beta, beta], rtol=1e-12, atol=1e-15)
+    assert res.objective[0] == pytest.approx(beta, rel=1e-12)
+
+
+def _two_rows(big: float | None) -> AllocationProblem:
+    """Two balanced rows (Φ_q = I), four muscles with arms of ~30 N·m (seeded), muscle 0's on
+    row 0 replaced by ``big`` (None: muscle 0 left out)."""
+    rng = np.random.default_rng(0)
+    chi = rng.uniform(-30, 30, (3, 4, 2))[:1]  # (the first of three frames drawn)
+    b = rng.uniform(-10, 10, (3, 2))[:1]
+    if big is None:
+        chi = chi[:, 1:]
+    else:
+        chi[0, 0, 0] = big
+    n = chi.shape[1]
+    return AllocationProblem(phi_q=np.eye(2)[None], chi=chi, b=b, f_ce=np.full((1, n), 1000.0),
+                             f_pe=np.zeros((1, n)), f0=np.full(n, 1000.0), balanced=[0, 1])
+
+
+def test_a_huge_arm_at_zero_activation_does_not_clear_a_missed_band():
+    """Two rows; muscle 0's arm on row 0 is 1e12 N·m and, with this seed, pushes against the
+    row's moment, so the min/max answer leaves it at 0: the answer is that of the same problem
+    without muscle 0 (a different problem, well scaled, solved exactly). The native min/max
+    had returned β = 0.060 for 0.425 as optimal with the band missed by 3.8 N·m: the band test
+    was relative to max|B| max|a| = 1e12, though muscle 0, at a = 0, adds nothing to the
+    moment. Judged against the terms the moment sums (`moment_scale`) the frame is not
+    certified and goes to the LP fallback, which finds the answer."""
+    ref = allocate(_two_rows(None), criterion="minmax")
+    assert ref.status.tolist() == ["optimal"]
+    res = allocate(_two_rows(1e12), criterion="minmax")
+    assert res.status.tolist() == ["optimal"]
+    np.testing.assert_allclose(res.activations[0], [0.0, *ref.activations[0]], atol=1e-8)
+    assert res.objective[0] == pytest.approx(ref.objective[0], rel=1e-8)
+    assert res.bound_violation[0] <= 1e-9
+
+
+def test_moment_scale_counts_the_terms_of_the_moment():
+    """Σ|B_i a_i| + the band's edge, per row, the largest row: row 0 |1e12·0| + |30·0.5| +
+    |−20·0.1| + 3 = 20, row 1 |1·0| + |2·0.5| + |4·0.1| + 7 = 8.4, so 20."""
+    from musclealloc.allocation.native import moment_scale
+
+    B = np.array([[[1e12, 30.0, -20.0], [1.0, 2.0, 4.0]]])
+    a = np.array([[0.0, 0.5, 0.1]])
+    got = moment_scale(B, a, np.array([[-3.0, 7.0]]), np.array([[1.0, 7.5]]))
+    np.testing.assert_allclose(got, [20.0], rtol=1e-15)
+
+
+def test_a_model_highs_refuses_is_a_solver_error_not_a_crash():
+    """An arm of 1e16 N·m is beyond HiGHS's largest matrix value (1e15): it refuses the model
+    and would then report its empty model solved (kModelEmpty, no solution), which had crashed
+    the allocation. The frame is now a solver_error that names the refusal."""
+    res = allocate(_two_rows(1e16), criterion="minmax", solver="HIGHS", polish=False)
+    assert res.status.tolist() == ["solver_error"]
+    assert "refused" in res.raw_status[0]
+    assert np.isnan(res.activations).all()
+
+
+def test_a_diverging_dual_without_a_shortfall_is_no_proof_of_infeasibility():
+    """An arm of 1e100 N·m: the dual Newton diverges, which had been taken as the proof of an
+    infeasible frame. The frame is feasible (the answer without muscle 0, with a₀ = 0, meets
+    both bands: checked here), and no row, alone or with the other, is short: so the frame is
+    not called infeasible."""
+    ref = allocate(_two_rows(None), criterion="cubic")
+    prob = _two_rows(1e100)
+    a = np.concatenate([[0.0], ref.activations[0]])
+    lam = prob.b[0] + prob.chi[0].T @ a
+    assert np.all(np.abs(lam) <= EPS * (1 + 1e-9))  # feasible
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", InaccurateSolutionWarning)
+        res = allocate(prob, criterion="cubic")
+    assert res.status[0] != "infeasible"
+    if res.status[0] == "optimal":
+        np.testing.assert_allclose(res.activations[0], a, atol=1e-8)
+
+
 @pytest.mark.parametrize("criterion", ["cubic", "minmax"])
 def test_rows_infeasible_only_together_are_named_with_their_combination(criterion):
     """Two rows each muscle set can meet alone but not together: shoulder a₁ + a₂ = 1.5 and elbow

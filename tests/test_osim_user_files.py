@@ -429,3 +429,34 @@ def test_a_millard_min_control_below_its_minimum_activation_is_refused(files: Pa
     assert str(err.value) == (f"{files / MODEL}: muscle 'soleus_r': min_control 0 is below its "
                               "minimum_activation 0.01 (OpenSim refuses such a muscle: \"Minimum "
                               "control cannot be less than minimum activation\")")
+
+
+def test_a_criterion_that_cannot_take_the_force_set_fails_before_any_allocation(files: Path):
+    """min/max takes the actuators as unbounded L1 reserves, so a reserve with control bounds
+    ([−1, 1] on hip_flexion_r_reserve) is refused. With criteria cubic then minmax the run had
+    solved cubic first and failed afterwards (nothing written either way); it now fails at once,
+    naming the criterion and the actuator, before the first allocation starts."""
+    from musclealloc.studies import run
+    from musclealloc.studies.allocation import AllocationSpec
+    from musclealloc.studies.base import StudyError
+    from musclealloc.studies.osim import OsimStudy
+
+    k = (files / ACTS).read_text().index('<CoordinateActuator name="hip_flexion_r_reserve">')
+    text = (files / ACTS).read_text()
+    head, tail = text[:k], text[k:]
+    tail = tail.replace("<min_control>-Inf</min_control>", "<min_control>-1</min_control>", 1)
+    tail = tail.replace("<max_control>Inf</max_control>", "<max_control>1</max_control>", 1)
+    (files / ACTS).write_text(head + tail)
+    steps: list[str] = []
+    spec = OsimStudy(model_file=str(files / MODEL), ik_file=str(files / IK),
+                     external_loads_file=str(files / XML), actuators_file=str(files / ACTS),
+                     time_range_s=(0.5, 0.6),
+                     allocation=AllocationSpec(criteria=("cubic", "minmax"), solver="NATIVE"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        with pytest.raises(StudyError) as err:
+            run(spec, progress=steps.append)
+    assert "minmax/NATIVE" in str(err.value)
+    assert ("would not honour the control bounds [-1, 1] of CoordinateActuator "
+            "'hip_flexion_r_reserve'") in str(err.value)
+    assert not [s for s in steps if s.startswith("allocation ")], steps

@@ -707,8 +707,9 @@ class _Reduced:
                     and not (lo > hi).any())
 
 
-#: entries of a balanced row of the reduced ``B`` at or below this fraction of the row's largest
-#: are the elimination's rounding (a muscle that does not span the joint) and are taken as 0
+#: entries of a balanced row of the reduced ``B`` at or below this fraction of the largest entry
+#: of the muscle's own column (over every multiplier) are the elimination's rounding (a muscle
+#: that does not span the joint) and are taken as 0
 B_ZERO_RTOL: float = 1e-12
 
 
@@ -720,10 +721,16 @@ def _separable(lam0: np.ndarray, B: np.ndarray, bal: np.ndarray | slice, eps: fl
     lam_b = lam0[:, bal]
     Bb = B[:, bal, :]
     # a muscle that does not span a balanced joint has B = 0 there; the elimination leaves its
-    # rounding, ~1e-15 of the row (entries <= B_ZERO_RTOL of the row's largest are set to 0: a
+    # rounding, ~1e-15 of the muscle's own column (each column is its own right-hand side), so
+    # entries <= B_ZERO_RTOL of the column's largest (over every multiplier) are set to 0: a
     # reduced cost of rounding size had fixed a muscle at the end of its min/max box, 0.56 for a
-    # least-Σa² answer of 0.49, in a frame certified optimal)
-    tiny = np.abs(Bb) <= B_ZERO_RTOL * np.abs(Bb).max(axis=2, keepdims=True)
+    # least-Σa² answer of 0.49, in a frame certified optimal. (Against the row's largest, one
+    # muscle's huge arm, 1e15 beside others' 30 N·m, had zeroed every other muscle's real arm:
+    # a feasible frame called infeasible with a capacity of 0.)
+    if B.shape[1] and B.shape[2]:
+        tiny = np.abs(Bb) <= B_ZERO_RTOL * np.abs(B).max(axis=1, keepdims=True)
+    else:
+        tiny = np.zeros(Bb.shape, dtype=bool)
     if bool(tiny.any()):
         Bb = np.where(tiny, 0.0, Bb)
     return _Reduced(B=Bb, lo=-eps - lam_b, hi=eps - lam_b, cols=cols, finite=finite)

@@ -47,6 +47,7 @@ from musclealloc.allocation.native import (
     _single_row_root,
     certify_separable,
     certify_shortfall,
+    moment_scale,
     relative_gap,
     solve_separable,
 )
@@ -840,8 +841,7 @@ def _solve_minmax_one_row(prob: MinMaxProblem) -> NativeOutcome:
     cert = certify_separable(tie, a0, y_tb, np.zeros((n_f, m)), a_is_a_of_y=True)
     cert.n_saturated = _at_upper_bound(prob, a0)
     band, stat = cert.band_residual, cert.stationarity
-    amax = np.maximum(np.maximum(np.abs(prob.ub), np.abs(prob.lb)), 1e-300).max(axis=1)
-    mscale = np.abs(B1).max(axis=1) * amax + np.maximum(np.abs(lo), np.abs(hi))
+    mscale = moment_scale(prob.B, a0, prob.lo, prob.hi)
     load = prob.load(a0)
     dual = _minmax_dual_at(prob, y, beta_f, b0, box_b)
     cert.__dict__.update(primal=beta, dual=dual, gap=beta - dual,
@@ -1159,9 +1159,7 @@ def _minmax_face(prob: MinMaxProblem, beta: np.ndarray, y: np.ndarray
     s = _ba(B, a)
     band = np.maximum(np.maximum(prob.lo - s, s - prob.hi), 0.0).max(axis=1) if m else \
         np.zeros(n_f)
-    amax = np.maximum(np.maximum(np.abs(prob.ub), np.abs(prob.lb)), 1e-300).max(axis=1)
-    mscale = (np.abs(B).max(axis=(1, 2)) * amax if m else np.ones(n_f)) + np.maximum(
-        np.abs(prob.lo), np.abs(prob.hi)).max(axis=1, initial=0.0)
+    mscale = moment_scale(B, a, prob.lo, prob.hi) if m else np.ones(n_f)
     load = prob.load(np.nan_to_num(a))
     dual = minmax_dual_value(prob, y)
     cert.primal[:] = beta

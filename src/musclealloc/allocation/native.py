@@ -61,6 +61,7 @@ __all__ = [
     "Certificate",
     "certify_separable",
     "certify_shortfall",
+    "moment_scale",
     "NativeOutcome",
     "SeparableProblem",
     "relative_gap",
@@ -433,6 +434,26 @@ def _row_scale(prob: SeparableProblem) -> np.ndarray:
     scale = np.maximum(np.abs(prob.B).max(axis=2) * amax[:, None],
                        np.maximum(np.abs(prob.lo), np.abs(prob.hi)))
     return np.maximum(scale, 1e-300)
+
+
+def moment_scale(B: np.ndarray, a: np.ndarray, lo: np.ndarray, hi: np.ndarray,
+                 rho: np.ndarray | None = None) -> np.ndarray:
+    """``(n_f,)`` the rounding scale of the rows' moments at ``a`` (N·m), for a band residual's
+    relative test: over the rows, the largest ``Σ_i |B_ji a_i| (+ |ρ_j|) + max(|lo_j|, |hi_j|)``
+    — the terms the row's moment sums, so a muscle at ``a = 0`` adds nothing however large its
+    arm (against ``max|B| max|a|``, one arm of 1e12 N·m had cleared a band missed by 3.8 N·m).
+
+    Args:
+        B: ``(n_f, m, n)`` balanced rows (N·m per unit activation).
+        a: ``(n_f, n)`` activations (NaN counts as 0: such frames are judged apart).
+        lo, hi: ``(n_f, m)`` the band (N·m).
+        rho: ``(n_f, m)`` reserves (N·m), or None for none.
+    """
+    terms = np.abs(B) * np.abs(np.nan_to_num(a))[:, None, :]
+    scale = terms.sum(axis=2) + np.maximum(np.abs(lo), np.abs(hi))
+    if rho is not None:
+        scale = scale + np.abs(np.nan_to_num(rho))
+    return scale.max(axis=1, initial=0.0)
 
 
 def relative_gap(primal: np.ndarray, dual: np.ndarray) -> np.ndarray:
@@ -1128,7 +1149,7 @@ def solve_separable(prob: SeparableProblem, *, y0: np.ndarray | None = None) -> 
         if bool(feasible.all()):  # (the usual case: the closed form's answer, certified)
             a, rho = _recover(prob, y)
             cert = certify_separable(prob, a, y, rho, a_is_a_of_y=True)
-            _band_check(prob, cert, status)
+            _band_check(prob, cert, status, a, rho)
             return NativeOutcome(a=a, rho=rho, status=status, iterations=iters,
                                  certificate=cert)
     else:
@@ -1188,17 +1209,23 @@ def solve_separable(prob: SeparableProblem, *, y0: np.ndarray | None = None) -> 
             a[good], rho[good] = a_g, rho_g
             cert.put(gidx, certify_separable(sub, a_g, y[good], rho_g))
     if all_good or good.any():
-        _band_check(prob, cert, status)
+        _band_check(prob, cert, status, a, rho)
     if not all_feasible:
         certify_shortfall(prob, ~feasible, cert)  # (the frames marked infeasible above)
+        if newton:  # a diverging dual that no row, alone or with others, shows short is no
+            # proof (one arm of 1e100 N·m beside others' 30 had diverged a feasible frame)
+            unproven = ~feasible & (cert.shortfall_joint == -1)
+            status[unproven] = "solver_error"
     return NativeOutcome(a=a, rho=rho, status=status, iterations=iters, certificate=cert)
 
 
-def _band_check(prob: SeparableProblem, cert: Certificate, status: np.ndarray) -> None:
-    """``solver_error`` for the optimal frames whose answer misses its band by more than
-    :data:`BAND_RTOL` of the row's moment scale (:func:`_row_scale`; first against the band's
-    own size, which clears every exact answer at the cost of a few array operations). Their
-    activations are kept, with their certificate, for the record; the caller sees the status."""
+def _band_check(prob: SeparableProblem, cert: Certificate, status: np.ndarray, a: np.ndarray,
+                rho: np.ndarray) -> None:
+    """``solver_error`` for the optimal frames whose answer ``a`` (reserves ``rho``) misses its
+    band by more than :data:`BAND_RTOL` of the rounding scale of the rows' moments
+    (:func:`moment_scale`; first against the band's own size, which clears every exact answer
+    at the cost of a few array operations). Their activations are kept, with their certificate,
+    for the record; the caller sees the status."""
     band = cert.band_residual
     m = prob.shape[1]
     edge = (np.maximum(np.abs(prob.lo[:, 0]), np.abs(prob.hi[:, 0])) if m == 1 else
@@ -1208,7 +1235,8 @@ def _band_check(prob: SeparableProblem, cert: Certificate, status: np.ndarray) -
         return
     idx = np.flatnonzero(unclear & (status == "optimal"))
     if idx.size:
-        scale = _row_scale(_subset(prob, idx)).max(axis=1, initial=0.0)
+        scale = moment_scale(prob.B[idx], a[idx], prob.lo[idx], prob.hi[idx],
+                             rho[idx] if prob.reserve_weight is not None else None)
         status[idx[~(band[idx] <= BAND_RTOL * scale)]] = "solver_error"
 
 

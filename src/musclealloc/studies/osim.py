@@ -191,7 +191,11 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
         spec: the study.
         progress: ``progress(text)`` called at each stage, or None.
     """
-    from musclealloc.studies.osim_so import build_static_optimization, solve_static_optimization
+    from musclealloc.studies.osim_so import (
+        build_static_optimization,
+        check_static_optimization,
+        solve_static_optimization,
+    )
 
     step = progress or (lambda text: None)
     for key, value in (("model", spec.model_file), ("ik", spec.ik_file)):
@@ -246,6 +250,10 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
             normalization=al.normalization, solver_settings=settings, method=al.method,
             batch=al.batch)
 
+    for crit, solver in al.planned().runs:  # before anything is solved: one criterion that
+        # cannot take the force set fails the run at once, not after the others ran
+        with stage("allocation", f"{crit}/{solver}"):
+            check_static_optimization(study, crit)
     for crit, solver, res, caught in allocate_all(solve, al, n, step):
         key = allocation_key(crit, solver)
         a = np.asarray(res.activations, float)

@@ -103,6 +103,7 @@ __all__ = [
     "millard_settings",
     "StaticOptimizationStudy",
     "build_static_optimization",
+    "check_static_optimization",
     "solve_static_optimization",
     "StaticOptimizationResult",
     "StaticOptimizationOutput",
@@ -956,6 +957,35 @@ def _components(mask: np.ndarray) -> list[tuple[list[int], list[int]]]:
     return out
 
 
+def _minmax_reserve_rows(study: StaticOptimizationStudy, rows: list[int], cols: list[int]
+                         ) -> dict[int, int]:
+    """The row of each actuator column of the optimised block, for min/max (which takes the
+    actuators as one L1-penalised reserve per coordinate).
+
+    Raises:
+        AllocationError: an actuator that is not such a reserve (a PointActuator on a spanned
+            coordinate, two reserves of one coordinate) or that has control bounds.
+    """
+    g = study.problem.chi
+    row_of: dict[int, int] = {}
+    for j in cols:
+        if j < study.n_muscles:
+            continue
+        nz = [r for r in rows if np.any(g[:, j, r] != 0.0)]
+        act = study.actuators[j - study.n_muscles]
+        if act.kind != "CoordinateActuator" or len(nz) != 1 or nz[0] in row_of.values():
+            raise AllocationError(f"minmax takes actuators only as one reserve per coordinate; "
+                                  f"{act.kind} {act.name!r} does not fit")
+        if np.isfinite(act.min_control) or np.isfinite(act.max_control):
+            raise AllocationError(
+                f"minmax takes the actuators as unbounded reserves (an L1 penalty), so it would "
+                f"not honour the control bounds [{act.min_control:g}, {act.max_control:g}] of "
+                f"{act.kind} {act.name!r}: use quadratic, cubic or polynomial for this force "
+                "set, or give it -Inf/Inf")
+        row_of[j] = nz[0]
+    return row_of
+
+
 def _minmax_block(study: StaticOptimizationStudy, rows: list[int], cols: list[int],
                   x: np.ndarray, status: np.ndarray, kwargs: dict, solver: str
                   ) -> AllocationResult:
@@ -971,22 +1001,7 @@ def _minmax_block(study: StaticOptimizationStudy, rows: list[int], cols: list[in
     g = pr.chi
     n = pr.n_frames
     muscles = [j for j in cols if j < study.n_muscles]
-    row_of: dict[int, int] = {}
-    for j in cols:
-        if j in muscles:
-            continue
-        nz = [r for r in rows if np.any(g[:, j, r] != 0.0)]
-        act = study.actuators[j - study.n_muscles]
-        if act.kind != "CoordinateActuator" or len(nz) != 1 or nz[0] in row_of.values():
-            raise AllocationError(f"minmax takes actuators only as one reserve per coordinate; "
-                                  f"{act.kind} {act.name!r} does not fit")
-        if np.isfinite(act.min_control) or np.isfinite(act.max_control):
-            raise AllocationError(
-                f"minmax takes the actuators as unbounded reserves (an L1 penalty), so it would "
-                f"not honour the control bounds [{act.min_control:g}, {act.max_control:g}] of "
-                f"{act.kind} {act.name!r}: use quadratic, cubic or polynomial for this force "
-                "set, or give it -Inf/Inf")
-        row_of[j] = nz[0]
+    row_of = _minmax_reserve_rows(study, rows, cols)
     k = len(rows)
     weight = kwargs.pop("reserves", None) or DEFAULT_RESERVE_WEIGHT
     sub = AllocationProblem(
@@ -1014,6 +1029,56 @@ def _eps(kwargs: dict) -> float:
     from musclealloc.allocation.core import DEFAULT_EPSILON
 
     return float(kwargs.get("epsilon", DEFAULT_EPSILON))
+
+
+def _split_blocks(study: StaticOptimizationStudy, eps: float) -> tuple[
+        np.ndarray, np.ndarray, list[str], list[int], list[int], dict[str, float]]:
+    """The study's rows and columns split into independent blocks (see
+    :func:`solve_static_optimization`): ``x`` ``(n_frames, n_columns)`` with the idle and the
+    determined columns solved (NaN elsewhere), the per-frame ``status`` (``infeasible`` where a
+    row no column acts on has a force beyond ``eps``), the determined columns' names, the
+    optimised block's rows and columns (sorted) and the unbalanced coordinates' peaks."""
+    pr = study.problem
+    n, n_m, n_q = pr.chi.shape
+    g = pr.chi  # (n, cols, rows)
+    rhs = -pr.b  # Σ_j g_j x_j = τ_ID − τ_PE
+    # the balanced rows: every coordinate but the locked ones (a locked coordinate has no
+    # equation in OpenSim's StaticOptimization: its lock's constraint force takes any load)
+    bal = np.arange(n_q)[pr.balanced_index()]
+    mask = np.any(g != 0.0, axis=0)
+    x = np.full((n, n_m), np.nan)
+    status = np.full(n, "optimal", dtype=object)
+    determined: list[str] = []
+    free_rows: list[int] = []
+    free_cols: list[int] = []
+    unbalanced: dict[str, float] = {}
+    comps = [([int(bal[r]) for r in rows], cols) for rows, cols in _components(mask[:, bal])]
+    idle = np.setdiff1d(np.arange(n_m), [j for _, cols in comps for j in cols])
+    # a column acting on no balanced row costs least at its bound nearest 0
+    x[:, idle] = np.clip(0.0, pr.activation_min[idle], pr.activation_max[idle])
+    for rows, cols in comps:
+        if not cols:  # no column acts there: balanced only where the ID's force is within ε
+            status[np.abs(rhs[:, rows]).max(axis=1) > eps] = "infeasible"
+            unbalanced.update({study.coordinates[r]: _peak(rhs[:, r]) for r in rows})
+            continue
+        if len(cols) == len(rows):
+            blk = g[:, cols][:, :, rows]  # (n, c, r); blkᵀ x = rhs
+            try:
+                sol = np.linalg.solve(blk.transpose(0, 2, 1), rhs[:, rows][:, :, None])[:, :, 0]
+            except np.linalg.LinAlgError:
+                sol = None
+            if sol is not None:
+                x[:, cols] = sol
+                lo, hi = pr.activation_min[cols], pr.activation_max[cols]
+                out = np.any((sol < lo - 1e-12) | (sol > hi + 1e-12), axis=1)
+                status[out] = "infeasible"
+                determined += [study.names[j] for j in cols]
+                continue
+        free_rows += rows
+        free_cols += cols
+    free_rows.sort()
+    free_cols.sort()
+    return x, status, determined, free_rows, free_cols, unbalanced
 
 
 def solve_static_optimization(study: StaticOptimizationStudy, *, p: float = 2.0,
@@ -1050,47 +1115,13 @@ def solve_static_optimization(study: StaticOptimizationStudy, *, p: float = 2.0,
 
     t0 = _time.perf_counter()
     pr = study.problem
-    n, n_m, n_q = pr.chi.shape
+    n = pr.n_frames
     crit = "polynomial" if criterion is None else criterion
     pw = {"quadratic": 2.0, "cubic": 3.0}.get(crit, p)
     g = pr.chi  # (n, cols, rows)
     rhs = -pr.b  # Σ_j g_j x_j = τ_ID − τ_PE
-    # the balanced rows: every coordinate but the locked ones (a locked coordinate has no
-    # equation in OpenSim's StaticOptimization: its lock's constraint force takes any load)
-    bal = np.arange(n_q)[pr.balanced_index()]
-    mask = np.any(g != 0.0, axis=0)
-    x = np.full((n, n_m), np.nan)
-    status = np.full(n, "optimal", dtype=object)
-    determined: list[str] = []
-    free_rows: list[int] = []
-    free_cols: list[int] = []
-    unbalanced: dict[str, float] = {}
-    comps = [([int(bal[r]) for r in rows], cols) for rows, cols in _components(mask[:, bal])]
-    idle = np.setdiff1d(np.arange(n_m), [j for _, cols in comps for j in cols])
-    # a column acting on no balanced row costs least at its bound nearest 0
-    x[:, idle] = np.clip(0.0, pr.activation_min[idle], pr.activation_max[idle])
-    for rows, cols in comps:
-        if not cols:  # no column acts there: balanced only where the ID's force is within ε
-            status[np.abs(rhs[:, rows]).max(axis=1) > _eps(kwargs)] = "infeasible"
-            unbalanced.update({study.coordinates[r]: _peak(rhs[:, r]) for r in rows})
-            continue
-        if len(cols) == len(rows):
-            blk = g[:, cols][:, :, rows]  # (n, c, r); blkᵀ x = rhs
-            try:
-                sol = np.linalg.solve(blk.transpose(0, 2, 1), rhs[:, rows][:, :, None])[:, :, 0]
-            except np.linalg.LinAlgError:
-                sol = None
-            if sol is not None:
-                x[:, cols] = sol
-                lo, hi = pr.activation_min[cols], pr.activation_max[cols]
-                out = np.any((sol < lo - 1e-12) | (sol > hi + 1e-12), axis=1)
-                status[out] = "infeasible"
-                determined += [study.names[j] for j in cols]
-                continue
-        free_rows += rows
-        free_cols += cols
-    free_rows.sort()
-    free_cols.sort()
+    bal = np.arange(pr.n_q)[pr.balanced_index()]
+    x, status, determined, free_rows, free_cols, unbalanced = _split_blocks(study, _eps(kwargs))
     block = None
     if free_cols and crit == "minmax":
         block = _minmax_block(study, free_rows, free_cols, x, status, kwargs, solver)
@@ -1137,6 +1168,18 @@ def solve_static_optimization(study: StaticOptimizationStudy, *, p: float = 2.0,
         determined=determined, block=block, block_columns=free_cols, block_rows=free_rows,
         eom_residual=res_eom, solve_s=_time.perf_counter() - t0, p=pw, criterion=crit,
         unbalanced=unbalanced)
+
+
+def check_static_optimization(study: StaticOptimizationStudy, criterion: str) -> None:
+    """Whether ``criterion`` can take the study's force set, before anything is solved (so a
+    run of several criteria fails at once, not after the others ran).
+
+    Raises:
+        AllocationError: min/max with an actuator it cannot take (:func:`_minmax_reserve_rows`).
+    """
+    if criterion == "minmax":
+        _, _, _, rows, cols, _ = _split_blocks(study, 0.0)
+        _minmax_reserve_rows(study, rows, cols)
 
 
 # ============================================================================ outputs

@@ -107,7 +107,7 @@ def _solve_highs(form: StandardForm, settings: Mapping[str, Any]) -> SolveOutcom
     A = form.A if isinstance(form.A, sp.csc_matrix) else sp.csc_matrix(form.A)
     # the whole model in one call from numpy arrays (column-wise matrix, minimise, continuous):
     # ~7x cheaper than filling a HighsLp attribute by attribute
-    h.passModel(
+    passed = h.passModel(
         form.n, form.m, int(A.nnz), int(highspy.MatrixFormat.kColwise),
         int(highspy.ObjSense.kMinimize), 0.0, np.asarray(form.c, dtype=float),
         _bounds(form.lb, -inf), _bounds(form.ub, inf), _bounds(form.l, -inf),
@@ -115,6 +115,13 @@ def _solve_highs(form: StandardForm, settings: Mapping[str, Any]) -> SolveOutcom
         A.indices.astype(np.int32, copy=False), A.data.astype(float, copy=False),
         np.zeros(form.n, dtype=np.int32),
     )
+    if passed == highspy.HighsStatus.kError:
+        # HiGHS refuses the model (e.g. a coefficient beyond its large_matrix_value, 1e15): it
+        # would then "solve" an empty model, kModelEmpty, with no solution
+        return SolveOutcome(status="solver_error", x=None, objective=float("nan"),
+                            raw_status="model refused by HiGHS (a coefficient or bound out of "
+                                       "its range)", solve_time=time.perf_counter() - t0,
+                            iterations=0)
     h.run()
     model_status = h.getModelStatus()
     raw = str(model_status).split(".")[-1]
