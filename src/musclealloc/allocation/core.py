@@ -707,9 +707,9 @@ class _Reduced:
                     and not (lo > hi).any())
 
 
-#: entries of a balanced row of the reduced ``B`` at or below this fraction of the largest entry
-#: of the muscle's own column (over every multiplier) are the elimination's rounding (a muscle
-#: that does not span the joint) and are taken as 0
+#: entries of a balanced row of the reduced ``B`` at or below this fraction of both the row's
+#: largest entry and the 2-norm of the muscle's own column (over every multiplier) are the
+#: elimination's rounding (a muscle that does not span the joint) and are taken as 0
 B_ZERO_RTOL: float = 1e-12
 
 
@@ -721,18 +721,22 @@ def _separable(lam0: np.ndarray, B: np.ndarray, bal: np.ndarray | slice, eps: fl
     lam_b = lam0[:, bal]
     Bb = B[:, bal, :]
     # a muscle that does not span a balanced joint has B = 0 there; the elimination leaves its
-    # rounding, ~1e-15 of the muscle's own column (each column is its own right-hand side), so
-    # entries <= B_ZERO_RTOL of the column's largest (over every multiplier) are set to 0: a
-    # reduced cost of rounding size had fixed a muscle at the end of its min/max box, 0.56 for a
-    # least-Σa² answer of 0.49, in a frame certified optimal. (Against the row's largest, one
-    # muscle's huge arm, 1e15 beside others' 30 N·m, had zeroed every other muscle's real arm:
-    # a feasible frame called infeasible with a capacity of 0.)
-    if B.shape[1] and B.shape[2]:
-        tiny = np.abs(Bb) <= B_ZERO_RTOL * np.abs(B).max(axis=1, keepdims=True)
-    else:
-        tiny = np.zeros(Bb.shape, dtype=bool)
-    if bool(tiny.any()):
-        Bb = np.where(tiny, 0.0, Bb)
+    # rounding, ~1e-15 of the row and of the muscle's own column (each column is its own
+    # right-hand side), so entries <= B_ZERO_RTOL of both the row's largest and the column's
+    # size (its 2-norm over every multiplier) are set to 0: a reduced cost of rounding size had
+    # fixed a muscle at the end of its min/max box, 0.56 for a least-Σa² answer of 0.49, in a
+    # frame certified optimal. (Against the row alone, one muscle's huge arm, 1e15 beside
+    # others' 30 N·m, had zeroed every other muscle's real arm: a feasible frame called
+    # infeasible with a capacity of 0.) A column whose square overflows is left as it is.
+    if not Bb.size:
+        return _Reduced(B=Bb, lo=-eps - lam_b, hi=eps - lam_b, cols=cols, finite=finite)
+    tiny = np.abs(Bb) <= B_ZERO_RTOL * np.abs(Bb).max(axis=2, keepdims=True)
+    if bool(tiny.any()):  # (the columns only then: every muscle of Winter's spans the ankle)
+        with np.errstate(over="ignore", invalid="ignore"):
+            col = np.einsum("fcn,fcn->fn", B, B)[:, None, :]
+            tiny &= (Bb * Bb <= B_ZERO_RTOL**2 * col) & (col < np.inf)
+        if bool(tiny.any()):
+            Bb = np.where(tiny, 0.0, Bb)
     return _Reduced(B=Bb, lo=-eps - lam_b, hi=eps - lam_b, cols=cols, finite=finite)
 
 
@@ -1153,8 +1157,10 @@ def allocate(
         tie_break: ``minmax`` only (without reserves): the min/max LP is degenerate (muscles
             below the maximum relative load may take any value, so solvers return different
             vertices); with ``True`` a second stage returns, among the solutions that reach the
-            min/max optimum β* (to 1e-9), the one with the least Σ a² — unique, and the same for
-            every solver. The reported objective stays β*. The native solver always does it.
+            min/max optimum β* (the exact β* natively and after ``polish``; without polish,
+            the solver's β* to 1e-9 relative), the one with the least Σ a² — unique, and the
+            same for every solver. The reported objective stays β*. The native solver always
+            does it.
         polish: re-solve the frames another solver solved (reduced formulation, no
             ``optimal_inaccurate`` left) natively from its answer and keep the exact optimum
             when its objective agrees with the solver's (``raw_status`` says ``polished``), so

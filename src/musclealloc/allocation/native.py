@@ -445,15 +445,14 @@ def moment_scale(B: np.ndarray, a: np.ndarray, lo: np.ndarray, hi: np.ndarray,
 
     Args:
         B: ``(n_f, m, n)`` balanced rows (N·m per unit activation).
-        a: ``(n_f, n)`` activations (NaN counts as 0: such frames are judged apart).
+        a: ``(n_f, n)`` activations (a frame with NaN gets NaN: it is not certified).
         lo, hi: ``(n_f, m)`` the band (N·m).
         rho: ``(n_f, m)`` reserves (N·m), or None for none.
     """
-    terms = np.abs(B) * np.abs(np.nan_to_num(a))[:, None, :]
-    scale = terms.sum(axis=2) + np.maximum(np.abs(lo), np.abs(hi))
+    scale = np.einsum("fjn,fn->fj", np.abs(B), np.abs(a)) + np.maximum(np.abs(lo), np.abs(hi))
     if rho is not None:
-        scale = scale + np.abs(np.nan_to_num(rho))
-    return scale.max(axis=1, initial=0.0)
+        scale = scale + np.abs(rho)
+    return scale[:, 0] if scale.shape[1] == 1 else scale.max(axis=1, initial=0.0)
 
 
 def relative_gap(primal: np.ndarray, dual: np.ndarray) -> np.ndarray:
