@@ -72,6 +72,37 @@ def test_a_folder_or_file_of_the_users_is_never_replaced(synergists: Path, tmp_p
         "synergists"
 
 
+def test_a_rerun_keeps_the_users_files_in_the_run_folder(synergists: Path, tmp_path: Path,
+                                                         capsys):
+    """Notes and a plot the user put in a run folder, one in a subfolder and one named like a
+    file the run writes (``report.html``, the user's own copy of it): a rerun with ``--force``
+    had deleted them with the old results. They are kept (the clash as ``report.kept.html``),
+    listed in ``kept_files``, and the run's own files are the new run's."""
+    out = tmp_path / "out"
+    assert _run(capsys, "run", str(synergists), "--out", str(out), "--quiet")[0] == 0
+    run = out / "synergists"
+    first = json.loads((run / "summary.json").read_text())
+    assert "report.html" in first["files"]
+    (run / "notes.txt").write_text("precious")
+    (run / "mine").mkdir()
+    (run / "mine" / "fig.svg").write_text("<svg/>")
+    (run / "report.html").unlink()  # the run's report, replaced by a file of the user's:
+    (run / "report.html").write_text("my edited report")  # kept too, beside the new one
+    first["files"].remove("report.html")
+    (run / "summary.json").write_text(json.dumps(first))
+    assert _run(capsys, "run", str(synergists), "--out", str(out), "--force", "--quiet")[0] == 0
+    assert (run / "notes.txt").read_text() == "precious"
+    assert (run / "mine" / "fig.svg").read_text() == "<svg/>"
+    assert (run / "report.kept.html").read_text() == "my edited report"
+    assert (run / "report.html").read_text() != "my edited report"
+    second = json.loads((run / "summary.json").read_text())
+    assert second["kept_files"] == {"mine/fig.svg": "mine/fig.svg", "notes.txt": "notes.txt",
+                                    "report.html": "report.kept.html"}
+    assert "notes.txt" not in second["files"]
+    # a result the earlier run wrote and the user did not touch is replaced, not kept
+    assert not [p for p in run.iterdir() if ".kept" in p.name and p.name != "report.kept.html"]
+
+
 def test_report_writes_only_html(synergists: Path, tmp_path: Path, capsys):
     """``report --out`` naming the run's own summary.json (it had been overwritten, and the run
     unreadable): refused, exit 2; an .html name is written."""

@@ -104,6 +104,31 @@ def test_defaults_are_filled(tmp_path: Path):
     assert scn.get("allocation.runs") == [{"criterion": "minmax", "solver": "CLARABEL"}]
 
 
+def test_a_fixed_value_in_another_case_is_that_value(tmp_path: Path):
+    """``sex = "Female"`` is the anthropometry's ``female`` (the Python API takes either case;
+    the scenario had refused it), and ``age_group = "ELDERLY"`` is ``elderly``; a value that is
+    none of them in any case is still refused."""
+    scn = load_scenario(write(tmp_path, "[scenario]\nkind = 'gait'\n[subject]\nsex = 'Female'\n"
+                                        "age_group = 'ELDERLY'\nheight_m = 1.6\n[analysis]\n"
+                                        "anthropometry = 'deleva'\n", "f.toml"))
+    assert scn.get("subject.sex") == "female" and scn.get("subject.age_group") == "elderly"
+    with pytest.raises(ScenarioError, match="unknown value 'woman'"):
+        load_scenario(write(tmp_path, "[scenario]\nkind = 'gait'\n[subject]\nsex = 'woman'\n",
+                            "w.toml"))
+
+
+def test_an_unknown_key_lists_the_keys_of_its_kind(tmp_path: Path):
+    """A gait file's ``[motion] trail``: the allowed keys are gait's (``trial``, ``markers``,
+    ...), not lab_gait's too (``static_markers``, ``marker_set``, ``model`` had been listed)."""
+    with pytest.raises(ScenarioError) as err:
+        load_scenario(write(tmp_path, "[scenario]\nkind = 'gait'\n[motion]\ntrail = 'x'\n",
+                            "t.toml"))
+    msg = str(err.value)
+    assert "unknown key 'trail' (allowed: trial, markers," in msg and "did you mean 'trial'" in msg
+    for key in ("static_markers", "marker_set", "ik_mot", "ik_setup"):
+        assert key not in msg, key
+
+
 def test_model_scenario_frames_and_loads():
     scn = load_scenario(SCENARIOS / "muscle_model" / "single_flexor.toml")
     assert scn.kind == "model"

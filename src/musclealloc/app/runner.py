@@ -435,8 +435,38 @@ def _alive(pid: int) -> bool:
     return True
 
 
-def _commit(tmp: Path, final: Path) -> None:
-    """Move the finished temporary folder into place (the old result is replaced)."""
+def _users_files(final: Path, previous: Mapping[str, Any] | None) -> list[str]:
+    """The files of the run folder ``final`` that its run did not write (not in the previous
+    summary's ``files``; hidden ones aside): the user's own, kept by a rerun."""
+    if previous is None or not final.is_dir() or final.is_symlink():
+        return []
+    written = set(previous.get("files") or [])
+    written.add(SUMMARY)
+    return sorted(str(p.relative_to(final)) for p in final.rglob("*")
+                  if p.is_file() and not p.is_symlink() and str(p.relative_to(final)) not in written
+                  and not any(part.startswith(".") for part in p.relative_to(final).parts))
+
+
+def _kept_name(folder: Path, rel: str) -> str:
+    """``rel`` where the new run wrote no file of that name, else ``<stem>.kept<suffix>`` (or
+    ``.kept2``, ...)."""
+    if not (folder / rel).exists():
+        return rel
+    path = Path(rel)
+    for k in range(1, 1000):
+        cand = str(path.with_name(f"{path.stem}.kept{k if k > 1 else ''}{path.suffix}"))
+        if not (folder / cand).exists():
+            return cand
+    raise OSError(f"no free name to keep {rel}")
+
+
+def _commit(tmp: Path, final: Path, keep: Sequence[str] = ()) -> None:
+    """Move the finished temporary folder into place (the old result is replaced; the files
+    ``keep`` of the old folder, the user's own, are moved into the new one first)."""
+    for rel in keep:
+        dest = tmp / _kept_name(tmp, rel)
+        dest.parent.mkdir(parents=True, exist_ok=True)
+        shutil.copy2(final / rel, dest)
     old = None
     if final.exists():
         old = final.with_name(f".{final.name}.old-{uuid.uuid4().hex[:8]}")
@@ -571,8 +601,13 @@ def run_scenario(
                                   if p.is_file() and not p.name.startswith("."))
         if SUMMARY not in summary["files"]:
             summary["files"].append(SUMMARY)
+        # files the user put in the earlier run's folder are kept (not results of this run:
+        # they are not in "files"), under their name or, where this run wrote one, .kept
+        keep = _users_files(final, previous)
+        if keep:
+            summary["kept_files"] = {rel: _kept_name(tmp, rel) for rel in keep}
         _write_json(tmp / SUMMARY, summary)
-        _commit(tmp, final)
+        _commit(tmp, final, keep)
     except BaseException as exc:
         shutil.rmtree(tmp, ignore_errors=True)
         if isinstance(exc, KeyboardInterrupt | SystemExit):

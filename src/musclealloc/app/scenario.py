@@ -596,8 +596,11 @@ def _resolve_section(
     schema = SCHEMA[section]
     for key in body:
         with ctx.collect():
-            if key not in schema:
-                raise _unknown(ctx, f"{section}.{key}", key, list(schema))
+            if key not in schema:  # (the keys of this kind: a gait file's [motion] had
+                # listed lab_gait's keys as allowed)
+                raise _unknown(ctx, f"{section}.{key}", key,
+                               [k for k, sp in schema.items() if kind in sp.kinds]
+                               or list(schema))
             if kind not in schema[key].kinds:
                 raise ctx.error(
                     f"{section}.{key}",

@@ -411,8 +411,21 @@ def check_value(key: str, value: Any, tp: Any, *, base_dir: Path,
     """
     out = _form(tp).check(key, value, base_dir, _Bounds(minimum, positive))
     if allowed is not None:
+        out = _allowed_case(out, allowed)
         check_allowed(key, out if isinstance(out, list) else [out], allowed)
     return out
+
+
+def _allowed_case(value: Any, allowed: Sequence[Any]) -> Any:
+    """A string (or each string of a list) that is one allowed value but for its case, written
+    as that value (``sex = "Female"`` is ``female``, as the Python API takes it)."""
+    if isinstance(value, list):
+        return [_allowed_case(v, allowed) for v in value]
+    if isinstance(value, str) and value not in allowed:
+        same = [a for a in allowed if isinstance(a, str) and a.casefold() == value.casefold()]
+        if len(same) == 1:
+            return same[0]
+    return value
 
 
 def check_allowed(key: str, values: Iterable[Any], allowed: Sequence[Any]) -> None:
