@@ -579,3 +579,33 @@ def test_a_marker_far_from_the_posed_model_flags_the_run(tmp_path):
     assert [c["name"] for c in bad] == ["IK marker error (worst frame and marker)"]
     assert bad[0]["message"].startswith("marker Sternum: the posed model's marker up to ")
     assert 0.3 < s["lab_gait"]["ik_marker_error_max_m"]["Sternum"] < 0.5
+
+
+def _prefixed(src: Path, dst: Path, prefix: str) -> Path:
+    """Copy a .trc with every marker label written ``<prefix>:<label>`` (Vicon Nexus's form)."""
+    lines = src.read_text().splitlines()
+    lines[3] = "\t".join(c if i < 2 or not c else f"{prefix}:{c}"
+                         for i, c in enumerate(lines[3].split("\t")))
+    dst.write_text("\n".join(lines) + "\n")
+    return dst
+
+
+def test_subject_prefixed_labels_give_the_shipped_moments(tmp_path, shipped_run):
+    """subject01's static and walking .trc with every label written ``subject01:R.Heel`` (as
+    Vicon Nexus exports them): the marker set's and the model's labels are found without the
+    prefix, with a warning, and the moments equal the shipped run's (the run had failed: no
+    marker 'R.ASIS')."""
+    walk = _prefixed(WALK, tmp_path / "walk.trc", "subject01")
+    static = _prefixed(STATIC, tmp_path / "static.trc", "subject01")
+    scn = _scenario(tmp_path, walk=walk, name="prefixed")
+    scn.write_text(scn.read_text().replace(str(STATIC), str(static)))
+    out = tmp_path / "out"
+    assert main(["run", str(scn), "--out", str(out), "--quiet",
+                 "--set", "output.report=false"]) == 0
+    summary = json.loads((out / "prefixed" / "summary.json").read_text())
+    assert any("marker labels read without their prefix 'subject01:'" in w
+               for w in summary["warnings"]), summary["warnings"]
+    for side in ("right", "left"):
+        a = pd.read_csv(out / "prefixed" / f"joint_moments_{side}.csv")
+        b = pd.read_csv(shipped_run / f"joint_moments_{side}.csv")
+        pd.testing.assert_frame_equal(a, b)

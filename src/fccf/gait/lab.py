@@ -545,6 +545,32 @@ def _as_markers(data: MarkerData | str | os.PathLike[str]) -> MarkerData:
     return data if isinstance(data, MarkerData) else read_trc(data)
 
 
+def _unprefixed(data: MarkerData, wanted: set[str]) -> MarkerData:
+    """``data`` with its labels' subject prefix removed (``"subject01:R.Heel"`` is ``R.Heel``,
+    as Vicon Nexus writes them) when the labels ``wanted`` (the marker set's and the model's)
+    are missing as written and found without the prefix: every prefixed label carries the same
+    ``<prefix>:`` and the names stay distinct (unlabelled markers such as ``*12``, without it,
+    are kept as they are). Said in a warning; else ``data`` unchanged."""
+    names = data.names
+    if not wanted or wanted <= set(names):
+        return data
+    heads = {n.split(":", 1)[0] for n in names if ":" in n}
+    if len(heads) != 1:
+        return data
+    head = heads.pop()
+    new = [n[len(head) + 1:] if n.startswith(head + ":") else n for n in names]
+    if len(set(new)) != len(new) or len(wanted & set(new)) <= len(wanted & set(names)):
+        return data
+    import warnings
+
+    example = sorted(wanted & set(new))[0]
+    warnings.warn(f"{data.source or 'marker data'}: marker labels read without their prefix "
+                  f"{head + ':'!r} (e.g. {head + ':' + example!r} as {example!r})",
+                  stacklevel=3)
+    return dataclasses.replace(data, positions=dict(zip(new, data.positions.values(),
+                                                        strict=True)))
+
+
 def _uniform_time(t: np.ndarray, rate: float) -> np.ndarray:
     """``t0 + i / rate`` when the file's times are that to within half a sample (rounded
     times), else the file's times."""
@@ -693,8 +719,11 @@ def lab_gait_inverse_dynamics(
     mk = None
     if model is not None:
         mk = model if isinstance(model, ModelKinematics) else ModelKinematics.from_osim(model)
-    static = _as_markers(static_trc) if static_trc is not None else None
-    walk = _as_markers(walk_trc).to_metres()
+    labels = {*ms.markers.values(), *(m for c in ms.clusters.values() for m in c),
+              *(mk.markers if mk is not None else ())}
+    static = (_unprefixed(_as_markers(static_trc), labels) if static_trc is not None
+              else None)
+    walk = _unprefixed(_as_markers(walk_trc), labels).to_metres()
     plates = list(grf_mot) if not isinstance(grf_mot, (str, os.PathLike)) else _read_plates(
         grf_mot
     )
