@@ -423,3 +423,69 @@ def test_with_reserves_no_frame_is_infeasible_whatever_the_solver_said(solver):
     np.testing.assert_allclose(other.activations, nat.activations, atol=1e-9)
     np.testing.assert_allclose(other.reserves, nat.reserves, rtol=1e-9, atol=1e-9)
     assert (other.certificate.shortfall_joint == -1).all()
+
+
+def test_minmax_with_infeasible_frames_together_warns_nothing():
+    """Two joints, six muscles (a researcher's arm with biarticular muscles), frames 1, 2 and 5
+    solved together at ε = 0, of which 1 and 5 cannot be balanced: the diverging dual of the
+    infeasible frames had overflowed its squared norm (a numpy RuntimeWarning, 14 per call).
+    Each frame's status is the one it gets solved alone, and nothing is warned."""
+    R = np.array([[0.04, 0.02], [0.02, 0.04], [-0.03, 0.0], [0.0, -0.025], [0.03, 0.0],
+                  [-0.02, -0.03]])
+    F0 = np.array([1000.0, 1000.0, 1000.0, 1200.0, 600.0, 900.0])
+    rng = np.random.default_rng(1)
+    fce = F0 * rng.uniform(0.6, 1.0, (6, 6))
+    fpe = F0 * rng.uniform(0.0, 0.03, (6, 6))
+    M = np.array([[10, 20], [-15, 30], [40, -10], [0, 0], [-25, 55], [60, 55]], float)
+    b = -(M - np.einsum("fm,mq->fq", fpe, R))
+    prob = AllocationProblem(phi_q=np.tile(np.eye(2), (6, 1, 1)), chi=fce[:, :, None] * R[None],
+                             b=b, f_ce=fce, f_pe=fpe, f0=F0, balanced=[0, 1])
+    alone = [allocate(prob.subset([k]), criterion="minmax", epsilon=0.0).status[0]
+             for k in (1, 2, 5)]
+    assert alone == ["infeasible", "optimal", "infeasible"]
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        res = allocate(prob.subset([1, 2, 5]), criterion="minmax", epsilon=0.0)
+    assert res.status.tolist() == alone
+
+
+@pytest.mark.parametrize("solver", ["OSQP", "SCS"])
+def test_minmax_answer_the_polish_cannot_confirm_is_not_optimal(solver):
+    """Winter's first ten frames, min/max by OSQP or SCS at loose tolerances (0.5): β* does
+    not agree with the exact one to 1e-6, so the polish fails and the solver's own LP and
+    tie-break answer is kept, off the exact answer by ~1e-6. It had stayed "optimal" (the run
+    "complete"); as for the separable criteria it is now optimal_inaccurate, with the warning."""
+    from musclealloc.studies.analysis import analyse_gait
+
+    prob = analyse_gait(criteria=()).problem.subset(list(range(10)))
+    exact = allocate(prob, criterion="minmax")
+    with pytest.warns(InaccurateSolutionWarning, match=f"{solver}: .* solved inaccurately"):
+        res = allocate(prob, criterion="minmax", solver=solver,
+                       solver_settings={"eps_abs": 0.5, "eps_rel": 0.5})
+    off = np.abs(res.activations - exact.activations).max(axis=1) > 1e-9
+    assert off.any()
+    assert set(res.status[off]) == {"optimal_inaccurate"}
+    assert all("polish failed" in r for r in res.raw_status[off])
+
+
+def test_bad_forces_and_frames_are_named():
+    """A negative passive force, a zero F0 and a frame out of range name the frame and the
+    muscle (they had said only "f_pe has negative entries", "f0 must be > 0 N for every
+    muscle" and raised numpy's bare IndexError)."""
+    prob = one_joint([10.0, 20.0], muscle_names=["biceps", "brachialis"])
+    with pytest.raises(AllocationError) as err:
+        AllocationProblem(phi_q=prob.phi_q, chi=prob.chi, b=prob.b, f_ce=prob.f_ce,
+                          f_pe=np.array([[0.0, 0.0], [0.0, -3.0]]), f0=prob.f0, balanced=[0],
+                          muscle_names=["biceps", "brachialis"])
+    assert str(err.value) == ("f_pe has negative entries (passive force must be >= 0 N): frame "
+                              "1, muscle 'brachialis' has -3 N")
+    with pytest.raises(AllocationError) as err:
+        AllocationProblem(phi_q=prob.phi_q, chi=prob.chi, b=prob.b, f_ce=prob.f_ce,
+                          f_pe=prob.f_pe, f0=np.array([1000.0, 0.0]), balanced=[0],
+                          muscle_names=["biceps", "brachialis"])
+    assert str(err.value) == "f0 must be > 0 N for every muscle: muscle 'brachialis' has 0"
+    res = allocate(prob)
+    assert res.frame(-1).index == 1
+    with pytest.raises(AllocationError, match=r"frame 5 is out of range: the result has 2 "
+                                              r"frames \(0 to 1\)"):
+        res.frame(5)

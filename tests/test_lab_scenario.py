@@ -122,24 +122,33 @@ def test_segment_table_stated_is_the_scaled_models(shipped_run):
         assert lab["legs"][side]["segment_source"] == "segment_parameters"
 
 
-@pytest.mark.parametrize("age_group", ["child", "elderly"])
-def test_age_group_reaches_the_segment_table(tmp_path, age_group):
-    """Without the .osim segments, the subject's age group picks the segment_table rows."""
+@pytest.mark.parametrize(("age_group", "extra", "kw", "table"), [
+    ("child", "", {}, "child, 12 years (Jensen 1986)"),
+    ("child", "child_age = 6", {"child_age": 6}, "child, 6 years (Jensen 1989)"),
+    ("elderly", "", {}, "elderly (Pavol et al. 2002)"),
+    ("elderly", 'elderly_source = "jensen1994"', {"elderly_source": "jensen1994"},
+     "elderly (Jensen & Fletcher 1994)"),
+])
+def test_age_group_reaches_the_segment_table(tmp_path, age_group, extra, kw, table):
+    """Without the .osim segments, the subject's age group picks the segment_table rows, and
+    ``[subject] child_age`` / ``elderly_source`` pick the child's / elderly table (a scenario
+    could not set them: every child got the 12-year table); the summary states the table."""
     text = SCN.read_text().replace("segment_parameters =", "# segment_parameters =")
-    text = text.replace('sex = "male"', f'sex = "male"\nage_group = "{age_group}"')
+    text = text.replace('sex = "male"', f'sex = "male"\nage_group = "{age_group}"\n{extra}')
     scn = tmp_path / "aged.toml"
     scn.write_text(text.replace("../src", str(ROOT / "src")).replace(
         'name = "subject01_walk_markers"', 'name = "aged"'))
     out = tmp_path / "out"
     assert main(["run", str(scn), "--out", str(out), "--quiet"]) == 0
     run = out / "aged"
-    ref = segment_table(sex="male", age_group=age_group, height=1.80, mass=72.6)
+    ref = segment_table(sex="male", age_group=age_group, height=1.80, mass=72.6, **kw)
     lab = json.loads((run / "summary.json").read_text())["lab_gait"]
     for side in ("right", "left"):
         rows = {r["segment"]: r for r in lab["legs"][side]["segment_table"]}
         for seg in ("thigh", "leg", "foot"):
             assert rows[seg]["mass_kg"] == pytest.approx(ref.loc[seg, "mass_kg"], rel=1e-12)
         assert lab["legs"][side]["age_group"] == age_group
+        assert lab["legs"][side]["mass_table"] == table
     assert f"age group {age_group}" in (run / "report.html").read_text()
 
 
@@ -230,6 +239,25 @@ def _grf_copy(dst: Path, edit) -> Path:
     edit(table)
     write_sto(dst, table, name="grf")
     return dst
+
+
+def test_a_foot_on_two_plates_at_once_is_named_as_the_cause(tmp_path, capsys):
+    """The right foot's first stance (0.6–1.5 s) split 50/50 between plate '' and a third
+    plate '2_' (the same centre of pressure, half the force and torque each): no clean right
+    stride. The error had said only "strides found: 1"; it now gives each stride's reason,
+    the foot on plates '' and '2_' at once."""
+    def edit(t):
+        m = (t["time"] > 0.6) & (t["time"] < 1.5)
+        for a in "xyz":
+            for stem in ("ground_force_v", "ground_torque_"):
+                t.loc[m, f"{stem}{a}"] *= 0.5
+                t[f"2_{stem}{a}"] = np.where(m, t[f"{stem}{a}"], 0.0)
+            t[f"2_ground_force_p{a}"] = np.where(m, t[f"ground_force_p{a}"], 0.0)
+
+    grf = _grf_copy(tmp_path / "grf.mot", edit)
+    line = _run_fails(tmp_path, _scenario(tmp_path, grf=grf), capsys,
+                      "no clean stride of the right foot")
+    assert "s: the foot on plates '' and '2_' at once" in line, line
 
 
 def test_nan_in_a_force_channel_fails_the_run(tmp_path, capsys):

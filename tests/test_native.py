@@ -592,3 +592,25 @@ def test_osim_minmax_with_actuators_as_columns():
     assert np.all(res.certificate.rel_gap <= 1e-11)
     ref = allocate(stu.problem.subset(slice(0, 151, 15)), criterion="minmax", solver="HIGHS")
     np.testing.assert_allclose(res.objective[::15], ref.objective, rtol=1e-8)
+
+
+@pytest.mark.parametrize("solver", ["NATIVE", "HIGHS", "cvxpy:CLARABEL", "cvxpy:HIGHS"])
+def test_minmax_tie_break_is_the_same_for_every_solver(solver):
+    """One joint, M = 10 N·m, three muscles of 50, 30 and 10 N·m per unit activation (F0 =
+    f_ce = 1000 N), the third with a passive force of 500 N: its load is at least 0.5, so
+    β* = 0.5, and muscles 1 and 2 may take any a ≤ 0.5 with 50 a₁ + 30 a₂ = M' (M' = M − ε): the
+    LP is degenerate. The tie-break's least Σa² is, by hand, a₃ = 0 and a_i = χ_i M'/(χ₁² + χ₂²)
+    = (0.14706, 0.08824). The cvxpy path (cvxpy:NAME) had ignored tie_break and returned the
+    LP's vertex."""
+    chi = np.array([50.0, 30.0, 10.0])
+    prob = AllocationProblem(phi_q=np.ones((1, 1, 1)), chi=chi[None, :, None],
+                             b=np.array([[-10.0]]), f_ce=np.full((1, 3), 1000.0),
+                             f_pe=np.array([[0.0, 0.0, 500.0]]), f0=np.full(3, 1000.0),
+                             balanced=[0])
+    m = 10.0 - DEFAULT_EPSILON
+    want = np.array([chi[0] * m, chi[1] * m, 0.0]) / (chi[0] ** 2 + chi[1] ** 2)
+    res = allocate(prob, criterion="minmax", solver=solver)
+    assert res.status.tolist() == ["optimal"]
+    tol = 1e-12 if not solver.startswith("cvxpy:") else 2e-6  # exact / the interior-point baseline
+    np.testing.assert_allclose(res.activations[0], want, atol=tol)
+    assert res.objective[0] == pytest.approx(0.5, rel=1e-6)

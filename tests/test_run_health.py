@@ -313,3 +313,25 @@ def test_peak_joint_moment_per_kg_of_winters_stride(default_run):
     c = _check(summary, "peak joint moment / body mass")
     assert c["value"] == pytest.approx(peak, rel=1e-9) and c["pass"] and c["threshold"] == 6.0
     assert 1.5 < peak < 1.6
+
+
+def test_an_answer_outside_its_bounds_is_flagged_even_where_bad_frames_are_allowed(tmp_path):
+    """Winter's cubic by SCS stopped after 2 iterations, with every non-optimal frame allowed
+    (``max_non_optimal_frames = 70``): the frames' answers leave up to ~26 N·m of the ankle
+    moment beyond ε (the balanced multiplier, here re-read from ``lambdas.csv``) and
+    activations below 0. The residual check cannot see it (the balanced multiplier is the
+    torque the muscles must replace, not a residual) and the F/F0 check ignores negative
+    forces, so the run had been complete with every check passed; the bound-violation check
+    (threshold 1e-3) flags it, exit 3."""
+    code, summary, run = _run(tmp_path, 'allocation.criteria=["cubic"]',
+                              'allocation.solvers={cubic="SCS"}',
+                              'allocation.solver_settings={SCS={max_iters=2}}',
+                              "checks.max_non_optimal_frames=70", "output.lambdas=true")
+    assert code == 3 and summary["status"] == "flagged"
+    lam = pd.read_csv(run / "allocation" / "cubic__SCS" / "lambdas.csv")
+    act = pd.read_csv(run / "allocation" / "cubic__SCS" / "activations.csv")
+    beyond = max(float((lam["ankle_r"].abs() - 1e-4).max()),
+                 float(-act.iloc[:, 2:].to_numpy().min()))
+    c = _check(summary, "cubic__SCS: bound violation")
+    assert not c["pass"] and c["value"] == pytest.approx(beyond, rel=1e-6) and beyond > 1.0
+    assert _check(summary, "cubic__SCS: non-optimal frames")["pass"]  # (allowed)

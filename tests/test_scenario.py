@@ -129,6 +129,28 @@ def test_an_unknown_key_lists_the_keys_of_its_kind(tmp_path: Path):
         assert key not in msg, key
 
 
+def test_child_age_and_elderly_source_pick_the_mass_table(tmp_path: Path):
+    """``[subject] child_age = 6`` builds the model from Jensen's (1989) 6-year table (the
+    forearm 0.285 kg of a 22 kg child, against 0.373 kg from the 12-year table every child had
+    been given), and the summary states the table; ``child_age`` for an adult and
+    ``elderly_source`` for a child are refused."""
+    from fccf.bodies.anthropometry import segment_table
+    from musclealloc.studies import run
+
+    text = ("[scenario]\nkind = 'model'\n[model]\nsegments = ['forearm_r']\n[subject]\n"
+            "age_group = 'child'\nchild_age = 6\nheight_m = 1.2\nmass_kg = 22.0\n"
+            "[analysis]\nallocation = false\nmoment_arms = false\n")
+    res = run(load_scenario(write(tmp_path, text, "c.toml")).spec)
+    ref = segment_table(sex="male", age_group="child", height=1.2, mass=22.0, child_age=6)
+    masses = {b.name: b.mass for b in res.model.bodies}
+    assert masses["forearm_r"] == pytest.approx(ref.loc["forearm", "mass_kg"], rel=1e-12)
+    assert res.summary["anthropometry"]["mass_table"] == "child, 6 years (Jensen 1989)"
+    msg = error_of(write(tmp_path, "[scenario]\nkind = 'gait'\n[subject]\nchild_age = 6\n"))
+    assert "[subject] child_age: applies only with age_group = 'child'" in msg
+    msg = error_of(write(tmp_path, text.replace("child_age = 6", "elderly_source = 'jensen1994'")))
+    assert "[subject] elderly_source: applies only with age_group = 'elderly'" in msg
+
+
 def test_model_scenario_frames_and_loads():
     scn = load_scenario(SCENARIOS / "muscle_model" / "single_flexor.toml")
     assert scn.kind == "model"
@@ -593,8 +615,10 @@ def test_a_new_kind_needs_no_change_of_the_shared_modules(tmp_path):
         assert checks[f"{crit}__NATIVE: non-optimal frames"] == [0, 0, True]
         value, threshold, passed = checks[f"{crit}__NATIVE: residual"]
         assert value < 1e-6 and threshold == 10.0 and passed
+        value, threshold, passed = checks[f"{crit}__NATIVE: bound violation"]
+        assert value < 1e-9 and threshold == 1e-3 and passed
     assert checks["peak vertical GRF / body weight"] == [pytest.approx(1.2), [0.5, 1.1], False]
-    assert len(checks) == 7
+    assert len(checks) == 9
     # its report.html, with no change to app.report: the run table, the checks (3 failed), its
     # own summary entries, its tables (3 speeds = 3 rows; time, % stride and the 2 muscles),
     # the allocation panels (no muscle in a group: no group forces) and the settings

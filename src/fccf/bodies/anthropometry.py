@@ -55,6 +55,7 @@ __all__ = [
     "ELDERLY_SOURCES",
     "DEFAULT_CHILD_AGE",
     "DEFAULT_ELDERLY_SOURCE",
+    "mass_table_text",
     "HEIGHT_RANGE_M",
     "MASS_RANGE_KG",
     "available_choices",
@@ -296,6 +297,25 @@ def available_choices() -> dict[str, object]:
     }
 
 
+def mass_table_text(age_group: str, child_age: int = DEFAULT_CHILD_AGE,
+                    elderly_source: str = DEFAULT_ELDERLY_SOURCE) -> str:
+    """The mass table :func:`segment_table` uses for an age group, as written in outputs:
+    ``"adult"``, ``"child, 12 years (Jensen 1986)"``, ``"elderly (Pavol et al. 2002)"``.
+
+    Args:
+        age_group: ``child``, ``adult`` or ``elderly`` (any case).
+        child_age: 6, 12 or 15 (children only).
+        elderly_source: ``pavol2002`` or ``jensen1994`` (elderly only).
+    """
+    group = str(age_group).lower()
+    if group == "child":
+        return f"child, {int(child_age)} years (Jensen {1989 if int(child_age) == 6 else 1986})"
+    if group == "elderly":
+        return ("elderly (Pavol et al. 2002)" if str(elderly_source).lower() == "pavol2002"
+                else "elderly (Jensen & Fletcher 1994)")
+    return "adult"
+
+
 def length_fractions(
     *, source: str = "default", sex: str = "male"
 ) -> dict[str, tuple[float, str, str]]:
@@ -530,7 +550,8 @@ def winter_table(*, mass: float, lengths: Mapping[str, float]) -> pd.DataFrame:
 
         >>> from fccf.bodies.anthropometry import winter_table
         >>> w = winter_table(mass=80.0, lengths={"thigh": 0.40})
-        >>> w.loc["thigh", ["mass_kg", "com_from_proximal_m", "inertia_kgm2"]].to_numpy(float)
+        >>> row = w.loc["thigh", ["mass_kg", "com_from_proximal_m", "inertia_kgm2"]]
+        >>> row.to_numpy(float).round(6)
         array([8.      , 0.1732  , 0.133541])
     """
     mass_kg = _check_mass(mass)

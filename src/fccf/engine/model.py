@@ -35,10 +35,10 @@ Examples:
     >>> pin = model.add_revolute("pin", body_i="rod", point_i="pivot", ground=(0.0, 0.0))
     >>> model.n_q, model.n_c, model.dof
     (4, 3, 1)
-    >>> model.mass_diagonal()                        # kg, kg, kg·m², kg·m²
+    >>> model.mass_diagonal().round(6)               # kg, kg, kg·m², kg·m²
     array([2.      , 2.      , 0.166667, 0.166667])
     >>> q = model.q_from_poses({"rod": (L / 2 * np.cos(phi), L / 2 * np.sin(phi), phi)})
-    >>> model.point_position(q, "rod", "tip")        # m, (n_frames, 2)
+    >>> model.point_position(q, "rod", "tip").round(6)  # m, (n_frames, 2)
     array([[ 0.5     , -0.866025]])
 """
 

@@ -48,6 +48,11 @@ import numpy as np
 import pandas as pd
 
 from fccf.atomic import atomic_write
+from fccf.bodies.anthropometry import (
+    DEFAULT_CHILD_AGE,
+    DEFAULT_ELDERLY_SOURCE,
+    mass_table_text,
+)
 from fccf.bodies.modelik import (
     IKResult,
     ModelKinematics,
@@ -587,6 +592,8 @@ def lab_gait_inverse_dynamics(
     side: str = "both",
     sex: str,
     age_group: str = "adult",
+    child_age: int = DEFAULT_CHILD_AGE,
+    elderly_source: str = DEFAULT_ELDERLY_SOURCE,
     height_m: float,
     mass_kg: float,
     anthropometry: str = "default",
@@ -624,6 +631,8 @@ def lab_gait_inverse_dynamics(
         sex, age_group, height_m, mass_kg: the subject, for
             :func:`fccf.bodies.anthropometry.segment_table` (``age_group``: child / adult /
             elderly).
+        child_age, elderly_source: the child (6, 12, 15 years) and elderly (``pavol2002``,
+            ``jensen1994``) mass tables of ``segment_table``.
         anthropometry: ``segment_table`` source, ``"default"`` or ``"deleva"``.
         segment_parameters: instead, an OpenSim model path (:func:`segment_parameters_from_osim`
             per leg) or side -> table.
@@ -853,13 +862,14 @@ def lab_gait_inverse_dynamics(
     tables: dict[str, pd.DataFrame] = {}
     for s in sides:
         clean = [st for st in strides.get(s, []) if st.clean]
-        excluded = [(st, "stance not on one plate contact ending inside the stride")
-                    for st in strides.get(s, []) if not st.clean]
+        excluded = [(st, st.reason or "stance not on one plate contact ending inside the "
+                     "stride") for st in strides.get(s, []) if not st.clean]
         if not clean:
+            why = "".join(f"; {st.start_s:.4g}–{st.end_s:.4g} s: {r}" for st, r in excluded)
             raise DataError(
                 f"{walk.source}: no clean stride of the {s} foot (a heel strike on a force plate "
                 f"and the next heel strike of that foot inside the trial; strides found: "
-                f"{len(strides.get(s, []))})"
+                f"{len(strides.get(s, []))}{why})"
                 + _stride_hints(plates, [c for c in contacts if c.foot == s and c.starts_inside],
                                 feet[s][0], pelvis, t_m, forward, up, contact_threshold_n)
             )
@@ -906,6 +916,7 @@ def lab_gait_inverse_dynamics(
         g = gait_inverse_dynamics(
             trial, anthropometry=anthropometry, cutoff_hz=cutoff_hz, filter_order=filter_order,
             sex=sex, height=height_m, body_mass_kg=mass_kg, age_group=age_group,
+            child_age=child_age, elderly_source=elderly_source,
             segment_parameters=params.get(s),
         )
         if knee_moment == "generalized":
@@ -929,6 +940,8 @@ def lab_gait_inverse_dynamics(
         "joint_centres_given": sorted(joint_centres or {}),
         "sex": sex,
         "age_group": age_group if not params else None,
+        "mass_table": (mass_table_text(age_group, child_age, elderly_source)
+                       if not params else None),
         "anthropometry": anthropometry if not params else "segment_parameters",
         "segment_parameters_source": (str(segment_parameters) if params else None),
         "height_m": float(height_m),

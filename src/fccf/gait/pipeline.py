@@ -67,7 +67,13 @@ import numpy as np
 import pandas as pd
 
 from fccf.atomic import atomic_write
-from fccf.bodies.anthropometry import segment_table, winter_table
+from fccf.bodies.anthropometry import (
+    DEFAULT_CHILD_AGE,
+    DEFAULT_ELDERLY_SOURCE,
+    mass_table_text,
+    segment_table,
+    winter_table,
+)
 from fccf.bodies.human import HumanModel, build_human_model, set_motion
 from fccf.engine.body import wrap_angle as _wrap
 from fccf.engine.inverse import InverseDynamicsResult, inverse_dynamics
@@ -497,6 +503,8 @@ def _segment_rows(
     toe: np.ndarray,
     met5: np.ndarray,
     age_group: str = "adult",
+    child_age: int = DEFAULT_CHILD_AGE,
+    elderly_source: str = DEFAULT_ELDERLY_SOURCE,
     parameters: pd.DataFrame | None = None,
 ) -> tuple[pd.DataFrame, dict[str, object]]:
     """Segment table (rows thigh, leg, foot) for :func:`build_human_model` and notes.
@@ -578,7 +586,8 @@ def _segment_rows(
         notes["source_table"] = w
     else:
         t = segment_table(
-            sex=sex, age_group=age_group, height=height, mass=mass, source=anthropometry
+            sex=sex, age_group=age_group, height=height, mass=mass, source=anthropometry,
+            child_age=child_age, elderly_source=elderly_source,
         )
         for seg in ("thigh", "leg", "foot"):
             length = l_ht if seg == "foot" else float(lengths[seg])
@@ -615,6 +624,8 @@ def gait_inverse_dynamics(
     body_mass_kg: float | None = None,
     marker_names: Mapping[str, str] | None = None,
     age_group: str = "adult",
+    child_age: int = DEFAULT_CHILD_AGE,
+    elderly_source: str = DEFAULT_ELDERLY_SOURCE,
     segment_parameters: pd.DataFrame | None = None,
     filter_edge_tolerance: float = 0.01,
 ) -> GaitResult:
@@ -652,6 +663,9 @@ def gait_inverse_dynamics(
             named keeps its default name (:func:`role_marker_names`).
         age_group: ``"adult"`` (default), ``"child"`` or ``"elderly"``: the age group of
             ``segment_table`` for ``"deleva"``/``"default"`` (Winter's table is adult only).
+        child_age: age (years: 6, 12 or 15) of the child mass table (``age_group="child"``;
+            default 12); elderly_source: ``"pavol2002"`` (default) or ``"jensen1994"``, the
+            elderly mass table (``age_group="elderly"``); both passed to ``segment_table``.
         segment_parameters: instead of a table, the segments' own parameters (e.g. from an OpenSim
             model, :func:`fccf.gait.lab.segment_parameters_from_osim`): rows ``thigh, leg, foot``
             with ``mass_kg`` (kg), ``inertia_kgm2`` (kg·m², about the CoM); thigh and leg
@@ -728,8 +742,8 @@ def gait_inverse_dynamics(
 
     table, notes = _segment_rows(
         anthropometry, mass=mass, sex=sex, height=height, lengths=lengths,
-        heel=heel_dn, toe=toe_dn, met5=met5_dn, age_group=age_group,
-        parameters=segment_parameters,
+        heel=heel_dn, toe=toe_dn, met5=met5_dn, age_group=age_group, child_age=child_age,
+        elderly_source=elderly_source, parameters=segment_parameters,
     )
     foot_points = {"heel": tuple(heel_dn), "toe": tuple(toe_dn), "met5": tuple(met5_dn)}
     if "foot_com_source_dn_m" in notes:
@@ -806,6 +820,8 @@ def gait_inverse_dynamics(
     settings: dict[str, object] = {
         "anthropometry": anthropometry if segment_parameters is None else "segment_parameters",
         "age_group": age_group if segment_parameters is None else None,
+        "mass_table": (mass_table_text(age_group, child_age, elderly_source)
+                       if segment_parameters is None and anthropometry != "winter" else None),
         "cutoff_hz": cutoff_hz,
         "cutoff_hz_by_marker": chosen_cutoffs,
         "filter_order": int(filter_order),

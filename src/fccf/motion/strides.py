@@ -89,6 +89,8 @@ class Stride:
         plate: the plate of the stance that starts the stride (``None`` if none).
         clean: the stance starts with that plate contact, the contact ends before ``end_s`` and
             the foot touches no other plate during it.
+        reason: why a stride is not clean (``""`` when it is), e.g. ``"the foot on plates ''
+            and '2_' at once"``.
     """
 
     foot: str
@@ -97,6 +99,7 @@ class Stride:
     start_source: str
     plate: str | None
     clean: bool
+    reason: str = ""
 
     @property
     def duration_s(self) -> float:
@@ -336,21 +339,27 @@ def find_strides(
         mine = [c for c in contacts if c.foot == foot]
         strides = []
         for (t0, src, contact), (t1, _, _) in zip(events[:-1], events[1:], strict=True):
-            clean = (
-                contact is not None
-                and contact.ends_inside
-                and contact.end_s < t1
-                and not any(  # the same foot on another plate during this stance
-                    o.plate != contact.plate
-                    and o.start_s <= contact.end_s
-                    and o.end_s >= contact.start_s
-                    for o in mine
-                )
-            )
+            others = [] if contact is None else sorted({
+                o.plate for o in mine  # the same foot on another plate during this stance
+                if o.plate != contact.plate and o.start_s <= contact.end_s
+                and o.end_s >= contact.start_s})
+            if contact is None:
+                reason = "its heel strike is not on a plate (found from the markers)"
+            elif not contact.ends_inside:
+                reason = f"its contact with plate {contact.plate!r} does not end inside the trial"
+            elif not contact.end_s < t1:
+                reason = (f"its contact with plate {contact.plate!r} lasts to the next heel "
+                          "strike")
+            elif others:
+                reason = ("the foot on plates " + " and ".join(map(repr, [contact.plate, *others]))
+                          + " at once")
+            else:
+                reason = ""
             strides.append(
                 Stride(
                     foot=foot, start_s=t0, end_s=t1, start_source=src,
-                    plate=contact.plate if contact is not None else None, clean=bool(clean),
+                    plate=contact.plate if contact is not None else None, clean=not reason,
+                    reason=reason,
                 )
             )
         out[foot] = strides

@@ -967,9 +967,13 @@ def _native_minmax(red: _Reduced, f_ce: np.ndarray, f_pe: np.ndarray, norm: np.n
         out.raw[good] = [f"{r}; polished (exact β* and tie-break)" for r in out.raw[good]]
         bad = solved[~agree]
         out.raw[bad] = [f"{r}; polish failed (native {st}, β* {bn:.9g} vs {bs:.9g}): the "
-                        "solver's answer is kept" for r, st, bn, bs in
+                        "solver's answer is kept, uncertified" for r, st, bn, bs in
                         zip(out.raw[bad], o.status[~agree], o.beta[~agree], b_s[~agree],
                             strict=True)]
+        # (as the separable criteria's: an answer the exact solve could not confirm is not
+        # certified optimal; OSQP and SCS at loose tolerances had left 4.8e-6 "optimal")
+        out.status[bad] = np.where(out.status[bad] == "optimal", "optimal_inaccurate",
+                                   out.status[bad])
         sub.primal[bad] = beta_lp[bad]
         bad_frames = bad
     else:
@@ -1058,9 +1062,10 @@ def _solve_dpp(problem: AllocationProblem, frames: np.ndarray, lam0: np.ndarray,
                crit: Criterion, norm: np.ndarray, eps: float, weight: float | None,
                solver: str, settings: Mapping[str, Any], act: np.ndarray, lam: np.ndarray,
                res: np.ndarray, status: np.ndarray, raw: np.ndarray, seconds: np.ndarray,
-               quad: bool = False) -> None:
+               quad: bool = False, tie_break: bool = True) -> None:
     """The cvxpy baseline on the reduced frames: one DPP problem compiled once, re-solved per
-    frame (:mod:`musclealloc.allocation.cvxpy_dpp`); results written in place."""
+    frame (:mod:`musclealloc.allocation.cvxpy_dpp`; min/max without reserves with its
+    ``tie_break`` stage, a second DPP problem); results written in place."""
     from musclealloc.allocation.cvxpy_dpp import DppAllocation
 
     red = _separable(lam0, B, problem.balanced_index(), eps, _Columns.of(problem, quad))
@@ -1075,12 +1080,13 @@ def _solve_dpp(problem: AllocationProblem, frames: np.ndarray, lam0: np.ndarray,
         t0 = _time.perf_counter()
         try:
             rs, a_k, r_k = dpp.solve(red.B[k], red.lo[k], red.hi[k], solver=solver,
-                                     settings=opts, alpha=alpha[k], pi=pi[k])
+                                     settings=opts, alpha=alpha[k], pi=pi[k],
+                                     tie_break=tie_break)
         except TypeError as exc:
             raise SolverError(f"invalid {solver} settings {dict(settings)!r}: {exc}") from exc
         seconds[k] = _time.perf_counter() - t0 + build
         st = normalize_status("cvxpy", rs)
-        raw[k] = f"cvxpy DPP: {rs}"
+        raw[k] = f"cvxpy DPP: {rs}" + (" (tie-break stage)" if dpp.tie_broken else "")
         if st in _SOLVED_STATUSES and a_k is None:
             st = "solver_error"
         status[k] = st
@@ -1260,7 +1266,8 @@ def allocate(
             t_red = (_time.perf_counter() - t0) / n_f
         if ok_red.any():
             _solve_dpp(problem, np.flatnonzero(ok_red), lam0, B, crit, norm, eps, weight,
-                       cv_solver, settings, act, lam, res, status, raw, seconds, quad)
+                       cv_solver, settings, act, lam, res, status, raw, seconds, quad,
+                       tie_break=tie_break)
             seconds[ok_red] += t_red
         for k in np.flatnonzero(~ok_red):  # no elimination: the full problem, built per frame
             t0 = _time.perf_counter()
@@ -1408,6 +1415,10 @@ def allocate(
                                                  norm[sub], fb)
                         a_g[fail] = a_fb
                         out.status[fail] = fb.status
+                        if not native_only:  # the solver's own answer, which the exact solve
+                            # could not confirm: not certified optimal (as for the separable)
+                            out.status[fail] = np.where(out.status[fail] == "optimal",
+                                                        "optimal_inaccurate", out.status[fail])
                         why = ("native min/max not certified; fallback" if native_only else
                                "polish failed; the solver's own LP + tie-break,")
                         out.raw[fail] = [f"{why} {lp_solver}: {r}" for r in fb.raw]

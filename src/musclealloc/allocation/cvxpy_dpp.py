@@ -59,12 +59,20 @@ class DppAllocation:
         cons = [self.a >= lb, self.a <= ub]
         if m:
             cons += [moment >= self.lo, moment <= self.hi]
+        self.tie = None
         if minmax:
             self.alpha = cp.Parameter(n, nonneg=True)
             self.pi = cp.Parameter(n)
             beta = cp.Variable()
             load = cp.abs(self.a) if np.any(lb < 0) else self.a  # α|a| + π for signed columns
-            cons.append(cp.multiply(self.alpha, load) + self.pi <= beta)
+            loads = cp.multiply(self.alpha, load) + self.pi
+            if reserve_weight is None:
+                # the tie-break (allocate's tie_break): the least Σa² among the answers whose
+                # largest load is within the optimum β*, a second DPP problem on the same data
+                self.beta_max = cp.Parameter()
+                self.tie = cp.Problem(cp.Minimize(cp.sum_squares(self.a)),
+                                      [*cons, loads <= self.beta_max])
+            cons.append(loads <= beta)
             obj = beta
         elif p == 2.0:
             obj = cp.sum(cp.multiply(w, cp.square(self.a)))
@@ -76,8 +84,24 @@ class DppAllocation:
 
     def solve(self, B: np.ndarray, lo: np.ndarray, hi: np.ndarray, *, solver: str,
               settings: Mapping[str, Any] | None = None, alpha: np.ndarray | None = None,
-              pi: np.ndarray | None = None) -> tuple[str, np.ndarray | None, np.ndarray | None]:
-        """Solve one frame; returns cvxpy's status and ``a: (n,)``, ``ρ: (m,)`` (None if none)."""
+              pi: np.ndarray | None = None, tie_break: bool = False
+              ) -> tuple[str, np.ndarray | None, np.ndarray | None]:
+        """Solve one frame; returns cvxpy's status and ``a: (n,)``, ``ρ: (m,)`` (None if none).
+        ``tie_break`` (min/max without reserves): then the least Σa² with every load within
+        ``β* (1 + 1e-9) + 1e-9``, whose status is returned (:attr:`tie_broken` says whether the
+        second stage ran)."""
+        self.tie_broken = False
+        raw, a, rho = self._solve(self.problem, B, lo, hi, solver, settings, alpha, pi)
+        if not tie_break or self.tie is None or a is None:
+            return raw, a, rho
+        beta = float(self.problem.value)
+        self.beta_max.value = beta * (1.0 + 1e-9) + 1e-9
+        self.tie_broken = True
+        return self._solve(self.tie, B, lo, hi, solver, settings, alpha, pi)
+
+    def _solve(self, problem: Any, B: np.ndarray, lo: np.ndarray, hi: np.ndarray, solver: str,
+               settings: Mapping[str, Any] | None, alpha: np.ndarray | None,
+               pi: np.ndarray | None) -> tuple[str, np.ndarray | None, np.ndarray | None]:
         import cvxpy as cp
 
         self.B.value = np.asarray(B, float)
@@ -90,8 +114,8 @@ class DppAllocation:
             with warnings.catch_warnings():  # the status says it
                 warnings.filterwarnings("ignore", message="Solution may be inaccurate")
                 warnings.filterwarnings("ignore", category=RuntimeWarning, module="cvxpy")
-                self.problem.solve(solver=solver, **dict(settings or {}))
-            raw = str(self.problem.status)
+                problem.solve(solver=solver, **dict(settings or {}))
+            raw = str(problem.status)
         except cp.error.SolverError as exc:
             return f"solver_error ({exc})", None, None
         if self.a.value is None:

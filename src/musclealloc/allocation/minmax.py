@@ -626,7 +626,11 @@ def _minmax_dual_direction(prob: MinMaxProblem, ipm: dict[str, np.ndarray],
     small) from one at its bound whose reduced cost is small (the distance ~0)."""
     n_f, m, n = prob.shape
     Bs, ys = ipm["Bs"], ipm["y_s"]
-    ny = np.maximum(np.sqrt((ys * ys).sum(axis=1)), 1e-300)
+    # ‖y‖ scaled by its largest entry: the dual of an infeasible frame diverges (1e200 and more
+    # had overflowed its square, a RuntimeWarning per call)
+    top = np.maximum(np.abs(ys).max(axis=1, initial=0.0), 1e-300)
+    with np.errstate(invalid="ignore"):
+        ny = np.maximum(top * np.sqrt(((ys / top[:, None]) ** 2).sum(axis=1)), 1e-300)
     bn = np.sqrt((Bs * Bs).sum(axis=1))  # (n_f, n) the columns' norms
     with np.errstate(invalid="ignore", divide="ignore"):
         cm = np.where(bn > 0, np.abs(_bty(Bs, ys)) / (np.where(bn > 0, bn, 1.0)

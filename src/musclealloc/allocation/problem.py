@@ -166,12 +166,20 @@ class AllocationProblem:
         _check_shape("f_pe", self.f_pe, (n_frames, n_m), "(n_frames, n_m) from chi")
         self.f0 = _as_array("f0", self.f0, 1)
         _check_shape("f0", self.f0, (n_m,), "(n_m,) from chi")
-        if np.any(self.f_ce < 0.0):
-            raise AllocationError("f_ce has negative entries (available force must be >= 0 N)")
-        if np.any(self.f_pe < 0.0):
-            raise AllocationError("f_pe has negative entries (passive force must be >= 0 N)")
+        def muscle(j: int) -> str:
+            return repr(names[j]) if names is not None and j < len(names) else f"#{j}"
+
+        for name, what in (("f_ce", "available"), ("f_pe", "passive")):
+            arr = getattr(self, name)
+            if np.any(arr < 0.0):
+                k, j = (int(i) for i in np.argwhere(arr < 0.0)[0])
+                raise AllocationError(
+                    f"{name} has negative entries ({what} force must be >= 0 N): frame {k}, "
+                    f"muscle {muscle(j)} has {arr[k, j]:g} N")
         if np.any(self.f0 <= 0.0):
-            raise AllocationError("f0 must be > 0 N for every muscle")
+            j = int(np.argmax(self.f0 <= 0.0))
+            raise AllocationError(f"f0 must be > 0 N for every muscle: muscle {muscle(j)} has "
+                                  f"{self.f0[j]:g}")
 
         self._set_phi_q(n_frames, n_q)
         n_c = self.n_c

@@ -24,6 +24,7 @@ import numpy as np
 
 from musclealloc.allocation.native import Certificate
 from musclealloc.allocation.solvers import STATUSES
+from musclealloc.exceptions import AllocationError
 
 if TYPE_CHECKING:  # (pandas is imported when a table is asked for)
     import pandas as pd
@@ -159,7 +160,14 @@ class AllocationResult:
         return self.n_frames
 
     def frame(self, k: int) -> FrameResult:
-        """The result of frame ``k``."""
+        """The result of frame ``k`` (negative: from the end).
+
+        Raises:
+            AllocationError: ``k`` is not a frame of the result.
+        """
+        if not -self.n_frames <= int(k) < self.n_frames:
+            raise AllocationError(f"frame {k} is out of range: the result has {self.n_frames} "
+                                  f"frames (0 to {self.n_frames - 1})")
         k = int(np.arange(self.n_frames)[k])
         return FrameResult(
             index=k,
@@ -205,8 +213,6 @@ class AllocationResult:
         """
         names = ("activations", "forces", "frames", "lambdas")
         if table not in names:
-            from musclealloc.exceptions import AllocationError
-
             raise AllocationError(f"to_dataframe: unknown table {table!r} (use "
                                   f"{', '.join(map(repr, names))})")
         return self.tables(lambdas=table == "lambdas")[table]

@@ -56,6 +56,10 @@ class Checks:
     max_residual: float = field(default=10.0, metadata=toml_key(
         "max_residual", "largest unbalanced generalized force, N or N·m (OpenSim)",
         positive=True, needs=("max_eom_residual", "inverse_dynamics_residual")))
+    max_bound_violation: float = field(default=1e-3, metadata=toml_key(
+        "max_bound_violation", "largest step of an allocation's answer outside its bounds: a "
+        "balanced joint's |λ| beyond ε (N·m), an activation beyond its bounds",
+        positive=True, needs=("max_bound_violation",)))
     max_reserve_fraction: float = field(default=_OPENSIM_RESERVE_FRACTION, metadata=toml_key(
         "max_reserve_fraction", "peak reserve / peak joint moment (OpenSim: 10 %)",
         positive=True, needs=("reserve_use",)))
@@ -200,6 +204,14 @@ def checks(th: Checks, result: Mapping[str, Any]) -> list[dict[str, Any]]:
                 f"{key}: the allocation leaves up to {eom:.3g} N or N·m of the equations of "
                 f"motion unbalanced (threshold {limit_r:g}; OpenSim: peak residual forces below "
                 "10-20 N)"))
+        viol = a.get("max_bound_violation")
+        limit_b = float(th.max_bound_violation)
+        if viol is not None and not math.isnan(viol):  # (NaN: no frame solved, above)
+            out.append(_check(
+                f"{key}: bound violation", viol, limit_b, viol <= limit_b,
+                f"{key}: the answer steps up to {viol:.3g} outside its bounds (a balanced "
+                f"joint's moment left beyond ε to a torque the muscles do not make, N·m, or an "
+                f"activation beyond its bounds; threshold {limit_b:g})"))
         limit_q = float(th.max_reserve_fraction)
         for joint, ru in (a.get("reserve_use") or {}).items():
             fr = ru["fraction"]

@@ -60,7 +60,7 @@ class AllocationSpec:
     #: the quantities of every allocation's ``summary.json`` entry that the run-health checks
     #: read (:func:`allocation_summary`): a kind with this spec provides them
     provides: ClassVar[tuple[str, ...]] = ("non_optimal_frames", "max_force_over_f0",
-                                           "max_eom_residual")
+                                           "max_eom_residual", "max_bound_violation")
 
     criteria: tuple[str, ...] = field(default=("cubic", "minmax"), metadata=toml_key(
         "criteria", "criteria to run",

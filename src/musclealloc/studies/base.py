@@ -223,10 +223,35 @@ class Subject:
         "sex", "anthropometry sex", allowed=("female", "male")))
     age_group: str = field(default="adult", metadata=toml_key(
         "age_group", "age group", allowed=("child", "adult", "elderly")))
+    child_age: int = field(default=12, metadata=toml_key(
+        "child_age", "age (years) of the child mass table (Jensen 1989: 6; 1986: 12, 15)",
+        allowed=(6, 12, 15)))
+    elderly_source: str = field(default="pavol2002", metadata=toml_key(
+        "elderly_source", "elderly mass table (Pavol et al. 2002; Jensen & Fletcher 1994)",
+        allowed=("pavol2002", "jensen1994")))
     height_m: float = field(default=1.70, metadata=toml_key(
         "height_m", "body height (m)", positive=True))
     mass_kg: float | None = field(default=None, metadata=toml_key(
         "mass_kg", "body mass (kg); gait default: the trial's", positive=True))
+
+    @classmethod
+    def check_file(cls, f: Any) -> None:
+        """Scenario-file rules of ``[subject]``: ``child_age`` only for a child, and
+        ``elderly_source`` only for an elderly subject (each picks that group's mass table).
+
+        Args:
+            f: the file's settings (:class:`~musclealloc.studies.keys.FileSettings`).
+
+        Raises:
+            StudyError: naming the key at fault.
+        """
+        sub = f["subject"]
+        given = f.given_in("subject")
+        for key, group in (("child_age", "child"), ("elderly_source", "elderly")):
+            if key in given and sub["age_group"] != group:
+                raise StudyError(f"subject.{key}", f"applies only with age_group = {group!r} "
+                                 f"(it picks the {group}'s mass table; age_group is "
+                                 f"{sub['age_group']!r})")
 
 
 @dataclass(frozen=True)

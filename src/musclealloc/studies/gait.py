@@ -304,7 +304,8 @@ def _check_stride_events(spec: GaitStudy, trial: Any) -> None:
 
 def _gait_options(spec: GaitStudy) -> dict[str, Any]:
     sub = spec.subject
-    opts: dict[str, Any] = {"sex": sub.sex, "height": sub.height_m, "age_group": sub.age_group}
+    opts: dict[str, Any] = {"sex": sub.sex, "height": sub.height_m, "age_group": sub.age_group,
+                            "child_age": sub.child_age, "elderly_source": sub.elderly_source}
     if sub.mass_kg is not None:
         opts["body_mass_kg"] = sub.mass_kg
     return opts
@@ -437,6 +438,8 @@ def run_gait(spec: GaitStudy, *, progress: Step | None = None) -> GaitResult:
         "inverse_dynamics_residual": float(gait.settings.get("inverse_dynamics_residual", 0.0)),
         "filter_edge_frames": int(gait.settings.get("filter_edge_frames", 0)),
         "segment_lengths": _segment_length_ratios(spec, gait),
+        "anthropometry": gait.settings.get("anthropometry"),
+        "mass_table": gait.settings.get("mass_table"),
         "peak_joint_moment_Nm_per_kg": _peak_moments_per_kg(gait)}
     result.summary["notices"] = _gait_notices(gait, ga)
     if ga is not None:

@@ -334,7 +334,8 @@ def run_lab_gait(spec: LabGaitStudy, *, progress: Step | None = None) -> LabGait
     try:
         res = lab_gait_inverse_dynamics(
             static, walk, plates, marker_set=spec.marker_set, side=spec.side,
-            sex=sub.sex, age_group=sub.age_group, height_m=sub.height_m,
+            sex=sub.sex, age_group=sub.age_group, child_age=sub.child_age,
+            elderly_source=sub.elderly_source, height_m=sub.height_m,
             mass_kg=sub.mass_kg, anthropometry=spec.anthropometry,
             segment_parameters=spec.segment_parameters_file, hip_method=spec.hip_method,
             cutoff_hz=spec.cutoff_hz, filter_order=spec.filter_order,
@@ -371,6 +372,7 @@ def run_lab_gait(spec: LabGaitStudy, *, progress: Step | None = None) -> LabGait
             "segment_table": _segment_rows(res.segment_table[side]),
             "segment_source": g.settings.get("anthropometry"),
             "age_group": g.settings.get("age_group"),
+            "mass_table": g.settings.get("mass_table"),
             "peak_vertical_grf_bw": nanmax(force[:, 1]) / (float(sub.mass_kg) * 9.81),
             "peak_abs_Nm": {m: nanmax(np.abs(getattr(g, f"{m}_Nm"))[leg.stride >= 0])
                             for m in ("hip", "knee", "ankle")},

@@ -395,7 +395,8 @@ def _build_model(spec: ModelStudy) -> tuple[Any, Any]:
     sub = spec.subject
     with stage("model.segments", "cannot build the human model"):
         table = segment_table(sex=sub.sex, age_group=sub.age_group, height=sub.height_m,
-                              mass=sub.mass_kg)
+                              mass=sub.mass_kg, child_age=sub.child_age,
+                              elderly_source=sub.elderly_source)
         hm = build_human_model(table, segments=list(spec.segments), name=spec.name)
     return hm.model, hm
 
@@ -588,6 +589,14 @@ def run_model(spec: ModelStudy, *, progress: Step | None = None) -> ModelResult:
                          write_kinematics=spec.write_kinematics,
                          write_muscle_geometry=spec.write_muscle_geometry,
                          summary={"muscles": [], "allocations": {}})
+    if hm is not None:  # the human sub-model: the segment table it was built from
+        from fccf.bodies.anthropometry import mass_table_text
+
+        sub = spec.subject
+        result.summary["anthropometry"] = {
+            "source": "default", "sex": sub.sex, "height_m": sub.height_m,
+            "mass_kg": sub.mass_kg,
+            "mass_table": mass_table_text(sub.age_group, sub.child_age, sub.elderly_source)}
     t0 = time.perf_counter()
     idr = None
     if spec.write_joint_moments:
