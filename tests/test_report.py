@@ -532,3 +532,64 @@ def test_no_reserves_is_a_dash_not_zero(tmp_path):
     cols = [c for c in frames.columns if c.startswith("reserve_")]
     peak = max(np.abs(frames[c]).max() for c in cols)
     assert body[0][k].split(" (")[0] == f"{peak:.4g}"
+
+
+def _captured(monkeypatch) -> dict:
+    """The figures the report draws, by alt text (their captions under ``"<alt> caption"``)."""
+    import musclealloc.app.report as report
+
+    figures: dict = {}
+    real = report._embed
+
+    def capture(fig, alt, caption):
+        figures[alt], figures[f"{alt} caption"] = fig, caption
+        return real(fig, alt, caption)
+
+    monkeypatch.setattr(report, "_embed", capture)
+    return figures
+
+
+def test_axis_labels_say_the_unit_of_their_own_panel(tmp_path, monkeypatch):
+    """An osim run's generalized forces: pelvis_tx_force sits beside pelvis_tilt_moment in the
+    first row; its panel says "force (N)" (it had been left unlabelled under the row's
+    "moment (N·m)"), a moment panel beside another moment stays unlabelled. The gait report's
+    whole-trial panel states its unit."""
+    from test_report_compare import osim_run
+
+    figures = _captured(monkeypatch)
+    write_report(osim_run(tmp_path / "o"))
+    fig = figures["inverse dynamics"]
+    labels = {ax.title: ax.ylabel for ax in fig.axes}
+    assert labels["pelvis_tilt_moment"] == "moment (N·m)"
+    assert labels["pelvis_tx_force"] == "force (N)"
+    row = [ax for k, ax in enumerate(fig.axes) if k // fig.ncols == 1]
+    assert any(ax.ylabel == "" for ax in row[1:]), [ax.title for ax in row]
+    write_report(_gait_run(tmp_path / "g"))
+    (whole,) = [ax for ax in figures["joint moments"].axes if ax.xlabel == "time (s)"]
+    assert whole.ylabel == "moment (N·m)"
+
+
+def test_captions_mention_the_toe_off_line_only_when_it_is_drawn(tmp_path, monkeypatch):
+    """With the summary's toe-off at 61 % every stride figure's caption says "dotted: toe-off";
+    without one (a treadmill trial with no force plate: toe_off_pct null) no line is drawn and
+    no caption mentions it."""
+    figures = _captured(monkeypatch)
+    write_report(_gait_run(tmp_path / "with"))
+    for alt in ("joint moments", "muscle forces", "activations"):
+        assert "dotted: toe-off" in figures[f"{alt} caption"], alt
+    figures.clear()
+    write_report(_gait_run(tmp_path / "without", toe_off=float("nan")))
+    for alt in ("joint moments", "muscle forces", "activations"):
+        assert "toe-off" not in figures[f"{alt} caption"], alt
+        assert all(not ax.vlines for ax in figures[alt].axes), alt
+
+
+def test_comparison_lists_the_frames_not_solved_in_its_own_section(tmp_path):
+    """The comparison's navigation bar leads to its "Frames not solved optimally" section,
+    which names the infeasible frame of each run."""
+    a = make_run(tmp_path / "a", scenario="slow")
+    b = make_run(tmp_path / "b", scenario="fast")
+    text = compare_runs([a, b], out=tmp_path / "c.html").read_text(encoding="utf-8")
+    assert '<a href="#frames">Frames not solved optimally</a>' in text
+    section = re.search(r'<section id="frames">(.*?)</section>', text, re.S).group(1)
+    assert "infeasible" in section and "slow" in section and "fast" in section

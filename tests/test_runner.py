@@ -303,6 +303,9 @@ def test_progress_only_on_a_tty(tmp_path: Path):
 def test_outcome_lines():
     ok = ScenarioOutcome("x", "complete", Path("r/x"), seconds=1.5, n_frames=3)
     assert ok.line().startswith("complete x -> r/x (1.50 s, 3 frames)")
+    # a study of curves (kind mtu) has no frames: its line does not say "0 frames"
+    curves = ScenarioOutcome("c", "complete", Path("r/c"), seconds=0.25, n_frames=0)
+    assert curves.line() == "complete c -> r/c (0.25 s)"
     assert ok.ok and not ScenarioOutcome("x", "failed", None, "boom").ok
 
 

@@ -293,17 +293,20 @@ def _stride_rows(table: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, str]:
     return x, np.ones(len(x), dtype=bool), label
 
 
-def _stride_axes(axes: Sequence[Axes], xlabel: str, toe_off: float | None) -> None:
-    """0–100 % with fixed ticks and the toe-off line on % stride panels."""
+def _stride_axes(axes: Sequence[Axes], xlabel: str, toe_off: float | None) -> str:
+    """0–100 % with fixed ticks and the toe-off line on % stride panels; the caption's words
+    for the line ("dotted: toe-off"), or "" when none is drawn (a time axis, no toe-off)."""
     if xlabel != "% stride":
-        return
+        return ""
+    drawn = toe_off is not None and math.isfinite(toe_off) and 0.0 < toe_off < 100.0
     for k, ax in enumerate(axes):
         ax.xlim = (0.0, 100.0)
         ax.xticks = _STRIDE_TICKS
-        if toe_off is not None and math.isfinite(toe_off) and 0.0 < toe_off < 100.0:
+        if drawn:
             ax.axvline(toe_off, **_TOE_OFF)
             if k == 0:
                 ax.note(toe_off, "toe-off", color=_TOE_OFF["color"])
+    return "dotted: toe-off" if drawn else ""
 
 
 def _toe_off(run: RunData) -> float | None:
@@ -450,12 +453,14 @@ def _new_figure(n_panels: int, *, ncols: int = _NCOLS, panel: tuple[float, float
 
 
 def _inner_labels_off(axes: Sequence[Axes], ncols: int, n_panels: int) -> None:
-    """x labels only under the lowest panel of each column, y labels only on the first column."""
+    """x labels only under the lowest panel of each column, y labels only on the first column
+    (a panel whose y label differs from its row's first, e.g. a force beside moments, keeps
+    its own)."""
     for k, ax in enumerate(axes):
         if k + ncols < n_panels:
             ax.xlabel = ""
             ax.show_xticklabels = False
-        if k % ncols:
+        if k % ncols and ax.ylabel == axes[k - k % ncols].ylabel:
             ax.ylabel = ""
 
 
@@ -510,7 +515,7 @@ def _moments_figure(series: Sequence[tuple[str, pd.DataFrame]],
     stride_axes = axes[:len(columns)]
     for ax in stride_axes:
         ax.xlabel = xlabel
-    _stride_axes(stride_axes, xlabel, toe_off)
+    toe_words = _stride_axes(stride_axes, xlabel, toe_off)
     if whole is not None:
         ax = axes[-1]
         t = _numeric(whole, "time_s")
@@ -529,11 +534,13 @@ def _moments_figure(series: Sequence[tuple[str, pd.DataFrame]],
         ax.title = ("whole trial (grey: stride, pink: edge)" if edge.any()
                     else "whole trial (stride shaded)")
         ax.xlabel = "time (s)"
+        ax.ylabel = f"moment ({unit})"
         ax.inner_legend = True
     if len(series) > 1 or overlay:
         fig.legend()
     fig.suptitle("Joint moments (extensor / plantarflexor positive)")
-    over = " over the stride (0–100 %; dotted: toe-off)" if xlabel == "% stride" else ""
+    over = (f" over the stride (0–100 %{'; ' + toe_words if toe_words else ''})"
+            if xlabel == "% stride" else "")
     return _embed(fig, "joint moments", f"Joint moments in {unit} (hip, knee, ankle and support "
                   f"= hip + knee + ankle; method paper Fig. 4){over}."
                   + (" Last panel: the whole trial against time; pink bands: the frames the "
@@ -568,12 +575,13 @@ def _muscle_forces_figure(muscles: Sequence[str], allocations: Sequence[Allocati
             ax.xlabel = xlabel
         ax.title = muscle
         ax.ylabel = "force (N)"
-    _stride_axes(axes, " / ".join(sorted(xlabels)), toe_off)
+    toe_words = _stride_axes(axes, " / ".join(sorted(xlabels)), toe_off)
     _inner_labels_off(axes, fig.ncols, len(muscles))
     fig.legend()
     fig.suptitle("Muscle forces by criterion")
     return _embed(fig, "muscle forces", "Force of each muscle, criteria overlaid (method paper "
-                  "Fig. 5); dotted: toe-off. Gaps are frames that did not solve.")
+                  f"Fig. 5){'; ' + toe_words if toe_words else ''}. Gaps are frames that did "
+                  "not solve.")
 
 
 def _group_force(forces: pd.DataFrame, names: Sequence[str]) -> np.ndarray | None:
@@ -648,11 +656,11 @@ def _activations_figure(allocations: Sequence[AllocationData],
         ax.title = alloc.label
         ax.xlabel = xlabel
         ax.ylabel = "activation"
-    _stride_axes(axes, " / ".join(sorted(xlabels)), toe_off)
+    toe_words = _stride_axes(axes, " / ".join(sorted(xlabels)), toe_off)
     fig.legend(ncols=6)
     fig.suptitle("Activations by criterion")
     return _embed(fig, "activations", "Activations of every muscle (one colour each), one panel "
-                  "per criterion × solver; dotted: toe-off.")
+                  f"per criterion × solver{'; ' + toe_words if toe_words else ''}.")
 
 
 def _curves_figure(curves: pd.DataFrame) -> str | None:
@@ -1598,11 +1606,13 @@ def compare_runs(run_dirs: Sequence[Path], *, out: Path, title: str | None = Non
         for a in r.allocations:
             rows.append({"run": lab, **_allocation_row(a, [m["name"] for m in r.muscles])})
     body = _html_table(rows, css="solvers") if rows else _note("No allocations in any run.")
+    sections.append(("solvers", "Criteria × solvers", body))
     failed = [{"run": lab, **row} for lab, r in zip(labels, runs, strict=True)
               for a in r.allocations for row in _non_optimal_rows(a)]
-    if failed:
-        body += "<h3>Frames not solved optimally</h3>" + _html_table(failed, css="failed")
-    sections.append(("solvers", "Criteria × solvers", body))
+    if rows:
+        sections.append(("frames", "Frames not solved optimally",
+                         _html_table(failed, css="failed") if failed else
+                         "<p>Every frame with a recorded status solved optimally.</p>"))
     return _write_atomic(Path(out), _page(title, sections))
 
 

@@ -246,7 +246,9 @@ class ScenarioOutcome:
             extra = (f" (finished before{', flagged: ' + bad if n else ''}; same settings; "
                      "--force reruns)")
         else:
-            extra = f" ({self.seconds:.2f} s, {self.n_frames} frames{'; ' + bad if n else ''})"
+            # (a study of curves, kind mtu, has no frames: no "0 frames")
+            frames = f", {self.n_frames} frames" if self.n_frames else ""
+            extra = f" ({self.seconds:.2f} s{frames}{'; ' + bad if n else ''})"
         return f"{self.status:8s} {self.name} -> {self.run_dir}{extra}"
 
     def lines(self) -> list[str]:
