@@ -378,11 +378,29 @@ def test_singular_frame_falls_back_to_full_formulation() -> None:
     res = allocate(sing, criterion="cubic")
     assert res.formulation.tolist() == ["reduced", "full", "reduced"]
     np.testing.assert_allclose(res.activations[1], cubic_rasmussen(100.0), atol=1e-5)
+    # CLARABEL: the reduced frames are polished to the exact answer, the full one says it is not
+    cl = allocate(sing, criterion="cubic", solver="CLARABEL")
+    assert [r.endswith("(full formulation: not polished)") for r in cl.raw_status] == [
+        False, True, False]
+    assert all("polished" in r for r in cl.raw_status)
+    np.testing.assert_allclose(cl.activations[[0, 2]], res.activations[[0, 2]], rtol=1e-12)
     with pytest.raises(AllocationError, match="square"):
         allocate(AllocationProblem(phi_q=np.zeros((1, 1, 2)), chi=np.ones((1, 1, 2)),
                                    b=np.zeros((1, 2)), f_ce=np.ones((1, 1)),
                                    f_pe=np.zeros((1, 1)), f0=np.ones(1), balanced=[0]),
                  method="reduced")
+
+
+def test_minmax_with_reserves_says_it_is_not_polished() -> None:
+    """min/max with reserves has no exact β* or tie-break stage: another solver's answer is
+    its own (CLARABEL's β = 1.000000001 for 1 at the overloaded frame) and its raw status says
+    so. Frame 1: 300 N·m for 225 N·m of capacity (rN = 145, 60 and 20 N·m at a = 1): every
+    a = 1 and the reserve carries the rest less the band ε = 1e-4 N·m, 300 - 225 - ε =
+    74.9999 N·m."""
+    prob = rasmussen([100.0, 300.0, 100.0])
+    res = allocate(prob, criterion="minmax", solver="CLARABEL", reserves=1.0)
+    assert all(r.endswith("(min/max with reserves: not polished)") for r in res.raw_status)
+    np.testing.assert_allclose(np.abs(res.reserves[1]).max(), 74.9999, rtol=1e-6)
 
 
 @pytest.mark.parametrize("criterion, solver", [("cubic", "CLARABEL"), ("minmax", "HIGHS")])

@@ -1380,6 +1380,10 @@ def allocate(
                         out.raw[:] = [f"native min/max with reserves: the LP solved by "
                                       f"{lp_solver} ({r}); no native certificate"
                                       for r in out.raw]
+                    elif crit.is_minmax and weight is not None and polish:  # (said: no exact
+                        # β* or tie-break with reserves; the solver's answer to its accuracy)
+                        out.raw[:] = [f"{r} (min/max with reserves: not polished)"
+                                      for r in out.raw]
                     lay = blocks.layout
                     beta = out.z[:, lay.beta0] if crit.is_minmax else None
                     a_lp = out.z[:, lay.a0:lay.a0 + n_m]
@@ -1447,6 +1451,9 @@ def allocate(
                 if native and name == "full":
                     out.raw[:] = [f"{r} (full formulation: solved by {group_solver}; NATIVE "
                                   "takes the reduced formulation)" for r in out.raw]
+                elif polish and name == "full":  # (said: its answer is the solver's, to the
+                    # solver's accuracy, not the exact one of the polished frames)
+                    out.raw[:] = [f"{r} (full formulation: not polished)" for r in out.raw]
             t0 = _time.perf_counter()
             act[sel] = a_g
             if name == "reduced":
