@@ -332,3 +332,23 @@ def test_a_misspelt_command_is_named_as_one(capsys, tmp_path: Path, monkeypatch)
         capsys.readouterr().err
     assert main(["nothing.toml"]) == 2
     assert capsys.readouterr().err.strip().endswith("nothing.toml: no such scenario file or folder")
+
+
+def test_settings_no_run_uses_are_warned_about(tmp_path: Path, capsys):
+    """``p = 2`` without ``polynomial`` and ``reserve_penalty = "quadratic"`` without reserves
+    change nothing: the run says so in summary.json's warnings (they had been taken silently),
+    and its numbers are the default run's."""
+    base = ["run", str(SCENARIOS / "winter_gait.toml"), "--quiet", "--set", "output.report=false"]
+    assert main([*base, "--out", str(tmp_path / "a")]) == 0
+    assert main([*base, "--out", str(tmp_path / "b"), "--set", "allocation.p=2",
+                 "--set", 'allocation.reserve_penalty="quadratic"']) == 0
+    a, b = (json.loads((tmp_path / x / "winter_gait" / "summary.json").read_text("utf-8"))
+            for x in "ab")
+    assert not any("has no effect" in w for w in a["warnings"])
+    said = [w for w in b["warnings"] if "has no effect" in w]
+    assert len(said) == 2, b["warnings"]
+    assert said[0].startswith("allocation.p = 2 has no effect: only 'polynomial' uses it")
+    assert "allocation.reserve_penalty = 'quadratic' has no effect without reserves" in said[1]
+    fa, fb = (pd.read_csv(tmp_path / x / "winter_gait" / "allocation" / "cubic__NATIVE"
+                          / "activations.csv") for x in "ab")
+    pd.testing.assert_frame_equal(fa, fb)

@@ -162,6 +162,23 @@ class AllocationSpec:
         """The settings given for ``solver`` (or None)."""
         return (self.solver_settings or {}).get(solver)
 
+    def without_effect(self) -> list[str]:
+        """One line per setting off its default that no planned run uses (``p`` without
+        ``polynomial``, ``normalization`` without ``minmax``, ``reserve_penalty`` without
+        reserves): :func:`allocate_all` warns with each, so the run's summary says so."""
+        out = []
+        crit = set(self.criteria)
+        if self.p != AllocationSpec.p and "polynomial" not in crit:
+            out.append(f"allocation.p = {self.p:g} has no effect: only 'polynomial' uses it, "
+                       "and allocation.criteria does not name it")
+        if self.normalization != AllocationSpec.normalization and "minmax" not in crit:
+            out.append(f"allocation.normalization = {self.normalization!r} has no effect: only "
+                       "'minmax' uses it, and allocation.criteria does not name it")
+        if self.reserve_penalty != AllocationSpec.reserve_penalty and self.reserve_weight is None:
+            out.append(f"allocation.reserve_penalty = {self.reserve_penalty!r} has no effect "
+                       "without reserves (allocation.reserves is off)")
+        return out
+
 
 class IncapableSolver(StudyError):
     """A solver cannot take a criterion (a sweep may skip the point)."""
@@ -243,7 +260,8 @@ def allocate_all(
 ) -> list[tuple[str, str, Any, list[str]]]:
     """Run every planned ``(criterion, solver)``: ``solve(criterion, solver, settings)``.
 
-    Every warning a run raises is recorded (first lines, sorted, distinct), none silenced.
+    Every warning a run raises is recorded (first lines, sorted, distinct), none silenced; a
+    setting that no run uses (:meth:`AllocationSpec.without_effect`) is warned about first.
 
     Args:
         solve: ``solve(criterion, solver, settings) -> result``, one allocation.
@@ -258,6 +276,8 @@ def allocate_all(
         StudyError: naming ``allocation`` and the run, for any error of a solve.
     """
     runs = spec.planned().runs
+    for text in spec.without_effect():  # (recorded by the run: summary.json warnings)
+        warnings.warn(text, UserWarning, stacklevel=2)
     out = []
     for k, (crit, solver) in enumerate(runs, start=1):
         progress(f"allocation {k}/{len(runs)} {crit}/{solver}: 0/{n_frames} frames")
