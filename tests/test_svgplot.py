@@ -44,3 +44,35 @@ def test_svg_is_well_formed_and_nan_breaks_a_line():
     rect = [e for e in root.iter() if e.tag.endswith("rect") and e.get("stroke") == "#222"][0]
     x0, w = float(rect.get("x")), float(rect.get("width"))
     assert float(line.get("x1")) == pytest.approx(x0 + w / 2, abs=0.06)
+
+
+def test_long_legend_labels_take_fewer_columns_not_each_others_space():
+    """Four labels of 40 characters under two 3.2-inch panels (PX_PER_IN px each): a column
+    needs 36 + 6.6 × 40 = 300 px, so the legend takes floor(width / 300) columns, not the 4
+    asked for (each 1/4 of the width: the texts had run into each other); every entry's text
+    starts at least 300 px after the one to its left in the same row, and the SVG is tall
+    enough for the extra rows."""
+    from musclealloc.app.svgplot import PX_PER_IN
+
+    fig = Figure(2, ncols=2)
+    labels = [f"walk [analysis.cutoff_hz={k}.0] cubic/CLAR" for k in range(4)]
+    assert {len(s) for s in labels} == {40}
+    for k, lab in enumerate(labels):
+        fig.axes[k % 2].plot([0, 1], [k, k + 1], color="#0067A5", label=lab)
+    fig.legend(ncols=4)
+    svg = fig.to_svg()
+    width = 2 * 3.2 * PX_PER_IN
+    ncols = int(width // 300.0)
+    assert 1 <= ncols < 4
+    root = ET.fromstring(svg)
+    texts = [(float(e.get("x")), float(e.get("y"))) for e in root.iter()
+             if e.tag.endswith("text") and e.text in labels]
+    assert len(texts) == 4
+    rows: dict[float, list[float]] = {}
+    for x, y in texts:
+        rows.setdefault(y, []).append(x)
+    assert len(rows) == -(-4 // ncols)
+    for xs in rows.values():
+        xs.sort()
+        assert all(b - a >= 300.0 - 1e-9 for a, b in zip(xs, xs[1:], strict=False))
+    assert float(root.get("height")) >= max(y for _, y in texts)

@@ -260,13 +260,24 @@ class Figure:
         self.legend_ncols = max(1, min(ncols, len(self.legend_entries) or 1))
         return math.ceil(len(self.legend_entries) / self.legend_ncols)
 
+    def _legend_layout(self, width: float) -> tuple[int, float]:
+        """Columns and column width (px) of the legend: at most :attr:`legend_ncols`, fewer
+        where the longest label would run into the next column (11 px text, ~6.6 px a
+        character, 36 px for the line sample and the gap)."""
+        if not self.legend_entries:
+            return 1, width
+        chars = max(len(str(ln.label)) for ln in self.legend_entries)
+        need = 36.0 + 6.6 * chars
+        ncols = max(1, min(self.legend_ncols, int(width // need)))
+        return ncols, min(need, width / ncols)
+
     def to_svg(self) -> str:
         """The SVG document."""
         pw, ph = self.panel
         head = 34.0 if self.title else 8.0
-        rows = math.ceil(len(self.legend_entries) / self.legend_ncols) \
-            if self.legend_entries else 0
         width = pw * self.ncols
+        ncols, col_w = self._legend_layout(width)
+        rows = math.ceil(len(self.legend_entries) / ncols) if self.legend_entries else 0
         height = head + ph * self.nrows + (rows * 18.0 + 10.0 if rows else 0.0)
         out = [f'<svg xmlns="http://www.w3.org/2000/svg" width="{width:.0f}" '
                f'height="{height:.0f}" viewBox="0 0 {width:.0f} {height:.0f}" '
@@ -279,12 +290,10 @@ class Figure:
             r, c = divmod(k, self.ncols)
             out.extend(ax._svg(c * pw, head + r * ph, pw, ph))
         if rows:
-            chars = max(len(str(ln.label)) for ln in self.legend_entries)
-            col_w = min(36.0 + 6.6 * chars, width / self.legend_ncols)
-            x_start = (width - col_w * self.legend_ncols) / 2
+            x_start = (width - col_w * ncols) / 2
             y_start = head + ph * self.nrows + 14.0
             for k, ln in enumerate(self.legend_entries):
-                r, c = divmod(k, self.legend_ncols)
+                r, c = divmod(k, ncols)
                 x, y = x_start + c * col_w, y_start + r * 18.0
                 dash = _dash_attr(ln.ls, ln.lw)
                 out.append(f'<line x1="{x:.1f}" x2="{x + 24:.1f}" y1="{y - 4:.1f}" '
