@@ -16,6 +16,7 @@ positive at the ankle, support = hip + knee + ankle (Winter 2009).
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 
@@ -287,6 +288,55 @@ def _static_trial(cop_x: float, force: float, *, n: int = 40, mass: float = 60.0
         grf=np.tile([0.0, force], (n, 1)), cop=np.tile([cop_x, 0.0], (n, 1)),
         free_moment=np.zeros(n), body_mass_kg=mass, events=events,
     )
+
+
+def _mirrored(trial: GaitTrial) -> GaitTrial:
+    """The same trial seen from the other side: every x negated (the subject faces -x)."""
+    flip = np.array([-1.0, 1.0])
+    return dataclasses.replace(trial, markers={k: v * flip for k, v in trial.markers.items()},
+                               grf=trial.grf * flip, cop=trial.cop * flip)
+
+
+def test_a_trial_facing_minus_x_is_refused_not_given_flipped_moments():
+    """The hand-worked standing trial below (GRF 400 N at x = 0.15 m: 59.49 N·m plantarflexor)
+    mirrored in x: the anatomical moments are the same, but the pipeline (x forward) had
+    returned them with every sign flipped (-59.49), silently. The toe behind the heel
+    (0.17 → -0.17 m against -0.05 → 0.05 m) now refuses it, naming both markers."""
+    trial = _static_trial(0.15, 400.0)
+    assert gait_inverse_dynamics(trial).ankle_Nm[0] == pytest.approx(59.4882, abs=1e-3)
+    with pytest.raises(DataError, match=r"trial 'static': the toe marker 'toe' is behind the "
+                                        r"heel 'heel' \(median -0.22 m along x\)"):
+        gait_inverse_dynamics(_mirrored(trial))
+
+
+@pytest.mark.parametrize(("change", "text"), [
+    (dict(time=np.arange(40) * 10.0), r"the times step by 10 s on average but rate_hz 100 Hz "
+                                      r"means 0.01 s"),
+    (dict(rate_hz=1000.0), r"the times step by 0.01 s on average but rate_hz 1000 Hz"),
+    (dict(time=np.r_[np.arange(20), 18.5, np.arange(21, 40)] / 100.0),
+     r"time must increase; frame 20 is at 0.185 s after 0.19 s"),
+    (dict(grf=np.zeros((2, 40))), r"grf has shape \(2, 40\), expected \(40, 2\)"),
+    (dict(cop=np.zeros((39, 2))), r"cop has shape \(39, 2\), expected \(40, 2\)"),
+    (dict(free_moment=np.zeros((40, 1))), r"free_moment has shape \(40, 1\), expected \(40,\)"),
+    (dict(grf=np.tile([0.0, -400.0], (40, 1))),
+     r"the vertical GRF is negative while the foot is on the plate \(median -400 N\)"),
+])
+def test_bad_trial_arrays_and_units_are_named(change, text):
+    """Times in the wrong unit or a wrong rate (Winter's trial in ms had given a hip moment
+    peak of 38.7 N·m for 54.8, a 10x rate 184 N·m), times that go back, GRF/CoP/free moment of
+    the wrong shape (a numpy broadcast traceback) and a GRF pushing down (the force of the foot
+    on the plate) are one-line errors naming the trial."""
+    trial = dataclasses.replace(_static_trial(0.15, 400.0), **change)
+    with pytest.raises(DataError, match=r"^trial 'static': " + text):
+        gait_inverse_dynamics(trial)
+
+
+def test_a_heel_strike_outside_the_trial_is_refused():
+    """A heel strike at 5 s in a 0.39 s trial (stride_pct had been extrapolated to 0-8 %)."""
+    trial = _static_trial(0.15, 400.0)
+    ev = dataclasses.replace(trial.events, heel_strike_times=np.array([0.05, 5.0]))
+    with pytest.raises(DataError, match=r"heel strike at 5 s is outside the trial \(0-0.39 s\)"):
+        gait_inverse_dynamics(dataclasses.replace(trial, events=ev))
 
 
 @pytest.mark.parametrize(("cop_x", "plantar"), [(0.15, True), (-0.04, False)])

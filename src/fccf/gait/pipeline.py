@@ -414,6 +414,64 @@ def _dynamics_time(trial: GaitTrial) -> tuple[np.ndarray, str]:
     return t, "trial times"
 
 
+def _check_trial(trial: GaitTrial) -> None:
+    """The trial's arrays and units, before anything is computed: times increasing and in step
+    with ``rate_hz`` (times in ms or a wrong rate had scaled every moment silently), GRF, CoP and
+    free moment of the trial's frames, heel strikes inside the trial, a vertical GRF that pushes
+    up while the foot is on the plate. One-line :class:`DataError` naming the trial."""
+    name = f"trial {trial.name!r}"
+    t = np.asarray(trial.time, float)
+    rate = float(trial.rate_hz)
+    if t.ndim != 1 or t.size < 2 or not np.isfinite(t).all():
+        raise DataError(f"{name}: time must be (n_frames,) finite values in s, n >= 2; got "
+                        f"shape {t.shape}")
+    if not (math.isfinite(rate) and rate > 0.0):
+        raise DataError(f"{name}: rate_hz must be a positive number (Hz), got {trial.rate_hz!r}")
+    step = np.diff(t)
+    if (step <= 0.0).any():
+        k = int(np.flatnonzero(step <= 0.0)[0]) + 1
+        raise DataError(f"{name}: time must increase; frame {k} is at {t[k]:g} s after "
+                        f"{t[k - 1]:g} s")
+    mean_step = (t[-1] - t[0]) / (t.size - 1)
+    if abs(mean_step * rate - 1.0) > 0.05:
+        raise DataError(f"{name}: the times step by {mean_step:.6g} s on average but rate_hz "
+                        f"{rate:g} Hz means {1.0 / rate:.6g} s: check that time is in s and "
+                        "rate_hz is the marker rate")
+    n = t.size
+    for what, arr, shape in (("grf", trial.grf, (n, 2)), ("cop", trial.cop, (n, 2)),
+                             ("free_moment", trial.free_moment, (n,))):
+        got = np.shape(arr)
+        if got != shape:
+            raise DataError(f"{name}: {what} has shape {got}, expected {shape} (frames first: "
+                            f"{n} frames{', x and y' if len(shape) == 2 else ''})")
+    hs = np.asarray(trial.events.heel_strike_times, float)
+    half = 0.5 / rate
+    outside = hs[(hs < t[0] - half) | (hs > t[-1] + half)]
+    if outside.size:
+        raise DataError(f"{name}: heel strike at {outside[0]:g} s is outside the trial "
+                        f"({t[0]:g}-{t[-1]:g} s)")
+    contact = np.asarray(trial.contact, bool)
+    if contact.any():
+        fy = float(np.median(np.asarray(trial.grf, float)[contact, 1]))
+        if fy < 0.0:
+            raise DataError(f"{name}: the vertical GRF is negative while the foot is on the "
+                            f"plate (median {fy:.4g} N): it must be the force of the ground on "
+                            "the foot, pushing up (y up)")
+
+
+def _check_facing(trial: GaitTrial, toe: np.ndarray, heel: np.ndarray,
+                  names: Mapping[str, str]) -> None:
+    """The subject faces +x: the toe marker ahead of the heel (the median over the frames).
+    A trial walking toward -x had given every moment with its sign flipped."""
+    ahead = float(np.median(toe[:, 0] - heel[:, 0]))
+    if ahead < 0.0:
+        raise DataError(
+            f"trial {trial.name!r}: the toe marker {names['toe']!r} is behind the heel "
+            f"{names['heel']!r} (median {ahead:.3g} m along x): the subject faces -x, and the "
+            "moments would come out with their signs flipped; x must point in the walking "
+            "direction (a lab trial: check the file's forward axis and its sign, \"X\" or \"-X\")")
+
+
 def _check_choice(value: str, choices: tuple[str, ...], what: str) -> str:
     key = str(value).strip().lower()
     if key not in choices:
@@ -682,10 +740,13 @@ def gait_inverse_dynamics(
 
     Raises:
         DataError: unknown choice, missing body mass, missing/NaN markers, bad foot markers, too
-            few frames for the filter.
+            few frames for the filter; times not increasing or not in step with ``rate_hz``
+            (a unit slip), GRF/CoP/free moment not of the trial's frames, a heel strike outside
+            the trial, a vertical GRF pushing down, a subject facing -x (toe behind heel).
     """
     if trial is None:
         trial = load_winter_trial()
+    _check_trial(trial)
     anthropometry = _check_choice(anthropometry, ANTHROPOMETRY_CHOICES, "anthropometry")
     sex = _check_choice(sex, ("female", "male"), "sex")
     age_group = _check_choice(age_group, ("child", "adult", "elderly"), "age group")
@@ -708,6 +769,7 @@ def gait_inverse_dynamics(
     mk, names = _marker_set(
         trial, marker_names, cutoff_hz, filter_order, bool(correct_dual_pass), chosen_cutoffs
     )
+    _check_facing(trial, mk["toe"], mk["heel"], names)
     hip, knee, ankle = mk["hip"], mk["knee"], mk["ankle"]
     contact = np.asarray(trial.contact, bool)
     n_edge = 0
