@@ -445,6 +445,49 @@ def test_a_constant_angle_beyond_two_pi_warns_of_degrees():
         m.add_absolute_angle_driver("ok", body="b", angle=0.5)
 
 
+def test_angles_in_degrees_warn_in_sines_samples_and_replaced_drivers():
+    """A sine of amplitude 30, a sine's offset of -90, samples held at 60 or swinging 0 -> 60
+    -> 0, and a driver replaced by ``set_driver_function`` (the path of
+    ``fccf.bodies.human.set_motion``: a knee flexion of 60 had been reported back as -2.83
+    rad) warn of degrees, naming the driver; a crank turning one way through 20 rad, a sine of
+    amplitude 0.5 and samples within ±2π are quiet. ``set_driver_function`` refuses a 2-vector
+    on an angle driver and a scalar on a point driver, as the ``add_*`` methods do (both had
+    been taken and failed in the next analysis with numpy's broadcast error)."""
+    import warnings
+
+    tt = np.linspace(0.0, 1.0, 11)
+    m = pendulum()
+    m.add_body("b", mass=1.0, inertia=0.1, points={"p": (0.0, 0.0)})
+    cases = [({"sine": {"amplitude": 30.0, "frequency": 1.0}}, 0.0,
+              r"^driver 'd': its sine's amplitude is 30 rad, beyond ±2π"),
+             ({"sine": {"amplitude": 0.3, "frequency": 1.0}}, -90.0,
+              r"^driver 'd': its sine's offset is -90 rad"),
+             ((tt, np.full(11, 60.0)), 0.0, r"^driver 'd': its sampled angle at its largest is "
+                                            r"60 rad"),
+             ((tt, 60.0 * np.sin(np.pi * tt)), 0.0, r"its sampled angle at its largest is 60 rad")]
+    for angle, offset, text in cases:
+        with pytest.warns(UserWarning, match=text):
+            m.add_absolute_angle_driver("d", body="b", angle=angle, offset=offset)
+        m.remove_constraint("d")
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        m.add_absolute_angle_driver("crank", body="b", angle=(tt, 20.0 * tt))
+        m.set_driver_function("swing", {"sine": {"amplitude": 0.5, "frequency": 1.0}})
+        m.set_driver_function("crank", (tt, 6.0 * np.sin(np.pi * tt)))
+    with pytest.warns(UserWarning, match=r"^driver 'swing': its constant angle is 45 rad"):
+        m.set_driver_function("swing", 45.0)
+    with pytest.raises(ModelError, match=r"^driver 'swing': needs a function of one value"):
+        m.set_driver_function("swing", (0.1, 0.2))
+    m.add_point_driver("pd", body="b", point="p", trajectory=(0.0, 0.0))
+    with pytest.raises(ModelError, match=r"^driver 'pd': needs a function of "):
+        m.set_driver_function("pd", 0.3)
+    leg = build_human_model(segment_table(sex="male", age_group="adult", height=1.8, mass=75.0),
+                            segments=("pelvis", "thigh_r", "leg_r", "foot_r"))
+    with pytest.warns(UserWarning, match=r"driver 'knee_r': its sampled angle at its largest is "
+                                         r"-60 rad"):
+        set_motion(leg, time=tt, joint_angles={"knee_r": np.full(11, 60.0)})
+
+
 def test_a_pose_angle_beyond_two_pi_warns_of_degrees():
     m = Model("m")
     with pytest.warns(UserWarning, match=r"^body 'a': its pose angle is -34\.4 rad, beyond ±2π: "

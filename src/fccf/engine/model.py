@@ -74,7 +74,9 @@ from fccf.engine.constraints import (
 from fccf.engine.functions import (
     BatchColumn,
     Constant,
+    FrameValues,
     SampledTrajectory,
+    Sinusoid,
     TimeFunction,
     as_time_function,
 )
@@ -156,11 +158,31 @@ def _warn_if_degrees(angle: float, what: str, *, in_degrees: bool = False,
                       f"{angle:g}° meant?", UserWarning, stacklevel=stacklevel)
 
 
-def _warn_if_constant_in_degrees(driver: AngleDriver, where: str) -> None:
-    """:func:`_warn_if_degrees` of a constant angle driver's angle, with its offset."""
-    if isinstance(driver.angle, Constant):
-        _warn_if_degrees(float(np.asarray(driver.angle.c, float)) + driver.offset,
-                         f"{where}: its constant angle", in_degrees=True, stacklevel=4)
+def _warn_if_constant_in_degrees(driver: AngleDriver, where: str, stacklevel: int = 4) -> None:
+    """:func:`_warn_if_degrees` of an angle driver's angle, with its offset: a constant; a
+    sine's amplitude and its offset (each on its own: 30 is degrees whatever the offset);
+    samples beyond ±2π unless they turn one way through more than π (a crank turning may pass
+    2π; a joint held at 60, or swinging to 60 and back, is in degrees)."""
+    f, off = driver.angle, float(driver.offset)
+    if isinstance(f, Constant):
+        _warn_if_degrees(float(np.asarray(f.c, float)) + off,
+                         f"{where}: its constant angle", in_degrees=True, stacklevel=stacklevel)
+    elif isinstance(f, Sinusoid):
+        _warn_if_degrees(float(f.amplitude), f"{where}: its sine's amplitude",
+                         stacklevel=stacklevel)
+        _warn_if_degrees(float(f.offset) + off, f"{where}: its sine's offset",
+                         stacklevel=stacklevel)
+    elif isinstance(f, SampledTrajectory | FrameValues):
+        times = f.time if isinstance(f, SampledTrajectory) else f.times
+        v = np.asarray(f.value(times), float).ravel() + off
+        if v.size and np.isfinite(v).all():
+            step, tol = np.diff(v), 1e-9 * float(np.abs(v).max())
+            turning = (bool((step >= -tol).all() or (step <= tol).all())
+                       and float(v.max() - v.min()) > np.pi)
+            if not turning:
+                peak = float(v[np.argmax(np.abs(v))])
+                _warn_if_degrees(peak, f"{where}: its sampled angle at its largest",
+                                 in_degrees=True, stacklevel=stacklevel)
 
 
 class Model:
@@ -427,12 +449,15 @@ class Model:
         drivers, a 2-vector trajectory in m for point drivers); accepts what the ``add_*``
         methods accept (number, TimeFunction, ``(time, values)``, model-file mapping)."""
         for c in self._drivers:
-            if c.name == name:
-                f = as_time_function(function, where=f"driver {name!r}")
-                if isinstance(c, PointDriver):
+            if c.name == name:  # (the checks of the add_* methods: the shape, degrees)
+                where = f"driver {name!r}"
+                point = isinstance(c, PointDriver)
+                f = as_time_function(function, where=where, shape=(2,) if point else ())
+                if point:
                     c.trajectory = f
                 else:
                     c.angle = f
+                    _warn_if_constant_in_degrees(c, where, stacklevel=3)
                 self._pattern = None
                 return
         known = ", ".join(c.name for c in self._drivers) or "none"
