@@ -304,6 +304,33 @@ def test_simulate_checks_the_initial_state_and_times(capfd):
     assert capfd.readouterr().err == ""
 
 
+def test_simulate_warns_when_it_projects_a_state_far_off_the_constraints():
+    """The pinned rod (centre of mass at (0.5, 0), u = (1, 0)) given its centre in mm, a unit
+    vector of length 30 or a pin moving at 1 m/s: the projection starts the run from the
+    consistent state (0.5, 0, 1, 0) at rest, and now says so, naming the coordinate most moved;
+    a state off by rounding (1e-9) is projected quietly."""
+    import warnings
+
+    m = Model("free pendulum")
+    m.add_body("rod", mass=2.0, inertia=2.0 / 12, points={"pin": (-0.5, 0.0)},
+               pose=(0.5, 0.0, 0.0))
+    m.add_revolute("pin", body_i="rod", point_i="pin", ground=(0.0, 0.0))
+    q0, qd0 = m.q_from_poses(), np.zeros(4)
+    for q, qd, text in (
+            (np.r_[500.0, 0, 1, 0], qd0, r"^simulate: q0 is not consistent with the constraints:"
+                                         r" projected onto them, coordinate 0 \(body 'rod' x\) "
+                                         r"moved from 500 to 0\.5 \(m; unit vectors\)"),
+            (np.r_[0.5, 0, 30.0, 0], qd0, r"coordinate 2 \(body 'rod' u_x\) moved from 30 to 1 "),
+            (q0, np.r_[1.0, 0, 0, 0], r"^simulate: qd0 is not consistent .* coordinate 0 "
+                                      r"\(body 'rod' x\) moved from 1 to ")):
+        with pytest.warns(UserWarning, match=text):
+            res = simulate(m, q0=q, qd0=qd, t_span=(0.0, 0.01))
+        np.testing.assert_allclose(res.q[0], [0.5, 0.0, 1.0, 0.0], atol=1e-12)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        simulate(m, q0=q0 + 1e-9, qd0=qd0 + 1e-9, t_span=(0.0, 0.01))
+
+
 @pytest.mark.parametrize("method", ["baumgarte", "index1", "projection", "ali3p"])
 def test_simulate_refuses_times_it_cannot_honour(method):
     """A repeated output time had made ali3p return a wrong trajectory silently (x of the upper

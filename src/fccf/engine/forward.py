@@ -136,6 +136,29 @@ def project_state(
     return q, qd
 
 
+#: a correction of the initial state this large (m, or of a unit vector; per s for velocities,
+#: relative to the largest velocity when above 1) is not rounding: it is warned about
+PROJECTION_WARN = 1e-3
+
+
+def _warn_if_projected(model: Model, given: np.ndarray, used: np.ndarray, name: str,
+                       units: str) -> None:
+    """A warning naming the coordinate most moved when :func:`simulate`'s projection of the
+    initial state changes it beyond :data:`PROJECTION_WARN` (a centre of mass in mm, a unit
+    vector of length 30, a pin given a velocity: the run had started from another state without
+    a word)."""
+    delta = np.abs(used - given)
+    scale = max(1.0, float(np.abs(given).max())) if name == "qd0" else 1.0
+    j = int(np.argmax(delta))
+    if delta[j] > PROJECTION_WARN * scale:
+        import warnings
+
+        warnings.warn(f"simulate: {name} is not consistent with the constraints: projected "
+                      f"onto them, {_coordinate(model, j)} moved from {given[j]:.6g} to "
+                      f"{used[j]:.6g} ({units}); give a consistent state (check the units)",
+                      UserWarning, stacklevel=3)
+
+
 def _ali3p(
     model: Model,
     q0: np.ndarray,
@@ -286,7 +309,8 @@ def simulate(
     step ``dt``, penalty ``penalty``), which goes through singular positions and redundant
     constraints where the index-1 matrix is singular (e.g. the IFToMM N-four-bar).
     ``loads(t, q, qd)`` returns extra generalized forces ``(n_q,)``. The initial state is
-    projected onto the constraints first.
+    projected onto the constraints first (a warning names the coordinate most moved when the
+    correction exceeds :data:`PROJECTION_WARN`: a state given in other units).
 
     Args:
         model: the model (gravity included).
@@ -387,7 +411,10 @@ def simulate(
                              "(a singular position, or a state that ran away)")
         return np.concatenate([qd, qdd])
 
+    q_in, qd_in = np.array(q0, float), np.array(qd0, float)
     q0, qd0 = project_state(model, t_span[0], q0, qd0)
+    _warn_if_projected(model, q_in, q0, "q0", "m; unit vectors")
+    _warn_if_projected(model, qd_in, qd0, "qd0", "m/s; 1/s")
     if method == "ali3p":
         times = np.concatenate([[t_span[0]], t_eval[t_eval > t_span[0]]])
 
