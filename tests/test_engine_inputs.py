@@ -520,3 +520,15 @@ def test_a_pose_angle_beyond_two_pi_warns_of_degrees():
     with pytest.warns(UserWarning, match=r"^body 'a': its pose angle is -34\.4 rad, beyond ±2π: "
                                          r"angles are in radians; was -34\.4° meant\?$"):
         m.add_body("a", mass=1.0, inertia=0.1, pose=(0.0, 0.0, -34.4))
+
+
+def test_a_one_element_mass_is_a_number_and_a_vanishing_line_direction_is_refused():
+    """``mass=np.array([2.0])`` (a value read from a table) is the number 2 (it had raised
+    numpy's TypeError); a line direction of (1e-200, 0) is refused as zero (it had been taken,
+    with numpy's divide warnings, and its normal stored as [nan, inf])."""
+    m = Model("m")
+    body = m.add_body("a", mass=np.array([2.0]), inertia=np.array([0.1]), points={"c": (0, 0)})
+    assert (body.mass, body.inertia) == (2.0, 0.1) and type(body.mass) is float
+    with pytest.raises(ModelError, match=r"^joint 'g': direction must not be zero "
+                                         r"\(got \(1e-200, 0\.0\)\)$"):
+        m.add_point_on_line("g", body="a", point="c", direction=(1e-200, 0.0))

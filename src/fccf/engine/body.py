@@ -136,12 +136,14 @@ class Body:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise ModelError(f"body name must be a non-empty string, got {self.name!r}")
+        checked = []
         for label, value in (("mass", self.mass), ("inertia", self.inertia)):
             v = as_numbers(value, 1, f"body {self.name!r}: {label}")[0]
             if v < 0:
                 raise ModelError(f"body {self.name!r}: {label} must be finite and >= 0, got {v}")
-        self.mass = float(self.mass)
-        self.inertia = float(self.inertia)
+            checked.append(float(v))  # (the checked number: an array([2.0]) had raised
+            # numpy's TypeError here)
+        self.mass, self.inertia = checked
         if not isinstance(self.points, dict):
             raise ModelError(f"body {self.name!r}: points must be a mapping name -> (xi, eta), "
                              f"got {type(self.points).__name__}")

@@ -336,8 +336,8 @@ class Model:
         self._check_name(name)
         where = f"joint {name!r}"
         direction = as_numbers(direction, 2, f"{where}: direction")
-        if direction == (0.0, 0.0):
-            raise ModelError(f"{where}: direction must not be zero")
+        if not np.hypot(*direction) > 1e-12 * max(1.0, max(map(abs, direction))):
+            raise ModelError(f"{where}: direction must not be zero (got {direction})")
         c = PointOnLine(
             name,
             body=self.index(body, where=where),
