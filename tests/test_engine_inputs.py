@@ -296,6 +296,8 @@ def test_simulate_checks_the_initial_state_and_times(capfd):
            "simulate: q0 is not finite at coordinate 0 (body 'rod' x) = nan")
     raises(ModelError, lambda: simulate(m, q0=q0, qd0=np.r_[0, 0, np.inf, 0], t_span=(0, 0.1)),
            "simulate: qd0 is not finite at coordinate 2 (body 'rod' u_x) = inf")
+    raises(ModelError, lambda: simulate(m, q0=np.r_[1.0, 4.0], qd0=qd0, t_span=(0, 0.1)),
+           "simulate: q0 must have shape (4,) (n_q of model 'free pendulum'), got shape (2,)")
     raises(ModelError, lambda: simulate(m, q0=q0, qd0=qd0, t_span=(0, np.nan)),
            "simulate: t_span must be two finite times (start, end), s; got (0, nan)")
     raises(ModelError, lambda: simulate(m, q0=q0, qd0=qd0, t_span=(0, 0.1),

@@ -355,8 +355,10 @@ def simulate(
                              f"{value!r}")
     q0 = _as_float(q0, "q0", "simulate", f"({model.n_q},)").copy()
     qd0 = _as_float(qd0, "qd0", "simulate", f"({model.n_q},)").copy()
-    if q0.shape != (model.n_q,) or qd0.shape != (model.n_q,):
-        raise ModelError(f"q0 and qd0 must have {model.n_q} entries")
+    for name, x in (("q0", q0), ("qd0", qd0)):
+        if x.shape != (model.n_q,):
+            raise ModelError(f"simulate: {name} must have shape ({model.n_q},) (n_q of model "
+                             f"{model.name!r}), got shape {x.shape}")
     for name, x in (("q0", q0), ("qd0", qd0)):  # (a NaN would reach LAPACK in the projection)
         _check_finite_state(x, name, model, "simulate")
     span = _as_float(t_span, "t_span", "simulate", "(start, end), s")
