@@ -272,17 +272,20 @@ def test_infeasible_frames_are_reported_flagged_and_exit_3(tmp_path: Path, capsy
         "status"] == "complete"
 
 
-def test_wrong_marker_mapping_fails_checks(data: Path, tmp_path: Path, capsys):
-    """Heel and toe swapped: the run finishes but says so (non-optimal frames), exit 3."""
+def test_wrong_marker_mapping_is_refused(data: Path, tmp_path: Path, capsys):
+    """Heel and toe swapped: the toe behind the heel is refused before any moment, one line
+    naming both markers (the run had finished with non-optimal frames and exit 3, its moments
+    computed on a backward foot); exit 1, nothing written."""
     roles = "{hip = 'hip', knee = 'knee', ankle = 'ankle', heel = 'toe', toe = 'heel', " \
             "met5 = 'met5'}"
     s = _scenario(data, "swap.toml",
                   f'markers = "walk.trc"\ngrf = "walk_grf.mot"\nmarker_names = {roles}')
     code, err, _ = _run(capsys, "run", str(s), "--out", str(tmp_path))
-    assert code == 3
-    bad = _non_optimal(tmp_path / NAME / "allocation" / "cubic__NATIVE" / "frames.csv")
-    assert bad
-    assert any(ln.startswith(f"WARNING {NAME}: cubic__NATIVE: {len(bad)} of ") for ln in err)
+    assert code == 1
+    assert len(err) == 1 and err[0].startswith(f"FAILED {NAME}: "), err
+    assert "the toe marker 'toe' is behind the heel 'heel'" in err[0]  # (the roles)
+    assert "the two are swapped" in err[0]
+    assert not (tmp_path / NAME / "allocation").exists()
 
 
 # --------------------------------------------------------------------------------------------

@@ -18,7 +18,7 @@ import warnings
 import cvxpy as cp
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import example, given, settings
 from hypothesis import strategies as st
 
 from musclealloc.allocation.core import DEFAULT_EPSILON, allocate
@@ -419,7 +419,7 @@ def test_minmax_two_joints_hand_worked():
     assert out.certificate.rel_gap[0] <= 1e-15
 
 
-def _reference_minmax(B, lo, hi, alpha, pi, lb, ub):
+def _reference_minmax_at(B, lo, hi, alpha, pi, lb, ub, tol):
     """β* by HiGHS (LP), then the least Σa² at β* through cvxpy by HiGHS's QP solver (an active
     set method) and by CLARABEL (interior point, gaps 1e-14): the feasible answer with the lower
     Σa² is the reference (either can miss on a face this thin: HiGHS by ~1e-9 in Σa², CLARABEL
@@ -451,9 +451,20 @@ def _reference_minmax(B, lo, hi, alpha, pi, lb, ub):
         s = B @ v
         feas = max(np.max(lo - s), np.max(s - hi), np.max(alpha * np.abs(v) + pi) - beta,
                    np.max(lb - v), np.max(v - ub))
-        if feas <= 1e-9 and (best is None or v @ v < best @ best):
+        if feas <= tol and (best is None or v @ v < best @ best):
             best = v
     return beta, best
+
+
+def _reference_minmax(B, lo, hi, alpha, pi, lb, ub):
+    """:func:`_reference_minmax_at` to 1e-9 of the bounds at β*; on a face so thin that no
+    reference solver gets there (seed 14047, m 5, extra 5: every one off by 1e-9 to 1e-8), to
+    1e-7, said by the third value (the tolerance it met)."""
+    for tol in (1e-9, 1e-7):
+        beta, best = _reference_minmax_at(B, lo, hi, alpha, pi, lb, ub, tol)
+        if best is not None:
+            return beta, best, tol
+    return beta, None, None
 
 
 def _random_minmax(seed, m, extra, signed, passive):
@@ -498,6 +509,7 @@ def test_native_minmax_certifies_every_random_frame():
 @settings(max_examples=20, deadline=None)
 @given(seed=st.integers(0, 2**31 - 1), m=st.integers(2, 5), extra=st.integers(0, 10),
        signed=st.booleans(), passive=st.booleans())
+@example(seed=14047, m=5, extra=5, signed=False, passive=False)  # (the reference's thin face)
 def test_native_minmax_equals_highs_on_random_problems(seed, m, extra, signed, passive):
     """Random feasible min/max problems with several balanced rows (moments of random
     activations, 40 % of the muscle–row pairs spanned, some actuator columns in [−1, 1], passive
@@ -519,12 +531,24 @@ def test_native_minmax_equals_highs_on_random_problems(seed, m, extra, signed, p
     assert ok.sum() >= nf - 1
     assert np.all(out.certificate.rel_gap[ok] <= 1e-11)
     for k in np.flatnonzero(ok):
-        beta, a = _reference_minmax(B[k], prob.lo[k], prob.hi[k], alpha[k], pi[k], lb[k], ub[k])
+        beta, a, tol = _reference_minmax(B[k], prob.lo[k], prob.hi[k], alpha[k], pi[k], lb[k],
+                                         ub[k])
         assert out.beta[k] == pytest.approx(beta, rel=1e-8)
         # never a worse tie-break than the reference (both feasible at β*), and the same point
-        # to the reference's own accuracy on this thin face
-        assert out.a[k] @ out.a[k] <= (a @ a) * (1.0 + 1e-10)
-        np.testing.assert_allclose(out.a[k], a, atol=1e-7)
+        # to the reference's own accuracy on this thin face; where the reference met its
+        # bounds to 1e-7 only (it may then undercut the least Σa² by ~1e-6), NATIVE's answer
+        # is feasible at β* to 1e-9 and within 1e-5 of it
+        a_n = out.a[k]
+        if tol == 1e-9:
+            assert a_n @ a_n <= (a @ a) * (1.0 + 1e-10)
+            np.testing.assert_allclose(a_n, a, atol=1e-7)
+        else:
+            s_n = B[k] @ a_n
+            assert max(np.max(prob.lo[k] - s_n), np.max(s_n - prob.hi[k]),
+                       np.max(alpha[k] * np.abs(a_n) + pi[k]) - out.beta[k],
+                       np.max(lb[k] - a_n), np.max(a_n - ub[k])) <= 1e-9
+            assert a_n @ a_n <= (a @ a) * (1.0 + 1e-5)
+            np.testing.assert_allclose(a_n, a, atol=1e-4)
 
 
 def _bench_synthetic():
@@ -565,8 +589,9 @@ def test_minmax_frames_that_fell_back_are_certified_natively(n_m, m, frames):
         # Φ = I: λ = b + χᵀa, the first m multipliers balanced (|λ_j| <= ε); α = f_ce/F0
         B = prob.chi[k, :, :m].T
         lo, hi = -DEFAULT_EPSILON - prob.b[k, :m], DEFAULT_EPSILON - prob.b[k, :m]
-        beta, a = _reference_minmax(B, lo, hi, prob.f_ce[k] / prob.f0, prob.f_pe[k] / prob.f0,
-                                    np.zeros(n_m), np.ones(n_m))
+        beta, a, tol = _reference_minmax(B, lo, hi, prob.f_ce[k] / prob.f0,
+                                         prob.f_pe[k] / prob.f0, np.zeros(n_m), np.ones(n_m))
+        assert tol == 1e-9
         assert res.objective[k] == pytest.approx(beta, rel=1e-9)
         a_n = res.activations[k]
         assert a_n @ a_n <= (a @ a) * (1.0 + 1e-10)

@@ -467,8 +467,9 @@ def _check_facing(trial: GaitTrial, toe: np.ndarray, heel: np.ndarray,
     if ahead < 0.0:
         raise DataError(
             f"trial {trial.name!r}: the toe marker {names['toe']!r} is behind the heel "
-            f"{names['heel']!r} (median {ahead:.3g} m along x): the subject faces -x, and the "
-            "moments would come out with their signs flipped; x must point in the walking "
+            f"{names['heel']!r} (median {ahead:.3g} m along x): the two are swapped, or the "
+            "subject faces -x and the moments would come out with their signs flipped; x must "
+            "point in the walking "
             "direction (a lab trial: check the file's forward axis and its sign, \"X\" or \"-X\")")
 
 
