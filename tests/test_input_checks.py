@@ -286,6 +286,40 @@ def test_ik_in_radians_passes_and_equals_the_degrees_file(tmp_path, fm):
     np.testing.assert_allclose(b, a, rtol=0, atol=1e-7 * np.abs(a).max())
 
 
+def test_ik_in_radians_labelled_degrees_is_warned_about(tmp_path, fm):
+    """The same file in rad under ``inDegrees=yes``: every angle is read as degrees (the walk
+    becomes a near-rigid posture, as OpenSim would read it too); every rotational coordinate
+    within ±π as written (largest |knee_angle_r| 1.211) is warned about, naming the file (it
+    had been taken silently); the shipped degrees file is not."""
+    deg = read_mot(IK)
+    rot = [c for c in deg.columns if c != "time" and fm.osim.coordinates[c].motion == "rotational"]
+    rad = deg.copy()
+    rad[rot] = np.deg2rad(deg[rot].to_numpy())
+    path = write_sto(tmp_path / "ik_rad_says_deg.mot", rad, in_degrees=True)
+    with pytest.warns(UserWarning, match=re.escape(
+            f"{path}: the header says inDegrees=yes but every rotational coordinate stays within "
+            "±π as written (the largest, 'knee_angle_r', -1.211): if the values are radians, "
+            "write inDegrees=no")):
+        inverse_dynamics_from_ik(fm, path, XML)
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        inverse_dynamics_from_ik(fm, IK, XML)
+
+
+@pytest.mark.parametrize("rows", [0, 1])
+def test_an_ik_of_fewer_than_two_rows_is_named(tmp_path, fm, rows):
+    """The shipped IK cut to 0 or 1 data rows (nRows corrected): one line naming the file and
+    the count (numpy's "zero-size array to reduction operation" or an IndexError had said it)."""
+    deg = read_mot(IK)
+    path = write_sto(tmp_path / f"ik_{rows}.mot", deg.iloc[:rows], in_degrees=True)
+    text = f"{path}: {rows} data row{'s' * (rows != 1)}: inverse dynamics needs a motion of at " \
+           "least 2 rows"
+    with pytest.raises(DataError, match=re.escape(text)):
+        inverse_dynamics_from_ik(fm, path, XML)
+
+
 def test_translations_are_not_checked_as_angles(tmp_path):
     """A pendulum on a slider: the translation reaches 10 m (in rad, no inDegrees) and is
     accepted; the rotation at 10 rad is not."""

@@ -451,3 +451,17 @@ def test_mot_fewer_rows_than_nrows_is_an_error(tmp_path):
     with pytest.raises(DataError, match=r"cut_grf\.mot: the file ends after 250 data rows but "
                                         r"its header declares nRows=300"):
         read_grf_mot(path)
+
+
+def test_mot_more_rows_than_nrows_is_an_error(tmp_path):
+    """The GRF fixture with nRows=100 over its 300 rows: OpenSim reads the first 100 only (an IK
+    so written had given the package's ID 274 N off OpenSim's past them), so the package refuses
+    it, naming both counts (it had read every row, with a warning)."""
+    lines = GRF.read_text().split("\n")
+    k = next(i for i, ln in enumerate(lines) if ln.startswith("nRows="))
+    lines[k] = "nRows=100"
+    path = _write(tmp_path, "long_grf.mot", lines)
+    with pytest.raises(DataError, match=r"long_grf\.mot: its header declares nRows=100 but the "
+                                        r"file has 300 data rows: OpenSim reads only the first "
+                                        r"100"):
+        read_grf_mot(path)

@@ -389,3 +389,38 @@ def test_driver_batches_equal_each_drivers_own_function():
     pelvis = next(n for n, d in drivers.items() if d.kind == "angle"
                   and d.terms[0].coordinate == "pelvis_tilt")
     np.testing.assert_allclose(moved[pelvis][0], 2.0 * own[pelvis][0], rtol=1e-12, atol=1e-14)
+
+
+def _knee_about_minus_z(tmp_path: Path) -> Path:
+    """The shipped scaled model with knee_l's rotation written about -z with a slope -1
+    LinearFunction: the same joint (a turn of -q about -z is a turn of q about z)."""
+    text = MODEL.read_text(encoding="utf-8")
+    start = text.index('<CustomJoint name="knee_l"')
+    head, tail = text[:start], text[start:]
+    rot = tail.index('<TransformAxis name="rotation1">')
+    piece = tail[rot:tail.index("</TransformAxis>", rot)]
+    assert "<axis>0 0 1</axis>" in piece and "<coefficients> 1 0</coefficients>" in piece
+    new = piece.replace("<axis>0 0 1</axis>", "<axis>0 0 -1</axis>").replace(
+        "<coefficients> 1 0</coefficients>", "<coefficients> -1 0</coefficients>")
+    out = tmp_path / "knee_about_minus_z.osim"
+    out.write_text(head + tail[:rot] + new + tail[rot + len(piece):], encoding="utf-8")
+    return out
+
+
+def test_a_rotation_with_slope_minus_one_is_rotational_as_in_opensim(tmp_path):
+    """A knee written about -z with slope -1 is the same joint: OpenSim 4.6 calls its coordinate
+    Rotational (checked live below), so the degrees IK is converted and the ID column is
+    ``knee_angle_l_moment``. It had been "coupled": -50° used as -50 rad (vasti 27 F0) and the
+    column named ``_force``. The ID equals the shipped model's to 1e-9 N·m."""
+    path = _knee_about_minus_z(tmp_path)
+    assert read_osim(path).coordinates["knee_angle_l"].motion == "rotational"
+    span = (0.6, 0.9)
+    ref = inverse_dynamics_from_ik(MODEL, IK, XML, time_range=span).generalized_forces
+    got = inverse_dynamics_from_ik(path, IK, XML, time_range=span).generalized_forces
+    assert list(got.columns) == list(ref.columns) and "knee_angle_l_moment" in got.columns
+    np.testing.assert_allclose(got.to_numpy(), ref.to_numpy(), rtol=0, atol=1e-9)
+    osim = pytest.importorskip("opensim")
+    model = osim.Model(str(path))
+    model.initSystem()
+    rotational = osim.Coordinate.Rotational
+    assert model.getCoordinateSet().get("knee_angle_l").getMotionType() == rotational

@@ -167,6 +167,19 @@ def test_an_actuator_named_like_a_muscle_is_refused(files: Path):
                                      "muscle of the model ")
 
 
+def test_an_actuator_repeated_in_its_file_is_named_as_such(files: Path):
+    """The hip reserve renamed ``knee_angle_r_reserve``, the file's own later entry: the clash
+    is with an earlier actuator of the file (it had been blamed on "a previous actuator of the
+    model", which has none)."""
+    _edit(files / ACTS, '<CoordinateActuator name="hip_flexion_r_reserve">',
+          '<CoordinateActuator name="knee_angle_r_reserve">')
+    with pytest.raises(MuscleError) as err:
+        build_static_optimization(files / MODEL, files / IK, files / XML, files / ACTS,
+                                  time_range=(0.5, 0.6))
+    assert str(err.value) == (f"{files / ACTS}: actuator 'knee_angle_r_reserve' has the name "
+                              f"of an earlier actuator of {files / ACTS}: give it another name")
+
+
 def test_read_osims_result_is_named(files: Path):
     model = read_osim(files / MODEL)
     with pytest.raises(DataError, match=r"takes the \.osim path or build_fccf_model\(\.\.\.\)'s "
@@ -201,9 +214,10 @@ def test_no_frame_solved_has_no_objective_total():
     from musclealloc.studies import run
     from musclealloc.studies.osim import OsimStudy
 
-    r = run(OsimStudy(model_file=str(DATA / MODEL), ik_file=str(DATA / IK),
-                      external_loads_file=str(DATA / XML), actuators_file=None,
-                      time_range_s=(0.5, 0.6)))
+    with pytest.warns(UserWarning, match=": no muscle or actuator acts on it"):
+        r = run(OsimStudy(model_file=str(DATA / MODEL), ik_file=str(DATA / IK),
+                          external_loads_file=str(DATA / XML), actuators_file=None,
+                          time_range_s=(0.5, 0.6)))
     cubic = r.summary["allocations"]["cubic__NATIVE"]
     assert cubic["frames_by_status"] == {"infeasible": 7}
     assert cubic["objective_total"] is None
@@ -265,21 +279,27 @@ def test_reserve_sets_the_unbounded_actuators_cannot_balance_alone(variant: str)
 def test_frames_no_actuator_can_balance_are_nan_and_named():
     """No actuators file: no column acts on the pelvis coordinates, so every frame is
     infeasible; such frames are NaN everywhere, as allocate's (they had kept the other rows'
-    activations, a finite objective and the residual of the unbalanced rows), and a note names
-    each coordinate no column acts on (the pelvis' three, the lumbar joint) with its peak
-    generalized force, that of the inverse dynamics (no muscle spans them: τ_PE = 0 there)."""
+    activations, a finite objective and the residual of the unbalanced rows), and a warning
+    (the console's and the report's run health: it had been a note only) names each coordinate
+    no column acts on (the pelvis' three, the lumbar joint) with its peak generalized force,
+    that of the inverse dynamics (no muscle spans them: τ_PE = 0 there)."""
+    import warnings
+
     from musclealloc.studies import run
     from musclealloc.studies.osim import OsimStudy
 
-    r = run(OsimStudy(model_file=str(DATA / MODEL), ik_file=str(DATA / IK),
-                      external_loads_file=str(DATA / XML), actuators_file=None,
-                      time_range_s=(0.5, 0.6)))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        r = run(OsimStudy(model_file=str(DATA / MODEL), ik_file=str(DATA / IK),
+                          external_loads_file=str(DATA / XML), actuators_file=None,
+                          time_range_s=(0.5, 0.6)))
     gf = r.inverse_dynamics.generalized_forces
     for key, res in r.allocations.items():
         assert set(res.status) == {"infeasible"}, key
         assert np.isnan(res.activations).all() and np.isnan(res.objective).all()
         assert np.isnan(res.eom_residual).all()
-    notes = [n for n in r.summary["notes"] if "no muscle or actuator acts on it" in n]
+    notes = [str(w.message) for w in caught if "no muscle or actuator acts on it" in
+             str(w.message)]
     assert [n.split(":")[0] for n in notes] == ["pelvis_tilt", "pelvis_tx", "pelvis_ty",
                                                 "lumbar_extension"]
     for n in notes:

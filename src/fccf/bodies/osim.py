@@ -1072,8 +1072,10 @@ def _parse_joint(
                 )
     # motion types as OpenSim sets them (they name the ID columns and decide which .mot columns
     # are converted from degrees): PinJoint rotational, PlanarJoint rotational + translational;
-    # CustomJoint: the kind of the first axis whose LinearFunction of the coordinate has slope 1,
-    # else "coupled" (opensim-core CustomJoint::constructCoordinates)
+    # CustomJoint: the kind of the first axis whose LinearFunction of the coordinate has slope
+    # ±1 (OpenSim 4.6 calls slope -1 Rotational too: a knee written about -z with slope -1, the
+    # same joint, had been "coupled", its degrees left unconverted), else "coupled"
+    # (opensim-core CustomJoint::constructCoordinates)
     for i, cname in enumerate(cnames):
         if j.tag == "PinJoint" or (j.tag == "PlanarJoint" and i == 0):
             motion = "rotational"
@@ -1083,7 +1085,7 @@ def _parse_joint(
             motion = "coupled"
             for ax in axes:
                 if (ax.coordinate == cname and isinstance(ax.function, LinearFunction)
-                        and ax.function.slope == 1.0):
+                        and abs(ax.function.slope) == 1.0):
                     motion = {"rotation": "rotational", "translation": "translational"}[ax.kind]
                     break
         c = coords[cname]
@@ -1885,11 +1887,28 @@ def check_ik_coordinates(table: object, names: Sequence[str], vals: np.ndarray,
     _check_finite(table, names, vals, time)
     if not table.in_degrees:
         _check_radians(table, names, vals, rotational, time)
+    else:
+        _warn_if_radians(table, names, vals, rotational)
 
 
 #: largest magnitude, rad, of a rotational coordinate of an IK file in rad (a larger one is
 #: almost surely in degrees with the wrong ``inDegrees`` header)
 _MAX_ANGLE_RAD = 2.0 * math.pi
+
+
+def _warn_if_radians(table: object, names: Sequence[str], vals: np.ndarray,
+                     rot: np.ndarray) -> None:
+    """A file that says ``inDegrees=yes`` whose every rotational coordinate stays within ±π as
+    written (a whole trial within ±3.1° in every joint): radians mislabelled, most likely (a
+    walk so read is a near-rigid posture); a warning naming the file and the largest value."""
+    mag = np.where(rot, np.abs(vals), 0.0)
+    if not rot.any() or not mag.size or mag.max() > math.pi:
+        return
+    k, j = np.unravel_index(int(np.argmax(mag)), mag.shape)
+    warnings.warn(
+        f"{table.source}: the header says inDegrees=yes but every rotational coordinate stays "
+        f"within ±π as written (the largest, {names[j]!r}, {float(vals[k, j]):.4g}): if the "
+        "values are radians, write inDegrees=no", UserWarning, stacklevel=3)
 
 
 def _check_radians(table: object, needed: Sequence[str], vals: np.ndarray, rot: np.ndarray,
@@ -2308,6 +2327,10 @@ def inverse_dynamics_from_ik(
         raise DataError(f"{ik_path}: coordinate {missing[0]!r} of model {osim.source} is missing"
                         f" (missing: {missing})")
     raw_t = table.data[:, cols["time"]]
+    if raw_t.shape[0] < 2:  # (numpy's "zero-size array" or an IndexError had said it)
+        raise DataError(f"{ik_path}: {raw_t.shape[0]} data row{'s' * (raw_t.shape[0] != 1)}: "
+                        "inverse dynamics needs a motion of at least 2 rows (its velocities "
+                        "and accelerations)")
     vals = (table.data[:, [cols[c] for c in needed]] if needed
             else (0.0 * raw_t)[:, None])
     deg = table.in_degrees

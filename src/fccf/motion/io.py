@@ -957,6 +957,13 @@ def _storage_data(path: Path, labels: list[str], data: np.ndarray, name: str,
                     f"nRows={declared}: the file is cut short (re-export it, or correct nRows if "
                     "the rows are complete)"
                 )
+            if key == "nRows" and declared < actual:  # (OpenSim reads the first nRows only:
+                # the same file would give another trial there)
+                raise DataError(
+                    f"{path}: its header declares nRows={declared} but the file has {actual} "
+                    f"data rows: OpenSim reads only the first {declared}; correct nRows, or cut "
+                    "the rows it should not read"
+                )
             if declared != actual:
                 warnings.warn(
                     f"{path}: header {key}={declared} but the file has {actual}",

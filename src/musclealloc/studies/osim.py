@@ -302,10 +302,13 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
             "guideline")
     res0 = next(iter(result.allocations.values()), None)
     for c, peak in (res0.unbalanced if res0 is not None else {}).items():
-        result.summary["notes"].append(
+        # (a warning, not a note: it is why frames fail, and the console and the report's
+        # run health say it beside the count of infeasible frames)
+        warnings.warn(
             f"{c}: no muscle or actuator acts on it, so every frame whose inverse-dynamics force "
             f"there exceeds epsilon is infeasible (peak {peak:.3g} N or N·m): give it an "
-            "actuator in [osim] actuators (e.g. OpenSim's residual or reserve actuators)")
+            "actuator in [osim] actuators (e.g. OpenSim's residual or reserve actuators)",
+            UserWarning, stacklevel=2)
     only = next(iter(result.summary["allocations"].values()), {}).get("actuated_only") or {}
     for c, use in only.items():  # (the same in every allocation: no muscle there)
         result.summary["notes"].append(

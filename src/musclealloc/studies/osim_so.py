@@ -843,9 +843,11 @@ def build_static_optimization(
     seen: dict[str, str] = {m.name: "muscle" for m in mus}
     for a in acts:  # (a repeated name would write two columns of one name, the last kept)
         if a.name in seen:
-            raise MuscleError(f"{src}: actuator {a.name!r} has the name of a {seen[a.name]} of "
-                              f"the model {fm.osim.source}: give it another name")
-        seen[a.name] = "previous actuator"
+            whose = (f"a muscle of the model {fm.osim.source}" if seen[a.name] == "muscle"
+                     else f"an earlier actuator of {src}")
+            raise MuscleError(f"{src}: actuator {a.name!r} has the name of {whose}: give it "
+                              "another name")
+        seen[a.name] = "actuator"
     g_act = actuator_generalized_forces(fm, acts, val, coords, src, kinematics=kin)
 
     chi = np.concatenate([arms * f_act[:, :, None], g_act], axis=1)
