@@ -480,3 +480,42 @@ def test_a_criterion_that_cannot_take_the_force_set_fails_before_any_allocation(
     assert ("would not honour the control bounds [-1, 1] of CoordinateActuator "
             "'hip_flexion_r_reserve'") in str(err.value)
     assert not [s for s in steps if s.startswith("allocation ")], steps
+
+
+def _reserves_in_the_model(files: Path) -> Path:
+    """The scaled model with the reserve actuators file's actuators (7 CoordinateActuators, 3
+    PointActuator residuals) moved into its own ForceSet, after its muscles: a common way to
+    carry reserves."""
+    import xml.etree.ElementTree as ET
+
+    acts = ET.parse(files / ACTS).getroot().find("ForceSet/objects")
+    tree = ET.parse(files / MODEL)
+    objects = tree.getroot().find("Model/ForceSet/objects")
+    assert len(acts) == 10 and objects is not None
+    objects.extend(list(acts))
+    out = files / "with_reserves.osim"
+    tree.write(out, encoding="UTF-8", xml_declaration=True)
+    return out
+
+
+def test_the_models_own_actuators_are_used_as_opensim_uses_them(files: Path):
+    """Reserves carried in the model's ForceSet, no actuators file: OpenSim's StaticOptimization
+    uses them (replace_force_set = false: 19 of 19 frames solved on 0.5-0.8 s), the package had
+    left them out with a warning and called every frame infeasible. Now the study is the one
+    of the same reserves given as a file, to the bit, and a file repeating one of them is
+    refused naming the model."""
+    from musclealloc.studies.osim_so import solve_static_optimization
+
+    model = _reserves_in_the_model(files)
+    span = (0.5, 0.6)
+    own = build_static_optimization(model, files / IK, files / XML, None, time_range=span)
+    ref = build_static_optimization(files / MODEL, files / IK, files / XML, files / ACTS,
+                                    time_range=span)
+    assert own.names == ref.names
+    a, b = solve_static_optimization(own), solve_static_optimization(ref)
+    assert set(a.status) == {"optimal"}
+    np.testing.assert_array_equal(a.activations, b.activations)
+    with pytest.raises(MuscleError) as err:
+        build_static_optimization(model, files / IK, files / XML, files / ACTS, time_range=span)
+    assert str(err.value).startswith(f"{files / ACTS}: actuator ")
+    assert f"has the name of an actuator of the model's ForceSet ({model})" in str(err.value)

@@ -196,13 +196,38 @@ def read_actuators(path: str | os.PathLike[str]) -> list[OsimActuator]:
     objects = root.find("ForceSet/objects") if root.tag != "ForceSet" else root.find("objects")
     if objects is None:
         raise MuscleError(f"{path}: no <ForceSet><objects>")
+    return _actuators_of(objects, str(path))
+
+
+def model_actuators(fm: OsimFccfModel) -> list[OsimActuator]:
+    """The enabled actuators (:data:`_ACTUATOR_TAGS`) of the model's own ForceSet, in file
+    order: OpenSim's StaticOptimization uses them beside its actuators file
+    (``replace_force_set = false``, its default), and so does
+    :func:`build_static_optimization`. Muscles and other forces are not taken here.
+
+    Args:
+        fm: the model (:func:`fccf.bodies.osim.build_fccf_model`).
+    """
+    fs = fm.osim.model_set("ForceSet")
+    objects = fs.find("objects") if fs is not None else None
+    if objects is None:
+        return []
+    return _actuators_of(objects, f"{fm.osim.source} ForceSet", only_actuators=True)
+
+
+def _actuators_of(objects: ET.Element, source: str, *,
+                  only_actuators: bool = False) -> list[OsimActuator]:
+    """The enabled actuators of a ``<objects>`` element (a force-set file's, or with
+    ``only_actuators`` a model's ForceSet, whose muscles and springs are skipped)."""
     out: list[OsimActuator] = []
     for el in objects:
         if not isinstance(el.tag, str):
             continue
         name = el.get("name", "")
-        where = f"{path}: {el.tag} {name!r}"
+        where = f"{source}: {el.tag} {name!r}"
         if el.tag not in _ACTUATOR_TAGS:
+            if only_actuators:
+                continue
             raise MuscleError(f"{where}: unsupported force type (supported: "
                               f"{', '.join(_ACTUATOR_TAGS)})")
         if not enabled(el):
@@ -775,7 +800,8 @@ def build_static_optimization(
         ik: the IK coordinates ``.mot``.
         external_loads: the ExternalLoads ``.xml``, or None.
         actuators: a force-set file of actuators, the actuators (:func:`read_actuators`), or
-            None.
+            None; the model's own ForceSet actuators are taken first, as OpenSim does
+            (:func:`model_actuators`).
         mode: ``"opensim"`` or ``"package"`` (above).
         lowpass_hz: coordinate low-pass cut-off, Hz, or None
             (:func:`fccf.bodies.osim.inverse_dynamics_from_ik`).
@@ -827,27 +853,33 @@ def build_static_optimization(
 
     # actuators
     if actuators is None:
-        acts: list[OsimActuator] = []
+        given: list[OsimActuator] = []
         src = "actuators"
     elif isinstance(actuators, list):
-        acts, src = actuators, "actuators"
+        given, src = actuators, "actuators"
     else:
-        acts, src = read_actuators(actuators), str(actuators)
-    own = [f"{tag} {name!r}" for tag, name in force_set_components(fm)
-           if tag.endswith("Actuator")]
-    if own:  # (OpenSim's StaticOptimization uses them: its activations would differ)
-        warnings.warn(f"{fm.osim.source}: the ForceSet's {', '.join(own)} "
-                      f"{'is' if len(own) == 1 else 'are'} not used: the static optimisation's "
-                      "actuators are those of its actuators file (give them there)",
-                      UserWarning, stacklevel=2)
-    seen: dict[str, str] = {m.name: "muscle" for m in mus}
-    for a in acts:  # (a repeated name would write two columns of one name, the last kept)
+        given, src = read_actuators(actuators), str(actuators)
+    # the model's own actuators first, then the file's, as OpenSim's StaticOptimization takes
+    # them (replace_force_set = false); they had been left out with a warning, every frame
+    # of a model carrying its reserves in its ForceSet infeasible
+    own = model_actuators(fm)
+    other = [f"{tag} {name!r}" for tag, name in force_set_components(fm)
+             if tag.endswith("Actuator") and tag not in _ACTUATOR_TAGS]
+    if other:  # (OpenSim's StaticOptimization uses them: its activations would differ)
+        warnings.warn(f"{fm.osim.source}: the ForceSet's {', '.join(other)} "
+                      f"{'is' if len(other) == 1 else 'are'} not used (supported actuators: "
+                      f"{', '.join(_ACTUATOR_TAGS)})", UserWarning, stacklevel=2)
+    acts = own + list(given)
+    seen: dict[str, str] = {m.name: f"a muscle of the model {fm.osim.source}" for m in mus}
+    seen.update({a.name: f"an actuator of the model's ForceSet ({fm.osim.source})"
+                 for a in own})
+    for a in given:  # (a repeated name would write two columns of one name, the last kept)
         if a.name in seen:
-            whose = (f"a muscle of the model {fm.osim.source}" if seen[a.name] == "muscle"
-                     else f"an earlier actuator of {src}")
-            raise MuscleError(f"{src}: actuator {a.name!r} has the name of {whose}: give it "
-                              "another name")
-        seen[a.name] = "actuator"
+            raise MuscleError(f"{src}: actuator {a.name!r} has the name of {seen[a.name]}: "
+                              "give it another name")
+        seen[a.name] = f"an earlier actuator of {src}"
+    if own:
+        src = f"{fm.osim.source} ForceSet and {src}" if given else f"{fm.osim.source} ForceSet"
     g_act = actuator_generalized_forces(fm, acts, val, coords, src, kinematics=kin)
 
     chi = np.concatenate([arms * f_act[:, :, None], g_act], axis=1)
