@@ -547,3 +547,29 @@ def test_synthetic_model_poses_equal_opensim():
         _hold(fm, pose)
         q = fm.q_from_coordinates({c: np.array([v]) for c, v in pose.items()})
         assert np.max(np.abs(fm.model.phi(q, 0.0))) < 1e-12
+
+
+@pytest.mark.parametrize("flag", ["<isEnforced>false</isEnforced>",
+                                  "<isDisabled>true</isDisabled>", ""])
+def test_a_constraint_that_is_not_enforced_is_no_reason_to_refuse(flag):
+    """A CoordinateCouplerConstraint with ``isEnforced`` false (4.x) or ``isDisabled`` (3.x)
+    does nothing in OpenSim: the model reads as without it (the same coordinates); an enforced
+    one is still refused, naming it."""
+    text = (DATA / "subject01_scaled.osim").read_text(encoding="utf-8")
+    coupler = (f'<objects><CoordinateCouplerConstraint name="lumbar_coupler">{flag}'
+               '<coupled_coordinates_function name="f">'
+               "<LinearFunction><coefficients> 0.5 0</coefficients></LinearFunction>"
+               "</coupled_coordinates_function><independent_coordinate_names>pelvis_tilt"
+               "</independent_coordinate_names><dependent_coordinate_name>lumbar_extension"
+               "</dependent_coordinate_name></CoordinateCouplerConstraint></objects>")
+    empty = '<ConstraintSet name="constraintset">\n\t\t\t<objects />'
+    assert text.count(empty) == 1
+    doc = text.replace(empty, '<ConstraintSet name="constraintset">' + coupler)
+    if not flag:
+        with pytest.raises(ModelFileError, match=r"constraint 'lumbar_coupler' "
+                                                 r"\(CoordinateCouplerConstraint\): model "
+                                                 r"constraints are not supported"):
+            parse_osim(doc, source="c.osim")
+        return
+    model = parse_osim(doc, source="c.osim")
+    assert list(model.coordinates) == list(read_osim(DATA / "subject01_scaled.osim").coordinates)

@@ -510,6 +510,13 @@ def _bool(text: str) -> bool:
     return text.strip().lower() in ("true", "1", "yes")
 
 
+def _enforced(el: ET.Element) -> bool:
+    """A model constraint is on: not ``isEnforced = false`` (4.x) nor ``isDisabled`` (3.x)."""
+    on = el.findtext("isEnforced")
+    dis = el.findtext("isDisabled")
+    return not (on is not None and not _bool(on)) and not (dis is not None and _bool(dis))
+
+
 def enabled(el: ET.Element) -> bool:
     """An OpenSim component is on: not ``isDisabled`` (3.x) and not ``appliesForce = false``
     (4.x)."""
@@ -792,8 +799,12 @@ def parse_osim(
             continue
         joints.append(_parse_joint(j, source, bodies, coords, proj))
     constraints = model_el.find("ConstraintSet/objects")
-    if constraints is not None and len([c for c in constraints if isinstance(c.tag, str)]):
-        first = next(c for c in constraints if isinstance(c.tag, str))
+    # (a constraint that is not enforced, isEnforced false in 4.x or isDisabled in 3.x, does
+    # nothing in OpenSim either: it is no reason to refuse the model)
+    enforced = [c for c in (constraints if constraints is not None else [])
+                if isinstance(c.tag, str) and _enforced(c)]
+    if enforced:
+        first = enforced[0]
         raise ModelFileError(
             f"{source}: constraint {first.get('name')!r} ({first.tag}): model constraints are "
             "not supported"
