@@ -459,10 +459,23 @@ def _check_trial(trial: GaitTrial) -> None:
                             "the foot, pushing up (y up)")
 
 
+#: the least median height (m) of the hip marker above the ankle's: a leg, a child's too
+#: (~0.45 m at 6 years); below it y is not up (a lab file read with the wrong up axis)
+MIN_HIP_ABOVE_ANKLE_M = 0.3
+
+
 def _check_facing(trial: GaitTrial, toe: np.ndarray, heel: np.ndarray,
-                  names: Mapping[str, str]) -> None:
-    """The subject faces +x: the toe marker ahead of the heel (the median over the frames).
-    A trial walking toward -x had given every moment with its sign flipped."""
+                  names: Mapping[str, str], hip: np.ndarray, ankle: np.ndarray) -> None:
+    """The subject stands on y and faces +x: the hip marker above the ankle (by
+    :data:`MIN_HIP_ABOVE_ANKLE_M`, median over the frames: a Y-up file read as Z-up had run
+    with no contact frame and no word) and the toe ahead of the heel (a trial walking toward
+    -x had given every moment with its sign flipped)."""
+    above = float(np.median(hip[:, 1] - ankle[:, 1]))
+    if not above >= MIN_HIP_ABOVE_ANKLE_M:
+        raise DataError(
+            f"trial {trial.name!r}: the hip marker {names['hip']!r} is {above:.3g} m above the "
+            f"ankle {names['ankle']!r} (median along y; a leg is {MIN_HIP_ABOVE_ANKLE_M:g} m or "
+            "more): y must point up (a lab trial: check the file's up axis, \"Y\" or \"Z\")")
     ahead = float(np.median(toe[:, 0] - heel[:, 0]))
     if ahead < 0.0:
         raise DataError(
@@ -770,7 +783,7 @@ def gait_inverse_dynamics(
     mk, names = _marker_set(
         trial, marker_names, cutoff_hz, filter_order, bool(correct_dual_pass), chosen_cutoffs
     )
-    _check_facing(trial, mk["toe"], mk["heel"], names)
+    _check_facing(trial, mk["toe"], mk["heel"], names, mk["hip"], mk["ankle"])
     hip, knee, ankle = mk["hip"], mk["knee"], mk["ankle"]
     contact = np.asarray(trial.contact, bool)
     n_edge = 0
