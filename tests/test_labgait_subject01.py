@@ -282,3 +282,18 @@ def test_ik_mot_needs_no_static_trial(opensim_id):
     err = stance_errors(r, opensim_id)
     assert err[("right", "hip")][0] < 2.5
     assert r.joint_centres.residual_m.empty and r.centre_gaps_m.empty
+
+
+def test_contact_is_the_plates_contact_not_every_frame():
+    """Each leg's ``contact`` is 1 where one of its plate contacts holds the foot and 0 in
+    swing (it had been 1 in all 151 frames: the filtered force is never exactly 0), so the
+    GRF is 0 in swing; every frame with at least 20 N of vertical force, the contact threshold
+    on the raw plates, is a contact frame and the frames in contact span the stance's share of
+    walking (~50-70 % of the trial with subject01's two plates)."""
+    r = lab_gait_inverse_dynamics(*TRIAL, **SUBJECT)
+    for side, leg in r.legs.items():
+        t = leg.gait.to_dataframe()
+        c = t["contact"].to_numpy().astype(bool)
+        assert 0.2 < c.mean() < 0.8, (side, c.mean())
+        assert (t["grf_y_N"].to_numpy()[~c] == 0.0).all()
+        assert (c[t["grf_y_N"].to_numpy() >= 20.0]).all()

@@ -329,7 +329,13 @@ def foot_loads(
         notes.append(res.message)
         cop_m = np.column_stack([np.interp(t_m, t_p, cop[:, k]) for k in range(2)])
         force = res.data[:, 0:2]
-        contact = np.any(force != 0.0, axis=1)
+        # on the plate where a contact of this foot holds it (the nearest plate sample): the
+        # filtered force is never exactly 0, so "force != 0" had called every frame contact
+        loaded = np.zeros(len(t_p))
+        for c in contacts:
+            if c.foot == foot:
+                loaded[c.start:c.end + 1] = 1.0
+        contact = np.interp(t_m, t_p, loaded) >= 0.5
         out[foot] = FootLoad(foot=foot, time=t_m, force=force, moment_origin=res.data[:, 2],
                              cop=cop_m, contact=contact, notes=tuple(notes))
     return out
