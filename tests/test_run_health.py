@@ -335,3 +335,24 @@ def test_an_answer_outside_its_bounds_is_flagged_even_where_bad_frames_are_allow
     c = _check(summary, "cubic__SCS: bound violation")
     assert not c["pass"] and c["value"] == pytest.approx(beyond, rel=1e-6) and beyond > 1.0
     assert _check(summary, "cubic__SCS: non-optimal frames")["pass"]  # (allowed)
+
+
+def test_an_epsilon_that_lets_the_muscles_carry_nothing_is_flagged(tmp_path):
+    """``allocation.epsilon = 100`` on Winter's stride, whose ankle moment peaks at 88.7 N·m:
+    the band takes the whole moment and the muscles carry no active force, yet the run had been
+    complete (every other check passes: the balanced multiplier stays inside its band). The
+    check compares ε with the peak joint moment of joint_moments.csv over the stride
+    (100 / 88.7 = 113 % > 1 %), exit 3; the default ε = 1e-4 N·m is 1.1e-6 of it."""
+    code, summary, run = _run(tmp_path, "allocation.epsilon=100")
+    assert code == 3 and summary["status"] == "flagged"
+    jm = pd.read_csv(run / "joint_moments.csv")
+    stride = (jm["stride_pct"] >= 0) & (jm["stride_pct"] <= 100)
+    peak = float(jm.loc[stride, "ankle_Nm"].abs().max())
+    c = _check(summary, "cubic__NATIVE: epsilon ankle_r")
+    assert not c["pass"] and c["value"] == pytest.approx(100.0 / peak, rel=1e-9)
+    act = pd.read_csv(run / "allocation" / "cubic__NATIVE" / "activations.csv")
+    assert np.abs(act.iloc[:, 2:].to_numpy()).max() < 1e-9  # (no active force at all)
+    code, summary, _ = _run(tmp_path / "default")
+    assert code == 0
+    c = _check(summary, "cubic__NATIVE: epsilon ankle_r")
+    assert c["pass"] and c["value"] == pytest.approx(1e-4 / peak, rel=1e-9)

@@ -60,6 +60,9 @@ class Checks:
         "max_bound_violation", "largest step of an allocation's answer outside its bounds: a "
         "balanced joint's |λ| beyond ε (N·m), an activation beyond its bounds",
         positive=True, needs=("max_bound_violation",)))
+    max_epsilon_fraction: float = field(default=0.01, metadata=toml_key(
+        "max_epsilon_fraction", "the band ε a balanced joint may leave unbalanced / its peak "
+        "moment", positive=True, needs=("epsilon_use",)))
     max_reserve_fraction: float = field(default=_OPENSIM_RESERVE_FRACTION, metadata=toml_key(
         "max_reserve_fraction", "peak reserve / peak joint moment (OpenSim: 10 %)",
         positive=True, needs=("reserve_use",)))
@@ -212,6 +215,15 @@ def checks(th: Checks, result: Mapping[str, Any]) -> list[dict[str, Any]]:
                 f"{key}: the answer steps up to {viol:.3g} outside its bounds (a balanced "
                 f"joint's moment left beyond ε to a torque the muscles do not make, N·m, or an "
                 f"activation beyond its bounds; threshold {limit_b:g})"))
+        limit_e = float(th.max_epsilon_fraction)
+        for joint, eu in (a.get("epsilon_use") or {}).items():
+            fr = eu["fraction"]
+            out.append(_check(
+                f"{key}: epsilon {joint}", fr, limit_e, fr <= limit_e,
+                f"{key}: ε = {eu['epsilon_Nm']:.3g} N·m lets the muscles leave {100 * fr:.4g} % "
+                f"of the {joint}'s peak moment {eu['peak_joint_moment_Nm']:.3g} N·m unbalanced "
+                f"(threshold {100 * limit_e:g} %"
+                + ("; a smaller allocation.epsilon)" if fr > limit_e else ")")))
         limit_q = float(th.max_reserve_fraction)
         for joint, ru in (a.get("reserve_use") or {}).items():
             fr = ru["fraction"]

@@ -332,7 +332,7 @@ def allocation_summary(
         f0: ``(n_m,)`` maximum isometric forces, N: adds the largest force / F0 and its muscle.
         f_pe: ``(n_frames, n_m)`` passive forces, N (with ``f0``): adds the passive share.
         joint_peaks: balanced joint -> peak |joint moment|, N·m: adds each reserve's peak
-            against it (with reserves only).
+            against it (with reserves only) and the band ε against it (``epsilon_use``).
     """
     s = res.summary()
     n = max(res.n_frames, 1)
@@ -380,6 +380,24 @@ def allocation_summary(
                                     names))
     if res.reserve_weight is not None and joint_peaks:
         out["reserve_use"] = _reserve_use(res, joint_peaks)
+    if joint_peaks:
+        out["epsilon_use"] = _epsilon_use(res, joint_peaks)
+    return out
+
+
+def _epsilon_use(res: Any, joint_peaks: Mapping[str, float]) -> dict[str, dict[str, Any]]:
+    """Per balanced joint: the band ε (N·m) the muscles may leave unbalanced against the
+    joint's peak |moment| (``allocation.epsilon = 100`` on Winter's ankle, peak 88.7 N·m, had
+    let the muscles carry nothing in a complete run)."""
+    names = list(res.balanced_names or [])
+    eps = float(res.epsilon)
+    out: dict[str, dict[str, Any]] = {}
+    for name in names:
+        peak = joint_peaks.get(name)
+        if peak is None or not math.isfinite(peak):
+            continue
+        out[name] = {"epsilon_Nm": eps, "peak_joint_moment_Nm": float(peak),
+                     "fraction": eps / peak if peak > 0 else (0.0 if eps == 0 else math.inf)}
     return out
 
 

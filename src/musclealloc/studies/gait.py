@@ -200,7 +200,7 @@ class GaitResult(StudyResult):
     #: summary quantities and optional outputs (:attr:`StudyResult.provides`)
     provides: ClassVar[tuple[str, ...]] = (
         "inverse_dynamics_residual", "segment_lengths", "peak_vertical_grf_bw", "reserve_use",
-        "peak_joint_moment_Nm_per_kg",
+        "epsilon_use", "peak_joint_moment_Nm_per_kg",
         "max_passive_over_f0", "lambdas")
     #: the sections of its report.html after the run table and the checks, in order
     #: (names of :data:`musclealloc.app.report.SECTIONS`)

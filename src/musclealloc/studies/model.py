@@ -321,7 +321,8 @@ class ModelResult(StudyResult):
 
     #: summary quantities and optional outputs (:attr:`StudyResult.provides`)
     provides: ClassVar[tuple[str, ...]] = (
-        "inverse_dynamics_residual", "reserve_use", "max_passive_over_f0", "lambdas")
+        "inverse_dynamics_residual", "reserve_use", "epsilon_use", "max_passive_over_f0",
+        "lambdas")
     #: the sections of its report.html after the run table and the checks, in order
     #: (names of :data:`musclealloc.app.report.SECTIONS`)
     report_sections: ClassVar[tuple[str, ...]] = (
