@@ -82,6 +82,22 @@ def _refused_set(capsys, tmp_path: Path, setting: str) -> str:
     return err[0]
 
 
+def test_the_gait_hip_is_refused_before_the_run(tmp_path: Path, capsys):
+    """``balanced = ["hip", ...]`` on the gait leg: its hip is the thigh's root driver (the
+    pelvis is not a body), which no muscle can pull on; ``validate`` had said ok and the run
+    had failed (exit 1) with "not a joint of model 'gait_right_leg'"."""
+    line = _refused_set(capsys, tmp_path, 'allocation.balanced=["hip","ankle"]')
+    assert "[allocation] balanced: 'hip' cannot be balanced: the leg model's hip is the " \
+           "thigh's root" in line
+
+
+def test_an_empty_muscle_selection_is_refused(tmp_path: Path, capsys):
+    """``muscles.select = []`` had selected every muscle (12) in a complete run."""
+    line = _refused_set(capsys, tmp_path, "muscles.select=[]")
+    assert "[muscles] select: must name at least one muscle (omit the key for every muscle of " \
+           "the set)" in line
+
+
 def test_an_empty_balanced_list_is_refused(tmp_path: Path, capsys):
     """``balanced = []`` had run the gait default (the ankle) while summary.json recorded []."""
     line = _refused_set(capsys, tmp_path, "allocation.balanced=[]")

@@ -155,6 +155,20 @@ def test_dask_local_cluster_gives_the_same_outputs(serial: Path, tmp_path: Path)
 # --------------------------------------------------------------------------------------------
 # skipping, forcing, atomic writes
 # --------------------------------------------------------------------------------------------
+def test_a_finished_run_whose_files_were_deleted_is_run_again(tmp_path: Path):
+    """A rerun had said "finished before" and exited 0 with a CSV of the run deleted (the
+    folder left incomplete although summary.json lists the file): it runs again and the file
+    is back, the same bytes; with every file there it is skipped."""
+    scn = load_scenario(SCENARIOS / "muscle_model" / "single_flexor.toml", overrides=NO_REPORT)
+    assert run_scenario(scn, tmp_path).status == "complete"
+    forces = tmp_path / scn.name / "allocation" / "cubic__NATIVE" / "forces.csv"
+    text = forces.read_bytes()
+    forces.unlink()
+    again = run_scenario(scn, tmp_path)
+    assert again.status == "complete" and forces.read_bytes() == text
+    assert run_scenario(scn, tmp_path).status == "skipped"
+
+
 def test_rerun_skips_finished_scenarios_unless_forced(tmp_path: Path):
     scn = load_scenario(SCENARIOS / "muscle_model" / "passive_stretch.toml", overrides=NO_REPORT)
     first = run_scenario(scn, tmp_path)
@@ -504,3 +518,31 @@ def test_a_run_committed_by_a_stopped_worker_is_reported(tmp_path: Path):
     _stop_pool(cf.ProcessPoolExecutor(max_workers=1), {}, [e], str(tmp_path), outcomes, record,
                later)
     assert got == []
+
+
+def test_sigterm_is_handled_as_an_interrupt_while_a_run_goes_on():
+    """A batch scheduler's SIGTERM during ``musclealloc run`` raises KeyboardInterrupt, so the
+    run stops as with Ctrl-C (workers stopped, exit 130); it had exited 143 with no word and
+    left the workers running. The previous handler is restored afterwards."""
+    import os
+    import signal
+
+    from musclealloc.app.cli import _sigterm_as_interrupt
+
+    before = signal.getsignal(signal.SIGTERM)
+    with pytest.raises(KeyboardInterrupt), _sigterm_as_interrupt():
+        os.kill(os.getpid(), signal.SIGTERM)  # (the handler runs at the next bytecode)
+    assert signal.getsignal(signal.SIGTERM) is before
+
+
+def test_a_pool_worker_ends_when_its_parent_is_gone():
+    """The pool's initializer watches the parent: a worker whose parent is not the one it was
+    started by (as after ``kill -9`` of ``musclealloc run --jobs 2``) exits 1 within a few
+    polls instead of running on (here pid 1 stands for the vanished parent)."""
+    import subprocess
+    import sys
+
+    code = ("import time\nfrom musclealloc.app.runner import _watch_parent\n"
+            "_watch_parent(1, every_s=0.02)\ntime.sleep(30)\n")
+    done = subprocess.run([sys.executable, "-c", code], timeout=20)
+    assert done.returncode == 1

@@ -40,6 +40,7 @@ applies of 2, 1, 3 is the code.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import importlib
 import os
 import sys
@@ -154,6 +155,33 @@ def _stdout_to_devnull() -> None:
         pass
 
 
+@contextlib.contextmanager
+def _sigterm_as_interrupt():
+    """SIGTERM (a batch scheduler's time limit) handled as Ctrl-C while a run goes on: the
+    workers stopped, the finished scenarios shown, exit 130 (it had exited 143 with no word,
+    the workers left running). Only in the main thread of the main process."""
+    import signal
+
+    pid = os.getpid()
+
+    def handler(signum: int, frame: Any) -> None:
+        if os.getpid() != pid:  # (a forked child: die as SIGTERM asks)
+            signal.signal(signum, signal.SIG_DFL)
+            os.kill(os.getpid(), signum)
+            return
+        raise KeyboardInterrupt
+
+    try:
+        previous = signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # (not the main thread: leave the signal alone)
+        yield
+        return
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     """Entry point of the ``musclealloc`` console script; returns the exit code.
 
@@ -176,7 +204,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_report(args)
         if args.command == "validate":
             return _cmd_validate(args)
-        return _cmd_run(args)
+        with _sigterm_as_interrupt():
+            return _cmd_run(args)
     except KeyboardInterrupt:
         sys.stderr.write("\nmusclealloc: interrupted\n")
         return 130

@@ -351,19 +351,25 @@ def read_summary(run_dir: Path | str) -> dict[str, Any] | None:
 
 def is_finished(run_dir: Path | str, settings_hash: str) -> bool:
     """True if ``run_dir/summary.json`` says the run finished (``complete`` or ``flagged``) with
-    this settings hash.
+    this settings hash and every file it lists is still there (a run whose results were
+    deleted is run again, not skipped).
 
     Args:
         run_dir: the run folder.
         settings_hash: the scenario's :attr:`Scenario.settings_hash`.
     """
-    return _finished(read_summary(run_dir), settings_hash)
+    return _finished(read_summary(run_dir), settings_hash, Path(run_dir))
 
 
-def _finished(summary: Mapping[str, Any] | None, settings_hash: str) -> bool:
-    """:func:`is_finished` of a summary already read."""
-    return (bool(summary) and summary.get("status") in FINISHED
-            and summary.get("settings_hash") == settings_hash)
+def _finished(summary: Mapping[str, Any] | None, settings_hash: str,
+              run_dir: Path | None = None) -> bool:
+    """:func:`is_finished` of a summary already read (``run_dir``: also every file it lists
+    there)."""
+    if not (bool(summary) and summary.get("status") in FINISHED
+            and summary.get("settings_hash") == settings_hash):
+        return False
+    files = summary.get("files") if run_dir is not None else None
+    return not files or all((run_dir / str(f)).is_file() for f in files)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -524,7 +530,7 @@ def run_scenario(
     t_start = time.perf_counter()
     shash = scn.settings_hash
     previous = read_summary(final)  # (read once: the skip, and what a rerun may replace)
-    if not force and _finished(previous, shash):
+    if not force and _finished(previous, shash, final):
         problems, n_failed = problems_of(previous)
         return ScenarioOutcome(scn.name, "skipped", final, source=str(scn.source or ""),
                                problems=problems, checks_failed=n_failed)
@@ -631,6 +637,22 @@ def run_scenario(
                            problems=problems, checks_failed=n_failed)
 
 
+def _watch_parent(parent: int, every_s: float = 0.5) -> None:
+    """A pool worker's initializer: a daemon thread that ends the worker when its parent is
+    gone (a ``kill -9`` of ``musclealloc run --jobs 2`` had left the workers running, still
+    committing scenarios, then idle for good). What it was writing stays a hidden temporary
+    folder, which the next run removes."""
+    import threading
+
+    def watch() -> None:
+        while True:
+            time.sleep(every_s)
+            if os.getppid() != parent:
+                os._exit(1)
+
+    threading.Thread(target=watch, name="watch-parent", daemon=True).start()
+
+
 def _worker(scn: Scenario | InvalidScenario, out: str, force: bool) -> ScenarioOutcome:
     """Process/Dask entry point (top level: picklable)."""
     return run_scenario(scn, out, force=force)
@@ -729,7 +751,8 @@ def run_scenarios(
             collect(as_completed(list(futures)), futures)
         elif jobs > 1 and len(entries) > 1:
             ctx = multiprocessing.get_context("spawn")
-            pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx)
+            pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx,
+                                          initializer=_watch_parent, initargs=(os.getpid(),))
             futs: dict[cf.Future, int] = {}
             try:
                 futs = {pool.submit(_worker, e, out_s, force): i for i, e in enumerate(entries)}

@@ -293,6 +293,10 @@ class MuscleSource:
         from musclealloc.studies.keys import unknown
 
         mus = f["muscles"]
+        if "select" in f.given_in("muscles") and mus.get("select") is not None \
+                and not len(mus["select"]):  # (it had kept every muscle)
+            raise StudyError("muscles.select", "must name at least one muscle (omit the key for "
+                                               "every muscle of the set)")
         twice = repeated(mus.get("select"))
         if twice:
             raise StudyError("muscles.select", f"names {', '.join(map(repr, twice))} twice")

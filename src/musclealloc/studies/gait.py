@@ -174,8 +174,12 @@ class GaitStudy:
         if al["balanced"] is None:
             al["balanced"] = list(DEFAULT_BALANCED)
         for j in al["balanced"]:
-            if j not in ("hip", "knee", "ankle"):
-                raise unknown("allocation.balanced", j, ["hip", "knee", "ankle"], "joint")
+            if j == "hip":  # (validate had said ok and the run had failed)
+                raise StudyError("allocation.balanced", "'hip' cannot be balanced: the leg "
+                                 "model's hip is the thigh's root (the pelvis is not a body "
+                                 "muscles could pull on); balance 'knee' and/or 'ankle'")
+            if j not in ("knee", "ankle"):
+                raise unknown("allocation.balanced", j, ["knee", "ankle"], "joint")
         f.low_high("checks.grf_bw_range")
         f.off("analysis.cutoff_hz", "must be a frequency (Hz) or false")
         sub = f["subject"]
