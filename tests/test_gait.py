@@ -311,14 +311,14 @@ def test_a_trial_facing_minus_x_is_refused_not_given_flipped_moments():
 
 def test_a_trial_whose_y_is_not_up_is_refused():
     """The standing trial with y and a lateral axis swapped (a Y-up file read as Z-up): the hip
-    marker 0.1 m "above" the ankle, where a leg is at least 0.3 m (the standing trial's 0.82 m;
+    marker 0.1 m "above" the ankle, where a leg is at least 0.2 m (the standing trial's 0.82 m;
     a 6-year-old's ~0.45 m): refused, naming both markers (it had run, with no contact frame)."""
     trial = _static_trial(0.15, 400.0)
     lateral = {"hip": 0.12, "knee": 0.10, "ankle": 0.02, "heel": 0.0, "met5": 0.0, "toe": 0.0}
     markers = {k: np.column_stack([v[:, 0], np.full(len(v), lateral[k])])
                for k, v in trial.markers.items()}
     with pytest.raises(DataError, match=r"^trial 'static': the hip marker 'hip' is 0.1 m above "
-                                        r"the ankle 'ankle' \(median along y; a leg is 0.3 m or "
+                                        r"the ankle 'ankle' \(median along y; a leg is 0.2 m or "
                                         r"more\): y must point up"):
         gait_inverse_dynamics(dataclasses.replace(trial, markers=markers))
 

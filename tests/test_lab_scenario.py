@@ -465,6 +465,49 @@ def _turned(tmp_path: Path) -> tuple[Path, Path]:
     return walk, grf
 
 
+def _rotated(tmp_path: Path, deg: float) -> tuple[Path, Path]:
+    """The walking trial and its GRF turned by ``deg`` about the vertical (Y): a walkway that
+    is not along a lab axis."""
+    c, s_ = np.cos(np.radians(deg)), np.sin(np.radians(deg))
+    lines = WALK.read_text().splitlines()
+    out = lines[:6]
+    for ln in lines[6:]:
+        cells = ln.split("\t")
+        for k in range(2, len(cells) - 2, 3):
+            if cells[k].strip() and cells[k + 2].strip():
+                x, z = float(cells[k]), float(cells[k + 2])
+                cells[k], cells[k + 2] = repr(float(c * x + s_ * z)), repr(float(-s_ * x + c * z))
+        out.append("\t".join(cells))
+    walk = tmp_path / f"walk_rot{deg:g}.trc"
+    walk.write_text("\n".join(out) + "\n")
+    table = read_mot(GRF)
+    for col in table.columns:
+        for a, b in (("vx", "vz"), ("px", "pz"), ("torque_x", "torque_z")):
+            if col.endswith(a):
+                other = col[: -len(a)] + b
+                x, z = table[col].to_numpy(), table[other].to_numpy()
+                table[col], table[other] = c * x + s_ * z, -s_ * x + c * z
+    grf = tmp_path / f"grf_rot{deg:g}.mot"
+    write_sto(grf, table, name="grf")
+    return walk, grf
+
+
+def test_a_walk_not_along_the_forward_axis_is_refused(tmp_path, capsys):
+    """Subject01's trial and plates turned 10° about the vertical: the sagittal plane cuts the
+    walk at an angle (the hip moment had moved by 8-13 N·m in a complete run). The pelvis's
+    median heading, from its ASIS line, is subject01's own -2° plus 10° (7.9°): refused, naming the
+    angle (a treadmill walk like subject01's, whose pelvis hardly travels, is judged the same
+    way); turned by 3° (1.0°) it runs."""
+    walk, grf = _rotated(tmp_path, 10.0)
+    scn = _scenario(tmp_path, walk=walk, grf=grf)
+    _run_fails(tmp_path, scn, capsys, "walk_rot10.trc: the pelvis heads 7.9° away from "
+               "forward = 'X'", "walk along a lab axis")
+    walk, grf = _rotated(tmp_path, 3.0)
+    scn = _scenario(tmp_path, walk=walk, grf=grf, name="ok3")
+    assert main(["run", str(scn), "--out", str(tmp_path / "ok"), "--quiet", "--set",
+                 "output.report=false"]) in (0, 3)
+
+
 def test_a_grf_in_body_weights_is_named_as_the_cause(tmp_path, capsys):
     """The GRF divided by the body weight (72.6 kg × 9.81): no plate's vertical force reaches
     the 20 N contact threshold, so there is no stride; the error had said only "no clean
@@ -482,9 +525,10 @@ def test_a_grf_in_body_weights_is_named_as_the_cause(tmp_path, capsys):
 
 
 def test_no_clean_stride_says_the_likely_cause(tmp_path, capsys):
-    """The GRF given as the force of the foot on the plate (sign flipped), or a trial walking
-    along −X read with forward = "X": no clean stride, and the error says why (it had named
-    only the symptom); the turned trial with forward = "-X" runs."""
+    """The GRF given as the force of the foot on the plate (sign flipped): no clean stride, and
+    the error says why (it had named only the symptom); a trial walking along −X read with
+    forward = "X": its pelvis faces the other way, said before the strides are looked for,
+    with the sign to give; the turned trial with forward = "-X" runs."""
     def flip(t):
         for col in t.columns:
             if "_force_v" in col:
@@ -501,8 +545,8 @@ def test_no_clean_stride_says_the_likely_cause(tmp_path, capsys):
     scn.write_text(text.replace('kinematics_from = "model_ik"', 'kinematics_from = "markers"')
                    .replace('knee_moment = "generalized"', ""))
     _run_fails(tmp_path, scn, capsys,
-               "no clean stride of the right foot", "the heel is behind the pelvis along "
-               "forward = 'X': the trial walks the other way")
+               "walk_turned.trc: the pelvis faces away from forward = 'X'",
+               "the subject walks the other way; give forward its sign (forward = \"-X\")")
     scn.write_text(scn.read_text().replace('forward = "X"', 'forward = "-X"'))
     assert main(["run", str(scn), "--out", str(tmp_path / "ok"), "--quiet", "--set",
                  "output.report=false"]) == 0

@@ -844,6 +844,8 @@ def lab_gait_inverse_dynamics(
     else:
         pelvis = 0.5 * (np.asarray(walk.marker(ms.markers["asis_r"]), float)
                         + np.asarray(walk.marker(ms.markers["asis_l"]), float))
+    _check_heading(*(np.asarray(walk.marker(ms.markers[k]), float) if k in ms.markers
+                     else None for k in ("asis_r", "asis_l")), forward, up, walk.source)
     kin_hs = {s: heel_strikes_from_markers(feet[s][0], pelvis, t_m, forward=forward)
               for s in SIDES}
     strides = find_strides(contacts, kinematic_heel_strikes=kin_hs)
@@ -1036,6 +1038,53 @@ def _stride_hints(plates: Sequence[ForcePlateData], starts: Sequence[Contact],
                      f"pelvis along forward = {forward!r}: the trial walks the other way (give "
                      "forward the opposite sign)")
     return "; " + "; ".join(hints) if hints else ""
+
+
+#: the largest angle (deg) between the pelvis's median heading (perpendicular to the line
+#: between its ASIS markers, in the horizontal plane) and the ``forward`` axis: beyond it the
+#: sagittal plane cuts the walk at an angle (a walk turned by 10° had moved the hip moment by
+#: 8-13 N·m, 45° by 34-68 N·m, in complete runs); subject01's pelvis is at -2.0°
+MAX_HEADING_DEG = 6.0
+
+
+def _check_heading(asis_r: np.ndarray | None, asis_l: np.ndarray | None, forward: str,
+                   up: str, source: object) -> None:
+    """The subject faces ``forward``: the median over the frames of the right ASIS's direction
+    from the left one lies along the lateral axis (forward × up) within
+    :data:`MAX_HEADING_DEG` (overground or on a treadmill alike: the pelvis's orientation, not
+    its travel); a pelvis facing the other way names the sign to give.
+
+    Raises:
+        DataError: naming the markers' file and the angle.
+    """
+    if asis_r is None or asis_l is None:
+        return
+    v = np.asarray(asis_r, float) - np.asarray(asis_l, float)
+    v = v[np.isfinite(v).all(axis=1)]
+    if not len(v):
+        return
+    b = _basis3(forward, up)
+    ahead, side = np.median(v @ b[0]), np.median(v @ b[2])
+    if not math.hypot(ahead, side) > 0.0:
+        return
+    angle = math.degrees(math.atan2(ahead, side))
+    if abs(angle) > 90.0:
+        raise DataError(
+            f"{source}: the pelvis faces away from forward = {forward!r} (its heading "
+            f"{180 - abs(angle):.0f}° from the opposite way): the subject walks the other way; "
+            f"give forward its sign (forward = \"{_flipped(forward)}\")")
+    if abs(angle) > MAX_HEADING_DEG:
+        raise DataError(
+            f"{source}: the pelvis heads {angle:.1f}° away from forward = {forward!r} (the "
+            f"median over the frames of the ASIS line; at most {MAX_HEADING_DEG:g}°): the "
+            "sagittal plane would cut the walk at an angle and the moments would be off; walk "
+            "along a lab axis, or turn the markers and plates so that the walk runs along one")
+
+
+def _flipped(axis: str) -> str:
+    """The axis of the other sign: ``"X"`` -> ``"-X"``, ``"-Z"`` -> ``"Z"``."""
+    key = axis.strip()
+    return key.lstrip("+-") if key.startswith("-") else "-" + key.lstrip("+")
 
 
 def _basis3(forward: str, up: str) -> np.ndarray:

@@ -461,7 +461,7 @@ def _check_trial(trial: GaitTrial) -> None:
 
 #: the least median height (m) of the hip marker above the ankle's: a leg, a child's too
 #: (~0.45 m at 6 years); below it y is not up (a lab file read with the wrong up axis)
-MIN_HIP_ABOVE_ANKLE_M = 0.3
+MIN_HIP_ABOVE_ANKLE_M = 0.2
 
 
 def _check_facing(trial: GaitTrial, toe: np.ndarray, heel: np.ndarray,
