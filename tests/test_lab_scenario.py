@@ -241,6 +241,22 @@ def _grf_copy(dst: Path, edit) -> Path:
     return dst
 
 
+@pytest.mark.parametrize(("plates", "foot"), [(("",), "right"), (("1_",), "left")])
+def test_a_reversed_fore_aft_force_is_refused(tmp_path, capsys, plates, foot):
+    """A plate's fore-aft force reversed (``ground_force_vx`` negated, as a plate whose x axis
+    is against the lab's gives): the foot is pushed forward at heel strike and backward at
+    push-off in its stance, the opposite of walking (it had been a complete run with the hip
+    moment ~260 N·m off); one plate reversed names its foot only."""
+    def flip(t):
+        for prefix in plates:
+            t[f"{prefix}ground_force_vx"] = -t[f"{prefix}ground_force_vx"]
+
+    grf = _grf_copy(tmp_path / "grf_fx.mot", flip)
+    _run_fails(tmp_path, _scenario(tmp_path, grf=grf), capsys,
+               f"grf_fx.mot: the fore-aft GRF under the {foot} foot pushes it forward in the "
+               "first half", "walking brakes first, then propels")
+
+
 def test_a_foot_on_two_plates_at_once_is_named_as_the_cause(tmp_path, capsys):
     """The right foot's first stance (0.6–1.5 s) split 50/50 between plate '' and a third
     plate '2_' (the same centre of pressure, half the force and torque each): no clean right

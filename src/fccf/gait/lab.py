@@ -858,6 +858,8 @@ def lab_gait_inverse_dynamics(
     loads = foot_loads(plates, contacts, t_m, forward=forward, up=up,
                        grf_cutoff_hz=grf_cutoff_hz, antialias_hz=antialias_hz,
                        filter_order=filter_order)
+    for s in sides:
+        _check_braking(loads[s], s, plates[0].source if plates else "the GRF", forward)
 
     if isinstance(segment_parameters, (str, os.PathLike)):
         params = {s: segment_parameters_from_osim(
@@ -1079,6 +1081,37 @@ def _check_heading(asis_r: np.ndarray | None, asis_l: np.ndarray | None, forward
             f"median over the frames of the ASIS line; at most {MAX_HEADING_DEG:g}°): the "
             "sagittal plane would cut the walk at an angle and the moments would be off; walk "
             "along a lab axis, or turn the markers and plates so that the walk runs along one")
+
+
+def _check_braking(load: FootLoad, side: str, source: object, forward: str) -> None:
+    """Walking brakes, then propels: in each stance on a plate (a run of contact frames that
+    neither starts nor ends the trial, 10 frames or more) the ground pushes the foot backward
+    in its first half and forward in its second. A foot whose every such stance does the
+    opposite has its plate's fore-aft force reversed (a plate's x axis against the lab's: the
+    hip moment had been 256 N·m off in a complete run).
+
+    Raises:
+        DataError: naming the GRF file, the foot, the stances and their mean forces.
+    """
+    fx = np.asarray(load.force, float)[:, 0]
+    c = np.asarray(load.contact, bool)
+    edges = np.flatnonzero(np.diff(np.concatenate([[0], c.astype(np.int8), [0]])))
+    runs = [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2], strict=True)]
+    halves = []
+    for a, b in runs:
+        if a == 0 or b == len(c) - 1 or b - a + 1 < 10:
+            continue
+        mid = (a + b + 1) // 2
+        halves.append((float(np.mean(fx[a:mid])), float(np.mean(fx[mid:b + 1]))))
+    if halves and all(first > 0.0 > second for first, second in halves):
+        first = np.mean([h[0] for h in halves])
+        second = np.mean([h[1] for h in halves])
+        raise DataError(
+            f"{source}: the fore-aft GRF under the {side} foot pushes it forward in the first "
+            f"half of each of its {len(halves)} stance(s) (mean {first:.3g} N) and backward in "
+            f"the second ({second:.3g} N): walking brakes first, then propels; the force "
+            f"along forward = {forward!r} is reversed (a plate's x axis against the lab's, or "
+            "the force of the foot on the plate)")
 
 
 def _flipped(axis: str) -> str:
