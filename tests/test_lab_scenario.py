@@ -257,6 +257,50 @@ def test_a_reversed_fore_aft_force_is_refused(tmp_path, capsys, plates, foot):
                "first half", "walking brakes first, then propels")
 
 
+def test_a_grf_recorded_from_before_the_markers_is_taken(tmp_path):
+    """The walking markers cut to start at 0.5 s (frame 30), the GRF left whole (0-2.5 s, the
+    same clock): a right-foot contact of 0-0.163 s lies before the first marker frame. It had
+    been refused ("no foot within 100 mm of the centre of pressure", the feet judged where
+    they stand at 0.5 s); it is no contact of the markers' now, and the run gives the strides
+    of the whole trial (the frames both cover, away from the filter's edges) to 0.5 N·m."""
+    lines = WALK.read_text().splitlines()
+    head, rows = lines[:5], [ln for ln in lines[5:] if ln.strip()]
+    kept = [ln for ln in rows if float(ln.split("\t")[1]) >= 0.5 - 1e-9]
+    cells = head[2].split("\t")
+    cells[2] = cells[7] = str(len(kept))
+    head[2] = "\t".join(cells)
+    walk = tmp_path / "walk_from_0.5s.trc"
+    walk.write_text("\n".join(head + kept) + "\n")
+    out = {}
+    for name, w in (("cut", walk), ("whole", WALK)):
+        scn = _scenario(tmp_path, walk=w, name=name)
+        assert main(["run", str(scn), "--out", str(tmp_path / "o"), "--quiet", "--set",
+                     "output.report=false"]) in (0, 3)
+        out[name] = pd.read_csv(tmp_path / "o" / name / "joint_moments_right.csv")
+    cut, whole = out["cut"], out["whole"]
+    both = whole[whole.time_s.between(0.8, 2.2)]
+    both = both.set_index(both.time_s.round(4))
+    mine = cut[cut.time_s.between(0.8, 2.2)]
+    mine = mine.set_index(mine.time_s.round(4))
+    assert len(mine) == len(both) > 80
+    for j in ("hip_Nm", "knee_Nm", "ankle_Nm"):
+        np.testing.assert_allclose(mine[j], both.loc[mine.index, j], atol=0.5)
+
+
+def test_up_of_the_wrong_sign_is_named(tmp_path, capsys):
+    """``up = "-Y"`` on subject01's Y-up files: the pelvis 0.98 m below the heel along up, so up's
+    sign is wrong, said before anything else (the plates' vertical force then points down, and
+    the error had told the user to flip the force's sign, which would corrupt a right file)."""
+    scn = _scenario(tmp_path)
+    text = scn.read_text()
+    assert text.count('up = "Y"') == 1
+    scn.write_text(text.replace('up = "Y"', 'up = "-Y"')  # (markers: the model's IK would
+                   .replace('kinematics_from = "model_ik"', 'kinematics_from = "markers"')
+                   .replace('knee_moment = "generalized"', ""))  # need the model turned too)
+    _run_fails(tmp_path, scn, capsys, "the pelvis is 0.975 m below the heel along up = '-Y'",
+               "up's sign is wrong (up = \"Y\")")
+
+
 def test_a_foot_on_two_plates_at_once_is_named_as_the_cause(tmp_path, capsys):
     """The right foot's first stance (0.6–1.5 s) split 50/50 between plate '' and a third
     plate '2_' (the same centre of pressure, half the force and torque each): no clean right
@@ -553,7 +597,7 @@ def test_no_clean_stride_says_the_likely_cause(tmp_path, capsys):
     grf = _grf_copy(tmp_path / "grf.mot", flip)
     _run_fails(tmp_path, _scenario(tmp_path, grf=grf), capsys,
                "no clean stride of the right foot", "the plates' vertical force points down",
-               "(flip the force's sign)")
+               "flip the force's sign), or up's sign is wrong")
     walk, grf = _turned(tmp_path)
     scn = _scenario(tmp_path, walk=walk, grf=grf)  # (kinematics from the markers: the model
     text = scn.read_text()  # IK would need the model turned too)

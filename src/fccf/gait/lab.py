@@ -845,7 +845,8 @@ def lab_gait_inverse_dynamics(
         pelvis = 0.5 * (np.asarray(walk.marker(ms.markers["asis_r"]), float)
                         + np.asarray(walk.marker(ms.markers["asis_l"]), float))
     _check_heading(*(np.asarray(walk.marker(ms.markers[k]), float) if k in ms.markers
-                     else None for k in ("asis_r", "asis_l")), forward, up, walk.source)
+                     else None for k in ("asis_r", "asis_l")), forward, up, walk.source,
+                   heel=feet[SIDES[0]][0])
     kin_hs = {s: heel_strikes_from_markers(feet[s][0], pelvis, t_m, forward=forward)
               for s in SIDES}
     strides = find_strides(contacts, kinematic_heel_strikes=kin_hs)
@@ -1025,14 +1026,25 @@ def _stride_hints(plates: Sequence[ForcePlateData], starts: Sequence[Contact],
     hints = []
     fy = np.concatenate([p.sagittal(forward=forward, up=up)[0][:, 1] for p in plates])
     fy = fy[np.isfinite(fy)]
-    if fy.size and np.abs(fy).max() < threshold_n:
+    f3 = np.concatenate([np.asarray(p.force, float) for p in plates])
+    f3 = f3[np.isfinite(f3).all(axis=1)]
+    peak_axis = int(np.argmax(np.abs(f3).max(axis=0))) if len(f3) else None
+    up_axis = int(np.argmax(np.abs(_basis(forward, up)[:, 1])))
+    if peak_axis is not None and peak_axis != up_axis and fy.size:
+        # (the largest force is the body weight's axis: a wrong up had been told to flip the
+        # force's sign, which would corrupt a right file)
+        hints.append(f"the plates' largest force is along the file's {'XYZ'[peak_axis]} "
+                     f"(up to {np.abs(f3[:, peak_axis]).max():.4g} N), not along up = {up!r} "
+                     f"({np.abs(fy).max():.4g} N at most): check the up axis")
+    elif fy.size and np.abs(fy).max() < threshold_n:
         hints.append(f"no plate's vertical force reaches the contact threshold {threshold_n:g} N "
                      f"(largest {np.abs(fy).max():.4g}): the GRF in body weights or another unit "
                      "(give newtons)")
     elif fy.size and -fy.min() > max(fy.max(), 0.0) and -fy.min() > 50.0:
         hints.append(f"the plates' vertical force points down (to {fy.min():.4g} N, up to "
-                     f"{fy.max():.4g} N): the file gives the force of the foot on the plate; "
-                     "the force on the foot is its opposite (flip the force's sign)")
+                     f"{fy.max():.4g} N): the file gives the force of the foot on the plate "
+                     "(the force on the foot is its opposite: flip the force's sign), or up's "
+                     "sign is wrong (up = \"" + _flipped(up) + "\")")
     e = _basis(forward, up)[:, 0]
     ahead = [float(np.interp(c.start_s, t_m, (heel_xyz - pelvis_xyz) @ e)) for c in starts]
     if ahead and max(ahead) < 0.0:
@@ -1050,7 +1062,7 @@ MAX_HEADING_DEG = 6.0
 
 
 def _check_heading(asis_r: np.ndarray | None, asis_l: np.ndarray | None, forward: str,
-                   up: str, source: object) -> None:
+                   up: str, source: object, heel: np.ndarray | None = None) -> None:
     """The subject faces ``forward``: the median over the frames of the right ASIS's direction
     from the left one lies along the lateral axis (forward × up) within
     :data:`MAX_HEADING_DEG` (overground or on a treadmill alike: the pelvis's orientation, not
@@ -1067,8 +1079,16 @@ def _check_heading(asis_r: np.ndarray | None, asis_l: np.ndarray | None, forward
         return
     b = _basis3(forward, up)
     ahead, side = np.median(v @ b[0]), np.median(v @ b[2])
-    if not math.hypot(ahead, side) > 0.0:
-        return
+    if not math.hypot(ahead, side) > abs(np.median(v @ b[1])):
+        return  # (the ASIS line along up: up is wrong, which the leg's own checks name)
+    if heel is not None:  # (up's sign first: a pelvis below the heels faces the other way too)
+        mid = 0.5 * (np.asarray(asis_r, float) + np.asarray(asis_l, float))
+        rise = (mid - np.asarray(heel, float)) @ b[1]
+        rise = rise[np.isfinite(rise)]
+        if rise.size and np.median(rise) < 0.0:
+            raise DataError(
+                f"{source}: the pelvis is {-np.median(rise):.3g} m below the heel along up = "
+                f"{up!r} (median over the frames): up's sign is wrong (up = \"{_flipped(up)}\")")
     angle = math.degrees(math.atan2(ahead, side))
     if abs(angle) > 90.0:
         raise DataError(

@@ -217,6 +217,14 @@ def assign_plates(
                                 min_duration_s=min_duration_s):
             t = plate.time[c.start : c.end + 1]
             cop = plate.cop[c.start : c.end + 1][:, horiz]
+            # only the samples the markers see: a contact before the first marker frame (a GRF
+            # recorded from earlier on the same clock) had been judged against the feet held
+            # at that frame, and refused; one wholly outside the markers is no contact of theirs
+            half = 0.5 * (t_m[-1] - t_m[0]) / max(len(t_m) - 1, 1)
+            seen = (t >= t_m[0] - half) & (t <= t_m[-1] + half)
+            if not seen.any():
+                continue
+            t, cop = t[seen], cop[seen]
             per_sample: dict[str, np.ndarray] = {}
             for foot, (heel, toe) in feet.items():
                 pts = []
