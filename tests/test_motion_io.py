@@ -465,3 +465,16 @@ def test_mot_more_rows_than_nrows_is_an_error(tmp_path):
                                         r"file has 300 data rows: OpenSim reads only the first "
                                         r"100"):
         read_grf_mot(path)
+
+
+def test_a_plate_without_torque_columns_is_said_to_have_none(tmp_path):
+    """The GRF fixture with every ground_torque column removed: each plate's free torque is 0
+    (as before) and a warning names the file and the plate (it had been taken silently; on
+    subject01 the left plate's torque moves the moments by up to 6.9 N·m)."""
+    table = read_mot(GRF)
+    path = write_sto(tmp_path / "no_torque.mot",
+                     table[[c for c in table.columns if "torque" not in c]], name="grf")
+    with pytest.warns(UserWarning, match=r"no_torque\.mot: plate 0 has no ground_torque "
+                                         r"columns: its free torque is taken as 0"):
+        plate = read_grf_mot(path)
+    assert not plate.torque.any()

@@ -1243,8 +1243,11 @@ def read_grf_mot(path: str | os.PathLike[str], *, plate: int | str = 0) -> Force
     present_torque = [c in table.columns for c in torque_cols]
     if all(present_torque):
         torque = table[torque_cols].to_numpy(dtype=float)
-    elif not any(present_torque):
+    elif not any(present_torque):  # (said: a plate's free torque moves the moments, e.g.
+        # subject01's left leg by up to 6.9 N·m)
         torque = np.zeros((len(table), 3))
+        warnings.warn(f"{path}: plate {plate!r} has no ground_torque columns: its free torque "
+                      "is taken as 0", UserWarning, stacklevel=2)
     else:
         absent = [c for c, ok in zip(torque_cols, present_torque, strict=True) if not ok]
         raise DataError(f"{path}: plate {plate!r}: torque columns {absent} missing")
