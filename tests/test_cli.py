@@ -352,3 +352,17 @@ def test_settings_no_run_uses_are_warned_about(tmp_path: Path, capsys):
     fa, fb = (pd.read_csv(tmp_path / x / "winter_gait" / "allocation" / "cubic__NATIVE"
                           / "activations.csv") for x in "ab")
     pd.testing.assert_frame_equal(fa, fb)
+
+
+def test_an_output_folder_that_is_not_a_run_is_counted_as_refused(tmp_path: Path, capsys):
+    """``--out`` holding a folder of the scenario's name that is not a run (a user's file in
+    it): left as it is, exit 2, and the summary line says "1 refused (output folder)" (it had
+    said "1 failed", which is exit 1's word)."""
+    out = tmp_path / "o"
+    (out / "winter_gait").mkdir(parents=True)
+    (out / "winter_gait" / "data.txt").write_text("x")
+    assert main(["run", str(SCENARIOS / "winter_gait.toml"), "--out", str(out)]) == 2
+    text = capsys.readouterr().out
+    assert "0 complete, 0 flagged, 0 skipped, 0 failed, 1 refused (output folder)" in text
+    assert (out / "winter_gait" / "data.txt").read_text() == "x"
+

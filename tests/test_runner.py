@@ -411,7 +411,7 @@ def test_run_scenarios_keeps_the_given_order(tmp_path: Path):
     again = run_scenarios(es, tmp_path, jobs=2, progress=Progress(enabled=False))
     assert {o.status for o in again.outcomes} == {"skipped"}
     assert again.counts() == {"complete": 0, "flagged": 0, "skipped": len(es), "failed": 0,
-                              "invalid": 0}
+                              "invalid": 0, "refused": 0}
 
 
 def test_frame_solve_times_are_each_frames_own_or_named_a_share(tmp_path: Path):

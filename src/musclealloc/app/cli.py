@@ -350,6 +350,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
                  else f"(nothing written: {args.out} not made)")
         try:
             invalid = f", {c['invalid']} invalid" if c["invalid"] else ""
+            if c["refused"]:  # (an output folder that is not a run: exit 2, as the line says)
+                invalid += f", {c['refused']} refused (output folder)"
             sys.stdout.write(f"{c['complete']} complete, {c['flagged']} flagged, "
                              f"{c['skipped']} skipped, {c['failed']} failed{invalid}{checks} in "
                              f"{report.seconds:.1f} s {where}\n")

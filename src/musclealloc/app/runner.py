@@ -287,10 +287,16 @@ class RunReport:
         return sum(o.checks_failed for o in self.outcomes if o.ok)
 
     def counts(self) -> dict[str, int]:
-        """Outcomes per status."""
-        out = {"complete": 0, "flagged": 0, "skipped": 0, "failed": 0, "invalid": 0}
+        """Outcomes per status (``refused``: failed before running, its output folder not
+        this run's to write: exit 2, not 1)."""
+        out = {"complete": 0, "flagged": 0, "skipped": 0, "failed": 0, "invalid": 0,
+               "refused": 0}
         for o in self.outcomes:
-            st = "invalid" if o.status == "failed" and o.invalid else o.status
+            st = o.status
+            if o.status == "failed" and o.invalid:
+                st = "invalid"
+            elif o.status == "failed" and o.config_error:
+                st = "refused"
             out[st] = out.get(st, 0) + 1
         return out
 
