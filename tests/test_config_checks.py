@@ -91,6 +91,17 @@ def test_the_gait_hip_is_refused_before_the_run(tmp_path: Path, capsys):
            "thigh's root" in line
 
 
+@pytest.mark.parametrize(("setting", "text"), [
+    ("subject.mass_kg=56700", "[subject] mass_kg: mass 56700 kg is implausible; did you give "
+                              "grams? use 56.7"),
+    ("subject.height_m=170", "[subject] height_m: height 170 m is implausible; did you give "
+                             "centimetres? use 1.7")])
+def test_an_implausible_subject_is_refused_naming_its_key(tmp_path: Path, capsys, setting, text):
+    """A mass in grams or a height in cm: ``validate`` had said ok and the run had failed
+    (exit 1) naming ``[analysis]``; now a configuration error naming the ``[subject]`` key."""
+    assert text in _refused_set(capsys, tmp_path, setting)
+
+
 def test_an_empty_muscle_selection_is_refused(tmp_path: Path, capsys):
     """``muscles.select = []`` had selected every muscle (12) in a complete run."""
     line = _refused_set(capsys, tmp_path, "muscles.select=[]")

@@ -56,6 +56,7 @@ __all__ = [
     "DEFAULT_CHILD_AGE",
     "DEFAULT_ELDERLY_SOURCE",
     "mass_table_text",
+    "check_body_size",
     "HEIGHT_RANGE_M",
     "MASS_RANGE_KG",
     "available_choices",
@@ -245,6 +246,33 @@ def _check_mass(mass: object) -> float:
 #: alone in its range: a 2.3 m subject of 9 kg, a 0.6 m one of 290 kg); the extremes of
 #: children and adults (severe thinness ~11, class III obesity to ~70) lie within
 BMI_RANGE = (8.0, 100.0)
+
+
+def check_body_size(height_m: float | None = None, mass_kg: float | None = None) -> None:
+    """A subject's height and mass, each in its plausible range (:data:`HEIGHT_RANGE_M`,
+    :data:`MASS_RANGE_KG`, with the likely unit slip named) and, both given, together
+    (:data:`BMI_RANGE`): the checks :func:`segment_table` makes, for a caller that wants them
+    before any table (a scenario's ``validate``).
+
+    Args:
+        height_m: body height, m (None: not checked).
+        mass_kg: body mass, kg (None: not checked).
+
+    Raises:
+        AnthropometryError: the first that fails, its message starting with "height" or "mass".
+
+    Example:
+        >>> check_body_size(1.8, 72.6)
+        >>> try:
+        ...     check_body_size(mass_kg=56700)
+        ... except AnthropometryError as exc:
+        ...     print(exc)
+        mass 56700 kg is implausible; did you give grams? use 56.7
+    """
+    h = None if height_m is None else _check_height(height_m)
+    m = None if mass_kg is None else _check_mass(mass_kg)
+    if h is not None and m is not None:
+        _check_bmi(h, m)
 
 
 def _check_bmi(height_m: float, mass_kg: float) -> None:

@@ -236,8 +236,10 @@ class Subject:
 
     @classmethod
     def check_file(cls, f: Any) -> None:
-        """Scenario-file rules of ``[subject]``: ``child_age`` only for a child, and
-        ``elderly_source`` only for an elderly subject (each picks that group's mass table).
+        """Scenario-file rules of ``[subject]``: a plausible height and mass
+        (:func:`fccf.bodies.anthropometry.check_body_size`), ``child_age`` only for a child,
+        and ``elderly_source`` only for an elderly subject (each picks that group's mass
+        table).
 
         Args:
             f: the file's settings (:class:`~musclealloc.studies.keys.FileSettings`).
@@ -245,8 +247,18 @@ class Subject:
         Raises:
             StudyError: naming the key at fault.
         """
+        from fccf.bodies.anthropometry import AnthropometryError, check_body_size
+
         sub = f["subject"]
         given = f.given_in("subject")
+        # (the run had failed on them, naming [analysis]: validate names the key now)
+        try:
+            check_body_size(sub["height_m"] if "height_m" in given else None,
+                            sub.get("mass_kg"))
+        except AnthropometryError as exc:
+            key = "height_m" if str(exc).startswith("height") and "mass" not in str(exc) \
+                else "mass_kg"
+            raise StudyError(f"subject.{key}", str(exc)) from None
         for key, group in (("child_age", "child"), ("elderly_source", "elderly")):
             if key in given and sub["age_group"] != group:
                 raise StudyError(f"subject.{key}", f"applies only with age_group = {group!r} "
