@@ -593,3 +593,24 @@ def test_comparison_lists_the_frames_not_solved_in_its_own_section(tmp_path):
     assert '<a href="#frames">Frames not solved optimally</a>' in text
     section = re.search(r'<section id="frames">(.*?)</section>', text, re.S).group(1)
     assert "infeasible" in section and "slow" in section and "fast" in section
+
+
+def test_a_users_html_file_is_not_replaced(tmp_path):
+    """``report --out mine.html`` where mine.html is the user's own page: refused, the file
+    left as it was (it had been replaced without a word); a report this module wrote there is
+    replaced by the next one."""
+    from musclealloc.app.cli import main
+
+    run = make_run(tmp_path / "a")
+    mine = tmp_path / "mine.html"
+    mine.write_text("<html><body>my notes</body></html>\n", encoding="utf-8")
+    with pytest.raises(MuscleallocError, match=r"mine\.html: an HTML file that is not a "
+                                               r"musclealloc report is not replaced"):
+        write_report(run, out=mine)
+    assert main(["report", str(run), "--out", str(mine)]) == 2
+    assert mine.read_text(encoding="utf-8") == "<html><body>my notes</body></html>\n"
+    ours = tmp_path / "ours.html"
+    write_report(run, out=ours)
+    first = ours.stat().st_mtime_ns
+    write_report(run, out=ours, title="again")
+    assert "again" in ours.read_text(encoding="utf-8") and ours.stat().st_mtime_ns >= first

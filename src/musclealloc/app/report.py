@@ -63,6 +63,7 @@ import csv
 import html
 import json
 import math
+import os
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -844,12 +845,35 @@ def _page(title: str, sections: Sequence[tuple[str, str, str]], intro: str = "")
         "<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
         f"<title>{_e(title)}</title>\n<style>{_CSS}</style>\n</head>\n<body>\n"
         f"<h1>{_e(title)}</h1>\n{intro}\n<nav>{nav}</nav>\n{body}\n"
-        "<footer>Written by musclealloc.app.report; figures are embedded SVG images.</footer>\n"
+        f"<footer>{_FOOTER}; figures are embedded SVG images.</footer>\n"
         "</body>\n</html>\n"
     )
 
 
+#: the footer every page of this module ends with: an existing file without it is the user's
+_FOOTER = "Written by musclealloc.app.report"
+
+
+def _not_a_report(out: Path) -> bool:
+    """``out`` exists and is not a page this module wrote (its footer is not in its last 4 KB):
+    a user's own HTML file, which is not replaced (``report --out mine.html`` had replaced it
+    without a word)."""
+    try:
+        with open(out, "rb") as fh:
+            fh.seek(0, os.SEEK_END)
+            fh.seek(max(0, fh.tell() - 4096))
+            tail = fh.read().decode("utf-8", errors="replace")
+    except FileNotFoundError:
+        return False
+    except OSError:
+        return False  # (the write below says what is wrong)
+    return _FOOTER not in tail
+
+
 def _write_atomic(out: Path, text: str) -> Path:
+    if _not_a_report(Path(out)):
+        raise MuscleallocError(f"{out}: an HTML file that is not a musclealloc report is not "
+                               "replaced (move it away, or give another --out)")
     try:
         return atomic_write_text(Path(out), text)
     except OSError as exc:
