@@ -404,11 +404,21 @@ def test_cutoff_sweep(tmp_path: Path):
     assert roughness[0] < roughness[1] < roughness[2]
 
 
-def test_run_scenarios_keeps_the_given_order(tmp_path: Path):
+def test_run_scenarios_keeps_the_given_order(tmp_path: Path, monkeypatch):
+    """The order of the entries is kept; with ``--jobs 2`` the runs that finished before are
+    said at once, no worker is given one (every skip had still cost a worker's start)."""
+    import concurrent.futures as cf
+
     es = entries()
     report = run_scenarios(es, tmp_path, jobs=1, progress=Progress(enabled=False))
     assert [o.name for o in report.outcomes] == [e.name for e in es]
+    submitted = []
+    real = cf.ProcessPoolExecutor.submit
+    monkeypatch.setattr(cf.ProcessPoolExecutor, "submit",
+                        lambda self, *a, **k: submitted.append(a) or real(self, *a, **k))
     again = run_scenarios(es, tmp_path, jobs=2, progress=Progress(enabled=False))
+    assert not submitted
+    assert [o.name for o in again.outcomes] == [e.name for e in es]
     assert {o.status for o in again.outcomes} == {"skipped"}
     assert again.counts() == {"complete": 0, "flagged": 0, "skipped": len(es), "failed": 0,
                               "invalid": 0, "refused": 0}

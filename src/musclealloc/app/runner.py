@@ -756,12 +756,22 @@ def run_scenarios(
 
             collect(as_completed(list(futures)), futures)
         elif jobs > 1 and len(entries) > 1:
+            # the runs that finished before (and invalid entries) are said here, at once: no
+            # worker process is started for them (every one skipped had still cost ~4 s of
+            # pool start-up)
+            todo = []
+            for i, e in enumerate(entries):
+                if isinstance(e, InvalidScenario) or (
+                        not force and is_finished(Path(out_s) / e.name, e.settings_hash)):
+                    record(i, run_scenario(e, out_s, force=force))
+                else:
+                    todo.append(i)
             ctx = multiprocessing.get_context("spawn")
-            pool = cf.ProcessPoolExecutor(max_workers=jobs, mp_context=ctx,
+            pool = cf.ProcessPoolExecutor(max_workers=max(1, min(jobs, len(todo))), mp_context=ctx,
                                           initializer=_watch_parent, initargs=(os.getpid(),))
             futs: dict[cf.Future, int] = {}
             try:
-                futs = {pool.submit(_worker, e, out_s, force): i for i, e in enumerate(entries)}
+                futs = {pool.submit(_worker, entries[i], out_s, force): i for i in todo}
                 collect(cf.as_completed(futs), futs)
             except KeyboardInterrupt:
                 _stop_pool(pool, futs, entries, out_s, outcomes, record, started)
