@@ -22,6 +22,7 @@ Shapes: state ``y = [q, q̇]``, results ``t: (n_frames,)``, ``q, qd, qdd: (n_fra
 
 from __future__ import annotations
 
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -151,8 +152,6 @@ def _warn_if_projected(model: Model, given: np.ndarray, used: np.ndarray, name: 
     scale = max(1.0, float(np.abs(given).max())) if name == "qd0" else 1.0
     j = int(np.argmax(delta))
     if delta[j] > PROJECTION_WARN * scale:
-        import warnings
-
         warnings.warn(f"simulate: {name} is not consistent with the constraints: projected "
                       f"onto them, {_coordinate(model, j)} moved from {given[j]:.6g} to "
                       f"{used[j]:.6g} ({units}); give a consistent state (check the units)",
@@ -413,7 +412,7 @@ def simulate(
                              "(a singular position, or a state that ran away)")
         return np.concatenate([qd, qdd])
 
-    q_in, qd_in = np.array(q0, float), np.array(qd0, float)
+    q_in, qd_in = q0, qd0  # (project_state returns new arrays)
     q0, qd0 = project_state(model, t_span[0], q0, qd0)
     _warn_if_projected(model, q_in, q0, "q0", "m; unit vectors")
     _warn_if_projected(model, qd_in, qd0, "qd0", "m/s; 1/s")

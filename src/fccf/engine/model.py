@@ -158,7 +158,7 @@ def _warn_if_degrees(angle: float, what: str, *, in_degrees: bool = False,
                       f"{angle:g}° meant?", UserWarning, stacklevel=stacklevel)
 
 
-def _warn_if_constant_in_degrees(driver: AngleDriver, where: str, stacklevel: int = 4) -> None:
+def _warn_if_angle_in_degrees(driver: AngleDriver, where: str, stacklevel: int = 4) -> None:
     """:func:`_warn_if_degrees` of an angle driver's angle, with its offset: a constant; a
     sine's amplitude and its offset (each on its own: 30 is degrees whatever the offset);
     samples beyond ±2π unless they turn one way through more than π (a crank turning may pass
@@ -336,7 +336,7 @@ class Model:
         self._check_name(name)
         where = f"joint {name!r}"
         direction = as_numbers(direction, 2, f"{where}: direction")
-        if not np.hypot(*direction) > 1e-12 * max(1.0, max(map(abs, direction))):
+        if not np.hypot(*direction) > 1e-12:
             raise ModelError(f"{where}: direction must not be zero (got {direction})")
         c = PointOnLine(
             name,
@@ -368,7 +368,7 @@ class Model:
             angle=as_time_function(angle, where=where, shape=()),
             offset=as_numbers(offset, 1, f"{where}: offset (rad)")[0],
         )
-        _warn_if_constant_in_degrees(c, where)
+        _warn_if_angle_in_degrees(c, where)
         self._drivers.append(c)
         self._pattern = None
         return c
@@ -391,7 +391,7 @@ class Model:
             angle=as_time_function(angle, where=where, shape=()),
             offset=as_numbers(offset, 1, f"{where}: offset (rad)")[0],
         )
-        _warn_if_constant_in_degrees(c, where)
+        _warn_if_angle_in_degrees(c, where)
         self._drivers.append(c)
         self._pattern = None
         return c
@@ -457,7 +457,7 @@ class Model:
                     c.trajectory = f
                 else:
                     c.angle = f
-                    _warn_if_constant_in_degrees(c, where, stacklevel=3)
+                    _warn_if_angle_in_degrees(c, where, stacklevel=3)
                 self._pattern = None
                 return
         known = ", ".join(c.name for c in self._drivers) or "none"

@@ -71,7 +71,7 @@ from fccf.motion.jointcentres import (
     joint_centres_from_trials,
 )
 from fccf.motion.markersets import MarkerSet, load_marker_set
-from fccf.motion.signal import GaitEvents, resample
+from fccf.motion.signal import GaitEvents, _runs, resample
 from fccf.motion.strides import (
     Contact,
     Stride,
@@ -839,14 +839,16 @@ def lab_gait_inverse_dynamics(
                 "must share one clock)")
     contacts = assign_plates(plates, feet, t_m, threshold_n=contact_threshold_n, up=up,
                              max_distance_m=max_plate_distance_m)
+    asis_r, asis_l = (np.asarray(walk.marker(ms.markers[k]), float) if k in ms.markers
+                      else None for k in ("asis_r", "asis_l"))
     if "sacrum" in ms.markers:
         pelvis = np.asarray(walk.marker(ms.markers["sacrum"]), float)
+    elif asis_r is None or asis_l is None:
+        raise DataError(f"marker set {ms.name!r}: no sacrum, nor asis_r and asis_l (the pelvis "
+                        "needs them)")
     else:
-        pelvis = 0.5 * (np.asarray(walk.marker(ms.markers["asis_r"]), float)
-                        + np.asarray(walk.marker(ms.markers["asis_l"]), float))
-    _check_heading(*(np.asarray(walk.marker(ms.markers[k]), float) if k in ms.markers
-                     else None for k in ("asis_r", "asis_l")), forward, up, walk.source,
-                   heel=feet[SIDES[0]][0])
+        pelvis = 0.5 * (asis_r + asis_l)
+    _check_heading(asis_r, asis_l, forward, up, walk.source, heel=feet[SIDES[0]][0])
     kin_hs = {s: heel_strikes_from_markers(feet[s][0], pelvis, t_m, forward=forward)
               for s in SIDES}
     strides = find_strides(contacts, kinematic_heel_strikes=kin_hs)
@@ -873,8 +875,7 @@ def lab_gait_inverse_dynamics(
     tables: dict[str, pd.DataFrame] = {}
     for s in sides:
         clean = [st for st in strides.get(s, []) if st.clean]
-        excluded = [(st, st.reason or "stance not on one plate contact ending inside the "
-                     "stride") for st in strides.get(s, []) if not st.clean]
+        excluded = [(st, st.reason) for st in strides.get(s, []) if not st.clean]
         if not clean:
             why = "".join(f"; {st.start_s:.4g}–{st.end_s:.4g} s: {r}" for st, r in excluded)
             raise DataError(
@@ -1115,10 +1116,8 @@ def _check_braking(load: FootLoad, side: str, source: object, forward: str) -> N
     """
     fx = np.asarray(load.force, float)[:, 0]
     c = np.asarray(load.contact, bool)
-    edges = np.flatnonzero(np.diff(np.concatenate([[0], c.astype(np.int8), [0]])))
-    runs = [(int(a), int(b) - 1) for a, b in zip(edges[::2], edges[1::2], strict=True)]
     halves = []
-    for a, b in runs:
+    for a, b in _runs(c):
         if a == 0 or b == len(c) - 1 or b - a + 1 < 10:
             continue
         mid = (a + b + 1) // 2

@@ -296,7 +296,7 @@ def _stride_rows(table: pd.DataFrame) -> tuple[np.ndarray, np.ndarray, str]:
 
 def _stride_axes(axes: Sequence[Axes], xlabel: str, toe_off: float | None) -> str:
     """0–100 % with fixed ticks and the toe-off line on % stride panels; the caption's words
-    for the line ("dotted: toe-off"), or "" when none is drawn (a time axis, no toe-off)."""
+    for the line ("; dotted: toe-off"), or "" when none is drawn (a time axis, no toe-off)."""
     if xlabel != "% stride":
         return ""
     drawn = toe_off is not None and math.isfinite(toe_off) and 0.0 < toe_off < 100.0
@@ -307,7 +307,7 @@ def _stride_axes(axes: Sequence[Axes], xlabel: str, toe_off: float | None) -> st
             ax.axvline(toe_off, **_TOE_OFF)
             if k == 0:
                 ax.note(toe_off, "toe-off", color=_TOE_OFF["color"])
-    return "dotted: toe-off" if drawn else ""
+    return "; dotted: toe-off" if drawn else ""
 
 
 def _toe_off(run: RunData) -> float | None:
@@ -540,8 +540,7 @@ def _moments_figure(series: Sequence[tuple[str, pd.DataFrame]],
     if len(series) > 1 or overlay:
         fig.legend()
     fig.suptitle("Joint moments (extensor / plantarflexor positive)")
-    over = (f" over the stride (0–100 %{'; ' + toe_words if toe_words else ''})"
-            if xlabel == "% stride" else "")
+    over = f" over the stride (0–100 %{toe_words})" if xlabel == "% stride" else ""
     return _embed(fig, "joint moments", f"Joint moments in {unit} (hip, knee, ankle and support "
                   f"= hip + knee + ankle; method paper Fig. 4){over}."
                   + (" Last panel: the whole trial against time; pink bands: the frames the "
@@ -581,8 +580,7 @@ def _muscle_forces_figure(muscles: Sequence[str], allocations: Sequence[Allocati
     fig.legend()
     fig.suptitle("Muscle forces by criterion")
     return _embed(fig, "muscle forces", "Force of each muscle, criteria overlaid (method paper "
-                  f"Fig. 5){'; ' + toe_words if toe_words else ''}. Gaps are frames that did "
-                  "not solve.")
+                  f"Fig. 5){toe_words}. Gaps are frames that did not solve.")
 
 
 def _group_force(forces: pd.DataFrame, names: Sequence[str]) -> np.ndarray | None:
@@ -661,7 +659,7 @@ def _activations_figure(allocations: Sequence[AllocationData],
     fig.legend(ncols=6)
     fig.suptitle("Activations by criterion")
     return _embed(fig, "activations", "Activations of every muscle (one colour each), one panel "
-                  f"per criterion × solver{'; ' + toe_words if toe_words else ''}.")
+                  f"per criterion × solver{toe_words}.")
 
 
 def _curves_figure(curves: pd.DataFrame) -> str | None:
@@ -863,10 +861,8 @@ def _not_a_report(out: Path) -> bool:
             fh.seek(0, os.SEEK_END)
             fh.seek(max(0, fh.tell() - 4096))
             tail = fh.read().decode("utf-8", errors="replace")
-    except FileNotFoundError:
+    except OSError:  # (no file: nothing to keep; another error: the write below says it)
         return False
-    except OSError:
-        return False  # (the write below says what is wrong)
     return _FOOTER not in tail
 
 

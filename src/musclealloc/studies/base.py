@@ -251,14 +251,16 @@ class Subject:
 
         sub = f["subject"]
         given = f.given_in("subject")
-        # (the run had failed on them, naming [analysis]: validate names the key now)
-        try:
-            check_body_size(sub["height_m"] if "height_m" in given else None,
-                            sub.get("mass_kg"))
-        except AnthropometryError as exc:
-            key = "height_m" if str(exc).startswith("height") and "mass" not in str(exc) \
-                else "mass_kg"
-            raise StudyError(f"subject.{key}", str(exc)) from None
+        # (the run had failed on them, naming [analysis]: validate names the key now) each
+        # alone, then the two together (blamed on the mass)
+        height = sub["height_m"] if "height_m" in given else None
+        mass = sub.get("mass_kg")
+        for key, args in (("height_m", (height, None)), ("mass_kg", (None, mass)),
+                          ("mass_kg", (height, mass))):
+            try:
+                check_body_size(*args)
+            except AnthropometryError as exc:
+                raise StudyError(f"subject.{key}", str(exc)) from None
         for key, group in (("child_age", "child"), ("elderly_source", "elderly")):
             if key in given and sub["age_group"] != group:
                 raise StudyError(f"subject.{key}", f"applies only with age_group = {group!r} "
