@@ -262,6 +262,31 @@ def test_default_bodies_from_side_and_the_human_model():
     np.testing.assert_allclose(geo.l_mt, path_geometry(leg_paths(), leg_q()).l_mt, atol=1e-12)
 
 
+def test_default_bodies_fall_back_to_the_unsided_segment_names():
+    """A one-leg model whose bodies are named ``thigh``, ``leg``, ``foot`` (no side): without
+    ``bodies`` the right-side set attaches to them, the same paths point for point as the
+    sided leg's (the same model but for its body names); a model with neither name is named."""
+    sided = make_leg()
+    unsided = Model("leg")
+    for b in sided.bodies:
+        unsided.add_body(b.name.removesuffix("_r"), mass=b.mass, inertia=b.inertia,
+                         points=dict(b.points))
+    ms = load_muscle_set(side="r")
+    paths = attach_muscles(ms, unsided)
+    assert paths.bodies == {"thigh": "thigh", "foot": "foot", "leg": "leg"}
+    q = leg_q(-1.2, 0.6, 0.2)
+    ref = path_geometry(leg_paths(), q[None])
+    geo = path_geometry(paths, q[None])
+    np.testing.assert_allclose(geo.l_mt, ref.l_mt, rtol=0, atol=1e-15)
+    for k in range(len(ms.muscles)):
+        np.testing.assert_allclose(geo.points[k], ref.points[k], rtol=0, atol=1e-15)
+    other = Model("other")
+    other.add_body("femur", mass=7.0, inertia=0.1, points={"hip": (0.0, 0.0)})
+    with pytest.raises(MuscleError, match=r"segment 'thigh' maps to body 'thigh_r', which is "
+                                          r"not in model 'other' \(bodies: femur\)"):
+        attach_muscles(ms, other)
+
+
 def leg_paths():
     return attach_muscles(load_muscle_set(side="r"), make_leg(), bodies=BODIES)
 

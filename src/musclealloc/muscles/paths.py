@@ -390,8 +390,10 @@ def attach_muscles(
         muscle_set: the muscles (path points in segment frames).
         model: a model whose bodies carry the segments' reference-origin points.
         bodies: segment -> body name, e.g. ``{"thigh": "thigh_r", "leg": "leg_r", "foot":
-            "foot_r"}``. Default: ``"<segment>_<side>"`` with the set's side for limb segments
-            (head, thorax_abdomen, pelvis unsided).
+            "foot_r"}``. Default, per segment: ``"<segment>_<side>"`` with the set's side for
+            limb segments (head, thorax_abdomen, pelvis unsided), or ``"<segment>"`` when the
+            model has no body of the sided name but one of the segment's own (a one-leg model
+            with bodies ``thigh``, ``leg``, ``foot``).
         origins: segment -> name of the body point that is the segment's reference origin;
             merged over :data:`DEFAULT_ORIGINS` (thigh: hip, leg: knee, foot: ankle, ...).
         joints: joint name (as in the path conditions, e.g. ``"knee"``) -> :class:`JointAngle`.
@@ -407,15 +409,18 @@ def attach_muscles(
         raise MuscleError(f"attach_muscles: expected a MuscleSet, got {type(muscle_set).__name__}")
     if not isinstance(model, Model):
         raise MuscleError(f"attach_muscles: expected a fccf Model, got {type(model).__name__}")
+    body_names = [b.name for b in model.bodies]
     if bodies is None:
         side = muscle_set.side
-        bodies = {
-            s: (s if (s in _UNSIDED or not side) else f"{s}_{side}") for s in muscle_set.segments
-        }
+        bodies = {}
+        for s in muscle_set.segments:
+            sided = s if (s in _UNSIDED or not side) else f"{s}_{side}"
+            # (a model without the sided body but with the segment's own name: that one; else
+            # the sided name, which the error below names)
+            bodies[s] = s if (sided not in body_names and s in body_names) else sided
     bodies = {str(k): str(v) for k, v in dict(bodies).items()}
     origins = {**DEFAULT_ORIGINS, **{str(k): str(v) for k, v in dict(origins or {}).items()}}
     joints = dict(joints or {})
-    body_names = [b.name for b in model.bodies]
 
     used_joints: dict[str, JointAngle] = {}
     muscles: list[MusclePath] = []
