@@ -253,3 +253,70 @@ def test_a_rule_between_keys_names_the_one_given_by_set(tmp_path: Path, capsys):
     assert line.endswith("[allocation] solvers: give either solver (all criteria) or solvers "
                          "(per criterion) (allocation.solver = 'NATIVE' given by --set or a "
                          "suite's [overrides], not by the file)")
+
+
+def _synergists(tmp_path: Path, allocation: str, name: str = "settings.toml") -> Path:
+    """The synergists scenario with its ``[allocation]`` replaced by ``allocation``."""
+    text = (SCENARIOS / "muscle_model" / "synergists.toml").read_text().replace(
+        "../models/", f"{SCENARIOS / 'models'}/")
+    scn = tmp_path / name
+    scn.write_text(text.partition("[allocation]")[0] + "[allocation]\nbalanced = [\"elbow\"]\n"
+                   + allocation)
+    return scn
+
+
+@pytest.mark.parametrize(("allocation", "message"), [
+    ('criteria = ["cubic"]\nsolver = "CLARABEL"\nsolver_settings = { CLARABEL = { max_itr = 10 } }',
+     "[allocation] solver_settings.CLARABEL.max_itr: unknown CLARABEL setting 'max_itr' "
+     "(closest: 'max_iter', 'max_threads')"),
+    ('criteria = ["cubic"]\nsolver = "SCS"\nsolver_settings = { scs = { max_iter = 10 } }',
+     "[allocation] solver_settings.scs.max_iter: unknown SCS setting 'max_iter' (closest: "
+     "'max_iters')"),
+    ('criteria = ["polynomial"]\np = 1.0\nsolver = "HIGHS"\n'
+     'solver_settings = { HIGHS = { presolv = "off", time_limit = 5.0 } }',
+     "[allocation] solver_settings.HIGHS.presolv: unknown HIGHS setting 'presolv' (closest: "
+     "'presolve', 'solver')"),
+    ('criteria = ["quadratic"]\nsolver = "OSQP"\n'
+     'solver_settings = { OSQP = { eps_abss = 1e-9, zzzz = 1, polishing = true } }',
+     "[allocation] solver_settings.OSQP: unknown OSQP settings 'eps_abss' (closest: 'eps_abs'), "
+     "'zzzz' (no close name)"),
+    ('criteria = ["cubic"]\nsolver_settings = { NATIVE = { tol = 1e-9 } }',
+     "[allocation] solver_settings.NATIVE: solver NATIVE takes no settings (got 'tol'): its "
+     "tolerances are fixed (docs/allocation.md)"),
+])
+def test_a_misspelt_solver_setting_is_refused_before_the_run(tmp_path: Path, capsys,
+                                                             allocation, message):
+    """A setting the solver does not take had passed ``validate`` and failed the run (exit 1,
+    ``SolverError: unknown CLARABEL setting``): refused at validation, one line naming the file,
+    the key, the bad name and the closest names the solver takes; ``run`` writes nothing."""
+    solver = allocation.split("solver_settings = { ")[1].split(" ")[0].upper()
+    if solver not in musclealloc.available_solvers():
+        pytest.skip(f"{solver} is not installed")
+    scn = _synergists(tmp_path, allocation)
+    code, err = _run(capsys, "validate", str(scn))
+    assert (code, err) == (2, [f"INVALID settings: {scn}: {message}"])
+    code, err = _run(capsys, "run", str(scn), "--out", str(tmp_path / "out"))
+    assert code == 2 and err[0] == f"INVALID settings: {scn}: {message}", err
+    assert not (tmp_path / "out").exists()
+
+
+def test_solver_settings_that_cannot_be_checked_or_are_unused_pass(tmp_path: Path, capsys):
+    """Not refused: OSQP's deprecated ``polish`` (its wrapper takes it), the settings of a solver
+    no run uses (its package is not imported to check them), and with ``method = "cvxpy"`` (they
+    are cvxpy's ``solve`` arguments then); a name unknown to its solver still is."""
+    if not {"OSQP", "CLARABEL"} <= set(musclealloc.available_solvers()):
+        pytest.skip("needs OSQP and CLARABEL")
+    cases = {
+        "alias.toml": 'criteria = ["quadratic"]\nsolver = "OSQP"\n'
+                      'solver_settings = { OSQP = { polish = true } }',
+        "unused.toml": 'criteria = ["cubic"]\nsolver_settings = { CLARABEL = { max_itr = 1 }, '
+                       'HIGHS = { bogus = 1 } }',
+        "cvxpy.toml": 'criteria = ["cubic"]\nmethod = "cvxpy"\nsolver = "CLARABEL"\n'
+                      'solver_settings = { CLARABEL = { max_itr = 1 } }',
+    }
+    for name, allocation in cases.items():
+        code, err = _run(capsys, "validate", str(_synergists(tmp_path, allocation, name)))
+        assert code == 0, (name, err)
+    code, err = _run(capsys, "validate", str(_synergists(tmp_path, cases["unused.toml"])),
+                     "--set", "allocation.solver=CLARABEL")
+    assert code == 2 and "solver_settings.CLARABEL.max_itr: unknown CLARABEL setting" in err[0]

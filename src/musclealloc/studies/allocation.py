@@ -150,6 +150,11 @@ class AllocationSpec:
             if not isinstance(opts, Mapping):
                 raise StudyError(key, f"must be a table of settings, got {opts!r}")
         al["solver_settings"] = {k.upper(): dict(v) for k, v in settings.items()} or None
+        if al["method"] != "cvxpy":  # (with cvxpy: keyword arguments of cvxpy's solve)
+            used = {r["solver"] for r in runs}
+            for sname, opts in settings.items():
+                if sname.upper() in used:  # (an unused solver's package is not imported)
+                    _check_setting_names(f"allocation.solver_settings.{sname}", sname, opts)
         al["runs"] = runs
 
     def planned(self) -> AllocationSpec:
@@ -178,6 +183,31 @@ class AllocationSpec:
             out.append(f"allocation.reserve_penalty = {self.reserve_penalty!r} has no effect "
                        "without reserves (allocation.reserves is off)")
         return out
+
+
+def _check_setting_names(key: str, solver: str, settings: Mapping[str, Any]) -> None:
+    """Refuse a setting the solver does not take, where its names are known without solving
+    (:func:`musclealloc.allocation.solvers.unknown_settings`): one error at ``key`` naming each
+    unknown name and the closest names the solver takes.
+
+    Raises:
+        StudyError: at ``key`` (``allocation.solver_settings.<solver>``).
+    """
+    from musclealloc.allocation.solvers import get_solver, unknown_settings
+
+    bad = unknown_settings(solver, settings)
+    if not bad:
+        return
+    name = get_solver(solver).name
+    if get_solver(solver).structured:
+        raise StudyError(key, f"solver {name} takes no settings (got "
+                              f"{', '.join(repr(b) for b, _ in bad)}): its tolerances are fixed "
+                              "(docs/allocation.md)")
+    parts = [f"{b!r} (closest: {', '.join(map(repr, near))})" if near else f"{b!r} (no close name)"
+             for b, near in bad]
+    if len(bad) == 1:  # (the key itself: allocation.solver_settings.<solver>.<name>)
+        raise StudyError(f"{key}.{bad[0][0]}", f"unknown {name} setting {parts[0]}")
+    raise StudyError(key, f"unknown {name} settings {', '.join(parts)}")
 
 
 class IncapableSolver(StudyError):

@@ -32,11 +32,14 @@ Each backend's statuses are mapped onto one fixed set, :data:`STATUSES`:
 ``optimal, optimal_inaccurate, infeasible, unbounded, solver_error``. Settings are passed through
 as a dict (keyword names of the backend: e.g. ``{"tol_gap_abs": 1e-10}`` for CLARABEL,
 ``{"eps_abs": 1e-8}`` for OSQP/SCS, HiGHS option names for HIGHS); they override the defaults in
-:data:`DEFAULT_SETTINGS`. An unknown setting raises :class:`~musclealloc.exceptions.SolverError`.
+:data:`DEFAULT_SETTINGS`. An unknown setting raises :class:`~musclealloc.exceptions.SolverError`;
+:func:`unknown_settings` finds the unknown names without solving, where the backend's names can
+be known (scenario validation uses it).
 """
 
 from __future__ import annotations
 
+import difflib
 import importlib
 import importlib.metadata
 import importlib.util
@@ -58,12 +61,26 @@ from musclealloc.allocation.solvers._forms import (  # noqa: F401 - the registry
     _upper_hessian,
     status_from,
 )
-from musclealloc.allocation.solvers.clarabel_ import _CLARABEL_STATUS, _solve_clarabel
+from musclealloc.allocation.solvers.clarabel_ import (
+    _CLARABEL_STATUS,
+    _clarabel_setting_names,
+    _solve_clarabel,
+)
 from musclealloc.allocation.solvers.cvxpy_ import _CVXPY_STATUS, solve_with_cvxpy
 from musclealloc.allocation.solvers.ecos_ import _solve_ecos
-from musclealloc.allocation.solvers.highs_ import _HIGHS_STATUS, _solve_highs
-from musclealloc.allocation.solvers.osqp_ import _OSQP_STATUS, _solve_osqp
-from musclealloc.allocation.solvers.scs_ import _SCS_STATUS, _solve_scs
+from musclealloc.allocation.solvers.highs_ import (
+    _HIGHS_STATUS,
+    _highs_setting_names,
+    _highs_takes,
+    _solve_highs,
+)
+from musclealloc.allocation.solvers.osqp_ import (
+    _OSQP_STATUS,
+    _osqp_setting_names,
+    _osqp_takes,
+    _solve_osqp,
+)
+from musclealloc.allocation.solvers.scs_ import _SCS_STATUS, _scs_setting_names, _solve_scs
 from musclealloc.exceptions import SolverError
 
 __all__ = [
@@ -83,6 +100,7 @@ __all__ = [
     "solve_standard_form",
     "solve_with_cvxpy",
     "solvers_for",
+    "unknown_settings",
 ]
 
 # ---------------------------------------------------------------------------------------------
@@ -318,6 +336,43 @@ def check_criterion(name: str, criterion: Any, *, what: str | None = None) -> So
         raise SolverError(f"solver {info.name} takes p > 1 or min/max; for p = 1 use "
                           f"{able or 'an LP solver (none installed)'}")
     return info
+
+#: solver -> (the setting names its backend takes, known without solving; a check of a name not
+#: among them, or None: those names are all). A solver not here (ECOS, ``cvxpy:NAME``: keyword
+#: arguments of cvxpy's ``solve``) has settings that are known only when it runs.
+_SETTINGS: dict[str, tuple[Callable[[], frozenset[str]], Callable[[str, Any], bool] | None]] = {
+    "NATIVE": (frozenset, None),  # (its tolerances are fixed: no settings)
+    "CLARABEL": (_clarabel_setting_names, None),
+    "OSQP": (_osqp_setting_names, _osqp_takes),
+    "HIGHS": (_highs_setting_names, _highs_takes),
+    "SCS": (_scs_setting_names, None),
+}
+
+
+def unknown_settings(name: str, settings: Mapping[str, Any]
+                     ) -> list[tuple[str, list[str]]] | None:
+    """The names of ``settings`` that the installed solver ``name`` does not take, each with the
+    closest names it takes (:func:`difflib.get_close_matches`, up to 3), found without solving
+    (CLARABEL: ``DefaultSettings``' fields; HIGHS: its option names; OSQP: ``OSQPSettings``'
+    fields and a set-up of a 1-variable problem; SCS: its setup and solve settings; NATIVE takes
+    none); None when they cannot be known before the solve (ECOS, ``cvxpy:NAME``).
+
+    Args:
+        name: a registered solver name (case-insensitive); its package is imported.
+        settings: setting name -> value, as for the backend.
+
+    Raises:
+        SolverError: unknown or missing solver (:func:`get_solver`).
+    """
+    info = get_solver(name)
+    if info.name not in _SETTINGS:
+        return None
+    names_of, takes = _SETTINGS[info.name]
+    valid = names_of() if settings else frozenset()
+    return [(str(k), difflib.get_close_matches(str(k), sorted(valid), n=3))
+            for k, v in settings.items()
+            if k not in valid and (takes is None or not takes(str(k), v))]
+
 
 #: Preferred solvers per problem class (first installed one is the default); chosen by
 #: ``benchmarks/bench_allocation.py``.

@@ -34,6 +34,15 @@ _CLARABEL_STATUS = {
 }
 
 
+def _clarabel_setting_names() -> frozenset[str]:
+    """The settings CLARABEL takes: the fields of ``clarabel.DefaultSettings``."""
+    import clarabel
+
+    opts = clarabel.DefaultSettings()
+    return frozenset(a for a in dir(opts)
+                     if not a.startswith("_") and not callable(getattr(opts, a)))
+
+
 def _solve_clarabel(form: StandardForm, settings: Mapping[str, Any]) -> SolveOutcome:
     import clarabel
 

@@ -85,6 +85,25 @@ def _highs() -> Any:
     return h
 
 
+def _highs_setting_names() -> frozenset[str]:
+    """HiGHS option names (``Highs.getOptions()``'s; a few advanced ones are not listed there:
+    :func:`_highs_takes`)."""
+    opts = _highs().getOptions()
+    return frozenset(a for a in dir(opts)
+                     if not a.startswith("_") and not callable(getattr(opts, a)))
+
+
+def _highs_takes(name: str, value: Any) -> bool:
+    """Whether HiGHS has an option ``name`` (``Highs.getOptionType``)."""
+    import highspy
+
+    h = _highs()
+    h.setOptionValue("output_flag", False)  # (else an unknown name is printed)
+    status = h.getOptionType(name)
+    status = status[0] if isinstance(status, tuple) else status
+    return status == highspy.HighsStatus.kOk
+
+
 def _bounds(x: np.ndarray, inf: float) -> np.ndarray:
     """``x`` as a float array, its non-finite entries replaced by ``inf`` (HiGHS's infinity,
     signed as the caller asks: −inf for lower bounds); no copy when every entry is finite."""

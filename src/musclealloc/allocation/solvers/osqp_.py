@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import time
+import warnings
 from collections.abc import Mapping
 from typing import Any
 
@@ -32,6 +33,34 @@ _OSQP_STATUS = {
     10: "solver_error",
     11: "solver_error",
 }
+
+
+def _osqp_setting_names() -> frozenset[str]:
+    """The settings OSQP takes: the fields of its ``OSQPSettings`` (the wrapper also takes a few
+    other names, e.g. the deprecated ``polish``: :func:`_osqp_takes`)."""
+    import osqp
+
+    ext = getattr(osqp.OSQP(), "ext", None)  # (osqp >= 1.0)
+    fields = getattr(ext, "OSQPSettings", None)
+    return frozenset(k for k in vars(fields) if not k.startswith("_")) if fields else frozenset()
+
+
+def _osqp_takes(name: str, value: Any) -> bool:
+    """Whether OSQP's ``setup`` takes the setting ``name`` (set up on a 1-variable problem, not
+    solved): False only for the name it reports as unrecognised."""
+    import osqp
+
+    one = sp.csc_matrix(np.ones((1, 1)))
+    try:
+        with warnings.catch_warnings():  # (a deprecated name: the run warns)
+            warnings.simplefilter("ignore")
+            osqp.OSQP().setup(one, np.zeros(1), one, np.zeros(1), np.ones(1),
+                              **{"verbose": False, name: value})
+    except ValueError as exc:
+        return "unrecognized" not in str(exc).lower()
+    except Exception:  # noqa: BLE001 - a bad value, not an unknown name: the solve says so
+        return True
+    return True
 
 
 def _solve_osqp(form: StandardForm, settings: Mapping[str, Any]) -> SolveOutcome:

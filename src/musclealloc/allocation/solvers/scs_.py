@@ -33,6 +33,14 @@ _SCS_STATUS = {
 }
 
 
+def _scs_setting_names() -> frozenset[str]:
+    """The settings SCS takes: its setup and solve settings (``scs.SETUP_SETTINGS``,
+    ``scs.SOLVE_SETTINGS``)."""
+    import scs
+
+    return frozenset(scs.SETUP_SETTINGS) | frozenset(scs.SOLVE_SETTINGS)
+
+
 def _solve_scs(form: StandardForm, settings: Mapping[str, Any]) -> SolveOutcome:
     import scs
 
