@@ -364,6 +364,59 @@ def test_suite_errors(tmp_path: Path):
     assert base.is_file()
 
 
+def test_a_suite_reports_every_error_it_can(tmp_path: Path):
+    """A suite file had reported its first problem only: every key of it at fault is reported,
+    one line each, then one line per invalid scenario it lists (checked with its valid
+    [overrides]); a file missing from ``scenarios`` leaves the others members."""
+    write(tmp_path, "[allocation]\ncriteria = ['minmax']\n", "good.toml")
+    write(tmp_path, "[allocation]\nsolvr = 'SCS'\nepsilon = -1.0\n", "bad.toml")
+    suite = write(tmp_path, "[suite]\nscenarios = ['good.toml', 'missing.toml', 'bad.toml']\n"
+                            "descr = 'x'\n[overrides]\nnosection = 1\n"
+                            "'output.float_format' = 'x'\n[run]\njobs = 0\n[extra]\n",
+                  "suite.toml")
+    with pytest.raises(ScenarioError) as info:
+        load_suite(suite)
+    given = "(the value 'x' is given by --set or a suite's [overrides], not by the file)"
+    assert str(info.value).splitlines() == [
+        f"{suite}: [extra]: unknown section 'extra' (allowed: suite, overrides, sweep, run)",
+        f"{suite}: [suite] descr: unknown key 'descr' (allowed: name, description, scenarios, "
+        "glob, base); did you mean 'description'?",
+        f"{suite}: [suite] scenarios[1]: file not found: {tmp_path / 'missing.toml'}",
+        f"{suite}: [overrides] nosection: must be a dotted key 'section.key' of a scenario "
+        "(sections: scenario, subject, model, motion, osim, analysis, muscles, allocation, mtu, "
+        "checks, output)",
+        f"{suite}: [run] jobs: must be >= 1, got 0",
+        f"{tmp_path / 'good.toml'}: [output] float_format: 'x' is not a printf number format "
+        f"(e.g. '%.10g') {given}",
+        f"{tmp_path / 'bad.toml'}: [allocation] solvr: unknown key 'solvr' (allowed: criteria, "
+        "solver, solvers, solver_settings, balanced, epsilon, normalization, p, reserves, "
+        "reserve_penalty, method, batch); did you mean 'solver'?",
+    ]
+    # each swept key at fault, and an invalid base with every other problem
+    sweep = write(tmp_path, "[suite]\nbase = 'nobase.toml'\n[sweep]\nmode = 'zipp'\n"
+                            "[sweep.parameters]\n'allocation.epsilon' = []\n", "sweep.toml")
+    with pytest.raises(ScenarioError) as info:
+        load_suite(sweep)
+    assert str(info.value).splitlines() == [
+        f"{sweep}: [suite] base: file not found: {tmp_path / 'nobase.toml'}",
+        f"{sweep}: [sweep] mode: unknown value 'zipp' (allowed: product, zip); did you mean "
+        "'zip'?",
+    ]
+    points = write(tmp_path, "[suite]\nbase = 'good.toml'\n[sweep.parameters]\n"
+                             "'allocation.epsilon' = []\nnodot = [1]\n", "points.toml")
+    with pytest.raises(ScenarioError) as info:
+        load_suite(points)
+    assert str(info.value).splitlines() == [
+        f"{points}: [sweep] parameters.allocation.epsilon: must be a non-empty array of values",
+        f"{points}: [sweep] parameters.nodot: must be a dotted key 'section.key'",
+    ]
+    # several paths: each one's errors (a run starts none of them)
+    with pytest.raises(ScenarioError) as info:
+        expand_paths([sweep, tmp_path / "nope.toml", points])
+    assert len(str(info.value).splitlines()) == 5
+    assert f"{tmp_path / 'nope.toml'}: no such scenario file or folder" in str(info.value)
+
+
 def test_expand_paths_folders_and_duplicates(tmp_path: Path):
     write(tmp_path, "[allocation]\ncriteria = ['minmax']\n", "one.toml")
     write(tmp_path, "[scenario]\nname = 'one'\n[allocation]\ncriteria = ['cubic']\n", "two.toml")

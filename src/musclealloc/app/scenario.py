@@ -867,20 +867,35 @@ def default_scenario_path(cwd: Path | str | None = None) -> Path:
 # Suites
 # ---------------------------------------------------------------------------------------------
 def _suite_section(ctx: _Ctx, doc: Mapping[str, Any], section: str, base: Path) -> dict:
+    """The checked keys of one section of a suite file, defaults filled in; every problem is
+    collected in ``ctx`` (a key at fault takes its default, so the rest is still checked)."""
     body = doc.get(section, {})
     if not isinstance(body, Mapping):
-        raise ctx.error(section, f"must be a table, got {type_name(body)}")
+        with ctx.collect():
+            raise ctx.error(section, f"must be a table, got {type_name(body)}")
+        body = {}
     schema = SUITE_SCHEMA[section]
     out: dict[str, Any] = {}
     for key in body:
         if key not in schema:
-            raise _unknown(ctx, f"{section}.{key}", key, list(schema))
+            with ctx.collect():
+                raise _unknown(ctx, f"{section}.{key}", key, list(schema))
     for key, spec in schema.items():
-        if key in body:
-            with ctx.checking():
-                out[key] = spec.check(f"{section}.{key}", body[key], base)
-        else:
-            out[key] = list(spec.default) if isinstance(spec.default, tuple) else spec.default
+        out[key] = list(spec.default) if isinstance(spec.default, tuple) else spec.default
+        if key not in body:
+            continue
+        n_errors = len(ctx.errors)
+        with ctx.collect(), ctx.checking():
+            out[key] = spec.check(f"{section}.{key}", body[key], base)
+        item = typing.get_args(spec.type)
+        if len(ctx.errors) > n_errors and isinstance(body[key], list) and item[1:] == (...,):
+            # an array of files, one missing: the others are still members (and checked)
+            del ctx.errors[n_errors:]
+            out[key] = []
+            for i, v in enumerate(body[key]):
+                with ctx.collect(), ctx.checking():
+                    out[key].append(check_value(f"{section}.{key}[{i}]", v, item[0],
+                                                base_dir=base))
     return out
 
 
@@ -923,7 +938,8 @@ def load_suite(
     ``overrides`` (e.g. ``--set``) are applied last, over the suite's ``[overrides]`` and the
     sweep values. A scenario that fails validation becomes an :class:`InvalidScenario` entry
     (reported by the runner; the others still run). Errors in the suite file itself raise
-    :class:`ScenarioError`.
+    :class:`ScenarioError`: every one of them, one line each, then the first line of each
+    invalid scenario (checked with the valid ``[overrides]``).
 
     Args:
         path: the suite TOML file (with a ``[suite]`` table).
@@ -937,33 +953,46 @@ def load_suite(
         raise ctx.error(None, "has no [suite] table: it is not a suite file")
     for section in doc:
         if section not in SUITE_SCHEMA:
-            raise _unknown(ctx, section, section, list(SUITE_SCHEMA), "section")
+            with ctx.collect():
+                raise _unknown(ctx, section, section, list(SUITE_SCHEMA), "section")
     base_dir = p.parent
     head = _suite_section(ctx, doc, "suite", base_dir)
     overrides = doc.get("overrides", {})
     if not isinstance(overrides, Mapping):
-        raise ctx.error("overrides", "must be a table of \"section.key\" = value")
-    for key in overrides:
+        with ctx.collect():
+            raise ctx.error("overrides", "must be a table of \"section.key\" = value")
+        overrides = {}
+    good: dict[str, Any] = {}  # (the valid ones: the scenarios are still checked with them)
+    for key, value in overrides.items():
         section = str(key).split(".")[0]
         if "." not in str(key) or section not in (*_SECTION_ORDER, *TABLE_ARRAYS):
-            raise ctx.error(f"overrides.{key}", "must be a dotted key 'section.key' of a "
-                                                f"scenario (sections: {allowed_text(SCHEMA)})")
+            with ctx.collect():
+                raise ctx.error(f"overrides.{key}", "must be a dotted key 'section.key' of a "
+                                                    f"scenario (sections: {allowed_text(SCHEMA)})")
+        else:
+            good[key] = value
+    overrides = good
     sweep = _suite_section(ctx, doc, "sweep", base_dir) if "sweep" in doc else None
     run = _suite_section(ctx, doc, "run", base_dir)
     name = head["name"] or p.stem
     suite = Suite(name=name, source=p, entries=[], run=run, description=head["description"])
     seen = (*_seen, p.resolve())
 
-    files: list[Path] = [Path(f) for f in head["scenarios"]]
-    for f in files:  # a suite listed by name inside itself: a cycle, never run
-        if f.resolve() in seen:
+    files: list[Path] = []
+    for f in (Path(f) for f in head["scenarios"]):  # a suite listed by name inside itself: a
+        if f.resolve() in seen:  # cycle, never run
             chain = " -> ".join(str(s) for s in (*seen[seen.index(f.resolve()):], f.resolve()))
-            raise ctx.error("suite.scenarios", f"{f} includes a suite being read (a cycle: "
-                                               f"{chain})")
+            with ctx.collect():
+                raise ctx.error("suite.scenarios", f"{f} includes a suite being read (a cycle: "
+                                                   f"{chain})")
+        else:
+            files.append(f)
     for pattern in head["glob"]:
         matches = sorted(_glob.glob(str(base_dir / pattern), recursive=True))
         if not matches:
-            raise ctx.error("suite.glob", f"pattern {pattern!r} matches no file in {base_dir}")
+            with ctx.collect():
+                raise ctx.error("suite.glob", f"pattern {pattern!r} matches no file in "
+                                              f"{base_dir}")
         for m in matches:
             mp = Path(m)
             if mp.resolve() == p.resolve() or mp.suffix.lower() != ".toml" or not mp.is_file():
@@ -973,17 +1002,22 @@ def load_suite(
         if f.resolve() in seen:  # (a glob matching a suite being read: not a member)
             continue
         if is_suite_file(f):
-            sub = load_suite(f, overrides={**overrides, **extra}, _seen=seen)
-            suite.entries.extend(sub.entries)
-            suite.skipped.extend(sub.skipped)
+            with ctx.collect():
+                sub = load_suite(f, overrides={**overrides, **extra}, _seen=seen)
+                suite.entries.extend(sub.entries)
+                suite.skipped.extend(sub.skipped)
             continue
         try:
             suite.entries.append(load_scenario(f, overrides={**overrides, **extra},
                                                origin=f"suite {p}"))
         except ScenarioError as exc:
             suite.entries.append(InvalidScenario(f.stem, f, str(exc)))
-    if sweep is not None:
-        _expand_sweep(ctx, suite, head, sweep, overrides, extra, p)
+    given = doc["suite"] if isinstance(doc["suite"], Mapping) else {}
+    if "base" in given and head["base"] is None:
+        pass  # (a base that is not a file: its error is collected)
+    elif sweep is not None:
+        with ctx.collect():
+            _expand_sweep(ctx, suite, head, sweep, overrides, extra, p)
     elif head["base"] is not None:
         base = Path(head["base"])
         try:
@@ -991,9 +1025,18 @@ def load_suite(
                                                origin=f"suite {p}"))
         except ScenarioError as exc:
             suite.entries.append(InvalidScenario(base.stem, base, str(exc)))
+    if ctx.errors:  # the suite file's own problems, then one line per invalid scenario
+        ctx.errors += [ScenarioError(_first_line(e.message)) for e in suite.entries
+                       if isinstance(e, InvalidScenario)]
+        ctx.raise_errors()
     if not suite.entries and not suite.skipped:
         raise ctx.error("suite", "lists no scenario (give scenarios, glob or base + [sweep])")
     return suite
+
+
+def _first_line(text: str) -> str:
+    lines = [ln.strip() for ln in str(text).splitlines() if ln.strip()]
+    return lines[0] if lines else str(text)
 
 
 def _expand_sweep(
@@ -1011,17 +1054,12 @@ def _expand_sweep(
     if not params:
         raise ctx.error("sweep.parameters", "is missing: \"section.key\" = [values]")
     keys = list(params)
+    n_errors = len(ctx.errors)
     for key in keys:
-        vals = params[key]
-        if "." not in key or key.split(".")[0] not in (*_SECTION_ORDER, *TABLE_ARRAYS):
-            raise ctx.error(f"sweep.parameters.{key}", "must be a dotted key 'section.key'")
-        if not isinstance(vals, list) or not vals:
-            raise ctx.error(f"sweep.parameters.{key}", "must be a non-empty array of values")
-        if key in extra:  # every point would be the same run, each under its own name
-            raise ctx.error(f"sweep.parameters.{key}",
-                            f"is also set to {extra[key]!r} from outside the sweep "
-                            "(--set, or the [overrides] of a suite that includes this one): "
-                            "drop one of the two")
+        with ctx.collect():
+            _check_swept_key(ctx, key, params[key], extra)
+    if len(ctx.errors) > n_errors:  # (each swept key checked: the points are not expanded)
+        return
     if sweep["mode"] == "zip":
         lengths = {len(params[k]) for k in keys}
         if len(lengths) != 1:
@@ -1050,6 +1088,20 @@ def _expand_sweep(
             suite.entries.append(InvalidScenario(name, base, f"{exc} (sweep point {name})"))
 
 
+def _check_swept_key(ctx: _Ctx, key: str, values: Any, extra: Mapping[str, Any]) -> None:
+    """One ``[sweep.parameters]`` key: a dotted scenario key, a non-empty array, not also set
+    from outside the sweep (``extra``)."""
+    if "." not in key or key.split(".")[0] not in (*_SECTION_ORDER, *TABLE_ARRAYS):
+        raise ctx.error(f"sweep.parameters.{key}", "must be a dotted key 'section.key'")
+    if not isinstance(values, list) or not values:
+        raise ctx.error(f"sweep.parameters.{key}", "must be a non-empty array of values")
+    if key in extra:  # every point would be the same run, each under its own name
+        raise ctx.error(f"sweep.parameters.{key}",
+                        f"is also set to {extra[key]!r} from outside the sweep "
+                        "(--set, or the [overrides] of a suite that includes this one): "
+                        "drop one of the two")
+
+
 def expand_paths(
     paths: Sequence[Path | str],
     *,
@@ -1059,7 +1111,8 @@ def expand_paths(
     """Scenarios of files, suite files and folders (every ``.toml`` directly in a folder).
 
     ``overrides`` (``--set``) apply to every scenario, suites included. A path that does not
-    exist raises :class:`ScenarioError`; an invalid scenario becomes an :class:`InvalidScenario`.
+    exist, or a suite file at fault, raises :class:`ScenarioError` once every path is read (one
+    line per problem of each); an invalid scenario becomes an :class:`InvalidScenario`.
     Duplicate names: the first one wins if identical, later different ones become invalid.
     ``on_suite`` is called with every suite loaded (e.g. to read its ``[run]`` table).
 
@@ -1069,33 +1122,56 @@ def expand_paths(
         on_suite: the callback (above), or None.
     """
     out: list[Scenario | InvalidScenario] = []
+    errors: list[str] = []  # (a path or suite file at fault: every one is reported)
     for raw in paths:
-        p = Path(raw)
-        if p.is_dir():
-            files = sorted(f for f in p.glob("*.toml") if f.is_file())
-            if not files:
-                raise ScenarioError(f"{p}: folder has no .toml scenario or suite file")
-        elif p.is_file():
-            files = [p]
-        else:
-            commands = ("run", "report", "solvers", "validate")
-            near = difflib.get_close_matches(str(p), commands, n=1)
-            if near and not Path(p).suffix and len(Path(p).parts) == 1:  # (`musclealloc rnu`)
-                raise ScenarioError(f"{p}: no such scenario file or folder, nor a command; did "
-                                    f"you mean {near[0]!r}?")
-            raise ScenarioError(f"{p}: no such scenario file or folder")
-        for f in files:
-            if is_suite_file(f):
-                suite = load_suite(f, overrides=overrides)
-                if on_suite is not None:
-                    on_suite(suite)
-                out.extend(suite.entries)
-            else:
-                try:
-                    out.append(load_scenario(f, overrides=overrides))
-                except ScenarioError as exc:
-                    out.append(InvalidScenario(f.stem, f, str(exc)))
+        try:
+            out.extend(_expand_path(Path(raw), overrides, on_suite))
+        except ScenarioError as exc:
+            errors.append(str(exc))
+    if errors:
+        raise ScenarioError("\n".join(dict.fromkeys(errors)))
     return _dedupe(out)
+
+
+def _expand_path(
+    p: Path,
+    overrides: Mapping[str, Any] | None,
+    on_suite: Callable[[Suite], None] | None,
+) -> list[Scenario | InvalidScenario]:
+    """:func:`expand_paths` of one path."""
+    out: list[Scenario | InvalidScenario] = []
+    if p.is_dir():
+        files = sorted(f for f in p.glob("*.toml") if f.is_file())
+        if not files:
+            raise ScenarioError(f"{p}: folder has no .toml scenario or suite file")
+    elif p.is_file():
+        files = [p]
+    else:
+        commands = ("run", "report", "solvers", "validate")
+        near = difflib.get_close_matches(str(p), commands, n=1)
+        if near and not Path(p).suffix and len(Path(p).parts) == 1:  # (`musclealloc rnu`)
+            raise ScenarioError(f"{p}: no such scenario file or folder, nor a command; did "
+                                f"you mean {near[0]!r}?")
+        raise ScenarioError(f"{p}: no such scenario file or folder")
+    errors: list[str] = []  # (a folder's suite files at fault: each one's lines)
+    for f in files:
+        if is_suite_file(f):
+            try:
+                suite = load_suite(f, overrides=overrides)
+            except ScenarioError as exc:
+                errors.append(str(exc))
+                continue
+            if on_suite is not None:
+                on_suite(suite)
+            out.extend(suite.entries)
+        else:
+            try:
+                out.append(load_scenario(f, overrides=overrides))
+            except ScenarioError as exc:
+                out.append(InvalidScenario(f.stem, f, str(exc)))
+    if errors:
+        raise ScenarioError("\n".join(errors))
+    return out
 
 
 def _dedupe(entries: list[Scenario | InvalidScenario]) -> list[Scenario | InvalidScenario]:
