@@ -417,6 +417,40 @@ def test_a_suite_reports_every_error_it_can(tmp_path: Path):
     assert f"{tmp_path / 'nope.toml'}: no such scenario file or folder" in str(info.value)
 
 
+def test_a_suite_overriding_a_key_it_sweeps_is_an_error(tmp_path: Path, capsys):
+    """``[overrides] "allocation.epsilon"`` with ``allocation.epsilon`` swept had been dropped
+    without a word (the sweep's values replace it): an error naming the key and the suite file,
+    as ``--set`` of a swept key is; a sub-key of it too; an override of another key is not."""
+    from musclealloc.app.cli import main
+
+    write(tmp_path, "[allocation]\ncriteria = ['minmax']\n", "base.toml")
+    suite = write(tmp_path, "[suite]\nbase = 'base.toml'\n[overrides]\n"
+                            "'allocation.epsilon' = 1e-3\n'output.report' = false\n"
+                            "[sweep.parameters]\n'allocation.epsilon' = [1e-4, 1e-2]\n",
+                  "suite.toml")
+    line = (f"{suite}: [sweep] parameters.allocation.epsilon: is also set by this suite's "
+            "[overrides] (allocation.epsilon = 0.001), which the sweep's values would replace: "
+            "drop one of the two")
+    with pytest.raises(ScenarioError) as info:
+        load_suite(suite)
+    assert str(info.value) == line
+    out = tmp_path / "out"
+    assert main(["run", str(suite), "--out", str(out)]) == 2
+    assert capsys.readouterr().err.splitlines() == [f"musclealloc: error: {line}"]
+    assert not out.exists()
+    nested = write(tmp_path, "[suite]\nbase = 'base.toml'\n[overrides]\n"
+                             "'allocation.solver_settings.SCS.eps_abs' = 1e-9\n"
+                             "[sweep.parameters]\n'allocation.solver_settings.SCS' = "
+                             "[{ max_iters = 10 }]\n", "nested.toml")
+    with pytest.raises(ScenarioError, match=r"\[sweep\] parameters\.allocation\.solver_settings"
+                                            r"\.SCS: is also set by this suite's \[overrides\] "
+                                            r"\(allocation\.solver_settings\.SCS\.eps_abs"):
+        load_suite(nested)
+    other = write(tmp_path, suite.read_text().replace("'allocation.epsilon' = 1e-3\n", ""),
+                  "other.toml")
+    assert [s.get("output.report") for s in load_suite(other).scenarios] == [False, False]
+
+
 def test_expand_paths_folders_and_duplicates(tmp_path: Path):
     write(tmp_path, "[allocation]\ncriteria = ['minmax']\n", "one.toml")
     write(tmp_path, "[scenario]\nname = 'one'\n[allocation]\ncriteria = ['cubic']\n", "two.toml")

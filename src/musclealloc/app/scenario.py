@@ -1057,7 +1057,7 @@ def _expand_sweep(
     n_errors = len(ctx.errors)
     for key in keys:
         with ctx.collect():
-            _check_swept_key(ctx, key, params[key], extra)
+            _check_swept_key(ctx, key, params[key], overrides, extra)
     if len(ctx.errors) > n_errors:  # (each swept key checked: the points are not expanded)
         return
     if sweep["mode"] == "zip":
@@ -1088,16 +1088,28 @@ def _expand_sweep(
             suite.entries.append(InvalidScenario(name, base, f"{exc} (sweep point {name})"))
 
 
-def _check_swept_key(ctx: _Ctx, key: str, values: Any, extra: Mapping[str, Any]) -> None:
+def _check_swept_key(ctx: _Ctx, key: str, values: Any, overrides: Mapping[str, Any],
+                     extra: Mapping[str, Any]) -> None:
     """One ``[sweep.parameters]`` key: a dotted scenario key, a non-empty array, not also set
-    from outside the sweep (``extra``)."""
+    by the suite's own ``overrides`` (the sweep's values would replace it: dropped without a
+    word) nor from outside the sweep (``extra``: every point would be the same run, each
+    under its own name)."""
     if "." not in key or key.split(".")[0] not in (*_SECTION_ORDER, *TABLE_ARRAYS):
         raise ctx.error(f"sweep.parameters.{key}", "must be a dotted key 'section.key'")
     if not isinstance(values, list) or not values:
         raise ctx.error(f"sweep.parameters.{key}", "must be a non-empty array of values")
-    if key in extra:  # every point would be the same run, each under its own name
+    own = [k for k in overrides if k == key or str(k).startswith(key + ".")]
+    if own:  # (applied before the sweep's values, which replace it)
         raise ctx.error(f"sweep.parameters.{key}",
-                        f"is also set to {extra[key]!r} from outside the sweep "
+                        f"is also set by this suite's [overrides] ({own[0]} = "
+                        f"{overrides[own[0]]!r}), which the sweep's values would replace: "
+                        "drop one of the two")
+    outside = [k for k in extra if k == key or key.startswith(str(k) + ".")]
+    if outside:  # every point would be the same run, each under its own name
+        value = (f"to {extra[key]!r}" if key in extra
+                 else f"by {outside[0]} = {extra[outside[0]]!r}")
+        raise ctx.error(f"sweep.parameters.{key}",
+                        f"is also set {value} from outside the sweep "
                         "(--set, or the [overrides] of a suite that includes this one): "
                         "drop one of the two")
 
