@@ -451,6 +451,46 @@ def test_a_suite_overriding_a_key_it_sweeps_is_an_error(tmp_path: Path, capsys):
     assert [s.get("output.report") for s in load_suite(other).scenarios] == [False, False]
 
 
+def test_paths_of_a_suite_are_relative_to_the_suite_file(tmp_path: Path):
+    """A file path in a suite's ``[sweep.parameters]`` or ``[overrides]`` is relative to the
+    suite file (it had been resolved against the base scenario's folder); the scenario's own
+    paths stay relative to the scenario. Suite and base in different folders, a muscle file of
+    the same name in both: the suite's is used."""
+    models = SCENARIOS / "models"
+    base_dir, suite_dir = tmp_path / "base", tmp_path / "suites"
+    base_dir.mkdir()
+    suite_dir.mkdir()
+    for folder in (base_dir, suite_dir):
+        shutil.copy(models / "elbow_muscles.toml", folder / "mine.toml")
+    shutil.copy(models / "forearm.toml", suite_dir / "arm.toml")
+    base = write(base_dir, f"[model]\nfile = '{models / 'forearm.toml'}'\n[motion]\n"
+                           "drivers = { elbow = 1.5 }\n[muscles]\nfile = 'mine.toml'\n"
+                           "select = ['flexor']\nbodies = { upper_arm = 'upper_arm', "
+                           "forearm = 'forearm' }\n[allocation]\ncriteria = ['minmax']\n"
+                           "balanced = ['elbow']\n", "base.toml")
+    assert load_scenario(base).get("muscles.file") == str(base_dir / "mine.toml")
+    suite = write(suite_dir, "[suite]\nbase = '../base/base.toml'\n[overrides]\n"
+                             "'model.file' = 'arm.toml'\n[sweep.parameters]\n"
+                             "'muscles.file' = ['mine.toml']\n", "sweep.toml")
+    (point,) = load_suite(suite).entries
+    assert isinstance(point, Scenario), point
+    assert point.name == "base__file-mine.toml"
+    assert point.get("muscles.file") == str(suite_dir / "mine.toml")
+    assert point.get("model.file") == str(suite_dir / "arm.toml")
+    assert point.files["muscles.file"] == suite_dir / "mine.toml"
+    # [overrides] of the scenarios a suite lists: relative to the suite too
+    listed = write(suite_dir, "[suite]\nscenarios = ['../base/base.toml']\n[overrides]\n"
+                              "'muscles.file' = 'mine.toml'\n", "listed.toml")
+    (scn,) = load_suite(listed).entries
+    assert scn.get("muscles.file") == str(suite_dir / "mine.toml")
+    # a swept file missing next to the suite is named there (not next to the base)
+    (suite_dir / "mine.toml").unlink()
+    (bad,) = load_suite(suite).entries
+    assert isinstance(bad, InvalidScenario)
+    assert bad.message == (f"{base}: [muscles] file: file not found: {suite_dir / 'mine.toml'} "
+                           "(sweep point base__file-mine.toml)")
+
+
 def test_expand_paths_folders_and_duplicates(tmp_path: Path):
     write(tmp_path, "[allocation]\ncriteria = ['minmax']\n", "one.toml")
     write(tmp_path, "[scenario]\nname = 'one'\n[allocation]\ncriteria = ['cubic']\n", "two.toml")

@@ -50,8 +50,11 @@ Suite file layout::
                  [sweep.parameters] "section.key" = [values]   (expanded from ``base``)
     [run]        jobs, dask                       (defaults for ``musclealloc run``)
 
-A sweep point is named ``<base name>__<leaf>-<value>[__...]``; with ``skip_incapable`` the points
-whose solver cannot take their criterion are dropped (listed in :attr:`Suite.skipped`).
+A file path in ``[overrides]`` or ``[sweep.parameters]`` (a key of type ``FilePath``) is relative
+to the suite file, as every path is relative to the file that names it (``--set`` paths: to the
+scenario file). A sweep point is named ``<base name>__<leaf>-<value>[__...]``; with
+``skip_incapable`` the points whose solver cannot take their criterion are dropped (listed in
+:attr:`Suite.skipped`).
 """
 
 from __future__ import annotations
@@ -970,7 +973,7 @@ def load_suite(
                 raise ctx.error(f"overrides.{key}", "must be a dotted key 'section.key' of a "
                                                     f"scenario (sections: {allowed_text(SCHEMA)})")
         else:
-            good[key] = value
+            good[key] = _anchored(key, value, p.parent.absolute())
     overrides = good
     sweep = _suite_section(ctx, doc, "sweep", base_dir) if "sweep" in doc else None
     run = _suite_section(ctx, doc, "run", base_dir)
@@ -1070,11 +1073,12 @@ def _expand_sweep(
     base = Path(head["base"])
     base_doc = apply_overrides(_read_toml(base), overrides)
     base_name = base_doc.get("scenario", {}).get("name") or base.stem
+    folder = path.parent.absolute()  # (a file path swept: relative to the suite file)
     for values in points:
         parts = [f"{k.split('.')[-1]}-{_value_label(v)}" for k, v in zip(keys, values, strict=True)]
         name = _fit_name("__".join([str(base_name), *parts]))
-        doc = apply_overrides(apply_overrides(base_doc, dict(zip(keys, values, strict=True))),
-                              extra)
+        point = {k: _anchored(k, v, folder) for k, v in zip(keys, values, strict=True)}
+        doc = apply_overrides(apply_overrides(base_doc, point), extra)
         try:
             suite.entries.append(scenario_from_dict(doc, source=base, base_dir=base.parent,
                                                     name=name, origin=f"sweep {path}",
@@ -1086,6 +1090,20 @@ def _expand_sweep(
                 suite.skipped.append((name, str(exc)))
         except ScenarioError as exc:
             suite.entries.append(InvalidScenario(name, base, f"{exc} (sweep point {name})"))
+
+
+def _anchored(dotted: str, value: Any, folder: Path) -> Any:
+    """``value`` of the scenario key ``dotted`` as written in a suite file in ``folder``: a
+    relative file path (a key of type :data:`~musclealloc.studies.base.FilePath`) made absolute
+    against ``folder`` (paths are relative to the file that names them: the suite, not the
+    scenario it applies to); any other value as it is."""
+    section, _, key = str(dotted).partition(".")
+    spec = SCHEMA.get(section, {}).get(key)
+    if spec is None or not is_file_path(spec.type) or not isinstance(value, str) \
+            or not value.strip():
+        return value
+    path = Path(value).expanduser()
+    return value if path.is_absolute() else str(folder / path)
 
 
 def _check_swept_key(ctx: _Ctx, key: str, values: Any, overrides: Mapping[str, Any],
