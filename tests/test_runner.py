@@ -193,6 +193,41 @@ def test_rerun_skips_finished_scenarios_unless_forced(tmp_path: Path):
     assert not is_finished(tmp_path / scn.name, changed.settings_hash)
 
 
+def test_summary_source_is_absolute_and_old_relative_ones_still_work(tmp_path: Path,
+                                                                      monkeypatch):
+    """``summary.json`` ``source`` (the scenario file) had been stored as given, relative to
+    the folder of the command; file paths are stored absolute (``source``, and the suite of
+    ``origin``). A summary of an earlier release with a relative ``source`` is still a
+    finished run (skipped) and still makes a report."""
+    from musclealloc.app.report import write_report
+
+    here = tmp_path / "project"
+    shutil.copytree(SCENARIOS / "muscle_model", here / "muscle_model")
+    shutil.copytree(SCENARIOS / "models", here / "models")
+    monkeypatch.chdir(here)
+    scn = load_scenario(Path("muscle_model") / "single_flexor.toml", overrides=NO_REPORT)
+    assert run_scenario(scn, tmp_path / "out").status == "complete"
+    summary = tmp_path / "out" / scn.name / "summary.json"
+    data = json.loads(summary.read_text())
+    assert data["source"] == str(here / "muscle_model" / "single_flexor.toml")
+    assert data["origin"] == "file"
+    suite = here / "muscle_model" / "mine.toml"
+    suite.write_text("[suite]\nscenarios = ['passive_stretch.toml']\n")
+    (point,) = load_suite(Path("muscle_model") / "mine.toml", overrides=NO_REPORT).entries
+    assert run_scenario(point, tmp_path / "out").status == "complete"
+    other = json.loads((tmp_path / "out" / point.name / "summary.json").read_text())
+    assert other["source"] == str(here / "muscle_model" / "passive_stretch.toml")
+    assert other["origin"] == f"suite {suite}"
+    # an old summary: relative source; from another folder, the same run is skipped
+    data["source"] = "muscle_model/single_flexor.toml"
+    summary.write_text(json.dumps(data))
+    monkeypatch.chdir(here / "muscle_model")
+    again = load_scenario("single_flexor.toml", overrides=NO_REPORT)
+    assert run_scenario(again, tmp_path / "out").status == "skipped"
+    page = write_report(tmp_path / "out" / scn.name)
+    assert page.is_file() and "single_flexor" in page.read_text()
+
+
 def test_a_failure_while_writing_keeps_the_previous_result(tmp_path: Path, monkeypatch):
     scn = load_scenario(SCENARIOS / "muscle_model" / "synergists.toml", overrides=NO_REPORT)
     assert run_scenario(scn, tmp_path).status == "complete"

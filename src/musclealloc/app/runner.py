@@ -414,6 +414,13 @@ def _run_study(scn: Scenario, tmp: Path, progress: Progress, timings: dict[str, 
 # ---------------------------------------------------------------------------------------------
 # One scenario
 # ---------------------------------------------------------------------------------------------
+def _absolute_origin(origin: str) -> str:
+    """``"suite <path>"`` / ``"sweep <path>"`` with the suite's path absolute (``"file"`` as it
+    is)."""
+    how, sep, path = origin.partition(" ")
+    return f"{how} {os.path.abspath(path)}" if sep and how in ("suite", "sweep") else origin
+
+
 def _now() -> str:
     return _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
 
@@ -573,8 +580,9 @@ def run_scenario(
             "scenario": scn.name,
             "kind": scn.kind,
             "description": scn.get("scenario.description") or "",
-            "source": str(scn.source) if scn.source else None,
-            "origin": scn.origin,
+            # (absolute, as every path of the summary: the same from any folder)
+            "source": os.path.abspath(scn.source) if scn.source else None,
+            "origin": _absolute_origin(scn.origin),
             "settings_hash": shash,
             "settings": scn.settings,
             "data_files": {k: str(v) for k, v in scn.files.items()},
