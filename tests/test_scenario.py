@@ -491,6 +491,35 @@ def test_paths_of_a_suite_are_relative_to_the_suite_file(tmp_path: Path):
                            "(sweep point base__file-mine.toml)")
 
 
+def test_set_wins_over_every_suite_override(tmp_path: Path):
+    """Precedence, last wins: the scenario file, the suite's own ``[overrides]``, those of a
+    suite that includes it, then ``--set``; a ``--set`` of a sub-key is merged into a table an
+    override set (and a whole table from ``--set`` replaces one set key by key)."""
+    write(tmp_path, "[allocation]\ncriteria = ['minmax']\nepsilon = 1e-2\n", "scn.toml")
+    inner = write(tmp_path, "[suite]\nscenarios = ['scn.toml']\n[overrides]\n"
+                            "'allocation.epsilon' = 1e-3\n'output.report' = false\n"
+                            "'allocation.solver_settings' = { SCS = { eps_abs = 1e-9 } }\n",
+                  "inner.toml")
+    outer = write(tmp_path, "[suite]\nscenarios = ['inner.toml']\n[overrides]\n"
+                            "'allocation.epsilon' = 2e-3\n", "outer.toml")
+
+    def settings(path: Path, *sets: str) -> tuple:
+        (scn,) = expand_paths([path], overrides=dict(parse_override(t) for t in sets))
+        return (scn.get("allocation.epsilon"), scn.get("output.report"),
+                scn.get("allocation.solver_settings"))
+
+    scs = {"SCS": {"eps_abs": 1e-9}}
+    assert settings(tmp_path / "scn.toml") == (1e-2, True, None)
+    assert settings(inner) == (1e-3, False, scs)
+    assert settings(outer) == (2e-3, False, scs)
+    assert settings(inner, "allocation.epsilon=5e-4") == (5e-4, False, scs)
+    assert settings(outer, "allocation.epsilon=5e-4") == (5e-4, False, scs)
+    assert settings(inner, "allocation.solver_settings.SCS.max_iters=10") == (
+        1e-3, False, {"SCS": {"eps_abs": 1e-9, "max_iters": 10}})
+    assert settings(inner, "allocation.solver_settings={OSQP={eps_abs=1e-6}}") == (
+        1e-3, False, {"OSQP": {"eps_abs": 1e-6}})
+
+
 def test_expand_paths_folders_and_duplicates(tmp_path: Path):
     write(tmp_path, "[allocation]\ncriteria = ['minmax']\n", "one.toml")
     write(tmp_path, "[scenario]\nname = 'one'\n[allocation]\ncriteria = ['cubic']\n", "two.toml")
