@@ -320,3 +320,11 @@ def test_solver_settings_that_cannot_be_checked_or_are_unused_pass(tmp_path: Pat
     code, err = _run(capsys, "validate", str(_synergists(tmp_path, cases["unused.toml"])),
                      "--set", "allocation.solver=CLARABEL")
     assert code == 2 and "solver_settings.CLARABEL.max_itr: unknown CLARABEL setting" in err[0]
+    # settings given by --set: the line says so
+    scn = _synergists(tmp_path, 'criteria = ["cubic"]\nsolver = "CLARABEL"\n', "set.toml")
+    code, err = _run(capsys, "validate", str(scn), "--set",
+                     "allocation.solver_settings={CLARABEL={max_itr=1}}")
+    assert (code, err) == (2, [
+        f"INVALID set: {scn}: [allocation] solver_settings.CLARABEL.max_itr: unknown CLARABEL "
+        "setting 'max_itr' (closest: 'max_iter', 'max_threads') (allocation.solver_settings = "
+        "{'CLARABEL': {'max_itr': 1}} given by --set or a suite's [overrides], not by the file)"])

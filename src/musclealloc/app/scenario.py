@@ -499,9 +499,13 @@ class _Ctx:
         self.overridden = dict(overridden or {})
 
     def error(self, key: str | None, problem: str, cls: type[ScenarioError] = ScenarioError):
+        outer = [k for k in self.overridden if key is not None and key.startswith(f"{k}.")]
         if key in self.overridden:  # (not the file's value: say where it came from)
             problem = (f"{problem} (the value {self.overridden[key]!r} is given by --set or a "
                        "suite's [overrides], not by the file)")
+        elif outer:  # a part of a table --set gave (allocation.solver_settings.SCS.x)
+            problem = (f"{problem} ({outer[0]} = {self.overridden[outer[0]]!r} given by --set "
+                       "or a suite's [overrides], not by the file)")
         elif key is not None and "." not in key and any(
                 k.startswith(key + ".") for k in self.overridden):  # a section --set made
             ks = [k for k in self.overridden if k.startswith(key + ".")]
