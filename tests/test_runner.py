@@ -591,3 +591,25 @@ def test_a_pool_worker_ends_when_its_parent_is_gone():
             "_watch_parent(1, every_s=0.02)\ntime.sleep(30)\n")
     done = subprocess.run([sys.executable, "-c", code], timeout=20)
     assert done.returncode == 1
+
+
+def test_negative_zeros_are_written_as_zero(tmp_path: Path):
+    """A −0.0 (min/max on Winter's trial leaves exact −0.0 activations in 8 cells) is written
+    ``0``, and every other number as before (a tiny negative keeps its sign)."""
+    import re
+
+    from musclealloc.app.runner import _write_csv
+
+    df = pd.DataFrame({"a": [-0.0, 1.5, np.nan, -1e-17], "n": ["x", "y", "z", "w"]})
+    _write_csv(df, tmp_path / "t.csv", "%.10g")
+    assert (tmp_path / "t.csv").read_text().splitlines() == [
+        "a,n", "0,x", "1.5,y", ",z", "-1e-17,w"]
+    assert np.signbit(df["a"].to_numpy()[0])  # (the caller's frame is not changed)
+    report = run_scenarios(expand_paths([SCENARIOS / "winter_gait.toml"], overrides=NO_REPORT),
+                           tmp_path / "out", progress=Progress(enabled=False))
+    assert report.exit_code == 0
+    run = tmp_path / "out" / "winter_gait"
+    files = sorted(run.rglob("*.csv"))
+    assert any("minmax" in str(p) for p in files)
+    for p in files:
+        assert not re.search(r"(^|,)-0(\.0*)?(e[+-]?0+)?(,|$)", p.read_text(), re.M), p

@@ -339,7 +339,15 @@ def _write_json(path: Path, data: Mapping[str, Any]) -> None:
 
 
 def _write_csv(frame: pd.DataFrame, path: Path, float_format: str) -> None:
+    """``frame`` as CSV, negative zeros written as 0 (a solver's −0.0 activation had been
+    written ``-0``)."""
     path.parent.mkdir(parents=True, exist_ok=True)
+    floats = frame.select_dtypes(include="float").columns
+    if len(floats):
+        vals = frame[floats].to_numpy()
+        if bool((np.signbit(vals) & (vals == 0.0)).any()):
+            frame = frame.copy()
+            frame[floats] = vals + 0.0  # (−0.0 + 0.0 = +0.0; every other value unchanged)
     frame.to_csv(path, index=False, float_format=float_format, na_rep="")
 
 
