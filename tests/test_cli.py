@@ -366,3 +366,41 @@ def test_an_output_folder_that_is_not_a_run_is_counted_as_refused(tmp_path: Path
     assert "0 complete, 0 flagged, 0 skipped, 0 failed, 1 refused (output folder)" in text
     assert (out / "winter_gait" / "data.txt").read_text() == "x"
 
+
+
+def test_polish_and_tie_break_are_scenario_keys(tmp_path: Path):
+    """``allocation.polish = false`` and ``tie_break = false`` reach the solve: min/max by
+    HiGHS on Winter's trial then equals ``allocate(..., polish=False, tie_break=False)`` on the
+    same problem (the API, not the scenario layer) and its ``raw_status`` no longer says
+    "polished"; the default run is polished. With NATIVE alone both keys change nothing, and the
+    summary says so (one warning each)."""
+    from musclealloc.allocation.core import allocate
+    from musclealloc.studies.analysis import analyse_gait
+
+    base = ["run", str(SCENARIOS / "winter_gait.toml"), "--quiet", "--set", "output.report=false",
+            "--set", 'allocation.solvers={minmax="HIGHS"}',
+            "--set", 'allocation.criteria=["minmax"]']
+    assert main([*base, "--out", str(tmp_path / "a")]) == 0
+    assert main([*base, "--out", str(tmp_path / "b"), "--set", "allocation.polish=false",
+                 "--set", "allocation.tie_break=false"]) == 0
+    run_a, run_b = (tmp_path / x / "winter_gait" / "allocation" / "minmax__HIGHS" for x in "ab")
+    raw_a = pd.read_csv(run_a / "frames.csv")["raw_status"]
+    raw_b = pd.read_csv(run_b / "frames.csv")["raw_status"]
+    assert raw_a.str.contains("polished").all()
+    assert not raw_b.str.contains("polished").any()
+    ref = allocate(analyse_gait(criteria=()).problem, criterion="minmax", solver="HIGHS",
+                   polish=False, tie_break=False)
+    got = pd.read_csv(run_b / "activations.csv")
+    np.testing.assert_allclose(got[list(ref.muscle_names)].to_numpy(), ref.activations,
+                               rtol=1e-9, atol=1e-12)
+    # (the LP's own vertex differs from the tie-broken answer somewhere)
+    tied = pd.read_csv(run_a / "activations.csv")[list(ref.muscle_names)].to_numpy()
+    assert np.abs(tied - ref.activations).max() > 1e-3
+    native = ["run", str(SCENARIOS / "winter_gait.toml"), "--quiet", "--set",
+              "output.report=false", "--out", str(tmp_path / "c"), "--set",
+              "allocation.polish=false", "--set", "allocation.tie_break=false"]
+    assert main(native) == 0
+    s = json.loads((tmp_path / "c" / "winter_gait" / "summary.json").read_text("utf-8"))
+    said = sorted(w for w in s["warnings"] if "has no effect" in w)
+    assert [w.split(" has no effect")[0] for w in said] == [
+        "allocation.polish = false", "allocation.tie_break = false"], s["warnings"]

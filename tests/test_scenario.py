@@ -390,7 +390,7 @@ def test_a_suite_reports_every_error_it_can(tmp_path: Path):
         f"(e.g. '%.10g') {given}",
         f"{tmp_path / 'bad.toml'}: [allocation] solvr: unknown key 'solvr' (allowed: criteria, "
         "solver, solvers, solver_settings, balanced, epsilon, normalization, p, reserves, "
-        "reserve_penalty, method, batch); did you mean 'solver'?",
+        "reserve_penalty, method, batch, polish, tie_break); did you mean 'solver'?",
     ]
     # each swept key at fault, and an invalid base with every other problem
     sweep = write(tmp_path, "[suite]\nbase = 'nobase.toml'\n[sweep]\nmode = 'zipp'\n"

@@ -90,6 +90,10 @@ class AllocationSpec:
         "method", "formulation", allowed=("auto", "reduced", "full", "cvxpy")))
     batch: bool = field(default=True, metadata=toml_key(
         "batch", "one block-diagonal solve over frames"))
+    polish: bool = field(default=True, metadata=toml_key(
+        "polish", "other solvers' answers re-solved exactly on their active set"))
+    tie_break: bool = field(default=True, metadata=toml_key(
+        "tie_break", "minmax: the least Σa² of the min/max optima"))
     runs: tuple[tuple[str, str], ...] = field(default=(), metadata=setting(
         "runs", lambda runs: tuple((r["criterion"], r["solver"]) for r in runs)))
 
@@ -170,7 +174,9 @@ class AllocationSpec:
     def without_effect(self) -> list[str]:
         """One line per setting off its default that no planned run uses (``p`` without
         ``polynomial``, ``normalization`` without ``minmax``, ``reserve_penalty`` without
-        reserves): :func:`allocate_all` warns with each, so the run's summary says so."""
+        reserves, ``polish = false`` when every run is NATIVE's or the cvxpy baseline's,
+        ``tie_break = false`` without a minmax run by another solver than NATIVE):
+        :func:`allocate_all` warns with each, so the run's summary says so."""
         out = []
         crit = set(self.criteria)
         if self.p != AllocationSpec.p and "polynomial" not in crit:
@@ -182,6 +188,18 @@ class AllocationSpec:
         if self.reserve_penalty != AllocationSpec.reserve_penalty and self.reserve_weight is None:
             out.append(f"allocation.reserve_penalty = {self.reserve_penalty!r} has no effect "
                        "without reserves (allocation.reserves is off)")
+        runs = self.planned().runs
+        dpp = [r for r in runs if self.method == "cvxpy" or r[1].startswith("cvxpy:")]
+        polished = [r for r in runs if r[1] != "NATIVE" and r not in dpp]
+        if not self.polish and not polished:
+            out.append("allocation.polish = false has no effect: only the answers of a solver "
+                       "other than NATIVE are polished (not the cvxpy baseline's), and no run "
+                       "uses one")
+        if not self.tie_break and not any(c == "minmax" for c, _ in polished + dpp):
+            out.append("allocation.tie_break = false has no effect: only a minmax run by a "
+                       "solver other than NATIVE (which always breaks the tie) can leave it out"
+                       + ("" if "minmax" in crit else
+                          ", and allocation.criteria does not name minmax"))
         return out
 
 
@@ -332,7 +350,7 @@ def allocate_problem(problem: Any, spec: AllocationSpec, progress: Step
                         normalization=spec.normalization, p=spec.p,
                         reserves=spec.reserve_weight, solver_settings=settings,
                         reserve_penalty=spec.reserve_penalty or "L1", method=spec.method,
-                        batch=spec.batch)
+                        batch=spec.batch, polish=spec.polish, tie_break=spec.tie_break)
 
     results: dict[tuple[str, str], Any] = {}
     notes: dict[str, list[str]] = {}

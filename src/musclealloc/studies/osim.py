@@ -248,7 +248,7 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
         return solve_static_optimization(
             study, p=al.p, criterion=crit, solver=solver, epsilon=al.epsilon_Nm,
             normalization=al.normalization, solver_settings=settings, method=al.method,
-            batch=al.batch)
+            batch=al.batch, polish=al.polish, tie_break=al.tie_break)
 
     for crit, solver in al.planned().runs:  # before anything is solved: one criterion that
         # cannot take the force set fails the run at once, not after the others ran
