@@ -212,7 +212,8 @@ def test_inverse_dynamics_still_takes_what_it_took(kin):
     assert np.array_equal(got.multipliers, ref.multipliers)
     one = inverse_dynamics(m, kin.q[3], kin.qd[3], kin.qdd[3], T[3])
     assert np.array_equal(one.multipliers, ref.multipliers[3:4])
-    static = inverse_dynamics(m, kin.q, 0 * kin.qd, 0 * kin.qdd, np.zeros(1))
+    still = np.tile(kin.q[0], (T.size, 1))  # (the pose at t = 0: the driver's target there)
+    static = inverse_dynamics(m, still, 0 * kin.qd, 0 * kin.qdd, np.zeros(1))
     assert static.multipliers.shape == (T.size, m.n_c)
     empty = inverse_dynamics(m, np.zeros((0, 4)), np.zeros((0, 4)), np.zeros((0, 4)),
                              np.zeros(0))
@@ -361,10 +362,12 @@ def test_simulate_refuses_times_it_cannot_honour(method):
 def test_one_time_for_every_frame_gives_each_frame_its_time(kin):
     """``t`` of shape (1,) stands for every frame (as ``Model.jacobian`` takes it): the result
     has one time per frame, so its table has a row per frame (its ``t`` had kept length 1 and
-    ``to_dataframe`` failed), and the same multipliers as the times given frame by frame."""
+    ``to_dataframe`` failed), and the same multipliers as the times given frame by frame
+    (every frame at the pose of t = 0.3 s, frame 30: the driver's target at that time)."""
     m = pendulum()
-    one = inverse_dynamics(m, kin.q, kin.qd, kin.qdd, np.array([0.3]))
-    each = inverse_dynamics(m, kin.q, kin.qd, kin.qdd, np.full(len(T), 0.3))
+    q = np.tile(kin.q[30], (len(T), 1))
+    one = inverse_dynamics(m, q, kin.qd, kin.qdd, np.array([0.3]))
+    each = inverse_dynamics(m, q, kin.qd, kin.qdd, np.full(len(T), 0.3))
     assert one.t.tolist() == [0.3] * len(T)
     np.testing.assert_array_equal(one.multipliers, each.multipliers)
     assert one.to_dataframe().shape == each.to_dataframe().shape == (len(T), 4)

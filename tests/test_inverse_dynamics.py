@@ -9,6 +9,7 @@ from fccf.engine.inverse import inverse_dynamics
 from fccf.engine.kinematics import analyse_kinematics
 from fccf.engine.loads import PointForce, PureMoment
 from fccf.engine.model import Model
+from fccf.exceptions import ModelError
 
 G = 9.81
 
@@ -183,3 +184,86 @@ def test_external_point_force_and_moment():
     r = inverse_dynamics(mod, k.q, k.qd, k.qdd, t, loads=loads)
     assert r.driver_moments["hold"][0] == pytest.approx(9.81 + 10.0 - 2.0, rel=1e-12)
     np.testing.assert_allclose(r.reactions["pin"].force_on_i[0], [0.0, 29.62], atol=1e-10)
+
+
+# ---------------------------------------------------------------- q must satisfy Φ(q, t) = 0
+def _chain(theta1=0.0):
+    """The double pendulum of ``mechanisms`` (link 1: 0.9 m, CoM 0.4 m from the shoulder; link
+    2: CoM 0.3 m from the elbow), driven at θ1 = ``theta1`` (absolute) and θ2 − θ1 = 0::
+
+        shoulder o----*----o----*---->
+                 (0,0) 0.4  0.9  1.2 m   (horizontal at θ1 = 0)
+
+    The model's length is twice its largest point distance, 2 · 0.5 = 1 m: the tolerance of
+    the joints is 1e-4 m, that of the unit vectors and angle drivers 1e-4."""
+    return make_double_pendulum(phi1=theta1, phi2rel=0.0)
+
+
+def test_q_in_millimetres_names_the_joint_furthest_off():
+    """Horizontal, q = [0.4, 0, 1, 0, 1.2, 0, 1, 0] in m solves the model; the same in mm
+    (centres of mass × 1000) leaves the unit vectors and drivers satisfied, the shoulder off by
+    400 − 0.4 = 399.6 m in x and the elbow by (400 + 0.5) − (1200 − 0.3) = −799.2 m in x: the
+    elbow is named, with the residual, the tolerance and the likely units."""
+    mod = _chain()
+    q = np.array([0.4, 0.0, 1.0, 0.0, 1.2, 0.0, 1.0, 0.0])
+    z = np.zeros(8)
+    ok = inverse_dynamics(mod, q, z, z, 0.0)  # (m: accepted)
+    assert ok.driver_moments["drive1"][0] == pytest.approx(
+        G * (1.3 * 0.4 + 0.8 * 1.2), rel=1e-12)  # the weights' moments about the shoulder
+    mm = q * np.array([1000.0, 1000.0, 1.0, 1.0] * 2)
+    np.testing.assert_allclose(mod.phi(mm, 0.0)[0, 2:6], [399.6, 0.0, -799.2, 0.0], atol=1e-9)
+    with pytest.raises(ModelError) as got:
+        inverse_dynamics(mod, mm, z, z, 0.0)
+    assert str(got.value) == (
+        "inverse_dynamics: q does not satisfy the constraints of model 'double pendulum' at "
+        "frame 0 (t = 0 s): revolute joint 'elbow' is off by -799 m in x (tolerance 0.0001 m): "
+        "positions in other units than m (mm?), or of another model? Take q from "
+        "analyse_kinematics of this model at t")
+    # at the user's risk: no check
+    inverse_dynamics(mod, mm, z, z, 0.0, constraint_tol=None)
+
+
+def test_q_of_other_times_names_the_driver_and_a_bad_unit_vector_its_body():
+    """θ1 = t over 5 frames (t = 0 … 0.4 s). The positions of t given with the times t + 0.1
+    meet every driver target 0.1 rad short: the absolute driver is off by sin(−0.1) = −0.0998 in
+    all 5 frames. Link 2's unit vector scaled by 1.1 in frame 2 only: |u|² − 1 = 0.21, beyond
+    its elbow's 0.03 m (relative to their tolerances, 2100 against 300)."""
+    mod = _chain(Polynomial((0.0, 1.0)))
+    t = np.linspace(0.0, 0.4, 5)
+    k = analyse_kinematics(mod, t)
+    inverse_dynamics(mod, k.q, k.qd, k.qdd, t)
+    with pytest.raises(ModelError) as got:
+        inverse_dynamics(mod, k.q, k.qd, k.qdd, t + 0.1)
+    msg = str(got.value)
+    assert "\n" not in msg
+    assert msg.startswith(
+        "inverse_dynamics: q does not satisfy the constraints of model 'double pendulum' at "
+        "frame 0 (t = 0.1 s): absolute angle driver 'drive1' is off by -0.0998 (tolerance "
+        "0.0001); 5 of 5 frames off (frames 0, 1, 2, 3, 4): q not the positions at these times "
+        "t (the drivers' targets), or of another model?"), msg
+    q = k.q.copy()
+    q[2, 6:8] *= 1.1
+    with pytest.raises(ModelError, match=r"at frame 2 \(t = 0\.2 s\): the unit vector of body "
+                                         r"'link2' has \|u\|² − 1 = 0\.21 \(tolerance 0\.0001\); "
+                                         r"1 of 5 frames off \(frame 2\): u must be"):
+        inverse_dynamics(mod, q, k.qd, k.qdd, t)
+
+
+def test_legitimate_positions_pass_the_constraint_check():
+    """q solved by analyse_kinematics (|Φ| < 1e-12) and the same written with 6 decimals
+    (|Φ| ≤ ~2e-6 m here) pass, with multipliers those of no check; constraint_tol is checked."""
+    mod = _chain(Sinusoid(amplitude=0.8, frequency=1.0))
+    t = np.linspace(0.0, 1.0, 51)
+    k = analyse_kinematics(mod, t)
+    a = inverse_dynamics(mod, k.q, k.qd, k.qdd, t)
+    b = inverse_dynamics(mod, k.q, k.qd, k.qdd, t, constraint_tol=None)
+    c = inverse_dynamics(mod, k.q, k.qd, k.qdd, t, kinematics=k)
+    assert np.array_equal(a.multipliers, b.multipliers)
+    np.testing.assert_allclose(c.multipliers, a.multipliers, rtol=1e-12, atol=1e-10)
+    rounded = np.round(k.q, 6)
+    assert 1e-7 < np.abs(mod.phi(rounded, t)).max() < 1e-5
+    inverse_dynamics(mod, rounded, k.qd, k.qdd, t)
+    for bad in (0.0, -1e-4, np.nan, "1e-4", True):
+        with pytest.raises(ModelError, match="constraint_tol must be a finite number > 0 or "
+                                             "None, got"):
+            inverse_dynamics(mod, k.q, k.qd, k.qdd, t, constraint_tol=bad)

@@ -64,13 +64,98 @@ from fccf.engine.kinematics import (
     _check_finite,
     _check_frames,
     _check_times,
+    _frame_list,
+    _length_scale,
     _require_square,
     factor_frames,
 )
 from fccf.engine.loads import generalized_forces
 from fccf.engine.model import Model
+from fccf.exceptions import ModelError
 
-__all__ = ["JointReaction", "InverseDynamicsResult", "inverse_dynamics"]
+__all__ = ["JointReaction", "InverseDynamicsResult", "inverse_dynamics", "CONSTRAINT_TOL"]
+
+#: how far from Φ(q, t) = 0 the positions given to :func:`inverse_dynamics` may be, relative:
+#: the unit vectors' ``|u|² − 1`` and the angle drivers' ``sin(θ − θ(t))`` by this much, the
+#: equations in metres (joints, point drivers, guides) by this much times the model's length
+#: (twice the largest distance of a body point from its centre of mass, 1 m without points:
+#: 0.45 m for the 15-body model, 0.47 m for Winter's leg, so 45-47 µm). Positions solved by
+#: :func:`~fccf.engine.kinematics.analyse_kinematics` are within its ``tol`` (1e-12) and those
+#: of forward kinematics within rounding; q written with 6 significant digits within ~1e-5 (at
+#: 10 m from the origin). Positions in mm, of another model (a subject 10 % taller: cm) or for
+#: other times than ``t`` (the drivers' targets) are far outside, and their multipliers mean
+#: nothing: the reactions and driver moments stand for the constraint forces only where
+#: Φ(q, t) = 0 (an angle driver's moment is divided by cos(θ − θ(t)) elsewhere).
+CONSTRAINT_TOL = 1e-4
+
+#: the constraint kinds whose equations are dimensionless (the others are in m)
+_DIMENSIONLESS = ("unit_vector", "absolute_angle", "relative_angle")
+
+#: what a constraint kind is called in the messages
+_KIND_WORDS = {"revolute": "revolute joint", "coupled_joint": "coupled joint",
+               "point_on_line": "point-on-line guide", "point_driver": "point driver",
+               "absolute_angle": "absolute angle driver",
+               "relative_angle": "relative angle driver"}
+
+
+def _equation_scales(model: Model) -> np.ndarray:
+    """Per constraint equation ``(n_c,)``: 1 for the dimensionless ones (unit vectors, angle
+    drivers), the model's length (m, :func:`~fccf.engine.kinematics._length_scale`) for the
+    others; kept with the model's assembly (rebuilt when a body or constraint changes)."""
+    asm = model._assembly()
+    scales = getattr(asm, "_equation_scales", None)
+    if scales is None:
+        length = _length_scale(model)
+        cons = model.constraints
+        scales = asm._equation_scales = np.repeat(
+            [1.0 if c.kind in _DIMENSIONLESS else length for c in cons], [c.n_eq for c in cons])
+    return scales
+
+
+def _check_constraints(model: Model, phi: np.ndarray, t: np.ndarray, eq_tol: np.ndarray,
+                       who: str) -> None:
+    """Φ(q, t) ``(n_frames, n_c)`` within ``eq_tol (n_c,)`` of 0 in every frame
+    (:data:`CONSTRAINT_TOL`): one vectorised comparison, the details only on failure.
+
+    Raises:
+        ModelError: naming the first frame off the constraints (index and time), its constraint
+            furthest off (relative to its tolerance; by body for a unit vector), the residual,
+            how many frames are off and the likely causes.
+    """
+    ok = np.abs(phi) <= eq_tol  # (NaN: off)
+    if ok.all():
+        return
+    rows = np.flatnonzero(~ok.all(axis=1))
+    k = int(rows[0])
+    e = int(np.argmax(np.where(ok[k], -np.inf, np.nan_to_num(np.abs(phi[k]) / eq_tol[k],
+                                                              nan=np.inf))))
+    c, r = model.equation_owner(e)
+    tk = float(t[k] if t.shape[0] > 1 else t[0])
+    if c.kind == "unit_vector":
+        what = (f"the unit vector of body {model.bodies[c.body].name!r} has |u|² − 1 = "
+                f"{phi[k, e]:.3g} (tolerance {eq_tol[e]:.2g})")
+        cause = "u must be the body's (cos θ, sin θ), not scaled (or q of another model?)"
+    else:
+        unit = "" if c.kind in _DIMENSIONLESS else " m"
+        axis = f" in {'xy'[r]}" if c.n_eq == 2 else ""
+        what = (f"{_KIND_WORDS.get(c.kind, c.kind)} {c.name!r} is off by {phi[k, e]:.3g}{unit}"
+                f"{axis} (tolerance {eq_tol[e]:.2g}{unit})")
+        driver = any(c is d for d in model.drivers)
+        if driver and not unit:
+            cause = ("q not the positions at these times t (the drivers' targets), or of another "
+                     "model?")
+        elif driver:
+            cause = ("positions in other units than m (mm?), of another model, or not at these "
+                     "times t (the drivers' targets)?")
+        else:
+            cause = "positions in other units than m (mm?), or of another model?"
+    n = phi.shape[0]
+    frames = f"; {rows.size} of {n} frames off ({_frame_list(rows)})" if n > 1 else ""
+    raise ModelError(
+        f"{who}: q does not satisfy the constraints of model {model.name!r} at frame {k} "
+        f"(t = {tk:g} s): {what}{frames}: {cause} Take q from analyse_kinematics of this model "
+        "at t"
+    )
 
 
 @dataclass
@@ -136,6 +221,7 @@ def inverse_dynamics(
     loads: Sequence[object] = (),
     gravity: bool = True,
     kinematics: KinematicsResult | None = None,
+    constraint_tol: float | None = CONSTRAINT_TOL,
 ) -> InverseDynamicsResult:
     """Solve M q̈ + Φ_qᵀ λ = g for λ and interpret the multipliers.
 
@@ -144,6 +230,10 @@ def inverse_dynamics(
     ``kinematics``: the :func:`~fccf.engine.kinematics.analyse_kinematics` result these
     positions come from; its Φ_q and LU are reused for the transposed solve when its ``q`` and
     ``t`` are these (otherwise Φ_q is built and factored here).
+    ``q`` must satisfy the constraints Φ(q, t) = 0 (joints, drivers at ``t`` and unit vectors)
+    within ``constraint_tol`` (:data:`CONSTRAINT_TOL`): the multipliers are the constraint
+    forces only there. The check is one evaluation of Φ for all frames, skipped when
+    ``kinematics`` is that of these ``q`` and ``t`` (its largest residual stands for it).
 
     Args:
         model: a fully driven model (``n_c == n_q``).
@@ -154,6 +244,9 @@ def inverse_dynamics(
         loads: external loads (above).
         gravity: add the model's gravity.
         kinematics: the kinematics of ``q`` (above), or None.
+        constraint_tol: the largest |Φ(q, t)| accepted, relative (:data:`CONSTRAINT_TOL`:
+            dimensionless equations by it, those in m by it times the model's length); None:
+            no check (positions known to be off, at the user's risk).
 
     Returns:
         The multipliers ``(n_frames, n_c)`` with the driver moments (N·m), driver forces and
@@ -166,7 +259,10 @@ def inverse_dynamics(
             A non-finite frame fails the whole call (as everywhere in the engine), naming the
             array, the first such frame (index and time) and coordinate (body and component);
             callers that keep per-frame statuses (the studies) select their frames first.
-            Singular Φ_q in some frame: the first such frame.
+            Singular Φ_q in some frame: the first such frame. ``q`` off the constraints
+            (above): the first such frame (index and time), its constraint furthest off (name and
+            kind; the body of a unit vector), the residual and the likely causes (units, another
+            model, other times); ``constraint_tol`` not a finite number > 0 or None.
     """
     who = "inverse_dynamics"
     _require_square(model)
@@ -177,15 +273,28 @@ def inverse_dynamics(
     t = _check_times(t, who, n)
     for name, x in (("q", q), ("qd", qd), ("qdd", qdd)):
         _check_finite(x, name, model, who, t)
-    g = generalized_forces(model, q, t, loads, gravity=gravity)
+    if constraint_tol is not None:
+        number = isinstance(constraint_tol, (int, float, np.integer, np.floating))
+        if (isinstance(constraint_tol, (bool, np.bool_)) or not number
+                or not np.isfinite(constraint_tol) or constraint_tol <= 0):
+            raise ModelError(f"{who}: constraint_tol must be a finite number > 0 or None, got "
+                             f"{constraint_tol!r}")
+    asm = model._assembly()
+    tt = asm.times(t if t.shape[0] == n else np.full(n, t[0]))  # (shared by Φ and Φ_q)
     lu = None
     if (kinematics is not None and kinematics.factor is not None
             and kinematics.q.shape == q.shape and kinematics.t.shape == t.shape
             and (kinematics.q is q or np.array_equal(kinematics.q, q))
             and np.array_equal(kinematics.t, t)):
         lu = kinematics.factor
+    if constraint_tol is not None and q.size:
+        eq_tol = float(constraint_tol) * _equation_scales(model)
+        # the kinematics of these q and t: its largest |Φ| (within its tol, 1e-12) stands
+        if lu is None or not kinematics.max_position_residual <= eq_tol.min(initial=np.inf):
+            _check_constraints(model, asm.phi(q, tt), t, eq_tol, who)
+    g = generalized_forces(model, q, t, loads, gravity=gravity)
     if lu is None:
-        lu = factor_frames(model.jacobian(q, t))
+        lu = factor_frames(asm.jacobian(q, tt))
     rhs = g - qdd * model.mass_diagonal()[None, :]
     lam = lu.solve(rhs, transpose=True)
     residual = float(np.max(np.abs(lu.rmatvec(lam) - rhs))) if lam.size else 0.0

@@ -850,7 +850,7 @@ def gait_inverse_dynamics(
         GlobalPointForce(foot, position=cop, force=grf, name="ground_reaction"),
         PureMoment(foot, moment=free, name="free_moment"),
     ]
-    idr = inverse_dynamics(hm.model, kin.q, kin.qd, kin.qdd, t_dyn, loads=loads)
+    idr = inverse_dynamics(hm.model, kin.q, kin.qd, kin.qdd, t_dyn, loads=loads, kinematics=kin)
 
     # ---- clinical moments. driver_moments[...] is the CCW moment the driver applies to its
     # distal body (seen from the right, facing +x):
