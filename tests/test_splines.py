@@ -60,3 +60,35 @@ def test_bad_sites():
         interpolating_spline(np.arange(5.0), np.zeros(5), k=5)
     with pytest.raises(ValueError, match="strictly increasing"):
         interpolating_spline(np.array([0, 1, 1, 2, 3, 4.0]), np.zeros(6), k=5)
+
+
+def test_splines_on_the_same_knots_share_their_basis(monkeypatch):
+    """Two sampled trajectories at the same times (a driver's angle and a point's x, y) have the
+    same knots: evaluated at the same frames, the second takes the first's B-spline basis (one
+    Cox–de Boor evaluation for both) and gives, to the bit, what its own basis gives; other
+    frames or another degree evaluate theirs. y = x² and y = (x, 3x) are in the quintic space:
+    at x = 0.5 the values are 0.25 and (0.5, 1.5)."""
+    from fccf.engine import splines
+
+    x = np.linspace(0.0, 1.0, 11)
+    a = interpolating_spline(x, x**2, k=5)
+    b = interpolating_spline(x, np.stack([x, 3 * x], axis=1), k=5)
+    c = interpolating_spline(x, x**2, k=3)
+    calls = []
+    plain = splines._basis
+    monkeypatch.setattr(splines, "_basis", lambda *args: calls.append(args) or plain(*args))
+    splines._BASES.clear()
+    t = np.array([0.5, 0.25, 0.75])
+    np.testing.assert_allclose(a(t), [0.25, 0.0625, 0.5625], atol=1e-14)
+    got = b(t)
+    assert len(calls) == 1  # b took a's basis
+    np.testing.assert_allclose(got[0], [0.5, 1.5], atol=1e-14)
+    i, w = plain(b.t, b.k, t)
+    cb = b.c.reshape(b.c.shape[0], -1)
+    want = sum(w[:, r:r + 1] * cb[i - b.k + r] for r in range(b.k + 1))
+    assert np.array_equal(got, want)
+    c(t)
+    b(t[:2])
+    assert len(calls) == 3  # another degree, other frames
+    i, w = splines._BASES[(5, a.t.tobytes(), t.tobytes())]
+    assert not w.flags.writeable and not i.flags.writeable

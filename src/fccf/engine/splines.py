@@ -64,7 +64,7 @@ class Spline:
     def __call__(self, x: np.ndarray) -> np.ndarray:
         """The spline at ``x: (m,)`` → ``(m,) + c.shape[1:]``."""
         x = np.atleast_1d(np.asarray(x, dtype=float))
-        i, b = _basis(self.t, self.k, x)
+        i, b = _shared_basis(self.t, self.k, x)
         c = self.c.reshape(self.c.shape[0], -1)
         # Σ_r b_r c_{i-k+r} summed in a fixed order, so that each column is bitwise the same
         # whether evaluated alone or stacked with others (the engine's grouped driver splines)
@@ -85,6 +85,30 @@ class Spline:
                 c = np.where(dt > 0, k * (c[1:] - c[:-1]) / np.where(dt > 0, dt, 1.0), 0.0)
             t, k = t[1:-1], k - 1
         return Spline(t, c, k)
+
+
+#: the last basis evaluations, ``(k, knots, points) -> (i, b)`` (read-only arrays): a model's
+#: driver splines sampled at the same times share their knots, and one analysis evaluates them
+#: all at the same frames (the angle targets, then the point trajectories of inverse dynamics'
+#: check of Φ; their derivatives for the kinematics' velocities and accelerations)
+_BASES: dict[tuple[int, bytes, bytes], tuple[np.ndarray, np.ndarray]] = {}
+#: points beyond this many are evaluated without :data:`_BASES` (at most 16 sets kept)
+_SHARED_MAX = 20_000
+
+
+def _shared_basis(t: np.ndarray, k: int, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """:func:`_basis`, the same arrays again for the same knots, degree and points."""
+    if x.size > _SHARED_MAX:  # (a long record: its keys and bases are not kept)
+        return _basis(t, k, x)
+    key = (k, t.tobytes(), x.tobytes())
+    hit = _BASES.get(key)
+    if hit is None:
+        if len(_BASES) >= 16:
+            _BASES.clear()
+        i, b = _basis(t, k, x)
+        i.flags.writeable = b.flags.writeable = False
+        hit = _BASES[key] = (i, b)
+    return hit
 
 
 def _basis(t: np.ndarray, k: int, x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
