@@ -307,6 +307,59 @@ def test_simulate_checks_the_initial_state_and_times(capfd):
     assert capfd.readouterr().err == ""
 
 
+@pytest.mark.parametrize("method", ["baumgarte", "ali3p"])
+def test_simulate_names_a_massless_body_the_constraints_leave_free(method, capfd):
+    """The double pendulum of ``mechanisms`` with link 2 hinged at its own centre of mass
+    (c2 = 0) and J2 = 0: turning link 2 about the elbow moves no mass and is resisted by no
+    inertia, so θ̈2 is undetermined (the augmented matrix singular): the error names link 2
+    and its inertia, before integrating. A free body (no joint) of zero mass under gravity:
+    its translation; zero mass and inertia: the body::
+
+        shoulder o--------o elbow = link 2's CoM (J2 = 0)       free: [ blob ] m = 0
+    """
+    dp = make_double_pendulum(c2=0.0, j2=0.0)
+    raises(ModelError, lambda: simulate(dp, q0=dp.q_from_poses(), qd0=np.zeros(8),
+                                        t_span=(0, 0.1), method=method),
+           "simulate: body 'link2' of model 'double pendulum' has zero inertia (J = 0 kg·m²) "
+           "and the constraints leave its rotation free at t = 0 s: its acceleration is "
+           "undetermined (the augmented matrix is singular); give it J > 0 or constrain it")
+    for mass, inertia, text in ((0.0, 0.1, "has zero mass (m = 0 kg) and the constraints "
+                                           "leave its translation free"),
+                                (0.0, 0.0, "has zero mass and inertia and the constraints "
+                                           "leave it free")):
+        free = Model("free")
+        free.add_body("blob", mass=mass, inertia=inertia, pose=(0.3, 0.2, 0.4))
+        raises(ModelError, lambda m=free: simulate(m, q0=m.q_from_poses(), qd0=np.zeros(4),
+                                                   t_span=(0, 0.1), method=method),
+               f"simulate: body 'blob' of model 'free' {text} at t = 0 s")
+    assert capfd.readouterr().err == ""
+
+
+def test_simulate_runs_a_point_mass_on_a_massless_rod():
+    r"""J = 0 is no error where the constraints fix the body's rotation: a rod pinned at one end
+    with its mass m = 2 kg at its centre 0.5 m away and J = 0 is a simple pendulum of length
+    l = 0.5 m. Released from rest at θ0 = 0.05 rad from the vertical, a quarter period
+    T/4 = (π/2) √(l/g) = 0.35463 s later it passes the vertical (the amplitude's lengthening of
+    the period, θ0²/16 = 1.6e-4 relative, leaves θ ≈ θ0 · 2.5e-4 = 1.2e-5 rad)::
+
+        pin o
+             \  l = 0.5 m
+              * m = 2 kg, J = 0
+    """
+    m = Model("point mass")
+    th0 = 0.05
+    phi = th0 - np.pi / 2  # the rod's axis from +x (pointing down, 0.05 rad to the right)
+    m.add_body("rod", mass=2.0, inertia=0.0, points={"pin": (-0.5, 0.0)},
+               pose=(0.5 * np.cos(phi), 0.5 * np.sin(phi), phi))
+    m.add_revolute("pin", body_i="rod", point_i="pin", ground=(0.0, 0.0))
+    quarter = 0.5 * np.pi * np.sqrt(0.5 / 9.81)
+    res = simulate(m, q0=m.q_from_poses(), qd0=np.zeros(4), t_span=(0, quarter),
+                   t_eval=np.array([0.0, quarter]))
+    theta = m.body_angle(res.q, "rod") + np.pi / 2
+    assert theta[0] == pytest.approx(th0, abs=1e-12)
+    assert abs(theta[-1]) < 1e-4
+
+
 def test_simulate_warns_when_it_projects_a_state_far_off_the_constraints():
     """The pinned rod (centre of mass at (0.5, 0), u = (1, 0)) given its centre in mm, a unit
     vector of length 30 or a pin moving at 1 m/s: the projection starts the run from the

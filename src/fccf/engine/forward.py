@@ -100,11 +100,46 @@ def _accelerations(
     try:
         sol = np.linalg.solve(a, np.concatenate([g, gam]))
     except np.linalg.LinAlgError:
+        j = _massless_motion(model, jac)
+        if j is not None:
+            raise ModelError(_massless_message(model, j, t)) from None
         raise FccfError(
             f"model {model.name!r}: the augmented matrix is singular at t = {t:g} s "
-            "(redundant constraints or a body with zero mass and inertia)"
+            "(redundant constraints or a singular position)"
         ) from None
     return sol[:n], sol[n:]
+
+
+def _massless_motion(model: Model, jac: np.ndarray) -> int | None:
+    """The coordinate (index in q) of a motion that the constraints allow (Φ_q v = 0) and no
+    mass resists (M v = 0: only coordinates of zero mass or inertia), the largest entry of such
+    a v, or None: then the augmented matrix ``[[M, Φ_qᵀ], [Φ_q, 0]]`` (``jac``: Φ_q dense,
+    ``(n_c, n_q)``) is singular only by redundant constraints."""
+    free = np.flatnonzero(model.mass_diagonal() == 0.0)
+    if free.size == 0:
+        return None
+    sub = jac[:, free]
+    _, s, vt = np.linalg.svd(sub)
+    tol = max(sub.shape) * np.finfo(float).eps * (s[0] if s.size and s[0] > 0 else 1.0)
+    rank = int(np.count_nonzero(s > tol))
+    if rank == free.size:
+        return None
+    return int(free[np.argmax(np.abs(vt[rank:]).max(axis=0))])
+
+
+def _massless_message(model: Model, j: int, t: float) -> str:
+    """The one-line error of :func:`simulate` for the coordinate ``j`` of
+    :func:`_massless_motion`: the body, what it lacks, what is left free."""
+    body = model.bodies[j // 4]
+    if body.mass == 0.0 and body.inertia == 0.0:
+        lack, free, give = "zero mass and inertia", "it", "m > 0 and J > 0"
+    elif j % 4 >= 2:
+        lack, free, give = "zero inertia (J = 0 kg·m²)", "its rotation", "J > 0"
+    else:
+        lack, free, give = "zero mass (m = 0 kg)", "its translation", "m > 0"
+    return (f"simulate: body {body.name!r} of model {model.name!r} has {lack} and the "
+            f"constraints leave {free} free at t = {t:g} s: its acceleration is undetermined "
+            f"(the augmented matrix is singular); give it {give} or constrain it")
 
 
 def project_state(
@@ -416,6 +451,10 @@ def simulate(
     q0, qd0 = project_state(model, t_span[0], q0, qd0)
     _warn_if_projected(model, q_in, q0, "q0", "m; unit vectors")
     _warn_if_projected(model, qd_in, qd0, "qd0", "m/s; 1/s")
+    # a body of zero mass or inertia that the constraints leave free: named before integrating
+    j = _massless_motion(model, model.jacobian(q0[None, :], t_span[:1]).frame(0).toarray())
+    if j is not None:
+        raise ModelError(_massless_message(model, j, t_span[0]))
     if method == "ali3p":
         times = np.concatenate([[t_span[0]], t_eval[t_eval > t_span[0]]])
 
