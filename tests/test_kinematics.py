@@ -426,21 +426,76 @@ def test_complex_times_are_refused():
         analyse_kinematics(mod, np.array([0.0, 1.0 + 1.0j]))
 
 
-def test_an_unreachable_target_names_the_driver():
-    """A two-link arm (0.5 m links) whose tip is driven to (1.5, 0) m, beyond its 1 m reach:
-    Newton's largest residual is then in a unit vector, which the error had named alone; it now
-    lists the drivers (here 'tip') and suggests an unreachable target."""
+def _arm(l1: float = 0.5, l2: float = 0.5, pin: bool = True) -> Model:
+    """Two links (l1, l2 m) hinged at the elbow, link 1 pinned to the ground at the origin
+    (``pin``); posed bent, at ±0.6 rad from x (stretched, Newton could not bend it)::
+
+                   el o
+                    /   \\
+           l1     /       \\   l2
+        sh o                * tip
+    """
     mod = Model("arm")
-    mod.add_body("l1", mass=1, inertia=0.02, points={"p": (-0.25, 0), "d": (0.25, 0)},
-                 pose=(0.25, 0.0, 0.0))
-    mod.add_body("l2", mass=1, inertia=0.02, points={"p": (-0.25, 0), "tip": (0.25, 0)},
-                 pose=(0.75, 0.0, 0.0))
-    mod.add_revolute("sh", body_i="l1", point_i="p", ground=(0, 0))
+    a = 0.6
+    elbow = l1 * np.array([np.cos(a), np.sin(a)])
+    mod.add_body("l1", mass=1, inertia=0.02, points={"p": (-l1 / 2, 0), "d": (l1 / 2, 0)},
+                 pose=(*(elbow / 2), a))
+    mod.add_body("l2", mass=1, inertia=0.02, points={"p": (-l2 / 2, 0), "tip": (l2 / 2, 0)},
+                 pose=(*(elbow + l2 / 2 * np.array([np.cos(a), -np.sin(a)])), -a))
+    if pin:
+        mod.add_revolute("sh", body_i="l1", point_i="p", ground=(0, 0))
     mod.add_revolute("el", body_i="l1", point_i="d", body_j="l2", point_j="p")
+    return mod
+
+
+def test_an_unreachable_target_names_the_driver():
+    """The arm (0.5 m links) whose tip is driven to (1.5, 0) m, beyond its 1 m reach: Newton's
+    largest residual is then in a unit vector (8.8e12), which the error had named; it now names
+    the driver, its target, the anchor it is measured from and the reach (0.5 + 0.5 m)."""
+    mod = _arm()
     mod.add_point_driver("tip", body="l2", point="tip", trajectory=(1.5, 0.0))
-    with pytest.raises(ConvergenceError, match=r"the drivers' residuals: 'tip' .*a target the "
-                                               r"model cannot reach"):
+    with pytest.raises(ConvergenceError) as got:
         analyse_kinematics(mod, np.array([0.0]))
+    assert str(got.value) == (
+        "model 'arm': position analysis at frame 0 (t = 0 s): the target (1.5, 0) m of point "
+        "driver 'tip' is out of reach: 1.5 m from joint 'sh' at (0, 0) m, beyond the 1 m that "
+        "bodies 'l2', 'l1' reach; check the trajectory (in m?) and the model's lengths")
+
+
+def test_a_target_leaving_the_reach_names_its_first_frame():
+    """The tip driven along x = 0.55 + t m, t = 0 … 1 s in 11 frames: within the 1 m reach
+    up to t = 0.4 s (0.95 m), out of it from t = 0.5 s (1.05 m): frame 5 is named."""
+    mod = _arm()
+    t = np.linspace(0.0, 1.0, 11)
+    mod.add_point_driver("tip", body="l2", point="tip",
+                         trajectory=(t, np.stack([0.55 + t, 0.0 * t], axis=1)))
+    analyse_kinematics(mod, t[:5])
+    with pytest.raises(ConvergenceError, match=r"at frame 5 \(t = 0\.5 s\): the target "
+                                               r"\(1\.05, 0\) m of point driver 'tip' is out "
+                                               r"of reach: 1\.05 m from joint 'sh'"):
+        analyse_kinematics(mod, t)
+
+
+def test_a_target_too_near_or_beyond_another_driven_point_names_the_driver():
+    """Links of 0.7 and 0.3 m fold no nearer than 2 · 0.7 − 1.0 = 0.4 m to the shoulder: a tip
+    target at (0.2, 0.1) m, 0.2236 m away, cannot be reached. Without the shoulder pin, link
+    1's end driven to (0, 1) m and the tip to (0, −0.2) m: 1.2 m apart, beyond the 1 m of the
+    two links; the first driver, 'hip', is named, measured from the other's target."""
+    near = _arm(0.7, 0.3)
+    near.add_point_driver("tip", body="l2", point="tip", trajectory=(0.2, 0.1))
+    with pytest.raises(ConvergenceError, match=r"the target \(0\.2, 0\.1\) m of point driver "
+                                               r"'tip' is out of reach: 0\.2236 m from joint "
+                                               r"'sh' at \(0, 0\) m, nearer than the 0\.4 m "
+                                               r"that bodies 'l2', 'l1' can fold to"):
+        analyse_kinematics(near, np.array([0.0]))
+    free = _arm(pin=False)
+    free.add_point_driver("hip", body="l1", point="p", trajectory=(0.0, 1.0))
+    free.add_point_driver("tip", body="l2", point="tip", trajectory=(0.0, -0.2))
+    with pytest.raises(ConvergenceError, match=r"the target \(0, 1\) m of point driver 'hip' "
+                                               r"is out of reach: 1\.2 m from point driver "
+                                               r"'tip''s target at \(0, -0\.2\) m, beyond the "
+                                               r"1 m that bodies 'l1', 'l2' reach"):
+        analyse_kinematics(free, np.array([0.0]))
 
 
 def test_a_long_chain_turns_its_last_link_by_all_its_joints():

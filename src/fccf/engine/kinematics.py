@@ -47,7 +47,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from fccf.engine.body import holds_complex
-from fccf.engine.constraints import GROUND, AngleDriver
+from fccf.engine.constraints import GROUND, AngleDriver, Revolute
 from fccf.engine.graphs import maximum_matching, strong_components
 from fccf.engine.model import Jacobian, Model
 from fccf.exceptions import ConvergenceError, ModelError
@@ -641,6 +641,69 @@ def _not_finite(model: Model, rows: np.ndarray, k: int, t: float, what: str) -> 
     )
 
 
+def _reach_error(model: Model, t: np.ndarray, k: int) -> ConvergenceError | None:
+    """The error of frame ``k`` (``t: (1,)``) when a point driver's target at ``t`` is out of
+    the reach of the chain of revolute joints from its body to an anchor (a ground joint, or
+    another point driver's target), or None. A chain of links of lengths l_i (a body's
+    length: between the points where the chain enters and leaves it) reaches distances from
+    max(0, 2 max l_i − Σ l_i) to Σ l_i, whatever else constrains it: a target outside is
+    unreachable (Newton's largest residual is then in a joint or a unit vector, 1e11 after
+    diverging, not in the driver, whose equations are linear)."""
+    asm = model._assembly()
+    if not asm.n_pt:
+        return None
+    try:
+        targets = asm.times(t).point(0)[0]  # the frame's own targets (not a step's)
+    except Exception:  # (a driver function failing at t: its own error elsewhere)
+        return None
+    links: dict[int, list[tuple[np.ndarray, int, np.ndarray, str]]] = {}
+    for c in model.joints:  # (only revolutes: a joint that slides has no fixed length)
+        if type(c) is Revolute:
+            gj = np.asarray(c.ground if c.body_j == GROUND else c.local_j, float)
+            links.setdefault(c.body_i, []).append((np.asarray(c.local_i, float), c.body_j, gj,
+                                                   c.name))
+            if c.body_j != GROUND:
+                links.setdefault(c.body_j, []).append((gj, c.body_i,
+                                                       np.asarray(c.local_i, float), c.name))
+    drivers = list(zip(asm.pt_cons, targets, strict=True))
+    for d, target in drivers:
+        if not np.isfinite(target).all():
+            continue
+        # breadth first from the driven point: (body, the point where the chain enters it,
+        # the lengths so far, the bodies so far)
+        queue = [(d.body, np.asarray(d.local, float), [], [d.body])]
+        seen = {d.body}
+        while queue:
+            b, entry, lengths, bodies = queue.pop(0)
+            anchors = [(np.asarray(d2.local, float), t2, f"point driver {d2.name!r}'s target")
+                       for d2, t2 in drivers if d2.body == b and d2 is not d]
+            for local, other, far, name in links.get(b, []):
+                if other == GROUND:
+                    anchors.append((local, far, f"joint {name!r}"))
+                elif other not in seen:
+                    seen.add(other)
+                    queue.append((other, far, lengths + [float(np.hypot(*(local - entry)))],
+                                  bodies + [other]))
+            for local, at, what in anchors:
+                chain = lengths + [float(np.hypot(*(local - entry)))]
+                reach, inner = sum(chain), max(0.0, 2.0 * max(chain) - sum(chain))
+                dist = float(np.hypot(*(target - at)))
+                slack = 1e-9 * max(reach, 1.0)
+                if not (dist > reach + slack or dist < inner - slack):
+                    continue
+                names = ", ".join(repr(model.bodies[i].name) for i in bodies)
+                how = (f"beyond the {reach:.4g} m that bodies {names} reach" if dist > reach
+                       else f"nearer than the {inner:.4g} m that bodies {names} can fold to")
+                return ConvergenceError(
+                    f"model {model.name!r}: position analysis at frame {k} (t = {t[0]:g} s): "
+                    f"the target ({target[0]:.4g}, {target[1]:.4g}) m of point driver "
+                    f"{d.name!r} is out of reach: {dist:.4g} m from {what} at ({at[0]:.4g}, "
+                    f"{at[1]:.4g}) m, {how}; check the trajectory (in m?) and the model's "
+                    "lengths"
+                )
+    return None
+
+
 def _drivers_at_fault(model: Model, f: np.ndarray, worst) -> str:
     """When the largest residual is not a driver's (an unreachable target shows in a joint or a
     unit vector), the drivers with the largest residuals, as text for the error."""
@@ -675,6 +738,10 @@ def _newton_frame(
         err = np.max(np.abs(f))
         if err < tol:
             return x, it
+        if not np.isfinite(err) or it == max_iter:
+            unreachable = _reach_error(model, t, k)
+            if unreachable is not None:
+                raise unreachable
         if not np.isfinite(err):  # (a NaN Φ_q would reach LAPACK's least squares)
             _not_finite(model, f, k, t[0], "position equations")
         if it == max_iter:
