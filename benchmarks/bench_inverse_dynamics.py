@@ -5,7 +5,8 @@
 (b) The full 15-body, 17-DOF human model (``build_human_model(segment_table(...))``) driven by
     sinusoidal root and joint motions (:func:`fccf.bodies.human.set_motion`) over ``--frames``
     frames (default 300): :func:`fccf.engine.kinematics.analyse_kinematics` and
-    :func:`fccf.engine.inverse.inverse_dynamics` timed separately, amortised per frame.
+    :func:`fccf.engine.inverse.inverse_dynamics` timed separately, amortised per frame, and the
+    inverse dynamics' check of Φ(q, t) = 0 (the call without it, ``constraint_tol=None``).
 
 Target (the issue): inverse dynamics < 0.1 ms/frame for the 17-DOF chain. ``--profile`` prints the
 top of a cProfile of each stage of (b).
@@ -118,8 +119,13 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     kin17 = analyse_kinematics(m, t)
     t_kin17 = best_time(lambda: analyse_kinematics(m, t), args.repeat)
     t_id17 = best_time(lambda: inverse_dynamics(m, kin17.q, kin17.qd, kin17.qdd, t), args.repeat)
+    t_id17_unchecked = best_time(
+        lambda: inverse_dynamics(m, kin17.q, kin17.qd, kin17.qdd, t, constraint_tol=None),
+        args.repeat,
+    )
     figures["full_kinematics_ms_per_frame"] = 1e3 * t_kin17 / n
     figures["full_id_ms_per_frame"] = 1e3 * t_id17 / n
+    figures["full_id_check_ms_per_frame"] = 1e3 * (t_id17 - t_id17_unchecked) / n
     print(f"(b) full model: {n} frames, {m.n_bodies} bodies, n_q = {m.n_q}, {m.dof} DOF "
           f"(max position residual {kin17.max_position_residual:.1e})")
     print(f"    analyse_kinematics    {figures['full_kinematics_ms_per_frame']:8.4f} ms/frame "
@@ -128,6 +134,8 @@ def main(argv: list[str] | None = None) -> dict[str, float]:
     print(f"    inverse_dynamics      {figures['full_id_ms_per_frame']:8.4f} ms/frame "
           f"({1e3 * t_id17:.1f} ms)  target < {TARGET_ID_MS_PER_FRAME} ms/frame: "
           f"{'met' if ok else 'NOT met'}")
+    print(f"      its check of Φ(q, t) = 0 {figures['full_id_check_ms_per_frame']:8.4f} ms/frame "
+          f"(best with it minus best without, constraint_tol=None)")
     if args.profile:
         profile(lambda: analyse_kinematics(m, t), "analyse_kinematics, 17 DOF")
         profile(
