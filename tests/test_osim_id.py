@@ -262,7 +262,9 @@ def test_locked_coordinate_needs_no_column(tmp_path):
     fmod = build_fccf_model(parse_osim(doc))
     mot = tmp_path / "empty.mot"
     write_sto(mot, {"time": np.linspace(0, 1, 11), "other": np.zeros(11)})
-    res = inverse_dynamics_from_ik(fmod, mot, None, lowpass_hz=None)
+    with pytest.warns(UserWarning, match=r"empty.mot: column 'other' is not a coordinate of "
+                                         r"model <string>: not used$"):
+        res = inverse_dynamics_from_ik(fmod, mot, None, lowpass_hz=None)
     # held at 0.3 rad: τ = m g L sin(0.3)
     np.testing.assert_allclose(res.generalized_forces["theta_moment"], 2 * 9.81 * 0.4
                                * np.sin(0.3), rtol=1e-12)

@@ -519,3 +519,103 @@ def test_the_models_own_actuators_are_used_as_opensim_uses_them(files: Path):
         build_static_optimization(model, files / IK, files / XML, files / ACTS, time_range=span)
     assert str(err.value).startswith(f"{files / ACTS}: actuator ")
     assert f"has the name of an actuator of the model's ForceSet ({model})" in str(err.value)
+
+
+def _with_ik_columns(path: Path, rename: dict[str, str] | None = None,
+                     extra: dict[str, float] | None = None) -> Path:
+    """The IK file at ``path`` rewritten in place: columns renamed, constant columns appended
+    (its nColumns kept true)."""
+    lines = path.read_text().splitlines()
+    head = next(k for k, ln in enumerate(lines) if ln.startswith("time"))
+    labels = [(rename or {}).get(c, c) for c in lines[head].split("\t")] + list(extra or {})
+    cells = "".join(f"\t{v}" for v in (extra or {}).values())
+    out = [f"nColumns={len(labels)}" if ln.startswith("nColumns=") else ln
+           for ln in lines[:head]]
+    out += ["\t".join(labels)] + [ln + cells for ln in lines[head + 1:]]
+    path.write_text("\n".join(out) + "\n")
+    return path
+
+
+def test_ik_columns_that_are_not_coordinates_are_said(files: Path):
+    """An IK file with a typo'd column (``knee_angle_rr``) and a 3-D model's coordinate
+    (``hip_adduction_r``): one warning naming the file, both columns and the model coordinate
+    close to the typo (they had been ignored without a word); the forces are the shipped
+    file's. ``time`` and the model's own columns are not named."""
+    _with_ik_columns(files / IK, extra={"knee_angle_rr": 1.0, "hip_adduction_r": 2.0})
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        ours = inverse_dynamics_from_ik(files / MODEL, files / IK, files / XML,
+                                        time_range=(0.5, 0.6))
+    assert [str(w.message) for w in caught] == [
+        f"{files / IK}: columns 'knee_angle_rr' (closest model coordinate 'knee_angle_r'), "
+        f"'hip_adduction_r' are not coordinates of model {files / MODEL}: not used"]
+    ref = inverse_dynamics_from_ik(DATA / MODEL, DATA / IK, DATA / XML, time_range=(0.5, 0.6))
+    pd.testing.assert_frame_equal(ours.generalized_forces, ref.generalized_forces)
+    # one column, a 3-D model's whose name is near no model coordinate (pelvis_tilt 0.82)
+    one = _with_ik_columns(shutil.copy(DATA / IK, files / "one.mot"), extra={"pelvis_list": 0})
+    with pytest.warns(UserWarning) as rec:
+        inverse_dynamics_from_ik(files / MODEL, one, files / XML, time_range=(0.5, 0.6))
+    assert [str(w.message) for w in rec] == [
+        f"{one}: column 'pelvis_list' is not a coordinate of model {files / MODEL}: not used"]
+
+
+def test_ik_column_warning_reaches_the_summary(files: Path, tmp_path: Path):
+    """Through a run: the warning is one of summary.json's warnings, as the data layer's."""
+    import json
+
+    from musclealloc.app.runner import run_scenario
+    from musclealloc.app.scenario import load_scenario
+
+    _with_ik_columns(files / IK, extra={"knee_angle_rr": 1.0})
+    scn = load_scenario(DATA.parents[3] / "scenarios" / "gait10dof18musc_walk.toml", overrides={
+        "osim.ik": str(files / IK), "osim.time_range_s": [0.5, 0.6],
+        "allocation.criteria": ["quadratic"], "output.report": False})
+    res = run_scenario(scn, tmp_path / "out")
+    assert res.status == "complete", res.message
+    summary = json.loads((tmp_path / "out" / scn.name / "summary.json").read_text())
+    assert f"{files / IK}: column 'knee_angle_rr' (closest model coordinate 'knee_angle_r') is " \
+           f"not a coordinate of model {DATA / MODEL}: not used" in summary["warnings"]
+
+
+def test_a_coordinate_missing_from_the_ik_file_is_one_line(files: Path, tmp_path: Path):
+    """``knee_angle_l`` misspelt ``knee_angle_ll``: one line naming the file, the coordinate
+    and the column close to it (through a run too, no traceback); two missing are listed."""
+    from musclealloc.app.runner import run_scenario
+    from musclealloc.app.scenario import load_scenario
+
+    _with_ik_columns(files / IK, rename={"knee_angle_l": "knee_angle_ll"})
+    with pytest.raises(DataError) as err:
+        inverse_dynamics_from_ik(files / MODEL, files / IK, files / XML)
+    msg = (f"{files / IK}: coordinate 'knee_angle_l' of model {files / MODEL} is missing; the "
+           "file has 'knee_angle_ll': every unlocked coordinate of the model needs its column")
+    assert str(err.value) == msg
+    scn = load_scenario(DATA.parents[3] / "scenarios" / "gait10dof18musc_walk.toml", overrides={
+        "osim.ik": str(files / IK), "osim.model": str(files / MODEL), "output.report": False})
+    res = run_scenario(scn, tmp_path / "out")
+    assert res.status == "failed" and "\n" not in res.message
+    assert res.message.endswith(f"cannot build the static optimisation: DataError: {msg}")
+    _with_ik_columns(files / IK, rename={"hip_flexion_r": "hip_r"})
+    with pytest.raises(DataError) as err:
+        inverse_dynamics_from_ik(files / MODEL, files / IK, files / XML)
+    assert str(err.value) == (
+        f"{files / IK}: coordinate 'hip_flexion_r' of model {files / MODEL} is missing "
+        "(missing: hip_flexion_r, knee_angle_l): every unlocked coordinate of the model needs "
+        "its column")
+
+
+def test_the_lab_ik_mot_reader_checks_the_columns_alike(files: Path):
+    """:func:`fccf.bodies.modelik.coordinates_from_ik_mot` (lab gait, ``kinematics =
+    "ik_mot"``): the same warning and the same error as the osim inverse dynamics."""
+    from fccf.bodies.modelik import ModelKinematics, coordinates_from_ik_mot
+
+    mk = ModelKinematics.from_osim(files / MODEL)
+    _with_ik_columns(files / IK, extra={"knee_angle_rr": 1.0})
+    with pytest.warns(UserWarning) as rec:
+        coordinates_from_ik_mot(files / IK, mk)
+    assert [str(w.message) for w in rec] == [
+        f"{files / IK}: column 'knee_angle_rr' (closest model coordinate 'knee_angle_r') is not "
+        f"a coordinate of model {files / MODEL}: not used"]
+    _with_ik_columns(files / IK, rename={"knee_angle_r": "knee_angle_x"})  # (rr the closer)
+    with pytest.raises(DataError, match=r"coordinate 'knee_angle_r' of model .* is missing; the "
+                                        r"file has 'knee_angle_rr': every unlocked"):
+        coordinates_from_ik_mot(files / IK, mk)

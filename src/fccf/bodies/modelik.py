@@ -234,7 +234,7 @@ def coordinates_from_ik_mot(path: str | os.PathLike[str], kinematics: ModelKinem
             the column and the line), a file in rad (``inDegrees`` not ``yes``) with a
             rotational coordinate beyond ±2π (degrees mislabelled).
     """
-    from fccf.bodies.osim import check_ik_coordinates
+    from fccf.bodies.osim import check_ik_columns, check_ik_coordinates
     from fccf.motion.io import read_storage
 
     table = read_storage(path)
@@ -243,9 +243,7 @@ def coordinates_from_ik_mot(path: str | os.PathLike[str], kinematics: ModelKinem
         raise DataError(f"{path}: no 'time' column")
     coords = kinematics.fccf.osim.coordinates
     free = kinematics.free_coordinates
-    missing = [c for c in free if c not in cols]
-    if missing:
-        raise DataError(f"{path}: coordinate(s) {missing} of model {kinematics.source} missing")
+    check_ik_columns(table, kinematics.fccf.osim, free)
     time = table.data[:, cols["time"]]
     vals = table.data[:, [cols[c] for c in free]]
     rot = np.array([coords[c].motion == "rotational" for c in free], dtype=bool)

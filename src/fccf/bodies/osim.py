@@ -1883,6 +1883,62 @@ def _check_finite(table: object, columns: Sequence[str], data: np.ndarray, time:
                     f"at {table.where(k)} (t = {float(time[k]):.6g} s){more}{suffix}")
 
 
+#: columns of an IK file that are not coordinates and are expected there (not warned of)
+IK_NON_COORDINATE_COLUMNS: frozenset[str] = frozenset({"time"})
+
+#: difflib ratio from which a name is offered as the one meant: a one-letter slip in a name of
+#: 10 characters or more (``knee_angle_rr`` 0.96 to ``knee_angle_r``), not another model's
+#: coordinate (``pelvis_tz`` 0.89 to ``pelvis_ty``, ``pelvis_list`` 0.82 to ``pelvis_tilt``)
+_CLOSE_NAME_RATIO = 0.9
+
+
+def _closest(name: str, candidates: Sequence[str], cutoff: float = _CLOSE_NAME_RATIO
+             ) -> str | None:
+    """The candidate closest to ``name`` (difflib, case ignored) when its ratio reaches
+    ``cutoff``, else None."""
+    import difflib
+
+    lower = {c.lower(): c for c in reversed(candidates)}  # (the first of equal lower cases)
+    hit = difflib.get_close_matches(name.lower(), list(lower), n=1, cutoff=cutoff)
+    return lower[hit[0]] if hit else None
+
+
+def check_ik_columns(table: object, osim: OsimModel, needed: Sequence[str]) -> None:
+    """An IK file's columns (``table``, a :class:`fccf.motion.io.StorageData`) against the
+    model's coordinates: each of ``needed`` must be a column; a column that is neither a
+    coordinate of the model (nor one its planar projection holds) nor in
+    :data:`IK_NON_COORDINATE_COLUMNS` is not used, said by one warning naming the file, the
+    columns and, where one is close (:data:`_CLOSE_NAME_RATIO`), the model coordinate meant.
+
+    Raises:
+        DataError: naming the file, the first coordinate missing (and the column closest to it,
+            where one is close) and every one missing.
+    """
+    labels = list(table.labels)
+    known = [*osim.coordinates, *(osim.projection.held if osim.projection is not None else {})]
+    unknown = [c for c in labels if c not in known and c not in IK_NON_COORDINATE_COLUMNS]
+    missing = [c for c in needed if c not in labels]
+    if missing:
+        near = _closest(missing[0], unknown, cutoff=0.8)
+        near = f"; the file has {near!r}" if near is not None else ""
+        more = f" (missing: {', '.join(missing)})" if len(missing) > 1 else ""
+        raise DataError(f"{table.source}: coordinate {missing[0]!r} of model {osim.source} is "
+                        f"missing{near}{more}: every unlocked coordinate of the model needs its "
+                        "column")
+    if not unknown:
+        return
+    named = []
+    for c in unknown:
+        near = _closest(c, known)
+        named.append(f"{c!r} (closest model coordinate {near!r})" if near is not None
+                     else repr(c))
+    one = len(unknown) == 1
+    warnings.warn(
+        f"{table.source}: column{'' if one else 's'} {', '.join(named)} "
+        f"{'is not a coordinate' if one else 'are not coordinates'} of model {osim.source}: "
+        "not used", UserWarning, stacklevel=3)
+
+
 def check_ik_coordinates(table: object, names: Sequence[str], vals: np.ndarray,
                          rotational: np.ndarray, time: np.ndarray) -> None:
     """The checks of an IK file's coordinate columns ``names`` (``vals (n_rows, len(names))``
@@ -2333,10 +2389,7 @@ def inverse_dynamics_from_ik(
         raise DataError(f"unknown locked {locked!r} (use 'ik' or 'default')")
     needed = [c for c in osim.coordinates if not osim.coordinates[c].locked
               or (locked == "ik" and c in cols)]
-    missing = [c for c in needed if c not in cols]
-    if missing:
-        raise DataError(f"{ik_path}: coordinate {missing[0]!r} of model {osim.source} is missing"
-                        f" (missing: {missing})")
+    check_ik_columns(table, osim, needed)
     raw_t = table.data[:, cols["time"]]
     if raw_t.shape[0] < 2:  # (numpy's "zero-size array" or an IndexError had said it)
         raise DataError(f"{ik_path}: {raw_t.shape[0]} data row{'s' * (raw_t.shape[0] != 1)}: "
