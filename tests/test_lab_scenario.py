@@ -741,3 +741,69 @@ def test_subject_prefixed_labels_give_the_shipped_moments(tmp_path, shipped_run)
         a = pd.read_csv(out / "prefixed" / f"joint_moments_{side}.csv")
         b = pd.read_csv(shipped_run / f"joint_moments_{side}.csv")
         pd.testing.assert_frame_equal(a, b)
+
+
+def _swapped_feet(tmp_path: Path) -> Path:
+    """The shipped marker set with each foot's heel and toe roles swapped."""
+    text = (ROOT / "src" / "fccf" / "data" / "markersets" / "opensim_gait10dof18musc.toml"
+            ).read_text().replace('name = "opensim_gait10dof18musc"', 'name = "swapped"')
+    for s in "RL":
+        text = (text.replace(f'heel_{s.lower()} = "{s}.Heel"', "HEEL")
+                .replace(f'toe_{s.lower()} = "{s}.Toe.Tip"', f'toe_{s.lower()} = "{s}.Heel"')
+                .replace("HEEL", f'heel_{s.lower()} = "{s}.Toe.Tip"'))
+    path = tmp_path / "swapped.toml"
+    path.write_text(text)
+    return path
+
+
+_AXES_CASES = {  # case -> (edit of the scenario text, walk file, message after "<walk>: ")
+    "up -Y": (('up = "Y"', 'up = "-Y"'), WALK,
+              "the pelvis is 0.975 m below the heel along up = '-Y' (median over the frames): "
+              "up's sign is wrong (up = \"Y\")"),
+    "up Z": (('up = "Y"', 'up = "Z"'), WALK,
+             "the pelvis stands 0.976 m from the heels along the file's Y and 0.000725 m along "
+             "up = 'Z' (medians over the frames): up is not the vertical; check the up axis "
+             "(up = \"Y\")"),
+    "forward Z": (('forward = "X"', 'forward = "Z"'), WALK,
+                  "the pelvis heads along the file's X, 88.0° away from forward = 'Z' (the "
+                  "median over the frames of the ASIS line): check the forward axis (forward = "
+                  "\"X\")"),
+    "walks along -X": (None, "turned",
+                       "the pelvis faces away from forward = 'X' (its heading 2° from the "
+                       "opposite way): the subject walks the other way; give forward its sign "
+                       "(forward = \"-X\")"),
+    "heel and toe swapped": ("swapped", WALK,
+                             "the toe markers are behind the heels along forward = 'X' (medians "
+                             "over the frames: 'R.Heel' 0.277 m behind 'R.Toe.Tip', 'L.Heel' "
+                             "0.273 m behind 'L.Toe.Tip'): the pelvis faces forward: marker set "
+                             "'swapped' has the heel and toe markers swapped"),
+}
+
+
+@pytest.mark.parametrize("kinematics", ["model_ik", "markers"])
+@pytest.mark.parametrize("case", list(_AXES_CASES))
+def test_wrong_axes_are_named_before_the_model_ik(tmp_path, capsys, case, kinematics):
+    """A wrong ``up`` (sign or axis), ``forward`` (axis or sign) or heel/toe roles, judged from
+    the walking markers before anything uses the axes: with ``kinematics_from = "model_ik"``
+    (the shipped scenario's) the same line as from the markers. The model's IK had run first
+    and failed ("did not converge in 100 iterations in 103 frame(s)") for every case but the
+    swapped markers, whose error had named the roles 'toe' and 'heel' of a 2-D trial, not the
+    file's markers; a wrong up axis from the markers had been a stride hint (no clean stride)."""
+    edit, walk, message = _AXES_CASES[case]
+    grf = GRF
+    if walk == "turned":
+        walk, grf = _turned(tmp_path)
+    scn = _scenario(tmp_path, walk=walk, grf=grf)
+    text = scn.read_text()
+    if edit == "swapped":
+        edit = ('marker_set = "opensim_gait10dof18musc"',
+                f'marker_set = "{_swapped_feet(tmp_path)}"')
+    if edit is not None:
+        assert text.count(edit[0]) == 1
+        text = text.replace(*edit)
+    if kinematics == "markers":
+        text = (text.replace('kinematics_from = "model_ik"', 'kinematics_from = "markers"')
+                .replace('knee_moment = "generalized"', ""))
+    scn.write_text(text)
+    line = _run_fails(tmp_path, scn, capsys)
+    assert line.endswith(f"[motion] markers: DataError: {walk}: {message}"), line

@@ -343,3 +343,29 @@ def test_bad_segment_parameters_are_named():
     with pytest.raises(DataError, match="leg mass_kg = -1.0 must be finite and > 0"):
         lab_gait_inverse_dynamics(STATIC, WALK, GRF, side="left", **SUBJECT,
                                   segment_parameters={"left": bad})
+
+
+def test_a_pelvis_without_asis_is_judged_by_the_toes(tmp_path):
+    """A marker set whose pelvis is the sacrum alone (its heading cannot be judged) on the
+    trial turned 180° about the vertical, posed by an IK file: the toes behind the heels along
+    forward say the walk goes the other way, before the IK file is read (a file that does not
+    exist here); the walk as recorded passes the check and fails on that file."""
+    from fccf.motion.markersets import load_marker_set
+
+    ms = load_marker_set("opensim_gait10dof18musc")
+    ms = dataclasses.replace(ms, name="sacrum_only", markers={
+        k: v for k, v in ms.markers.items() if k not in ("asis_r", "asis_l")})
+    walk = read_trc(WALK)
+    turned = dataclasses.replace(walk, positions={
+        k: v * np.array([-1.0, 1.0, -1.0]) for k, v in walk.positions.items()})
+    kw = dict(marker_set=ms, kinematics="ik_mot", model=OSIM, ik_mot=tmp_path / "none.mot",
+              **SUBJECT)
+    with pytest.raises(DataError) as err:
+        lab_gait_inverse_dynamics(None, turned, GRF, **kw)
+    assert str(err.value) == (
+        f"{WALK}: the toe markers are behind the heels along forward = 'X' (medians over the "
+        "frames: 'R.Toe.Tip' 0.277 m behind 'R.Heel', 'L.Toe.Tip' 0.273 m behind 'L.Heel'): the "
+        "subject walks the other way (forward = \"-X\"), or marker set 'sacrum_only' has the "
+        "heel and toe markers swapped")
+    with pytest.raises(DataError, match="none.mot"):
+        lab_gait_inverse_dynamics(None, walk, GRF, **kw)

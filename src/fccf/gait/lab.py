@@ -40,7 +40,7 @@ import dataclasses
 import json
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -761,6 +761,23 @@ def lab_gait_inverse_dynamics(
             gaps = centre_gaps(static, walk, ms, joint_centres=jc, static_centres={
                 k: np.nanmean(v, axis=0) for k, v in jc_static.centres.items()})
             check_centre_gaps(gaps, max_centre_gap_m, source=str(walk.source))
+    # the axes, from the markers alone, before anything uses them: a wrong up or forward had
+    # ended in the model's IK as "did not converge" (kinematics model_ik)
+    asis_r, asis_l = (np.asarray(walk.marker(ms.markers[k]), float) if k in ms.markers
+                      else None for k in ("asis_r", "asis_l"))
+    if "sacrum" in ms.markers:
+        pelvis = np.asarray(walk.marker(ms.markers["sacrum"]), float)
+    elif asis_r is None or asis_l is None:
+        raise DataError(f"marker set {ms.name!r}: no sacrum, nor asis_r and asis_l (the pelvis "
+                        "needs them)")
+    else:
+        pelvis = 0.5 * (asis_r + asis_l)
+    heel_toe = {s: tuple(np.asarray(walk.marker(ms.markers[r]), float)
+                         if r in ms.markers else None for r in (f"heel_{s[0]}", f"toe_{s[0]}"))
+                for s in SIDES}
+    _check_up_axis(pelvis, [h for h, _ in heel_toe.values() if h is not None], up, walk.source)
+    faces = _check_heading(asis_r, asis_l, forward, up, walk.source, heel=heel_toe[SIDES[0]][0])
+    _check_toes(heel_toe, ms, forward, up, walk.source, faces_forward=faces)
     ik_result = None
     model_feet: dict[str, np.ndarray] = {}
     # the model's own frame is OpenSim's (x forward, y up, z = x × y): a lab's files in other
@@ -839,16 +856,6 @@ def lab_gait_inverse_dynamics(
                 "must share one clock)")
     contacts = assign_plates(plates, feet, t_m, threshold_n=contact_threshold_n, up=up,
                              max_distance_m=max_plate_distance_m)
-    asis_r, asis_l = (np.asarray(walk.marker(ms.markers[k]), float) if k in ms.markers
-                      else None for k in ("asis_r", "asis_l"))
-    if "sacrum" in ms.markers:
-        pelvis = np.asarray(walk.marker(ms.markers["sacrum"]), float)
-    elif asis_r is None or asis_l is None:
-        raise DataError(f"marker set {ms.name!r}: no sacrum, nor asis_r and asis_l (the pelvis "
-                        "needs them)")
-    else:
-        pelvis = 0.5 * (asis_r + asis_l)
-    _check_heading(asis_r, asis_l, forward, up, walk.source, heel=feet[SIDES[0]][0])
     kin_hs = {s: heel_strikes_from_markers(feet[s][0], pelvis, t_m, forward=forward)
               for s in SIDES}
     strides = find_strides(contacts, kinematic_heel_strikes=kin_hs)
@@ -1063,25 +1070,30 @@ MAX_HEADING_DEG = 6.0
 
 
 def _check_heading(asis_r: np.ndarray | None, asis_l: np.ndarray | None, forward: str,
-                   up: str, source: object, heel: np.ndarray | None = None) -> None:
+                   up: str, source: object, heel: np.ndarray | None = None) -> bool:
     """The subject faces ``forward``: the median over the frames of the right ASIS's direction
     from the left one lies along the lateral axis (forward × up) within
     :data:`MAX_HEADING_DEG` (overground or on a treadmill alike: the pelvis's orientation, not
-    its travel); a pelvis facing the other way names the sign to give.
+    its travel); a pelvis facing the other way names the sign to give, a pelvis heading along
+    another lab axis names that axis.
+
+    Returns:
+        Whether the heading was judged (False: no ASIS markers, or none seen, or their line
+        along up).
 
     Raises:
         DataError: naming the markers' file and the angle.
     """
     if asis_r is None or asis_l is None:
-        return
+        return False
     v = np.asarray(asis_r, float) - np.asarray(asis_l, float)
     v = v[np.isfinite(v).all(axis=1)]
     if not len(v):
-        return
+        return False
     b = _basis3(forward, up)
     ahead, side = np.median(v @ b[0]), np.median(v @ b[2])
     if not math.hypot(ahead, side) > abs(np.median(v @ b[1])):
-        return  # (the ASIS line along up: up is wrong, which the leg's own checks name)
+        return False  # (the ASIS line along up: up is wrong, which _check_up_axis names)
     if heel is not None:  # (up's sign first: a pelvis below the heels faces the other way too)
         mid = 0.5 * (np.asarray(asis_r, float) + np.asarray(asis_l, float))
         rise = (mid - np.asarray(heel, float)) @ b[1]
@@ -1096,12 +1108,85 @@ def _check_heading(asis_r: np.ndarray | None, asis_l: np.ndarray | None, forward
             f"{source}: the pelvis faces away from forward = {forward!r} (its heading "
             f"{180 - abs(angle):.0f}° from the opposite way): the subject walks the other way; "
             f"give forward its sign (forward = \"{_flipped(forward)}\")")
+    heading = math.cos(math.radians(angle)) * b[0] - math.sin(math.radians(angle)) * b[2]
+    if abs(angle) > MAX_HEADING_DEG and np.abs(heading).max() >= math.cos(
+            math.radians(MAX_HEADING_DEG)):  # (along another lab axis: forward is wrong)
+        raise DataError(
+            f"{source}: the pelvis heads along the file's {_axis_name(heading)}, {angle:.1f}° "
+            f"away from forward = {forward!r} (the median over the frames of the ASIS line): "
+            f"check the forward axis (forward = \"{_axis_name(heading)}\")")
     if abs(angle) > MAX_HEADING_DEG:
         raise DataError(
             f"{source}: the pelvis heads {angle:.1f}° away from forward = {forward!r} (the "
             f"median over the frames of the ASIS line; at most {MAX_HEADING_DEG:g}°): the "
             "sagittal plane would cut the walk at an angle and the moments would be off; walk "
             "along a lab axis, or turn the markers and plates so that the walk runs along one")
+    return True
+
+
+def _axis_name(v: np.ndarray) -> str:
+    """The file axis, signed, that ``v (3,)`` lies nearest: ``"Y"``, ``"-X"``."""
+    k = int(np.argmax(np.abs(v)))
+    return ("-" if v[k] < 0 else "") + "XYZ"[k]
+
+
+def _check_up_axis(pelvis: np.ndarray, heels: Sequence[np.ndarray], up: str,
+                   source: object) -> None:
+    """``up`` is the file's vertical: the median over the frames of the pelvis's offset from
+    the heels lies along up's axis more than along any other (a walk's pelvis stands ~0.9 m
+    above the heels, within ~0.4 m of them fore-aft and ~0.1 m laterally). Up's sign is
+    :func:`_check_heading`'s.
+
+    Raises:
+        DataError: naming the markers' file, the axis the pelvis stands along and both offsets.
+    """
+    if not heels:
+        return
+    d = np.concatenate([np.asarray(pelvis, float) - np.asarray(h, float) for h in heels])
+    d = d[np.isfinite(d).all(axis=1)]
+    if not len(d):
+        return
+    med = np.median(d, axis=0)
+    u = _basis(up, up)[:, 0]
+    k = int(np.argmax(np.abs(med)))
+    if abs(u[k]) > 0.5:
+        return
+    raise DataError(
+        f"{source}: the pelvis stands {abs(med[k]):.3g} m from the heels along the file's "
+        f"{'XYZ'[k]} and {float(med @ u):.3g} m along up = {up!r} (medians over the frames): "
+        f"up is not the vertical; check the up axis (up = \"{_axis_name(med)}\")")
+
+
+def _check_toes(heel_toe: Mapping[str, tuple[np.ndarray | None, np.ndarray | None]],
+                ms: MarkerSet, forward: str, up: str, source: object, *,
+                faces_forward: bool = False) -> None:
+    """The subject faces ``forward``: each foot's toe marker ahead of its heel along it (the
+    median over the frames; the feet that have both markers). All behind: the walk goes the
+    other way, or (``faces_forward``: the pelvis was seen facing forward) the markers are
+    swapped.
+
+    Raises:
+        DataError: naming the markers' file, the markers and the medians.
+    """
+    e = _basis(forward, up)[:, 0]
+    ahead = {}
+    for s, (heel, toe) in heel_toe.items():
+        if heel is None or toe is None:
+            continue
+        d = (toe - heel) @ e
+        d = d[np.isfinite(d)]
+        if d.size:
+            ahead[s] = float(np.median(d))
+    if not ahead or max(ahead.values()) >= 0.0:
+        return
+    said = ", ".join(f"{ms.markers[f'toe_{s[0]}']!r} {-v:.3g} m behind "
+                     f"{ms.markers[f'heel_{s[0]}']!r}" for s, v in ahead.items())
+    swapped = f"marker set {ms.name!r} has the heel and toe markers swapped"
+    why = (f"the pelvis faces forward: {swapped}" if faces_forward
+           else f"the subject walks the other way (forward = \"{_flipped(forward)}\"), or "
+                f"{swapped}")
+    raise DataError(f"{source}: the toe markers are behind the heels along forward = "
+                    f"{forward!r} (medians over the frames: {said}): {why}")
 
 
 def _check_braking(load: FootLoad, side: str, source: object, forward: str) -> None:
