@@ -494,7 +494,7 @@ def test_errors_name_their_key(tmp_path, capsys):
     grf = tmp_path / "grf.mot"
     write_sto(grf, table[table["time"] <= 1.2], name="grf")
     _run_fails(tmp_path, _scenario(tmp_path, grf=grf), capsys,
-               f"[motion] grf: DataError: {grf}: resample right foot GRF: new times")
+               f"[motion] grf: DataError: {grf}: the GRF covers 0-1.2 s, the markers 0-2.5 s")
     lines = WALK.read_text().splitlines()
     walk = tmp_path / "walk.trc"
     walk.write_text("\n".join(lines[:6] + [ln for ln in lines[6:] if not ln.startswith("3\t")])
@@ -653,6 +653,37 @@ def test_files_that_share_no_time_are_named_as_such(tmp_path, capsys):
     walk = _edit_trc(WALK, tmp_path / "walk.trc", later)
     _run_fails(tmp_path, _scenario(tmp_path, walk=walk), capsys,
                f"{GRF}: its times 0-2.5 s do not overlap the markers' 3.2-5.7 s of {walk}")
+
+
+@pytest.mark.parametrize("kinematics", ["model_ik", "markers"])
+def test_a_grf_that_ends_before_the_markers_names_the_seconds_missing(tmp_path, capsys,
+                                                                      kinematics):
+    """The GRF cut at 2.3 s (the markers run to 2.5 s), or from 0.4 s: the error had been
+    resample's "new times 0–2.5 s are outside the recorded range 0–2.3 s" for the right foot's
+    GRF, after the IK; it now gives both spans, the seconds and marker frames without a GRF and
+    what to do, before the IK."""
+    def cut(keep):
+        def edit(t):
+            t.drop(index=t.index[~keep(t["time"])], inplace=True)
+        return edit
+
+    for name, keep, said in (
+            ("short", lambda s: s <= 2.3, "the GRF covers 0-2.3 s, the markers 0-2.5 s of "
+             f"{WALK}: it ends 0.2 s before the last marker frame (the last 12 frames without "
+             "it); every marker frame needs its GRF: export the force plates over the whole "
+             "marker trial, or cut the marker trial to the GRF's 0-2.3 s"),
+            ("late", lambda s: s >= 0.4, "the GRF covers 0.4-2.5 s, the markers 0-2.5 s of "
+             f"{WALK}: it starts 0.4 s after the first marker frame (the first 24 frames "
+             "without it); every marker frame needs its GRF: export the force plates over the "
+             "whole marker trial, or cut the marker trial to the GRF's 0.4-2.5 s")):
+        grf = _grf_copy(tmp_path / f"grf_{name}.mot", cut(keep))
+        scn = _scenario(tmp_path, grf=grf)
+        if kinematics == "markers":
+            scn.write_text(scn.read_text().replace('kinematics_from = "model_ik"',
+                                                   'kinematics_from = "markers"')
+                           .replace('knee_moment = "generalized"', ""))
+        line = _run_fails(tmp_path, scn, capsys)
+        assert line.endswith(f"[motion] grf: DataError: {grf}: {said}"), line
 
 
 def test_a_marker_moved_in_a_few_frames_flags_the_run(tmp_path):

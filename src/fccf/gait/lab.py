@@ -744,6 +744,9 @@ def lab_gait_inverse_dynamics(
     )
     rate = float(walk.rate_hz)
     t_m = _uniform_time(np.asarray(walk.time, float), rate)
+    for pl in plates[:1]:  # (the times first: plates out of the markers' time had been blamed
+        _check_plate_times(np.asarray(pl.time, float), t_m, pl.source or "the GRF",
+                           walk.source)  # on the feet's distance from the CoP)
     wanted = [f"{j}_{s[0]}" for s in sides for j in ("hip", "knee", "ankle")]
     calib = mk if kinematics == "model_calibration" else None
     gaps = pd.DataFrame()
@@ -847,13 +850,6 @@ def lab_gait_inverse_dynamics(
         return x
 
     feet = {s: (marker3(f"heel_{s[0]}"), marker3(f"toe_{s[0]}")) for s in SIDES}
-    for pl in plates[:1]:  # (the times first: plates out of the markers' time had been blamed
-        pt = np.asarray(pl.time, float)  # on the feet's distance from the CoP)
-        if pt.size and (pt[-1] < t_m[0] or pt[0] > t_m[-1]):
-            raise DataError(
-                f"{pl.source or 'the GRF'}: its times {pt[0]:.4g}-{pt[-1]:.4g} s do not overlap "
-                f"the markers' {t_m[0]:.4g}-{t_m[-1]:.4g} s of {walk.source} (a trial's files "
-                "must share one clock)")
     contacts = assign_plates(plates, feet, t_m, threshold_n=contact_threshold_n, up=up,
                              max_distance_m=max_plate_distance_m)
     kin_hs = {s: heel_strikes_from_markers(feet[s][0], pelvis, t_m, forward=forward)
@@ -1122,6 +1118,41 @@ def _check_heading(asis_r: np.ndarray | None, asis_l: np.ndarray | None, forward
             "sagittal plane would cut the walk at an angle and the moments would be off; walk "
             "along a lab axis, or turn the markers and plates so that the walk runs along one")
     return True
+
+
+def _check_plate_times(pt: np.ndarray, t_m: np.ndarray, source: object, walk: object
+                       ) -> None:
+    """The plates' times ``pt`` cover the marker frames ``t_m`` (to half a plate sample; a
+    GRF from earlier or later on the same clock is cut to them): the moments need the GRF at
+    every marker frame.
+
+    Raises:
+        DataError: naming the GRF file ``source``, both spans, the seconds missing at either
+            end and what to do; or that the spans do not overlap at all (one clock).
+    """
+    if not pt.size:
+        return
+    if pt[-1] < t_m[0] or pt[0] > t_m[-1]:
+        raise DataError(
+            f"{source}: its times {pt[0]:.4g}-{pt[-1]:.4g} s do not overlap the markers' "
+            f"{t_m[0]:.4g}-{t_m[-1]:.4g} s of {walk} (a trial's files must share one clock)")
+    tol = 0.5 * float(np.median(np.diff(pt))) if pt.size > 1 else 0.0
+    gaps = []
+    if pt[0] - t_m[0] > tol:
+        n = int(np.count_nonzero(t_m < pt[0] - tol))
+        gaps.append(f"starts {pt[0] - t_m[0]:.4g} s after the first marker frame (the first "
+                    f"{n} frame{'s' * (n != 1)} without it)")
+    if t_m[-1] - pt[-1] > tol:
+        n = int(np.count_nonzero(t_m > pt[-1] + tol))
+        gaps.append(f"ends {t_m[-1] - pt[-1]:.4g} s before the last marker frame (the last "
+                    f"{n} frame{'s' * (n != 1)} without it)")
+    if gaps:
+        lo, hi = max(pt[0], t_m[0]), min(pt[-1], t_m[-1])
+        raise DataError(
+            f"{source}: the GRF covers {pt[0]:.4g}-{pt[-1]:.4g} s, the markers "
+            f"{t_m[0]:.4g}-{t_m[-1]:.4g} s of {walk}: it {' and '.join(gaps)}; every marker "
+            "frame needs its GRF: export the force plates over the whole marker trial, or cut "
+            f"the marker trial to the GRF's {lo:.4g}-{hi:.4g} s")
 
 
 def _axis_name(v: np.ndarray) -> str:
