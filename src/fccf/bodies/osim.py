@@ -104,6 +104,7 @@ from fccf.engine.model import Model
 from fccf.exceptions import DataError, ModelFileError
 
 __all__ = [
+    "check_ik_columns",
     "check_ik_coordinates",
     "check_time_range",
     "OsimFunction",
@@ -1909,6 +1910,11 @@ def check_ik_columns(table: object, osim: OsimModel, needed: Sequence[str]) -> N
     coordinate of the model (nor one its planar projection holds) nor in
     :data:`IK_NON_COORDINATE_COLUMNS` is not used, said by one warning naming the file, the
     columns and, where one is close (:data:`_CLOSE_NAME_RATIO`), the model coordinate meant.
+
+    Args:
+        table: the IK file as read (:func:`fccf.motion.io.read_storage`).
+        osim: the model (:func:`read_osim`); its coordinates and those its projection holds.
+        needed: the coordinates that must be columns (its unlocked ones, as the caller uses).
 
     Raises:
         DataError: naming the file, the first coordinate missing (and the column closest to it,
