@@ -434,8 +434,10 @@ def _driver_specs(spec: ModelStudy, model: Any, hm: Any) -> dict[str, tuple[Any,
 
 
 def _drive(spec: ModelStudy, model: Any, hm: Any, t: np.ndarray
-           ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Positions, velocities, accelerations ``(n, n_q)`` at the frame times ``t``."""
+           ) -> tuple[np.ndarray, np.ndarray, np.ndarray, Any]:
+    """Positions, velocities, accelerations ``(n, n_q)`` at the frame times ``t``, and the
+    kinematic analysis they come from (None for static postures): inverse dynamics reuses its
+    factorisation and its check of Φ(q, t) = 0."""
     from fccf.engine.functions import (
         Constant,
         FrameValues,
@@ -492,12 +494,12 @@ def _drive(spec: ModelStudy, model: Any, hm: Any, t: np.ndarray
                 x = _static_posture(model, t[f:f + 1], x)
             q[f] = x
         zeros = np.zeros_like(q)
-        return q, zeros, zeros.copy()
+        return q, zeros, zeros.copy(), None
     for dname, (value, joint, key) in specs.items():
         model.set_driver_function(dname, function(value, joint, key))
     with stage("motion", "kinematic analysis"):
         kin = analyse_kinematics(model, t)
-    return kin.q, kin.qd, kin.qdd
+    return kin.q, kin.qd, kin.qdd, kin
 
 
 #: largest change of an angle driver (rad) between two postures solved in sequence: a static
@@ -584,7 +586,7 @@ def run_model(spec: ModelStudy, *, progress: Step | None = None) -> ModelResult:
     timings["load"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     step(f"kinematics ({n} frames)")
-    q, qd, qdd = _drive(spec, model, hm, t)
+    q, qd, qdd, kin = _drive(spec, model, hm, t)
     timings["kinematics"] = time.perf_counter() - t0
     result = ModelResult(kind="model", n_frames=n, model=model, time_s=t, q=q, qd=qd, qdd=qdd,
                          write_kinematics=spec.write_kinematics,
@@ -603,7 +605,8 @@ def run_model(spec: ModelStudy, *, progress: Step | None = None) -> ModelResult:
     if spec.write_joint_moments:
         step("inverse dynamics")
         with stage("loads", "inverse dynamics"):
-            idr = inverse_dynamics(model, q, qd, qdd, t, loads=loads, gravity=spec.gravity)
+            idr = inverse_dynamics(model, q, qd, qdd, t, loads=loads, gravity=spec.gravity,
+                                   kinematics=kin)
         result.inverse_dynamics = idr
         result.summary["inverse_dynamics_residual"] = float(idr.residual)
     timings["inverse_dynamics"] = time.perf_counter() - t0
