@@ -236,8 +236,8 @@ def test_cluster_with_two_visible_markers_fails_the_run(tmp_path, capsys):
 
 def _grf_copy(dst: Path, edit) -> Path:
     table = read_mot(GRF)
-    edit(table)
-    write_sto(dst, table, name="grf")
+    out = edit(table)  # (in place, or the edited table returned)
+    write_sto(dst, table if out is None else out, name="grf")
     return dst
 
 
@@ -664,7 +664,7 @@ def test_a_grf_that_ends_before_the_markers_names_the_seconds_missing(tmp_path, 
     what to do, before the IK."""
     def cut(keep):
         def edit(t):
-            t.drop(index=t.index[~keep(t["time"])], inplace=True)
+            return t.loc[keep(t["time"])].reset_index(drop=True)
         return edit
 
     for name, keep, said in (
