@@ -471,7 +471,16 @@ def test_naive_cvxpy_baseline_matches_fast_path(criterion: str) -> None:
     the same objective as the eliminated block-diagonal fast path."""
     prob = random_problem(11, n_frames=4)
     fast = allocate(prob, criterion=criterion, p=2.5)
-    naive = allocate(prob, criterion=criterion, p=2.5, method="cvxpy")
+    # (cvxpy's CLARABEL on the power cones of p = 2.5 may stop short of its tolerances on some
+    # frames: they are 'optimal_inaccurate', and the call warns exactly then)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", InaccurateSolutionWarning)
+        naive = allocate(prob, criterion=criterion, p=2.5, method="cvxpy")
+    n_inacc = int(np.count_nonzero(naive.status == "optimal_inaccurate"))
+    said = [w for w in caught if issubclass(w.category, InaccurateSolutionWarning)]
+    assert len(said) == (1 if n_inacc else 0)
+    if n_inacc:
+        assert f"{n_inacc} of 4 frames solved inaccurately" in str(said[0].message)
     assert set(naive.formulation) == {"cvxpy"}
     assert np.all(fast.ok) and np.all(naive.ok)
     np.testing.assert_allclose(fast.objective, naive.objective, rtol=1e-5, atol=1e-8)
