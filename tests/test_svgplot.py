@@ -76,3 +76,34 @@ def test_long_legend_labels_take_fewer_columns_not_each_others_space():
         xs.sort()
         assert all(b - a >= 300.0 - 1e-9 for a, b in zip(xs, xs[1:], strict=False))
     assert float(root.get("height")) >= max(y for _, y in texts)
+
+
+def test_a_legend_label_wider_than_the_figure_is_shortened_in_its_middle():
+    """One label of 200 characters under one 3.2-inch panel (PX_PER_IN px): one column, and
+    the text is cut in its middle to what fits (36 px for the line sample, ~6.6 px a character:
+    floor((w − 36) / 6.6) characters with the ``…``), keeping its start and end; the full label
+    is the entry's tooltip (``<title>``). It had run 1300 px past the figure's right edge.
+    A label that fits is left whole, without a tooltip."""
+    from musclealloc.app.svgplot import PX_PER_IN
+
+    fig = Figure(1, ncols=1)
+    long = "run-A " + "x" * 188 + " cubic"
+    assert len(long) == 200
+    fig.axes[0].plot([0, 1], [0, 1], color="#0067A5", label=long)
+    fig.axes[0].plot([0, 1], [1, 0], color="#BE0032", label="short")
+    fig.legend(ncols=1)
+    root = ET.fromstring(fig.to_svg())
+    width = 3.2 * PX_PER_IN
+    assert float(root.get("width")) == pytest.approx(width, abs=0.5)
+    texts = [e for e in root.iter() if e.tag.endswith("text")]
+    cut = [e for e in texts if any(c.tag.endswith("title") for c in e)]
+    assert len(cut) == 1
+    title = next(c for c in cut[0] if c.tag.endswith("title"))
+    assert title.text == long
+    shown = title.tail
+    room = int((width - 36.0) / 6.6 + 1e-9)
+    assert len(shown) == room and "…" in shown
+    assert shown.startswith("run-A ") and shown.endswith(" cubic")
+    # the text ends inside the figure (x of the text + its estimated width)
+    assert float(cut[0].get("x")) + 6.6 * len(shown) <= width + 1e-9
+    assert [e.text for e in texts if e.text == "short"] == ["short"]

@@ -298,7 +298,23 @@ class Figure:
                 dash = _dash_attr(ln.ls, ln.lw)
                 out.append(f'<line x1="{x:.1f}" x2="{x + 24:.1f}" y1="{y - 4:.1f}" '
                            f'y2="{y - 4:.1f}" stroke="{ln.color}" stroke-width="{ln.lw}"{dash}/>')
+                shown = _fit(str(ln.label), col_w - 36.0)
+                tip = f"<title>{_esc(ln.label)}</title>" if shown != str(ln.label) else ""
                 out.append(f'<text x="{x + 30:.1f}" y="{y:.1f}" font-size="11">'
-                           f"{_esc(ln.label)}</text>")
+                           f"{tip}{_esc(shown)}</text>")
         out.append("</svg>")
         return "\n".join(out)
+
+
+def _fit(label: str, width: float) -> str:
+    """``label`` shortened in its middle (``…``) to the characters that fit in ``width`` px at
+    ~6.6 px a character, keeping its start and end (a comparison's labels differ at either);
+    as it is when it fits. A legend entry wider than the whole figure (one column) had run
+    past its right edge."""
+    room = max(int(width / 6.6 + 1e-9), 5)  # (+1e-9: a column made for n characters fits n)
+    if len(label) <= room:
+        return label
+    head = room // 2
+    tail = room - 1 - head
+    return label[:head] + "…" + (label[-tail:] if tail else "")
+
