@@ -201,6 +201,31 @@ def test_inverse_kinematics_weights_and_gaps(mk):
     assert "E1" not in res.marker_error_m
 
 
+def test_a_lateral_offset_is_in_the_3d_errors_only(mk):
+    """Every marker 0.5 m along z (a lab origin to the side of the walkway) and one marker 4 cm
+    along z alone: a planar model cannot follow either, so the coordinates are those of the
+    markers as made (the z residuals are constants); the 3-D errors carry the offsets, the
+    sagittal ones do not, and ``lateral_offset_m`` is the weighted mean offset."""
+    q = motion(20)
+    marks, _ = hand_fk(q)
+    shifted = {k: v + np.array([0.0, 0.0, 0.5]) for k, v in marks.items()}
+    shifted["T2"] = shifted["T2"] + np.array([0.0, 0.0, 0.04])
+    w = {m: 1.0 for m in marks}
+    w["RA"] = 3.0
+    res = inverse_kinematics(mk, shifted, w)
+    for c in COORDS:
+        np.testing.assert_allclose(res.coordinates[c], q[c], rtol=0, atol=1e-8, err_msg=c)
+    err, sag = res.marker_error_m, res.marker_error_sagittal_m
+    assert list(sag.columns) == list(err.columns) and sag.shape == err.shape
+    assert np.nanmax(sag.to_numpy()) < 1e-9
+    np.testing.assert_allclose(err.drop(columns="T2").to_numpy(), 0.5, rtol=0, atol=1e-9)
+    np.testing.assert_allclose(err["T2"], 0.54, rtol=0, atol=1e-9)
+    total = sum(w.values())  # (RA weighted 3)
+    assert res.lateral_offset_m == pytest.approx(0.5 + 0.04 / total, abs=1e-12)
+    np.testing.assert_allclose(res.rms_error_m, np.sqrt((0.25 * total + 0.54**2 - 0.25)
+                                                        / total), rtol=1e-9)
+
+
 def test_inverse_kinematics_errors(mk):
     q = motion(5)
     marks, _ = hand_fk(q)

@@ -212,6 +212,12 @@ def test_our_inverse_kinematics_reproduces_opensims_and_its_centres(mk, ik):
     err = pd.read_csv(FIX / "subject01_ik_marker_errors.csv")
     np.testing.assert_allclose(res.marker_error_m["R.Thigh.Front"], err["R.Thigh.Front_m"],
                                atol=3e-4)
+    # and in the sagittal plane, OpenSim's X-Y distance (what the planar IK can change)
+    for m in [c[: -len("_sag_m")] for c in err.columns if c.endswith("_sag_m")]:
+        if m in res.marker_error_sagittal_m:  # (measured within 0.07 mm)
+            np.testing.assert_allclose(res.marker_error_sagittal_m[m], err[f"{m}_sag_m"],
+                                       atol=3e-4, err_msg=m)
+    assert abs(res.lateral_offset_m) < 1e-3  # the walk is along the model's plane
 
 
 def test_model_calibrated_centres_vs_opensim_ik(ik):

@@ -22,6 +22,15 @@ model's ``MarkerSet`` (body and location). The **joint centre** of a joint is th
 child frame (for a pin joint the parent and child frame origins coincide; for the knee's
 CustomJoint it is the tibia's origin, which moves relative to the femur with the knee angle).
 
+**Marker errors.** :class:`IKResult` ``marker_error_m`` is OpenSim's: the 3-D distance model marker
+– measured marker. A planar model (rotations about z, translations in x-y) cannot move a marker
+out of its plane: each model marker's ``z`` is a constant, so the lateral part of its error does
+not depend on ``q`` and leaves the IK's solution as it is (the residual's z rows have a zero
+Jacobian). It only adds to the 3-D error: a lab whose origin sits 0.5 m to the side of the walkway
+(at a plate's corner) puts 0.5 m into every marker's 3-D error. ``marker_error_sagittal_m`` (the
+distance in the x-y plane) is what the IK fits and can get wrong; ``lateral_offset_m`` is the
+constant lateral offset of the trial from the model, the weighted mean of measured − model ``z``.
+
 Arrays are frames first, SI: coordinate values ``(n,)`` rad or m, points ``(n, 3)`` m in the
 model's ground axes (OpenSim: x forward, y up, z right), marker errors ``(n,)`` m.
 Errors are :class:`~fccf.exceptions.DataError` naming the file, body, marker, coordinate or frame.
@@ -264,11 +273,17 @@ class IKResult:
     Attributes:
         coordinates: coordinate -> ``(n,)`` rad or m (free coordinates solved; locked ones at
             their default values).
-        marker_error_m: DataFrame ``(n, markers)``: distance model marker – measured marker per
-            frame (NaN where the marker was not visible).
+        marker_error_m: DataFrame ``(n, markers)``: 3-D distance model marker – measured marker
+            per frame (NaN where the marker was not visible), as OpenSim's IK reports it.
         weights: the marker weights used.
-        rms_error_m: ``(n,)`` weighted RMS marker error per frame (OpenSim's "marker error RMS").
+        rms_error_m: ``(n,)`` weighted RMS of ``marker_error_m`` per frame (OpenSim's "marker
+            error RMS").
         iterations: Levenberg–Marquardt iterations taken; ``converged``: ``(n,)`` bool.
+        marker_error_sagittal_m: DataFrame ``(n, markers)``: the distance in the model's x-y
+            plane, the part of the error the IK can change (module docstring).
+        lateral_offset_m: the trial's constant lateral (``z``) offset from the model, m: the
+            weighted mean over the visible markers and frames of measured − model ``z`` (in
+            every 3-D error; not in the solution).
     """
 
     coordinates: dict[str, np.ndarray]
@@ -277,6 +292,8 @@ class IKResult:
     rms_error_m: np.ndarray
     iterations: int
     converged: np.ndarray
+    marker_error_sagittal_m: pd.DataFrame = field(default_factory=pd.DataFrame)
+    lateral_offset_m: float = 0.0
 
 
 def inverse_kinematics(
@@ -392,14 +409,19 @@ def inverse_kinematics(
                         f"{max_iterations} iterations in {bad.size} frame(s) from frame {bad[0]}")
     vals = {c: q[:, i].copy() for i, c in enumerate(free)}
     pos = kinematics.marker_positions(vals, names)
-    err = {m: np.where(vis[:, j], np.linalg.norm(pos[m] - meas0[:, j], axis=1), np.nan)
+    gap = np.stack([pos[m] for m in names], axis=1) - meas0  # (n, M, 3) model − measured
+    err = {m: np.where(vis[:, j], np.linalg.norm(gap[:, j], axis=1), np.nan)
+           for j, m in enumerate(names)}
+    sag = {m: np.where(vis[:, j], np.hypot(gap[:, j, 0], gap[:, j, 1]), np.nan)
            for j, m in enumerate(names)}
     wsum = (sw**2).sum(axis=1)
     rms = np.sqrt(cost / np.where(wsum > 0, wsum, 1.0))
+    lateral = float(np.sum(-gap[:, :, 2] * sw**2) / np.sum(sw**2))
     out = {c: np.full(n, coords[c].default_value) for c in coords}
     out.update(vals)
     return IKResult(coordinates=out, marker_error_m=pd.DataFrame(err), weights=w,
-                    rms_error_m=rms, iterations=it, converged=done)
+                    rms_error_m=rms, iterations=it, converged=done,
+                    marker_error_sagittal_m=pd.DataFrame(sag), lateral_offset_m=lateral)
 
 
 def _initial_translation(kinematics: ModelKinematics, q: np.ndarray, free: list[str],
