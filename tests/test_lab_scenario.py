@@ -742,6 +742,88 @@ def test_a_marker_far_from_the_posed_model_flags_the_run(tmp_path):
     assert [c["name"] for c in bad] == ["IK marker error (worst frame and marker)"]
     assert bad[0]["message"].startswith("marker Sternum: the posed model's marker up to ")
     assert 0.3 < s["lab_gait"]["ik_marker_error_max_m"]["Sternum"] < 0.5
+    assert 0.3 < s["lab_gait"]["ik_marker_error_sagittal_max_m"]["Sternum"] < 0.5
+
+
+def _lateral(tmp_path: Path, dz_mm: float, edit=None) -> Path:
+    """subject01's scenario with every marker (static and walking) and both plates' centre of
+    pressure moved ``dz_mm`` along the lateral Z (a lab origin to the side of the walkway, at a
+    plate's corner); ``edit(frame, cells)`` then applied to the walking trial's rows."""
+    def shift(f: int, cells: list[str]) -> None:
+        for c in range(4, len(cells), 3):
+            if cells[c].strip():
+                cells[c] = f"{float(cells[c]) + dz_mm:.6f}"
+
+    def walk_edit(f: int, cells: list[str]) -> None:
+        shift(f, cells)
+        if edit is not None:
+            edit(f, cells)
+
+    def shift_cop(t):
+        for prefix in ("", "1_"):
+            t[f"{prefix}ground_force_pz"] = t[f"{prefix}ground_force_pz"] + dz_mm / 1000.0
+
+    walk = _edit_trc(WALK, tmp_path / "walk.trc", walk_edit)
+    static = _edit_trc(STATIC, tmp_path / "static.trc", shift)
+    grf = _grf_copy(tmp_path / "grf.mot", shift_cop)
+    scn = _scenario(tmp_path, walk=walk, grf=grf, name="lateral")
+    scn.write_text(scn.read_text().replace(str(STATIC), str(static)))
+    return scn
+
+
+def test_a_lab_origin_to_the_side_gives_the_shipped_moments(tmp_path, shipped_run):
+    """Every marker and CoP 0.5 m along the lateral axis: the planar model has no lateral
+    translation, so each of its markers is 0.5 m from the trial's in 3-D (the run had been
+    flagged: 'marker R.Acromium ... up to 576.9 mm'), but its IK's coordinates and the moments
+    are the shipped ones (measured within 1e-5 N·m: the constant in the IK's cost moves its
+    convergence by 4e-8 rad). The check reads the sagittal errors (the shipped run's), the 3-D
+    ones stay OpenSim's (OpenSim 4.6's IK of this trial: RMS median 0.502 m, max 0.577 m),
+    and a notice states the offset."""
+    out = tmp_path / "out"
+    assert main(["run", str(_lateral(tmp_path, 500.0)), "--out", str(out), "--quiet",
+                 "--set", "output.report=false"]) == 0
+    s = json.loads((out / "lateral" / "summary.json").read_text())
+    ship = json.loads((shipped_run / "summary.json").read_text())
+    lab, ref = s["lab_gait"], ship["lab_gait"]
+    assert lab["ik_lateral_offset_m"] == pytest.approx(0.5 + ref["ik_lateral_offset_m"],
+                                                       abs=1e-9)
+    assert abs(ref["ik_lateral_offset_m"]) < 0.001  # subject01 walks along the model's plane
+    for m, v in ref["ik_marker_error_sagittal_max_m"].items():
+        assert lab["ik_marker_error_sagittal_max_m"][m] == pytest.approx(v, abs=1e-6), m
+        assert lab["ik_marker_error_max_m"][m] > 0.45, m
+    assert max(lab["ik_marker_error_max_m"].values()) == pytest.approx(0.5769, abs=1e-4)
+    check = next(c for c in s["checks"] if c["name"].startswith("IK marker error"))
+    assert check["pass"] and check["message"].startswith(
+        "marker L.Acromium: the posed model's marker up to 75.89 mm from the trial's in the "
+        "sagittal plane")
+    (notice,) = [n for n in s["notices"] if n["kind"] == "ik_lateral_offset"]
+    assert "lie 0.501 m along the lateral axis from the planar model" in notice["message"]
+    assert not [n for n in ship.get("notices", []) if n["kind"] == "ik_lateral_offset"]
+    for side in ("right", "left"):
+        a = pd.read_csv(out / "lateral" / f"joint_moments_{side}.csv")
+        b = pd.read_csv(shipped_run / f"joint_moments_{side}.csv")
+        for j in ("hip", "knee", "ankle", "support"):
+            np.testing.assert_allclose(a[f"{j}_Nm"], b[f"{j}_Nm"], rtol=0, atol=1e-4,
+                                       err_msg=j)
+
+
+def test_a_lab_origin_to_the_side_still_flags_a_swapped_marker(tmp_path):
+    """The same lateral offset with Sternum and Top.Head swapped in frames 40-45: Sternum's
+    error in the sagittal plane, 471.2 mm, fails the check, as it does without the offset."""
+    a, b = (_marker_column(WALK, m) for m in ("Sternum", "Top.Head"))
+
+    def swap(f: int, cells: list[str]) -> None:
+        if f in range(40, 46):
+            cells[a : a + 3], cells[b : b + 3] = cells[b : b + 3], cells[a : a + 3]
+
+    out = tmp_path / "out"
+    assert main(["run", str(_lateral(tmp_path, 500.0, swap)), "--out", str(out), "--quiet",
+                 "--set", "output.report=false"]) == 3
+    s = json.loads((out / "lateral" / "summary.json").read_text())
+    bad = [c for c in s["checks"] if not c["pass"]]
+    assert [c["name"] for c in bad] == ["IK marker error (worst frame and marker)"]
+    assert bad[0]["message"].startswith("marker Sternum: the posed model's marker up to 471.2 mm")
+    assert bad[0]["value"] == pytest.approx(0.4712, abs=1e-4)  # 0.4712 m without the offset
 
 
 def _prefixed(src: Path, dst: Path, prefix: str) -> Path:

@@ -86,8 +86,8 @@ class Checks:
         "max_fit_residual_peak_m", "largest cluster-fit residual of any frame and segment (m)",
         positive=True, needs=("fit_residual_max_m",)))
     max_ik_marker_error_m: float = field(default=0.2, metadata=toml_key(
-        "max_ik_marker_error_m", "largest distance model marker - trial marker of model_ik (m)",
-        positive=True, needs=("ik_marker_error_max_m",)))
+        "max_ik_marker_error_m", "largest distance model marker - trial marker of model_ik in "
+        "the sagittal plane (m)", positive=True, needs=("ik_marker_error_sagittal_max_m",)))
     max_joint_moment_Nm_per_kg: float = field(default=6.0, metadata=toml_key(
         "max_joint_moment_Nm_per_kg",
         "largest peak hip/knee/ankle moment per body mass in the strides, N·m/kg",
@@ -306,14 +306,16 @@ def checks(th: Checks, result: Mapping[str, Any]) -> list[dict[str, Any]]:
             f"{1e3 * peak_limit:.2g} mm; a marker moved, swapped or written as a position in "
             "some frames)"))
     ik_limit = float(th.max_ik_marker_error_m)
-    worst = _largest(_whole(result, "ik_marker_error_max_m"))
-    if worst:  # (subject01's arm markers, which the lower-body model does not follow: 113 mm)
+    # in the sagittal plane: a planar model's markers cannot leave it, so their lateral error
+    # (a lab origin 0.5 m to the side puts 0.5 m in each) does not move the IK's solution
+    worst = _largest(_whole(result, "ik_marker_error_sagittal_max_m"))
+    if worst:  # (subject01's arm markers, which the lower-body model does not follow: 76 mm)
         mk, v = worst
         out.append(_check(
             "IK marker error (worst frame and marker)", v, ik_limit, v <= ik_limit,
-            f"marker {mk}: the posed model's marker up to {1e3 * v:.4g} mm from the trial's "
-            f"(threshold {1e3 * ik_limit:.4g} mm; a marker moved, swapped or written as a "
-            "position in some frames, or placed elsewhere on the model)"))
+            f"marker {mk}: the posed model's marker up to {1e3 * v:.4g} mm from the trial's in "
+            f"the sagittal plane (threshold {1e3 * ik_limit:.4g} mm; a marker moved, swapped or "
+            "written as a position in some frames, or placed elsewhere on the model)"))
     limit_m = float(th.max_joint_moment_Nm_per_kg)
     whole_kg = _whole(result, "peak_joint_moment_Nm_per_kg")
     for side, per_kg in ([("", whole_kg)] if whole_kg else []) + [

@@ -39,6 +39,10 @@ from musclealloc.studies.keys import FileSettings, file_path, unknown
 __all__ = ["LabGaitStudy", "LabGaitResult", "run_lab_gait", "check_inputs"]
 
 _AXES = ("X", "Y", "Z", "-X", "-Y", "-Z")
+#: a model_ik trial whose markers lie further than this (m) to the side of the planar model
+#: (:attr:`fccf.bodies.modelik.IKResult.lateral_offset_m`; a lab origin at a plate's corner) has
+#: an ``ik_lateral_offset`` notice (subject01's: 0.6 mm)
+LATERAL_OFFSET_NOTICE_M = 0.05
 
 
 @dataclass(frozen=True)
@@ -181,6 +185,7 @@ class LabGaitResult(StudyResult):
     provides: ClassVar[tuple[str, ...]] = ("strides", "peak_vertical_grf_bw",
                                            "fit_residual_median_m", "fit_residual_max_m",
                                            "ik_marker_error_max_m",
+                                           "ik_marker_error_sagittal_max_m",
                                            "peak_joint_moment_Nm_per_kg")
     #: the sections of its report.html after the run table and the checks, in order
     #: (names of :data:`musclealloc.app.report.SECTIONS`)
@@ -396,11 +401,23 @@ def run_lab_gait(spec: LabGaitStudy, *, progress: Step | None = None) -> LabGait
                       "end_s": c.end_s} for c in res.contacts],
         "settings": settings,
     }
-    if res.model_ik is not None:  # the IK's worst distance model marker - trial marker
-        err = res.model_ik.marker_error_m
-        summary["ik_marker_error_max_m"] = {str(c): nanmax(err[c].to_numpy())
-                                            for c in err.columns}
     notices = []
+    if res.model_ik is not None:  # the IK's worst distance model marker - trial marker
+        ik = res.model_ik
+        err, sag = ik.marker_error_m, ik.marker_error_sagittal_m
+        summary["ik_marker_error_max_m"] = {str(c): nanmax(err[c].to_numpy())
+                                            for c in err.columns}  # 3-D, OpenSim's
+        summary["ik_marker_error_sagittal_max_m"] = {str(c): nanmax(sag[c].to_numpy())
+                                                     for c in sag.columns}  # what is checked
+        summary["ik_lateral_offset_m"] = float(ik.lateral_offset_m)
+        if abs(ik.lateral_offset_m) > LATERAL_OFFSET_NOTICE_M:
+            notices.append({"kind": "ik_lateral_offset", "message": (
+                f"the markers of {spec.markers_file} lie {ik.lateral_offset_m:.3g} m along the "
+                "lateral axis from the planar model (weighted mean over the markers and frames; "
+                "a lab origin off the walkway): the model has no lateral translation, so this "
+                "offset is in every 3-D IK marker error (ik_marker_error_max_m, as OpenSim "
+                "reports them) but not in the IK's coordinates or the moments; the IK check "
+                "reads the sagittal errors (ik_marker_error_sagittal_max_m)")})
     if spec.static_markers_file is None:
         notices.append({"kind": "no_static_trial", "message": (
             'no static trial (kinematics_from = "ik_mot"): the joint centres are the posed '
