@@ -15,6 +15,14 @@ file that names a ``base``)::
     [clusters]                          # segment -> >= 3 marker labels or computed centres
     thigh_r = ["RTHI", "RKNE", "hip_r"] [subject]                           # m
     leg_length_m = 0.92
+    [model_markers]                     # role -> the OpenSim model's marker at that landmark
+    heel_r = "R.Heel"                   # (where the model's name is not the lab's label)
+
+``[model_markers]`` names the scaled OpenSim model's marker at a role's landmark when the model's
+``MarkerSet`` calls it otherwise than the lab's label: the ``.osim`` segment parameters' foot
+frame (:func:`fccf.gait.lab.segment_parameters_from_osim`, the model's heel → toe line) and the
+posed model's heel and toe (``foot_markers``) take it (:meth:`MarkerSet.model_marker`). A role not
+listed is looked up in the model by the lab's label.
 
 Presets (``src/fccf/data/markersets/``, :data:`PRESETS`): ``opensim_gait10dof18musc`` (the
 markers of OpenSim's ``subject01_static.trc`` / ``subject01_walk.trc``) and ``plugin_gait_lower``
@@ -105,6 +113,8 @@ class MarkerSet:
         subject: subject measurements, m (:data:`SUBJECT_MEASUREMENTS`).
         description, source: free text; where the definition came from.
         notes: what the set cannot do (e.g. Plug-in Gait's chord function), quoted in errors.
+        model_markers: role -> the OpenSim model's marker name at that landmark, where it is not
+            the lab's label (``[model_markers]``, module docstring).
     """
 
     name: str
@@ -117,6 +127,12 @@ class MarkerSet:
     description: str = ""
     source: str = ""
     notes: str = ""
+    model_markers: dict[str, str] = field(default_factory=dict)
+
+    def model_marker(self, role: str) -> str | None:
+        """The model's marker name of a role: ``[model_markers]``, else the lab's label (None:
+        the set maps neither)."""
+        return self.model_markers.get(role, self.markers.get(role))
 
     def _needs(self, centre: str, roles: Sequence[str], why: str) -> None:
         absent = [r for r in roles if r not in self.markers]
@@ -194,7 +210,8 @@ def _parse(text: str, source: str) -> dict:
 def _merge(base: dict, over: dict) -> dict:
     out = dict(base)
     for key, value in over.items():
-        if key in ("markers", "clusters", "subject") and isinstance(value, dict):
+        if key in ("markers", "clusters", "subject", "model_markers") and isinstance(value,
+                                                                                   dict):
             out[key] = {**base.get(key, {}), **value}
         else:
             out[key] = value
@@ -233,7 +250,8 @@ def load_marker_set(
     Args:
         spec: preset name (:data:`PRESETS`) or path; ``None`` = ``"opensim_gait10dof18musc"``.
         overrides: a document merged last (same keys as the file: ``markers``, ``clusters``,
-            ``subject``, ``hip_method``, ``name``), e.g. ``{"subject": {"leg_length_m": 0.9}}``.
+            ``subject``, ``model_markers``, ``hip_method``, ``name``), e.g.
+            ``{"subject": {"leg_length_m": 0.9}}``.
 
     Raises:
         DataError: unknown preset/file, invalid TOML, unknown role/segment/measurement key (named
@@ -243,7 +261,7 @@ def load_marker_set(
     if overrides:
         doc = _merge(doc, dict(overrides))
     known = {"name", "description", "source", "hip_method", "knee_method", "ankle_method",
-             "markers", "clusters", "subject", "notes"}
+             "markers", "clusters", "subject", "notes", "model_markers"}
     extra = sorted(set(doc) - known)
     if extra:
         raise DataError(f"{source}: unknown key(s) {extra}; valid: {', '.join(sorted(known))}")
@@ -254,6 +272,18 @@ def load_marker_set(
     for role, labels in markers.items():
         if not isinstance(labels, str) or not labels.strip():
             raise DataError(f"{source}: [markers] {role}: a marker label (string) is required")
+    model_markers = doc.get("model_markers", {})
+    if not isinstance(model_markers, dict):
+        raise DataError(f"{source}: model_markers must be a table ([model_markers] role = "
+                        '"model marker name")')
+    bad = sorted(set(model_markers) - set(ROLES))
+    if bad:
+        raise DataError(f"{source}: [model_markers]: unknown role(s) {bad}; valid: "
+                        f"{', '.join(ROLES)}")
+    for role, name in model_markers.items():
+        if not isinstance(name, str) or not name.strip():
+            raise DataError(f"{source}: [model_markers] {role}: the model's marker name (a "
+                            "string) is required")
     clusters: dict[str, tuple[str, ...]] = {}
     for seg, names in doc.get("clusters", {}).items():
         if seg not in SEGMENTS:
@@ -305,4 +335,5 @@ def load_marker_set(
         description=str(doc.get("description", "")),
         source=str(doc.get("source", source)),
         notes=str(doc.get("notes", "")),
+        model_markers=dict(model_markers),
     )
