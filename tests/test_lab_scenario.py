@@ -826,6 +826,50 @@ def test_a_lab_origin_to_the_side_still_flags_a_swapped_marker(tmp_path):
     assert bad[0]["value"] == pytest.approx(0.4712, abs=1e-4)  # 0.4712 m without the offset
 
 
+def test_lab_heel_toe_labels_reach_the_model_through_model_markers(tmp_path, capsys,
+                                                                  shipped_run):
+    """The shipped scenario (model_ik, .osim segments) on trials whose heel and toe are
+    labelled RHEE, RTOE, LHEE, LTOE, with the marker set so relabelled: without
+    ``[model_markers]`` one line under ``[motion] marker_set`` names the label, the model and
+    the entry to give (it had been "[analysis] segment_parameters: ... no marker 'RHEE'", and
+    the IK had left the four markers out); with it the IK pairs them with the model's markers,
+    the foot frame and the posed heel and toe are the model's: the shipped moments, to the bit."""
+    ren = {"R.Heel": "RHEE", "R.Toe.Tip": "RTOE", "L.Heel": "LHEE", "L.Toe.Tip": "LTOE"}
+
+    def relabel(src: Path) -> Path:
+        lines = src.read_text().splitlines()
+        lines[3] = "\t".join(ren.get(c, c) for c in lines[3].split("\t"))
+        (tmp_path / src.name).write_text("\n".join(lines) + "\n")
+        return tmp_path / src.name
+
+    walk, static = relabel(WALK), relabel(STATIC)
+    text = (ROOT / "src" / "fccf" / "data" / "markersets" / "opensim_gait10dof18musc.toml"
+            ).read_text().replace('name = "opensim_gait10dof18musc"', 'name = "lab"')
+    for a, b in ren.items():
+        text = text.replace(f'"{a}"', f'"{b}"')
+    ms = tmp_path / "lab.toml"
+    ms.write_text(text)
+    scn = _scenario(tmp_path, walk=walk, name="labels")
+    scn.write_text(scn.read_text().replace(str(STATIC), str(static)).replace(
+        'marker_set = "opensim_gait10dof18musc"', f'marker_set = "{ms}"'))
+    line = _run_fails(tmp_path, scn, capsys, "[motion] marker_set: DataError: marker set "
+                      f"'lab': the heel_r label 'RHEE' is no marker of {OSIM}",
+                      '[model_markers] heel_r = "R.Heel"')
+    assert line.startswith("FAILED labels")
+    ms.write_text(text + '\n[model_markers]\nheel_r = "R.Heel"\ntoe_r = "R.Toe.Tip"\n'
+                  'heel_l = "L.Heel"\ntoe_l = "L.Toe.Tip"\n')
+    out = tmp_path / "out"
+    assert main(["run", str(scn), "--out", str(out), "--quiet", "--force",
+                 "--set", "output.report=false"]) == 0
+    lab = json.loads((out / "labels" / "summary.json").read_text())["lab_gait"]
+    assert lab["settings"]["foot_markers"] == "model"
+    assert {"R.Heel", "R.Toe.Tip", "L.Heel", "L.Toe.Tip"} <= set(lab["ik_marker_error_max_m"])
+    for side in ("right", "left"):
+        a = pd.read_csv(out / "labels" / f"joint_moments_{side}.csv")
+        b = pd.read_csv(shipped_run / f"joint_moments_{side}.csv")
+        pd.testing.assert_frame_equal(a, b)
+
+
 def _prefixed(src: Path, dst: Path, prefix: str) -> Path:
     """Copy a .trc with every marker label written ``<prefix>:<label>`` (Vicon Nexus's form)."""
     lines = src.read_text().splitlines()

@@ -281,9 +281,85 @@ def test_bad_choices_are_named():
     with pytest.raises(DataError, match=r"joint_centres\['hip_r'\]"):
         lab_gait_inverse_dynamics(STATIC, WALK, GRF, joint_centres={"hip_r": np.zeros((3, 3))},
                                   **SUBJECT)
-    with pytest.raises(DataError, match="no marker 'nope'"):
+    with pytest.raises(DataError, match="no marker 'nope' .*the model's markers on the right "
+                       "foot: R.Heel, R.Midfoot.Sup, R.Midfoot.Lat, R.Toe.Lat, R.Toe.Med, "
+                       r"R.Toe.Tip\)$"):
         segment_parameters_from_osim(DATA / "subject01_scaled.osim", side="right",
                                      heel_marker="nope")
+
+
+def _lab_labels(tmp_path: Path, model_markers: str = "") -> tuple[Path, Path, Path]:
+    """subject01's trials with the heel and toe labelled RHEE, RTOE, LHEE, LTOE (not the
+    model's names) and the shipped marker set so relabelled (plus ``model_markers``, TOML)."""
+    ren = {"R.Heel": "RHEE", "R.Toe.Tip": "RTOE", "L.Heel": "LHEE", "L.Toe.Tip": "LTOE"}
+    out = []
+    for src in (STATIC, WALK):
+        lines = src.read_text().splitlines()
+        lines[3] = "\t".join(ren.get(c, c) for c in lines[3].split("\t"))
+        out.append(tmp_path / src.name)
+        out[-1].write_text("\n".join(lines) + "\n")
+    text = (DATA.parent / "markersets" / "opensim_gait10dof18musc.toml").read_text()
+    text = text.replace('name = "opensim_gait10dof18musc"', 'name = "lab"')
+    for a, b in ren.items():
+        text = text.replace(f'"{a}"', f'"{b}"')
+    out.append(tmp_path / "lab.toml")
+    out[-1].write_text(text + "\n" + model_markers)
+    return out[0], out[1], out[2]
+
+
+_MODEL_FEET = ('[model_markers]\nheel_r = "R.Heel"\ntoe_r = "R.Toe.Tip"\nheel_l = "L.Heel"\n'
+               'toe_l = "L.Toe.Tip"\n')
+
+
+def test_lab_heel_and_toe_labels_that_are_not_the_models_names(tmp_path):
+    """The .osim segment parameters' foot frame is the model's heel → toe line: a lab whose
+    heel/toe labels are not the model's marker names is told, in one line, the marker set, the
+    role, the label, the model and its markers on that foot, and the ``[model_markers]`` entry
+    to give (it had been "subject01_scaled.osim: no marker 'RHEE'"); with it, the moments are
+    those of the model's own labels, to the bit."""
+    static, walk, ms = _lab_labels(tmp_path)
+    with pytest.raises(DataError) as exc:
+        lab_gait_inverse_dynamics(static, walk, GRF, marker_set=ms,
+                                  segment_parameters=OSIM, **SUBJECT)
+    assert str(exc.value) == (
+        f"marker set 'lab': the heel_r label 'RHEE' is no marker of {OSIM} (the right foot "
+        "frame of the .osim segment parameters; its markers on that foot: R.Heel, "
+        "R.Midfoot.Sup, R.Midfoot.Lat, R.Toe.Lat, R.Toe.Med, R.Toe.Tip): give the model's name "
+        'in the marker set, [model_markers] heel_r = "R.Heel"')
+    with pytest.raises(DataError, match=r"^marker set 'lab': the heel_r label 'RHEE' is no "
+                       rf"marker of {OSIM} \(the right foot of foot_markers='model'; its "):
+        lab_gait_inverse_dynamics(static, walk, GRF, marker_set=ms, kinematics="model_ik",
+                                  model=OSIM, foot_markers="model", **SUBJECT)
+    static, walk, ms = _lab_labels(tmp_path, '[model_markers]\nheel_r = "R.Hel"\n')
+    with pytest.raises(DataError, match=r"^marker set 'lab': \[model_markers\] heel_r = "
+                       f"'R.Hel' is no marker of {OSIM} "):
+        lab_gait_inverse_dynamics(static, walk, GRF, marker_set=ms,
+                                  segment_parameters=OSIM, **SUBJECT)
+    static, walk, ms = _lab_labels(tmp_path, _MODEL_FEET)
+    got = lab_gait_inverse_dynamics(static, walk, GRF, marker_set=ms, segment_parameters=OSIM,
+                                    **SUBJECT)
+    ref = lab_gait_inverse_dynamics(STATIC, WALK, GRF, segment_parameters=OSIM, **SUBJECT)
+    for side in ("right", "left"):
+        pd.testing.assert_frame_equal(got.segment_table[side], ref.segment_table[side])
+        for j in ("hip_Nm", "knee_Nm", "ankle_Nm"):
+            np.testing.assert_array_equal(getattr(got.legs[side].gait, j),
+                                          getattr(ref.legs[side].gait, j), err_msg=j)
+
+
+def test_model_markers_table_is_checked(tmp_path):
+    from fccf.motion.markersets import load_marker_set
+
+    path = tmp_path / "ms.toml"
+    path.write_text('base = "plugin_gait_lower"\n[model_markers]\nheel_r = "R.Heel"\n')
+    ms = load_marker_set(path)
+    assert ms.model_marker("heel_r") == "R.Heel" and ms.model_marker("toe_r") == "RTOE"
+    assert ms.model_marker("psis_r") == "RPSI" and ms.model_marker("thigh_wand_r") == "RTHI"
+    for text, message in (('heel_x = "R.Heel"', r"\[model_markers\]: unknown role\(s\) "
+                                                r"\['heel_x'\]"),
+                          ("heel_r = 3", r"\[model_markers\] heel_r: the model's marker name")):
+        path.write_text(f'base = "plugin_gait_lower"\n[model_markers]\n{text}\n')
+        with pytest.raises(DataError, match=f"^{path}: {message}"):
+            load_marker_set(path)
 
 
 @pytest.mark.parametrize(

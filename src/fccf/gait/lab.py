@@ -37,6 +37,7 @@ Errors are :class:`~fccf.exceptions.DataError` naming the file, segment, plate, 
 from __future__ import annotations
 
 import dataclasses
+import difflib
 import json
 import math
 import os
@@ -180,7 +181,9 @@ def segment_parameters_from_osim(
 
     def marker_in_talus(name: str) -> np.ndarray:
         if name not in markers:
-            raise DataError(f"{source}: no marker {name!r} (heel/toe of the foot frame)")
+            on_foot = ", ".join(_osim_foot_markers(om, side)) or "none"
+            raise DataError(f"{source}: no marker {name!r} (heel/toe of the {side} foot frame; "
+                            f"the model's markers on the {side} foot: {on_foot})")
         m = markers[name]
         frame = (m.findtext("socket_parent_frame") or "").strip().split("/")[-1]
         if frame not in origin:
@@ -211,6 +214,43 @@ def segment_parameters_from_osim(
     )
     table.attrs["source"] = f"{source} ({side} leg)"
     return table
+
+
+def _osim_foot_markers(om: object, side: str) -> list[str]:
+    """The markers of an OpenSim model (:class:`fccf.bodies.osim.OsimModel`) on the bodies of a
+    gait model's foot (``talus_<s>``, ``calcn_<s>``, ``toes_<s>``), file order."""
+    root = getattr(om, "root", None)
+    if root is None:
+        return []
+    bodies = {f"{b}_{side[0]}" for b in ("talus", "calcn", "toes")}
+    return [m.get("name", "") for m in root.iter("Marker")
+            if (m.findtext("socket_parent_frame") or m.findtext("body") or ""
+                ).strip().split("/")[-1] in bodies]
+
+
+def _model_foot_marker(ms: MarkerSet, role: str, model: Sequence[str], source: object,
+                       foot: Sequence[str], what: str) -> str | None:
+    """The model's marker of a heel/toe ``role`` (:meth:`MarkerSet.model_marker`), checked to be
+    one of the ``model``'s marker names (``foot``: those on that foot, for the message); None
+    when the marker set maps no marker to the role.
+
+    Raises:
+        DataError: one line naming the marker set, the role, the label, the model file, its
+            markers on that foot and the ``[model_markers]`` entry to give.
+    """
+    name = ms.model_marker(role)
+    if name is None or name in model:
+        return name
+    on_foot = ", ".join(foot) or "none"
+    if role in ms.model_markers:
+        raise DataError(f"marker set {ms.name!r}: [model_markers] {role} = {name!r} is no "
+                        f"marker of {source} ({what}; its markers on that foot: {on_foot})")
+    usual = f"{role[-1].upper()}.{'Heel' if role.startswith('heel') else 'Toe.Tip'}"
+    close = difflib.get_close_matches(name, list(foot), n=1, cutoff=0.0)
+    hint = usual if usual in foot else close[0] if close else "<the model's marker>"
+    raise DataError(f"marker set {ms.name!r}: the {role} label {name!r} is no marker of {source} "
+                    f"({what}; its markers on that foot: {on_foot}): give the model's name in "
+                    f'the marker set, [model_markers] {role} = "{hint}"')
 
 
 # ------------------------------------------------------------------------------- foot loads
@@ -632,7 +672,9 @@ def lab_gait_inverse_dynamics(
             plates (:class:`~fccf.motion.io.ForcePlateData`). Plates are assigned to feet by the
             centre of pressure, not by their number.
         marker_set: :mod:`fccf.motion.markersets` preset name, TOML path or set; it must map the
-            heel and toe of each analysed foot.
+            heel and toe of each analysed foot (and, with an OpenSim model whose marker names
+            are not the lab's labels, give the model's in ``[model_markers]``: the ``.osim``
+            foot frame, the posed heel and toe, the IK's pairing).
         side: ``"both"``, ``"right"`` or ``"left"``.
         sex, age_group, height_m, mass_kg: the subject, for
             :func:`fccf.bodies.anthropometry.segment_table` (``age_group``: child / adult /
@@ -794,6 +836,13 @@ def lab_gait_inverse_dynamics(
                        if isinstance(ik_weights, (str, os.PathLike)) else ik_weights)
             pos = ({k: np.asarray(v, float) @ to_model.T for k, v in walk.positions.items()}
                    if turned else walk.positions)
+            # a role's marker under the model's name ([model_markers]) where its label is not
+            # one (the IK pairs markers by name, as OpenSim's; in the trial's order)
+            rename = {ms.markers[r]: m for r, m in ms.model_markers.items()
+                      if r in ms.markers and ms.markers[r] not in mk.markers
+                      and m not in walk.positions}
+            if rename:
+                pos = {rename.get(k, k): v for k, v in pos.items()}
             ik_result = inverse_kinematics(mk, pos, weights, source=str(walk.source))
             values = ik_result.coordinates
             how = f"IK of {mk.source} on {walk.source}"
@@ -808,9 +857,12 @@ def lab_gait_inverse_dynamics(
         knee_dpdq = {}
         if knee_moment == "generalized":  # (the model's own sagittal axes: x forward, y up)
             knee_dpdq = _knee_dpdq(mk, values, sides, _basis("X", "Y"))
-        feet_labels = [ms.markers[r] for s in sides for r in (f"heel_{s[0]}", f"toe_{s[0]}")
-                       if r in ms.markers and ms.markers[r] in mk.markers]
-        model_feet = mk.marker_positions(values, feet_labels)
+        # the model's heel and toe by role (the marker set's [model_markers], else the label)
+        feet_names = {r: ms.model_marker(r) for s in sides
+                      for r in (f"heel_{s[0]}", f"toe_{s[0]}")}
+        posed_feet = mk.marker_positions(values, sorted({m for m in feet_names.values()
+                                                         if m in mk.markers}))
+        model_feet = {r: posed_feet[m] for r, m in feet_names.items() if m in mk.markers}
         if turned:  # (back into the file's axes, those of the markers and plates)
             centres3 = {k: np.asarray(v, float) @ to_model for k, v in centres3.items()}
             model_feet = {k: np.asarray(v, float) @ to_model for k, v in model_feet.items()}
@@ -868,14 +920,24 @@ def lab_gait_inverse_dynamics(
         _check_braking(loads[s], s, plates[0].source if plates else "the GRF", forward)
 
     if isinstance(segment_parameters, (str, os.PathLike)):
-        params = {s: segment_parameters_from_osim(
-            segment_parameters, side=s, heel_marker=ms.markers.get(f"heel_{s[0]}"),
-            toe_marker=ms.markers.get(f"toe_{s[0]}")) for s in sides}
+        from fccf.bodies.osim import read_osim
+
+        om = read_osim(segment_parameters)
+        in_model = ([m.get("name", "") for m in om.root.iter("Marker")]
+                    if om.root is not None else [])
+        params = {}
+        for s in sides:
+            heel, toe = (_model_foot_marker(
+                ms, f"{r}_{s[0]}", in_model, om.source, _osim_foot_markers(om, s),
+                f"the {s} foot frame of the .osim segment parameters") for r in ("heel", "toe"))
+            params[s] = segment_parameters_from_osim(segment_parameters, side=s,
+                                                     heel_marker=heel, toe_marker=toe)
     else:
         params = dict(segment_parameters or {})
 
     legs: dict[str, LegResult] = {}
     tables: dict[str, pd.DataFrame] = {}
+    used_feet: dict[str, str] = {}  # side -> "model" / "measured" heel and toe
     for s in sides:
         clean = [st for st in strides.get(s, []) if st.clean]
         excluded = [(st, st.reason) for st in strides.get(s, []) if not st.clean]
@@ -895,14 +957,20 @@ def lab_gait_inverse_dynamics(
                                      - point[:, 1] * load.force[:, 0])
         cop = np.where(load.contact[:, None], point, np.nan)
         heel_xyz, toe_xyz = feet[s]
+        used_feet[s] = "measured"
         if foot_markers == "model" or (foot_markers == "auto" and posed):
-            labels = (ms.markers[f"heel_{s[0]}"], ms.markers[f"toe_{s[0]}"])
-            if not all(lab in model_feet for lab in labels):
+            roles = (f"heel_{s[0]}", f"toe_{s[0]}")
+            if not all(r in model_feet for r in roles):
                 if foot_markers == "model":
-                    raise DataError(f"{mk.source}: no model marker {labels[0]!r} or "
-                                    f"{labels[1]!r} for the {s} foot (foot_markers='model')")
+                    for r in roles:  # (raises, naming the [model_markers] entry to give)
+                        _model_foot_marker(ms, r, list(mk.markers), mk.source,
+                                           _osim_foot_markers(mk.fccf.osim, s),
+                                           f"the {s} foot of foot_markers='model'")
+                    raise DataError(f"marker set {ms.name!r}: no heel_{s[0]} or toe_{s[0]} "
+                                    f"for the {s} foot (foot_markers='model')")
             else:
-                heel_xyz, toe_xyz = model_feet[labels[0]], model_feet[labels[1]]
+                heel_xyz, toe_xyz = model_feet[roles[0]], model_feet[roles[1]]
+                used_feet[s] = "model"
         heel_s = heel_xyz @ _basis(forward, up)
         toe_s = toe_xyz @ _basis(forward, up)
         hs_t = sorted({st.start_s for st in clean} | {st.end_s for st in clean})
@@ -972,8 +1040,8 @@ def lab_gait_inverse_dynamics(
         "model": mk.source if mk is not None else None,
         "ik_mot": str(ik_mot) if kinematics == "ik_mot" else None,
         "knee_moment": knee_moment,
-        "foot_markers": ("model" if foot_markers == "model" or (foot_markers == "auto" and posed)
-                         else "measured"),
+        "foot_markers": (next(iter(set(used_feet.values()))) if len(set(used_feet.values()))
+                         == 1 else dict(used_feet)),
     }
     if ik_result is not None:
         settings["ik_marker_rms_median_m"] = float(np.median(ik_result.rms_error_m))
