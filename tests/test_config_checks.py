@@ -328,3 +328,22 @@ def test_solver_settings_that_cannot_be_checked_or_are_unused_pass(tmp_path: Pat
         f"INVALID set: {scn}: [allocation] solver_settings.CLARABEL.max_itr: unknown CLARABEL "
         "setting 'max_itr' (closest: 'max_iter', 'max_threads') (allocation.solver_settings = "
         "{'CLARABEL': {'max_itr': 1}} given by --set or a suite's [overrides], not by the file)"])
+
+
+def test_unknown_settings_of_several_used_solvers_are_each_reported(tmp_path: Path, capsys):
+    """CLARABEL's ``max_itr`` and SCS's ``eps``, both solvers used: one line each (only the
+    first solver's had been reported), at validation and by ``run`` (nothing written)."""
+    if not {"CLARABEL", "SCS"} <= set(musclealloc.available_solvers()):
+        pytest.skip("needs CLARABEL and SCS")
+    scn = _synergists(tmp_path, 'criteria = ["cubic", "quadratic"]\n'
+                                'solvers = { cubic = "CLARABEL", quadratic = "SCS" }\n'
+                                'solver_settings = { CLARABEL = { max_itr = 1 }, '
+                                'SCS = { eps = 1 } }\n')
+    lines = [f"INVALID settings: {scn}: [allocation] solver_settings.CLARABEL.max_itr: unknown "
+             "CLARABEL setting 'max_itr' (closest: 'max_iter', 'max_threads')",
+             f"INVALID settings: {scn}: [allocation] solver_settings.SCS.eps: unknown SCS "
+             "setting 'eps' (closest: 'eps_rel', 'eps_abs')"]
+    assert _run(capsys, "validate", str(scn)) == (2, lines)
+    code, err = _run(capsys, "run", str(scn), "--out", str(tmp_path / "out"))
+    assert code == 2 and err[:2] == lines, err
+    assert not (tmp_path / "out").exists()

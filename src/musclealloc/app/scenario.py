@@ -84,6 +84,7 @@ from musclealloc.studies.base import (
     MuscleSource,
     OutputOptions,
     StudyError,
+    StudyErrors,
     field_type,
     provided,
     spec_from_settings,
@@ -538,6 +539,8 @@ class _Ctx:
         """Record a :class:`ScenarioError` raised inside instead of propagating it."""
         try:
             yield
+        except StudyErrors as exc:  # (several lines of one rule: each its own)
+            self.errors.extend(self.labelled(e) for e in exc.errors)
         except StudyError as exc:
             self.errors.append(self.labelled(exc))
         except ScenarioError as exc:

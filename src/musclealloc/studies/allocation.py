@@ -22,6 +22,7 @@ from musclealloc.studies.base import (
     OrFalse,
     Step,
     StudyError,
+    StudyErrors,
     first_line,
     frame_ranges,
     largest_column,
@@ -155,10 +156,7 @@ class AllocationSpec:
                 raise StudyError(key, f"must be a table of settings, got {opts!r}")
         al["solver_settings"] = {k.upper(): dict(v) for k, v in settings.items()} or None
         if al["method"] != "cvxpy":  # (with cvxpy: keyword arguments of cvxpy's solve)
-            used = {r["solver"] for r in runs}
-            for sname, opts in settings.items():
-                if sname.upper() in used:  # (an unused solver's package is not imported)
-                    _check_setting_names(f"allocation.solver_settings.{sname}", sname, opts)
+            _check_settings_of({r["solver"] for r in runs}, settings)
         al["runs"] = runs
 
     def planned(self) -> AllocationSpec:
@@ -201,6 +199,24 @@ class AllocationSpec:
                        + ("" if "minmax" in crit else
                           ", and allocation.criteria does not name minmax"))
         return out
+
+
+def _check_settings_of(used: set[str], settings: Mapping[str, Any]) -> None:
+    """:func:`_check_setting_names` of every solver in ``used`` that ``settings`` (solver ->
+    its settings, as written) gives settings for (an unused solver's package is not imported).
+
+    Raises:
+        StudyError: one solver at fault; :class:`~musclealloc.studies.base.StudyErrors`: one
+            error per solver at fault (a file reports each on its own line).
+    """
+    errors: list[StudyError] = []
+    for sname, opts in settings.items():
+        if sname.upper() in used:
+            try:
+                _check_setting_names(f"allocation.solver_settings.{sname}", sname, opts)
+            except StudyError as exc:
+                errors.append(exc)
+    StudyErrors.of(errors)
 
 
 def _check_setting_names(key: str, solver: str, settings: Mapping[str, Any]) -> None:

@@ -37,6 +37,7 @@ from musclealloc.exceptions import ScenarioError
 
 __all__ = [
     "StudyError",
+    "StudyErrors",
     "StudyResult",
     "Subject",
     "MuscleSource",
@@ -91,6 +92,31 @@ class StudyError(ScenarioError):
             sec, _, rest = key.partition(".")
             text = f"[{sec}] {rest}: {problem}" if rest else f"[{sec}]: {problem}"
         super().__init__(text)
+
+
+class StudyErrors(StudyError):
+    """Several :class:`StudyError` of one rule, each its own line (a scenario file reports every
+    one, naming its key): ``key`` and ``problem`` are the first's, ``str()`` one line each.
+
+    Args:
+        errors: the errors (at least one).
+    """
+
+    def __init__(self, errors: Sequence[StudyError]) -> None:
+        self.errors = list(errors)
+        super().__init__(self.errors[0].key, self.errors[0].problem)
+        self.args = ("\n".join(str(e) for e in self.errors),)
+
+    def __str__(self) -> str:
+        return self.args[0]
+
+    @staticmethod
+    def of(errors: Sequence[StudyError]) -> None:
+        """Raise nothing for no error, the error itself for one, else :class:`StudyErrors`."""
+        if len(errors) == 1:
+            raise errors[0]
+        if errors:
+            raise StudyErrors(errors)
 
 
 @contextlib.contextmanager
