@@ -347,3 +347,39 @@ def test_unknown_settings_of_several_used_solvers_are_each_reported(tmp_path: Pa
     code, err = _run(capsys, "run", str(scn), "--out", str(tmp_path / "out"))
     assert code == 2 and err[:2] == lines, err
     assert not (tmp_path / "out").exists()
+
+
+def test_a_cut_off_above_the_nyquist_frequency_is_refused_at_validation(tmp_path: Path,
+                                                                       capsys):
+    """A low-pass cut-off at or above the data's Nyquist frequency had passed ``validate`` and
+    failed the run (exit 1, the filter's DataError): refused at validation naming the key, the
+    cut-off and the Nyquist frequency, from the rate known without reading the data (Winter's
+    trial's constant, the ``.trc`` header's DataRate, the IK ``.mot``'s time column)."""
+    data = ROOT / "src" / "fccf" / "data" / "opensim_gait10dof18musc"
+    line = _refused_set(capsys, tmp_path, "analysis.cutoff_hz=35")
+    assert line.endswith(
+        "[analysis] cutoff_hz: 35 Hz is not below the Nyquist frequency 34.95 Hz of the markers "
+        "of the trial 'winter2009', sampled at 69.9 Hz: give a cut-off below 34.95 Hz, or false "
+        "for no filtering (the value 35 is given by --set or a suite's [overrides], not by the "
+        "file)"), line
+    assert _run(capsys, "validate", str(SCENARIOS / "winter_gait.toml"), "--set",
+                "analysis.cutoff_hz=34.9")[0] == 0
+    lab = tmp_path / "lab.toml"
+    lab.write_text((SCENARIOS / "subject01_walk_markers.toml").read_text()
+                   .replace('"../src/', f'"{ROOT / "src"}/').replace("cutoff_hz = 6.0",
+                                                                      "cutoff_hz = 30"))
+    assert _run(capsys, "validate", str(lab)) == (2, [
+        f"INVALID lab: {lab}: [analysis] cutoff_hz: 30 Hz is not below the Nyquist frequency "
+        f"30 Hz of the markers of {data / 'subject01_walk.trc'}, sampled at 60 Hz (its header's "
+        "DataRate): give a cut-off below 30 Hz, or false for no filtering"])
+    osim = tmp_path / "osim.toml"
+    osim.write_text((SCENARIOS / "gait10dof18musc_walk.toml").read_text()
+                    .replace('"../src/', f'"{ROOT / "src"}/').replace("lowpass_hz = 6.0",
+                                                                       "lowpass_hz = 100"))
+    assert _run(capsys, "validate", str(osim)) == (2, [
+        f"INVALID osim: {osim}: [osim] lowpass_hz: "
+        f"{data / 'subject01_walk_IK.mot'}: lowpass_hz = 100.0 Hz must be between 0 and the IK "
+        "data's Nyquist frequency 30 Hz (None, or a negative value as OpenSim's, for no "
+        "filtering)"])
+    code, err = _run(capsys, "run", str(osim), "--out", str(tmp_path / "out"))
+    assert code == 2 and not (tmp_path / "out").exists(), err

@@ -106,6 +106,7 @@ from fccf.exceptions import DataError, ModelFileError
 __all__ = [
     "check_ik_columns",
     "check_ik_coordinates",
+    "check_lowpass",
     "check_time_range",
     "OsimFunction",
     "ConstantFunction",
@@ -2409,16 +2410,7 @@ def inverse_dynamics_from_ik(
     lo, hi = (raw_t[0], raw_t[-1]) if time_range is None else map(float, time_range)
     if lo > hi:
         raise DataError(f"time_range {time_range} is empty")
-    if lowpass_hz is not None and (filter == "fccf" or lowpass_hz >= 0):
-        # (None, or for OpenSim's filter a negative cut-off: no filtering; 0 or beyond the
-        # Nyquist frequency had run with OpenSim's filter, and given forces of 5e3-7e4 N)
-        nyquist = 0.5 * (raw_t.shape[0] - 1) / (raw_t[-1] - raw_t[0]) if raw_t.shape[0] > 1 \
-            else np.inf
-        if not 0.0 < float(lowpass_hz) < nyquist:
-            raise DataError(f"{ik_path}: lowpass_hz = {lowpass_hz!r} Hz must be between 0 and "
-                            f"the IK data's Nyquist frequency {nyquist:.4g} Hz (None"
-                            + (", or a negative value as OpenSim's," if filter == "opensim"
-                               else "") + " for no filtering)")
+    check_lowpass(raw_t, lowpass_hz, filter, ik_path)
     def moved(c: str, value: float, rotational: bool, rows: np.ndarray | slice
               ) -> np.ndarray | None:
         """The IK file's column of ``c`` (rad where rotational) over ``rows`` when it moves
@@ -2496,6 +2488,28 @@ def inverse_dynamics_from_ik(
     tm["inverse_dynamics"] = _time.perf_counter() - t4
     return _id_result(fm, t, needed, coord, qv, qd, qdd, res, filter, lowpass_hz, tm, body_kin,
                       accelerations, (spline, d1, ts, kin, loads))
+
+
+def check_lowpass(times: np.ndarray, lowpass_hz: float | None, filter: str,
+                  path: str | os.PathLike[str]) -> None:
+    """``lowpass_hz`` between 0 and the Nyquist frequency of the IK file ``path`` (``times``: its
+    time column, over the whole file): None, or for OpenSim's filter a negative cut-off, is no
+    filtering (0 or beyond the Nyquist frequency had run with OpenSim's filter, and given forces
+    of 5e3-7e4 N).
+
+    Raises:
+        DataError: naming the file, the cut-off and the Nyquist frequency.
+    """
+    if lowpass_hz is None or (filter != "fccf" and lowpass_hz < 0):
+        return
+    times = np.asarray(times, float)
+    nyquist = 0.5 * (times.shape[0] - 1) / (times[-1] - times[0]) if times.shape[0] > 1 \
+        else np.inf
+    if not 0.0 < float(lowpass_hz) < nyquist:
+        raise DataError(f"{path}: lowpass_hz = {lowpass_hz!r} Hz must be between 0 and the IK "
+                        f"data's Nyquist frequency {nyquist:.4g} Hz (None"
+                        + (", or a negative value as OpenSim's," if filter == "opensim"
+                           else "") + " for no filtering)")
 
 
 def check_time_range(times: np.ndarray, time_range: tuple[float, float],

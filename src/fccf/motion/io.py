@@ -53,6 +53,7 @@ __all__ = [
     "OptionalDependencyError",
     "check_length_units",
     "read_trc",
+    "read_trc_rate",
     "read_mot",
     "read_sto",
     "read_storage",
@@ -459,6 +460,47 @@ def _check_steps(path: Path, time: np.ndarray, rate_hz: float, line_numbers: lis
             "empty cells)")
 
 
+def _trc_header(path: Path, lines: list[str]) -> tuple[dict[str, str], float]:
+    """The header fields of a ``.trc`` (lines 2-3) and its ``DataRate``, Hz."""
+    if not lines or not lines[0].startswith("PathFileType"):
+        raise DataError(f"{path}, line 1: a .trc file starts with 'PathFileType'")
+    if len(lines) < 3:
+        raise DataError(f"{path}: not a .trc file (fewer than 5 header lines)")
+    keys = [k.strip() for k in lines[1].split("\t")]
+    values = [v.strip() for v in lines[2].split("\t")]
+    header = {k: v for k, v in zip(keys, values, strict=False) if k}
+    for required in ("DataRate", "Units"):
+        if required not in header:
+            raise DataError(f"{path}, line 2: header field {required!r} missing")
+    try:
+        rate_hz = float(header["DataRate"])
+    except ValueError:
+        raise DataError(
+            f"{path}, line 3: DataRate {header['DataRate']!r} is not a number"
+        ) from None
+    return header, rate_hz
+
+
+def read_trc_rate(path: str | os.PathLike[str]) -> float:
+    """The ``DataRate`` (Hz) of a ``.trc`` file's header, reading its first three lines only
+    (the rate :func:`read_trc` gives and the filters use; a scenario's cut-off is checked
+    against it before the trial is read).
+
+    Args:
+        path: the file.
+
+    Raises:
+        DataError: as :func:`read_trc` for a header without a numeric ``DataRate``.
+    """
+    path = Path(path)
+    try:
+        with path.open("rb") as handle:
+            lines = [_decode(handle.readline()).rstrip("\r\n") for _ in range(3)]
+    except OSError as exc:
+        raise DataError(f"{path}: cannot read file ({exc})") from None
+    return _trc_header(path, lines)[1]
+
+
 def read_trc(
     path: str | os.PathLike[str],
     *,
@@ -516,20 +558,7 @@ def read_trc(
     lines = _read_lines(path)
     if len(lines) < 5:
         raise DataError(f"{path}: not a .trc file (fewer than 5 header lines)")
-    if not lines[0].startswith("PathFileType"):
-        raise DataError(f"{path}, line 1: a .trc file starts with 'PathFileType'")
-    keys = [k.strip() for k in lines[1].split("\t")]
-    values = [v.strip() for v in lines[2].split("\t")]
-    header = {k: v for k, v in zip(keys, values, strict=False) if k}
-    for required in ("DataRate", "Units"):
-        if required not in header:
-            raise DataError(f"{path}, line 2: header field {required!r} missing")
-    try:
-        rate_hz = float(header["DataRate"])
-    except ValueError:
-        raise DataError(
-            f"{path}, line 3: DataRate {header['DataRate']!r} is not a number"
-        ) from None
+    header, rate_hz = _trc_header(path, lines)
 
     name_cells = lines[3].split("\t")
     if len(name_cells) < 2 or name_cells[0].strip() != "Frame#":

@@ -46,6 +46,7 @@ __all__ = [
     "WinterReference",
     "WINTER_MARKERS",
     "load_winter_trial",
+    "winter_rate_hz",
     "winter_reference_kinematics",
     "load_trial",
 ]
@@ -160,6 +161,12 @@ def _winter_metadata() -> dict:
         raise DataError(
             f"package data file fccf/{'/'.join(_WINTER_DIR)}/metadata.json missing"
         ) from None
+
+
+def winter_rate_hz() -> float:
+    """The sampling rate of Winter's (2009) trial, Hz (69.9), from its metadata alone (no table
+    is read): what a cut-off is checked against before the trial is loaded."""
+    return float(_winter_metadata()["rate_hz"])
 
 
 def load_winter_trial() -> GaitTrial:

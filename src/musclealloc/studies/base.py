@@ -57,6 +57,7 @@ __all__ = [
     "spec_from_settings",
     "setting",
     "stage",
+    "check_nyquist",
     "first_line",
     "muscle_table",
     "nanmax",
@@ -117,6 +118,32 @@ class StudyErrors(StudyError):
             raise errors[0]
         if errors:
             raise StudyErrors(errors)
+
+
+def check_nyquist(key: str, cutoff_hz: Any, rate_hz: float, source: str,
+                  rate_from: str = "") -> None:
+    """A low-pass cut-off below the Nyquist frequency of the data it filters, checked where
+    the rate is known without reading the data (a shipped trial's constant, a ``.trc``
+    header): the filter refuses it only when the run gets there.
+
+    Args:
+        key: the cut-off's dotted scenario key (``analysis.cutoff_hz``).
+        cutoff_hz: the cut-off, Hz (None, or not a number: nothing to check).
+        rate_hz: the data's sampling rate, Hz.
+        source: what was sampled at ``rate_hz``, for the message (a file, a trial).
+        rate_from: where the rate was read, for the message (``"its header's DataRate"``).
+
+    Raises:
+        StudyError: at ``key``, naming the cut-off, the Nyquist frequency and ``source``.
+    """
+    if isinstance(cutoff_hz, bool) or not isinstance(cutoff_hz, int | float):
+        return
+    nyquist = 0.5 * float(rate_hz)
+    if cutoff_hz >= nyquist:
+        how = f" ({rate_from})" if rate_from else ""
+        raise StudyError(key, f"{cutoff_hz:g} Hz is not below the Nyquist frequency "
+                              f"{nyquist:g} Hz of {source}, sampled at {rate_hz:g} Hz{how}: "
+                              f"give a cut-off below {nyquist:g} Hz, or false for no filtering")
 
 
 @contextlib.contextmanager

@@ -25,6 +25,7 @@ from musclealloc.studies.base import (
     OrFalse,
     Step,
     StudyError,
+    StudyErrors,
     StudyResult,
     frame_ranges,
     largest_column,
@@ -71,16 +72,19 @@ class OsimStudy:
                                        metadata=section("allocation"))
 
     def check_names(self) -> None:
-        """``time_range_s`` against the IK file's times, before anything runs (the rule the
-        inverse dynamics applies: :func:`fccf.bodies.osim.check_time_range`). An IK file that
-        cannot be read is left to the run, which reports it as that file's error.
+        """``lowpass_hz`` and ``time_range_s`` against the IK file's times (read once), before
+        anything runs (the rules the inverse dynamics applies:
+        :func:`fccf.bodies.osim.check_lowpass`, below the data's Nyquist frequency, and
+        :func:`fccf.bodies.osim.check_time_range`). An IK file that cannot be read is left to
+        the run, which reports it as that file's error.
 
         Raises:
-            StudyError: at ``osim.time_range_s``, naming the data's times.
+            StudyError: at ``osim.lowpass_hz`` naming the cut-off and the Nyquist frequency, or
+                at ``osim.time_range_s`` naming the data's times.
         """
-        if self.time_range_s is None or self.ik_file is None:
+        if self.ik_file is None or (self.time_range_s is None and self.lowpass_hz is None):
             return
-        from fccf.bodies.osim import check_time_range
+        from fccf.bodies.osim import check_lowpass, check_time_range
         from fccf.exceptions import FccfError
         from fccf.motion.io import read_storage
 
@@ -91,10 +95,17 @@ class OsimStudy:
             times = st.data[:, st.index()["time"]]
         except (FccfError, KeyError, OSError):
             return
-        try:
-            check_time_range(times, tuple(self.time_range_s), self.ik_file)
-        except FccfError as exc:
-            raise StudyError("osim.time_range_s", str(exc)) from None
+        errors = []
+        for key, check in (
+                ("osim.lowpass_hz", lambda: check_lowpass(times, self.lowpass_hz, self.filter,
+                                                          self.ik_file)),
+                ("osim.time_range_s", lambda: None if self.time_range_s is None else
+                 check_time_range(times, tuple(self.time_range_s), self.ik_file))):
+            try:
+                check()
+            except FccfError as exc:
+                errors.append(StudyError(key, str(exc)))
+        StudyErrors.of(errors)
 
     @classmethod
     def check_file(cls, f: FileSettings) -> None:
