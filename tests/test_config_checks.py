@@ -181,23 +181,25 @@ def test_names_a_model_scenario_refers_to_are_checked_before_it_runs(tmp_path: P
 def test_specs_built_in_python_are_checked_as_files_are():
     """The keys with a fixed set of values, on a spec built in Python: the file's message
     (``GaitStudy(trial="winter2008")`` had run Winter's trial; a text for ``criteria`` had been
-    read letter by letter)."""
+    read letter by letter), where the spec is built (``__post_init__``), naming the field."""
     cases = [
-        (GaitStudy(trial="winter2008"),
+        (lambda: GaitStudy(trial="winter2008"),
          "[motion] trial: unknown value 'winter2008' (allowed: winter2009); did you mean "
-         "'winter2009'?"),
-        (GaitStudy(side="rigth"), "[motion] side: unknown value 'rigth' (allowed: right, left)"),
-        (GaitStudy(allocation=AllocationSpec(criteria="cubic")),
+         "'winter2009'? (GaitStudy.trial)"),
+        (lambda: GaitStudy(side="rigth"),
+         "[motion] side: unknown value 'rigth' (allowed: right, left)"),
+        (lambda: GaitStudy(allocation=AllocationSpec(criteria="cubic")),
          "[allocation] criteria: must be a list of names, e.g. ('cubic',), got the text "
-         "'cubic'"),
-        (GaitStudy(allocation=AllocationSpec(criteria=("cubic", "minmx"))),
+         "'cubic' (AllocationSpec.criteria)"),
+        (lambda: GaitStudy(allocation=AllocationSpec(criteria=("cubic", "minmx"))),
          "[allocation] criteria: unknown value 'minmx'"),
-        (OsimStudy(), "[osim] model: is missing"),  # (was a TypeError on None)
     ]
-    for spec, message in cases:
+    for build, message in cases:
         with pytest.raises(StudyError) as info:
-            musclealloc.run(spec)
+            build()
         assert str(info.value).startswith(message), str(info.value)
+    with pytest.raises(StudyError, match=r"^\[osim\] model: is missing$"):
+        musclealloc.run(OsimStudy())  # (was a TypeError on None)
 
 
 def test_p_that_is_not_a_number_is_named():
@@ -383,3 +385,52 @@ def test_a_cut_off_above_the_nyquist_frequency_is_refused_at_validation(tmp_path
         "filtering)"])
     code, err = _run(capsys, "run", str(osim), "--out", str(tmp_path / "out"))
     assert code == 2 and not (tmp_path / "out").exists(), err
+
+
+@pytest.mark.parametrize(("build", "message"), [
+    (lambda: AllocationSpec(solver="CLARABEL", solver_settings={"CLARABEL": {"max_itr": 1}}),
+     "[allocation] solver_settings.CLARABEL.max_itr: unknown CLARABEL setting 'max_itr' "
+     "(closest: 'max_iter', 'max_threads')"),
+    (lambda: AllocationSpec(criteria=()), "[allocation] criteria: must name at least one "
+                                          "criterion"),
+    (lambda: AllocationSpec(criteria=("cubbic",)),
+     "[allocation] criteria: unknown value 'cubbic' (allowed: cubic, quadratic, polynomial, "
+     "minmax); did you mean 'cubic'? (AllocationSpec.criteria)"),
+    (lambda: AllocationSpec(epsilon_Nm=-1),
+     "[allocation] epsilon: must be >= 0, got -1 (AllocationSpec.epsilon_Nm)"),
+    (lambda: AllocationSpec(p=0.5), "[allocation] p: must be >= 1, got 0.5 (AllocationSpec.p)"),
+    (lambda: AllocationSpec(reserve_weight=True),
+     "[allocation] reserves: must be a number or None (off), got True "
+     "(AllocationSpec.reserve_weight)"),
+    (lambda: AllocationSpec(solver="FOO"), "[allocation] solver: unknown solver 'FOO'; "
+                                           "installed solvers: "),
+    (lambda: AllocationSpec(balanced=("ankle", "ankle")),
+     "[allocation] balanced: names 'ankle' twice"),
+    (lambda: AllocationSpec(reserve_weight=1e3, reserve_penalty="quadratic"),
+     "[allocation] reserve_penalty: quadratic reserves do not go with minmax (its reserves are "
+     "L1-penalised): use reserve_penalty = \"L1\", or drop minmax from allocation.criteria"),
+    (lambda: GaitStudy(cutoff_hz=-1), "[analysis] cutoff_hz: must be > 0, got -1 "
+                                      "(GaitStudy.cutoff_hz)"),
+    (lambda: GaitStudy(allocation={"criteria": ("cubic",)}),
+     "[allocation]: must be a spec of type AllocationSpec, got dict {'criteria': ('cubic',)} "
+     "(GaitStudy.allocation)"),
+    (lambda: OsimStudy(filter="scipy"), "[osim] filter: unknown value 'scipy' (allowed: "
+                                        "opensim, fccf) (OsimStudy.filter)"),
+    (lambda: musclealloc.MuscleSource(select=()),
+     "[muscles] select: must name at least one muscle (None for every muscle of the set)"),
+    (lambda: musclealloc.Subject(height_m=0.0),
+     "[subject] height_m: must be > 0, got 0.0 (Subject.height_m)"),
+])
+def test_a_spec_built_in_python_checks_its_own_fields(build, message):
+    """A spec built in Python had been taken as it was, to fail (or not) deep inside a study,
+    when ``allocate`` ran: its fields are checked where it is built, from what the scenario
+    schema declares (their form, allowed values, bounds) and the file's rules, naming the key
+    and, for a field's own value, the field."""
+    if "CLARABEL" in message and "CLARABEL" not in musclealloc.available_solvers():
+        pytest.skip("needs CLARABEL")
+    with pytest.raises(StudyError) as info:
+        build()
+    if message.endswith("installed solvers: "):  # (then the solvers of this installation)
+        assert str(info.value).startswith(message), str(info.value)
+    else:
+        assert str(info.value) == message

@@ -63,8 +63,10 @@ def _run(capsys, *argv: str) -> tuple[int, str]:
 
 
 def _python_error(spec) -> StudyError:
+    """The error of running ``spec``, or of building it (``spec`` a function that builds it:
+    a spec's own fields are checked where it is built)."""
     with pytest.raises(StudyError) as info:
-        musclealloc.run(spec)
+        musclealloc.run(spec() if callable(spec) else spec)
     return info.value
 
 
@@ -100,7 +102,8 @@ def test_mtu_python_spec_gets_the_files_value_checks():
     exc = _python_error(MtuStudy(sweep="force_length", vm_norm=(0.0, 0.1), muscles=SOLEUS))
     assert str(exc) == ("[mtu] vm_norm: must be one number for a force_length sweep (the swept "
                         "variable is lm_norm)")
-    exc = _python_error(MtuStudy(sweep="passive", lm_norm=(1.0, float("nan")), muscles=SOLEUS))
+    exc = _python_error(lambda: MtuStudy(sweep="passive", lm_norm=(1.0, float("nan")),
+                                         muscles=SOLEUS))
     assert exc.key == "mtu.lm_norm[1]"
     exc = _python_error(MtuStudy(sweep="passive", lm_norm=(0.0, 1.0), muscles=SOLEUS))
     assert str(exc) == "[mtu] lm_norm: values must be > 0"

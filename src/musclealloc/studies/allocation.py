@@ -23,6 +23,7 @@ from musclealloc.studies.base import (
     Step,
     StudyError,
     StudyErrors,
+    check_fields,
     first_line,
     frame_ranges,
     largest_column,
@@ -98,6 +99,35 @@ class AllocationSpec:
     runs: tuple[tuple[str, str], ...] = field(default=(), metadata=setting(
         "runs", lambda runs: tuple((r["criterion"], r["solver"]) for r in runs)))
 
+    def __post_init__(self) -> None:
+        """The spec's own fields, as a scenario file's ``[allocation]`` is checked (a spec built
+        in Python had been taken as it was and failed inside ``allocate``): each field's form,
+        allowed values and bounds (:func:`~musclealloc.studies.base.check_fields`), at least one
+        criterion and none twice, ``balanced`` not empty and no name twice, ``solver`` or
+        ``solvers``, the plan of runs (:func:`plan_runs`: the solvers' names, each able to take
+        its criterion), quadratic reserves not with minmax, and ``solver_settings``: solvers by
+        name, tables of settings, the names each used solver takes.
+
+        Raises:
+            StudyError: naming the key (and the field where it is the field's alone).
+        """
+        check_fields(self, "allocation")
+        _check_lists(self.criteria, self.balanced, "None")
+        if self.solver is not None and self.solvers is not None:
+            raise StudyError("allocation.solvers", _SOLVER_OR_SOLVERS)
+        _check_reserve_penalty(self.reserve_penalty, self.reserve_weight, self.criteria)
+        for run in self.runs:
+            if not (isinstance(run, tuple | list) and len(run) == 2
+                    and all(isinstance(x, str) for x in run)):
+                raise StudyError("allocation.runs", f"must be (criterion, solver) pairs, got "
+                                                    f"{run!r} (AllocationSpec.runs)")
+        settings = self.solver_settings or {}
+        _check_settings_tables(settings)
+        if settings and self.method != "cvxpy":
+            _check_settings_of({s for _, s in (self.runs or plan_runs(self))}, settings)
+        elif not self.runs:
+            plan_runs(self)
+
     @classmethod
     def check_file(cls, f: FileSettings) -> None:
         """Scenario-file rules of ``[allocation]`` (after the kind's): criteria, solver or
@@ -111,34 +141,19 @@ class AllocationSpec:
         Raises:
             StudyError: naming the key at fault.
         """
-        from musclealloc.allocation.solvers import SOLVER_NAMES, get_solver
+        from musclealloc.allocation.solvers import get_solver
 
         al = f["allocation"]
-        if not al["criteria"]:
-            raise StudyError("allocation.criteria", "must name at least one criterion")
-        if len(set(al["criteria"])) != len(al["criteria"]):
-            raise StudyError("allocation.criteria", f"has duplicates: {al['criteria']}")
-        if "balanced" in f.given_in("allocation") and not al["balanced"]:
-            raise StudyError("allocation.balanced", "must name at least one joint or driver "
-                                                    "(omit the key for the kind's default)")
-        twice = repeated(al.get("balanced"))
-        if twice:
-            raise StudyError("allocation.balanced", f"names {', '.join(map(repr, twice))} twice")
+        _check_lists(al["criteria"], al.get("balanced"), "omit the key")
         if al["reserves"] is True:
             from musclealloc.allocation.core import DEFAULT_RESERVE_WEIGHT
 
             al["reserves"] = DEFAULT_RESERVE_WEIGHT
         elif al["reserves"] is False:
             al["reserves"] = None
-        if al["reserve_penalty"] == "quadratic" and al["reserves"] is not None \
-                and "minmax" in al["criteria"]:  # (allocate refuses it at run time)
-            raise StudyError("allocation.reserve_penalty",
-                             "quadratic reserves do not go with minmax (its reserves are "
-                             "L1-penalised): use reserve_penalty = \"L1\", or drop minmax from "
-                             "allocation.criteria")
+        _check_reserve_penalty(al["reserve_penalty"], al["reserves"], al["criteria"])
         if {"solver", "solvers"} <= f.given_in("allocation"):
-            raise StudyError("allocation.solvers", "give either solver (all criteria) or "
-                                                   "solvers (per criterion)")
+            raise StudyError("allocation.solvers", _SOLVER_OR_SOLVERS)
         spec = cls(criteria=tuple(al["criteria"]), solver=al["solver"], solvers=al["solvers"],
                    p=al["p"], normalization=al["normalization"], method=al["method"])
         runs = [{"criterion": c, "solver": n} for c, n in plan_runs(spec)]
@@ -148,12 +163,7 @@ class AllocationSpec:
             al["solver"] = get_solver(al["solver"]).name
         al["solvers"] = per or None
         settings = al["solver_settings"] or {}
-        for sname, opts in settings.items():
-            key = f"allocation.solver_settings.{sname}"
-            if sname.upper() not in SOLVER_NAMES:
-                raise unknown(key, sname, list(SOLVER_NAMES), "solver")
-            if not isinstance(opts, Mapping):
-                raise StudyError(key, f"must be a table of settings, got {opts!r}")
+        _check_settings_tables(settings)
         al["solver_settings"] = {k.upper(): dict(v) for k, v in settings.items()} or None
         if al["method"] != "cvxpy":  # (with cvxpy: keyword arguments of cvxpy's solve)
             _check_settings_of({r["solver"] for r in runs}, settings)
@@ -199,6 +209,58 @@ class AllocationSpec:
                        + ("" if "minmax" in crit else
                           ", and allocation.criteria does not name minmax"))
         return out
+
+
+_SOLVER_OR_SOLVERS = "give either solver (all criteria) or solvers (per criterion)"
+
+
+def _check_lists(criteria: Sequence[str], balanced: Sequence[str] | None, default: str) -> None:
+    """At least one criterion and none twice; ``balanced`` (None: the kind's default) not
+    empty, no name twice. ``default``: how the kind's default is asked for (``"omit the
+    key"``, ``"None"``).
+
+    Raises:
+        StudyError: at ``allocation.criteria`` or ``allocation.balanced``.
+    """
+    if not criteria:
+        raise StudyError("allocation.criteria", "must name at least one criterion")
+    if len(set(criteria)) != len(criteria):
+        raise StudyError("allocation.criteria", f"has duplicates: {criteria}")
+    if balanced is not None and not balanced:
+        raise StudyError("allocation.balanced", "must name at least one joint or driver "
+                                                f"({default} for the kind's default)")
+    twice = repeated(balanced)
+    if twice:
+        raise StudyError("allocation.balanced", f"names {', '.join(map(repr, twice))} twice")
+
+
+def _check_reserve_penalty(penalty: str, reserves: Any, criteria: Sequence[str]) -> None:
+    """Quadratic reserves do not go with minmax (``allocate`` refuses it when it runs).
+
+    Raises:
+        StudyError: at ``allocation.reserve_penalty``.
+    """
+    if penalty == "quadratic" and reserves not in (None, False) and "minmax" in criteria:
+        raise StudyError("allocation.reserve_penalty",
+                         "quadratic reserves do not go with minmax (its reserves are "
+                         "L1-penalised): use reserve_penalty = \"L1\", or drop minmax from "
+                         "allocation.criteria")
+
+
+def _check_settings_tables(settings: Mapping[str, Any]) -> None:
+    """``solver_settings``: each key a solver's name (any case), each value a table.
+
+    Raises:
+        StudyError: at ``allocation.solver_settings.<solver>``.
+    """
+    from musclealloc.allocation.solvers import SOLVER_NAMES
+
+    for sname, opts in settings.items():
+        key = f"allocation.solver_settings.{sname}"
+        if not isinstance(sname, str) or sname.upper() not in SOLVER_NAMES:
+            raise unknown(key, sname, list(SOLVER_NAMES), "solver")
+        if not isinstance(opts, Mapping):
+            raise StudyError(key, f"must be a table of settings, got {opts!r}")
 
 
 def _check_settings_of(used: set[str], settings: Mapping[str, Any]) -> None:

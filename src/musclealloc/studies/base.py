@@ -39,6 +39,7 @@ __all__ = [
     "StudyError",
     "StudyErrors",
     "StudyResult",
+    "check_fields",
     "Subject",
     "MuscleSource",
     "OutputOptions",
@@ -287,6 +288,15 @@ class Subject:
     mass_kg: float | None = field(default=None, metadata=toml_key(
         "mass_kg", "body mass (kg); gait default: the trial's", positive=True))
 
+    def __post_init__(self) -> None:
+        """Its fields checked as a scenario file's keys are, where it is built
+        (:func:`~musclealloc.studies.base.check_fields`).
+
+        Raises:
+            StudyError: naming the key and the field.
+        """
+        check_fields(self, "subject")
+
     @classmethod
     def check_file(cls, f: Any) -> None:
         """Scenario-file rules of ``[subject]``: a plausible height and mass
@@ -348,6 +358,21 @@ class MuscleSource:
     origins: Mapping[str, str] | None = field(default=None, metadata=toml_key(
         "origins", "segment -> reference-origin point", opt_in=True))
     muscle_set: Any = None
+
+    def __post_init__(self) -> None:
+        """Its fields checked as a scenario file's keys are, where it is built
+        (:func:`check_fields`), and ``select`` naming at least one muscle, none twice.
+
+        Raises:
+            StudyError: naming the key (and the field).
+        """
+        check_fields(self, "muscles")
+        if self.select is not None and not len(self.select):  # (it had kept every muscle)
+            raise StudyError("muscles.select", "must name at least one muscle (None for every "
+                                               "muscle of the set)")
+        twice = repeated(self.select)
+        if twice:
+            raise StudyError("muscles.select", f"names {', '.join(map(repr, twice))} twice")
 
     @staticmethod
     def check_source(f: Any) -> None:
@@ -426,6 +451,15 @@ class OutputOptions:
         "float_format", "printf format of CSV numbers"))
     lambdas: bool = field(default=False, metadata=toml_key(
         "lambdas", "also write lambdas.csv per allocation", needs=("lambdas",)))
+
+    def __post_init__(self) -> None:
+        """Its fields checked as a scenario file's keys are, where it is built
+        (:func:`~musclealloc.studies.base.check_fields`).
+
+        Raises:
+            StudyError: naming the key and the field.
+        """
+        check_fields(self, "output")
 
 
 def muscle_table(names: Sequence[str], groups: Mapping[str, str], f0: Sequence[float]
@@ -586,45 +620,51 @@ def run(spec: Any, *, progress: Step | None = None) -> StudyResult:
     """
     _load_kinds()
     for _kind, (cls, fn) in _STUDIES.items():
-        if type(spec) is cls:
-            check_choices(spec)
+        if type(spec) is cls:  # (its fields were checked when it was built: check_fields)
             return fn(spec, progress=progress or _no_step)
     raise TypeError(f"not a study spec: {type(spec).__name__} (specs: "
                     f"{', '.join(c.__name__ for c, _ in _STUDIES.values())})")
 
 
-def check_choices(spec: Any, section_name: str | None = None) -> None:
-    """The keys with a fixed set of values (``allowed``), checked on a spec built in Python as
-    a scenario file's are: a value (or each item of a list of them) that is not one of them
-    raises the file's error, naming the scenario key (``motion.side``, ``allocation.criteria``).
-    Nested specs are checked in their sections; a text where a list is expected is an error.
+def check_fields(spec: Any, section_name: str | None = None) -> None:
+    """A spec's fields checked as a scenario file's keys are, from what their metadata
+    (:func:`toml_key`) and annotations already declare: the form (a number, a list of names, a
+    path, a table, None where the key may be left out or off), the allowed values, the bounds
+    (``minimum``, ``positive``); a nested spec's field holds a spec of its type (which checks its
+    own fields). Each spec calls it in ``__post_init__``, so a spec built in Python is refused
+    where it is built, naming the key and the field, not deep inside a run (a scenario file's
+    keys are checked before its spec is built, so its messages are the file's).
 
     Args:
         spec: a study spec or a nested spec.
         section_name: the section of a nested spec's keys (None for a study spec).
 
     Raises:
-        StudyError: naming the key, the value and the allowed ones.
+        StudyError: naming the scenario key, e.g. ``[allocation] epsilon: must be >= 0, got -1
+            (AllocationSpec.epsilon_Nm)``.
     """
-    from musclealloc.studies.keys import check_allowed
+    from musclealloc.studies.keys import check_spec_value
 
+    cls = type(spec)
     for f in dataclasses.fields(spec):
         md = f.metadata
         value = getattr(spec, f.name)
         if "section" in md:
-            if dataclasses.is_dataclass(value) and not isinstance(value, type):
-                check_choices(value, md["section"])
+            nested = field_type(cls, f)
+            if isinstance(nested, type) and not isinstance(value, nested):
+                raise StudyError(md["section"], f"must be a spec of type {nested.__name__}, got "
+                                                f"{type(value).__name__} {value!r} "
+                                                f"({cls.__name__}.{f.name})")
             continue
-        allowed = md.get("allowed")
-        if not allowed or "toml" not in md or value is None:
+        if "toml" not in md:
             continue
         key = md["toml"] if section_name is None else f"{section_name}.{md['toml']}"
-        listed = str(field_type(type(spec), f)).replace("typing.", "").startswith(
-            ("tuple", "Tuple", "list", "Sequence"))
-        if listed and isinstance(value, str):
-            raise StudyError(key, f"must be a list of names, e.g. ({value!r},), got the text "
-                                  f"{value!r}")
-        check_allowed(key, value if listed else [value], allowed)
+        try:
+            check_spec_value(key, value, field_type(cls, f), allowed=md["allowed"],
+                             minimum=md["minimum"], positive=md["positive"])
+        except StudyError as exc:
+            raise type(exc)(exc.key, f"{exc.problem} ({cls.__name__}.{f.name})") from None
+
 
 # ---------------------------------------------------------------------------------------------
 # Small numeric helpers of the summaries

@@ -33,6 +33,7 @@ from musclealloc.studies.base import (
     StudyError,
     StudyResult,
     Subject,
+    check_fields,
     check_nyquist,
     first_line,
     frame_ranges,
@@ -121,6 +122,15 @@ class GaitStudy:
     allocation: AllocationSpec = field(default_factory=AllocationSpec,
                                        metadata=section("allocation", opt_in=("balanced",)))
     trial_data: Any = None
+
+    def __post_init__(self) -> None:
+        """Its fields checked as a scenario file's keys are, where it is built
+        (:func:`~musclealloc.studies.base.check_fields`).
+
+        Raises:
+            StudyError: naming the key and the field.
+        """
+        check_fields(self)
 
     @property
     def leg(self) -> str:
@@ -428,6 +438,12 @@ def run_gait(spec: GaitStudy, *, progress: Step | None = None) -> GaitResult:
         spec: the study.
         progress: ``progress(text)`` called at each stage, or None.
     """
+    return _run_gait(spec, progress)
+
+
+def _run_gait(spec: GaitStudy, progress: Step | None, allocations: bool = True) -> GaitResult:
+    """:func:`run_gait`; ``allocations=False``: the muscles' allocation problem without an
+    allocation (:func:`analyse_gait` with no criteria)."""
     from fccf.gait.pipeline import gait_inverse_dynamics
     from musclealloc.studies.analysis import gait_muscle_problem
 
@@ -478,7 +494,7 @@ def run_gait(spec: GaitStudy, *, progress: Step | None = None) -> GaitResult:
         result.summary["muscles"] = muscle_table(ga.muscle_names, ga.muscle_groups, f0)
         result.summary["scales"] = dict(ga.scales)
         t0 = time.perf_counter()
-        results, notes = allocate_problem(ga.problem, al, step)
+        results, notes = allocate_problem(ga.problem, al, step) if allocations else ({}, {})
         ga.allocations.update(results)
         timings["allocation"] = time.perf_counter() - t0
         t0 = time.perf_counter()
@@ -560,12 +576,14 @@ def analyse_gait(
         plan += [(crit, n) for n in names]
     if reserves is True:
         reserves = DEFAULT_RESERVE_WEIGHT
-    al = AllocationSpec(criteria=tuple(criteria), balanced=tuple(balanced),
+    # no criteria: the problem without an allocation (a spec names at least one criterion)
+    chosen = tuple(criteria) or AllocationSpec.criteria
+    al = AllocationSpec(criteria=chosen, balanced=tuple(balanced),
                         epsilon_Nm=epsilon, normalization=normalization, p=p,
                         reserve_weight=reserves or None,
                         solver_settings=dict(solver_settings or {}))
     if any(n is not None for _, n in plan):
-        defaults = dict(AllocationSpec(criteria=tuple(criteria), p=p,
+        defaults = dict(AllocationSpec(criteria=chosen, p=p,
                                        normalization=normalization).planned().runs)
         al = dataclasses.replace(al, runs=tuple(
             (c, n if n is not None else defaults[c]) for c, n in plan))
@@ -578,7 +596,7 @@ def analyse_gait(
                              muscle_set=mset, side=side, curves=curves),
         allocation=al,
     )
-    res = run_gait(spec)
+    res = _run_gait(spec, None, allocations=bool(criteria))
     ga = res.analysis
     ga.settings.update(criteria=list(criteria), epsilon=epsilon, normalization=normalization,
                        p=p, reserves=reserves, anthropometry=anthropometry, cutoff_hz=cutoff_hz)

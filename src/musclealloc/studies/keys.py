@@ -35,6 +35,7 @@ import types
 import typing
 from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
+from numbers import Integral, Real
 from pathlib import Path
 from typing import Annotated, Any, NamedTuple
 
@@ -43,6 +44,7 @@ from musclealloc.studies.base import FileForm, FilePath, StudyError
 __all__ = [
     "FileSettings",
     "check_value",
+    "check_spec_value",
     "check_allowed",
     "type_text",
     "is_file_path",
@@ -414,6 +416,115 @@ def check_value(key: str, value: Any, tp: Any, *, base_dir: Path,
         out = _allowed_case(out, allowed)
         check_allowed(key, out if isinstance(out, list) else [out], allowed)
     return out
+
+
+# ---------------------------------------------------------------------------------------------
+# The same forms on a spec built in Python
+# ---------------------------------------------------------------------------------------------
+def _accepts_none(tp: Any) -> bool:
+    base = _marks(tp)[0]
+    if "or false" in {m.name for m in _marks(_without_none(tp))[1]}:
+        return True
+    return any(a is type(None) for a in typing.get_args(base)) or \
+        any(a is type(None) for a in typing.get_args(tp))
+
+
+def _is_path(value: Any) -> bool:
+    return isinstance(value, str | os.PathLike)
+
+
+def _items(key: str, value: Any, what: str) -> list[Any]:
+    """The items of a list-valued field: a tuple, list or array, not a text or a table."""
+    if isinstance(value, str):
+        raise StudyError(key, f"must be {what}, e.g. ({value!r},), got the text {value!r}")
+    if isinstance(value, Mapping) or not isinstance(value, Iterable):
+        raise StudyError(key, f"must be {what}, got {type_name(value)} {value!r}")
+    return list(value)
+
+
+def _python_number(key: str, value: Any, b: _Bounds) -> None:
+    if isinstance(value, Real) and not isinstance(value, bool | int | float):
+        value = float(value)  # (numpy's numbers; a Python number is named as given)
+    finite_number(key, value, minimum=b.minimum, positive=b.positive)
+
+
+def _python_check(key: str, value: Any, tp: Any, b: _Bounds) -> None:
+    """``value`` of a spec field of type ``tp`` (not None), in the Python forms of the file's:
+    a tuple, list or array for an array; a path-like for a path; numbers of any real type."""
+    form = _form(tp).check
+    if is_or_false(tp):
+        with_str = str in typing.get_args(_without_none(_marks(_without_none(tp))[0]))
+        if with_str and isinstance(value, str):
+            return
+        if isinstance(value, bool):  # (off is None in a spec; ``false`` is the file's word)
+            raise StudyError(key, f"must be a number{', a string' if with_str else ''} or None "
+                                  f"(off), got {value!r}")
+        _python_number(key, value, b)
+    elif form is _path:
+        if not _is_path(value):
+            raise StudyError(key, f"must be a file path, got {type_name(value)} {value!r}")
+    elif form is _path_list:
+        for v in _items(key, value, "a list of file paths"):
+            if not _is_path(v):
+                raise StudyError(key, f"must be a list of file paths, got the item {v!r}")
+    elif form is _bool or form is _str:
+        form(key, value, Path(), b)
+    elif form is _int:
+        form(key, int(value) if isinstance(value, Integral)
+             and not isinstance(value, bool) else value, Path(), b)
+    elif form is _float:
+        _python_number(key, value, b)
+    elif form is _str_list:
+        for v in _items(key, value, "a list of names"):
+            if not isinstance(v, str):
+                raise StudyError(key, f"must be a list of names (strings), got the item {v!r}")
+    elif form is _series:
+        if isinstance(value, Real):
+            _python_number(key, value, b)
+        for i, v in enumerate([] if isinstance(value, Real) else
+                              _items(key, value, "a list of numbers")):
+            _python_number(f"{key}[{i}]", v, b)  # (the file's key of an item)
+    elif form in (_table, _tables):
+        if not (isinstance(value, Mapping) or (form is _tables and isinstance(value, list | tuple)
+                                               and all(isinstance(v, Mapping) for v in value))):
+            raise StudyError(key, f"must be a table (a mapping), got {type_name(value)} "
+                                  f"{value!r}")
+    elif form is _int_or_str:
+        if not (isinstance(value, str) or (isinstance(value, Integral)
+                                           and not isinstance(value, bool))):
+            raise StudyError(key, f"must be an integer or a string, got {type_name(value)} "
+                                  f"{value!r}")
+
+
+def check_spec_value(key: str, value: Any, tp: Any, *, allowed: Sequence[Any] | None = None,
+                     minimum: float | None = None, positive: bool = False) -> None:
+    """A spec field's value given in Python, checked as the scenario key's file value is
+    (:func:`check_value`: its form, the allowed values, the bounds), in Python's forms (a
+    tuple or an array for an array, a path-like for a path, None for a key left out or off).
+
+    Args:
+        key: dotted scenario key of the field, named in the error.
+        value: the field's value.
+        tp: the field's type annotation.
+        allowed: the allowed values (of a string, or of each string of a list), or None.
+        minimum: inclusive lower bound of numbers, or None.
+        positive: require numbers > 0.
+
+    Raises:
+        StudyError: naming ``key`` (the file's message where there is one).
+    """
+    if value is None:
+        if not _accepts_none(tp):
+            raise StudyError(key, "must be given (None is not a value of it)")
+        return
+    try:
+        _form(tp)
+    except TypeError:  # (a form of no file: not checked here)
+        return
+    _python_check(key, value, tp, _Bounds(minimum, positive))
+    if allowed is not None:
+        listed = _form(tp).check in (_str_list, _path_list)
+        check_allowed(key, list(value) if listed else [value], allowed)
 
 
 def _allowed_case(value: Any, allowed: Sequence[Any]) -> Any:

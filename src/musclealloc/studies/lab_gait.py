@@ -27,6 +27,7 @@ from musclealloc.studies.base import (
     StudyError,
     StudyResult,
     Subject,
+    check_fields,
     check_nyquist,
     first_line,
     nanmax,
@@ -123,6 +124,15 @@ class LabGaitStudy:
 
     #: a scenario file with ``[motion] static_markers`` (or ``ik_mot``) is of this kind
     file_marks: ClassVar[tuple[str, ...]] = ("motion.static_markers", "motion.ik_mot")
+
+    def __post_init__(self) -> None:
+        """Its fields checked as a scenario file's keys are, where it is built
+        (:func:`~musclealloc.studies.base.check_fields`).
+
+        Raises:
+            StudyError: naming the key and the field.
+        """
+        check_fields(self)
 
     @classmethod
     def check_file(cls, f: FileSettings) -> None:

@@ -35,6 +35,7 @@ from musclealloc.studies.base import (
     StudyError,
     StudyResult,
     Subject,
+    check_fields,
     field_type,
     first_line,
     muscle_table,
@@ -71,6 +72,15 @@ class Load:
         "force_N", "point_force: [fx, fy] (N, global) or one per frame"))
     moment_Nm: tuple[float, ...] | None = field(default=None, metadata=toml_key(
         "moment_Nm", "moment: N·m CCW, a number or one per frame"))
+
+    def __post_init__(self) -> None:
+        """Its fields checked as a scenario file's keys are, where it is built
+        (:func:`~musclealloc.studies.base.check_fields`).
+
+        Raises:
+            StudyError: naming the key and the field.
+        """
+        check_fields(self, "loads")
 
 
 @dataclass(frozen=True)
@@ -119,6 +129,15 @@ class ModelStudy:
                                        metadata=section("allocation", opt_in=("balanced",)))
     model: Any = None
     name: str = field(default="model", metadata=setting("scenario.name"))
+
+    def __post_init__(self) -> None:
+        """Its fields checked as a scenario file's keys are, where it is built
+        (:func:`~musclealloc.studies.base.check_fields`).
+
+        Raises:
+            StudyError: naming the key and the field.
+        """
+        check_fields(self)
 
     def frame_times(self) -> np.ndarray:
         """The frame times (s), ``(n_frames,)``: ``time_s``, else 0, 1, ... over the longest

@@ -40,6 +40,7 @@ from musclealloc.studies.base import (
     Step,
     StudyError,
     StudyResult,
+    check_fields,
     muscle_table,
     register_study,
     section,
@@ -97,6 +98,15 @@ class MtuStudy:
         "mtu.vm_norm", "normalised fibre velocities v/(v_max l_o), < 0 shortening"))
     muscles: MuscleSource = field(default_factory=MuscleSource, metadata=section(
         "muscles", opt_in=("parameters",)))
+
+    def __post_init__(self) -> None:
+        """Its fields checked as a scenario file's keys are, where it is built
+        (:func:`~musclealloc.studies.base.check_fields`).
+
+        Raises:
+            StudyError: naming the key and the field.
+        """
+        check_fields(self)
 
     @classmethod
     def check_file(cls, f: FileSettings) -> None:

@@ -27,6 +27,7 @@ from musclealloc.studies.base import (
     StudyError,
     StudyErrors,
     StudyResult,
+    check_fields,
     frame_ranges,
     largest_column,
     muscle_table,
@@ -70,6 +71,15 @@ class OsimStudy:
         "osim.sto_name", "base name of the .sto files (default: the model file's stem)"))
     allocation: AllocationSpec = field(default_factory=AllocationSpec,
                                        metadata=section("allocation"))
+
+    def __post_init__(self) -> None:
+        """Its fields checked as a scenario file's keys are, where it is built
+        (:func:`~musclealloc.studies.base.check_fields`).
+
+        Raises:
+            StudyError: naming the key and the field.
+        """
+        check_fields(self)
 
     def check_names(self) -> None:
         """``lowpass_hz`` and ``time_range_s`` against the IK file's times (read once), before
