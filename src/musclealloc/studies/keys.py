@@ -422,11 +422,8 @@ def check_value(key: str, value: Any, tp: Any, *, base_dir: Path,
 # The same forms on a spec built in Python
 # ---------------------------------------------------------------------------------------------
 def _accepts_none(tp: Any) -> bool:
-    base = _marks(tp)[0]
-    if "or false" in {m.name for m in _marks(_without_none(tp))[1]}:
-        return True
-    return any(a is type(None) for a in typing.get_args(base)) or \
-        any(a is type(None) for a in typing.get_args(tp))
+    """``tp`` takes None: ``X | None`` (a key left out) or ``OrFalse[...]`` (off)."""
+    return is_or_false(tp) or type(None) in typing.get_args(tp)
 
 
 def _is_path(value: Any) -> bool:
