@@ -158,3 +158,33 @@ def test_minmax_objective_is_the_largest_load(run_dir):
     assert any(n.startswith("minmax: the muscles' activations lie in [0, 1]")
                for n in summary["notes"])
     assert forces[list(f0)].to_numpy().min() >= -1e-9
+
+
+def test_p_1_with_signed_reserves_fails_before_any_allocation():
+    """Σa (p = 1) with the shipped reserves (min_control = -Inf: signed) is refused by
+    ``allocate``; the run had solved cubic first and failed at polynomial (after the others
+    ran). It now fails before the first allocation, with ``allocate``'s message."""
+    import musclealloc
+    from musclealloc.studies import OsimStudy
+    from musclealloc.studies.allocation import AllocationSpec
+    from musclealloc.studies.base import StudyError
+
+    if "HIGHS" not in musclealloc.available_solvers():
+        pytest.skip("needs HIGHS")
+    data = ROOT / "src" / "fccf" / "data" / "opensim_gait10dof18musc"
+    spec = OsimStudy(model_file=str(data / "subject01_scaled.osim"),
+                     ik_file=str(data / "subject01_walk_IK.mot"),
+                     external_loads_file=str(data / "subject01_walk_grf.xml"),
+                     actuators_file=str(data / "gait10dof_Reserve_Actuators.xml"),
+                     allocation=AllocationSpec(criteria=("cubic", "polynomial"), p=1.0,
+                                               solvers={"cubic": "NATIVE",
+                                                        "polynomial": "HIGHS"}))
+    steps: list[str] = []
+    with pytest.raises(StudyError) as info:
+        musclealloc.run(spec, progress=steps.append)
+    assert str(info.value) == (
+        "[allocation]: polynomial/HIGHS: AllocationError: criterion min sum(a^1) needs "
+        "activation_min >= 0 (columns hip_flexion_r_reserve, knee_angle_r_reserve, "
+        "ankle_angle_r_reserve, hip_flexion_l_reserve, knee_angle_l_reserve, "
+        "ankle_angle_l_reserve may be negative)")
+    assert not [s for s in steps if s.startswith("allocation ")], steps

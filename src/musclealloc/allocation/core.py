@@ -1232,10 +1232,8 @@ def allocate(
                               "criterion (use L1)")
     cols = _Columns.of(problem, quad)
     signed = cols.signed
-    if signed and crit.p == 1.0 and not crit.is_minmax:
-        raise AllocationError(
-            f"criterion {crit.describe()} needs activation_min >= 0 (columns "
-            f"{_names_of(problem, cols.a_min < 0.0)} may be negative)")
+    if signed:
+        check_signed_columns(crit, _names_of(problem, cols.a_min < 0.0))
     if signed and crit.problem_class == "POW" and not native and meth != "cvxpy":
         raise SolverError(
             f"{solver_name} takes Σ|a|^p with p != 2 only for activations >= 0 (columns "
@@ -1608,6 +1606,19 @@ def _texts(values: np.ndarray | list[str]) -> np.ndarray:
         out[:] = vals[0]
         return out
     return np.array(vals, dtype=object).astype(str)
+
+
+def check_signed_columns(crit: Criterion, negative: str) -> None:
+    """Σa (p = 1) takes no column that may be negative (``negative``: their names, "" for
+    none): it is Σ|a| only for a >= 0. What :func:`allocate` refuses, for a caller to refuse
+    before it allocates anything (an OpenSim static optimisation's signed reserves).
+
+    Raises:
+        AllocationError: naming the criterion and the columns.
+    """
+    if negative and crit.p == 1.0 and not crit.is_minmax:
+        raise AllocationError(f"criterion {crit.describe()} needs activation_min >= 0 (columns "
+                              f"{negative} may be negative)")
 
 
 def _names_of(problem: AllocationProblem, mask: np.ndarray) -> str:

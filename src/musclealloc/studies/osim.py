@@ -274,7 +274,7 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
     for crit, solver in al.planned().runs:  # before anything is solved: one criterion that
         # cannot take the force set fails the run at once, not after the others ran
         with stage("allocation", f"{crit}/{solver}"):
-            check_static_optimization(study, crit)
+            check_static_optimization(study, crit, p=al.p)
     for crit, solver, res, caught in allocate_all(solve, al, n, step):
         key = allocation_key(crit, solver)
         a = np.asarray(res.activations, float)

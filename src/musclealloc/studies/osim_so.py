@@ -1204,16 +1204,28 @@ def solve_static_optimization(study: StaticOptimizationStudy, *, p: float = 2.0,
         unbalanced=unbalanced)
 
 
-def check_static_optimization(study: StaticOptimizationStudy, criterion: str) -> None:
-    """Whether ``criterion`` can take the study's force set, before anything is solved (so a
-    run of several criteria fails at once, not after the others ran).
+def check_static_optimization(study: StaticOptimizationStudy, criterion: str,
+                              p: float = 2.0) -> None:
+    """Whether ``criterion`` (``p``: the exponent of ``polynomial``) can take the study's force
+    set, before anything is solved (so a run of several criteria fails at once, not after the
+    others ran).
 
     Raises:
-        AllocationError: min/max with an actuator it cannot take (:func:`_minmax_reserve_rows`).
+        AllocationError: min/max with an actuator it cannot take (:func:`_minmax_reserve_rows`);
+            Σa (p = 1) with an actuator of the optimised block that may be negative (a signed
+            reserve: what :func:`~musclealloc.allocation.core.allocate` refuses, the same
+            message).
     """
+    from musclealloc.allocation.core import check_signed_columns
+    from musclealloc.allocation.criteria import make_criterion
+
+    _, _, _, rows, cols, _ = _split_blocks(study, 0.0)
     if criterion == "minmax":
-        _, _, _, rows, cols, _ = _split_blocks(study, 0.0)
         _minmax_reserve_rows(study, rows, cols)
+        return
+    crit = make_criterion(criterion, p={"quadratic": 2.0, "cubic": 3.0}.get(criterion, p))
+    lo = study.problem.activation_min
+    check_signed_columns(crit, ", ".join(study.names[j] for j in cols if lo[j] < 0.0))
 
 
 # ============================================================================ outputs
