@@ -366,6 +366,14 @@ def test_a_cut_off_above_the_nyquist_frequency_is_refused_at_validation(tmp_path
         "file)"), line
     assert _run(capsys, "validate", str(SCENARIOS / "winter_gait.toml"), "--set",
                 "analysis.cutoff_hz=34.9")[0] == 0
+    user = tmp_path / "user.toml"  # a gait scenario of a user .trc: its header's DataRate
+    user.write_text(f'[scenario]\nkind = "gait"\n[subject]\nmass_kg = 72.6\n[motion]\n'
+                    f'markers = "{data / "subject01_walk.trc"}"\n'
+                    f'grf = "{data / "subject01_walk_grf.mot"}"\n[analysis]\ncutoff_hz = 31\n')
+    assert _run(capsys, "validate", str(user)) == (2, [
+        f"INVALID user: {user}: [analysis] cutoff_hz: 31 Hz is not below the Nyquist frequency "
+        f"30 Hz of the markers of {data / 'subject01_walk.trc'}, sampled at 60 Hz (its header's "
+        "DataRate): give a cut-off below 30 Hz, or false for no filtering"])
     lab = tmp_path / "lab.toml"
     lab.write_text((SCENARIOS / "subject01_walk_markers.toml").read_text()
                    .replace('"../src/', f'"{ROOT / "src"}/').replace("cutoff_hz = 6.0",
