@@ -4,8 +4,10 @@
   events; the general method sorts ``2n`` (each muscle's start and saturation). Both are run on
   the same random problems and must agree to the bit.
 - The elimination's residual check ``res <= rtol (‖Φ_qᵀ‖∞ max|x| + max|rhs|)`` computes the
-  norm only for frames the bound ``max|rhs|`` alone does not clear: its verdict is compared with
-  the full formula evaluated here, on random frames some of which are made ill-conditioned.
+  norm only for frames the bound ``max|rhs|`` alone does not clear (and nothing more where a
+  bound that implies it, the mean of ``|rhs|``, clears every frame): its verdict is compared
+  with the full formula evaluated here, on random frames some of which are made
+  ill-conditioned.
 - The HiGHS backend reuses one ``Highs`` per thread: its options are reset between calls, and a
   model solved after another gives the answer of a fresh instance.
 """
@@ -75,9 +77,13 @@ def test_elimination_check_verdict_equals_the_full_formula() -> None:
                  + np.abs(rhs).reshape(n_f, -1).max(axis=1))
         return res <= elimination._LU_RTOL * np.maximum(scale, 1e-300)
 
-    sol, res, scale, ok = elimination._reduce_dense(phi_t, b, chi)
+    sol, ok = elimination._reduce_dense(phi_t, b, chi)
+    res, scale = elimination._check(phi_t, sol, rhs)
     verdict = res <= elimination._LU_RTOL * np.maximum(scale, 1e-300)
     assert verdict.all() and np.array_equal(verdict, full_verdict(sol))
+    assert np.array_equal(ok, verdict)
+    well = np.arange(n_f) % 4 != 0  # (the well-conditioned frames: the quick bound clears them)
+    assert elimination._verdict(phi_t[well], sol[well], rhs[well]).all()
     # the ill-conditioned frames are those the bound max|rhs| alone does not clear: there the
     # norm is computed
     unclear = res > elimination._LU_RTOL * (1 + n_m) * np.abs(rhs).reshape(n_f, -1).max(axis=1)
@@ -89,6 +95,8 @@ def test_elimination_check_verdict_equals_the_full_formula() -> None:
     res_b, scale_b = elimination._check(phi_t, bad, rhs)
     verdict_b = res_b <= elimination._LU_RTOL * np.maximum(scale_b, 1e-300)
     assert np.flatnonzero(~verdict_b).tolist() == [5, 7]
+    # the verdict the elimination uses (its quick bound first) is the same
+    assert np.array_equal(elimination._verdict(phi_t, bad, rhs), verdict_b)
     assert np.array_equal(verdict_b[[5, 7]], full_verdict(np.nan_to_num(bad))[[5, 7]])
     # frame 5's residual is the error's image by hand: Φᵀ e (e the error in column 3, row 2)
     err = 1e-3 * np.abs(sol[5]).max()

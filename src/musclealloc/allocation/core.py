@@ -719,7 +719,9 @@ def _separable(lam0: np.ndarray, B: np.ndarray, bal: np.ndarray | slice, eps: fl
     the frames; ``finite``: ``lam0`` and ``B`` are known finite (the elimination's verdict), so
     the solver's checks reduce to those of the columns."""
     lam_b = lam0[:, bal]
-    Bb = B[:, bal, :]
+    # (contiguous: the solver's passes over the rows cost less than half of those over a view
+    # strided by the other multipliers)
+    Bb = np.ascontiguousarray(B[:, bal, :])
     # a muscle that does not span a balanced joint has B = 0 there; the elimination leaves its
     # rounding, ~1e-15 of the row and of the muscle's own column (each column is its own
     # right-hand side), so entries <= B_ZERO_RTOL of both the row's largest and the column's
@@ -730,8 +732,13 @@ def _separable(lam0: np.ndarray, B: np.ndarray, bal: np.ndarray | slice, eps: fl
     # infeasible with a capacity of 0.) A column whose square overflows is left as it is.
     if not Bb.size:
         return _Reduced(B=Bb, lo=-eps - lam_b, hi=eps - lam_b, cols=cols, finite=finite)
-    tiny = np.abs(Bb) <= B_ZERO_RTOL * np.abs(Bb).max(axis=2, keepdims=True)
-    if bool(tiny.any()):  # (the columns only then: every muscle of Winter's spans the ankle)
+    abs_b = np.abs(Bb)
+    # none is when the least |B| is above B_ZERO_RTOL of the largest, a bound on every row's
+    # largest (two passes, not the rows' reductions: every muscle of Winter's spans the ankle)
+    if abs_b.min() > B_ZERO_RTOL * abs_b.max():
+        return _Reduced(B=Bb, lo=-eps - lam_b, hi=eps - lam_b, cols=cols, finite=finite)
+    tiny = abs_b <= B_ZERO_RTOL * abs_b.max(axis=2, keepdims=True)
+    if bool(tiny.any()):  # (the columns only then)
         with np.errstate(over="ignore", invalid="ignore"):
             col = np.einsum("fcn,fcn->fn", B, B)[:, None, :]
             tiny &= (Bb * Bb <= B_ZERO_RTOL**2 * col) & (col < np.inf)
@@ -1526,10 +1533,15 @@ def _finish(problem: AllocationProblem, crit: Criterion, solver_name: str, meth:
     n_f, n_m, n_b = problem.n_frames, problem.n_m, problem.n_balanced
     bal = problem.balanced_index()
     # failed frames: NaN everywhere
-    status = _texts(status)
-    inaccurate = status == "optimal_inaccurate"
-    failed = ~((status == "optimal") | inaccurate)
-    any_failed = bool(failed.any())
+    texts = status if isinstance(status, list) else status.tolist()
+    status = _texts(texts)
+    if texts and texts.count("optimal") == n_f:  # (the usual case: no arrays to compare)
+        inaccurate = None
+        any_failed = False
+    else:
+        inaccurate = status == "optimal_inaccurate"
+        failed = ~((status == "optimal") | inaccurate)
+        any_failed = bool(failed.any())
     if any_failed:
         act[failed] = np.nan
         lam[failed] = np.nan
@@ -1548,7 +1560,11 @@ def _finish(problem: AllocationProblem, crit: Criterion, solver_name: str, meth:
     viol_a = (np.maximum(cols.a_min - act, act - cols.a_max).max(axis=1)
               if n_m else np.zeros(n_f))
     if n_b:
-        viol_l = (np.abs(lam[:, bal] + res) - eps).max(axis=1)
+        lam_b = lam[:, bal]
+        if weight is not None:  # (without reserves res = 0)
+            lam_b = lam_b + res
+        viol_l = (np.abs(lam_b[:, 0]) - eps if n_b == 1 else  # (one row: no reduction)
+                  (np.abs(lam_b) - eps).max(axis=1))
     else:
         viol_l = np.zeros(n_f)
     violation = np.maximum(np.maximum(viol_a, viol_l), 0.0)
@@ -1557,7 +1573,7 @@ def _finish(problem: AllocationProblem, crit: Criterion, solver_name: str, meth:
         violation[failed] = np.nan
         eom[failed] = np.nan
 
-    n_inacc = int(np.count_nonzero(inaccurate))
+    n_inacc = 0 if inaccurate is None else int(np.count_nonzero(inaccurate))
     if n_inacc:
         warnings.warn(
             f"{solver_name}: {n_inacc} of {n_f} frames solved inaccurately "
@@ -1598,8 +1614,9 @@ def _finish(problem: AllocationProblem, crit: Criterion, solver_name: str, meth:
 
 
 def _texts(values: np.ndarray | list[str]) -> np.ndarray:
-    """An object array of texts as a numpy ``str`` array (``astype(str)``'s values and width);
-    one text filled in when every entry is the same (the usual case: twice as fast)."""
+    """An object array (or a list) of texts as a numpy ``str`` array (``astype(str)``'s values
+    and width); one text filled in when every entry is the same (the usual case: twice as
+    fast)."""
     vals = values if isinstance(values, list) else values.tolist()
     if vals and vals.count(vals[0]) == len(vals) and isinstance(vals[0], str):
         out = np.empty(len(vals), dtype=f"<U{max(len(vals[0]), 1)}")

@@ -18,7 +18,9 @@ Every frame's answer is checked, with ``rtol =`` :data:`_LU_RTOL` (a backward-st
 passes by orders of magnitude; a frame that fails, or whose answer is not finite, is singular
 to working precision): the dense solve on the sum of its ``r`` columns,
 ``max|Φ_qᵀ(X 1) − R 1| <= rtol r (‖Φ_qᵀ‖∞ max|X| + max|R|)`` (one matrix–vector product instead
-of ``r``; see :func:`_check`); the sparse one on every column,
+of ``r``; see :func:`_check`; first against ``rtol`` times the frame's mean ``|R 1|``, a bound
+that implies it and that every frame of a well-posed problem meets: :func:`_verdict`); the
+sparse one on every column,
 ``max|Φ_qᵀX − R| <= rtol (‖Φ_qᵀ‖∞ max|X| + max|R|)``.
 """
 
@@ -64,6 +66,13 @@ def reduce_multipliers(problem: AllocationProblem) -> tuple[np.ndarray, np.ndarr
     return problem.reduced_cache
 
 
+def _filled(n: int, value: float) -> np.ndarray:
+    """``np.full(n, value)`` without its Python layer (a third of the time)."""
+    v = np.empty(n)
+    v.fill(value)
+    return v
+
+
 def _rhs(b: np.ndarray, chi: np.ndarray) -> np.ndarray:
     """``[b, χᵀ]: (k, n_q, 1 + n_m)``."""
     return np.concatenate([b[:, :, None], chi.transpose(0, 2, 1)], axis=2)
@@ -102,10 +111,31 @@ def _check(phi_t: np.ndarray, sol: np.ndarray, rhs: np.ndarray, r1: np.ndarray |
     return res, scale
 
 
+def _verdict(phi_t: np.ndarray, sol: np.ndarray, rhs: np.ndarray, r1: np.ndarray | None = None
+             ) -> np.ndarray:
+    """``(k,)`` bool: the frames that pass :func:`_check`'s test. First a bound that implies it
+    in a few array operations: every entry of the residual ``|Φ_qᵀ(X 1) − R 1|`` within
+    ``rtol`` of the frame's mean ``|R 1|`` (at most its largest, the first scale of
+    :func:`_check`); :func:`_check` itself only when some entry is not (NaN included)."""
+    k, n, r = sol.shape
+    if r1 is None:
+        r1 = (rhs.reshape(k * n, r) @ np.ones(r)).reshape(k, n)
+    if n:
+        x1 = sol.reshape(k * n, r) @ _filled(r, 1.0)
+        res = np.matmul(phi_t, x1.reshape(k, n, 1)).reshape(k, n)
+        res -= r1
+        bound = np.abs(r1).dot(_filled(n, _LU_RTOL / n))  # rtol × the mean of |R 1|
+        if bool(np.logical_and.reduce(np.abs(res, out=res) <= bound[:, None], axis=None)):
+            return np.ones(k, dtype=bool)
+    res, scale = _check(phi_t, sol, rhs, r1)
+    return res <= _LU_RTOL * np.maximum(scale, 1e-300)
+
+
 def _reduce_dense(phi_t: np.ndarray, b: np.ndarray, chi: np.ndarray
-                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``Φ_qᵀ [λ0, B] = [b, χᵀ]`` for a chunk of frames by batched LU: the solution, the
-    residual and its scale per frame, and whether the frame's LU succeeded."""
+                  ) -> tuple[np.ndarray, np.ndarray]:
+    """``Φ_qᵀ [λ0, B] = [b, χᵀ]`` for a chunk of frames by batched LU: the solution and
+    whether each frame's LU succeeded and its answer passes the residual test
+    (:func:`_verdict`)."""
     k = phi_t.shape[0]
     rhs = _rhs(b, chi)
     ok = np.zeros(k, dtype=bool)
@@ -121,8 +151,8 @@ def _reduce_dense(phi_t: np.ndarray, b: np.ndarray, chi: np.ndarray
             except np.linalg.LinAlgError:
                 pass
     # R 1 = b + χᵀ1 from the inputs' own (contiguous) layout
-    res, scale = _check(phi_t, sol, rhs, b + np.matmul(np.ones(chi.shape[1]), chi))
-    return sol, res, scale, ok
+    ok &= _verdict(phi_t, sol, rhs, b + np.matmul(_filled(chi.shape[1], 1.0), chi))
+    return sol, ok
 
 
 def _reduce(problem: AllocationProblem) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -130,22 +160,22 @@ def _reduce(problem: AllocationProblem) -> tuple[np.ndarray, np.ndarray, np.ndar
     ok = np.zeros(n_f, dtype=bool)
     if problem._dense or n_q <= _DENSE_LU_MAX_NQ:
         phi_all = problem.phi_q_dense()
-        if np.count_nonzero(phi_all) == n_f * n_q and \
-                (phi_all.diagonal(axis1=1, axis2=2) == 1.0).all():  # Φ_q = I (e.g. a static
-            # optimisation over coordinates): λ = b + χᵀa exactly, nothing to solve
+        # Φ_q = I (e.g. a static optimisation over coordinates): λ = b + χᵀa exactly, nothing
+        # to solve (its first frame first: one 12 × 12 look settles most problems)
+        if (np.count_nonzero(phi_all[0]) == n_q and np.count_nonzero(phi_all) == n_f * n_q
+                and (phi_all.diagonal(axis1=1, axis2=2) == 1.0).all()):
             return problem.b.copy(), problem.chi.transpose(0, 2, 1).copy(), np.ones(n_f, bool)
-        sol = np.empty((n_f, n_q, 1 + n_m))
-        res = np.empty(n_f)
-        scale = np.empty(n_f)
         # frames in chunks of a few MB: the solve and its residual check stay in cache, so the
         # cost per frame does not grow with the number of frames
         chunk = max(16, _REDUCE_CHUNK_BYTES // max(8 * n_q * (1 + n_m), 1))
         if n_f <= chunk:  # one chunk: its arrays are the answer (no copy)
-            sol, res, scale, ok = _reduce_dense(phi_all.transpose(0, 2, 1), problem.b, problem.chi)
-        for k0 in range(0, n_f if n_f > chunk else 0, chunk):
-            sl = slice(k0, min(k0 + chunk, n_f))
-            sol[sl], res[sl], scale[sl], ok[sl] = _reduce_dense(
-                phi_all[sl].transpose(0, 2, 1), problem.b[sl], problem.chi[sl])
+            sol, ok = _reduce_dense(phi_all.transpose(0, 2, 1), problem.b, problem.chi)
+        else:
+            sol = np.empty((n_f, n_q, 1 + n_m))
+            for k0 in range(0, n_f, chunk):
+                sl = slice(k0, min(k0 + chunk, n_f))
+                sol[sl], ok[sl] = _reduce_dense(
+                    phi_all[sl].transpose(0, 2, 1), problem.b[sl], problem.chi[sl])
     else:
         rhs = _rhs(problem.b, problem.chi)
         sol = np.full((n_f, n_q, 1 + n_m), np.nan)
@@ -163,8 +193,8 @@ def _reduce(problem: AllocationProblem) -> tuple[np.ndarray, np.ndarray, np.ndar
             res[k] = np.abs(phi_t @ sol[k] - rhs[k]).max()
             scale[k] = abs(phi_t).sum(axis=1).max() * np.abs(sol[k]).max() + np.abs(rhs[k]).max()
         ok &= np.all(np.isfinite(sol), axis=(1, 2))
+        ok &= res <= _LU_RTOL * np.maximum(scale, 1e-300)
     # (the dense check's residual is NaN where a frame's solution is not finite: not ok)
-    ok &= res <= _LU_RTOL * np.maximum(scale, 1e-300)
     if not ok.all():
         sol[~ok] = np.nan
     return sol[:, :, 0], sol[:, :, 1:], ok

@@ -175,6 +175,18 @@ class SeparableProblem:
         return self.B.shape  # type: ignore[return-value]
 
 
+#: ``all``/``any`` over every axis as the ufuncs' own reductions (``ndarray.all`` adds a Python
+#: layer: a fifth of the call on the small arrays of a frame's checks)
+_ALL, _ANY = np.logical_and.reduce, np.logical_or.reduce
+
+
+def _ones(n: int) -> np.ndarray:
+    """``np.ones(n)`` (float), without its Python layer (a third of the time)."""
+    v = np.empty(n)
+    v.fill(1.0)
+    return v
+
+
 def _shaped(x: object, shape: tuple[int, int]) -> np.ndarray:
     """``x`` as a float array of ``shape`` (broadcast, not copied; as is when it already is)."""
     if isinstance(x, np.ndarray) and x.shape == shape and x.dtype == np.float64:
@@ -376,7 +388,8 @@ def _act(c: np.ndarray, w: np.ndarray, lb: np.ndarray, ub: np.ndarray, p: float
 def _act_only(c: np.ndarray, w: np.ndarray, lb: np.ndarray, ub: np.ndarray, p: float
               ) -> np.ndarray:
     """``a(c)`` alone (as :func:`_act`, without the derivative)."""
-    if bool((_rows(lb) == 0.0).all()):  # muscles: min((max(c, 0)/(p w))^q, ub), the same values
+    if bool(_ALL(_rows(lb) == 0.0, axis=None)):  # muscles: min((max(c, 0)/(p w))^q, ub), the
+        # same values
         return np.minimum(_pow(np.maximum(c, 0.0) / (p * _rows(w)), 1.0 / (p - 1.0)), ub)
     if p == 2.0:
         raw = c / (2.0 * w)
@@ -478,8 +491,8 @@ def _single_row_root(prob: SeparableProblem) -> tuple[np.ndarray, np.ndarray]:
     ``S + K y^{1/(p−1)}``.
     """
     lb_r = _rows(prob.lb)
-    if (not prob.rq and prob.B.shape[2] and bool((lb_r == 0.0).all())
-            and bool((_rows(prob.ub) >= 0.0).all())):
+    if (not prob.rq and prob.B.shape[2] and bool(_ALL(lb_r == 0.0, axis=None))
+            and bool(_ALL(_rows(prob.ub) >= 0.0, axis=None))):
         return _single_row_root_from_zero(prob)
     return _single_row_root_general(prob)
 
@@ -587,12 +600,12 @@ def _single_row_root_from_zero(prob: SeparableProblem) -> tuple[np.ndarray, np.n
     absb = np.maximum(B * sigma[:, None], 0.0)
     pw = p * w_r
     c_hi = pw * _pow(ub_r, p - 1.0)  # |B| y at which a helping muscle saturates
-    if not bool((ub_r > 0.0).all()):  # a muscle held at 0 never helps
+    if not bool(_ALL(ub_r > 0.0, axis=None)):  # a muscle held at 0 never helps
         absb = absb * (ub_r > 0.0)
         c_hi = np.where(ub_r > 0.0, c_hi, 1.0)
     kk = absb * _pow(absb / pw, q)  # |B| (|B|/(p w))^q: its moment is kk y^q while free
     full = absb * ub_r  # its moment at the bound
-    ones = np.ones(n)  # (row sums as matrix–vector products: several times faster)
+    ones = _ones(n)  # (row sums as matrix–vector products: several times faster)
     cap = full.dot(ones)  # the largest extra moment
     k_tot = kk.dot(ones)
     feasible = need <= cap * (1.0 + CAPACITY_RTOL)
@@ -620,11 +633,11 @@ def _single_row_root_from_zero(prob: SeparableProblem) -> tuple[np.ndarray, np.n
         upper = np.where((j + 1 < n) & (y_nx < np.inf), y_nx, y_j)
         ymag = np.fmin(np.fmax(ymag, y_j), upper)
     if prob.reserve_weight is not None:  # L1 reserves: the reserve makes what is beyond reach
-        if not bool(feasible.all()):
+        if not bool(_ALL(feasible)):
             ymag = np.where(feasible, ymag, np.inf)
         ymag = np.minimum(ymag, prob.reserve_weight)
         feasible = np.ones(n_f, dtype=bool)
-    elif not bool(feasible.all()):
+    elif not bool(_ALL(feasible)):
         ymag = np.where(feasible, ymag, np.nan)
     return (sigma * ymag)[:, None], feasible
 
@@ -1024,7 +1037,8 @@ def _joint_shortfall(B: np.ndarray, lo: np.ndarray, hi: np.ndarray, lb: np.ndarr
 
 
 def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho: np.ndarray,
-                      *, a_is_a_of_y: bool = False) -> Certificate:
+                      *, a_is_a_of_y: bool = False, c: np.ndarray | None = None
+                      ) -> Certificate:
     """The certificate of ``(a, ρ)`` with dual ``y`` (all frames of ``prob``).
 
     Args:
@@ -1034,18 +1048,20 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
         rho: ``(n_f, m)`` reserves, N·m (zeros without reserves).
         a_is_a_of_y: ``a`` is exactly ``a(y)`` (:func:`_recover`), so the dual's minimiser is
             not computed anew (the same numbers).
+        c: ``Bᵀy``, when already computed (:func:`_recover_c`; the same numbers).
     """
     n_f, m, n = prob.shape
     p = prob.p
     lb_r, ub_r, w_r = _rows(prob.lb), _rows(prob.ub), _rows(prob.w)  # (one row when broadcast
     # over the frames, as per-column values are: the same numbers, fewer passes)
-    c = _bty(prob.B, y)
-    nonneg = bool((lb_r >= 0.0).all()) if a_is_a_of_y else bool((a >= 0.0).all())
+    c = _bty(prob.B, y) if c is None else c
+    nonneg = (bool(_ALL(lb_r >= 0.0, axis=None)) if a_is_a_of_y
+              else bool(_ALL(a >= 0.0, axis=None)))
     x = a if nonneg else np.abs(a)
     xp1 = _pow(x, p - 1.0)
     # |a|^p as |a|^{p−1}|a| where that is the same number (p = 2, 3: products), else a power
     wap = w_r * (xp1 * x if p in (2.0, 3.0) else _pow(x, p))
-    ones = np.ones(n)  # (row sums as matrix–vector products: several times faster)
+    ones = _ones(n)  # (row sums as matrix–vector products: several times faster)
     primal = muscles = wap.dot(ones)
     if prob.reserve_quadratic:
         primal = primal + prob.reserve_weight * (rho * rho).sum(axis=1)
@@ -1087,7 +1103,7 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
     comp = np.abs(yy * (s - np.where(yy > 0, lo, hi)))
     if not one:
         comp = comp.max(axis=1) if m else np.zeros(n_f)
-    sat = at_ub if bool((ub_r > lb_r).all()) else at_ub & (ub_r > lb_r)
+    sat = at_ub if bool(_ALL(ub_r > lb_r, axis=None)) else at_ub & (ub_r > lb_r)
     # (the infeasibility fields: none here)
     nan = np.full((2, n_f), np.nan)
     ints = np.zeros((2, n_f), dtype=np.int64)
@@ -1104,6 +1120,12 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
 
 def _recover(prob: SeparableProblem, y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Activations ``a(y)`` and reserves ``ρ`` (what the band still lacks where |y| = w_r)."""
+    return _recover_c(prob, y)[:2]
+
+
+def _recover_c(prob: SeparableProblem, y: np.ndarray
+               ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`_recover`, and ``c = Bᵀy`` (for the certificate)."""
     c = _bty(prob.B, y)
     a = _act_only(c, prob.w, prob.lb, prob.ub, prob.p)
     rho = np.zeros(y.shape)
@@ -1114,7 +1136,7 @@ def _recover(prob: SeparableProblem, y: np.ndarray) -> tuple[np.ndarray, np.ndar
         wr = prob.reserve_weight
         rho = np.where(y >= wr, np.maximum(prob.lo - s, 0.0),
                        np.where(y <= -wr, np.minimum(prob.hi - s, 0.0), 0.0))
-    return a, rho
+    return a, rho, c
 
 
 def solve_separable(prob: SeparableProblem, *, y0: np.ndarray | None = None) -> NativeOutcome:
@@ -1145,9 +1167,9 @@ def solve_separable(prob: SeparableProblem, *, y0: np.ndarray | None = None) -> 
         feasible = np.ones(n_f, dtype=bool)
     elif m == 1 and y0 is None:
         y, feasible = _single_row_root(prob)
-        if bool(feasible.all()):  # (the usual case: the closed form's answer, certified)
-            a, rho = _recover(prob, y)
-            cert = certify_separable(prob, a, y, rho, a_is_a_of_y=True)
+        if bool(_ALL(feasible)):  # (the usual case: the closed form's answer, certified)
+            a, rho, c = _recover_c(prob, y)
+            cert = certify_separable(prob, a, y, rho, a_is_a_of_y=True, c=c)
             _band_check(prob, cert, status, a, rho)
             return NativeOutcome(a=a, rho=rho, status=status, iterations=iters,
                                  certificate=cert)
@@ -1230,7 +1252,7 @@ def _band_check(prob: SeparableProblem, cert: Certificate, status: np.ndarray, a
     edge = (np.maximum(np.abs(prob.lo[:, 0]), np.abs(prob.hi[:, 0])) if m == 1 else
             np.maximum(np.abs(prob.lo), np.abs(prob.hi)).max(axis=1, initial=0.0))
     unclear = ~(band <= BAND_RTOL * edge)  # (NaN: unclear)
-    if not unclear.any():
+    if not _ANY(unclear, axis=None):
         return
     idx = np.flatnonzero(unclear & (status == "optimal"))
     if idx.size:
