@@ -53,6 +53,15 @@ def test_zero_lb_root_is_the_general_root(p: float, reserve: float | None) -> No
         if reserve is None:
             assert not ok_fast.all() and ok_fast.any()  # both kinds of frame were exercised
         assert np.array_equal(native._single_row_root(prob)[0], y_fast, equal_nan=True)
+    # fewer frames than muscles (the prefix sums' triangle is the muscles' own), and more
+    # muscles than the triangle is used for (np.cumsum)
+    for n_f, n in ((3, 12), (1, 40), (20, native._PREFIX_MATMUL_MAX_N + 6)):
+        prob = _random_one_row(rng, n_f, n, p=p, reserve=reserve)
+        y_fast, ok_fast = native._single_row_root_from_zero(prob)
+        y_gen, ok_gen = native._single_row_root_general(prob)
+        assert np.array_equal(ok_fast, ok_gen)
+        assert np.array_equal(np.isnan(y_fast), np.isnan(y_gen))
+        np.testing.assert_allclose(y_fast, y_gen, rtol=1e-12, atol=0.0)
 
 
 def test_elimination_check_verdict_equals_the_full_formula() -> None:

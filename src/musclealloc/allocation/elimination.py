@@ -74,8 +74,9 @@ def _filled(n: int, value: float) -> np.ndarray:
 
 
 def _rhs(b: np.ndarray, chi: np.ndarray) -> np.ndarray:
-    """``[b, χᵀ]: (k, n_q, 1 + n_m)``."""
-    return np.concatenate([b[:, :, None], chi.transpose(0, 2, 1)], axis=2)
+    """``[b, χᵀ]: (k, n_q, 1 + n_m)``, each frame's columns contiguous (a transposed view of
+    ``[bᵀ; χ]``: the inputs' own layout, copied in two blocks)."""
+    return np.concatenate([b[:, None, :], chi], axis=1).transpose(0, 2, 1)
 
 
 def _check(phi_t: np.ndarray, sol: np.ndarray, rhs: np.ndarray, r1: np.ndarray | None = None

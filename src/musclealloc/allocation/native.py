@@ -49,6 +49,7 @@ per iteration; a frame not converged by then gets ``solver_error``. No frame can
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -578,6 +579,11 @@ def _single_row_root_general(prob: SeparableProblem) -> tuple[np.ndarray, np.nda
     return (sigma * ymag)[:, None], feasible
 
 
+#: Muscles up to which the one-row root takes its prefix sums as a product by a triangle of
+#: ones (``n²`` per frame) rather than by ``np.cumsum`` (slow on short rows)
+_PREFIX_MATMUL_MAX_N: int = 64
+
+
 def _single_row_root_from_zero(prob: SeparableProblem) -> tuple[np.ndarray, np.ndarray]:
     """:func:`_single_row_root` when every ``lb`` is 0 (muscles), without quadratic reserves:
     every helping muscle is free from ``y = 0`` on, so only the ``n`` saturation events are
@@ -603,8 +609,11 @@ def _single_row_root_from_zero(prob: SeparableProblem) -> tuple[np.ndarray, np.n
     if not bool(_ALL(ub_r > 0.0, axis=None)):  # a muscle held at 0 never helps
         absb = absb * (ub_r > 0.0)
         c_hi = np.where(ub_r > 0.0, c_hi, 1.0)
-    kk = absb * _pow(absb / pw, q)  # |B| (|B|/(p w))^q: its moment is kk y^q while free
-    full = absb * ub_r  # its moment at the bound
+    # (one block for both: sorted and summed together below)
+    full_kk = np.empty((2, n_f, n))
+    full = np.multiply(absb, ub_r, out=full_kk[0])  # its moment at the bound
+    # |B| (|B|/(p w))^q: its moment is kk y^q while free
+    kk = np.multiply(absb, _pow(absb / pw, q), out=full_kk[1])
     ones = _ones(n)  # (row sums as matrix–vector products: several times faster)
     cap = full.dot(ones)  # the largest extra moment
     k_tot = kk.dot(ones)
@@ -615,8 +624,17 @@ def _single_row_root_from_zero(prob: SeparableProblem) -> tuple[np.ndarray, np.n
         row0 = np.arange(0, n_f * n, n)[:, None]
         flat = np.argsort(y_hi, axis=1, kind="stable") + row0
         ys = y_hi.take(flat)
-        s_after = np.cumsum(full.take(flat), axis=1)
-        k_after = np.maximum(k_tot[:, None] - np.cumsum(kk.take(flat), axis=1), 0.0)
+        # the prefix sums of the sorted moments at the bound and of the K, together: up to
+        # _PREFIX_MATMUL_MAX_N muscles one product by the upper triangle of ones (the sums of
+        # np.cumsum, in its order, at a fraction of its time on rows this short)
+        srt = full_kk.reshape(2, n_f * n).take(flat, axis=1).reshape(2 * n_f, n)
+        if n <= _PREFIX_MATMUL_MAX_N:
+            ar = np.arange(n)
+            prefix = srt @ np.less_equal.outer(ar, ar).astype(np.float64)
+        else:
+            prefix = np.cumsum(srt, axis=1)
+        s_after = prefix[:n_f]
+        k_after = np.maximum(k_tot[:, None] - prefix[n_f:], 0.0)
         # the moment made at each saturation (NaN after the helping muscles: never below)
         val = s_after + k_after * _pow(ys, q)
         # the root lies after the last saturation whose moment is below the need (−1: before
@@ -629,8 +647,10 @@ def _single_row_root_from_zero(prob: SeparableProblem) -> tuple[np.ndarray, np.n
         y_j = np.where(started, ys.take(at_j), 0.0)
         # on the segment S + K y^q = need; no free muscle there (K = 0, NaN): the segment start
         ymag = _pow((need - s_j) / k_j, p - 1.0)
+        # the next saturation (after the last, j = n − 1: that one, y_j itself) bounds the
+        # segment; past the helping muscles' (inf) the segment start does
         y_nx = ys.take(np.minimum(j + 1, n - 1) + row0[:, 0])
-        upper = np.where((j + 1 < n) & (y_nx < np.inf), y_nx, y_j)
+        upper = np.where(y_nx < np.inf, y_nx, y_j)
         ymag = np.fmin(np.fmax(ymag, y_j), upper)
     if prob.reserve_weight is not None:  # L1 reserves: the reserve makes what is beyond reach
         if not bool(_ALL(feasible)):
@@ -1083,7 +1103,7 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
     gap = primal - dual
     with np.errstate(divide="ignore", invalid="ignore"):
         rel = np.abs(gap) / np.maximum(np.abs(primal), np.abs(dual))
-        if not np.isfinite(np.add.reduce(rel)):  # 0/0 or NaN somewhere: relative_gap's rules
+        if not math.isfinite(np.add.reduce(rel)):  # 0/0 or NaN somewhere: relative_gap's rules
             rel = relative_gap(primal, dual)  # (elsewhere the same numbers)
     if prob.reserve_weight is not None:  # (without reserves ρ = 0)
         s = s + (rho[:, 0] if one else rho)
@@ -1105,7 +1125,10 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
         comp = comp.max(axis=1) if m else np.zeros(n_f)
     sat = at_ub if bool(_ALL(ub_r > lb_r, axis=None)) else at_ub & (ub_r > lb_r)
     # (the infeasibility fields: none here)
-    nan = np.full((2, n_f), np.nan)
+    nan = np.empty((2, n_f))  # (np.empty and fill: np.full's numbers, without its Python layer)
+    nan.fill(np.nan)
+    nan_w = np.empty((n_f, m))
+    nan_w.fill(np.nan)
     ints = np.zeros((2, n_f), dtype=np.int64)
     ints[0] = -1
     cert = Certificate.__new__(Certificate)
@@ -1114,7 +1137,7 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
         rel_gap=np.asarray(rel, dtype=float), y=np.array(y, dtype=float), band_residual=band,
         stationarity=stat, complementarity=comp, n_saturated=sat.dot(ones).astype(np.int64),
         shortfall_joint=ints[0], shortfall_direction=ints[1], required=nan[0],
-        capacity=nan[1], shortfall_weights=np.full((n_f, m), np.nan))
+        capacity=nan[1], shortfall_weights=nan_w)
     return cert
 
 

@@ -441,8 +441,9 @@ class AllocationProblem:
             r = np.matmul(lam[:, None, :], self.phi_q_dense())[:, 0, :]
         else:
             r = (self.phi_q_stacked().T @ lam.ravel()).reshape(self.n_frames, self.n_q)
-        r = r - np.matmul(a[:, None, :], self.chi)[:, 0, :] - self.b
-        return np.abs(r).max(axis=1) if r.shape[1] else np.zeros(self.n_frames)
+        r -= np.matmul(a[:, None, :], self.chi)[:, 0, :]  # (in place: r is the product's own)
+        r -= self.b
+        return np.abs(r, out=r).max(axis=1) if r.shape[1] else np.zeros(self.n_frames)
 
     def subset(self, frames: Sequence[int] | slice) -> AllocationProblem:
         """A new problem holding only the given frames (same muscles and multipliers)."""
