@@ -719,9 +719,11 @@ def _separable(lam0: np.ndarray, B: np.ndarray, bal: np.ndarray | slice, eps: fl
     the frames; ``finite``: ``lam0`` and ``B`` are known finite (the elimination's verdict), so
     the solver's checks reduce to those of the columns."""
     lam_b = lam0[:, bal]
-    # (contiguous: the solver's passes over the rows cost less than half of those over a view
-    # strided by the other multipliers)
-    Bb = np.ascontiguousarray(B[:, bal, :])
+    Bb = B[:, bal, :]
+    if Bb.shape[1] == 1:  # one row, contiguous (a copy of n_m floats a frame): the one-row
+        # solver's passes over it cost less than half of those over a view strided by the
+        # other multipliers (more rows stay a view: no copy of the rows the Newton solve takes)
+        Bb = np.ascontiguousarray(Bb)
     # a muscle that does not span a balanced joint has B = 0 there; the elimination leaves its
     # rounding, ~1e-15 of the row and of the muscle's own column (each column is its own
     # right-hand side), so entries <= B_ZERO_RTOL of both the row's largest and the column's
