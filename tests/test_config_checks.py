@@ -442,3 +442,25 @@ def test_a_spec_built_in_python_checks_its_own_fields(build, message):
         assert str(info.value).startswith(message), str(info.value)
     else:
         assert str(info.value) == message
+
+
+def test_a_python_spec_takes_solver_settings_by_name_in_any_case():
+    """``AllocationSpec(solver_settings={"clarabel": ...})``: a file's solver names are taken in
+    any case; a spec's lower-case key had been accepted and never looked up (the run asks for
+    ``settings_of("CLARABEL")``), its settings silently ignored. Now the same settings as
+    ``"CLARABEL"``, reaching the solve (an unknown name is refused as for the upper-case key);
+    two keys that differ in case only are refused."""
+    if "CLARABEL" not in musclealloc.available_solvers():
+        pytest.skip("needs CLARABEL")
+    lower = AllocationSpec(solver="CLARABEL", solver_settings={"clarabel": {"max_iter": 7}})
+    assert lower.settings_of("CLARABEL") == {"max_iter": 7}
+    assert lower.solver_settings == AllocationSpec(
+        solver="CLARABEL", solver_settings={"CLARABEL": {"max_iter": 7}}).solver_settings
+    with pytest.raises(StudyError, match=r"solver_settings\.CLARABEL\.max_itr: unknown CLARABEL "
+                                         r"setting 'max_itr'"):
+        AllocationSpec(solver="CLARABEL", solver_settings={"clarabel": {"max_itr": 1}})
+    with pytest.raises(StudyError) as info:
+        AllocationSpec(solver_settings={"clarabel": {}, "CLARABEL": {}})
+    assert str(info.value) == ("[allocation] solver_settings.CLARABEL: names solver CLARABEL "
+                               "twice (keys differing in case only) "
+                               "(AllocationSpec.solver_settings)")

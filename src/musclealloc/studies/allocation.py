@@ -123,6 +123,17 @@ class AllocationSpec:
                                                     f"{run!r} (AllocationSpec.runs)")
         settings = self.solver_settings or {}
         _check_settings_tables(settings)
+        if any(k != k.upper() for k in settings):  # solvers by name in any case, as in a file
+            # (a lower-case key had been taken and then never looked up: its settings ignored)
+            upper: dict[str, Mapping[str, Any]] = {}
+            for k, v in settings.items():
+                if k.upper() in upper:
+                    raise StudyError(f"allocation.solver_settings.{k}",
+                                     f"names solver {k.upper()} twice (keys differing in case "
+                                     "only) (AllocationSpec.solver_settings)")
+                upper[k.upper()] = v
+            settings = upper
+            object.__setattr__(self, "solver_settings", settings)
         if settings and self.method != "cvxpy":
             _check_settings_of({s for _, s in (self.runs or plan_runs(self))}, settings)
         elif not self.runs:
