@@ -232,7 +232,8 @@ def test_inverse_kinematics_errors(mk):
     with pytest.raises(DataError, match="none of its markers"):
         inverse_kinematics(mk, {"X": marks["RA"]})
     few = {m: marks[m].copy() for m in ("RA", "LA")}
-    with pytest.raises(DataError, match="fewer visible model markers than coordinates"):
+    with pytest.raises(DataError, match="fewer visible model markers than coordinates"), \
+            pytest.warns(UserWarning, match="found 2 of the 16 markers"):
         inverse_kinematics(mk, few)
 
 
@@ -305,3 +306,34 @@ def test_coordinates_from_an_ik_mot_in_degrees(mk, tmp_path):
     p.write_text("Coordinates\ninDegrees=no\nendheader\ntime\trz\n0\t0\n")
     with pytest.raises(DataError, match="missing"):
         coordinates_from_ik_mot(p, mk)
+
+
+def test_markers_the_ik_cannot_pair_by_name_are_warned_about(mk):
+    """The IK pairs the trial's markers with the model's by name: a label in other case
+    (``ra`` for the model's ``RA``) or another convention had been left out without a word.
+    A model marker missing next to a trial label of nearly its name is named with it; fewer
+    than half of the model's markers found is said with their count; the trial as made (every
+    model marker present) warns nothing, and the coordinates are those of the markers paired."""
+    import warnings
+
+    q = motion(8)
+    marks, _ = hand_fk(q)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        inverse_kinematics(mk, marks)
+    renamed = {("ra" if k == "RA" else k): v for k, v in marks.items()}
+    with pytest.warns(UserWarning) as said:
+        res = inverse_kinematics(mk, renamed, source="walk.trc")
+    msg = str(said[0].message)
+    n = len(mk.markers)
+    assert msg == (f"walk.trc: the IK pairs markers by name and found {n - 1} of the {n} markers "
+                   "of synth.osim (not found: 'RA'); trial labels close to them: 'ra' (model "
+                   "'RA'): give the trial's markers the model's names (a lab marker set: "
+                   "[model_markers])")
+    for c in COORDS:  # (the other markers still determine the pose)
+        np.testing.assert_allclose(res.coordinates[c], q[c], rtol=0, atol=1e-8, err_msg=c)
+    keep = sorted(marks)[: n // 2 - 1]
+    other = {(k if k in keep else f"lab_{k}_x"): v for k, v in marks.items()}
+    with pytest.warns(UserWarning, match=rf"found {len(keep)} of the {n} markers of synth.osim "
+                                         r"\(not found: "):
+        inverse_kinematics(mk, other, source="walk.trc")

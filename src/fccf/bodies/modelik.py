@@ -338,6 +338,7 @@ def inverse_kinematics(
     if not names:
         raise DataError(f"{source}: none of its markers is a marker of {kinematics.source} with a "
                         "weight > 0")
+    _warn_unpaired(kinematics, markers, weights, names, source)
     meas = np.stack([np.asarray(markers[m], float) for m in names], axis=1)  # (n, M, 3)
     n = meas.shape[0]
     vis = np.isfinite(meas).all(axis=2)
@@ -422,6 +423,46 @@ def inverse_kinematics(
     return IKResult(coordinates=out, marker_error_m=pd.DataFrame(err), weights=w,
                     rms_error_m=rms, iterations=it, converged=done,
                     marker_error_sagittal_m=pd.DataFrame(sag), lateral_offset_m=lateral)
+
+
+#: the IK warns when fewer than this fraction of the model's (weighted) markers are in the trial
+PAIRED_FRACTION_MIN = 0.5
+
+
+def _warn_unpaired(kinematics: ModelKinematics, markers: Mapping[str, np.ndarray],
+                   weights: Mapping[str, float] | None, names: list[str], source: str) -> None:
+    """Warn when the IK pairs few of the model's markers with the trial's (markers pair by
+    name, as in OpenSim): a model marker missing from the trial next to a trial label of
+    nearly its name (case aside, difflib ratio >= 0.8: ``R.HEEL`` for ``R.Heel``), or fewer than
+    :data:`PAIRED_FRACTION_MIN` of the model's markers (those weighted > 0 when ``weights`` is
+    given) found — another labelling convention, whose markers the IK had left out silently."""
+    import difflib
+    import warnings
+
+    wanted = [m for m in kinematics.markers
+              if weights is None or float(weights.get(m, 0.0)) > 0.0]
+    absent = [m for m in wanted if m not in markers]
+    if not absent:
+        return
+    unused = [m for m in markers if m not in kinematics.markers]
+    lower = {u.lower(): u for u in unused}
+    close = {}
+    for m in absent:
+        hit = difflib.get_close_matches(m.lower(), list(lower), n=1, cutoff=0.8)
+        if hit:
+            close[m] = lower[hit[0]]
+    few = len(names) < PAIRED_FRACTION_MIN * len(wanted)
+    if not (close or few):
+        return
+    what = f"{len(names)} of the {len(wanted)} markers of {kinematics.source}"
+    if weights is not None:
+        what += " weighted > 0"
+    pairs = ", ".join(f"{t!r} (model {m!r})" for m, t in close.items())
+    missing = ", ".join(repr(m) for m in absent[:8]) + (", ..." if len(absent) > 8 else "")
+    warnings.warn(f"{source}: the IK pairs markers by name and found {what} (not found: "
+                  f"{missing}){'; trial labels close to them: ' + pairs if pairs else ''}: give "
+                  "the trial's markers the model's names (a lab marker set: [model_markers])",
+                  UserWarning, stacklevel=3)
 
 
 def _initial_translation(kinematics: ModelKinematics, q: np.ndarray, free: list[str],
