@@ -445,3 +445,40 @@ def test_a_pelvis_without_asis_is_judged_by_the_toes(tmp_path):
         "heel and toe markers swapped")
     with pytest.raises(DataError, match="none.mot"):
         lab_gait_inverse_dynamics(None, walk, GRF, **kw)
+
+
+def test_a_grf_file_that_writes_the_side_inside_its_column_names(tmp_path):
+    """``ground_force_r_vx, ..., ground_force_r_px, ..., ground_torque_r_x`` (the plate written
+    inside the name, not as a prefix): the file had been refused ("no force plate columns").
+    subject01's GRF with its two plates' columns renamed so (``""`` → ``r``, ``1_`` → ``l``)
+    gives the same plates, as ``read_grf_mot(plate="r_")``, and the same moments, to the bit."""
+    import re
+
+    from fccf.motion.io import grf_plates, read_mot, write_sto
+
+    table = read_mot(GRF)
+
+    def renamed(c: str) -> str:
+        m = re.fullmatch(r"(1_)?ground_(force|torque)_([a-z]+)", c)
+        if not m:
+            return c
+        side = "l" if m.group(1) else "r"
+        return f"ground_{m.group(2)}_{side}_{m.group(3)}"
+
+    other = table.rename(columns=renamed)
+    assert "ground_force_r_vx" in other.columns and "ground_torque_l_z" in other.columns
+    path = tmp_path / "grf_infix.mot"
+    write_sto(path, other, name="grf")
+    assert grf_plates(list(read_mot(path).columns)) == ["r_", "l_"]
+    for ours, theirs in (("r_", 0), ("l_", "1_")):
+        a, b = read_grf_mot(path, plate=ours), read_grf_mot(GRF, plate=theirs)
+        for f in ("time", "force", "cop", "torque"):
+            np.testing.assert_array_equal(getattr(a, f), getattr(b, f), err_msg=f)
+    with pytest.raises(DataError, match=r"plates present \(column prefixes\): 'l_', 'r_'"):
+        read_grf_mot(path, plate="2_")
+    got = lab_gait_inverse_dynamics(STATIC, WALK, path, **SUBJECT)
+    ref = lab_gait_inverse_dynamics(STATIC, WALK, GRF, **SUBJECT)
+    for side in ("right", "left"):
+        for j in ("hip_Nm", "knee_Nm", "ankle_Nm"):
+            np.testing.assert_array_equal(getattr(got.legs[side].gait, j),
+                                          getattr(ref.legs[side].gait, j), err_msg=j)

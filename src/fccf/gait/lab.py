@@ -63,7 +63,14 @@ from fccf.bodies.modelik import (
 )
 from fccf.exceptions import DataError
 from fccf.gait.pipeline import GaitResult, gait_inverse_dynamics
-from fccf.motion.io import ForcePlateData, MarkerData, read_grf_mot, read_mot, read_trc
+from fccf.motion.io import (
+    ForcePlateData,
+    MarkerData,
+    grf_plates,
+    read_grf_mot,
+    read_mot,
+    read_trc,
+)
 from fccf.motion.jointcentres import (
     DEFAULT_MAX_CENTRE_GAP_M,
     JointCentres,
@@ -585,10 +592,10 @@ def _jsonable(x: object) -> object:
 # ------------------------------------------------------------------------------- pipeline
 def _read_plates(path: str | os.PathLike[str]) -> list[ForcePlateData]:
     table = read_mot(path)
-    suffix = "ground_force_vx"
-    prefixes = [c[: -len(suffix)] for c in table.columns if c.endswith(suffix)]
+    prefixes = grf_plates(list(table.columns))
     if not prefixes:
-        raise DataError(f"{path}: no force plate columns (*ground_force_vx)")
+        raise DataError(f"{path}: no force plate columns (*ground_force_vx, or "
+                        "ground_force_<plate>_vx)")
     return [read_grf_mot(path, plate=p) for p in prefixes]
 
 

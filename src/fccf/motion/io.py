@@ -36,7 +36,7 @@ import math
 import os
 import re
 import warnings
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
@@ -59,6 +59,7 @@ __all__ = [
     "read_storage",
     "StorageData",
     "write_sto",
+    "grf_plates",
     "read_grf_mot",
     "read_c3d",
     "read_c3d_force_plates",
@@ -1236,13 +1237,48 @@ def _plate_prefix(plate: int | str) -> str:
     return plate
 
 
+_INFIX_PLATE = re.compile(r"^ground_force_([A-Za-z0-9]+)_vx$")
+
+
+def grf_plates(columns: Sequence[str]) -> list[str]:
+    """The plates of a GRF table's ``columns``, as :func:`read_grf_mot` takes them: the prefixes of
+    ``<prefix>ground_force_vx`` (OpenSim's ``ground_force_vx``, ``1_ground_force_vx``, ...), then
+    ``<id>_`` for each ``ground_force_<id>_vx`` (the side written inside the name, as in
+    ``ground_force_r_vx``, ``ground_force_l_vx``), in the columns' order."""
+    suffix = "ground_force_vx"
+    out = [c[: -len(suffix)] for c in columns if c.endswith(suffix)]
+    for c in columns:
+        m = _INFIX_PLATE.match(c)
+        if m and f"{m.group(1)}_" not in out:
+            out.append(f"{m.group(1)}_")
+    return out
+
+
+def _plate_columns(prefix: str, columns: Sequence[str]) -> tuple[list[str], list[str], list[str]]:
+    """Force, point and torque column names of the plate ``prefix``: ``<prefix>ground_force_vx``
+    ..., or, when those are absent and ``ground_force_<id>_vx`` is there (``prefix = "<id>_"``),
+    ``ground_force_<id>_vx, ..., ground_force_<id>_px, ..., ground_torque_<id>_x``."""
+    force = [f"{prefix}ground_force_v{a}" for a in "xyz"]
+    if force[0] not in columns and prefix.endswith("_") and len(prefix) > 1:
+        pid = prefix[:-1]
+        infix = f"ground_force_{pid}_vx"
+        if infix in columns:
+            return ([f"ground_force_{pid}_v{a}" for a in "xyz"],
+                    [f"ground_force_{pid}_p{a}" for a in "xyz"],
+                    [f"ground_torque_{pid}_{a}" for a in "xyz"])
+    return (force, [f"{prefix}ground_force_p{a}" for a in "xyz"],
+            [f"{prefix}ground_torque_{a}" for a in "xyz"])
+
+
 def read_grf_mot(path: str | os.PathLike[str], *, plate: int | str = 0) -> ForcePlateData:
     """Read one plate's force, centre of pressure and free torque from an OpenSim GRF ``.mot``.
 
     OpenSim's GRF files name the first plate's columns ``ground_force_vx, ground_force_vy,
     ground_force_vz, ground_force_px, ..., ground_torque_x, ...`` and the next ones with a prefix
     (``1_ground_force_vx``, ...). In the Gait10dof18musc trial the first plate is applied to the
-    right foot (``calcn_r``) and ``1_`` to the left (``subject01_walk_grf.xml``).
+    right foot (``calcn_r``) and ``1_`` to the left (``subject01_walk_grf.xml``). Files that write
+    the plate inside the name (``ground_force_r_vx``, ``ground_force_r_px``, ``ground_torque_r_x``)
+    are read with ``plate="r_"`` (:func:`grf_plates` lists a file's plates).
 
     Args:
         path: the GRF file.
@@ -1256,13 +1292,10 @@ def read_grf_mot(path: str | os.PathLike[str], *, plate: int | str = 0) -> Force
     path = Path(path)
     table = read_mot(path)
     prefix = _plate_prefix(plate)
-    force_cols = [f"{prefix}ground_force_v{a}" for a in "xyz"]
-    point_cols = [f"{prefix}ground_force_p{a}" for a in "xyz"]
-    torque_cols = [f"{prefix}ground_torque_{a}" for a in "xyz"]
+    force_cols, point_cols, torque_cols = _plate_columns(prefix, list(table.columns))
     missing = [c for c in force_cols + point_cols if c not in table.columns]
     if missing:
-        suffix = "ground_force_vx"
-        plates = sorted({repr(c[: -len(suffix)]) for c in table.columns if c.endswith(suffix)})
+        plates = sorted({repr(p) for p in grf_plates(list(table.columns))})
         raise DataError(
             f"{path}: plate {plate!r}: columns {missing} not found; plates present (column "
             f"prefixes): {', '.join(plates) or 'none'}"
