@@ -326,8 +326,11 @@ def test_lab_heel_and_toe_labels_that_are_not_the_models_names(tmp_path):
         "frame of the .osim segment parameters; its markers on that foot: R.Heel, "
         "R.Midfoot.Sup, R.Midfoot.Lat, R.Toe.Lat, R.Toe.Med, R.Toe.Tip): give the model's name "
         'in the marker set, [model_markers] heel_r = "R.Heel"')
+    # (the IK, which runs first, says which model markers it could not pair: RHEE beside R.Heel)
     with pytest.raises(DataError, match=r"^marker set 'lab': the heel_r label 'RHEE' is no "
-                       rf"marker of {OSIM} \(the right foot of foot_markers='model'; its "):
+                       rf"marker of {OSIM} \(the right foot of foot_markers='model'; its "), \
+            pytest.warns(UserWarning, match=r"trial labels close to them: 'RHEE' \(model "
+                                            r"'R.Heel'\), 'LHEE' \(model 'L.Heel'\)"):
         lab_gait_inverse_dynamics(static, walk, GRF, marker_set=ms, kinematics="model_ik",
                                   model=OSIM, foot_markers="model", **SUBJECT)
     static, walk, ms = _lab_labels(tmp_path, '[model_markers]\nheel_r = "R.Hel"\n')
