@@ -452,19 +452,31 @@ def _reference_minmax_at(B, lo, hi, alpha, pi, lb, ub, tol):
         feas = max(np.max(lo - s), np.max(s - hi), np.max(alpha * np.abs(v) + pi) - beta,
                    np.max(lb - v), np.max(v - ub))
         if feas <= tol and (best is None or v @ v < best @ best):
-            best = v
-    return beta, best
+            best, best_feas = v, max(feas, 0.0)
+    return (beta, best, best_feas) if best is not None else (beta, None, None)
 
 
 def _reference_minmax(B, lo, hi, alpha, pi, lb, ub):
     """:func:`_reference_minmax_at` to 1e-9 of the bounds at β*; on a face so thin that no
     reference solver gets there (seed 14047, m 5, extra 5: every one off by 1e-9 to 1e-8), to
-    1e-7, said by the third value (the tolerance it met)."""
+    1e-7, said by the third value (the tolerance it met); the fourth is the reference's own
+    largest constraint violation (0 for a feasible point)."""
     for tol in (1e-9, 1e-7):
-        beta, best = _reference_minmax_at(B, lo, hi, alpha, pi, lb, ub, tol)
+        beta, best, feas = _reference_minmax_at(B, lo, hi, alpha, pi, lb, ub, tol)
         if best is not None:
-            return beta, best, tol
-    return beta, None, None
+            return beta, best, tol, feas
+    return beta, None, None, None
+
+
+def _sum_sq_slack(a: np.ndarray, feas: float) -> float:
+    """How far below the least Σa² a reference answer that violates its constraints by
+    ``feas`` may lie, to first order: each violated constraint moves the optimum by its
+    multiplier times the violation, and the multipliers of the bounds on a (lb, ub, the β* load
+    α|a| + π <= β* over α >= 0.5) are at most the gradient 2|a| <= 2 (a <= 1) over α, so at most
+    4 per column; the balanced rows' are smaller here (|B| ~ 30 per unit activation). Twice
+    that: ``8 n feas``. (Seed 3233, m 3: a reference 3.0e-10 infeasible undercut NATIVE's
+    exact, feasible answer by 4.0e-10, 8.7e-10 relative.)"""
+    return 8.0 * a.size * feas
 
 
 def _random_minmax(seed, m, extra, signed, passive):
@@ -510,6 +522,7 @@ def test_native_minmax_certifies_every_random_frame():
 @given(seed=st.integers(0, 2**31 - 1), m=st.integers(2, 5), extra=st.integers(0, 10),
        signed=st.booleans(), passive=st.booleans())
 @example(seed=14047, m=5, extra=5, signed=False, passive=False)  # (the reference's thin face)
+@example(seed=3233, m=3, extra=0, signed=False, passive=True)  # (the reference 3e-10 infeasible)
 def test_native_minmax_equals_highs_on_random_problems(seed, m, extra, signed, passive):
     """Random feasible min/max problems with several balanced rows (moments of random
     activations, 40 % of the muscle–row pairs spanned, some actuator columns in [−1, 1], passive
@@ -531,8 +544,8 @@ def test_native_minmax_equals_highs_on_random_problems(seed, m, extra, signed, p
     assert ok.sum() >= nf - 1
     assert np.all(out.certificate.rel_gap[ok] <= 1e-11)
     for k in np.flatnonzero(ok):
-        beta, a, tol = _reference_minmax(B[k], prob.lo[k], prob.hi[k], alpha[k], pi[k], lb[k],
-                                         ub[k])
+        beta, a, tol, feas = _reference_minmax(B[k], prob.lo[k], prob.hi[k], alpha[k], pi[k],
+                                               lb[k], ub[k])
         assert out.beta[k] == pytest.approx(beta, rel=1e-8)
         # never a worse tie-break than the reference (both feasible at β*), and the same point
         # to the reference's own accuracy on this thin face; where the reference met its
@@ -540,7 +553,7 @@ def test_native_minmax_equals_highs_on_random_problems(seed, m, extra, signed, p
         # is feasible at β* to 1e-9 and within 1e-5 of it
         a_n = out.a[k]
         if tol == 1e-9:
-            assert a_n @ a_n <= (a @ a) * (1.0 + 1e-10)
+            assert a_n @ a_n <= (a @ a) * (1.0 + 1e-10) + _sum_sq_slack(a, feas)
             np.testing.assert_allclose(a_n, a, atol=1e-7)
         else:
             s_n = B[k] @ a_n
@@ -589,12 +602,13 @@ def test_minmax_frames_that_fell_back_are_certified_natively(n_m, m, frames):
         # Φ = I: λ = b + χᵀa, the first m multipliers balanced (|λ_j| <= ε); α = f_ce/F0
         B = prob.chi[k, :, :m].T
         lo, hi = -DEFAULT_EPSILON - prob.b[k, :m], DEFAULT_EPSILON - prob.b[k, :m]
-        beta, a, tol = _reference_minmax(B, lo, hi, prob.f_ce[k] / prob.f0,
-                                         prob.f_pe[k] / prob.f0, np.zeros(n_m), np.ones(n_m))
+        beta, a, tol, feas = _reference_minmax(B, lo, hi, prob.f_ce[k] / prob.f0,
+                                               prob.f_pe[k] / prob.f0, np.zeros(n_m),
+                                               np.ones(n_m))
         assert tol == 1e-9
         assert res.objective[k] == pytest.approx(beta, rel=1e-9)
         a_n = res.activations[k]
-        assert a_n @ a_n <= (a @ a) * (1.0 + 1e-10)
+        assert a_n @ a_n <= (a @ a) * (1.0 + 1e-10) + _sum_sq_slack(a, feas)
         np.testing.assert_allclose(a_n, a, atol=1e-7)
 
 
