@@ -823,3 +823,23 @@ def test_an_unknown_section_made_by_set_says_so(tmp_path: Path):
     msg = error_of(write(tmp_path, "[scenario]\nkind = 'gait'\n"), overrides={"nosection.x": 1})
     assert "[nosection]: unknown section 'nosection'" in msg
     assert msg.endswith("(nosection.x given by --set or a suite's [overrides], not by the file)")
+
+
+def test_an_override_is_not_blamed_for_a_key_it_is_only_listed_beside(tmp_path: Path):
+    """An unknown key's error lists the allowed keys (``epsilon`` among them) and suggests one:
+    an override of ``allocation.epsilon`` had been said to be "given by --set" in the error of
+    a misspelt ``solvr`` it has nothing to do with. A rule between keys still names the
+    override it involves (``solvers`` in the file with ``solver`` from --set)."""
+    text = (SCENARIOS / "winter_gait.toml").read_text(encoding="utf-8")
+    assert "[allocation]\n" in text
+    bad = tmp_path / "bad.toml"
+    bad.write_text(text.replace("[allocation]\n", '[allocation]\nsolvr = "SCS"\n', 1),
+                   encoding="utf-8")
+    with pytest.raises(ScenarioError) as info:
+        load_scenario(bad, overrides={"allocation.epsilon": 1e-3})
+    msg = str(info.value)
+    assert "unknown key 'solvr'" in msg and "epsilon" in msg
+    assert "given by --set" not in msg
+    assert "[allocation.solvers]" in text  # (the file gives solvers)
+    with pytest.raises(ScenarioError, match=r"allocation\.solver = 'NATIVE' given by --set"):
+        load_scenario(SCENARIOS / "winter_gait.toml", overrides={"allocation.solver": "NATIVE"})

@@ -514,8 +514,11 @@ class _Ctx:
                        "not by the file)")
         elif key is not None:  # a rule between keys: one of them given by --set
             section = key.rsplit(".", 1)[0] if "." in key else ""
+            # (the keys a message lists as allowed or suggests are not the rule's keys: an
+            # override of allocation.epsilon had been blamed for an unknown key 'solvr')
+            named = re.sub(r"\(allowed: [^)]*\)|; did you mean [^?]*\?", "", problem)
             given = [k for k in self.overridden if section and k.rsplit(".", 1)[0] == section
-                     and re.search(rf"\b{re.escape(k.rsplit('.', 1)[-1])}\b", problem)]
+                     and re.search(rf"\b{re.escape(k.rsplit('.', 1)[-1])}\b", named)]
             if given:
                 problem = (f"{problem} ({', '.join(f'{k} = {self.overridden[k]!r}' for k in given)}"
                            " given by --set or a suite's [overrides], not by the file)")
