@@ -464,3 +464,27 @@ def test_a_python_spec_takes_solver_settings_by_name_in_any_case():
     assert str(info.value) == ("[allocation] solver_settings.CLARABEL: names solver CLARABEL "
                                "twice (keys differing in case only) "
                                "(AllocationSpec.solver_settings)")
+
+
+def test_a_static_posture_in_degrees_given_as_radians_is_refused(tmp_path: Path, capsys):
+    """The single-flexor scenario's elbow postures (60, 90, 120) with ``angle_unit = "rad"``:
+    it had run (a forearm at 120 rad, two frames infeasible, one warning) — a static posture
+    beyond a full turn is degrees; ``validate`` and ``run`` refuse it naming the driver's key,
+    nothing written. The same values in degrees, and a sampled motion (a crank may turn several
+    times), are not refused."""
+    text = (SCENARIOS / "muscle_model" / "single_flexor.toml").read_text().replace(
+        "../models/", f"{SCENARIOS / 'models'}/")
+    assert text.count('angle_unit = "deg"') == 1
+    scn = tmp_path / "slip.toml"
+    scn.write_text(text.replace('angle_unit = "deg"', 'angle_unit = "rad"'))
+    want = (f"{scn}: [motion] drivers.elbow: a static posture at 120 rad, beyond a full turn "
+            '(2π), was probably meant in degrees: set [motion] angle_unit = "deg" (or give the '
+            "angle within ±2π)")
+    code, err = _run(capsys, "validate", str(scn))
+    assert code == 2 and err == [f"INVALID slip: {want}"], err
+    code, err = _run(capsys, "run", str(scn), "--out", str(tmp_path / "out"))
+    assert code == 2 and want in err[0], err
+    assert not (tmp_path / "out").exists()
+    ok = tmp_path / "ok.toml"
+    ok.write_text(text)
+    assert _run(capsys, "validate", str(ok))[0] == 0

@@ -448,8 +448,28 @@ def _driver_specs(spec: ModelStudy, model: Any, hm: Any) -> dict[str, tuple[Any,
         dname, joint = _driver_name(model, hm, name, key)
         if not isinstance(model.constraint(dname), AngleDriver):
             raise StudyError(key, f"driver {dname!r} is not an angle driver")
+        _check_static_radians(spec, value, key)
         specs[dname] = (value, joint, key)
     return specs
+
+
+def _check_static_radians(spec: ModelStudy, value: Any, key: str) -> None:
+    """A static posture's angle beyond a full turn (2π) in radians: refused as degrees given as
+    radians (the forearm scenario's elbow at 60–120 "rad" had run, two frames infeasible, one
+    warning); a sampled motion may turn several times (a crank), and is only warned about
+    (:func:`_drive`).
+
+    Raises:
+        StudyError: at ``key``.
+    """
+    static = spec.static if spec.static is not None else spec.time_s is None
+    if not static or spec.angle_unit != "rad" or isinstance(value, Mapping):
+        return
+    big = float(np.abs(np.asarray(value, float)).max(initial=0.0))
+    if big > 2.0 * math.pi:
+        raise StudyError(key, f"a static posture at {big:g} rad, beyond a full turn (2π), was "
+                              'probably meant in degrees: set [motion] angle_unit = "deg" (or '
+                              "give the angle within ±2π)")
 
 
 def _drive(spec: ModelStudy, model: Any, hm: Any, t: np.ndarray
