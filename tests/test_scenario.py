@@ -843,3 +843,30 @@ def test_an_override_is_not_blamed_for_a_key_it_is_only_listed_beside(tmp_path: 
     assert "[allocation.solvers]" in text  # (the file gives solvers)
     with pytest.raises(ScenarioError, match=r"allocation\.solver = 'NATIVE' given by --set"):
         load_scenario(SCENARIOS / "winter_gait.toml", overrides={"allocation.solver": "NATIVE"})
+
+
+def test_a_marker_set_file_in_a_suite_is_relative_to_the_suite_file(tmp_path: Path):
+    """``motion.marker_set`` is a preset's name or a marker-set ``.toml`` file: given as a file
+    in a suite's ``[overrides]`` or ``[sweep.parameters]`` it is relative to the suite (it had
+    been resolved against the base scenario's folder, where a file of that name was another
+    one, or none); a preset's name is left as it is."""
+    base_dir, suite_dir = tmp_path / "base", tmp_path / "suites"
+    base_dir.mkdir()
+    suite_dir.mkdir()
+    text = (SCENARIOS / "subject01_walk_markers.toml").read_text(encoding="utf-8").replace(
+        '"../src/', f'"{ROOT}/src/')
+    write(base_dir, text, "walk.toml")
+    preset = ROOT / "src" / "fccf" / "data" / "markersets" / "opensim_gait10dof18musc.toml"
+    shutil.copy(preset, suite_dir / "lab.toml")
+    suite = write(suite_dir, "[suite]\nbase = '../base/walk.toml'\n[sweep.parameters]\n"
+                             "'motion.marker_set' = ['lab.toml', 'opensim_gait10dof18musc']\n",
+                  "sweep.toml")
+    points = load_suite(suite).entries
+    assert [type(p).__name__ for p in points] == ["Scenario", "Scenario"], points
+    assert points[0].get("motion.marker_set") == str(suite_dir / "lab.toml")
+    assert points[1].get("motion.marker_set") == "opensim_gait10dof18musc"
+    listed = write(suite_dir, "[suite]\nscenarios = ['../base/walk.toml']\n[overrides]\n"
+                              "'motion.marker_set' = 'lab.toml'\n", "listed.toml")
+    (scn,) = load_suite(listed).entries
+    assert scn.get("motion.marker_set") == str(suite_dir / "lab.toml")
+    assert not (base_dir / "lab.toml").exists()

@@ -149,6 +149,8 @@ class Key:
         doc: one-line description (``docs/scenarios.md`` says more).
         minimum: inclusive lower bound of numbers, or None; ``positive``: strictly > 0.
         kind_defaults: kind -> default, for the kinds whose default differs from ``default``.
+        file_suffix: a text that ends with it is a file path (a preset name otherwise:
+            ``motion.marker_set``), or None.
     """
 
     type: Any
@@ -159,6 +161,7 @@ class Key:
     minimum: float | None = None
     positive: bool = False
     kind_defaults: Mapping[str, Any] | None = None
+    file_suffix: str | None = None
 
     def default_for(self, kind: str) -> Any:
         """The default of this key in a scenario of ``kind``."""
@@ -246,7 +249,8 @@ def _schema_from_specs() -> dict[str, dict[str, Key]]:
         schema[sec][key] = Key(
             tp, first, tuple(allowed) if md["allowed"] is not None else None,
             tuple(k for k, _, _, _ in uses), md["doc"], md["minimum"], md["positive"],
-            kind_defaults={k: d for k, d in defaults.items() if d != first} or None)
+            kind_defaults={k: d for k, d in defaults.items() if d != first} or None,
+            file_suffix=md.get("file_suffix"))
     return schema
 
 
@@ -1104,13 +1108,16 @@ def _expand_sweep(
 
 def _anchored(dotted: str, value: Any, folder: Path) -> Any:
     """``value`` of the scenario key ``dotted`` as written in a suite file in ``folder``: a
-    relative file path (a key of type :data:`~musclealloc.studies.base.FilePath`) made absolute
-    against ``folder`` (paths are relative to the file that names them: the suite, not the
-    scenario it applies to); any other value as it is."""
+    relative file path (a key of type :data:`~musclealloc.studies.base.FilePath`, or a text key
+    whose value ends with its ``file_suffix``: a marker-set ``.toml``) made absolute against
+    ``folder`` (paths are relative to the file that names them: the suite, not the scenario it
+    applies to); any other value (a preset's name) as it is."""
     section, _, key = str(dotted).partition(".")
     spec = SCHEMA.get(section, {}).get(key)
-    if spec is None or not is_file_path(spec.type) or not isinstance(value, str) \
-            or not value.strip():
+    if spec is None or not isinstance(value, str) or not value.strip():
+        return value
+    named = spec.file_suffix is not None and value.strip().lower().endswith(spec.file_suffix)
+    if not (is_file_path(spec.type) or named):  # (a preset's name: as it is)
         return value
     path = Path(value).expanduser()
     return value if path.is_absolute() else str(folder / path)

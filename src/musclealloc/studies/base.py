@@ -199,6 +199,7 @@ def toml_key(
     opt_in: bool = False,
     needs: Sequence[str] | None = None,
     file_default: Any = NO_FILE_DEFAULT,
+    file_suffix: str | None = None,
 ) -> dict[str, Any]:
     """Metadata of a spec field read from the scenario key ``key`` (``section.key`` for a field
     of a study spec, ``key`` for a field of a nested spec, whose section is the nested spec's).
@@ -223,11 +224,15 @@ def toml_key(
         needs: the quantities a kind's results must provide (one of them) for the key to
             apply (above), or None: every kind.
         file_default: the key's default in a file (above).
+        file_suffix: a text key that is a name or, when it ends with this suffix (``".toml"``),
+            a file path (relative to the file that names it, as every path: a suite's
+            ``[overrides]`` and sweep values are anchored at the suite file).
     """
     return {"toml": key, "doc": doc,
             "allowed": None if allowed is None else tuple(allowed), "minimum": minimum,
             "positive": positive, "opt_in": bool(opt_in),
-            "needs": None if needs is None else tuple(needs), "file_default": file_default}
+            "needs": None if needs is None else tuple(needs), "file_default": file_default,
+            "file_suffix": file_suffix}
 
 
 def field_type(cls: type, f: dataclasses.Field) -> Any:

@@ -59,7 +59,8 @@ class LabGaitStudy:
     grf_file: FilePath | None = field(default=None, metadata=toml_key(
         "motion.grf", "user GRF .mot file"))
     marker_set: str = field(default="opensim_gait10dof18musc", metadata=toml_key(
-        "motion.marker_set", "fccf.motion.markersets preset name or a marker-set TOML file"))
+        "motion.marker_set", "fccf.motion.markersets preset name or a marker-set TOML file",
+        file_suffix=".toml"))
     side: str = field(default="both", metadata=toml_key(
         "motion.side", "leg of the plate", allowed=("right", "left", "both")))
     forward_axis: str = field(default="X", metadata=toml_key(
