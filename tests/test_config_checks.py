@@ -488,3 +488,30 @@ def test_a_static_posture_in_degrees_given_as_radians_is_refused(tmp_path: Path,
     ok = tmp_path / "ok.toml"
     ok.write_text(text)
     assert _run(capsys, "validate", str(ok))[0] == 0
+
+
+def test_the_plate_cut_offs_are_checked_against_the_grf_rate_at_validation(tmp_path: Path,
+                                                                            capsys):
+    """subject01's GRF is sampled at 600 Hz (1501 rows over 2.5 s): ``grf_cutoff_hz = 400`` and
+    ``antialias_hz = 300`` filter at that rate beyond (at) its 300 Hz Nyquist frequency. The
+    run had refused them only when it got there (after the joint centres); ``validate`` and
+    ``run`` refuse them now, naming the key and the file; 250 Hz passes."""
+    data = ROOT / "src" / "fccf" / "data" / "opensim_gait10dof18musc"
+    text = (SCENARIOS / "subject01_walk_markers.toml").read_text().replace(
+        '"../src/', f'"{ROOT / "src"}/')
+    assert text.count("grf_cutoff_hz = false") == 1 and text.count('antialias_hz = "auto"') == 1
+    grf = data / "subject01_walk_grf.mot"
+    for edit, key, value in ((("grf_cutoff_hz = false", "grf_cutoff_hz = 400"),
+                              "grf_cutoff_hz", 400),
+                             (('antialias_hz = "auto"', "antialias_hz = 300"),
+                              "antialias_hz", 300)):
+        lab = tmp_path / "lab.toml"
+        lab.write_text(text.replace(*edit))
+        want = (f"INVALID lab: {lab}: [analysis] {key}: {value} Hz is not below the Nyquist "
+                f"frequency 300 Hz of the GRF of {grf}, sampled at 600 Hz (its times): give a "
+                "cut-off below 300 Hz, or false for no filtering")
+        assert _run(capsys, "validate", str(lab)) == (2, [want])
+        code, err = _run(capsys, "run", str(lab), "--out", str(tmp_path / "out"))
+        assert code == 2 and not (tmp_path / "out").exists(), err
+    lab.write_text(text.replace('antialias_hz = "auto"', "antialias_hz = 250"))
+    assert _run(capsys, "validate", str(lab))[0] == 0

@@ -13,6 +13,7 @@ are one line naming the key. Lengths m, moments N·m, forces N.
 from __future__ import annotations
 
 import time
+from collections.abc import Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
@@ -194,9 +195,40 @@ class LabGaitStudy:
         if an["grf_cutoff_hz"] == "markers" and an["cutoff_hz"] is None:
             raise StudyError("analysis.grf_cutoff_hz", '"markers" needs analysis.cutoff_hz (the '
                                                        "markers are not filtered)")
+        _check_plate_cutoffs(an, mo)
         for key in ("max_length_change_m", "max_centre_gap_m"):
             f.off(f"analysis.{key}", "must be a length (m) or false")
         f.low_high("checks.grf_bw_range")
+
+
+def _check_plate_cutoffs(an: Mapping[str, Any], mo: Mapping[str, Any]) -> None:
+    """``analysis.grf_cutoff_hz`` and ``antialias_hz`` (numbers; "markers" is the markers'
+    cut-off, also applied at the plates' rate) below the Nyquist frequency of the GRF ``.mot``
+    they filter, its rate from its time column (the file read once; one that cannot be read is
+    left to the run, which names it): the run had refused them only after the joint centres.
+
+    Raises:
+        StudyError: at the key, naming the cut-off, the Nyquist frequency and the file.
+    """
+    cut = {k: (an["cutoff_hz"] if an[k] == "markers" else an[k])
+           for k in ("grf_cutoff_hz", "antialias_hz")}
+    cut = {k: v for k, v in cut.items()
+           if isinstance(v, int | float) and not isinstance(v, bool)}
+    grf = mo.get("grf")
+    if not cut or not isinstance(grf, str | Path) or not str(grf).lower().endswith(".mot"):
+        return
+    from fccf.exceptions import FccfError
+    from fccf.motion.io import read_mot
+
+    try:
+        t = np.asarray(read_mot(grf)["time"], float)
+    except (FccfError, KeyError):
+        return
+    if t.size < 2 or not t[-1] > t[0]:
+        return
+    rate = (t.size - 1) / (t[-1] - t[0])
+    for key, v in cut.items():
+        check_nyquist(f"analysis.{key}", v, rate, f"the GRF of {grf}", "its times")
 
 
 @dataclass
