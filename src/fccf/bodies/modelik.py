@@ -436,8 +436,9 @@ def _warn_unpaired(kinematics: ModelKinematics, markers: Mapping[str, np.ndarray
     nearly its name (case aside, difflib ratio >= 0.8: ``R.HEEL`` for ``R.Heel``), or fewer than
     :data:`PAIRED_FRACTION_MIN` of the model's markers (those weighted > 0 when ``weights`` is
     given) found — another labelling convention, whose markers the IK had left out silently."""
-    import difflib
     import warnings
+
+    from fccf.bodies.osim import _closest
 
     wanted = [m for m in kinematics.markers
               if weights is None or float(weights.get(m, 0.0)) > 0.0]
@@ -445,12 +446,7 @@ def _warn_unpaired(kinematics: ModelKinematics, markers: Mapping[str, np.ndarray
     if not absent:
         return
     unused = [m for m in markers if m not in kinematics.markers]
-    lower = {u.lower(): u for u in unused}
-    close = {}
-    for m in absent:
-        hit = difflib.get_close_matches(m.lower(), list(lower), n=1, cutoff=0.8)
-        if hit:
-            close[m] = lower[hit[0]]
+    close = {m: t for m in absent if (t := _closest(m, unused, cutoff=0.8)) is not None}
     few = len(names) < PAIRED_FRACTION_MIN * len(wanted)
     if not (close or few):
         return
