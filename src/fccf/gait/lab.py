@@ -109,7 +109,7 @@ _MOMENTS = ("hip_Nm", "knee_Nm", "ankle_Nm", "support_Nm")
 
 # ------------------------------------------------------------------------------- OpenSim model
 def segment_parameters_from_osim(
-    path: str | os.PathLike[str],
+    path: str | os.PathLike[str] | object,
     *,
     side: str = "right",
     heel_marker: str | None = None,
@@ -132,7 +132,8 @@ def segment_parameters_from_osim(
       default ``R.Heel``/``R.Toe.Tip`` or ``L.…``), i.e. the FCCF foot frame.
 
     Args:
-        path: the ``.osim`` model file.
+        path: the ``.osim`` model file, or the model as read (:class:`fccf.bodies.osim.OsimModel`:
+            one parse for both sides).
         side: ``"right"`` (bodies ``*_r``) or ``"left"`` (``*_l``).
         heel_marker: the model's heel marker (default above).
         toe_marker: the model's toe marker (default above).
@@ -141,14 +142,14 @@ def segment_parameters_from_osim(
         DataError: body, joint or marker missing, rotated foot frames (and
         :class:`~fccf.exceptions.ModelFileError` from the reader for an unreadable file).
     """
-    from fccf.bodies.osim import read_osim
+    from fccf.bodies.osim import OsimModel, read_osim
 
     if side not in SIDES:
         raise DataError(f"side must be 'right' or 'left', not {side!r}")
     s = side[0]
     heel_marker = heel_marker or f"{s.upper()}.Heel"
     toe_marker = toe_marker or f"{s.upper()}.Toe.Tip"
-    om = read_osim(path)
+    om = path if isinstance(path, OsimModel) else read_osim(path)
     source = om.source
     joints = {j.name: j for j in om.joints}
 
@@ -937,8 +938,8 @@ def lab_gait_inverse_dynamics(
             heel, toe = (_model_foot_marker(
                 ms, f"{r}_{s[0]}", in_model, om.source, _osim_foot_markers(om, s),
                 f"the {s} foot frame of the .osim segment parameters") for r in ("heel", "toe"))
-            params[s] = segment_parameters_from_osim(segment_parameters, side=s,
-                                                     heel_marker=heel, toe_marker=toe)
+            params[s] = segment_parameters_from_osim(om, side=s, heel_marker=heel,
+                                                     toe_marker=toe)
     else:
         params = dict(segment_parameters or {})
 
