@@ -63,6 +63,7 @@ from fccf.engine.kinematics import (
     KinematicsResult,
     _check_finite,
     _check_frames,
+    _check_positive,
     _check_times,
     _frame_list,
     _length_scale,
@@ -274,11 +275,7 @@ def inverse_dynamics(
     for name, x in (("q", q), ("qd", qd), ("qdd", qdd)):
         _check_finite(x, name, model, who, t)
     if constraint_tol is not None:
-        number = isinstance(constraint_tol, (int, float, np.integer, np.floating))
-        if (isinstance(constraint_tol, (bool, np.bool_)) or not number
-                or not np.isfinite(constraint_tol) or constraint_tol <= 0):
-            raise ModelError(f"{who}: constraint_tol must be a finite number > 0 or None, got "
-                             f"{constraint_tol!r}")
+        _check_positive(constraint_tol, "constraint_tol", who, or_none=True)
     asm = model._assembly()
     tt = asm.times(t if t.shape[0] == n else np.full(n, t[0]))  # (shared by Φ and Φ_q)
     lu = None

@@ -228,9 +228,7 @@ def _check_newton(model: Model, t: object, q0: object, q_guess: object, tol: obj
             raise ModelError(f"{who}: q0 must have shape (n_q = {model.n_q},) for model "
                              f"{model.name!r}, got shape {q0.shape}")
         _check_finite_state(q0, "q0", model, who)
-    number = isinstance(tol, (int, float, np.integer, np.floating))
-    if isinstance(tol, (bool, np.bool_)) or not number or not np.isfinite(tol) or tol <= 0:
-        raise ModelError(f"{who}: tol must be a finite number > 0, got {tol!r}")
+    _check_positive(tol, "tol", who)
     integer = isinstance(max_iter, (int, np.integer))
     if isinstance(max_iter, (bool, np.bool_)) or not integer or max_iter < 0:
         raise ModelError(f"{who}: max_iter must be an integer >= 0, got {max_iter!r}")
@@ -252,6 +250,18 @@ def _check_finite_state(x: np.ndarray, name: str, model: Model, who: str) -> Non
 def _coordinate(model: Model, j: int) -> str:
     """``coordinate 6 (body 'leg' u_x)``."""
     return f"coordinate {j} (body {model.bodies[j // 4].name!r} {_COORDINATES[j % 4]})"
+
+
+def _check_positive(value: object, name: str, who: str, *, or_none: bool = False) -> None:
+    """``value`` a finite number > 0 (a bool is not one).
+
+    Raises:
+        ModelError: naming ``who`` and ``name`` (``or_none``: the message says None is taken).
+    """
+    number = isinstance(value, (int, float, np.integer, np.floating))
+    if isinstance(value, (bool, np.bool_)) or not number or not np.isfinite(value) or value <= 0:
+        raise ModelError(f"{who}: {name} must be a finite number > 0{' or None' * or_none}, got "
+                         f"{value!r}")
 
 
 def _check_finite(x: np.ndarray, name: str, model: Model, who: str, t: np.ndarray) -> None:
