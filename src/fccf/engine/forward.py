@@ -452,9 +452,11 @@ def simulate(
     _warn_if_projected(model, q_in, q0, "q0", "m; unit vectors")
     _warn_if_projected(model, qd_in, qd0, "qd0", "m/s; 1/s")
     # a body of zero mass or inertia that the constraints leave free: named before integrating
-    j = _massless_motion(model, model.jacobian(q0[None, :], t_span[:1]).frame(0).toarray())
-    if j is not None:
-        raise ModelError(_massless_message(model, j, t_span[0]))
+    # (Φ_q built only when some coordinate has no mass)
+    if (model.mass_diagonal() == 0.0).any():
+        j = _massless_motion(model, model.jacobian(q0[None, :], t_span[:1]).frame(0).toarray())
+        if j is not None:
+            raise ModelError(_massless_message(model, j, t_span[0]))
     if method == "ali3p":
         times = np.concatenate([[t_span[0]], t_eval[t_eval > t_span[0]]])
 
