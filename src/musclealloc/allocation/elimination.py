@@ -28,6 +28,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from musclealloc.allocation.native import _filled
 from musclealloc.allocation.problem import AllocationProblem
 from musclealloc.exceptions import AllocationError
 
@@ -64,13 +65,6 @@ def reduce_multipliers(problem: AllocationProblem) -> tuple[np.ndarray, np.ndarr
         return problem.reduced_cache
     problem.reduced_cache = _reduce(problem)
     return problem.reduced_cache
-
-
-def _filled(n: int, value: float) -> np.ndarray:
-    """``np.full(n, value)`` without its Python layer (a third of the time)."""
-    v = np.empty(n)
-    v.fill(value)
-    return v
 
 
 def _rhs(b: np.ndarray, chi: np.ndarray) -> np.ndarray:

@@ -181,10 +181,11 @@ class SeparableProblem:
 _ALL, _ANY = np.logical_and.reduce, np.logical_or.reduce
 
 
-def _ones(n: int) -> np.ndarray:
-    """``np.ones(n)`` (float), without its Python layer (a third of the time)."""
-    v = np.empty(n)
-    v.fill(1.0)
+def _filled(shape: int | tuple[int, ...], value: float) -> np.ndarray:
+    """``np.full(shape, value)`` (float) without its Python layer (a third of the time on the
+    small arrays of a frame's checks)."""
+    v = np.empty(shape)
+    v.fill(value)
     return v
 
 
@@ -614,7 +615,7 @@ def _single_row_root_from_zero(prob: SeparableProblem) -> tuple[np.ndarray, np.n
     full = np.multiply(absb, ub_r, out=full_kk[0])  # its moment at the bound
     # |B| (|B|/(p w))^q: its moment is kk y^q while free
     kk = np.multiply(absb, _pow(absb / pw, q), out=full_kk[1])
-    ones = _ones(n)  # (row sums as matrix–vector products: several times faster)
+    ones = _filled(n, 1.0)  # (row sums as matrix–vector products: several times faster)
     cap = full.dot(ones)  # the largest extra moment
     k_tot = kk.dot(ones)
     feasible = need <= cap * (1.0 + CAPACITY_RTOL)
@@ -1081,7 +1082,7 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
     xp1 = _pow(x, p - 1.0)
     # |a|^p as |a|^{p−1}|a| where that is the same number (p = 2, 3: products), else a power
     wap = w_r * (xp1 * x if p in (2.0, 3.0) else _pow(x, p))
-    ones = _ones(n)  # (row sums as matrix–vector products: several times faster)
+    ones = _filled(n, 1.0)  # (row sums as matrix–vector products: several times faster)
     primal = muscles = wap.dot(ones)
     if prob.reserve_quadratic:
         primal = primal + prob.reserve_weight * (rho * rho).sum(axis=1)
@@ -1125,10 +1126,8 @@ def certify_separable(prob: SeparableProblem, a: np.ndarray, y: np.ndarray, rho:
         comp = comp.max(axis=1) if m else np.zeros(n_f)
     sat = at_ub if bool(_ALL(ub_r > lb_r, axis=None)) else at_ub & (ub_r > lb_r)
     # (the infeasibility fields: none here)
-    nan = np.empty((2, n_f))  # (np.empty and fill: np.full's numbers, without its Python layer)
-    nan.fill(np.nan)
-    nan_w = np.empty((n_f, m))
-    nan_w.fill(np.nan)
+    nan = _filled((2, n_f), np.nan)
+    nan_w = _filled((n_f, m), np.nan)
     ints = np.zeros((2, n_f), dtype=np.int64)
     ints[0] = -1
     cert = Certificate.__new__(Certificate)
