@@ -86,6 +86,7 @@ from musclealloc.studies.base import (
     StudyError,
     StudyErrors,
     field_type,
+    first_line,
     provided,
     spec_from_settings,
     study_kinds,
@@ -1043,17 +1044,12 @@ def load_suite(
         except ScenarioError as exc:
             suite.entries.append(InvalidScenario(base.stem, base, str(exc)))
     if ctx.errors:  # the suite file's own problems, then one line per invalid scenario
-        ctx.errors += [ScenarioError(_first_line(e.message)) for e in suite.entries
+        ctx.errors += [ScenarioError(first_line(e.message)) for e in suite.entries
                        if isinstance(e, InvalidScenario)]
         ctx.raise_errors()
     if not suite.entries and not suite.skipped:
         raise ctx.error("suite", "lists no scenario (give scenarios, glob or base + [sweep])")
     return suite
-
-
-def _first_line(text: str) -> str:
-    lines = [ln.strip() for ln in str(text).splitlines() if ln.strip()]
-    return lines[0] if lines else str(text)
 
 
 def _expand_sweep(
