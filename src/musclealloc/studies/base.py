@@ -58,6 +58,7 @@ __all__ = [
     "spec_from_settings",
     "setting",
     "stage",
+    "check_marker_cutoff",
     "check_nyquist",
     "first_line",
     "muscle_table",
@@ -145,6 +146,36 @@ def check_nyquist(key: str, cutoff_hz: Any, rate_hz: float, source: str,
         raise StudyError(key, f"{cutoff_hz:g} Hz is not below the Nyquist frequency "
                               f"{nyquist:g} Hz of {source}, sampled at {rate_hz:g} Hz{how}: "
                               f"give a cut-off below {nyquist:g} Hz, or false for no filtering")
+
+
+def check_marker_cutoff(motion: Mapping[str, Any], cutoff_hz: float | None) -> None:
+    """``analysis.cutoff_hz`` below the markers' Nyquist frequency (:func:`check_nyquist`):
+    Winter's trial's rate (``motion["trial"]``, its metadata), a ``.trc``'s header ``DataRate``
+    (``motion["markers"]``); a header that cannot be read is left to the run, which reports it
+    as that file's error.
+
+    Raises:
+        StudyError: at ``analysis.cutoff_hz``.
+    """
+    if cutoff_hz is None:
+        return
+    if motion.get("trial") is not None:
+        from fccf.motion.trials import winter_rate_hz
+
+        rate, source = winter_rate_hz(), f"the markers of the trial {motion['trial']!r}"
+    elif motion.get("markers") is not None and str(motion["markers"]).lower().endswith(".trc"):
+        from fccf.exceptions import FccfError
+        from fccf.motion.io import read_trc_rate
+
+        try:
+            rate = read_trc_rate(motion["markers"])
+        except FccfError:
+            return
+        source = f"the markers of {motion['markers']}"
+    else:
+        return
+    check_nyquist("analysis.cutoff_hz", cutoff_hz, rate, source,
+                  "" if motion.get("trial") is not None else "its header's DataRate")
 
 
 @contextlib.contextmanager
@@ -336,6 +367,21 @@ class Subject:
                                  f"{sub['age_group']!r})")
 
 
+def _check_select(select: Sequence[str] | None, default: str) -> None:
+    """``muscles.select``: None (every muscle of the set), else at least one name, none twice.
+    ``default``: how every muscle is asked for (``"omit the key"``, ``"None"``).
+
+    Raises:
+        StudyError: at ``muscles.select``.
+    """
+    if select is not None and not len(select):  # (it had kept every muscle)
+        raise StudyError("muscles.select", f"must name at least one muscle ({default} for every "
+                                           "muscle of the set)")
+    twice = repeated(select)
+    if twice:
+        raise StudyError("muscles.select", f"names {', '.join(map(repr, twice))} twice")
+
+
 @dataclass(frozen=True)
 class MuscleSource:
     """Where the muscles come from (``[muscles]``): a registered set, a file or inline MTU
@@ -372,12 +418,7 @@ class MuscleSource:
             StudyError: naming the key (and the field).
         """
         check_fields(self, "muscles")
-        if self.select is not None and not len(self.select):  # (it had kept every muscle)
-            raise StudyError("muscles.select", "must name at least one muscle (None for every "
-                                               "muscle of the set)")
-        twice = repeated(self.select)
-        if twice:
-            raise StudyError("muscles.select", f"names {', '.join(map(repr, twice))} twice")
+        _check_select(self.select, "None")
 
     @staticmethod
     def check_source(f: Any) -> None:
@@ -390,13 +431,7 @@ class MuscleSource:
         from musclealloc.studies.keys import unknown
 
         mus = f["muscles"]
-        if "select" in f.given_in("muscles") and mus.get("select") is not None \
-                and not len(mus["select"]):  # (it had kept every muscle)
-            raise StudyError("muscles.select", "must name at least one muscle (omit the key for "
-                                               "every muscle of the set)")
-        twice = repeated(mus.get("select"))
-        if twice:
-            raise StudyError("muscles.select", f"names {', '.join(map(repr, twice))} twice")
+        _check_select(mus.get("select"), "omit the key")
         sources = [k for k in ("set", "file", "parameters") if k in f.given_in("muscles")]
         if len(sources) > 1:
             raise StudyError(f"muscles.{sources[1]}", "give only one of set, file or "

@@ -34,7 +34,7 @@ from musclealloc.studies.base import (
     StudyResult,
     Subject,
     check_fields,
-    check_nyquist,
+    check_marker_cutoff,
     first_line,
     frame_ranges,
     muscle_table,
@@ -193,37 +193,12 @@ class GaitStudy:
                 raise unknown("allocation.balanced", j, ["knee", "ankle"], "joint")
         f.low_high("checks.grf_bw_range")
         f.off("analysis.cutoff_hz", "must be a frequency (Hz) or false")
-        _check_cutoff(mo, f["analysis"]["cutoff_hz"])
+        check_marker_cutoff(mo, f["analysis"]["cutoff_hz"])
         sub = f["subject"]
         if sub["age_group"] != "adult" and f["analysis"]["anthropometry"] == "winter":
             raise StudyError("subject.age_group", f"{sub['age_group']!r} needs an anthropometry "
                              "with age groups (analysis.anthropometry = \"deleva\" or "
                              "\"default\"): Winter's table is an adult one")
-
-
-def _check_cutoff(motion: dict[str, Any], cutoff_hz: float | None) -> None:
-    """``analysis.cutoff_hz`` below the markers' Nyquist frequency: Winter's trial's rate (its
-    metadata), a user ``.trc``'s header ``DataRate``; a header that cannot be read is left to
-    the run, which reports it as that file's error."""
-    if cutoff_hz is None:
-        return
-    if motion.get("trial") is not None:
-        from fccf.motion.trials import winter_rate_hz
-
-        rate, source = winter_rate_hz(), f"the markers of the trial {motion['trial']!r}"
-    elif motion.get("markers") is not None and str(motion["markers"]).lower().endswith(".trc"):
-        from fccf.exceptions import FccfError
-        from fccf.motion.io import read_trc_rate
-
-        try:
-            rate = read_trc_rate(motion["markers"])
-        except FccfError:
-            return
-        source = f"the markers of {motion['markers']}"
-    else:
-        return
-    check_nyquist("analysis.cutoff_hz", cutoff_hz, rate, source,
-                  "" if motion.get("trial") is not None else "its header's DataRate")
 
 
 @dataclass

@@ -29,6 +29,7 @@ from musclealloc.studies.base import (
     StudyResult,
     Subject,
     check_fields,
+    check_marker_cutoff,
     check_nyquist,
     first_line,
     nanmax,
@@ -174,17 +175,7 @@ class LabGaitStudy:
                 raise StudyError(key, "does not apply with analysis.segment_parameters (the "
                                       "segments are the model's)")
         f.off("analysis.cutoff_hz", "must be a frequency (Hz) or false")
-        if an["cutoff_hz"] is not None and str(mo["markers"]).lower().endswith(".trc"):
-            from fccf.exceptions import FccfError
-            from fccf.motion.io import read_trc_rate
-
-            try:  # (a header that cannot be read: the run reports it, as that file's error)
-                rate = read_trc_rate(mo["markers"])
-            except FccfError:
-                rate = None
-            if rate is not None:
-                check_nyquist("analysis.cutoff_hz", an["cutoff_hz"], rate,
-                              f"the markers of {mo['markers']}", "its header's DataRate")
+        check_marker_cutoff(mo, an["cutoff_hz"])
         for key, word in (("grf_cutoff_hz", "markers"), ("antialias_hz", "auto")):
             v = an[key]
             if v is True or (isinstance(v, str) and v != word):
