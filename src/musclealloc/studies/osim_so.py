@@ -1219,11 +1219,14 @@ def check_static_optimization(study: StaticOptimizationStudy, criterion: str,
     from musclealloc.allocation.core import check_signed_columns
     from musclealloc.allocation.criteria import make_criterion
 
+    if criterion != "minmax":
+        crit = make_criterion(criterion, p={"quadratic": 2.0, "cubic": 3.0}.get(criterion, p))
+        if crit.p != 1.0:  # (only Σa refuses signed columns: no block split to find them)
+            return
     _, _, _, rows, cols, _ = _split_blocks(study, 0.0)
     if criterion == "minmax":
         _minmax_reserve_rows(study, rows, cols)
         return
-    crit = make_criterion(criterion, p={"quadratic": 2.0, "cubic": 3.0}.get(criterion, p))
     lo = study.problem.activation_min
     check_signed_columns(crit, ", ".join(study.names[j] for j in cols if lo[j] < 0.0))
 
