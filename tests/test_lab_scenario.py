@@ -964,3 +964,20 @@ def test_wrong_axes_are_named_before_the_model_ik(tmp_path, capsys, case, kinema
     scn.write_text(text)
     line = _run_fails(tmp_path, scn, capsys)
     assert line.endswith(f"[motion] markers: DataError: {walk}: {message}"), line
+
+
+def test_a_grf_in_millimetres_fails_in_one_line_before_the_kinematics(tmp_path, capsys):
+    """subject01's GRF with its points in mm (and torques in N·mm) and no ``units=`` header:
+    the run fails at ``[motion] grf`` saying the unit it looks like and the header line to add
+    (it had failed after the IK: "no foot within 100 mm of the centre of pressure", median
+    distances of 339883 mm)."""
+    def in_mm(t):
+        for col in t.columns:
+            if "_force_p" in col or "_torque_" in col:
+                t[col] = t[col] * 1000.0
+
+    grf = _grf_copy(tmp_path / "grf_mm.mot", in_mm)
+    line = _run_fails(tmp_path, _scenario(tmp_path, grf=grf), capsys,
+                      "[motion] grf: DataError:", "grf_mm.mot: plate '': centre of pressure",
+                      "looks to be in 'mm'", "header line 'units=mm'")
+    assert "no foot within" not in line

@@ -485,3 +485,72 @@ def test_a_grf_file_that_writes_the_side_inside_its_column_names(tmp_path):
         for j in ("hip_Nm", "knee_Nm", "ankle_Nm"):
             np.testing.assert_array_equal(getattr(got.legs[side].gait, j),
                                           getattr(ref.legs[side].gait, j), err_msg=j)
+
+
+def _grf_in(tmp_path: Path, factor: float, header: str | None) -> Path:
+    """subject01's GRF with its points and torques multiplied by ``factor`` (1000: mm and
+    N·mm), and a ``header`` line (e.g. ``units=mm``) before ``endheader``."""
+    from fccf.motion.io import read_mot, write_sto
+
+    table = read_mot(GRF)
+    for c in table.columns:
+        if "_force_p" in c or "_torque_" in c:
+            table[c] = table[c] * factor
+    path = write_sto(tmp_path / "grf_units.mot", table, name="grf")
+    if header is not None:
+        text = path.read_text().replace("endheader", f"{header}\nendheader", 1)
+        path.write_text(text)
+    return path
+
+
+@pytest.mark.parametrize("header", ["units=mm", "Units=millimeters", "UNITS = MM"])
+def test_a_grf_in_millimetres_is_read_by_its_units_header(tmp_path, header):
+    """subject01's GRF written in mm (points ×1000, free torques in N·mm) with a header
+    ``units=`` line: the plates are the shipped file's to rounding (×1000 then ×0.001: one
+    ulp), and so are the moments; the file read without its header is refused (below)."""
+    from fccf.motion.io import read_grf_plates
+
+    path = _grf_in(tmp_path, 1000.0, header)
+    mm = read_grf_plates(path)
+    assert [p.plate for p in mm] == ["", "1_"]
+    for got, plate in zip(mm, ("", "1_"), strict=True):
+        ref = read_grf_mot(GRF, plate=plate)
+        np.testing.assert_array_equal(got.force, ref.force)
+        np.testing.assert_allclose(got.cop, ref.cop, rtol=4e-16, atol=0)
+        np.testing.assert_allclose(got.torque, ref.torque, rtol=4e-16, atol=0)
+    got = lab_gait_inverse_dynamics(STATIC, WALK, path, **SUBJECT)
+    ref = lab_gait_inverse_dynamics(STATIC, WALK, GRF, **SUBJECT)
+    for side in ("right", "left"):
+        for j in ("hip_Nm", "knee_Nm", "ankle_Nm"):
+            np.testing.assert_allclose(getattr(got.legs[side].gait, j),
+                                       getattr(ref.legs[side].gait, j), rtol=1e-12,
+                                       atol=1e-9, err_msg=j)
+
+
+def test_a_grf_in_millimetres_without_its_unit_is_refused(tmp_path):
+    """The same file without a ``units=`` line is read in m (OpenSim's convention): its centre
+    of pressure lies hundreds of metres from the origin (the right plate's px: its median
+    |px| over the loaded frames, ×1000). Refused in one line naming the plate, the column, the
+    distance and the unit it looks like (the run had failed later: "no foot within 100 mm of
+    the centre of pressure", at 339883 mm); ``units="mm"`` reads it; an unknown declared unit
+    lists the known ones."""
+    from fccf.motion.io import read_grf_plates, read_mot
+
+    path = _grf_in(tmp_path, 1000.0, None)
+    t = read_mot(GRF)
+    loaded = np.linalg.norm(t[["ground_force_vx", "ground_force_vy", "ground_force_vz"]]
+                            .to_numpy(), axis=1) > 50.0
+    px = float(np.median(np.abs(t["ground_force_px"].to_numpy()[loaded]))) * 1000.0
+    assert px > 20.0  # (hundreds of metres)
+    with pytest.raises(DataError) as info:
+        read_grf_plates(path)
+    msg = str(info.value)
+    assert "\n" not in msg and "plate '': centre of pressure ground_force_px" in msg
+    assert f"{px:.4g} m from the origin" in msg
+    assert "looks to be in 'mm'" in msg and "header line 'units=mm'" in msg
+    np.testing.assert_allclose(read_grf_mot(path, units="mm").cop,
+                               read_grf_mot(GRF).cop, rtol=4e-16, atol=0)
+    bad = _grf_in(tmp_path, 1.0, "units=furlongs")
+    with pytest.raises(DataError, match=r"unknown length unit header units='furlongs' "
+                                        r"\(known: m, cm, mm, in, meters"):
+        read_grf_mot(bad)

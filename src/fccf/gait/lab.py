@@ -66,9 +66,7 @@ from fccf.gait.pipeline import GaitResult, gait_inverse_dynamics
 from fccf.motion.io import (
     ForcePlateData,
     MarkerData,
-    grf_plates,
-    read_grf_mot,
-    read_mot,
+    read_grf_plates,
     read_trc,
 )
 from fccf.motion.jointcentres import (
@@ -591,13 +589,6 @@ def _jsonable(x: object) -> object:
 
 
 # ------------------------------------------------------------------------------- pipeline
-def _read_plates(path: str | os.PathLike[str]) -> list[ForcePlateData]:
-    table = read_mot(path)
-    prefixes = grf_plates(list(table.columns))
-    if not prefixes:
-        raise DataError(f"{path}: no force plate columns (*ground_force_vx, or "
-                        "ground_force_<plate>_vx)")
-    return [read_grf_mot(path, plate=p) for p in prefixes]
 
 
 def _as_markers(data: MarkerData | str | os.PathLike[str]) -> MarkerData:
@@ -789,7 +780,7 @@ def lab_gait_inverse_dynamics(
     static = (_unprefixed(_as_markers(static_trc), labels) if static_trc is not None
               else None)
     walk = _unprefixed(_as_markers(walk_trc), labels).to_metres()
-    plates = list(grf_mot) if not isinstance(grf_mot, (str, os.PathLike)) else _read_plates(
+    plates = list(grf_mot) if not isinstance(grf_mot, (str, os.PathLike)) else read_grf_plates(
         grf_mot
     )
     rate = float(walk.rate_hz)

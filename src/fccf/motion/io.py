@@ -13,7 +13,9 @@ Shapes and units
 * :func:`read_mot` / :func:`read_sto` return a :class:`pandas.DataFrame` with one column per
   label of the file (the first is usually ``time``) and the header in ``DataFrame.attrs``.
 * :class:`ForcePlateData` (from :func:`read_grf_mot`) holds one plate: ``time: (n,)`` s,
-  ``force: (n, 3)`` N, ``cop: (n, 3)`` m, ``torque: (n, 3)`` N·m (the free moment as stored).
+  ``force: (n, 3)`` N, ``cop: (n, 3)`` m, ``torque: (n, 3)`` N·m (the free moment as stored),
+  converted from the length unit of the file's header ``units=`` line when it has one
+  (:func:`read_grf_plates`: every plate of a file, read once).
 
 Unit sanity
 -----------
@@ -23,6 +25,8 @@ person must lie between 5 mm and 3 m, and the largest coordinate below 100 m. Ou
 :class:`~fccf.exceptions.DataError` names the file, the extent and the unit the values look like.
 ``read_trc(path, units="mm")`` overrides a wrong header; ``units="auto"`` takes the plausible unit
 instead (with a warning when it differs from the header).
+A GRF ``.mot`` whose centre of pressure, read in its declared unit (else m), lies over
+:data:`GRF_MAX_COP_M` from the origin in its median loaded frame is refused in the same way.
 
 Every error derives from :class:`fccf.exceptions.FccfError`; input errors are
 :class:`~fccf.exceptions.DataError` and name the file, the line or column, the marker and frames.
@@ -61,6 +65,9 @@ __all__ = [
     "write_sto",
     "grf_plates",
     "read_grf_mot",
+    "read_grf_plates",
+    "GRF_LENGTH_UNITS",
+    "GRF_MAX_COP_M",
     "read_c3d",
     "read_c3d_force_plates",
 ]
@@ -1270,7 +1277,66 @@ def _plate_columns(prefix: str, columns: Sequence[str]) -> tuple[list[str], list
             [f"{prefix}ground_torque_{a}" for a in "xyz"])
 
 
-def read_grf_mot(path: str | os.PathLike[str], *, plate: int | str = 0) -> ForcePlateData:
+#: Length units a GRF ``.mot`` may declare (its header's ``units=``), as metres per unit: the
+#: marker units and their spelled-out names.
+GRF_LENGTH_UNITS: dict[str, float] = {
+    **LENGTH_UNITS, "meters": 1.0, "metres": 1.0, "meter": 1.0, "metre": 1.0,
+    "centimeters": 0.01, "centimetres": 0.01, "millimeters": 0.001, "millimetres": 0.001,
+}
+#: No force plate's centre of pressure lies this far from the lab origin (m): a file whose
+#: loaded frames put it farther is in another length unit.
+GRF_MAX_COP_M = 20.0
+#: A plate carries a foot (for :data:`GRF_MAX_COP_M`'s test) when its force exceeds this (N).
+_LOADED_N = 50.0
+
+
+def _grf_unit(table: pd.DataFrame, units: str | None, path: Path) -> tuple[str, float]:
+    """The length unit of a GRF table's points (``units``, else its header's ``units=`` field,
+    any case, else m: OpenSim's S.I. convention) and its metres per unit."""
+    given = units
+    if given is None:
+        header = table.attrs.get("header", {}) or {}
+        given = next((str(v) for k, v in header.items() if str(k).strip().lower() == "units"),
+                     None)
+        if given is None:
+            return "m", 1.0
+        where = "header units="
+    else:
+        where = "units="
+    key = str(given).strip().lower()
+    if key not in GRF_LENGTH_UNITS:
+        raise DataError(f"{path}: unknown length unit {where}{given!r} (known: "
+                        f"{', '.join(GRF_LENGTH_UNITS)})")
+    return key, GRF_LENGTH_UNITS[key]
+
+
+def _check_cop_unit(path: Path, plate: str, force: np.ndarray, cop_m: np.ndarray, unit: str,
+                    point_cols: list[str], declared: bool) -> None:
+    """Refuse a plate whose centre of pressure, in metres, lies beyond :data:`GRF_MAX_COP_M`
+    from the origin in the median loaded frame (a GRF written in mm read as m), naming the
+    column, the value and the unit it looks like."""
+    loaded = np.linalg.norm(np.nan_to_num(force), axis=1) > _LOADED_N
+    if not loaded.any():
+        return
+    with np.errstate(invalid="ignore"):
+        med = np.nanmedian(np.abs(cop_m[loaded]), axis=0)
+    if not np.isfinite(med).any() or np.nanmax(med) <= GRF_MAX_COP_M:
+        return
+    j = int(np.nanargmax(med))
+    factor = GRF_LENGTH_UNITS[unit]
+    guess = next((u for u in ("mm", "cm") if np.nanmax(med) / factor * LENGTH_UNITS[u]
+                  <= GRF_MAX_COP_M), None)
+    how = (f"the file looks to be in {guess!r}: " if guess else "") + (
+        "correct its header's units= field" if declared else
+        f"declare the unit with a header line 'units={guess or 'mm'}' before endheader")
+    raise DataError(
+        f"{path}: plate {plate!r}: centre of pressure {point_cols[j]} {med[j]:.4g} m from the "
+        f"origin (median of the {int(loaded.sum())} frames with a force above {_LOADED_N:g} N, "
+        f"read in {unit!r}); no plate lies {GRF_MAX_COP_M:g} m away: {how}")
+
+
+def read_grf_mot(path: str | os.PathLike[str], *, plate: int | str = 0,
+                 units: str | None = None) -> ForcePlateData:
     """Read one plate's force, centre of pressure and free torque from an OpenSim GRF ``.mot``.
 
     OpenSim's GRF files name the first plate's columns ``ground_force_vx, ground_force_vy,
@@ -1280,17 +1346,60 @@ def read_grf_mot(path: str | os.PathLike[str], *, plate: int | str = 0) -> Force
     the plate inside the name (``ground_force_r_vx``, ``ground_force_r_px``, ``ground_torque_r_x``)
     are read with ``plate="r_"`` (:func:`grf_plates` lists a file's plates).
 
+    Units: forces in N; points in m and torques in N·m (OpenSim's S.I. convention), or in the
+    length unit the header declares with a ``units=`` line (``mm``, ``cm``, ``m``, ``in`` or
+    their names, e.g. ``millimeters``; torques then in N·that unit), converted to m and N·m.
+    A plate whose centre of pressure lies more than :data:`GRF_MAX_COP_M` from the origin in
+    its median loaded frame (force above 50 N) is refused, naming the unit it looks like: a
+    file in mm read as m had failed later, with distances of hundreds of metres.
+
     Args:
         path: the GRF file.
         plate: ``0`` (no prefix), ``1`` (prefix ``"1_"``), ... or the prefix itself (``"1_"``,
             ``"r_"``).
+        units: the points' length unit, overriding the header's (None: the header's, else m).
 
     Raises:
         DataError: the plate's force or point columns are missing (the message lists the plates
-            present).
+            present); an unknown unit; a centre of pressure beyond :data:`GRF_MAX_COP_M`.
     """
     path = Path(path)
     table = read_mot(path)
+    return _plate_from_table(table, path, plate, _grf_unit(table, units, path),
+                             declared=units is not None or _declares_units(table))
+
+
+def read_grf_plates(path: str | os.PathLike[str], *, units: str | None = None
+                    ) -> list[ForcePlateData]:
+    """Every plate of an OpenSim GRF ``.mot`` (:func:`grf_plates`' order), the file read once;
+    each as :func:`read_grf_mot` reads it (units, checks).
+
+    Args:
+        path: the GRF file.
+        units: the points' length unit, overriding the header's (None: the header's, else m).
+
+    Raises:
+        DataError: no force plate columns, or as :func:`read_grf_mot`.
+    """
+    path = Path(path)
+    table = read_mot(path)
+    prefixes = grf_plates(list(table.columns))
+    if not prefixes:
+        raise DataError(f"{path}: no force plate columns (*ground_force_vx, or "
+                        "ground_force_<plate>_vx)")
+    unit = _grf_unit(table, units, path)
+    declared = units is not None or _declares_units(table)
+    return [_plate_from_table(table, path, p, unit, declared=declared) for p in prefixes]
+
+
+def _declares_units(table: pd.DataFrame) -> bool:
+    return any(str(k).strip().lower() == "units"
+               for k in (table.attrs.get("header", {}) or {}))
+
+
+def _plate_from_table(table: pd.DataFrame, path: Path, plate: int | str,
+                      unit: tuple[str, float], *, declared: bool) -> ForcePlateData:
+    """One plate of a read GRF table (:func:`read_grf_mot`), points and torques in m, N·m."""
     prefix = _plate_prefix(plate)
     force_cols, point_cols, torque_cols = _plate_columns(prefix, list(table.columns))
     missing = [c for c in force_cols + point_cols if c not in table.columns]
@@ -1309,14 +1418,21 @@ def read_grf_mot(path: str | os.PathLike[str], *, plate: int | str = 0) -> Force
         # subject01's left leg by up to 6.9 N·m)
         torque = np.zeros((len(table), 3))
         warnings.warn(f"{path}: plate {plate!r} has no ground_torque columns: its free torque "
-                      "is taken as 0", UserWarning, stacklevel=2)
+                      "is taken as 0", UserWarning, stacklevel=3)
     else:
         absent = [c for c, ok in zip(torque_cols, present_torque, strict=True) if not ok]
         raise DataError(f"{path}: plate {plate!r}: torque columns {absent} missing")
+    name, factor = unit
+    force = table[force_cols].to_numpy(dtype=float)
+    cop = table[point_cols].to_numpy(dtype=float)
+    if factor != 1.0:
+        cop = cop * factor
+        torque = torque * factor
+    _check_cop_unit(path, prefix, force, cop, name, point_cols, declared)
     return ForcePlateData(
         time=table["time"].to_numpy(dtype=float),
-        force=table[force_cols].to_numpy(dtype=float),
-        cop=table[point_cols].to_numpy(dtype=float),
+        force=force,
+        cop=cop,
         torque=torque,
         plate=prefix,
         source=str(path),
