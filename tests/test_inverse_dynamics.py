@@ -249,6 +249,35 @@ def test_q_of_other_times_names_the_driver_and_a_bad_unit_vector_its_body():
         inverse_dynamics(mod, q, k.qd, k.qdd, t)
 
 
+def test_kinematics_of_another_model_or_state_is_not_trusted():
+    """``kinematics=`` had skipped the constraint check and reused its factor whenever its q and
+    t were these, whatever model it was solved for. θ1 = t over 5 frames (t = 0 … 0.4 s):
+
+    - the driver changed afterwards to θ1 = 2t (``set_driver_function``): the positions miss
+      its target by t − 2t, sin(−0.1) = −0.0998 at frame 1 (frame 0, t = 0, meets it): named;
+    - another model whose link 1 is 1.0 m, not 0.9 m: the elbow is off by 0.1 m in x at every
+      frame (link 1's distal end, 1.0 m out, against link 2's proximal joint at 0.9 m),
+      named; before, its multipliers came from the first model's factor;
+    - a second instance of the same model: the answer of no ``kinematics=``, to the bit."""
+    mod = _chain(Polynomial((0.0, 1.0)))
+    t = np.linspace(0.0, 0.4, 5)
+    k = analyse_kinematics(mod, t)
+    ref = inverse_dynamics(mod, k.q, k.qd, k.qdd, t, kinematics=k)
+    twin = _chain(Polynomial((0.0, 1.0)))
+    same = inverse_dynamics(twin, k.q, k.qd, k.qdd, t, kinematics=k)
+    np.testing.assert_array_equal(same.multipliers,
+                                  inverse_dynamics(twin, k.q, k.qd, k.qdd, t).multipliers)
+    np.testing.assert_allclose(same.multipliers, ref.multipliers, rtol=1e-12, atol=1e-12)
+    longer = make_double_pendulum(l1=1.0, phi1=Polynomial((0.0, 1.0)), phi2rel=0.0)
+    with pytest.raises(ModelError, match=r"at frame 0 \(t = 0 s\): revolute joint 'elbow' is "
+                                         r"off by 0\.1 m in x"):
+        inverse_dynamics(longer, k.q, k.qd, k.qdd, t, kinematics=k)
+    mod.set_driver_function("drive1", Polynomial((0.0, 2.0)))
+    with pytest.raises(ModelError, match=r"at frame 1 \(t = 0\.1 s\): absolute angle driver "
+                                         r"'drive1' is off by -0\.0998 .*4 of 5 frames off"):
+        inverse_dynamics(mod, k.q, k.qd, k.qdd, t, kinematics=k)
+
+
 def test_legitimate_positions_pass_the_constraint_check():
     """q solved by analyse_kinematics (|Φ| < 1e-12) and the same written with 6 decimals
     (|Φ| ≤ ~2e-6 m here) pass, with multipliers those of no check; constraint_tol is checked."""

@@ -71,7 +71,7 @@ from fccf.engine.kinematics import (
     factor_frames,
 )
 from fccf.engine.loads import generalized_forces
-from fccf.engine.model import Model
+from fccf.engine.model import Model, same_constraint_state
 from fccf.exceptions import ModelError
 
 __all__ = ["JointReaction", "InverseDynamicsResult", "inverse_dynamics", "CONSTRAINT_TOL"]
@@ -230,7 +230,9 @@ def inverse_dynamics(
     ``gravity=False``. ``qd`` is accepted for symmetry (loads in this engine do not depend on it).
     ``kinematics``: the :func:`~fccf.engine.kinematics.analyse_kinematics` result these
     positions come from; its Φ_q and LU are reused for the transposed solve when its ``q`` and
-    ``t`` are these (otherwise Φ_q is built and factored here).
+    ``t`` are these and it was solved for this model in its present state (the same constraint
+    objects, drivers' functions and offsets: not another model's, nor after
+    ``set_driver_function``); otherwise Φ_q is built and factored here.
     ``q`` must satisfy the constraints Φ(q, t) = 0 (joints, drivers at ``t`` and unit vectors)
     within ``constraint_tol`` (:data:`CONSTRAINT_TOL`): the multipliers are the constraint
     forces only there. The check is one evaluation of Φ for all frames, skipped when
@@ -280,6 +282,7 @@ def inverse_dynamics(
     tt = asm.times(t if t.shape[0] == n else np.full(n, t[0]))  # (shared by Φ and Φ_q)
     lu = None
     if (kinematics is not None and kinematics.factor is not None
+            and same_constraint_state(kinematics.model_state, model._constraint_state())
             and kinematics.q.shape == q.shape and kinematics.t.shape == t.shape
             and (kinematics.q is q or np.array_equal(kinematics.q, q))
             and np.array_equal(kinematics.t, t)):

@@ -83,6 +83,11 @@ class KinematicsResult:
     #: per frame, an estimate of the 1-norm condition number of Φ_q (``(n_frames,)``; see
     #: :data:`SINGULAR_CONDITION`)
     condition: np.ndarray | None = field(default=None, repr=False, compare=False)
+    #: the model's constraints when these were solved (:meth:`fccf.engine.model.Model.
+    #: _constraint_state`): inverse dynamics reuses ``factor`` and skips its constraint check
+    #: only for the same model in the same state (not another model's, nor after a driver
+    #: changed)
+    model_state: tuple | None = field(default=None, repr=False, compare=False)
 
 
 #: the estimated 1-norm condition number of Φ_q above which a frame is near a singular
@@ -1231,4 +1236,5 @@ def analyse_kinematics(
             f"(Φ_q's condition number up to {cond[k]:.2g} at frame {k}, t = {t[k]:g} s; "
             f"{_frame_list(near)}): velocities, accelerations and multipliers there are "
             "unreliable", SingularConfigurationWarning, stacklevel=2)
-    return KinematicsResult(t, q, qd, qdd, res_p, res_v, res_a, iters, jac, lu, cond)
+    return KinematicsResult(t, q, qd, qdd, res_p, res_v, res_a, iters, jac, lu, cond,
+                            model_state=model._constraint_state())

@@ -503,6 +503,14 @@ class Model:
         """Number of coordinates, 4 per body."""
         return 4 * len(self.bodies)
 
+    def _constraint_state(self) -> tuple:
+        """What Φ(q, t) and Φ_q are made of, by identity: each constraint object with its
+        driver's function of time and angle offset (None for the others). A kinematics result
+        keeps it; inverse dynamics reuses that result's factor and residual only when the
+        model's state is the same (:func:`same_constraint_state`)."""
+        return tuple((c, getattr(c, "angle", None), getattr(c, "trajectory", None),
+                      getattr(c, "offset", None)) for c in self.constraints)
+
     @property
     def constraints(self) -> list[Constraint]:
         """All constraints in equation order: unit vectors, joints, drivers."""
@@ -718,6 +726,14 @@ def _gather_points(
     qb = q[:, cols]
     u = qb[..., 2:4]
     return qb[..., 0:2] + xi * u + eta * perp(u)
+
+
+def same_constraint_state(a: tuple | None, b: tuple) -> bool:
+    """Two :meth:`Model._constraint_state` values are of the same constraints (the same
+    objects, functions of time and offsets)."""
+    return a is not None and len(a) == len(b) and all(
+        x[0] is y[0] and x[1] is y[1] and x[2] is y[2] and x[3] == y[3]
+        for x, y in zip(a, b, strict=True))
 
 
 def _spline_group_key(f: SampledTrajectory) -> tuple | None:
