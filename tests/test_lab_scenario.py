@@ -217,11 +217,7 @@ def _shift_marker(dst: Path, marker: str, frames: range, dx_mm: float) -> Path:
 def _failed_checks(tmp_path: Path, walk: Path) -> tuple[dict, list[dict]]:
     """Run the scenario on the walking trial ``walk``: flagged (exit 3); its summary and its
     failed checks."""
-    out = tmp_path / "out"
-    assert main(["run", str(_scenario(tmp_path, walk=walk)), "--out", str(out), "--quiet",
-                 "--set", "output.report=false"]) == 3
-    s = json.loads((out / "bad" / "summary.json").read_text())
-    return s, [c for c in s["checks"] if not c["pass"]]
+    return _failed_checks_with(tmp_path, _scenario(tmp_path, walk=walk))
 
 
 def test_cluster_with_two_visible_markers_fails_the_run(tmp_path, capsys):
@@ -981,3 +977,47 @@ def test_a_grf_in_millimetres_fails_in_one_line_before_the_kinematics(tmp_path, 
                       "[motion] grf: DataError:", "grf_mm.mot: plate '': centre of pressure",
                       "looks to be in 'mm'", "header line 'units=mm'")
     assert "no foot within" not in line
+
+
+def test_a_grf_out_of_sync_with_the_markers_is_a_failed_check(tmp_path):
+    """subject01's GRF with every force column delayed by 48 samples (80 ms at its 600 Hz),
+    its times kept: the plates' heel strikes all move 80 ms later against the markers' (Zeni
+    et al. 2008) — the shipped file's offsets (+19.8 and +25.1 ms right, +29.9 and +25.4 ms
+    left) plus 80 ms, to the file's time rounding (1e-4 s). It had been a complete run with
+    the ankle moment up to 96 N·m off (of a 131 N·m peak); now the check fails for both feet
+    (median +102 ms right, +110 ms left, against ±80 ms), while the shipped file passes it."""
+    def delayed(t):
+        cols = [c for c in t.columns if c != "time"]
+        t[cols] = np.roll(t[cols].to_numpy(), 48, axis=0)
+
+    out = tmp_path / "ok"
+    assert main(["run", str(_scenario(tmp_path, name="ok")), "--out", str(out), "--quiet",
+                 "--set", "output.report=false"]) == 0
+    ok = json.loads((out / "ok" / "summary.json").read_text())["lab_gait"]["legs"]
+    grf = _grf_copy(tmp_path / "grf_late.mot", delayed)
+    s, failed = _failed_checks_with(tmp_path, _scenario(tmp_path, grf=grf))
+    late = s["lab_gait"]["legs"]
+    for side in ("right", "left"):
+        a, b = ok[side]["heel_strike_offsets_s"], late[side]["heel_strike_offsets_s"]
+        assert 0.015 < min(a) and max(a) < 0.035  # (+20 to +30 ms)
+        n = len(b)  # (the left foot's last heel strike, 2.46 s, moves past the markers' end)
+        np.testing.assert_allclose(np.array(b) - np.array(a[:n]), 0.080, atol=2e-4)
+        assert late[side]["heel_strike_offset_s"] == pytest.approx(np.median(b), abs=1e-12)
+    assert [c["name"] for c in failed] == ["right leg: plate vs marker heel strikes",
+                                           "left leg: plate vs marker heel strikes"]
+    assert failed[0]["message"].startswith(
+        "right foot: the plates' heel strikes come +102 ms after the markers' (median of 2; "
+        "threshold ±80 ms;")
+    assert "a GRF out of sync with the markers" in failed[1]["message"]
+    passed = [c for c in json.loads((out / "ok" / "summary.json").read_text())["checks"]
+              if "heel strikes" in c["name"]]
+    assert [c["pass"] for c in passed] == [True, True]
+
+
+def _failed_checks_with(tmp_path: Path, scn: Path) -> tuple[dict, list[dict]]:
+    """Run ``scn``: flagged (exit 3); its summary and its failed checks."""
+    out = tmp_path / "out"
+    assert main(["run", str(scn), "--out", str(out), "--quiet",
+                 "--set", "output.report=false"]) == 3
+    s = json.loads((out / scn.stem / "summary.json").read_text())
+    return s, [c for c in s["checks"] if not c["pass"]]

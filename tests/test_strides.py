@@ -21,7 +21,13 @@ import pytest
 
 from fccf.exceptions import DataError
 from fccf.motion.io import read_grf_mot, read_mot, read_trc, write_sto
-from fccf.motion.strides import assign_plates, find_strides, heel_strikes_from_markers
+from fccf.motion.strides import (
+    Contact,
+    assign_plates,
+    find_strides,
+    heel_strike_offsets,
+    heel_strikes_from_markers,
+)
 
 DATA = Path(__file__).resolve().parents[1] / "src" / "fccf" / "data" / "opensim_gait10dof18musc"
 GRF = DATA / "subject01_walk_grf.mot"
@@ -174,3 +180,27 @@ def test_a_contact_loaded_from_the_markers_first_frame_is_not_a_heel_strike(walk
                                        read_grf_mot(GRF, plate=0).time)
     assert sorted(c.start_s for c in contacts if c.foot == "right" and c.starts_inside) == \
         pytest.approx(list(strikes), abs=1e-9)
+
+
+def test_heel_strike_offsets_pair_each_plate_heel_strike_with_the_nearest_kinematic_one():
+    """Right-foot plate heel strikes at 1.00 s and 2.10 s, one loaded from the first sample
+    (0.0 s: no heel strike) and one at 5.0 s with no kinematic heel strike within 0.3 s; a
+    left contact at 1.5 s. Kinematic heel strikes: right 0.97, 2.05 and 3.0 s, none left::
+
+        plate     |1.00      |2.10           5.00
+        markers  |0.97      |2.05     |3.0
+        offsets   +0.03      +0.05    (none: 2.0 s away)
+
+    so right = [0.03, 0.05] s (time order), left = [] (no kinematic heel strike)."""
+    def contact(foot: str, t0: float, inside: bool = True) -> Contact:
+        return Contact(plate="", foot=foot, start=0, end=1, start_s=t0, end_s=t0 + 0.6,
+                       starts_inside=inside, ends_inside=True, distance_m={})
+
+    contacts = [contact("right", 2.10), contact("right", 0.0, inside=False),
+                contact("right", 1.00), contact("right", 5.0), contact("left", 1.5)]
+    got = heel_strike_offsets(contacts, {"right": np.array([0.97, 2.05, 3.0]),
+                                         "left": np.array([])})
+    np.testing.assert_allclose(got["right"], [0.03, 0.05], rtol=0, atol=1e-12)
+    assert got["left"].size == 0
+    assert heel_strike_offsets(contacts, {"right": np.array([0.97])},
+                               window_s=0.01)["right"].size == 0

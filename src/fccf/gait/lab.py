@@ -83,6 +83,7 @@ from fccf.motion.strides import (
     Stride,
     assign_plates,
     find_strides,
+    heel_strike_offsets,
     heel_strikes_from_markers,
 )
 from fccf.motion.trials import GaitTrial
@@ -523,6 +524,9 @@ class LabGaitResult:
             ``max_centre_gap_m`` is None).
         model_ik: with ``kinematics="model_ik"``, the :class:`fccf.bodies.modelik.IKResult` (the
             model's coordinates and marker errors per frame); else None.
+        heel_strike_offsets_s: foot -> each plate heel strike minus the nearest kinematic one
+            (s; :func:`fccf.motion.strides.heel_strike_offsets`): the plates' clock against the
+            markers'.
     """
 
     legs: dict[str, LegResult]
@@ -533,6 +537,7 @@ class LabGaitResult:
     settings: dict[str, object] = field(default_factory=dict)
     centre_gaps_m: pd.DataFrame = field(default_factory=pd.DataFrame)
     model_ik: IKResult | None = None
+    heel_strike_offsets_s: dict[str, np.ndarray] = field(default_factory=dict)
 
     def write(self, out_dir: str | os.PathLike[str]) -> list[Path]:
         """Write per side ``joint_moments_<side>.csv`` (one leg only: ``joint_moments.csv``),
@@ -906,6 +911,7 @@ def lab_gait_inverse_dynamics(
     kin_hs = {s: heel_strikes_from_markers(feet[s][0], pelvis, t_m, forward=forward)
               for s in SIDES}
     strides = find_strides(contacts, kinematic_heel_strikes=kin_hs)
+    hs_offsets = heel_strike_offsets(contacts, kin_hs)
 
     p_rate = plates[0].rate_hz
     if antialias_hz == "auto":
@@ -1046,7 +1052,7 @@ def lab_gait_inverse_dynamics(
         settings["ik_marker_rms_median_m"] = float(np.median(ik_result.rms_error_m))
     return LabGaitResult(legs=legs, joint_centres=jc, contacts=contacts, strides=strides,
                          segment_table=tables, settings=settings, centre_gaps_m=gaps,
-                         model_ik=ik_result)
+                         model_ik=ik_result, heel_strike_offsets_s=hs_offsets)
 
 
 def _knee_dpdq(mk: ModelKinematics, values: dict[str, np.ndarray], sides: Sequence[str],

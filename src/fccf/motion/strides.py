@@ -10,6 +10,9 @@
   ``(heel − pelvis)·forward``; Zeni J. A., Richards J. G., Higginson J. S., 2008, *Two simple
   methods for determining gait events during treadmill and overground walking using kinematic
   data*, Gait & Posture 27(4):710-714).
+* :func:`heel_strike_offsets`: per foot, each plate heel strike minus the nearest kinematic one:
+  the markers' and the plates' clocks agree when these sit at the method's own offset (subject01
+  of OpenSim's example: +20 to +30 ms); a GRF out of sync with the markers moves them all.
 * :func:`find_strides`: per foot, a stride from each heel strike to the next of the same foot;
   a heel strike is taken from the force plate when a contact assigned to that foot starts within
   ``match_s`` of the kinematic one (or when no markers are given), and the stride is *clean* when
@@ -38,6 +41,7 @@ __all__ = [
     "plate_contacts",
     "assign_plates",
     "heel_strikes_from_markers",
+    "heel_strike_offsets",
     "find_strides",
 ]
 
@@ -302,6 +306,50 @@ def heel_strikes_from_markers(
         shift = 0.5 * (y0 - y2) / curv if curv != 0 else 0.0
         out.append(t[i] + shift * (t[i + 1] - t[i - 1]) / 2)
     return np.asarray(out, dtype=float)
+
+
+#: a plate heel strike is paired with a kinematic one of its foot at most this far (s): half a
+#: stance at walking speed, so a pair is never of two different steps
+HEEL_STRIKE_PAIR_S = 0.3
+
+
+def heel_strike_offsets(
+    contacts: Sequence[Contact],
+    kinematic_heel_strikes: Mapping[str, np.ndarray],
+    *,
+    window_s: float = HEEL_STRIKE_PAIR_S,
+) -> dict[str, np.ndarray]:
+    """Per foot, ``(k,)`` s: each plate heel strike (a contact assigned to the foot that starts
+    inside the trial) minus the nearest kinematic heel strike of that foot, for the pairs at
+    most ``window_s`` apart, in time order.
+
+    The two clocks agree when these sit at the kinematic method's own offset (Zeni et al. 2008
+    find the heel strike from the heel's farthest-forward position: a few frames before the
+    force rises; subject01 of OpenSim's example: +20 to +30 ms); a GRF delayed against the
+    markers by ``d`` (an analog delay, a trigger offset) adds ``d`` to every one.
+
+    Args:
+        contacts: from :func:`assign_plates`.
+        kinematic_heel_strikes: foot -> heel-strike times from the markers
+            (:func:`heel_strikes_from_markers`).
+        window_s: the largest distance of a pair (s).
+
+    Returns:
+        foot -> offsets (s), for each foot of ``kinematic_heel_strikes`` (empty: no pair).
+    """
+    out: dict[str, np.ndarray] = {}
+    for foot, times in kinematic_heel_strikes.items():
+        kin = np.asarray(times, dtype=float)
+        offsets = []
+        for c in sorted((c for c in contacts if c.foot == foot and c.starts_inside),
+                        key=lambda c: c.start_s):
+            if kin.size:
+                d = c.start_s - kin
+                k = int(np.argmin(np.abs(d)))
+                if abs(d[k]) <= window_s:
+                    offsets.append(float(d[k]))
+        out[foot] = np.asarray(offsets, dtype=float)
+    return out
 
 
 def find_strides(

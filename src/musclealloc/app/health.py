@@ -92,6 +92,10 @@ class Checks:
         "max_joint_moment_Nm_per_kg",
         "largest peak hip/knee/ankle moment per body mass in the strides, N·m/kg",
         positive=True, needs=("peak_joint_moment_Nm_per_kg",)))
+    max_heel_strike_offset_s: float = field(default=0.08, metadata=toml_key(
+        "max_heel_strike_offset_s", "largest |median plate heel strike - marker heel strike| "
+        "per foot (s): the GRF's clock against the markers'", positive=True,
+        needs=("heel_strike_offset_s",)))
     min_strides: int = field(default=1, metadata=toml_key(
         "min_strides", "clean strides required per analysed leg", minimum=1,
         needs=("strides",)))
@@ -331,6 +335,19 @@ def checks(th: Checks, result: Mapping[str, Any]) -> list[dict[str, Any]]:
             f"{leg}the {joint} moment peaks at {v:.3g} N·m/kg in the strides (threshold "
             f"{limit_m:g} N·m/kg; walking peaks 1-2 N·m/kg: check the force and moment units "
             "of the GRF file, e.g. a free torque in N·mm, and [subject] mass_kg)"))
+    hs_limit = float(th.max_heel_strike_offset_s)
+    for side, leg in _per_leg(result, "heel_strike_offset_s"):
+        off = leg["heel_strike_offset_s"]
+        if off is None:  # (no plate heel strike with a marker one near it)
+            continue
+        n = len(leg.get("heel_strike_offsets_s") or ())
+        out.append(_check(
+            f"{side} leg: plate vs marker heel strikes", off, hs_limit, abs(off) <= hs_limit,
+            f"{side} foot: the plates' heel strikes come {1e3 * off:+.0f} ms after the "
+            f"markers' (median of {n}; threshold ±{1e3 * hs_limit:.0f} ms; the markers' method, "
+            "Zeni et al. 2008, runs 20-30 ms early in OpenSim's subject01): a GRF out of sync "
+            "with the markers (an analog delay, a trigger offset), or heel strikes the markers "
+            "misplace (a shuffling gait)"))
     for side, leg in _per_leg(result, "peak_vertical_grf_bw"):
         grf = leg["peak_vertical_grf_bw"]
         out.append(_check(

@@ -232,7 +232,8 @@ class LabGaitResult(StudyResult):
                                            "fit_residual_median_m", "fit_residual_max_m",
                                            "ik_marker_error_max_m",
                                            "ik_marker_error_sagittal_max_m",
-                                           "peak_joint_moment_Nm_per_kg")
+                                           "peak_joint_moment_Nm_per_kg",
+                                           "heel_strike_offset_s")
     #: the sections of its report.html after the run table and the checks, in order
     #: (names of :data:`musclealloc.app.report.SECTIONS`)
     report_sections: ClassVar[tuple[str, ...]] = (
@@ -430,6 +431,10 @@ def run_lab_gait(spec: LabGaitStudy, *, progress: Step | None = None) -> LabGait
         }
         legs[side]["peak_joint_moment_Nm_per_kg"] = {
             m: v / float(sub.mass_kg) for m, v in legs[side]["peak_abs_Nm"].items()}
+        # the plates' heel strikes against the markers' (s): their median, what is checked
+        offsets = np.asarray(res.heel_strike_offsets_s.get(side, ()), float)
+        legs[side]["heel_strike_offsets_s"] = [float(v) for v in offsets]
+        legs[side]["heel_strike_offset_s"] = float(np.median(offsets)) if offsets.size else None
     residual = res.joint_centres.residual_m
     timings["outputs"] = time.perf_counter() - t0
     settings = dict(res.settings)
