@@ -263,10 +263,78 @@ def test_model_calibration_places_the_model_centres_exactly(mk):
 def test_model_calibration_errors(mk):
     static, _ = hand_fk({k: v[:1] for k, v in motion(1).items()})
     del static["S3"], static["M1"], static["M2"]
-    with pytest.raises(DataError, match="body 'tibia_r'.*needs >= 3 of its model markers"):
+    with pytest.raises(DataError, match="body 'tibia_r'.*needs >= 3 of its model markers"), \
+            pytest.warns(UserWarning, match=r"found 2 of the 5 markers of synth.osim on the "
+                                            r"bodies it places \(tibia_r\)"):
         model_static_centres(static, mk, ["knee_r"])
     with pytest.raises(DataError, match="no joint 'knee_l'"):
         model_static_centres(static, mk, ["knee_l"])
+
+
+def test_static_markers_the_model_calibration_cannot_pair_by_name_are_warned_about(mk):
+    """The model calibration pairs the static trial's markers with the model's by name, as the
+    IK does, and had calibrated from those that matched without a word. The trial as made warns
+    nothing; a model marker of a body placed (pelvis, tibia_r: 3 + 5 markers) missing next to a
+    label of nearly its name (``s1`` for ``S1``) is named with it, the centres still exact from
+    the other markers; fewer than half found is said with the count, before the error on the
+    body left with < 3."""
+    import warnings
+
+    centres = ["hip_r", "knee_r", "ankle_r"]
+    q_static = {k: v[:1].repeat(5) for k, v in motion(1, phase=0.13).items()}
+    static, at = hand_fk(q_static)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        model_static_centres(static, mk, centres)
+    renamed = {("s1" if k == "S1" else k): v for k, v in static.items()}
+    with pytest.warns(UserWarning) as said:
+        placed = model_static_centres(renamed, mk, centres, source="static.trc")
+    assert [str(w.message) for w in said] == [
+        "static.trc: the model calibration pairs markers by name and found 7 of the 8 markers of "
+        "synth.osim on the bodies it places (pelvis, tibia_r) (not found: 'S1'); trial labels "
+        "close to them: 's1' (model 'S1'): give the trial's markers the model's names (a lab "
+        "marker set: [model_markers])"]
+    assert placed["knee_r"].markers == ("S2", "S3", "M1", "M2")
+    for c in centres:
+        np.testing.assert_allclose(placed[c].point, at[c][0], atol=1e-12)
+    other = {(f"lab_{k}_x" if k in MARKERS["tibia_r"] else k): v  # (all 5: 3 of 8 found)
+             for k, v in static.items()}
+    with pytest.raises(DataError, match="body 'tibia_r'.*needs >= 3"), \
+            pytest.warns(UserWarning, match=r"found 3 of the 8 markers of synth.osim on the bodies "
+                                            r"it places \(pelvis, tibia_r\) \(not found: 'S1', "
+                                            r"'S2', 'S3', 'M1', 'M2'\): give"):
+        model_static_centres(other, mk, centres, source="static.trc")
+
+
+def test_model_calibration_pairs_a_role_under_its_model_markers_name(mk):
+    """A lab whose malleoli are labelled ``LM`` and ``MM`` (the model's ``M1``, ``M2``) and whose
+    static trial lacks two of the shank's model markers: ``[model_markers]`` pairs them with the
+    model's, and the centres are the skeleton's, without a warning; without it the tibia has one
+    of its model markers (an error naming the body)."""
+    import dataclasses
+    import warnings
+
+    ren = {"M1": "LM", "M2": "MM"}
+    q_static = {k: v[:1].repeat(5) for k, v in motion(1, phase=0.13).items()}
+    static, _ = hand_fk(q_static)
+    walk, centres = hand_fk(motion(12))
+    static, walk = ({ren.get(k, k): v for k, v in d.items() if k not in ("S2", "S3")}
+                    for d in (static, walk))
+    ms = MarkerSet(name="lab", markers={"malleolus_lat_r": "LM", "malleolus_med_r": "MM"},
+                   clusters={"pelvis": ("RA", "LA", "SA"), "shank_r": ("S1", "LM", "MM")},
+                   model_markers={"malleolus_lat_r": "M1", "malleolus_med_r": "M2"})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        jc = joint_centres_from_trials(static, walk, ms, centres=("hip_r", "knee_r", "ankle_r"),
+                                       model=mk)
+    for c, xyz in centres.items():
+        np.testing.assert_allclose(jc.centres[c], xyz, rtol=0, atol=1e-9, err_msg=c)
+    with pytest.raises(DataError, match=r"body 'tibia_r'.*found \['S1'\]"), \
+            pytest.warns(UserWarning, match=r"found 1 of the 5 markers of synth.osim on the bodies "
+                                            r"it places \(tibia_r\) \(not found: 'S2', 'S3', "
+                                            r"'M1', 'M2'\)"):
+        joint_centres_from_trials(static, walk, dataclasses.replace(ms, model_markers={}),
+                                  centres=("knee_r",), model=mk)
 
 
 def test_knee_centre_derivative_for_the_generalized_knee_moment(mk):

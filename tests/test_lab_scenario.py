@@ -866,6 +866,56 @@ def test_lab_heel_toe_labels_reach_the_model_through_model_markers(tmp_path, cap
         pd.testing.assert_frame_equal(a, b)
 
 
+def test_model_calibration_names_static_markers_it_cannot_pair(tmp_path):
+    """``kinematics_from = "model_calibration"`` pairs the scaled model's markers with the static
+    trial's by name, as the IK does. subject01 as shipped pairs all 13 of the pelvis and tibias:
+    no warning. Its static trial with ``R.Ankle.Lat`` written ``R.AnkleLat`` had been calibrated
+    from the other 12 without a word: one line in ``summary.json`` warnings names the file, the
+    count, the marker and the label (and the right leg's moments move). A lab marker set that
+    gives the role's label and ``[model_markers] malleolus_lat_r = "R.Ankle.Lat"`` pairs it: no
+    warning, the shipped trial's moments to the bit."""
+    sets = ["--quiet", "--set", "output.report=false",
+            "--set", 'analysis.kinematics_from="model_calibration"',
+            "--set", 'analysis.knee_moment="centre"']
+
+    def run(scn: Path) -> tuple[list[str], dict[str, pd.DataFrame]]:
+        out = tmp_path / "out"
+        assert main(["run", str(scn), "--out", str(out), *sets]) == 0
+        summary = json.loads((out / scn.stem / "summary.json").read_text())
+        assert summary["status"] == "complete", summary["checks"]
+        return ([w for w in summary["warnings"] if "pairs markers by name" in w],
+                {s: pd.read_csv(out / scn.stem / f"joint_moments_{s}.csv")
+                 for s in ("right", "left")})
+
+    said, shipped = run(_scenario(tmp_path, name="calib"))
+    assert said == []
+    lines = STATIC.read_text().splitlines()
+    assert "R.Ankle.Lat" in lines[3].split("\t")
+    lines[3] = "\t".join("R.AnkleLat" if c == "R.Ankle.Lat" else c for c in lines[3].split("\t"))
+    static = tmp_path / "static.trc"
+    static.write_text("\n".join(lines) + "\n")
+    scn = _scenario(tmp_path, name="relabelled")
+    scn.write_text(scn.read_text().replace(str(STATIC), str(static)))
+    said, moments = run(scn)
+    assert said == [f"{static}: the model calibration pairs markers by name and found 12 of the "
+                    f"13 markers of {OSIM} on the bodies it places (pelvis, tibia_r, tibia_l) "
+                    "(not found: 'R.Ankle.Lat'); trial labels close to them: 'R.AnkleLat' (model "
+                    "'R.Ankle.Lat'): give the trial's markers the model's names (a lab marker "
+                    "set: [model_markers])"]
+    assert not moments["right"].equals(shipped["right"])  # (calibrated without the marker)
+    ms = tmp_path / "lab.toml"
+    ms.write_text('name = "lab"\nbase = "opensim_gait10dof18musc"\n[markers]\n'
+                  'malleolus_lat_r = "R.AnkleLat"\n[model_markers]\n'
+                  'malleolus_lat_r = "R.Ankle.Lat"\n')
+    scn = _scenario(tmp_path, name="mapped")
+    scn.write_text(scn.read_text().replace(str(STATIC), str(static)).replace(
+        'marker_set = "opensim_gait10dof18musc"', f'marker_set = "{ms}"'))
+    said, moments = run(scn)
+    assert said == []
+    for side in ("right", "left"):
+        pd.testing.assert_frame_equal(moments[side], shipped[side])
+
+
 def _prefixed(src: Path, dst: Path, prefix: str) -> Path:
     """Copy a .trc with every marker label written ``<prefix>:<label>`` (Vicon Nexus's form)."""
     lines = src.read_text().splitlines()

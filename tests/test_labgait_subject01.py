@@ -239,9 +239,15 @@ def test_model_calibration_vs_opensim_measured(opensim_id):
     """``kinematics="model_calibration"`` (the scaled model's centres placed in the static trial,
     carried by the clusters): hip 12.7 / 11.7 %, knee 10.2 / 17.9 %, ankle 5.1 / 3.3 % (right /
     left) — better than the regression hip (26.7 / 38.5 %) but short of the targets: the 3-D
-    clusters move unlike the planar model's bodies (``docs/jointcentres.md``)."""
-    r = lab_gait_inverse_dynamics(*TRIAL, **SUBJECT, segment_parameters=OSIM,
-                                  kinematics="model_calibration", model=OSIM)
+    clusters move unlike the planar model's bodies (``docs/jointcentres.md``). Every model
+    marker of the pelvis and tibias pairs with the static trial's: no warning of markers it
+    cannot pair by name."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.filterwarnings("error", message=".*pairs markers by name")
+        r = lab_gait_inverse_dynamics(*TRIAL, **SUBJECT, segment_parameters=OSIM,
+                                      kinematics="model_calibration", model=OSIM)
     err = stance_errors(r, opensim_id)
     measured = {("right", "hip"): 12.7, ("left", "hip"): 11.7, ("right", "knee"): 10.2,
                 ("left", "knee"): 17.9, ("right", "ankle"): 5.1, ("left", "ankle"): 3.3}

@@ -338,7 +338,11 @@ def inverse_kinematics(
     if not names:
         raise DataError(f"{source}: none of its markers is a marker of {kinematics.source} with a "
                         "weight > 0")
-    _warn_unpaired(kinematics, markers, weights, names, source)
+    _warn_unpaired(list(kinematics.markers),
+                   [m for m in kinematics.markers
+                    if weights is None or float(weights.get(m, 0.0)) > 0.0],
+                   list(markers), model=kinematics.source, source=source,
+                   which="" if weights is None else " weighted > 0")
     meas = np.stack([np.asarray(markers[m], float) for m in names], axis=1)  # (n, M, 3)
     n = meas.shape[0]
     vis = np.isfinite(meas).all(axis=2)
@@ -425,40 +429,51 @@ def inverse_kinematics(
                     marker_error_sagittal_m=pd.DataFrame(sag), lateral_offset_m=lateral)
 
 
-#: the IK warns when fewer than this fraction of the model's (weighted) markers are in the trial
+#: the IK and the model calibration warn when fewer than this fraction of the model's markers
+#: they pair (those weighted > 0, those of the bodies placed) are in the trial
 PAIRED_FRACTION_MIN = 0.5
 
 
-def _warn_unpaired(kinematics: ModelKinematics, markers: Mapping[str, np.ndarray],
-                   weights: Mapping[str, float] | None, names: list[str], source: str) -> None:
-    """Warn when the IK pairs few of the model's markers with the trial's (markers pair by
-    name, as in OpenSim): a model marker missing from the trial next to a trial label of
-    nearly its name (case aside, difflib ratio >= 0.8: ``R.HEEL`` for ``R.Heel``), or fewer than
-    :data:`PAIRED_FRACTION_MIN` of the model's markers (those weighted > 0 when ``weights`` is
-    given) found — another labelling convention, whose markers the IK had left out silently."""
+def _warn_unpaired(model_markers: Sequence[str], wanted: Sequence[str], trial: Sequence[str], *,
+                   model: object, source: str, by: str = "the IK", which: str = "",
+                   stacklevel: int = 3) -> None:
+    """Warn when ``by`` (the IK, the model calibration) pairs few of the model's markers with
+    the trial's (markers pair by name, as in OpenSim): a model marker of ``wanted`` missing from
+    the trial next to a trial label of nearly its name (case aside, difflib ratio >= 0.8:
+    ``R.HEEL`` for ``R.Heel``), or fewer than :data:`PAIRED_FRACTION_MIN` of ``wanted`` found —
+    another labelling convention, whose markers had been left out silently.
+
+    Args:
+        model_markers: every marker of the model (trial labels that are none of them are the
+            candidates for a missing one).
+        wanted: the model's markers the pairing uses (weighted > 0, on the bodies placed).
+        trial: the trial's labels.
+        model: the model file, for the message; ``which`` follows "markers of <model>"
+            (" weighted > 0").
+        source: the trial's name; ``stacklevel`` that of :func:`warnings.warn` (3: the caller
+            of the function that calls this one).
+    """
     import warnings
 
     from fccf.bodies.osim import _closest
 
-    wanted = [m for m in kinematics.markers
-              if weights is None or float(weights.get(m, 0.0)) > 0.0]
-    absent = [m for m in wanted if m not in markers]
+    labels, known = set(trial), set(model_markers)
+    absent = [m for m in wanted if m not in labels]
     if not absent:
         return
-    unused = [m for m in markers if m not in kinematics.markers]
+    found = len(wanted) - len(absent)
+    unused = [m for m in trial if m not in known]
     close = {m: t for m in absent if (t := _closest(m, unused, cutoff=0.8)) is not None}
-    few = len(names) < PAIRED_FRACTION_MIN * len(wanted)
+    few = found < PAIRED_FRACTION_MIN * len(wanted)
     if not (close or few):
         return
-    what = f"{len(names)} of the {len(wanted)} markers of {kinematics.source}"
-    if weights is not None:
-        what += " weighted > 0"
+    what = f"{found} of the {len(wanted)} markers of {model}{which}"
     pairs = ", ".join(f"{t!r} (model {m!r})" for m, t in close.items())
     missing = ", ".join(repr(m) for m in absent[:8]) + (", ..." if len(absent) > 8 else "")
-    warnings.warn(f"{source}: the IK pairs markers by name and found {what} (not found: "
+    warnings.warn(f"{source}: {by} pairs markers by name and found {what} (not found: "
                   f"{missing}){'; trial labels close to them: ' + pairs if pairs else ''}: give "
                   "the trial's markers the model's names (a lab marker set: [model_markers])",
-                  UserWarning, stacklevel=3)
+                  UserWarning, stacklevel=stacklevel)
 
 
 def _initial_translation(kinematics: ModelKinematics, q: np.ndarray, free: list[str],

@@ -678,7 +678,8 @@ def lab_gait_inverse_dynamics(
         marker_set: :mod:`fccf.motion.markersets` preset name, TOML path or set; it must map the
             heel and toe of each analysed foot (and, with an OpenSim model whose marker names
             are not the lab's labels, give the model's in ``[model_markers]``: the ``.osim``
-            foot frame, the posed heel and toe, the IK's pairing).
+            foot frame, the posed heel and toe, the IK's and the model calibration's
+            pairing).
         side: ``"both"``, ``"right"`` or ``"left"``.
         sex, age_group, height_m, mass_kg: the subject, for
             :func:`fccf.bodies.anthropometry.segment_table` (``age_group``: child / adult /

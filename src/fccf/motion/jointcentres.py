@@ -765,7 +765,8 @@ def joint_centres_from_trials(
             model instead (:func:`model_static_centres`: the model's joint centre placed in the
             static trial by fitting each body's model markers, carried by the cluster of
             :data:`MODEL_CARRIERS`); ``hip_method`` and the marker set's knee/ankle methods are not
-            used (``JointCentres.hip_method`` is ``"model"``).
+            used (``JointCentres.hip_method`` is ``"model"``). A role's marker whose label is not
+            the model's name is paired under the marker set's ``[model_markers]`` name.
 
     Steps: the marker set is checked for every landmark the centres need (error naming the
     landmark and the markers it needs); the hip centres are computed in the static trial from the
@@ -869,7 +870,15 @@ def joint_centres_from_trials(
 
     hips = [c for c in work if c.startswith("hip")]
     if model is not None:
-        placed = model_static_centres(st, model, work, source=st_src)
+        from fccf.bodies.modelik import ModelKinematics
+
+        mk = model if isinstance(model, ModelKinematics) else ModelKinematics.from_osim(model)
+        # a role's marker under the model's name ([model_markers]) where its label is not one
+        # (the model's markers pair by name, as in the IK)
+        rename = {label(r): m for r, m in ms.model_markers.items()
+                  if r in ms.markers and label(r) not in mk.markers and m not in st}
+        placed = model_static_centres({rename.get(k, k): v for k, v in st.items()}, mk, work,
+                                      source=st_src)
         for name in work:
             seg = MODEL_CARRIERS[name.split("_")[0]] + ("" if name.startswith("hip") else
                                                         f"_{name[-1]}")
@@ -1009,6 +1018,11 @@ def model_static_centres(
     positions taken from the subject's scaled model instead of palpation or a regression: the
     walking trial then reconstructs each centre with its cluster (:func:`reconstruct_landmarks`).
 
+    The model's markers pair with the static trial's by name (as OpenSim's): a marker of a body
+    placed missing from the trial next to a label of nearly its name (``R.AnkleLat`` for
+    ``R.Ankle.Lat``, case aside), or fewer than half of those bodies' markers found, is a
+    warning naming them (as the model's IK, :func:`fccf.bodies.modelik.inverse_kinematics`).
+
     Args:
         static: marker name -> ``(n, 3)`` or ``(3,)`` m (same axes as the model's ground: OpenSim's
             X forward, Y up, Z right).
@@ -1020,14 +1034,23 @@ def model_static_centres(
         DataError: a body with fewer than 3 of its model markers in the static trial, a joint the
             model does not have (named).
     """
-    from fccf.bodies.modelik import ModelKinematics
+    from fccf.bodies.modelik import ModelKinematics, _warn_unpaired
 
     mk = model if isinstance(model, ModelKinematics) else ModelKinematics.from_osim(model)
     out: dict[str, ModelCentre] = {}
     poses: dict[str, tuple[RigidFit, tuple[str, ...]]] = {}
+    carriers = {name: MODEL_BODIES[MODEL_CARRIERS[name.split("_")[0]]]
+                + ("" if name.startswith("hip") else f"_{name.split('_')[-1]}")
+                for name in centres}
+    bodies = list(dict.fromkeys(carriers.values()))
+    # (paired by name: a trial in another labelling convention had been calibrated from the
+    # markers that happen to match, or failed on a body with < 3, without naming the labels)
+    _warn_unpaired(list(mk.markers), [m for m, mm in mk.markers.items() if mm.body in bodies],
+                   list(static), model=mk.source, source=source, by="the model calibration",
+                   which=f" on the bodies it places ({', '.join(bodies)})")
     for name in centres:
         joint, side = name.split("_")
-        body = MODEL_BODIES[MODEL_CARRIERS[joint]] + ("" if joint == "hip" else f"_{side}")
+        body = carriers[name]
         if name not in mk._joints:
             raise DataError(f"{mk.source}: no joint {name!r} to place the {name} centre")
         j = mk._joints[name]

@@ -21,7 +21,8 @@ file that names a ``base``)::
 ``[model_markers]`` names the scaled OpenSim model's marker at a role's landmark when the model's
 ``MarkerSet`` calls it otherwise than the lab's label: the ``.osim`` segment parameters' foot
 frame (:func:`fccf.gait.lab.segment_parameters_from_osim`, the model's heel → toe line) and the
-posed model's heel and toe (``foot_markers``) take it (:meth:`MarkerSet.model_marker`). A role not
+posed model's heel and toe (``foot_markers``) take it (:meth:`MarkerSet.model_marker`), and the
+model's IK and model calibration pair the role's marker with the model's under it. A role not
 listed is looked up in the model by the lab's label.
 
 Presets (``src/fccf/data/markersets/``, :data:`PRESETS`): ``opensim_gait10dof18musc`` (the
