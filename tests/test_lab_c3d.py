@@ -25,6 +25,7 @@ force-platform module (``extract_forceplat_data``, an independent implementation
 from __future__ import annotations
 
 import json
+import sys
 import warnings
 from pathlib import Path
 
@@ -565,3 +566,89 @@ def test_kistler_cop_polynomial_is_not_applied_and_says_so(tmp_path):
     with pytest.warns(UserWarning, match=r"poly\.c3d: force plate FP2: FORCE_PLATFORM:FPCOPPOLY"):
         plate = read_c3d_force_plates(path)[1]
     np.testing.assert_allclose(plate.cop[:6], expected_body_load(1, *loads)[1], atol=1e-12)
+
+
+# ------------------------------------------------------------------ the cut-offs at validation
+
+
+def _rates_c3d(path: Path, point_hz: float, analog_hz: float) -> Path:
+    """A C3D of one marker sampled at ``point_hz`` and one analog channel at ``analog_hz``
+    (``validate`` reads its rates only)."""
+    c3d = ezc3d.c3d()
+    c3d["parameters"]["POINT"]["RATE"]["value"] = np.array([point_hz])
+    c3d["parameters"]["POINT"]["LABELS"]["value"] = ("m1",)
+    c3d["data"]["points"] = np.ones((4, 1, 5))
+    c3d["parameters"]["ANALOG"]["RATE"]["value"] = np.array([analog_hz])
+    c3d["parameters"]["ANALOG"]["LABELS"]["value"] = ("Fz1",)
+    c3d["data"]["analogs"] = np.ones((1, 1, 5 * round(analog_hz / point_hz)))
+    c3d.write(str(path))
+    return path
+
+
+def _c3d_lab(tmp_path: Path, walk: Path, *edits: tuple[str, str]) -> Path:
+    """The shipped lab scenario with ``walk`` as its markers and its GRF, then ``edits``."""
+    text = SCN.read_text().replace("../src", str(ROOT / "src"))
+    text = text.replace(str(WALK), str(walk)).replace(str(GRF), str(walk))
+    for old, new in edits:
+        assert text.count(old) == 1, old
+        text = text.replace(old, new)
+    scn = tmp_path / "lab.toml"
+    scn.write_text(text)
+    return scn
+
+
+def _validate(capsys, *argv: str) -> tuple[int, list[str]]:
+    code = main(list(argv))
+    return code, [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
+
+
+def test_a_c3d_trial_s_cut_offs_are_checked_at_validation(tmp_path: Path, capsys):
+    """A C3D walking trial (markers and plates in one file) at POINT:RATE 100 Hz and
+    ANALOG:RATE 1000 Hz: the markers' Nyquist frequency is 100 / 2 = 50 Hz, the plates'
+    1000 / 2 = 500 Hz. ``cutoff_hz = 60`` (and 50, at it), ``grf_cutoff_hz = 600`` and
+    ``antialias_hz = 500`` are refused by ``validate`` and by ``run`` before it starts, naming
+    the key, the Nyquist frequency, the rate and the file; they had passed ``validate`` (the
+    .trc and .mot only were checked). 6 Hz, 49 Hz, "markers" (6 Hz at the plates) and 400 Hz
+    pass."""
+    walk = _rates_c3d(tmp_path / "walk.c3d", 100.0, 1000.0)
+    tail = "give a cut-off below {0} Hz, or false for no filtering"
+    for edit, key, value, nyquist, rate, what in (
+            ("cutoff_hz = 6.0", "cutoff_hz", 60, 50, 100, "markers"),
+            ("cutoff_hz = 6.0", "cutoff_hz", 50, 50, 100, "markers"),
+            ("grf_cutoff_hz = false", "grf_cutoff_hz", 600, 500, 1000, "GRF"),
+            ('antialias_hz = "auto"', "antialias_hz", 500, 500, 1000, "GRF")):
+        lab = _c3d_lab(tmp_path, walk, (edit, f"{key} = {value}"))
+        how = "its POINT:RATE" if what == "markers" else "its ANALOG:RATE"
+        want = (f"INVALID lab: {lab}: [analysis] {key}: {value} Hz is not below the Nyquist "
+                f"frequency {nyquist} Hz of the {what} of {walk}, sampled at {rate} Hz ({how}): "
+                + tail.format(nyquist))
+        assert _validate(capsys, "validate", str(lab)) == (2, [want])
+        code, err = _validate(capsys, "run", str(lab), "--out", str(tmp_path / "out"))
+        assert (code, err) == (2, [want])
+        assert not (tmp_path / "out").exists()
+    for edits in ((), (("cutoff_hz = 6.0", "cutoff_hz = 49"),),
+                  (("grf_cutoff_hz = false", 'grf_cutoff_hz = "markers"'),),
+                  (('antialias_hz = "auto"', "antialias_hz = 400"),)):
+        lab = _c3d_lab(tmp_path, walk, *edits)
+        assert _validate(capsys, "validate", str(lab)) == (0, []), edits
+
+
+def test_a_c3d_trial_s_cut_offs_without_ezc3d_are_left_to_the_run(tmp_path: Path, capsys,
+                                                                  monkeypatch):
+    """Without ezc3d a C3D's rates cannot be read: ``validate`` does not refuse the scenario
+    for that (nor for its 60 Hz cut-off, 50 Hz Nyquist); the run says what to install."""
+    from musclealloc.studies import base
+
+    walk = _rates_c3d(tmp_path / "walk.c3d", 100.0, 1000.0)
+    lab = _c3d_lab(tmp_path, walk, ("cutoff_hz = 6.0", "cutoff_hz = 60"))
+    monkeypatch.setitem(sys.modules, "ezc3d", None)  # makes "import ezc3d" fail
+    base._c3d_rates.cache_clear()
+    try:
+        assert _validate(capsys, "validate", str(lab)) == (0, [])
+        code, err = _validate(capsys, "run", str(lab), "--out", str(tmp_path / "out"))
+    finally:
+        base._c3d_rates.cache_clear()
+    assert code == 1 and len(err) == 1, err
+    assert err[0].startswith(f"FAILED subject01_walk_markers: {lab}: [motion] markers: cannot "
+                             f"read {walk}: OptionalDependencyError: "), err
+    assert err[0].endswith('pip install "musclealloc[c3d]"'), err

@@ -18,6 +18,7 @@ from fccf.motion.io import (
     OptionalDependencyError,
     check_length_units,
     read_c3d,
+    read_c3d_rates,
     read_grf_mot,
     read_mot,
     read_sto,
@@ -440,6 +441,33 @@ def test_read_c3d_with_ezc3d(tmp_path):
     np.testing.assert_allclose(data.sagittal(forward="X", up="Z")["toe"][0], [0.1, 1.0])
     with pytest.raises(DataError, match="not found"):
         read_c3d(tmp_path / "missing.c3d")
+
+
+def test_read_c3d_rates(tmp_path, monkeypatch):
+    """``POINT:RATE`` and ``ANALOG:RATE`` as written (100 Hz markers, 1000 Hz analogs: the
+    rates read_c3d and read_c3d_force_plates give); a file without analogs, whose ANALOG:RATE
+    ezc3d writes as 0, has none; a missing file is a DataError; without ezc3d,
+    OptionalDependencyError."""
+    ezc3d = pytest.importorskip("ezc3d")
+    c3d = ezc3d.c3d()
+    c3d["parameters"]["POINT"]["RATE"]["value"] = [100]
+    c3d["parameters"]["POINT"]["LABELS"]["value"] = ("heel",)
+    c3d["data"]["points"] = np.ones((4, 1, 5))
+    markers = tmp_path / "markers.c3d"
+    c3d.write(str(markers))
+    c3d["parameters"]["ANALOG"]["RATE"]["value"] = [1000]
+    c3d["parameters"]["ANALOG"]["LABELS"]["value"] = ("Fz",)
+    c3d["data"]["analogs"] = np.ones((1, 1, 50))
+    both = tmp_path / "both.c3d"
+    c3d.write(str(both))
+    assert read_c3d_rates(markers) == (100.0, None)
+    assert read_c3d_rates(both) == (100.0, 1000.0)
+    assert read_c3d(both, check_units=False).rate_hz == 100.0
+    with pytest.raises(DataError, match="not found"):
+        read_c3d_rates(tmp_path / "missing.c3d")
+    monkeypatch.setitem(sys.modules, "ezc3d", None)
+    with pytest.raises(OptionalDependencyError, match=r'pip install "musclealloc\[c3d\]"'):
+        read_c3d_rates(both)
 
 
 def test_mot_fewer_rows_than_nrows_is_an_error(tmp_path):

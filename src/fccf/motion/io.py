@@ -70,6 +70,7 @@ __all__ = [
     "GRF_MAX_COP_M",
     "read_c3d",
     "read_c3d_force_plates",
+    "read_c3d_rates",
 ]
 
 #: Length units understood in marker files, as metres per unit.
@@ -1462,6 +1463,41 @@ def _open_c3d(path: Path) -> object:
         return ezc3d.c3d(str(path))
     except Exception as exc:  # ezc3d raises plain RuntimeError / IOError
         raise DataError(f"{path}: cannot read C3D file ({exc})") from None
+
+
+def read_c3d_rates(path: str | os.PathLike[str]) -> tuple[float | None, float | None]:
+    """``POINT:RATE`` and ``ANALOG:RATE`` (Hz) of a C3D file, the rates :func:`read_c3d` (the
+    markers' ``rate_hz``) and :func:`read_c3d_force_plates` (the plates' sample times) use,
+    without reading the markers or the plates (a scenario's cut-offs are checked against them
+    before the trial is read; ezc3d itself reads the whole file: it has no header-only reader).
+
+    Args:
+        path: the ``.c3d`` file.
+
+    Returns:
+        ``(point_rate, analog_rate)``; a parameter that is missing, empty or not > 0 is None.
+
+    Raises:
+        OptionalDependencyError: ezc3d is not installed.
+        DataError: the file is missing or cannot be read.
+    """
+    params = _open_c3d(Path(path))["parameters"]
+    rate_point, rate_analog = (_c3d_rate(params[g]["RATE"]["value"])
+                               if g in params and "RATE" in params[g] else None
+                               for g in ("POINT", "ANALOG"))
+    return rate_point, rate_analog
+
+
+def _c3d_rate(value: object) -> float | None:
+    """The first value of a ``RATE`` parameter, Hz (None: empty, not a number or not > 0, as
+    ezc3d writes ``ANALOG:RATE`` for a file without analogs)."""
+    if value is None or not np.size(value):
+        return None
+    try:
+        rate = float(np.ravel(np.asarray(value, dtype=float))[0])
+    except (TypeError, ValueError):
+        return None
+    return rate if math.isfinite(rate) and rate > 0 else None
 
 
 def read_c3d(

@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import contextlib
 import dataclasses
+import functools
 from collections.abc import Callable, Iterator, Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -60,6 +61,7 @@ __all__ = [
     "stage",
     "check_marker_cutoff",
     "check_nyquist",
+    "c3d_rates",
     "first_line",
     "muscle_table",
     "nanmax",
@@ -148,34 +150,72 @@ def check_nyquist(key: str, cutoff_hz: Any, rate_hz: float, source: str,
                               f"give a cut-off below {nyquist:g} Hz, or false for no filtering")
 
 
-def check_marker_cutoff(motion: Mapping[str, Any], cutoff_hz: float | None) -> None:
+def c3d_rates(path: str | Path) -> tuple[float | None, float | None]:
+    """A C3D file's ``POINT:RATE`` and ``ANALOG:RATE`` (Hz) for the validation's Nyquist checks
+    (:func:`fccf.motion.io.read_c3d_rates`), read once for the markers and the plates of the
+    same file; ``(None, None)`` when ezc3d is not installed or the file cannot be read: that is
+    left to the run, which says so naming the file.
+
+    Args:
+        path: the ``.c3d`` file (read again when it has changed: its time and size are the
+            cache's key).
+    """
+    p = Path(path)
+    try:
+        st = p.stat()
+    except OSError:
+        return None, None
+    return _c3d_rates(str(p), st.st_mtime_ns, st.st_size)
+
+
+@functools.lru_cache(maxsize=16)
+def _c3d_rates(path: str, mtime_ns: int, size: int) -> tuple[float | None, float | None]:
+    from fccf.exceptions import FccfError
+    from fccf.motion.io import read_c3d_rates
+
+    try:  # (OptionalDependencyError, without ezc3d, is an FccfError)
+        return read_c3d_rates(path)
+    except FccfError:
+        return None, None
+
+
+def check_marker_cutoff(motion: Mapping[str, Any], cutoff_hz: float | None, *,
+                        c3d: bool = False) -> None:
     """``analysis.cutoff_hz`` below the markers' Nyquist frequency (:func:`check_nyquist`):
     Winter's trial's rate (``motion["trial"]``, its metadata), a ``.trc``'s header ``DataRate``
-    (``motion["markers"]``); a header that cannot be read is left to the run, which reports it
-    as that file's error.
+    (``motion["markers"]``) or, with ``c3d`` (lab_gait, which reads C3D markers), a ``.c3d``'s
+    ``POINT:RATE`` (:func:`c3d_rates`); a header that cannot be read, or a C3D without ezc3d,
+    is left to the run, which reports it as that file's error.
 
     Raises:
         StudyError: at ``analysis.cutoff_hz``.
     """
     if cutoff_hz is None:
         return
+    markers = motion.get("markers")
+    suffix = str(markers).lower() if markers is not None else ""
     if motion.get("trial") is not None:
         from fccf.motion.trials import winter_rate_hz
 
-        rate, source = winter_rate_hz(), f"the markers of the trial {motion['trial']!r}"
-    elif motion.get("markers") is not None and str(motion["markers"]).lower().endswith(".trc"):
+        check_nyquist("analysis.cutoff_hz", cutoff_hz, winter_rate_hz(),
+                      f"the markers of the trial {motion['trial']!r}")
+        return
+    if suffix.endswith(".trc"):
         from fccf.exceptions import FccfError
         from fccf.motion.io import read_trc_rate
 
         try:
-            rate = read_trc_rate(motion["markers"])
+            rate = read_trc_rate(markers)
         except FccfError:
             return
-        source = f"the markers of {motion['markers']}"
+        how = "its header's DataRate"
+    elif c3d and suffix.endswith(".c3d"):
+        rate, how = c3d_rates(markers)[0], "its POINT:RATE"
+        if rate is None:
+            return
     else:
         return
-    check_nyquist("analysis.cutoff_hz", cutoff_hz, rate, source,
-                  "" if motion.get("trial") is not None else "its header's DataRate")
+    check_nyquist("analysis.cutoff_hz", cutoff_hz, rate, f"the markers of {markers}", how)
 
 
 @contextlib.contextmanager

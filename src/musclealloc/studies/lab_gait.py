@@ -28,6 +28,7 @@ from musclealloc.studies.base import (
     StudyError,
     StudyResult,
     Subject,
+    c3d_rates,
     check_fields,
     check_marker_cutoff,
     check_nyquist,
@@ -175,7 +176,7 @@ class LabGaitStudy:
                 raise StudyError(key, "does not apply with analysis.segment_parameters (the "
                                       "segments are the model's)")
         f.off("analysis.cutoff_hz", "must be a frequency (Hz) or false")
-        check_marker_cutoff(mo, an["cutoff_hz"])
+        check_marker_cutoff(mo, an["cutoff_hz"], c3d=True)
         for key, word in (("grf_cutoff_hz", "markers"), ("antialias_hz", "auto")):
             v = an[key]
             if v is True or (isinstance(v, str) and v != word):
@@ -194,9 +195,12 @@ class LabGaitStudy:
 
 def _check_plate_cutoffs(an: Mapping[str, Any], mo: Mapping[str, Any]) -> None:
     """``analysis.grf_cutoff_hz`` and ``antialias_hz`` (numbers; "markers" is the markers'
-    cut-off, also applied at the plates' rate) below the Nyquist frequency of the GRF ``.mot``
-    they filter, its rate from its time column (the file read once; one that cannot be read is
-    left to the run, which names it): the run had refused them only after the joint centres.
+    cut-off, also applied at the plates' rate) below the Nyquist frequency of the GRF they
+    filter: a ``.mot``'s rate from its time column (the file read once), a C3D's plates' from
+    its ``ANALOG:RATE`` (:func:`~musclealloc.studies.base.c3d_rates`, the rate of the times
+    :func:`fccf.motion.io.read_c3d_force_plates` gives). A file that cannot be read, or a C3D
+    without ezc3d, is left to the run, which names it: the run had refused them only after the
+    joint centres.
 
     Raises:
         StudyError: at the key, naming the cut-off, the Nyquist frequency and the file.
@@ -206,20 +210,26 @@ def _check_plate_cutoffs(an: Mapping[str, Any], mo: Mapping[str, Any]) -> None:
     cut = {k: v for k, v in cut.items()
            if isinstance(v, int | float) and not isinstance(v, bool)}
     grf = mo.get("grf")
-    if not cut or not isinstance(grf, str | Path) or not str(grf).lower().endswith(".mot"):
+    suffix = str(grf).lower() if isinstance(grf, str | Path) else ""
+    if not cut or not suffix.endswith((".mot", ".c3d")):
         return
-    from fccf.exceptions import FccfError
-    from fccf.motion.io import read_mot
+    if suffix.endswith(".c3d"):
+        rate, how = c3d_rates(grf)[1], "its ANALOG:RATE"
+        if rate is None:
+            return
+    else:
+        from fccf.exceptions import FccfError
+        from fccf.motion.io import read_mot
 
-    try:
-        t = np.asarray(read_mot(grf)["time"], float)
-    except (FccfError, KeyError):
-        return
-    if t.size < 2 or not t[-1] > t[0]:
-        return
-    rate = (t.size - 1) / (t[-1] - t[0])
+        try:
+            t = np.asarray(read_mot(grf)["time"], float)
+        except (FccfError, KeyError):
+            return
+        if t.size < 2 or not t[-1] > t[0]:
+            return
+        rate, how = (t.size - 1) / (t[-1] - t[0]), "its times"
     for key, v in cut.items():
-        check_nyquist(f"analysis.{key}", v, rate, f"the GRF of {grf}", "its times")
+        check_nyquist(f"analysis.{key}", v, rate, f"the GRF of {grf}", how)
 
 
 @dataclass
