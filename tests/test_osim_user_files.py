@@ -60,6 +60,37 @@ def test_grf_data_must_cover_the_frames(files: Path):
     assert np.isfinite(ok.generalized_forces.to_numpy()).all()
 
 
+def test_external_forces_applied_to_the_other_foot_are_refused(files: Path):
+    """The ExternalLoads' ``applied_to_body`` swapped (the right plate's force on calcn_l, the
+    left's on calcn_r): each force's point, the plate's centre of pressure, lies far from the
+    foot it is applied to and near the other over its loaded frames (> 50 N); it had been a
+    run flagged only by its reserves (70 % of the ankle moment) without the cause. Refused,
+    naming the force, both bodies and both distances; the second plate alone on calcn_r (both
+    forces on the right foot) is refused naming the left force; the shipped file runs."""
+    _edit(files / XML, "<applied_to_body>calcn_r</applied_to_body>",
+          "<applied_to_body>TMP</applied_to_body>")
+    _edit(files / XML, "<applied_to_body>calcn_l</applied_to_body>",
+          "<applied_to_body>calcn_r</applied_to_body>")
+    both_right = (files / XML).read_text().replace("<applied_to_body>TMP</applied_to_body>",
+                                                  "<applied_to_body>calcn_r</applied_to_body>")
+    _edit(files / XML, "<applied_to_body>TMP</applied_to_body>",
+          "<applied_to_body>calcn_l</applied_to_body>")
+    with pytest.raises(DataError) as err:
+        inverse_dynamics_from_ik(files / MODEL, files / IK, files / XML)
+    msg = str(err.value)
+    assert "\n" not in msg and msg.startswith(
+        f"{files / XML}: ExternalForce 'right' is applied to 'calcn_l', but its point "
+        "(ground_force_px, y) lies 0.459 m from 'calcn_l' and 0.189 m from 'calcn_r' (medians "
+        "over its 95 frames with a force above 50 N): applied_to_body swapped between the sides?")
+    (files / XML).write_text(both_right)
+    with pytest.raises(DataError, match=r"ExternalForce 'left' is applied to 'calcn_r', but its "
+                                        r"point \(1_ground_force_px, y\) lies 0\.481 m from "
+                                        r"'calcn_r' and 0\.163 m from 'calcn_l'"):
+        inverse_dynamics_from_ik(files / MODEL, files / IK, files / XML)
+    ok = inverse_dynamics_from_ik(DATA / MODEL, DATA / IK, DATA / XML, time_range=(0.5, 0.7))
+    assert np.isfinite(ok.generalized_forces.to_numpy()).all()
+
+
 def test_applies_force_false_turns_a_force_off(files: Path):
     """OpenSim 4 disables a component by ``appliesForce = false``: the left foot's GRF so
     disabled gives the generalized forces of the same force disabled by ``isDisabled`` (it had

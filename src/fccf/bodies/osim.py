@@ -2089,11 +2089,52 @@ def _external_loads(
                     point = o + _apply(a, point)
             else:  # OpenSim: the applied body's origin
                 point = poses[s.body][0]
+            if s.point_identifier and poses is not None:
+                _check_applied_side(xml_path, s, force, point, poses)
             loads.append(GlobalPointForce(body, point, force, name=s.name))
         if s.torque_identifier:
             torque = column(s.torque_identifier, "z")
             loads.append(PureMoment(body, torque, name=s.name + ".torque"))
     return loads
+
+
+#: an external force loads its body when its magnitude exceeds this (N), for
+#: :func:`_check_applied_side`
+_LOADED_FORCE_N = 50.0
+#: :func:`_check_applied_side` refuses a force whose point lies this much nearer (as a fraction)
+#: the applied body's mirror than the body itself, and at least :data:`_SIDE_MIN_DISTANCE_M` away
+_SIDE_RATIO = 0.5
+_SIDE_MIN_DISTANCE_M = 0.25
+
+
+def _check_applied_side(xml_path: Path, s: ExternalForceSpec, force: np.ndarray,
+                        point: np.ndarray, poses: Mapping[str, tuple[np.ndarray, np.ndarray]]
+                        ) -> None:
+    """Refuse an external force applied to a sided body (``calcn_r``) whose point lies, over
+    its loaded frames, much nearer the other side's body (``calcn_l``) than its own: the
+    ExternalLoads' ``applied_to_body`` swapped between the feet (each plate's force then acts
+    on the foot in the air; subject01's swapped: 0.46 m from its body, 0.19 m from the other,
+    against 0.19 m and 0.46 m as shipped, and reserves of 70 % of the ankle moment).
+
+    Raises:
+        DataError: naming the force, both bodies and their median distances.
+    """
+    b = s.body
+    mirror = (b[:-2] + ("_l" if b.endswith("_r") else "_r")) if b[-2:] in ("_r", "_l") else None
+    if mirror is None or mirror not in poses or b not in poses:
+        return
+    on = np.linalg.norm(np.nan_to_num(force), axis=1) > _LOADED_FORCE_N
+    if not on.any():
+        return
+    d_own = float(np.median(np.linalg.norm(point[on] - poses[b][0][on], axis=1)))
+    d_other = float(np.median(np.linalg.norm(point[on] - poses[mirror][0][on], axis=1)))
+    if d_own > _SIDE_MIN_DISTANCE_M and d_other < _SIDE_RATIO * d_own:
+        raise DataError(
+            f"{xml_path}: ExternalForce {s.name!r} is applied to {b!r}, but its point "
+            f"({s.point_identifier}x, y) lies {d_own:.3g} m from {b!r} and {d_other:.3g} m "
+            f"from {mirror!r} (medians over its {int(on.sum())} frames with a force above "
+            f"{_LOADED_FORCE_N:g} N): applied_to_body swapped between the sides? (a plate's "
+            "force goes to the foot standing on it)")
 
 
 # ============================================================================ coordinates
