@@ -188,3 +188,101 @@ def test_p_1_with_signed_reserves_fails_before_any_allocation():
         "ankle_angle_r_reserve, hip_flexion_l_reserve, knee_angle_l_reserve, "
         "ankle_angle_l_reserve may be negative)")
     assert not [s for s in steps if s.startswith("allocation ")], steps
+
+
+GAIT2392 = (ROOT / "src" / "musclealloc" / "data" / "muscles"
+            / "gait2392_right_leg_ankle_muscles.osim")
+
+
+def _right_leg_files(tmp_path: Path) -> tuple[Path, Path]:
+    """subject01's ExternalLoads with its right plate only (the trimmed gait2392 has no left
+    foot) next to its GRF data, and its reserve actuators of the coordinates that model has
+    (pelvis and right leg)."""
+    import shutil
+    import xml.etree.ElementTree as ET
+
+    data = ROOT / "src" / "fccf" / "data" / "opensim_gait10dof18musc"
+    shutil.copy(data / "subject01_walk_grf.mot", tmp_path)
+    tree = ET.parse(data / "subject01_walk_grf.xml")
+    for parent in tree.iter():
+        for ef in [c for c in parent if c.tag == "ExternalForce" and c.get("name") == "left"]:
+            parent.remove(ef)
+    xml = tmp_path / "grf_right.xml"
+    tree.write(xml)
+    acts = ET.parse(data / "gait10dof_Reserve_Actuators.xml")
+    keep = ("pelvis_tilt", "pelvis_tx", "pelvis_ty", "hip_flexion_r", "knee_angle_r",
+            "ankle_angle_r")
+    for parent in acts.iter():
+        for a in [c for c in parent if c.find("coordinate") is not None
+                  and c.find("coordinate").text.strip() not in keep]:
+            parent.remove(a)
+    act = tmp_path / "reserves_right.xml"
+    acts.write(act)
+    return xml, act
+
+
+def test_a_3d_model_is_read_projected_on_the_sagittal_plane(tmp_path):
+    """The package's trimmed gait2392 (OpenSim's 3-D model: pelvis and right leg, 12 ankle
+    muscles) with subject01's IK, right plate and reserves: ``planar = "strict"`` (the
+    default) fails in one line naming the first out-of-plane axis and the key to give;
+    ``planar = "project"`` runs, and summary.json says what the projection did — held at 0 the
+    seven coordinates out of the plane (pelvis list, rotation and tz, hip adduction and
+    rotation, subtalar, mtp), the ankle's rotation folded onto z from its axis (−0.105,
+    −0.174, 0.979): arccos(0.97913) = 11.727° (docs/osim.md). ``hold`` with ``strict`` is
+    refused at load."""
+    from musclealloc.app.cli import main
+
+    xml, act = _right_leg_files(tmp_path)
+    text = SCN.read_text().replace("../src", str(ROOT / "src"))
+    data = ROOT / "src" / "fccf" / "data" / "opensim_gait10dof18musc"
+    text = (text.replace(str(data / "subject01_scaled.osim"), str(GAIT2392))
+            .replace(str(data / "subject01_walk_grf.xml"), str(xml))
+            .replace(str(data / "gait10dof_Reserve_Actuators.xml"), str(act))
+            .replace('name = "gait10dof18musc_walk"', 'name = "g2392"'))
+    scn = tmp_path / "g2392.toml"
+    scn.write_text(text)
+    out = tmp_path / "out"
+    assert main(["run", str(scn), "--out", str(out), "--quiet"]) == 1
+    assert not (out / "g2392").exists()
+    proj = tmp_path / "g2392p.toml"
+    proj.write_text(text.replace('\nmode = "package"', '\nmode = "package"\nplanar = "project"')
+                    .replace('name = "g2392"', 'name = "g2392p"'))
+    assert main(["run", str(proj), "--out", str(out), "--quiet", "--allow-failed-checks",
+                 "--set", "output.report=false"]) == 0
+    s = json.loads((out / "g2392p" / "summary.json").read_text())
+    assert s["status"] in ("complete", "flagged")
+    assert s["projection"]["held"] == {c: 0.0 for c in (
+        "pelvis_list", "pelvis_rotation", "pelvis_tz", "hip_adduction_r", "hip_rotation_r",
+        "subtalar_angle_r", "mtp_angle_r")}
+    fold = s["projection"]["folded"]["ankle_r"]
+    assert fold["coordinate"] == "ankle_angle_r"
+    assert fold["tilt_deg"] == pytest.approx(np.degrees(np.arccos(fold["axis"][2])), abs=1e-9)
+    assert fold["tilt_deg"] == pytest.approx(11.727, abs=1e-3)
+    assert any("read on the sagittal plane" in n for n in s["notes"])
+    for key in ("quadratic", "cubic", "minmax"):
+        assert s["allocations"][f"{key}__NATIVE"]["frames"] == 151
+    held = tmp_path / "held.toml"
+    held.write_text(text.replace('\nmode = "package"',
+                                 '\nmode = "package"\nhold = ["pelvis_list"]'))
+    with pytest.raises(ScenarioError, match=r'\[osim\] hold: applies to a projected model only: '
+                                            r'give osim.planar = "project"'):
+        load_scenario(held)
+
+
+def test_a_3d_model_without_projection_says_the_key(tmp_path, capsys):
+    """The same 3-D model with the default ``planar = "strict"``: the one-line error names
+    the joint, the axis and the coordinate out of the plane, then the key that reads it
+    projected."""
+    from musclealloc.app.cli import main
+
+    text = SCN.read_text().replace("../src", str(ROOT / "src")).replace(
+        str(ROOT / "src" / "fccf" / "data" / "opensim_gait10dof18musc" / "subject01_scaled.osim"),
+        str(GAIT2392))
+    scn = tmp_path / "strict.toml"
+    scn.write_text(text)
+    assert main(["run", str(scn), "--out", str(tmp_path / "out")]) == 1
+    err = capsys.readouterr().err
+    line = next(ln for ln in err.splitlines() if ln.startswith("FAILED"))
+    assert "out of the sagittal plane; a 3-D model is read on the sagittal plane with " \
+           'osim.planar = "project" (docs/osim.md, Projection)' in line
+    assert "coordinate 'pelvis_list'" in line

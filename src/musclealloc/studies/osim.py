@@ -10,8 +10,10 @@ eom_residual, frame) and OpenSim's ``<name>_StaticOptimization_activation.sto`` 
 
 from __future__ import annotations
 
+import contextlib
 import time
 import warnings
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
@@ -49,7 +51,17 @@ class OsimStudy:
     reserve actuators; the coordinate filter; the static optimisation's mode and criteria."""
 
     model_file: FilePath | None = field(default=None, metadata=toml_key(
-        "osim.model", "OpenSim .osim model (planar)"))
+        "osim.model", "OpenSim .osim model (planar, or 3-D with planar = \"project\")"))
+    planar: str = field(default="strict", metadata=toml_key(
+        "osim.planar", "\"strict\": a planar model; \"project\": a 3-D model read on the "
+        "sagittal plane (fccf.bodies.osim.read_osim; docs/osim.md, Projection)",
+        allowed=("strict", "project")))
+    hold: tuple[str, ...] = field(default=(), metadata=toml_key(
+        "osim.hold", "coordinates the projection holds at their defaults, besides those out "
+        "of the plane (planar = \"project\")"))
+    max_axis_tilt_deg: float = field(default=20.0, metadata=toml_key(
+        "osim.max_axis_tilt_deg", "the projection folds a rotation axis within this of z, "
+        "holds one farther (degrees; planar = \"project\")", positive=True))
     ik_file: FilePath | None = field(default=None, metadata=toml_key(
         "osim.ik", "IK coordinates .mot"))
     external_loads_file: FilePath | None = field(default=None, metadata=toml_key(
@@ -137,6 +149,11 @@ class OsimStudy:
             raise StudyError("osim.time_range_s",
                              f"must be [start, end] with start <= end, got {tr}")
         f.off("osim.lowpass_hz", "must be a cut-off in Hz or false", false_is_none=False)
+        if o["planar"] == "strict":
+            for key, default in (("hold", ((), [])), ("max_axis_tilt_deg", (20.0,))):
+                if o.get(key) not in (None, *default):
+                    raise StudyError(f"osim.{key}", 'applies to a projected model only: give '
+                                                    'osim.planar = "project"')
         if o.get("external_loads"):  # its GRF data file counts in the settings hash too
             from fccf.bodies.osim import read_external_loads
             from fccf.exceptions import FccfError
@@ -204,6 +221,21 @@ class OsimResult(StudyResult):
         return names
 
 
+@contextlib.contextmanager
+def _three_d_hint(spec: OsimStudy) -> Iterator[None]:
+    """A 3-D model refused by the planar reader (``planar = "strict"``): its error says how to
+    read it projected."""
+    from fccf.exceptions import ModelFileError
+
+    try:
+        yield
+    except ModelFileError as exc:
+        if spec.planar != "strict" or "out of the sagittal plane" not in str(exc):
+            raise
+        raise ModelFileError(f"{exc}; a 3-D model is read on the sagittal plane with "
+                             'osim.planar = "project" (docs/osim.md, Projection)') from exc
+
+
 @register_study("osim", OsimStudy)
 def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
     """Run an OpenSim-model study (see the module docstring).
@@ -228,9 +260,17 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
     step("inverse dynamics and the allocation problem")
     lp = spec.lowpass_hz
     tr = None if spec.time_range_s is None else tuple(spec.time_range_s)
-    with stage("osim", "cannot build the static optimisation"):
+    model: Any = spec.model_file
+    if spec.planar == "project":  # (read here: the projection's options are the scenario's)
+        from fccf.bodies.osim import build_fccf_model, read_osim
+
+        with stage("osim.model", f"cannot read {spec.model_file}"):
+            model = build_fccf_model(read_osim(
+                spec.model_file, planar="project", hold=list(spec.hold) or None,
+                max_axis_tilt_deg=float(spec.max_axis_tilt_deg)))
+    with stage("osim", "cannot build the static optimisation"), _three_d_hint(spec):
         study = build_static_optimization(
-            spec.model_file, spec.ik_file, spec.external_loads_file, spec.actuators_file,
+            model, spec.ik_file, spec.external_loads_file, spec.actuators_file,
             mode=spec.mode, lowpass_hz=None if lp is None else float(lp), filter=spec.filter,
             time_range=tr)
     timings["problem"] = time.perf_counter() - t0
@@ -316,6 +356,17 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
             "Millard's minimum_activation is not applied) and the coordinate reserves are the "
             f"allocation's L1-penalised reserves (weight {DEFAULT_RESERVE_WEIGHT:g} per N·m), "
             "mapped to their columns (docs/osim.md)")
+    proj = getattr(getattr(idr.fccf, "osim", None), "projection", None)
+    if proj is not None:  # what the projection of the 3-D model did (docs/osim.md)
+        result.summary["projection"] = {
+            "held": {k: float(v) for k, v in proj.held.items()},
+            "folded": {j: {"coordinate": c, "axis": [float(x) for x in ax],
+                           "tilt_deg": float(tilt)} for j, (c, ax, tilt) in proj.folded.items()}}
+        folded = ", ".join(f"{c} ({tilt:.3g}° from z)" for c, _, tilt in proj.folded.values())
+        result.summary["notes"].append(
+            f"{spec.model_file}: read on the sagittal plane (osim.planar = \"project\"): held "
+            f"{', '.join(f'{k} = {v:g}' for k, v in proj.held.items()) or 'none'}; rotations "
+            f"folded onto z: {folded or 'none'} (docs/osim.md, Projection)")
     for c in study.locked:
         result.summary["notes"].append(
             f"{c}: locked, held at its default with no equation (its lock takes the joint's "
