@@ -1053,10 +1053,10 @@ def test_a_grf_out_of_sync_with_the_markers_is_a_failed_check(tmp_path):
         n = len(b)  # (the left foot's last heel strike, 2.46 s, moves past the markers' end)
         np.testing.assert_allclose(np.array(b) - np.array(a[:n]), 0.080, atol=2e-4)
         assert late[side]["heel_strike_offset_s"] == pytest.approx(np.median(b), abs=1e-12)
-    assert [c["name"] for c in failed] == ["right leg: plate vs marker heel strikes",
-                                           "left leg: plate vs marker heel strikes"]
+    assert [c["name"] for c in failed] == ["right leg: plate vs kinematic heel strikes",
+                                           "left leg: plate vs kinematic heel strikes"]
     assert failed[0]["message"].startswith(
-        "right foot: the plates' heel strikes come +102 ms after the markers' (median of 2; "
+        "right foot: the plates' heel strikes come +102 ms after the kinematic ones (median of 2; "
         "threshold ±80 ms;")
     assert "a GRF out of sync with the markers" in failed[1]["message"]
     passed = [c for c in json.loads((out / "ok" / "summary.json").read_text())["checks"]

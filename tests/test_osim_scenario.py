@@ -286,3 +286,38 @@ def test_a_3d_model_without_projection_says_the_key(tmp_path, capsys):
     assert "out of the sagittal plane; a 3-D model is read on the sagittal plane with " \
            'osim.planar = "project" (docs/osim.md, Projection)' in line
     assert "coordinate 'pelvis_list'" in line
+
+
+def test_a_grf_out_of_sync_with_the_ik_is_a_failed_check(run_dir, tmp_path):
+    """subject01's GRF with every force column delayed by 48 samples (80 ms at 600 Hz), its
+    times kept: each foot's GRF heel strikes move 80 ms later against the IK's (calcn's origin
+    farthest forward of the pelvis): the shipped offsets (+17 to +27 ms) plus 80 ms, to the
+    file's time rounding (1e-4 s); the check fails for both feet, naming the cause (the run
+    had been flagged by its residuals only)."""
+    import shutil
+
+    from fccf.motion.io import read_mot, write_sto
+    from musclealloc.app.cli import main
+
+    data = ROOT / "src" / "fccf" / "data" / "opensim_gait10dof18musc"
+    shutil.copy(data / "subject01_walk_grf.xml", tmp_path)
+    t = read_mot(data / "subject01_walk_grf.mot")
+    cols = [c for c in t.columns if c != "time"]
+    t[cols] = np.roll(t[cols].to_numpy(), 48, axis=0)
+    write_sto(tmp_path / "subject01_walk_grf.mot", t, name="grf")
+    ok = json.loads((run_dir / "summary.json").read_text())
+    assert [c["pass"] for c in ok["checks"] if "heel strikes" in c["name"]] == [True, True]
+    out = tmp_path / "out"
+    assert main(["run", str(SCN), "--out", str(out), "--quiet", "--set",
+                 f'osim.external_loads="{tmp_path / "subject01_walk_grf.xml"}"', "--set",
+                 "output.report=false"]) == 3
+    s = json.loads((out / "gait10dof18musc_walk" / "summary.json").read_text())
+    for side in ("right", "left"):
+        a = ok["legs"][side]["heel_strike_offsets_s"]
+        b = s["legs"][side]["heel_strike_offsets_s"]
+        assert 0.012 < min(a) and max(a) < 0.032
+        np.testing.assert_allclose(np.array(b) - np.array(a[:len(b)]), 0.080, atol=2e-4)
+    failed = [c for c in s["checks"] if "heel strikes" in c["name"] and not c["pass"]]
+    assert [c["name"] for c in failed] == ["right leg: plate vs kinematic heel strikes",
+                                           "left leg: plate vs kinematic heel strikes"]
+    assert "a GRF out of sync with the markers or the IK" in failed[0]["message"]

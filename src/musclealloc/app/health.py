@@ -93,8 +93,8 @@ class Checks:
         "largest peak hip/knee/ankle moment per body mass in the strides, N·m/kg",
         positive=True, needs=("peak_joint_moment_Nm_per_kg",)))
     max_heel_strike_offset_s: float = field(default=0.08, metadata=toml_key(
-        "max_heel_strike_offset_s", "largest |median plate heel strike - marker heel strike| "
-        "per foot (s): the GRF's clock against the markers'", positive=True,
+        "max_heel_strike_offset_s", "largest |median plate heel strike - kinematic heel strike| "
+        "per foot (s): the GRF's clock against the markers' or the IK's", positive=True,
         needs=("heel_strike_offset_s",)))
     min_strides: int = field(default=1, metadata=toml_key(
         "min_strides", "clean strides required per analysed leg", minimum=1,
@@ -342,12 +342,13 @@ def checks(th: Checks, result: Mapping[str, Any]) -> list[dict[str, Any]]:
             continue
         n = len(leg.get("heel_strike_offsets_s") or ())
         out.append(_check(
-            f"{side} leg: plate vs marker heel strikes", off, hs_limit, abs(off) <= hs_limit,
+            f"{side} leg: plate vs kinematic heel strikes", off, hs_limit, abs(off) <= hs_limit,
             f"{side} foot: the plates' heel strikes come {1e3 * off:+.0f} ms after the "
-            f"markers' (median of {n}; threshold ±{1e3 * hs_limit:.0f} ms; the markers' method, "
-            "Zeni et al. 2008, runs 20-30 ms early in OpenSim's subject01): a GRF out of sync "
-            "with the markers (an analog delay, a trigger offset), or heel strikes the markers "
-            "misplace (a shuffling gait)"))
+            f"kinematic ones (median of {n}; threshold ±{1e3 * hs_limit:.0f} ms; the heel "
+            "farthest forward of the pelvis, Zeni et al. 2008, comes 17-30 ms early in OpenSim's "
+            "subject01): a GRF out of sync with the markers or the IK (an analog delay, a "
+            "trigger offset, a time column shifted), or heel strikes the kinematics misplace "
+            "(a shuffling gait)"))
     for side, leg in _per_leg(result, "peak_vertical_grf_bw"):
         grf = leg["peak_vertical_grf_bw"]
         out.append(_check(

@@ -176,7 +176,7 @@ class OsimResult(StudyResult):
     per allocation key the activations and forces tables."""
     #: summary quantities (:attr:`StudyResult.provides`): per allocation, of its actuators
     #: (:meth:`musclealloc.studies.osim_so.StaticOptimizationStudy.actuator_use`)
-    provides: ClassVar[tuple[str, ...]] = ("reserve_use", "residual_use")
+    provides: ClassVar[tuple[str, ...]] = ("reserve_use", "residual_use", "heel_strike_offset_s")
     #: the sections of its report.html after the run table and the checks, in order
     #: (names of :data:`musclealloc.app.report.SECTIONS`)
     report_sections: ClassVar[tuple[str, ...]] = (
@@ -219,6 +219,48 @@ class OsimResult(StudyResult):
                     write_sto(sub / name, table.rename(columns={"time_s": "time"}), name=title)
                     names.append(f"allocation/{key}/{name}")
         return names
+
+
+def _heel_strike_offsets(idr: Any, external_loads: Any) -> dict[str, np.ndarray]:
+    """Per foot, each heel strike of its ground reaction (the force of an ExternalForce applied
+    to a sided body, ``calcn_r``, rising above 20 N inside the frames) minus the nearest
+    kinematic one (that body's origin farthest forward of the root body's, Zeni et al. 2008:
+    :func:`fccf.motion.strides.heel_strike_offsets`), s; {} without loads or poses. The IK's
+    clock against the GRF's: subject01 +17 to +27 ms; its GRF delayed 80 ms, +97 to +107 ms."""
+    import dataclasses as _dc
+
+    from fccf.bodies.osim import read_external_loads
+    from fccf.motion.io import ForcePlateData, read_storage
+    from fccf.motion.strides import heel_strike_offsets, heel_strikes_from_markers, plate_contacts
+
+    poses = (idr.body_kinematics or (None,))[0]
+    root = next((j.child.body for j in idr.fccf.osim.joints if j.parent.body == "ground"), None)
+    if external_loads is None or not poses or root not in poses:
+        return {}
+    specs, data_path = read_external_loads(external_loads)
+    table = read_storage(data_path)
+    ix = table.index()
+    t = np.asarray(idr.t, float)
+    pelvis = np.column_stack([poses[root][0], np.zeros(t.size)])
+    moved = pelvis[-1, 0] - pelvis[0, 0]
+    forward = "-X" if moved < -0.5 else "X"  # (walking along −X: the heel's maxima lie there)
+    contacts, kin = [], {}
+    for sp in specs:
+        side = {"_r": "right", "_l": "left"}.get(sp.body[-2:])
+        cols = [f"{sp.force_identifier}{a}" for a in "xyz"] if sp.force_identifier else []
+        if side is None or sp.body not in poses or not cols or any(c not in ix for c in cols):
+            continue
+        force = np.column_stack([table.data[:, ix[c]] for c in cols])
+        plate = ForcePlateData(time=table.data[:, ix["time"]], force=force,
+                               cop=np.zeros_like(force), torque=np.zeros_like(force),
+                               plate=sp.name)
+        for c in plate_contacts(plate, threshold_n=20.0, up="Y"):
+            contacts.append(_dc.replace(c, foot=side, starts_inside=bool(
+                c.starts_inside and t[0] < c.start_s <= t[-1])))
+        kin[side] = heel_strikes_from_markers(np.column_stack([poses[sp.body][0],
+                                                               np.zeros(t.size)]),
+                                              pelvis, t, forward=forward)
+    return heel_strike_offsets(contacts, kin)
 
 
 @contextlib.contextmanager
@@ -356,6 +398,13 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
             "Millard's minimum_activation is not applied) and the coordinate reserves are the "
             f"allocation's L1-penalised reserves (weight {DEFAULT_RESERVE_WEIGHT:g} per N·m), "
             "mapped to their columns (docs/osim.md)")
+    with stage("osim.external_loads", "cannot time its heel strikes"):
+        offsets = _heel_strike_offsets(idr, spec.external_loads_file)
+    if offsets:  # per foot, the GRF's heel strikes against the IK's ([checks])
+        result.summary["legs"] = {side: {
+            "heel_strike_offsets_s": [float(v) for v in off],
+            "heel_strike_offset_s": float(np.median(off)) if off.size else None}
+            for side, off in offsets.items()}
     proj = getattr(getattr(idr.fccf, "osim", None), "projection", None)
     if proj is not None:  # what the projection of the 3-D model did (docs/osim.md)
         result.summary["projection"] = {
