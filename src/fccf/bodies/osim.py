@@ -2123,7 +2123,7 @@ def _check_applied_side(xml_path: Path, s: ExternalForceSpec, force: np.ndarray,
     mirror = (b[:-2] + ("_l" if b.endswith("_r") else "_r")) if b[-2:] in ("_r", "_l") else None
     if mirror is None or mirror not in poses or b not in poses:
         return
-    on = np.linalg.norm(np.nan_to_num(force), axis=1) > _LOADED_FORCE_N
+    on = np.linalg.norm(force, axis=1) > _LOADED_FORCE_N  # (the splined loads: finite)
     if not on.any():
         return
     d_own = float(np.median(np.linalg.norm(point[on] - poses[b][0][on], axis=1)))

@@ -1316,7 +1316,8 @@ def _check_cop_unit(path: Path, plate: str, force: np.ndarray, cop_m: np.ndarray
     """Refuse a plate whose centre of pressure, in metres, lies beyond :data:`GRF_MAX_COP_M`
     from the origin in the median loaded frame (a GRF written in mm read as m), naming the
     column, the value and the unit it looks like."""
-    loaded = np.linalg.norm(np.nan_to_num(force), axis=1) > _LOADED_N
+    with np.errstate(over="ignore", invalid="ignore"):  # (NaN rows: not loaded; inf: loaded)
+        loaded = np.linalg.norm(force, axis=1) > _LOADED_N
     if not loaded.any():
         return
     with np.errstate(invalid="ignore"):
