@@ -267,6 +267,12 @@ def test_a_3d_model_is_read_projected_on_the_sagittal_plane(tmp_path):
     with pytest.raises(ScenarioError, match=r'\[osim\] hold: applies to a projected model only: '
                                             r'give osim.planar = "project"'):
         load_scenario(held)
+    typo = tmp_path / "typo.toml"  # (at load, as validate: the projection read in a few ms)
+    typo.write_text(text.replace('\nmode = "package"', '\nmode = "package"\nplanar = "project"'
+                                 '\nhold = ["knee_angle_rr"]'))
+    with pytest.raises(ScenarioError, match=r"\[osim\] hold: .*hold names unknown coordinates "
+                                            r"\['knee_angle_rr'\]"):
+        load_scenario(typo)
 
 
 def test_a_3d_model_without_projection_says_the_key(tmp_path, capsys):

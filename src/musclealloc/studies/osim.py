@@ -104,6 +104,8 @@ class OsimStudy:
             StudyError: at ``osim.lowpass_hz`` naming the cut-off and the Nyquist frequency, or
                 at ``osim.time_range_s`` naming the data's times.
         """
+        if self.planar == "project" and self.model_file is not None:
+            self._check_projection()
         if self.ik_file is None or (self.time_range_s is None and self.lowpass_hz is None):
             return
         from fccf.bodies.osim import check_lowpass, check_time_range
@@ -128,6 +130,27 @@ class OsimStudy:
             except FccfError as exc:
                 errors.append(StudyError(key, str(exc)))
         StudyErrors.of(errors)
+
+    def _check_projection(self) -> None:
+        """The projection of ``planar = "project"`` on the model (read once, a few ms): a
+        ``hold`` naming no coordinate, or a model it cannot project, is said at validation (the
+        run had said it after loading). A model file that cannot be read is left to the run.
+
+        Raises:
+            StudyError: at ``osim.hold`` or ``osim.model``.
+        """
+        from fccf.bodies.osim import read_osim
+        from fccf.exceptions import ModelFileError
+
+        try:
+            read_osim(self.model_file, planar="project", hold=list(self.hold) or None,
+                      max_axis_tilt_deg=float(self.max_axis_tilt_deg))
+        except ModelFileError as exc:
+            text = str(exc)
+            if not Path(self.model_file).is_file():
+                return
+            raise StudyError("osim.hold" if "hold names" in text else "osim.model",
+                             text) from None
 
     @classmethod
     def check_file(cls, f: FileSettings) -> None:
