@@ -386,3 +386,55 @@ def test_help_documents_exit_codes_and_allow_failed_checks(capsys):
         assert code in text, code
     readme = " ".join((ROOT / "README.md").read_text().split())
     assert "--allow-failed-checks" in readme and "3 a run is flagged" in readme
+
+
+def _zeni(heel_x: np.ndarray, hip_x: np.ndarray, t: np.ndarray) -> np.ndarray:
+    """Heel strikes by hand (Zeni et al. 2008): the interior local maxima of heel_x − hip_x,
+    each refined by the vertex of the parabola through it and its neighbours,
+    t* = t_i + (dt/2)(d_{i−1} − d_{i+1}) / (d_{i−1} − 2 d_i + d_{i+1})."""
+    d = heel_x - hip_x
+    dt = t[1] - t[0]
+    out = []
+    for i in range(1, d.size - 1):
+        if d[i] > d[i - 1] and d[i] >= d[i + 1]:
+            a, b, c = d[i - 1], d[i], d[i + 1]
+            out.append(t[i] + 0.5 * dt * (a - c) / (a - 2 * b + c))
+    return np.array(out)
+
+
+def test_a_plate_out_of_sync_with_the_markers_is_a_failed_check(data: Path, tmp_path: Path,
+                                                                capsys):
+    """The shipped Winter trial: its tabulated heel strikes (0.386 and 1.373 s) come +39 and
+    +42 ms after the markers' (the heel farthest forward of the hip marker, by hand below):
+    the check passes. Its plate as a user file, delayed by 6 frames (its times kept, 14 or 15
+    ms apart: written to 1 ms): every plate heel strike moves by those 6 steps, 84-90 ms (the
+    same force values 6 frames later), so the offsets are the undelayed file's plus as much,
+    and the run is flagged by the check (beyond ±80 ms)."""
+    w = load_winter_trial()
+    kin = _zeni(w.markers["heel"][:, 0], w.markers["hip"][:, 0], w.time)
+    want = [float(h - kin[np.argmin(np.abs(kin - h))]) for h in w.events.heel_strike_times]
+    np.testing.assert_allclose(want, [0.0394, 0.0417], atol=1e-4)
+    ok = tmp_path / "shipped"
+    assert main(["run", str(ROOT / "scenarios" / "winter_gait.toml"), "--out", str(ok),
+                 "--quiet", "--set", "output.report=false"]) == 0
+    leg = json.loads((ok / "winter_gait" / "summary.json").read_text())["gait"]["legs"]["right"]
+    np.testing.assert_allclose(leg["heel_strike_offsets_s"], want, rtol=0, atol=1e-9)
+    user = tmp_path / "user"
+    assert main(["run", str(_scenario(data, "good.toml")), "--out", str(user), "--quiet"]) == 0
+    s0 = json.loads((user / NAME / "summary.json").read_text())
+    t = pd.read_csv(data / "walk_grf.mot", sep="\t", skiprows=6)
+    cols = [c for c in t.columns if c != "time"]
+    t[cols] = np.roll(t[cols].to_numpy(), 6, axis=0)
+    head = (data / "walk_grf.mot").read_text().splitlines()[:6]
+    late = data / "late_grf.mot"
+    late.write_text("\n".join(head) + "\n" + t.to_csv(sep="\t", index=False))
+    s = _scenario(data, "late.toml", GOOD_MOTION.replace("walk_grf.mot", "late_grf.mot"))
+    code, err, _ = _run(capsys, "run", str(s), "--out", str(tmp_path / "late"))
+    assert code == 3, err
+    s1 = json.loads((tmp_path / "late" / NAME / "summary.json").read_text())
+    a = s0["gait"]["legs"]["right"]["heel_strike_offsets_s"]
+    b = s1["gait"]["legs"]["right"]["heel_strike_offsets_s"]
+    shift = np.array(b) - np.array(a[:len(b)])  # (6 of the file's 14-15 ms steps)
+    assert np.all((shift >= 6 * 0.014 - 1e-9) & (shift <= 6 * 0.015 + 1e-9)), shift
+    failed = [c for c in s1["checks"] if not c["pass"]]
+    assert [c["name"] for c in failed] == ["right leg: plate vs kinematic heel strikes"]

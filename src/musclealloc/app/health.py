@@ -345,10 +345,10 @@ def checks(th: Checks, result: Mapping[str, Any]) -> list[dict[str, Any]]:
             f"{side} leg: plate vs kinematic heel strikes", off, hs_limit, abs(off) <= hs_limit,
             f"{side} foot: the plates' heel strikes come {1e3 * off:+.0f} ms after the "
             f"kinematic ones (median of {n}; threshold ±{1e3 * hs_limit:.0f} ms; the heel "
-            "farthest forward of the pelvis, Zeni et al. 2008, comes 17-30 ms early in OpenSim's "
-            "subject01): a GRF out of sync with the markers or the IK (an analog delay, a "
-            "trigger offset, a time column shifted), or heel strikes the kinematics misplace "
-            "(a shuffling gait)"))
+            "farthest forward of the pelvis, Zeni et al. 2008, comes 17-42 ms early in OpenSim's "
+            "subject01 and Winter's trial): a GRF out of sync with the markers or the IK (an "
+            "analog delay, a trigger offset, a time column shifted), or heel strikes the "
+            "kinematics misplace (a shuffling gait)"))
     for side, leg in _per_leg(result, "peak_vertical_grf_bw"):
         grf = leg["peak_vertical_grf_bw"]
         out.append(_check(

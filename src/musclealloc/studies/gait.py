@@ -217,7 +217,7 @@ class GaitResult(StudyResult):
     provides: ClassVar[tuple[str, ...]] = (
         "inverse_dynamics_residual", "segment_lengths", "peak_vertical_grf_bw", "reserve_use",
         "epsilon_use", "peak_joint_moment_Nm_per_kg",
-        "max_passive_over_f0", "lambdas")
+        "max_passive_over_f0", "lambdas", "heel_strike_offset_s")
     #: the sections of its report.html after the run table and the checks, in order
     #: (names of :data:`musclealloc.app.report.SECTIONS`)
     report_sections: ClassVar[tuple[str, ...]] = (
@@ -416,6 +416,28 @@ def run_gait(spec: GaitStudy, *, progress: Step | None = None) -> GaitResult:
     return _run_gait(spec, progress)
 
 
+def _heel_strike_offsets(gait: Any, side: str) -> np.ndarray | None:
+    """The trial's heel strikes (its plate's, Winter's tabulated) minus the nearest kinematic
+    ones (the heel marker farthest forward of the hip marker, Zeni et al. 2008;
+    :func:`fccf.motion.strides.heel_strike_offsets`), s; None without heel and hip markers.
+    Winter's trial: +39 and +42 ms."""
+    from fccf.motion.strides import Contact, heel_strike_offsets, heel_strikes_from_markers
+
+    trial = getattr(gait, "trial", None)
+    markers = getattr(trial, "markers", None) or {}
+    if "heel" not in markers or "hip" not in markers or trial.events is None:
+        return None
+    ev = trial.events
+    contacts = [Contact(plate="", foot=side, start=int(f), end=int(f), start_s=float(t),
+                        end_s=float(t), starts_inside=bool(f > 0), ends_inside=True,
+                        distance_m={})
+                for f, t in zip(ev.heel_strike_frames, ev.heel_strike_times, strict=True)]
+    kin = heel_strikes_from_markers(np.asarray(markers["heel"], float),
+                                    np.asarray(markers["hip"], float),
+                                    np.asarray(trial.time, float), forward="X")
+    return heel_strike_offsets(contacts, {side: kin})[side]
+
+
 def _run_gait(spec: GaitStudy, progress: Step | None, allocations: bool = True) -> GaitResult:
     """:func:`run_gait`; ``allocations=False``: the muscles' allocation problem without an
     allocation (:func:`analyse_gait` with no criteria)."""
@@ -463,6 +485,11 @@ def _run_gait(spec: GaitStudy, progress: Step | None, allocations: bool = True) 
         "anthropometry": gait.settings.get("anthropometry"),
         "mass_table": gait.settings.get("mass_table"),
         "peak_joint_moment_Nm_per_kg": _peak_moments_per_kg(gait)}
+    offsets = _heel_strike_offsets(gait, spec.side)
+    if offsets is not None:  # the plate's heel strikes against the markers' ([checks])
+        result.summary["gait"]["legs"] = {spec.side: {
+            "heel_strike_offsets_s": [float(v) for v in offsets],
+            "heel_strike_offset_s": float(np.median(offsets)) if offsets.size else None}}
     result.summary["notices"] = _gait_notices(gait, ga)
     if ga is not None:
         f0 = np.asarray(ga.muscle_forces.f0, float)
