@@ -271,7 +271,8 @@ def _heel_strike_offsets(idr: Any, external_loads: Any) -> dict[str, np.ndarray]
     for sp in specs:
         side = {"_r": "right", "_l": "left"}.get(sp.body[-2:])
         cols = [f"{sp.force_identifier}{a}" for a in "xyz"] if sp.force_identifier else []
-        if side is None or sp.body not in poses or not cols or any(c not in ix for c in cols):
+        if (side is None or sp.body not in poses or not cols or any(c not in ix for c in cols)
+                or sp.force_expressed_in != "ground"):  # (its y the ground's vertical)
             continue
         force = np.column_stack([table.data[:, ix[c]] for c in cols])
         plate = ForcePlateData(time=table.data[:, ix["time"]], force=force,
