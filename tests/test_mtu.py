@@ -232,3 +232,26 @@ def test_thelen_default_is_the_default_curve_set():
     a = mtu_forces(p, [0.25], [0.1])
     b = mtu_forces(p, [0.25], [0.1], curves=Thelen2003Curves())
     np.testing.assert_allclose(a.f_ce_available, b.f_ce_available)
+
+
+def test_a_fibre_stretched_beyond_its_range_is_a_warning():
+    """l_o = 0.1 m, l_ts = 0.2 m, α_o = 0, so l̃ = (l_mt − 0.2)/0.1: l_mt = 0.44 m is 2.4
+    optimal lengths (no warning), 0.46 m is 2.6 (beyond 2.5: Thelen's passive force there,
+    (e^{5·1.6/0.6} − 1)/(e^5 − 1) = 4188 F0, is what no posture gives). A model in mm puts
+    l_mt ~1000 times l_o + l_ts: the warning names the muscle, the stretch, the MTU length and
+    l_o + l_ts, and the likely causes."""
+    import warnings
+
+    p = MuscleParameters("flexor", max_isometric_force=1000.0, optimal_fiber_length=0.1,
+                         tendon_slack_length=0.2, pennation_at_optimal=0.0)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        mtu_forces(p, np.array([0.30, 0.44]), np.zeros(2))
+    with pytest.warns(UserWarning) as got:
+        state = mtu_forces(p, np.array([0.30, 0.44, 0.46]), np.zeros(3))
+    msg = str(got[0].message)
+    assert msg.startswith("muscle 'flexor': fibre up to 2.6 optimal lengths in 1 frame(s) (MTU "
+                          "length 0.46 m against l_o + l_ts = 0.3 m) (beyond 2.5")
+    assert "other units (a model in mm?)" in msg
+    np.testing.assert_allclose(state.f_passive[2] / 1000.0,
+                               (math.exp(5 * 1.6 / 0.6) - 1) / (math.exp(5) - 1), rtol=1e-9)

@@ -503,3 +503,27 @@ balanced = ["elbow"]
     assert ("muscle 'slackone' is slack (its path shorter than its tendon slack length 0.5 m) "
             "in every frame: no force there") in notes
     assert not any("'flexor' is slack" in n for n in notes)
+
+
+def test_a_model_in_millimetres_names_the_stretched_fibre(tmp_path: Path):
+    """The forearm model written in mm (poses and points ×1000; the muscle file in m): the
+    flexor spans the 300 "m" upper arm, its fibre ~3000 optimal lengths long; the run is
+    flagged (every frame infeasible) and now says why: a warning naming the muscle, the
+    stretch, its MTU length against l_o + l_ts, and "a model in mm?"."""
+    text = (MODELS / "forearm.toml").read_text()
+    text = (text.replace("pose = [0.0, -0.15,", "pose = [0.0, -150.0,")
+            .replace("pose = [0.15, -0.30,", "pose = [150.0, -300.0,")
+            .replace("[-0.15, 0.0]", "[-150.0, 0.0]").replace("[0.15, 0.0]", "[150.0, 0.0]"))
+    (tmp_path / "forearm_mm.toml").write_text(text)
+    scn = (SUITE_DIR / "single_flexor.toml").read_text()
+    scn = scn.replace('"../models/forearm.toml"', '"forearm_mm.toml"').replace(
+        '"../models/elbow_muscles.toml"', f'"{MODELS / "elbow_muscles.toml"}"')
+    (tmp_path / "sf.toml").write_text(scn)
+    out = tmp_path / "out"
+    assert main(["run", str(tmp_path / "sf.toml"), "--out", str(out), "--quiet"]) == 3
+    s = json.loads((out / "sf" / "summary.json").read_text())
+    line = next(w for w in s["warnings"] if "optimal lengths" in w)
+    assert line.startswith("muscle 'flexor': fibre up to ")
+    stretch = float(line.split("fibre up to ")[1].split(" ")[0])
+    assert 2500 < stretch < 3500  # (~300 m against ~0.1 m: three orders of magnitude)
+    assert "a model in mm?" in line

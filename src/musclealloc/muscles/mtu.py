@@ -41,6 +41,7 @@ muscles on the last axis. Lengths m, velocities m/s (v_mt > 0 lengthening), forc
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 from typing import Literal
@@ -198,6 +199,42 @@ def _check_array(label: str, names: tuple[str, ...], arr: np.ndarray, single: bo
         raise MuscleError(f"muscle {who}: {label} must be finite (non-finite at index {where})")
 
 
+#: a fibre stretched beyond this many optimal lengths is a warning (:func:`mtu_forces`): its
+#: passive force is thousands of F0 (Thelen 2003: 1820 F0 at 2.5), no posture of a joint's range
+#: gives it (fibres stay within ~0.5–1.7 l_o); a model or muscle file in other units (a model
+#: in mm: lengths 1000 times the fibre's) or points on the wrong bodies do
+MAX_FIBER_STRETCH: float = 2.5
+
+
+def _warn_overstretched(names: tuple[str, ...], lm_norm: np.ndarray, l_mt: np.ndarray,
+                        p: dict, single: bool) -> None:
+    """One warning naming the muscles whose fibre exceeds :data:`MAX_FIBER_STRETCH` optimal
+    lengths, with the largest stretch, its MTU length and the muscle's l_o + l_ts."""
+    over = np.atleast_1d(lm_norm > MAX_FIBER_STRETCH)
+    if not over.any():
+        return
+    lm2 = np.atleast_1d(lm_norm).reshape(over.shape)
+    lmt2 = np.broadcast_to(np.atleast_1d(np.asarray(l_mt, float)), over.shape)
+    parts = []
+    cols = [None] if single or over.ndim == 1 else range(over.shape[-1])
+    for j in cols:
+        mask = over if j is None else over[..., j]
+        if not mask.any():
+            continue
+        k = int(np.argmax(np.where(mask, lm2 if j is None else lm2[..., j], -np.inf).ravel()))
+        stretch = float((lm2 if j is None else lm2[..., j]).ravel()[k])
+        lmt = float((lmt2 if j is None else lmt2[..., j]).ravel()[k])
+        lo = float(np.atleast_1d(p["lo"])[0 if j is None else j])
+        lts = float(np.atleast_1d(p["lts"])[0 if j is None else j])
+        parts.append(f"muscle {names[0] if j is None else names[j]!r}: fibre up to "
+                     f"{stretch:.4g} optimal lengths in {int(mask.sum())} frame(s) (MTU length "
+                     f"{lmt:.4g} m against l_o + l_ts = {lo + lts:.4g} m)")
+    warnings.warn(
+        "; ".join(parts) + f" (beyond {MAX_FIBER_STRETCH:g}: a passive force of thousands of F0):"
+        " the model or the muscle file in other units (a model in mm?), attachment points on "
+        "the wrong bodies, or a posture beyond the muscle's range", UserWarning, stacklevel=3)
+
+
 def _raise_slack(names: tuple[str, ...], slack: np.ndarray, l_mt: np.ndarray, lts, single: bool):
     parts = []
     cols = [None] if single else range(len(names))
@@ -328,6 +365,7 @@ def mtu_forces(
     names, p, _single = _as_param_arrays(params)
     lm, cos_alpha, vm, slack = rigid_tendon_kinematics(params, l_mt, v_mt, on_slack=on_slack)
     lm_norm = lm / p["lo"]
+    _warn_overstretched(names, lm_norm, l_mt, p, _single)
     vm_norm = vm / p["vmax"]
     f_l = np.asarray(curves.active_force_length(lm_norm), dtype=float)
     f_v = np.asarray(curves.force_velocity(vm_norm), dtype=float)
