@@ -554,3 +554,27 @@ def test_a_grf_in_millimetres_without_its_unit_is_refused(tmp_path):
     with pytest.raises(DataError, match=r"unknown length unit header units='furlongs' "
                                         r"\(known: m, cm, mm, in, meters"):
         read_grf_mot(bad)
+
+
+def test_a_subject_mass_that_is_not_the_models_is_a_warning():
+    """Segments from subject01's scaled .osim, whose bodies weigh 72.6 kg together (its
+    <mass> entries summed here from the XML): [subject] mass_kg 36.3 (half) is a warning naming
+    both masses, since the GRF per body weight and the moments per kg are divided by it while
+    the moments come from the model's masses (unchanged: the same N·m as with 72.6 kg); 72.6
+    and 75 (3 % off, within 5 %) are not."""
+    import warnings
+    import xml.etree.ElementTree as ET
+
+    total = sum(float(b.findtext("mass")) for b in ET.parse(OSIM).iter("Body")
+                if b.findtext("mass") is not None)
+    assert total == pytest.approx(72.6, abs=1e-9)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)
+        ref = lab_gait_inverse_dynamics(STATIC, WALK, GRF, segment_parameters=OSIM, **SUBJECT)
+        lab_gait_inverse_dynamics(STATIC, WALK, GRF, segment_parameters=OSIM,
+                                  **{**SUBJECT, "mass_kg": 75.0})
+    with pytest.warns(UserWarning, match=r"\[subject\] mass_kg 36\.3 kg is not the total mass "
+                                         r"of .*subject01_scaled\.osim, 72\.6 kg, whose segments"):
+        half = lab_gait_inverse_dynamics(STATIC, WALK, GRF, segment_parameters=OSIM,
+                                         **{**SUBJECT, "mass_kg": 36.3})
+    np.testing.assert_array_equal(half.legs["right"].gait.ankle_Nm, ref.legs["right"].gait.ankle_Nm)

@@ -41,6 +41,7 @@ import difflib
 import json
 import math
 import os
+import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -929,6 +930,7 @@ def lab_gait_inverse_dynamics(
         from fccf.bodies.osim import read_osim
 
         om = read_osim(segment_parameters)
+        _check_model_mass(om, mass_kg)
         in_model = ([m.get("name", "") for m in om.root.iter("Marker")]
                     if om.root is not None else [])
         params = {}
@@ -1054,6 +1056,26 @@ def lab_gait_inverse_dynamics(
     return LabGaitResult(legs=legs, joint_centres=jc, contacts=contacts, strides=strides,
                          segment_table=tables, settings=settings, centre_gaps_m=gaps,
                          model_ik=ik_result, heel_strike_offsets_s=hs_offsets)
+
+
+#: the subject's mass may differ from its .osim model's total by this fraction before a warning
+MODEL_MASS_RTOL = 0.05
+
+
+def _check_model_mass(om: object, mass_kg: float | None) -> None:
+    """Warn when ``mass_kg`` (the subject's) is not the total mass of the ``.osim`` model whose
+    segments the legs use (beyond :data:`MODEL_MASS_RTOL`): the moments come from the model's
+    masses, while the GRF per body weight and the moments per kg are divided by ``mass_kg`` (a
+    mass half the model's had left them twice their value in a complete run)."""
+    if mass_kg is None:
+        return
+    total = float(sum(b.mass for b in om.bodies.values()))
+    if total > 0.0 and abs(float(mass_kg) - total) > MODEL_MASS_RTOL * total:
+        warnings.warn(
+            f"[subject] mass_kg {float(mass_kg):g} kg is not the total mass of {om.source}, "
+            f"{total:.4g} kg, whose segments the legs use: the GRF per body weight and the "
+            f"moments per kg are divided by {float(mass_kg):g} kg (give the model's mass, or "
+            "the model of this subject)", UserWarning, stacklevel=3)
 
 
 def _knee_dpdq(mk: ModelKinematics, values: dict[str, np.ndarray], sides: Sequence[str],
