@@ -1014,19 +1014,25 @@ def test_wrong_axes_are_named_before_the_model_ik(tmp_path, capsys, case, kinema
 
 def test_a_grf_in_millimetres_fails_in_one_line_before_the_kinematics(tmp_path, capsys):
     """subject01's GRF with its points in mm (and torques in N·mm) and no ``units=`` header:
-    the run fails at ``[motion] grf`` saying the unit it looks like and the header line to add
-    (it had failed after the IK: "no foot within 100 mm of the centre of pressure", median
-    distances of 339883 mm)."""
+    ``validate`` refuses it at ``[motion] grf`` saying the unit it looks like and the header
+    line to add, and the run the same before it starts (exit 2; it had failed after the IK:
+    "no foot within 100 mm of the centre of pressure", median distances of 339883 mm)."""
     def in_mm(t):
         for col in t.columns:
             if "_force_p" in col or "_torque_" in col:
                 t[col] = t[col] * 1000.0
 
     grf = _grf_copy(tmp_path / "grf_mm.mot", in_mm)
-    line = _run_fails(tmp_path, _scenario(tmp_path, grf=grf), capsys,
-                      "[motion] grf: DataError:", "grf_mm.mot: plate '': centre of pressure",
-                      "looks to be in 'mm'", "header line 'units=mm'")
-    assert "no foot within" not in line
+    scn = _scenario(tmp_path, grf=grf)
+    # validate says it (exit 2, a configuration error), and so does the run before it starts
+    assert main(["validate", str(scn)]) == 2
+    err = capsys.readouterr().err
+    assert "[motion] grf: " in err and "grf_mm.mot: plate '': centre of pressure" in err
+    assert "looks to be in 'mm'" in err and "header line 'units=mm'" in err
+    out = tmp_path / "out"
+    assert main(["run", str(scn), "--out", str(out)]) == 2
+    assert "no foot within" not in capsys.readouterr().err
+    assert not (out / scn.stem).exists()
 
 
 def test_a_grf_out_of_sync_with_the_markers_is_a_failed_check(tmp_path):

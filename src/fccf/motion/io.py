@@ -66,6 +66,7 @@ __all__ = [
     "grf_plates",
     "read_grf_mot",
     "read_grf_plates",
+    "GrfUnitError",
     "GRF_LENGTH_UNITS",
     "GRF_MAX_COP_M",
     "read_c3d",
@@ -80,6 +81,11 @@ LENGTH_UNITS: dict[str, float] = {"m": 1.0, "cm": 0.01, "mm": 0.001, "in": 0.025
 _MIN_VERTICAL_EXTENT_M = 0.005
 _MAX_VERTICAL_EXTENT_M = 3.0
 _MAX_COORDINATE_M = 100.0
+
+
+class GrfUnitError(DataError):
+    """A GRF file's length unit: an unknown declared unit, or centres of pressure that are not
+    in the unit read (:func:`read_grf_mot`)."""
 
 
 class OptionalDependencyError(FccfError, ImportError):
@@ -1306,7 +1312,7 @@ def _grf_unit(table: pd.DataFrame, units: str | None, path: Path) -> tuple[str, 
         where = "units="
     key = str(given).strip().lower()
     if key not in GRF_LENGTH_UNITS:
-        raise DataError(f"{path}: unknown length unit {where}{given!r} (known: "
+        raise GrfUnitError(f"{path}: unknown length unit {where}{given!r} (known: "
                         f"{', '.join(GRF_LENGTH_UNITS)})")
     return key, GRF_LENGTH_UNITS[key]
 
@@ -1331,7 +1337,7 @@ def _check_cop_unit(path: Path, plate: str, force: np.ndarray, cop_m: np.ndarray
     how = (f"the file looks to be in {guess!r}: " if guess else "") + (
         "correct its header's units= field" if declared else
         f"declare the unit with a header line 'units={guess or 'mm'}' before endheader")
-    raise DataError(
+    raise GrfUnitError(
         f"{path}: plate {plate!r}: centre of pressure {point_cols[j]} {med[j]:.4g} m from the "
         f"origin (median of the {int(loaded.sum())} frames with a force above {_LOADED_N:g} N, "
         f"read in {unit!r}); no plate lies {GRF_MAX_COP_M:g} m away: {how}")
@@ -1363,7 +1369,8 @@ def read_grf_mot(path: str | os.PathLike[str], *, plate: int | str = 0,
 
     Raises:
         DataError: the plate's force or point columns are missing (the message lists the plates
-            present); an unknown unit; a centre of pressure beyond :data:`GRF_MAX_COP_M`.
+            present); :class:`GrfUnitError`: an unknown unit, a centre of pressure beyond
+            :data:`GRF_MAX_COP_M`.
     """
     path = Path(path)
     table = read_mot(path)
@@ -1371,20 +1378,21 @@ def read_grf_mot(path: str | os.PathLike[str], *, plate: int | str = 0,
                              declared=units is not None or _declares_units(table))
 
 
-def read_grf_plates(path: str | os.PathLike[str], *, units: str | None = None
-                    ) -> list[ForcePlateData]:
+def read_grf_plates(path: str | os.PathLike[str], *, units: str | None = None,
+                    table: pd.DataFrame | None = None) -> list[ForcePlateData]:
     """Every plate of an OpenSim GRF ``.mot`` (:func:`grf_plates`' order), the file read once;
     each as :func:`read_grf_mot` reads it (units, checks).
 
     Args:
         path: the GRF file.
         units: the points' length unit, overriding the header's (None: the header's, else m).
+        table: the file as :func:`read_mot` read it, when already read (not read again).
 
     Raises:
         DataError: no force plate columns, or as :func:`read_grf_mot`.
     """
     path = Path(path)
-    table = read_mot(path)
+    table = read_mot(path) if table is None else table
     prefixes = grf_plates(list(table.columns))
     if not prefixes:
         raise DataError(f"{path}: no force plate columns (*ground_force_vx, or "

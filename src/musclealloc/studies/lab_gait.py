@@ -187,16 +187,18 @@ class LabGaitStudy:
         if an["grf_cutoff_hz"] == "markers" and an["cutoff_hz"] is None:
             raise StudyError("analysis.grf_cutoff_hz", '"markers" needs analysis.cutoff_hz (the '
                                                        "markers are not filtered)")
-        _check_plate_cutoffs(an, mo)
+        _check_grf(an, mo)
         for key in ("max_length_change_m", "max_centre_gap_m"):
             f.off(f"analysis.{key}", "must be a length (m) or false")
         f.low_high("checks.grf_bw_range")
 
 
-def _check_plate_cutoffs(an: Mapping[str, Any], mo: Mapping[str, Any]) -> None:
-    """``analysis.grf_cutoff_hz`` and ``antialias_hz`` (numbers; "markers" is the markers'
-    cut-off, also applied at the plates' rate) below the Nyquist frequency of the GRF they
-    filter: a ``.mot``'s rate from its time column (the file read once), a C3D's plates' from
+def _check_grf(an: Mapping[str, Any], mo: Mapping[str, Any]) -> None:
+    """A GRF ``.mot``'s length unit (:class:`fccf.motion.io.GrfUnitError`: an unknown declared
+    unit, a file in mm read as m), and ``analysis.grf_cutoff_hz`` and ``antialias_hz`` (numbers;
+    "markers" is the markers' cut-off, also applied at the plates' rate) below the Nyquist
+    frequency of the GRF they filter: a ``.mot``'s rate from its time column (the file read
+    once), a C3D's plates' from
     its ``ANALOG:RATE`` (:func:`~musclealloc.studies.base.c3d_rates`, the rate of the times
     :func:`fccf.motion.io.read_c3d_force_plates` gives). A file that cannot be read, or a C3D
     without ezc3d, is left to the run, which names it: the run had refused them only after the
@@ -211,7 +213,7 @@ def _check_plate_cutoffs(an: Mapping[str, Any], mo: Mapping[str, Any]) -> None:
            if isinstance(v, int | float) and not isinstance(v, bool)}
     grf = mo.get("grf")
     suffix = str(grf).lower() if isinstance(grf, str | Path) else ""
-    if not cut or not suffix.endswith((".mot", ".c3d")):
+    if not suffix.endswith((".mot", ".c3d")) or (not cut and suffix.endswith(".c3d")):
         return
     if suffix.endswith(".c3d"):
         rate, how = c3d_rates(grf)[1], "its ANALOG:RATE"
@@ -219,13 +221,20 @@ def _check_plate_cutoffs(an: Mapping[str, Any], mo: Mapping[str, Any]) -> None:
             return
     else:
         from fccf.exceptions import FccfError
-        from fccf.motion.io import read_mot
+        from fccf.motion.io import GrfUnitError, read_grf_plates, read_mot
 
         try:
-            t = np.asarray(read_mot(grf)["time"], float)
+            table = read_mot(grf)
+            t = np.asarray(table["time"], float)
         except (FccfError, KeyError):
             return
-        if t.size < 2 or not t[-1] > t[0]:
+        try:  # its length unit (a file in mm without units=): said now, not after the IK
+            read_grf_plates(grf, table=table)
+        except GrfUnitError as exc:
+            raise StudyError("motion.grf", first_line(str(exc))) from None
+        except FccfError:
+            pass  # (the run names the file's other faults)
+        if not cut or t.size < 2 or not t[-1] > t[0]:
             return
         rate, how = (t.size - 1) / (t[-1] - t[0]), "its times"
     for key, v in cut.items():
