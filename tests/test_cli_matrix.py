@@ -438,3 +438,31 @@ def test_a_plate_out_of_sync_with_the_markers_is_a_failed_check(data: Path, tmp_
     assert np.all((shift >= 6 * 0.014 - 1e-9) & (shift <= 6 * 0.015 + 1e-9)), shift
     failed = [c for c in s1["checks"] if not c["pass"]]
     assert [c["name"] for c in failed] == ["right leg: plate vs kinematic heel strikes"]
+
+
+def test_a_user_plate_in_millimetres_is_refused_at_validation(data: Path, tmp_path: Path,
+                                                              capsys):
+    """Winter's plate as a user file with its centre of pressure ×1000 (mm) and no ``units=``
+    line: ``validate`` refuses it at ``[motion] grf`` naming the unit it looks like (exit 2);
+    the same file with ``units=mm`` before ``endheader`` validates."""
+    lines = (data / "walk_grf.mot").read_text().splitlines()
+    end = next(k for k, ln in enumerate(lines) if ln.strip().lower() == "endheader")
+    cols = lines[end + 1].split("\t")
+    pts = [j for j, c in enumerate(cols) if "_force_p" in c or "_torque_" in c]
+    rows = []
+    for ln in lines[end + 2:]:
+        cells = ln.split("\t")
+        for j in pts:
+            cells[j] = repr(float(cells[j]) * 1000.0)
+        rows.append("\t".join(cells))
+    mm = data / "mm_grf.mot"
+    mm.write_text("\n".join(lines[:end + 2] + rows) + "\n")
+    s = _scenario(data, "mm.toml", GOOD_MOTION.replace("walk_grf.mot", "mm_grf.mot"))
+    code, err, _ = _run(capsys, "validate", str(s))
+    assert code == 2
+    assert any("[motion] grf: " in e and "looks to be in 'mm'" in e for e in err), err
+    declared = data / "mm_units_grf.mot"
+    declared.write_text("\n".join(lines[:end] + ["units=mm"] + lines[end:end + 2] + rows) + "\n")
+    s2 = _scenario(data, "mm2.toml", GOOD_MOTION.replace("walk_grf.mot", "mm_units_grf.mot"))
+    code, err, _ = _run(capsys, "validate", str(s2))
+    assert code == 0, err

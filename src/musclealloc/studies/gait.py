@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import dataclasses
 import time
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -194,6 +195,8 @@ class GaitStudy:
         f.low_high("checks.grf_bw_range")
         f.off("analysis.cutoff_hz", "must be a frequency (Hz) or false")
         check_marker_cutoff(mo, f["analysis"]["cutoff_hz"])
+        if user and str(mo["grf"]).lower().endswith(".mot"):
+            _check_grf_unit(mo["grf"], mo["plate"])
         sub = f["subject"]
         if sub["age_group"] != "adult" and f["analysis"]["anthropometry"] == "winter":
             raise StudyError("subject.age_group", f"{sub['age_group']!r} needs an anthropometry "
@@ -414,6 +417,27 @@ def run_gait(spec: GaitStudy, *, progress: Step | None = None) -> GaitResult:
         progress: ``progress(text)`` called at each stage, or None.
     """
     return _run_gait(spec, progress)
+
+
+def _check_grf_unit(grf: Any, plate: Any) -> None:
+    """The user trial's GRF ``.mot`` read in its declared length unit (else m): one in mm
+    without a ``units=`` line (:class:`fccf.motion.io.GrfUnitError`) is said at validation; a
+    file that cannot be read is left to the run, which names it.
+
+    Raises:
+        StudyError: at ``motion.grf``.
+    """
+    from fccf.exceptions import FccfError
+    from fccf.motion.io import GrfUnitError, read_grf_mot
+
+    try:
+        with warnings.catch_warnings():  # (the run reads it again and reports them)
+            warnings.simplefilter("ignore")
+            read_grf_mot(grf, plate=plate)
+    except GrfUnitError as exc:
+        raise StudyError("motion.grf", first_line(str(exc))) from None
+    except (FccfError, OSError):
+        pass
 
 
 def _heel_strike_offsets(gait: Any, side: str) -> np.ndarray | None:
