@@ -141,6 +141,11 @@ def test_nan_force_and_cop_far_from_the_feet_are_named_errors(walk):
     cop = plate.cop + np.array([0.0, 0.0, 1.0])  # 1 m to the side of both feet
     with pytest.raises(DataError, match=r"plate ''.*no foot within 100 mm.*right"):
         assign_plates([dataclasses.replace(plate, cop=cop)], feet, wk.time)
+    # x and z swapped (a plate exported in other axes): far from both feet, and the error
+    # says what to look for
+    with pytest.raises(DataError, match=r"no foot within 100 mm.*: the plate's centre of "
+                                        r"pressure in other axes.*x and z swapped"):
+        assign_plates([dataclasses.replace(plate, cop=plate.cop[:, [2, 1, 0]])], feet, wk.time)
 
 
 def test_a_foot_on_two_plates_at_once_is_not_a_clean_stride(walk):

@@ -257,7 +257,10 @@ def assign_plates(
                 dists = ", ".join(f"{f} {1e3 * d:.0f} mm" for f, d in median.items())
                 raise DataError(
                     f"{label}: no foot within {1e3 * max_distance_m:.0f} mm of the centre of "
-                    f"pressure in {when} (median distances: {dists})"
+                    f"pressure in {when} (median distances: {dists}): the plate's centre of "
+                    "pressure in other axes, another origin or another unit than the markers' "
+                    "(a plate's own coordinates, x and z swapped), or its columns of another "
+                    "plate"
                 )
             # a contact loaded from the markers' first sample on (or to their last) may have
             # begun before (or ended after) them: not a heel strike (a toe-off) seen inside the
