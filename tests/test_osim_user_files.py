@@ -650,3 +650,32 @@ def test_the_lab_ik_mot_reader_checks_the_columns_alike(files: Path):
     with pytest.raises(DataError, match=r"coordinate 'knee_angle_r' of model .* is missing; the "
                                         r"file has 'knee_angle_rr': every unlocked"):
         coordinates_from_ik_mot(files / IK, mk)
+
+
+def test_a_fibre_stretched_beyond_its_range_is_a_warning_in_osim(files: Path):
+    """soleus_r's optimal fibre length written 10 times too short (0.00503 m for 0.0503): its
+    fibre, sqrt((L − l_ts)² + (l_o sin α_o)²) with the rigid tendon, is ~10 optimal lengths
+    in every frame; the warning names it with its largest stretch and that frame's MTU length
+    L, which give the stretch back by that formula (l_ts 0.25144 m, α_o 0.43633 rad). The
+    shipped model gives no such warning."""
+    import math
+    import re
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("error", UserWarning)
+        warnings.filterwarnings("ignore", message="(?!.*optimal lengths)")
+        build_static_optimization(DATA / MODEL, DATA / IK, DATA / XML, DATA / ACTS,
+                                  time_range=(0.5, 0.7))
+    _edit(files / MODEL, "<optimal_fiber_length>0.050288844245806</optimal_fiber_length>",
+          "<optimal_fiber_length>0.0050288844245806</optimal_fiber_length>")
+    with pytest.warns(UserWarning, match="soleus_r") as got:
+        build_static_optimization(files / MODEL, files / IK, files / XML, files / ACTS)
+    msg = next(str(w.message) for w in got if "optimal lengths" in str(w.message))
+    m = re.match(r"muscle 'soleus_r': fibre up to ([0-9.]+) optimal lengths in 151 frame\(s\) "
+                 r"\(MTU length ([0-9.]+) m against l_o \+ l_ts = ([0-9.]+) m\)", msg)
+    assert m, msg
+    stretch, L = float(m.group(1)), float(m.group(2))
+    lo, lts = 0.0050288844245806, 0.25144422122902998
+    want = math.hypot(L - lts, lo * math.sin(0.43633231)) / lo
+    assert stretch == pytest.approx(want, rel=2e-3)  # (the message's 4 digits)
+    assert float(m.group(3)) == pytest.approx(lo + lts, abs=1e-4)

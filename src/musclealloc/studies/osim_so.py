@@ -641,6 +641,9 @@ def muscle_forces(settings: list[MillardMuscleSettings], muscles: list, lengths:
     f_act = np.zeros((n, len(mus)))
     f_pas = np.zeros((n, len(mus)))
     lmn_all = lm / lo
+    from musclealloc.muscles.mtu import _warn_overstretched
+
+    _warn_overstretched(tuple(m.name for m in mus), lmn_all, L, {"lo": lo, "lts": lts}, False)
     fl_all, fv_all, fpe_all = (np.empty_like(lm) for _ in range(3))
     groups: dict[int, list[int]] = {}
     for j, s in enumerate(settings):
