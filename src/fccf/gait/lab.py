@@ -843,12 +843,8 @@ def lab_gait_inverse_dynamics(
             pos = ({k: np.asarray(v, float) @ to_model.T for k, v in walk.positions.items()}
                    if turned else walk.positions)
             # a role's marker under the model's name ([model_markers]) where its label is not
-            # one (the IK pairs markers by name, as OpenSim's; in the trial's order)
-            rename = {ms.markers[r]: m for r, m in ms.model_markers.items()
-                      if r in ms.markers and ms.markers[r] not in mk.markers
-                      and m not in walk.positions}
-            if rename:
-                pos = {rename.get(k, k): v for k, v in pos.items()}
+            # one (the IK pairs markers by name, as OpenSim's)
+            pos = ms.under_model_names(pos, mk.markers)
             ik_result = inverse_kinematics(mk, pos, weights, source=str(walk.source))
             values = ik_result.coordinates
             how = f"IK of {mk.source} on {walk.source}"

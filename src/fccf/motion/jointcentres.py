@@ -875,9 +875,7 @@ def joint_centres_from_trials(
         mk = model if isinstance(model, ModelKinematics) else ModelKinematics.from_osim(model)
         # a role's marker under the model's name ([model_markers]) where its label is not one
         # (the model's markers pair by name, as in the IK)
-        rename = {label(r): m for r, m in ms.model_markers.items()
-                  if r in ms.markers and label(r) not in mk.markers and m not in st}
-        placed = model_static_centres({rename.get(k, k): v for k, v in st.items()}, mk, work,
+        placed = model_static_centres(ms.under_model_names(st, mk.markers), mk, work,
                                       source=st_src)
         for name in work:
             seg = MODEL_CARRIERS[name.split("_")[0]] + ("" if name.startswith("hip") else

@@ -38,12 +38,15 @@ from __future__ import annotations
 import math
 import os
 import tomllib
-from collections.abc import Mapping, Sequence
+from collections.abc import Collection, Mapping, Sequence
 from dataclasses import dataclass, field
 from importlib import resources
 from pathlib import Path
+from typing import TypeVar
 
 from fccf.exceptions import DataError
+
+T = TypeVar("T")
 
 __all__ = ["ROLES", "SEGMENTS", "SUBJECT_MEASUREMENTS", "PRESETS", "KNEE_METHODS",
            "ANKLE_METHODS", "MarkerSet", "load_marker_set", "segment_of"]
@@ -134,6 +137,15 @@ class MarkerSet:
         """The model's marker name of a role: ``[model_markers]``, else the lab's label (None:
         the set maps neither)."""
         return self.model_markers.get(role, self.markers.get(role))
+
+    def under_model_names(self, trial: Mapping[str, T], model: Collection[str]) -> dict[str, T]:
+        """``trial`` (label -> positions) with each role's label renamed to its
+        ``[model_markers]`` name where the label is no marker of the ``model`` and the model's
+        name is no trial label (an OpenSim model's markers pair with the trial's by name: its IK,
+        its calibration); the trial's order kept."""
+        rename = {self.markers[r]: m for r, m in self.model_markers.items()
+                  if r in self.markers and self.markers[r] not in model and m not in trial}
+        return {rename.get(k, k): v for k, v in trial.items()} if rename else dict(trial)
 
     def _needs(self, centre: str, roles: Sequence[str], why: str) -> None:
         absent = [r for r in roles if r not in self.markers]
