@@ -65,6 +65,7 @@ __all__ = [
     "first_line",
     "muscle_table",
     "nanmax",
+    "heel_strike_entry",
     "frame_ranges",
 ]
 
@@ -755,6 +756,18 @@ def nanmax(x: Any) -> float:
 
     x = np.asarray(x, float)
     return float(np.nanmax(x)) if x.size and np.any(np.isfinite(x)) else float("nan")
+
+
+def heel_strike_entry(offsets: Any) -> dict[str, Any]:
+    """A leg's ``summary.json`` entries of its heel-strike offsets (s; each plate heel strike
+    minus the nearest kinematic one, :func:`fccf.motion.strides.heel_strike_offsets`): every
+    pair's, ``heel_strike_offsets_s``, and their median, ``heel_strike_offset_s`` (None for
+    no pair), the value ``[checks] max_heel_strike_offset_s`` reads."""
+    import numpy as np
+
+    off = np.asarray(offsets, float)
+    return {"heel_strike_offsets_s": [float(v) for v in off],
+            "heel_strike_offset_s": float(np.median(off)) if off.size else None}
 
 
 def repeated(values: Any) -> list[Any]:

@@ -38,6 +38,7 @@ from musclealloc.studies.base import (
     check_marker_cutoff,
     first_line,
     frame_ranges,
+    heel_strike_entry,
     muscle_table,
     nanmax,
     register_study,
@@ -511,9 +512,7 @@ def _run_gait(spec: GaitStudy, progress: Step | None, allocations: bool = True) 
         "peak_joint_moment_Nm_per_kg": _peak_moments_per_kg(gait)}
     offsets = _heel_strike_offsets(gait, spec.side)
     if offsets is not None:  # the plate's heel strikes against the markers' ([checks])
-        result.summary["gait"]["legs"] = {spec.side: {
-            "heel_strike_offsets_s": [float(v) for v in offsets],
-            "heel_strike_offset_s": float(np.median(offsets)) if offsets.size else None}}
+        result.summary["gait"]["legs"] = {spec.side: heel_strike_entry(offsets)}
     result.summary["notices"] = _gait_notices(gait, ga)
     if ga is not None:
         f0 = np.asarray(ga.muscle_forces.f0, float)

@@ -33,6 +33,7 @@ from musclealloc.studies.base import (
     check_marker_cutoff,
     check_nyquist,
     first_line,
+    heel_strike_entry,
     nanmax,
     register_study,
     section,
@@ -450,10 +451,8 @@ def run_lab_gait(spec: LabGaitStudy, *, progress: Step | None = None) -> LabGait
         }
         legs[side]["peak_joint_moment_Nm_per_kg"] = {
             m: v / float(sub.mass_kg) for m, v in legs[side]["peak_abs_Nm"].items()}
-        # the plates' heel strikes against the markers' (s): their median, what is checked
-        offsets = np.asarray(res.heel_strike_offsets_s.get(side, ()), float)
-        legs[side]["heel_strike_offsets_s"] = [float(v) for v in offsets]
-        legs[side]["heel_strike_offset_s"] = float(np.median(offsets)) if offsets.size else None
+        # the plates' heel strikes against the markers' ([checks])
+        legs[side].update(heel_strike_entry(res.heel_strike_offsets_s.get(side, ())))
     residual = res.joint_centres.residual_m
     timings["outputs"] = time.perf_counter() - t0
     settings = dict(res.settings)

@@ -31,6 +31,7 @@ from musclealloc.studies.base import (
     StudyResult,
     check_fields,
     frame_ranges,
+    heel_strike_entry,
     largest_column,
     muscle_table,
     nanmax,
@@ -425,10 +426,7 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
     with stage("osim.external_loads", "cannot time its heel strikes"):
         offsets = _heel_strike_offsets(idr, spec.external_loads_file)
     if offsets:  # per foot, the GRF's heel strikes against the IK's ([checks])
-        result.summary["legs"] = {side: {
-            "heel_strike_offsets_s": [float(v) for v in off],
-            "heel_strike_offset_s": float(np.median(off)) if off.size else None}
-            for side, off in offsets.items()}
+        result.summary["legs"] = {side: heel_strike_entry(off) for side, off in offsets.items()}
     proj = getattr(getattr(idr.fccf, "osim", None), "projection", None)
     if proj is not None:  # what the projection of the 3-D model did (docs/osim.md)
         result.summary["projection"] = {
