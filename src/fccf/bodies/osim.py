@@ -2098,9 +2098,6 @@ def _external_loads(
     return loads
 
 
-#: an external force loads its body when its magnitude exceeds this (N), for
-#: :func:`_check_applied_side`
-_LOADED_FORCE_N = 50.0
 #: :func:`_check_applied_side` refuses a force whose point lies this much nearer (as a fraction)
 #: the applied body's mirror than the body itself, and at least :data:`_SIDE_MIN_DISTANCE_M` away
 _SIDE_RATIO = 0.5
@@ -2119,11 +2116,13 @@ def _check_applied_side(xml_path: Path, s: ExternalForceSpec, force: np.ndarray,
     Raises:
         DataError: naming the force, both bodies and their median distances.
     """
+    from fccf.motion.io import LOADED_FORCE_N
+
     b = s.body
     mirror = (b[:-2] + ("_l" if b.endswith("_r") else "_r")) if b[-2:] in ("_r", "_l") else None
     if mirror is None or mirror not in poses or b not in poses:
         return
-    on = np.linalg.norm(force, axis=1) > _LOADED_FORCE_N  # (the splined loads: finite)
+    on = np.linalg.norm(force, axis=1) > LOADED_FORCE_N  # (the splined loads: finite)
     if not on.any():
         return
     d_own = float(np.median(np.linalg.norm(point[on] - poses[b][0][on], axis=1)))
@@ -2133,7 +2132,7 @@ def _check_applied_side(xml_path: Path, s: ExternalForceSpec, force: np.ndarray,
             f"{xml_path}: ExternalForce {s.name!r} is applied to {b!r}, but its point "
             f"({s.point_identifier}x, y) lies {d_own:.3g} m from {b!r} and {d_other:.3g} m "
             f"from {mirror!r} (medians over its {int(on.sum())} frames with a force above "
-            f"{_LOADED_FORCE_N:g} N): applied_to_body swapped between the sides? (a plate's "
+            f"{LOADED_FORCE_N:g} N): applied_to_body swapped between the sides? (a plate's "
             "force goes to the foot standing on it)")
 
 

@@ -69,6 +69,7 @@ __all__ = [
     "GrfUnitError",
     "GRF_LENGTH_UNITS",
     "GRF_MAX_COP_M",
+    "LOADED_FORCE_N",
     "read_c3d",
     "read_c3d_force_plates",
     "read_c3d_rates",
@@ -1293,28 +1294,32 @@ GRF_LENGTH_UNITS: dict[str, float] = {
 #: No force plate's centre of pressure lies this far from the lab origin (m): a file whose
 #: loaded frames put it farther is in another length unit.
 GRF_MAX_COP_M = 20.0
-#: A plate carries a foot (for :data:`GRF_MAX_COP_M`'s test) when its force exceeds this (N).
-_LOADED_N = 50.0
+#: A ground reaction loads its foot when its force exceeds this (N): the frames
+#: :data:`GRF_MAX_COP_M`'s test and the osim ExternalForce side check
+#: (:mod:`fccf.bodies.osim`) judge the centre of pressure in.
+LOADED_FORCE_N = 50.0
 
 
-def _grf_unit(table: pd.DataFrame, units: str | None, path: Path) -> tuple[str, float]:
+def _grf_unit(table: pd.DataFrame, units: str | None, path: Path
+              ) -> tuple[str, float, bool]:
     """The length unit of a GRF table's points (``units``, else its header's ``units=`` field,
-    any case, else m: OpenSim's S.I. convention) and its metres per unit."""
+    any case, else m: OpenSim's S.I. convention), its metres per unit, and whether it was
+    declared (given or in the header)."""
     given = units
     if given is None:
         header = table.attrs.get("header", {}) or {}
         given = next((str(v) for k, v in header.items() if str(k).strip().lower() == "units"),
                      None)
         if given is None:
-            return "m", 1.0
+            return "m", 1.0, False
         where = "header units="
     else:
         where = "units="
     key = str(given).strip().lower()
     if key not in GRF_LENGTH_UNITS:
         raise GrfUnitError(f"{path}: unknown length unit {where}{given!r} (known: "
-                        f"{', '.join(GRF_LENGTH_UNITS)})")
-    return key, GRF_LENGTH_UNITS[key]
+                           f"{', '.join(GRF_LENGTH_UNITS)})")
+    return key, GRF_LENGTH_UNITS[key], True
 
 
 def _check_cop_unit(path: Path, plate: str, force: np.ndarray, cop_m: np.ndarray, unit: str,
@@ -1323,7 +1328,7 @@ def _check_cop_unit(path: Path, plate: str, force: np.ndarray, cop_m: np.ndarray
     from the origin in the median loaded frame (a GRF written in mm read as m), naming the
     column, the value and the unit it looks like."""
     with np.errstate(over="ignore", invalid="ignore"):  # (NaN rows: not loaded; inf: loaded)
-        loaded = np.linalg.norm(force, axis=1) > _LOADED_N
+        loaded = np.linalg.norm(force, axis=1) > LOADED_FORCE_N
     if not loaded.any():
         return
     with np.errstate(invalid="ignore"):
@@ -1339,7 +1344,8 @@ def _check_cop_unit(path: Path, plate: str, force: np.ndarray, cop_m: np.ndarray
         f"declare the unit with a header line 'units={guess or 'mm'}' before endheader")
     raise GrfUnitError(
         f"{path}: plate {plate!r}: centre of pressure {point_cols[j]} {med[j]:.4g} m from the "
-        f"origin (median of the {int(loaded.sum())} frames with a force above {_LOADED_N:g} N, "
+        f"origin (median of the {int(loaded.sum())} frames with a force above "
+        f"{LOADED_FORCE_N:g} N, "
         f"read in {unit!r}); no plate lies {GRF_MAX_COP_M:g} m away: {how}")
 
 
@@ -1374,8 +1380,7 @@ def read_grf_mot(path: str | os.PathLike[str], *, plate: int | str = 0,
     """
     path = Path(path)
     table = read_mot(path)
-    return _plate_from_table(table, path, plate, _grf_unit(table, units, path),
-                             declared=units is not None or _declares_units(table))
+    return _plate_from_table(table, path, plate, _grf_unit(table, units, path))
 
 
 def read_grf_plates(path: str | os.PathLike[str], *, units: str | None = None,
@@ -1398,18 +1403,13 @@ def read_grf_plates(path: str | os.PathLike[str], *, units: str | None = None,
         raise DataError(f"{path}: no force plate columns (*ground_force_vx, or "
                         "ground_force_<plate>_vx)")
     unit = _grf_unit(table, units, path)
-    declared = units is not None or _declares_units(table)
-    return [_plate_from_table(table, path, p, unit, declared=declared) for p in prefixes]
-
-
-def _declares_units(table: pd.DataFrame) -> bool:
-    return any(str(k).strip().lower() == "units"
-               for k in (table.attrs.get("header", {}) or {}))
+    return [_plate_from_table(table, path, p, unit) for p in prefixes]
 
 
 def _plate_from_table(table: pd.DataFrame, path: Path, plate: int | str,
-                      unit: tuple[str, float], *, declared: bool) -> ForcePlateData:
-    """One plate of a read GRF table (:func:`read_grf_mot`), points and torques in m, N·m."""
+                      unit: tuple[str, float, bool]) -> ForcePlateData:
+    """One plate of a read GRF table (:func:`read_grf_mot`), points and torques in m, N·m
+    (``unit``: :func:`_grf_unit`'s)."""
     prefix = _plate_prefix(plate)
     force_cols, point_cols, torque_cols = _plate_columns(prefix, list(table.columns))
     missing = [c for c in force_cols + point_cols if c not in table.columns]
@@ -1432,7 +1432,7 @@ def _plate_from_table(table: pd.DataFrame, path: Path, plate: int | str,
     else:
         absent = [c for c, ok in zip(torque_cols, present_torque, strict=True) if not ok]
         raise DataError(f"{path}: plate {plate!r}: torque columns {absent} missing")
-    name, factor = unit
+    name, factor, declared = unit
     force = table[force_cols].to_numpy(dtype=float)
     cop = table[point_cols].to_numpy(dtype=float)
     if factor != 1.0:
