@@ -207,28 +207,23 @@ MAX_FIBER_STRETCH: float = 2.5
 
 
 def _warn_overstretched(names: tuple[str, ...], lm_norm: np.ndarray, l_mt: np.ndarray,
-                        p: dict, single: bool) -> None:
+                        lo: np.ndarray | float, lts: np.ndarray | float) -> None:
     """One warning naming the muscles whose fibre exceeds :data:`MAX_FIBER_STRETCH` optimal
-    lengths, with the largest stretch, its MTU length and the muscle's l_o + l_ts."""
-    over = np.atleast_1d(lm_norm > MAX_FIBER_STRETCH)
+    lengths, with the largest stretch, its MTU length and the muscle's l_o + l_ts (``lm_norm``,
+    ``l_mt``: ``(n_frames,)`` for one muscle, ``(n_frames, n_muscles)`` for several)."""
+    n_m = len(names)
+    stretch = np.atleast_1d(lm_norm).reshape(-1, n_m)
+    over = stretch > MAX_FIBER_STRETCH
     if not over.any():
         return
-    lm2 = np.atleast_1d(lm_norm).reshape(over.shape)
-    lmt2 = np.broadcast_to(np.atleast_1d(np.asarray(l_mt, float)), over.shape)
+    lmt = np.broadcast_to(np.asarray(l_mt, float), np.shape(lm_norm)).reshape(-1, n_m)
+    lo_lts = np.broadcast_to(np.asarray(lo, float) + np.asarray(lts, float), (n_m,))
     parts = []
-    cols = [None] if single or over.ndim == 1 else range(over.shape[-1])
-    for j in cols:
-        mask = over if j is None else over[..., j]
-        if not mask.any():
-            continue
-        k = int(np.argmax(np.where(mask, lm2 if j is None else lm2[..., j], -np.inf).ravel()))
-        stretch = float((lm2 if j is None else lm2[..., j]).ravel()[k])
-        lmt = float((lmt2 if j is None else lmt2[..., j]).ravel()[k])
-        lo = float(np.atleast_1d(p["lo"])[0 if j is None else j])
-        lts = float(np.atleast_1d(p["lts"])[0 if j is None else j])
-        parts.append(f"muscle {names[0] if j is None else names[j]!r}: fibre up to "
-                     f"{stretch:.4g} optimal lengths in {int(mask.sum())} frame(s) (MTU length "
-                     f"{lmt:.4g} m against l_o + l_ts = {lo + lts:.4g} m)")
+    for j in np.flatnonzero(over.any(axis=0)):
+        k = int(np.argmax(stretch[:, j]))
+        parts.append(f"muscle {names[j]!r}: fibre up to {stretch[k, j]:.4g} optimal lengths in "
+                     f"{int(over[:, j].sum())} frame(s) (MTU length {lmt[k, j]:.4g} m against "
+                     f"l_o + l_ts = {lo_lts[j]:.4g} m)")
     warnings.warn(
         "; ".join(parts) + f" (beyond {MAX_FIBER_STRETCH:g}: a passive force of thousands of F0):"
         " the model or the muscle file in other units (a model in mm?), attachment points on "
@@ -365,7 +360,7 @@ def mtu_forces(
     names, p, _single = _as_param_arrays(params)
     lm, cos_alpha, vm, slack = rigid_tendon_kinematics(params, l_mt, v_mt, on_slack=on_slack)
     lm_norm = lm / p["lo"]
-    _warn_overstretched(names, lm_norm, l_mt, p, _single)
+    _warn_overstretched(names, lm_norm, l_mt, p["lo"], p["lts"])
     vm_norm = vm / p["vmax"]
     f_l = np.asarray(curves.active_force_length(lm_norm), dtype=float)
     f_v = np.asarray(curves.force_velocity(vm_norm), dtype=float)

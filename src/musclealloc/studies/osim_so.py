@@ -643,7 +643,7 @@ def muscle_forces(settings: list[MillardMuscleSettings], muscles: list, lengths:
     lmn_all = lm / lo
     from musclealloc.muscles.mtu import _warn_overstretched
 
-    _warn_overstretched(tuple(m.name for m in mus), lmn_all, L, {"lo": lo, "lts": lts}, False)
+    _warn_overstretched(tuple(m.name for m in mus), lmn_all, L, lo, lts)
     fl_all, fv_all, fpe_all = (np.empty_like(lm) for _ in range(3))
     groups: dict[int, list[int]] = {}
     for j, s in enumerate(settings):
