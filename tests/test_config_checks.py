@@ -28,6 +28,12 @@ ROOT = Path(__file__).resolve().parents[1]
 SCENARIOS = ROOT / "scenarios"
 
 
+def _shipped(name: str) -> str:
+    """A shipped scenario's text with its ``../src/`` paths made absolute (to be written
+    elsewhere)."""
+    return (SCENARIOS / name).read_text().replace('"../src/', f'"{ROOT / "src"}/')
+
+
 def _run(capsys, *argv: str) -> tuple[int, list[str]]:
     code = main(list(argv))
     err = [ln for ln in capsys.readouterr().err.splitlines() if ln.strip()]
@@ -224,8 +230,7 @@ def test_an_osim_time_range_beyond_the_ik_data_is_a_configuration_error(tmp_path
     """``time_range_s = [3.0, 4.0]`` on subject01's IK file (0–2.5 s): exit 2 at validation,
     naming the key and the data's times (the frames had been the filter's padding, with
     moments of 1e9 N·m, in a run called complete)."""
-    src = SCENARIOS / "gait10dof18musc_walk.toml"
-    text = src.read_text().replace('"../src/', f'"{ROOT / "src"}/')
+    text = _shipped("gait10dof18musc_walk.toml")
     assert text.count("time_range_s = [0.0, 2.5]") == 1
     scn = tmp_path / "late.toml"
     scn.write_text(text.replace("time_range_s = [0.0, 2.5]", "time_range_s = [3.0, 4.0]"))
@@ -375,17 +380,15 @@ def test_a_cut_off_above_the_nyquist_frequency_is_refused_at_validation(tmp_path
         f"30 Hz of the markers of {data / 'subject01_walk.trc'}, sampled at 60 Hz (its header's "
         "DataRate): give a cut-off below 30 Hz, or false for no filtering"])
     lab = tmp_path / "lab.toml"
-    lab.write_text((SCENARIOS / "subject01_walk_markers.toml").read_text()
-                   .replace('"../src/', f'"{ROOT / "src"}/').replace("cutoff_hz = 6.0",
-                                                                      "cutoff_hz = 30"))
+    lab.write_text(_shipped("subject01_walk_markers.toml").replace("cutoff_hz = 6.0",
+                                                                   "cutoff_hz = 30"))
     assert _run(capsys, "validate", str(lab)) == (2, [
         f"INVALID lab: {lab}: [analysis] cutoff_hz: 30 Hz is not below the Nyquist frequency "
         f"30 Hz of the markers of {data / 'subject01_walk.trc'}, sampled at 60 Hz (its header's "
         "DataRate): give a cut-off below 30 Hz, or false for no filtering"])
     osim = tmp_path / "osim.toml"
-    osim.write_text((SCENARIOS / "gait10dof18musc_walk.toml").read_text()
-                    .replace('"../src/', f'"{ROOT / "src"}/').replace("lowpass_hz = 6.0",
-                                                                       "lowpass_hz = 100"))
+    osim.write_text(_shipped("gait10dof18musc_walk.toml").replace("lowpass_hz = 6.0",
+                                                                  "lowpass_hz = 100"))
     assert _run(capsys, "validate", str(osim)) == (2, [
         f"INVALID osim: {osim}: [osim] lowpass_hz: "
         f"{data / 'subject01_walk_IK.mot'}: lowpass_hz = 100.0 Hz must be between 0 and the IK "
@@ -497,8 +500,7 @@ def test_the_plate_cut_offs_are_checked_against_the_grf_rate_at_validation(tmp_p
     run had refused them only when it got there (after the joint centres); ``validate`` and
     ``run`` refuse them now, naming the key and the file; 250 Hz passes."""
     data = ROOT / "src" / "fccf" / "data" / "opensim_gait10dof18musc"
-    text = (SCENARIOS / "subject01_walk_markers.toml").read_text().replace(
-        '"../src/', f'"{ROOT / "src"}/')
+    text = _shipped("subject01_walk_markers.toml")
     assert text.count("grf_cutoff_hz = false") == 1 and text.count('antialias_hz = "auto"') == 1
     grf = data / "subject01_walk_grf.mot"
     for edit, key, value in ((("grf_cutoff_hz = false", "grf_cutoff_hz = 400"),
