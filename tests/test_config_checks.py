@@ -375,17 +375,20 @@ def test_a_cut_off_above_the_nyquist_frequency_is_refused_at_validation(tmp_path
     user.write_text(f'[scenario]\nkind = "gait"\n[subject]\nmass_kg = 72.6\n[motion]\n'
                     f'markers = "{data / "subject01_walk.trc"}"\n'
                     f'grf = "{data / "subject01_walk_grf.mot"}"\n[analysis]\ncutoff_hz = 31\n')
-    assert _run(capsys, "validate", str(user)) == (2, [
-        f"INVALID user: {user}: [analysis] cutoff_hz: 31 Hz is not below the Nyquist frequency "
-        f"30 Hz of the markers of {data / 'subject01_walk.trc'}, sampled at 60 Hz (its header's "
-        "DataRate): give a cut-off below 30 Hz, or false for no filtering"])
+
+    def refused_at_60_hz(scn: Path, cutoff: int) -> tuple[int, list[str]]:
+        """validate's answer to a cut-off at or above the 30 Hz of subject01's 60 Hz .trc."""
+        return (2, [
+            f"INVALID {scn.stem}: {scn}: [analysis] cutoff_hz: {cutoff} Hz is not below the "
+            f"Nyquist frequency 30 Hz of the markers of {data / 'subject01_walk.trc'}, sampled "
+            "at 60 Hz (its header's DataRate): give a cut-off below 30 Hz, or false for no "
+            "filtering"])
+
+    assert _run(capsys, "validate", str(user)) == refused_at_60_hz(user, 31)
     lab = tmp_path / "lab.toml"
     lab.write_text(_shipped("subject01_walk_markers.toml").replace("cutoff_hz = 6.0",
                                                                    "cutoff_hz = 30"))
-    assert _run(capsys, "validate", str(lab)) == (2, [
-        f"INVALID lab: {lab}: [analysis] cutoff_hz: 30 Hz is not below the Nyquist frequency "
-        f"30 Hz of the markers of {data / 'subject01_walk.trc'}, sampled at 60 Hz (its header's "
-        "DataRate): give a cut-off below 30 Hz, or false for no filtering"])
+    assert _run(capsys, "validate", str(lab)) == refused_at_60_hz(lab, 30)
     osim = tmp_path / "osim.toml"
     osim.write_text(_shipped("gait10dof18musc_walk.toml").replace("lowpass_hz = 6.0",
                                                                   "lowpass_hz = 100"))
