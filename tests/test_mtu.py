@@ -221,10 +221,12 @@ def test_constant_thickness_invariant(x, alpha):
     """l_m sin α = l_o sin α_o and l_m cos α = l_mt − l_ts for any admissible length."""
     p = muscle(pennation_at_optimal=alpha)
     lm, cos_a, _, _ = rigid_tendon_kinematics(p, 0.2 + x, 0.0)
-    sin_a = math.sqrt(max(0.0, 1.0 - float(cos_a) ** 2))
-    assert float(lm) * float(cos_a) == pytest.approx(x, rel=1e-9)
-    # sin α from cos α loses digits when α is tiny: 1 nm absolute tolerance
-    assert float(lm) * sin_a == pytest.approx(0.05 * math.sin(alpha), rel=1e-6, abs=1e-9)
+    lm, cos_a = float(lm), float(cos_a)
+    assert lm * cos_a == pytest.approx(x, rel=1e-9)
+    # (l_m sin α)² = l_m² − (l_m cos α)²: sin α itself, from cos α, keeps only half the digits
+    # when α is tiny (√eps ≈ 1.5e-8 rad), so the squares are compared, to rounding of l_m²
+    h = 0.05 * math.sin(alpha)
+    assert abs(lm * lm - (lm * cos_a) ** 2 - h * h) <= 1e-12 * lm * lm
 
 
 def test_thelen_default_is_the_default_curve_set():
