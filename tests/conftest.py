@@ -1,5 +1,6 @@
 """Shared fixtures, and the hypothesis profile used under CI."""
 
+import importlib.util
 import os
 
 import numpy as np
@@ -17,3 +18,16 @@ if os.environ.get("CI"):
 def rng():
     """A seeded generator."""
     return np.random.default_rng(12345)
+
+
+@pytest.fixture(autouse=True)
+def _opensim_without_log_file(request):
+    """A test marked ``opensim``: OpenSim quiet, and without its ``opensim.log``. OpenSim opens
+    that file in the working directory of its first message, and its tools change to their
+    setup file's folder: a test run had left one in the package's own data folder."""
+    if request.node.get_closest_marker("opensim") is not None and importlib.util.find_spec(
+            "opensim") is not None:
+        import opensim
+
+        opensim.Logger.setLevelString("error")
+        opensim.Logger.removeFileSink()

@@ -261,7 +261,6 @@ def test_opensim_live_on_the_fixture(segments, frames, tmp_path):
     """OpenSim, rebuilt from the fixture alone, reproduces the full model's moments (moving knee)
     and the frozen-knee ones, and so agrees with FCCF exactly for the frozen knee."""
     osim = pytest.importorskip("opensim")
-    osim.Logger.setLevelString("error")
     knots = pd.read_csv(DATA / "knee_r_translation.csv")
     moving = _opensim_moments(osim, segments, frames, knots, tmp_path)
     fixed = _opensim_moments(osim, segments, frames, None, tmp_path)

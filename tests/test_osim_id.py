@@ -238,7 +238,6 @@ def test_loads_expressed_in_bodies_match_opensim(tmp_path):
 @pytest.mark.opensim
 def test_live_opensim_loads_in_bodies(tmp_path):
     osim = pytest.importorskip("opensim")
-    osim.Logger.setLevelString("error")
     ref, _ = opensim_ref.inverse_dynamics_tool(
         osim, FIX / "osim_synthetic.osim", FIX / "osim_synthetic_ik.mot", tmp_path, "id",
         loads_xml=SYN_LOADS, time_range=(0.2, 0.6))
@@ -274,7 +273,6 @@ def test_locked_coordinate_needs_no_column(tmp_path):
 @pytest.mark.opensim
 def test_live_opensim_short_range(tmp_path, fm):
     osim = pytest.importorskip("opensim")
-    osim.Logger.setLevelString("error")
     ref, _ = opensim_ref.inverse_dynamics_tool(osim, MODEL, IK, tmp_path, "id", loads_xml=XML,
                                                cutoff_hz=6.0, time_range=(1.0, 1.3),
                                                exclude_muscles=True)
@@ -409,6 +407,7 @@ def _knee_about_minus_z(tmp_path: Path) -> Path:
     return out
 
 
+@pytest.mark.opensim
 def test_a_rotation_with_slope_minus_one_is_rotational_as_in_opensim(tmp_path):
     """A knee written about -z with slope -1 is the same joint: OpenSim 4.6 calls its coordinate
     Rotational (checked live below), so the degrees IK is converted and the ID column is

@@ -129,7 +129,6 @@ def test_two_point_path_by_hand():
 def test_live_opensim_paths():
     """OpenSim itself at 5 poses (deep knee flexion included), the scaled model."""
     osim = pytest.importorskip("opensim")
-    osim.Logger.setLevelString("error")
     model = osim.Model(str(DATA / "subject01_scaled.osim"))
     state = model.initSystem()
     fm = build_fccf_model(read_osim(DATA / "subject01_scaled.osim"))
