@@ -1,7 +1,11 @@
 """Benchmark of the muscle force allocation, near its limit: ms per frame and ratios, one run.
 
 Every row is timed ``--repeat`` times (min / median / max of the wall time of the whole
-``allocate()`` call, divided by the frames); ratios use the medians measured in this run.
+``allocate()`` call, divided by the frames); ratios use the medians measured in this run. Winter's
+rows (section 1) are timed in interleaved rounds, every row once per round, and their ratios are
+the median of the rounds' ratios: on this shared machine the speed changes up to 2x within
+seconds, and rows timed one after the other had each met another phase. Section 1 ends with the
+issue's goals for it (met or missed, on the medians) and the machine's speed in the rounds.
 
 Every call is timed cold (the multipliers eliminated anew) unless a row says "warm" (the
 elimination kept on the problem reused, as for a second criterion or solver on it).
@@ -111,13 +115,32 @@ def _ok(res: object) -> str:
     return f"{c['optimal']}/{res.n_frames}"
 
 
+#: each Winter row's sample in a round: the median of as many consecutive calls as take about
+#: this long (one call for the slow rows; ~10 for NATIVE's ~1 ms)
+_ROUND_S = 0.010
+#: the goals of issue #10 on Winter's problem (ms/frame, median over the rounds)
+_WINTER_GOALS = (("cubic/NATIVE", 0.02), ("minmax/NATIVE", 0.05), ("minmax/HIGHS", 0.15))
+
+
+def _unit_us(x: np.ndarray, n: int = 2000) -> float:
+    """The machine's speed now: µs per numpy call on ``x`` (a 70 × 12 array)."""
+    t0 = time.perf_counter()
+    for _ in range(n):
+        x * x
+    return (time.perf_counter() - t0) / n * 1e6
+
+
 def winter(repeat: int, report: dict) -> None:
+    """Winter's rows timed in ``repeat`` interleaved rounds: every row once per round (its
+    sample: the median of the consecutive calls of about :data:`_ROUND_S`), so every row and
+    every ratio sees the same phases of the shared machine (its speed changes up to 2x within
+    seconds); ratios are the median of the rounds' ratios."""
     from musclealloc.studies.analysis import analyse_gait
 
     prob = analyse_gait(criteria=()).problem
     print(f"\n1. Winter: {prob.n_frames} frames, {prob.n_m} muscles, {prob.n_balanced} balanced "
-          f"DOF (ms/frame: min median max over {repeat} runs, wall clock; cpu med: the median "
-          "of the same calls' CPU time)")
+          f"DOF (ms/frame: min median max over {repeat} interleaved rounds, wall clock; cpu "
+          "med: the median of the same calls' CPU time)")
     rows = [
         ("cubic", "NATIVE", {"cold": False}),
         ("cubic", "NATIVE", {}),
@@ -130,35 +153,64 @@ def winter(repeat: int, report: dict) -> None:
         ("minmax", "HIGHS", {"polish": False}),
         ("minmax", "cvxpy:HIGHS", {}),
     ]
-    ref: dict[str, np.ndarray] = {}
-    med: dict[str, float] = {}
+
+    def label_of(solver: str, kw: dict) -> str:
+        label = solver + (" (no polish)" if kw.get("polish") is False else "")
+        return label + (" (warm)" if kw.get("cold") is False else "")
+
+    calls: dict[str, int] = {}
+    for crit, solver, kw in rows:  # warm up imports; how many calls make a round's sample
+        allocate(prob.subset([0]), criterion=crit, solver=solver,
+                 **{k: v for k, v in kw.items() if k != "cold"})
+        t, _ = timed(prob, 1, criterion=crit, solver=solver, **kw)
+        calls[f"{crit}/{label_of(solver, kw)}"] = max(
+            1, min(20, round(_ROUND_S / (t[0] * prob.n_frames * 1e-3))))
+    wall: dict[str, list[float]] = {k: [] for k in calls}
+    cpu: dict[str, list[float]] = {k: [] for k in calls}
+    last: dict[str, object] = {}
+    x = np.random.default_rng(0).random((70, 12))
+    units = []
+    for _ in range(repeat):
+        units.append(_unit_us(x))
+        for crit, solver, kw in rows:
+            key = f"{crit}/{label_of(solver, kw)}"
+            c: list[float] = []
+            t, last[key] = timed(prob, calls[key], criterion=crit, solver=solver, cpu=c, **kw)
+            wall[key].append(float(np.median(t)))
+            cpu[key].append(float(np.median(c)))
     print(f"{'criterion':<8}{'solver':<26}{'min':>8} {'median':>8} {'max':>8} {'cpu med':>8}  "
           "optimal   max|Δa| vs NATIVE")
     for crit, solver, kw in rows:
-        label = solver + (" (no polish)" if kw.get("polish") is False else "")
-        label += " (warm)" if kw.get("cold") is False else ""
-        for _ in range(1):  # warm up imports
-            allocate(prob.subset([0]), criterion=crit, solver=solver,
-                     **{k: v for k, v in kw.items() if k != "cold"})
-        cpu: list[float] = []
-        t, res = timed(prob, repeat, criterion=crit, solver=solver, cpu=cpu, **kw)
-        if solver == "NATIVE" and crit not in ref:
-            ref[crit] = res.activations
-        da = float(np.nanmax(np.abs(res.activations - ref[crit])))
-        med[f"{crit}/{label}"] = float(np.median(t))
-        print(f"{crit:<8}{label:<26}{mmm(t)} {float(np.median(cpu)):8.4f}  {_ok(res):<8} "
-              f"{da:9.1e}")
-        report.setdefault("winter", {})[f"{crit}/{label}"] = {
-            "ms_per_frame": t, "cpu_ms_per_frame": cpu,
+        key = f"{crit}/{label_of(solver, kw)}"
+        res = last[key]
+        ref = last[f"{crit}/NATIVE"]
+        da = float(np.nanmax(np.abs(res.activations - ref.activations)))
+        print(f"{crit:<8}{label_of(solver, kw):<26}{mmm(wall[key])} "
+              f"{float(np.median(cpu[key])):8.4f}  {_ok(res):<8} {da:9.1e}")
+        report.setdefault("winter", {})[key] = {
+            "ms_per_frame": wall[key], "cpu_ms_per_frame": cpu[key],
+            "calls_per_round": calls[key],
             "optimal": int(res.status_counts()["optimal"]),
             "frames": res.n_frames, "max_abs_da_vs_native": da,
             "max_rel_gap": float(np.nanmax(res.certificate.rel_gap))
             if np.any(np.isfinite(res.certificate.rel_gap)) else None}
     for crit, base in (("cubic", "CLARABEL"), ("cubic", "cvxpy:CLARABEL"),
                        ("minmax", "HIGHS"), ("minmax", "cvxpy:HIGHS")):
-        r = med[f"{crit}/{base}"] / med[f"{crit}/NATIVE"]
-        print(f"  ratio {crit}: {base} / NATIVE = {r:.1f}x")
+        per_round = np.divide(wall[f"{crit}/{base}"], wall[f"{crit}/NATIVE"])
+        r = float(np.median(per_round))
+        print(f"  ratio {crit}: {base} / NATIVE = {r:.1f}x (rounds {per_round.min():.1f}-"
+              f"{per_round.max():.1f})")
         report["winter"][f"ratio {crit} {base}/NATIVE"] = r
+    goals = []
+    for key, goal in _WINTER_GOALS:
+        med = float(np.median(wall[key]))
+        goals.append(f"{key} {med:.4f} <= {goal:g} {'met' if med <= goal else 'MISSED'}")
+        report["winter"][f"goal {key}"] = {"goal_ms_per_frame": goal, "median": med,
+                                           "met": med <= goal}
+    print("  goals (medians): " + "; ".join(goals))
+    print(f"  the machine in the rounds: one numpy call on a 70 x 12 array {min(units):.2f}-"
+          f"{max(units):.2f} µs")
+    report["winter"]["numpy_call_us_rounds"] = units
     floor(prob, repeat, report)
 
 
