@@ -41,6 +41,7 @@ __all__ = [
     "StudyErrors",
     "StudyResult",
     "check_fields",
+    "CheckedSpec",
     "Subject",
     "MuscleSource",
     "OutputOptions",
@@ -346,9 +347,27 @@ def section(name: str, *, opt_in: Sequence[str] = ()) -> dict[str, Any]:
 # ---------------------------------------------------------------------------------------------
 # Shared parts of the specs
 # ---------------------------------------------------------------------------------------------
+class CheckedSpec:
+    """The base of the frozen specs: built, a spec checks its fields as a scenario file's keys
+    are checked (:func:`check_fields`), in the scenario section :attr:`_section` names (None:
+    the study's own), so a spec built in Python is refused where it is built."""
+
+    _section: ClassVar[str | None] = None
+
+    def __post_init__(self) -> None:
+        """Its fields checked (:func:`check_fields`).
+
+        Raises:
+            StudyError: naming the key and the field.
+        """
+        check_fields(self, self._section)
+
+
 @dataclass(frozen=True)
-class Subject:
+class Subject(CheckedSpec):
     """The subject (``[subject]``): anthropometry inputs."""
+
+    _section: ClassVar[str | None] = "subject"
 
     sex: str = field(default="male", metadata=toml_key(
         "sex", "anthropometry sex", allowed=("female", "male")))
@@ -364,15 +383,6 @@ class Subject:
         "height_m", "body height (m)", positive=True))
     mass_kg: float | None = field(default=None, metadata=toml_key(
         "mass_kg", "body mass (kg); gait default: the trial's", positive=True))
-
-    def __post_init__(self) -> None:
-        """Its fields checked as a scenario file's keys are, where it is built
-        (:func:`~musclealloc.studies.base.check_fields`).
-
-        Raises:
-            StudyError: naming the key and the field.
-        """
-        check_fields(self, "subject")
 
     @classmethod
     def check_file(cls, f: Any) -> None:
@@ -523,8 +533,10 @@ class MuscleSource:
 
 
 @dataclass(frozen=True)
-class OutputOptions:
+class OutputOptions(CheckedSpec):
     """How a run writes its outputs (``[output]``): not part of the study, read by the runner."""
+
+    _section: ClassVar[str | None] = "output"
 
     report: bool = field(default=True, metadata=toml_key(
         "report", "write report.html (musclealloc.app.report)"))
@@ -532,15 +544,6 @@ class OutputOptions:
         "float_format", "printf format of CSV numbers"))
     lambdas: bool = field(default=False, metadata=toml_key(
         "lambdas", "also write lambdas.csv per allocation", needs=("lambdas",)))
-
-    def __post_init__(self) -> None:
-        """Its fields checked as a scenario file's keys are, where it is built
-        (:func:`~musclealloc.studies.base.check_fields`).
-
-        Raises:
-            StudyError: naming the key and the field.
-        """
-        check_fields(self, "output")
 
 
 def muscle_table(names: Sequence[str], groups: Mapping[str, str], f0: Sequence[float]

@@ -27,6 +27,7 @@ import pandas as pd
 
 from musclealloc.studies.allocation import AllocationOutputs, AllocationSpec, allocate_problem
 from musclealloc.studies.base import (
+    CheckedSpec,
     FilePath,
     MuscleSource,
     OrFalse,
@@ -34,7 +35,6 @@ from musclealloc.studies.base import (
     StudyError,
     StudyResult,
     Subject,
-    check_fields,
     check_marker_cutoff,
     first_line,
     frame_ranges,
@@ -59,7 +59,7 @@ _AXES = ("X", "Y", "Z", "-X", "-Y", "-Z")
 
 
 @dataclass(frozen=True)
-class GaitStudy:
+class GaitStudy(CheckedSpec):
     """A gait study (kind ``gait``): the trial, the inverse dynamics options, the muscles and
     the allocation. ``GaitStudy()`` is Winter's (2009) trial, the 12 ankle muscles, min Σa³ and
     min/max by NATIVE.
@@ -124,15 +124,6 @@ class GaitStudy:
     allocation: AllocationSpec = field(default_factory=AllocationSpec,
                                        metadata=section("allocation", opt_in=("balanced",)))
     trial_data: Any = None
-
-    def __post_init__(self) -> None:
-        """Its fields checked as a scenario file's keys are, where it is built
-        (:func:`~musclealloc.studies.base.check_fields`).
-
-        Raises:
-            StudyError: naming the key and the field.
-        """
-        check_fields(self)
 
     @property
     def leg(self) -> str:

@@ -22,6 +22,7 @@ import numpy as np
 import pandas as pd
 
 from musclealloc.studies.base import (
+    CheckedSpec,
     FilePath,
     OrFalse,
     Step,
@@ -29,7 +30,6 @@ from musclealloc.studies.base import (
     StudyResult,
     Subject,
     c3d_rates,
-    check_fields,
     check_marker_cutoff,
     check_nyquist,
     first_line,
@@ -52,7 +52,7 @@ LATERAL_OFFSET_NOTICE_M = 0.05
 
 
 @dataclass(frozen=True)
-class LabGaitStudy:
+class LabGaitStudy(CheckedSpec):
     """A lab gait study (kind ``lab_gait``): static and walking trials (``.trc`` or C3D), the
     plates (GRF ``.mot`` or the C3D's analog channels), the marker set, the filters."""
 
@@ -129,15 +129,6 @@ class LabGaitStudy:
 
     #: a scenario file with ``[motion] static_markers`` (or ``ik_mot``) is of this kind
     file_marks: ClassVar[tuple[str, ...]] = ("motion.static_markers", "motion.ik_mot")
-
-    def __post_init__(self) -> None:
-        """Its fields checked as a scenario file's keys are, where it is built
-        (:func:`~musclealloc.studies.base.check_fields`).
-
-        Raises:
-            StudyError: naming the key and the field.
-        """
-        check_fields(self)
 
     @classmethod
     def check_file(cls, f: FileSettings) -> None:

@@ -29,13 +29,13 @@ import pandas as pd
 from musclealloc.exceptions import MuscleallocError
 from musclealloc.studies.allocation import AllocationOutputs, AllocationSpec, allocate_problem
 from musclealloc.studies.base import (
+    CheckedSpec,
     FilePath,
     MuscleSource,
     Step,
     StudyError,
     StudyResult,
     Subject,
-    check_fields,
     field_type,
     first_line,
     muscle_table,
@@ -57,9 +57,11 @@ _MOMENT_ARM_ERRORS = (MuscleallocError, ValueError)
 
 
 @dataclass(frozen=True, kw_only=True)
-class Load:
+class Load(CheckedSpec):
     """One applied load (``[[loads]]``): a point force (N, global axes) at a body point or a
     pure moment (N·m, CCW); a value, or one per frame. ``type`` and ``body`` are required."""
+
+    _section: ClassVar[str | None] = "loads"
 
     type: str = field(metadata=toml_key(
         "type", "load type", allowed=("point_force", "moment")))
@@ -73,18 +75,9 @@ class Load:
     moment_Nm: tuple[float, ...] | None = field(default=None, metadata=toml_key(
         "moment_Nm", "moment: N·m CCW, a number or one per frame"))
 
-    def __post_init__(self) -> None:
-        """Its fields checked as a scenario file's keys are, where it is built
-        (:func:`~musclealloc.studies.base.check_fields`).
-
-        Raises:
-            StudyError: naming the key and the field.
-        """
-        check_fields(self, "loads")
-
 
 @dataclass(frozen=True)
-class ModelStudy:
+class ModelStudy(CheckedSpec):
     """A model study (kind ``model``). Give one of ``model_file``, ``segments`` (with the
     subject's ``mass_kg``) or ``model`` (an :class:`fccf.engine.model.Model`; it travels inside the
     spec to worker processes, so it must be picklable).
@@ -129,15 +122,6 @@ class ModelStudy:
                                        metadata=section("allocation", opt_in=("balanced",)))
     model: Any = None
     name: str = field(default="model", metadata=setting("scenario.name"))
-
-    def __post_init__(self) -> None:
-        """Its fields checked as a scenario file's keys are, where it is built
-        (:func:`~musclealloc.studies.base.check_fields`).
-
-        Raises:
-            StudyError: naming the key and the field.
-        """
-        check_fields(self)
 
     def frame_times(self) -> np.ndarray:
         """The frame times (s), ``(n_frames,)``: ``time_s``, else 0, 1, ... over the longest

@@ -36,11 +36,11 @@ import numpy as np
 import pandas as pd
 
 from musclealloc.studies.base import (
+    CheckedSpec,
     MuscleSource,
     Step,
     StudyError,
     StudyResult,
-    check_fields,
     muscle_table,
     register_study,
     section,
@@ -83,7 +83,7 @@ def muscle_parameters(table: Mapping[str, Any]) -> Any:
 
 
 @dataclass(frozen=True)
-class MtuStudy:
+class MtuStudy(CheckedSpec):
     """An MTU curve study (kind ``mtu``): the sweep, the activations, the fixed and swept
     normalised fibre length / velocity, and the muscles (a set, a file or inline parameters)."""
 
@@ -98,15 +98,6 @@ class MtuStudy:
         "mtu.vm_norm", "normalised fibre velocities v/(v_max l_o), < 0 shortening"))
     muscles: MuscleSource = field(default_factory=MuscleSource, metadata=section(
         "muscles", opt_in=("parameters",)))
-
-    def __post_init__(self) -> None:
-        """Its fields checked as a scenario file's keys are, where it is built
-        (:func:`~musclealloc.studies.base.check_fields`).
-
-        Raises:
-            StudyError: naming the key and the field.
-        """
-        check_fields(self)
 
     @classmethod
     def check_file(cls, f: FileSettings) -> None:

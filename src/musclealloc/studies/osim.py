@@ -23,13 +23,13 @@ import pandas as pd
 
 from musclealloc.studies.allocation import AllocationSpec, allocate_all, allocation_key
 from musclealloc.studies.base import (
+    CheckedSpec,
     FilePath,
     OrFalse,
     Step,
     StudyError,
     StudyErrors,
     StudyResult,
-    check_fields,
     frame_ranges,
     heel_strike_entry,
     largest_column,
@@ -47,7 +47,7 @@ __all__ = ["OsimStudy", "OsimResult", "run_osim"]
 
 
 @dataclass(frozen=True)
-class OsimStudy:
+class OsimStudy(CheckedSpec):
     """An OpenSim-model study (kind ``osim``): the model, IK coordinates, external loads and
     reserve actuators; the coordinate filter; the static optimisation's mode and criteria."""
 
@@ -84,15 +84,6 @@ class OsimStudy:
         "osim.sto_name", "base name of the .sto files (default: the model file's stem)"))
     allocation: AllocationSpec = field(default_factory=AllocationSpec,
                                        metadata=section("allocation"))
-
-    def __post_init__(self) -> None:
-        """Its fields checked as a scenario file's keys are, where it is built
-        (:func:`~musclealloc.studies.base.check_fields`).
-
-        Raises:
-            StudyError: naming the key and the field.
-        """
-        check_fields(self)
 
     def check_names(self) -> None:
         """``lowpass_hz`` and ``time_range_s`` against the IK file's times (read once), before
