@@ -426,9 +426,9 @@ def test_complex_times_are_refused():
         analyse_kinematics(mod, np.array([0.0, 1.0 + 1.0j]))
 
 
-def _arm(l1: float = 0.5, l2: float = 0.5, pin: bool = True) -> Model:
+def _arm(l1: float = 0.5, l2: float = 0.5, pin: bool = True, a: float = 0.6) -> Model:
     """Two links (l1, l2 m) hinged at the elbow, link 1 pinned to the ground at the origin
-    (``pin``); posed bent, at ±0.6 rad from x (stretched, Newton could not bend it)::
+    (``pin``); posed bent, at ±``a`` = 0.6 rad from x (stretched, Newton could not bend it)::
 
                    el o
                     /   \\
@@ -436,7 +436,6 @@ def _arm(l1: float = 0.5, l2: float = 0.5, pin: bool = True) -> Model:
         sh o                * tip
     """
     mod = Model("arm")
-    a = 0.6
     elbow = l1 * np.array([np.cos(a), np.sin(a)])
     mod.add_body("l1", mass=1, inertia=0.02, points={"p": (-l1 / 2, 0), "d": (l1 / 2, 0)},
                  pose=(*(elbow / 2), a))
@@ -460,6 +459,34 @@ def test_an_unreachable_target_names_the_driver():
         "model 'arm': position analysis at frame 0 (t = 0 s): the target (1.5, 0) m of point "
         "driver 'tip' is out of reach: 1.5 m from joint 'sh' at (0, 0) m, beyond the 1 m that "
         "bodies 'l2', 'l1' reach; check the trajectory (in m?) and the model's lengths")
+
+
+def test_a_start_at_a_singular_configuration_is_said():
+    """The arm posed straight along x (``a = 0``: shoulder, elbow and tip in line) with its tip
+    driven to (0.5, 0) m, within reach: Φ_q there is singular (the straight arm cannot shorten;
+    condition ~1e16), Newton diverges, and the error had said only "a target the model cannot
+    reach at this time, or a guess too far from it?". It now says the start was singular and
+    what to give. Posed bent, the same target is met at the closed-form elbow angle
+    |θ| = acos((d² − l1² − l2²)/(2 l1 l2)) = acos(−0.5) = 2π/3::
+
+        straight (singular):  sh o-----o-----* tip      bent:      o el
+                                                                  / \
+                                                            sh o     * tip (0.5, 0)
+    """
+    for pose, bent in ((0.0, False), (0.6, True)):
+        mod = _arm(a=pose)
+        mod.add_point_driver("tip", body="l2", point="tip", trajectory=(0.5, 0.0))
+        if not bent:
+            with pytest.raises(ConvergenceError, match=r"position analysis did not converge at "
+                               r"frame 0 .* it started from a singular configuration \(the "
+                               r"constraint Jacobian's condition number there .*e\+1[2-9].* "
+                               r"give the bodies poses bent the way the motion goes$"):
+                analyse_kinematics(mod, np.array([0.0]))
+            continue
+        k = analyse_kinematics(mod, np.array([0.0]))
+        rel = mod.body_angle(k.q, "l2") - mod.body_angle(k.q, "l1")
+        np.testing.assert_allclose(np.abs(np.angle(np.exp(1j * rel))), 2 * np.pi / 3,
+                                   atol=1e-9)
 
 
 def test_a_target_leaving_the_reach_names_its_first_frame():

@@ -719,6 +719,29 @@ def _reach_error(model: Model, t: np.ndarray, k: int) -> ConvergenceError | None
     return None
 
 
+#: the condition number of Φ_q at a starting guess beyond which a position analysis that
+#: failed is said to have started at a singular configuration (bodies in line: an arm straight
+#: at full reach, a chain folded flat); the straight two-link arm is at ~1e17, a bent one ~3
+START_SINGULAR_CONDITION = 1e12
+
+
+def _singular_start(jac0: np.ndarray | None) -> str:
+    """For the error of a frame that did not converge: ``""``, or the text saying its starting
+    guess was a singular configuration, where Newton's step is undefined along the direction
+    the motion needs (the straight arm cannot shorten) and it diverges or stalls, whatever the
+    target (2-norm condition number of Φ_q there beyond :data:`START_SINGULAR_CONDITION`)."""
+    if jac0 is None or not jac0.size:
+        return ""
+    with np.errstate(all="ignore"):
+        cond = float(np.linalg.cond(jac0)) if np.isfinite(jac0).all() else np.inf
+    if cond <= START_SINGULAR_CONDITION:
+        return ""
+    return (f"; it started from a singular configuration (the constraint Jacobian's condition "
+            f"number there {cond:.1e}: bodies in line, as an arm straight at full reach or a "
+            "chain folded flat), from which Newton cannot choose how to bend: give the bodies "
+            "poses bent the way the motion goes")
+
+
 def _drivers_at_fault(model: Model, f: np.ndarray, worst) -> str:
     """When the largest residual is not a driver's (an unreachable target shows in a joint or a
     unit vector), the drivers with the largest residuals, as text for the error."""
@@ -749,6 +772,7 @@ def _newton_frame(
     tt = asm.times(t) if tt is None else tt
     x = x.copy()
     f = asm.phi(x[None, :], tt)[0]
+    jac0 = None  # Φ_q at the starting guess (what a failure says of it)
     for it in range(max_iter + 1):
         err = np.max(np.abs(f))
         if err < tol:
@@ -766,9 +790,11 @@ def _newton_frame(
                 f"model {model.name!r}: position analysis did not converge at frame {k} "
                 f"(t = {t[0]:g} s) after {max_iter} iterations; largest residual "
                 f"{err:.3g} in {c.kind} constraint {c.name!r} (equation {r})"
-                + _drivers_at_fault(model, f, c)
+                + (_singular_start(jac0) or _drivers_at_fault(model, f, c))
             )
         jac = asm.dense(asm.jacobian_values(x[None, :], tt)[0])
+        if jac0 is None:
+            jac0 = jac
         if not np.isfinite(jac).all():
             _not_finite(model, jac.sum(axis=1), k, t[0], "Jacobian entries")
         try:
