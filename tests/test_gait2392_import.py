@@ -99,22 +99,76 @@ def _hinge(axes: list[str], *, coords=("q",), ori: str = "0 0 0") -> str:
          r"joint 'j1': coordinate 'q' rotates about z and about an axis 45.0° from z.*"
          r"not projectable"),
         (_hinge([syn.transform_axis("rotation1", "q", "0 0 1", syn.linear()),
-                 syn.transform_axis("rotation2", "p", "1 0 0", syn.linear())],
+                 syn.transform_axis("rotation2", "p", "1 0 0", syn.linear(1.0, 0.1))],
                 coords=("q", "p")).replace('<Coordinate name="p"><default_value>0.0<',
                                            '<Coordinate name="p"><default_value>0.2<'),
-         r"joint 'j1', axis 'rotation2': coordinate 'p' held at 0.2 rotates 0.2 rad about an "
-         r"axis not along z: not projectable"),
+         r"joint 'j1', axis 'rotation2': coordinate 'p' held at 0.2 rotates 0.3 rad \(17.2°\) "
+         r"about an axis not along z: not projectable \(hold it at a value without rotation\) "
+         r"\(rotations up to 1° are dropped\)"),
+        (_hinge([syn.transform_axis("rotation1", "q", "0 0 1", syn.linear()),
+                 syn.transform_axis("rotation2", "", "0 1 0", syn.constant(0.4))]),
+         r"joint 'j1', axis 'rotation2': constant rotation 0.4 rad \(22.9°\) about an axis not "
+         r"along z: not projectable \(rotations up to 20° are dropped\)"),
         (_hinge([syn.transform_axis("rotation1", "q", "0 0 1", syn.linear()),
                  syn.transform_axis("translation1", "q", "1 0 1", syn.linear())]),
          r"coordinate 'q' translates along an axis with a z component and moves in the plane "
          r"too: not projectable"),
     ],
     ids=["frame-rotated-about-x", "coordinate-in-and-out-of-plane", "held-at-a-rotation",
-         "translation-with-z"],
+         "constant-rotation-beyond-the-tilt-bound", "translation-with-z"],
 )
 def test_joints_that_cannot_be_projected_are_named(text, match):
     with pytest.raises(ModelFileError, match=match):
         parse_osim(text, source="bad.osim", planar="project")
+
+
+def test_a_default_that_tilts_out_of_the_plane_is_held_at_zero_and_small_tilts_dropped():
+    """A pendulum on a CustomJoint to ground (rotation q about z) with an out-of-plane
+    coordinate p about x and a constant rotation about y. p's default 0.2 rad (11.5°, as
+    DynamicJumperModel's hip adduction, −6°) tilts the body out of the plane: p is held at 0,
+    where it does not (its default reported in ``zeroed``); the constant −0.8° about y (as
+    leg6dof9musc's pelvis) is dropped (``dropped``), and so is p's own tilt held at a default of
+    0.5° (at most 1°). Each projected model then equals the same pendulum written without them:
+    the same body angle and origin at every q (a different formulation: the model without the
+    tilts), and the strict reading names the constant rotation and says the projection drops
+    it::
+
+        ground o---- b1   (q about z; p about x held; −0.8° about y dropped)
+    """
+    def pendulum(p_default: float, const_y: float | None) -> str:
+        axes = [syn.transform_axis("rotation1", "q", "0 0 1", syn.linear()),
+                syn.transform_axis("rotation2", "p", "1 0 0", syn.linear())]
+        if const_y is not None:
+            axes.append(syn.transform_axis("rotation3", "", "0 1 0", syn.constant(const_y)))
+        joint = syn.custom("j1", "ground", "b1", ["q", "p"], axes, c_tr="-0.4 0.1 0.05")
+        joint = joint.replace('<Coordinate name="p"><default_value>0.0<',
+                              f'<Coordinate name="p"><default_value>{p_default}<')
+        return syn.document([syn.body("b1", com="0.1 -0.2 0")], [joint])
+
+    plain = build_fccf_model(parse_osim(pendulum(0.0, None), source="plain.osim",
+                                        planar="project"))
+    q = {"q": np.linspace(-1.0, 1.2, 7)}
+    ref = plain.body_transforms(q)["b1"]
+    m = parse_osim(pendulum(0.2, -0.0139136), source="tilted.osim", planar="project")
+    assert m.projection.held == {"p": 0.0} and m.projection.zeroed == {"p": 0.2}
+    assert m.projection.dropped == {"j1.rotation3": pytest.approx(math.degrees(-0.0139136))}
+    small = parse_osim(pendulum(math.radians(0.5), None), source="small.osim", planar="project")
+    assert small.projection.held == {"p": pytest.approx(math.radians(0.5))}
+    assert small.projection.dropped == {"j1.rotation2": pytest.approx(0.5)}
+    assert not small.projection.zeroed
+    for om in (m, small):
+        got = build_fccf_model(om).body_transforms(q)["b1"]
+        np.testing.assert_allclose(got[0], ref[0], atol=1e-15)
+        np.testing.assert_allclose(got[1], ref[1], atol=1e-15)
+    with pytest.raises(ModelFileError, match=r"joint 'j1', axis 'rotation2' \(1 0 0\): rotation "
+                                             r"driven by coordinate 'p'"):
+        parse_osim(pendulum(0.0, -0.0139136), source="tilted.osim")
+    text = _hinge([syn.transform_axis("rotation1", "q", "0 0 1", syn.linear()),
+                   syn.transform_axis("rotation3", "", "0 1 0", syn.constant(-0.0139136))])
+    with pytest.raises(ModelFileError, match=r"axis 'rotation3' \(0 1 0\): constant rotation "
+                       r"-0.0139136 rad \(-0.797°\) about an axis not along z: out of the "
+                       r'sagittal plane; planar = "project" drops it$'):
+        parse_osim(text, source="tilted.osim")
 
 
 def test_projection_option_errors():

@@ -385,8 +385,22 @@ def test_time_range_beyond_the_ik_data_is_an_error(fm, filter, time_range):
 
 
 def test_time_range_of_the_whole_data_and_within_half_a_sample_still_runs(fm):
-    """(0, 2.5) is the file's span; within half a sample (1/120 s) of it is still the data's."""
+    """(0, 2.5) is the file's span; within half a sample (1/120 s) of it is still the data's.
+    One sample (1/60 s) past its end, as OpenSim's gait2392 static optimisation asks 0.5–2 s of
+    RRA kinematics ending at 1.999 s, gives the same frames with a warning saying so; 1.5
+    samples past is an error."""
+    import warnings
+
     whole = inverse_dynamics_from_ik(fm, IK, XML, time_range=(0.0, 2.5))
-    near = inverse_dynamics_from_ik(fm, IK, XML, time_range=(-0.004, 2.504))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        near = inverse_dynamics_from_ik(fm, IK, XML, time_range=(-0.004, 2.504))
     assert whole.generalized_forces.shape[0] == near.generalized_forces.shape[0] == 151
     pd.testing.assert_frame_equal(whole.generalized_forces, near.generalized_forces)
+    with pytest.warns(UserWarning, match=r"time_range \(0, 2.51667\) s: end 2.51667 s is 1 "
+                      r"sample\(s\) after the data's 2.5 s: the frames keep to the data's span, "
+                      r"as OpenSim's tools do"):
+        past = inverse_dynamics_from_ik(fm, IK, XML, time_range=(0.0, 2.5 + 1 / 60))
+    pd.testing.assert_frame_equal(whole.generalized_forces, past.generalized_forces)
+    with pytest.raises(DataError, match="reaches outside the IK data's times"):
+        inverse_dynamics_from_ik(fm, IK, XML, time_range=(0.0, 2.5 + 1.5 / 60))

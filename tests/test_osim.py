@@ -554,7 +554,8 @@ def test_synthetic_model_poses_equal_opensim():
 def test_a_constraint_that_is_not_enforced_is_no_reason_to_refuse(flag):
     """A CoordinateCouplerConstraint with ``isEnforced`` false (4.x) or ``isDisabled`` (3.x)
     does nothing in OpenSim: the model reads as without it (the same coordinates); an enforced
-    one is still refused, naming it."""
+    one (lumbar_extension = 0.5 pelvis_tilt) removes its dependent coordinate and turns the
+    torso by half the pelvis tilt (its angle to the pelvis, less its value at 0)."""
     text = (DATA / "subject01_scaled.osim").read_text(encoding="utf-8")
     coupler = (f'<objects><CoordinateCouplerConstraint name="lumbar_coupler">{flag}'
                '<coupled_coordinates_function name="f">'
@@ -566,10 +567,13 @@ def test_a_constraint_that_is_not_enforced_is_no_reason_to_refuse(flag):
     assert text.count(empty) == 1
     doc = text.replace(empty, '<ConstraintSet name="constraintset">' + coupler)
     if not flag:
-        with pytest.raises(ModelFileError, match=r"constraint 'lumbar_coupler' "
-                                                 r"\(CoordinateCouplerConstraint\): model "
-                                                 r"constraints are not supported"):
-            parse_osim(doc, source="c.osim")
+        model = parse_osim(doc, source="c.osim")
+        assert model.coupled == {"lumbar_extension": ("pelvis_tilt", "lumbar_coupler")}
+        assert "lumbar_extension" not in model.coordinates
+        tilt = np.linspace(-0.3, 0.3, 5)
+        tf = build_fccf_model(model).body_transforms({"pelvis_tilt": tilt})
+        rel = tf["torso"][1] - tf["pelvis"][1]
+        np.testing.assert_allclose(rel - rel[2], 0.5 * (tilt - tilt[2]), rtol=0, atol=1e-12)
         return
     model = parse_osim(doc, source="c.osim")
     assert list(model.coordinates) == list(read_osim(DATA / "subject01_scaled.osim").coordinates)

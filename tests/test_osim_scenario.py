@@ -221,6 +221,62 @@ def _right_leg_files(tmp_path: Path) -> tuple[Path, Path]:
     return xml, act
 
 
+@pytest.mark.filterwarnings("ignore:.*are not coordinates of model")
+def test_a_projected_model_leaves_out_the_actuators_that_act_out_of_the_plane(tmp_path):
+    """A 3-D model's actuators file is 3-D (OpenSim's gait2392 static optimisation: residuals FX,
+    FY, FZ, MX, MY, MZ; reserves on hip adduction): projected, the trimmed gait2392 leaves out
+    FZ (a force along z), MX and MY (torques about x and y) and the reserve of the held
+    hip_adduction_r, naming each and why; the static optimisation problem equals the one built
+    from a file without them (a different input: the same rows, columns and right-hand side,
+    exactly). Read planar, a torque about x had been refused at reading; a planar model's is
+    still refused, naming the axis."""
+    import xml.etree.ElementTree as ET
+
+    from fccf.bodies.osim import build_fccf_model, read_osim
+    from musclealloc.exceptions import MuscleError
+    from musclealloc.studies.osim_so import build_static_optimization
+
+    xml, act = _right_leg_files(tmp_path)
+    data = ROOT / "src" / "fccf" / "data" / "opensim_gait10dof18musc"
+    mx = ('<TorqueActuator name="MX"><bodyA>pelvis</bodyA><bodyB>ground</bodyB>'
+          "<axis>-1 0 0</axis><optimal_force>1</optimal_force></TorqueActuator>")
+    extra = (
+        '<PointActuator name="FZ"><body>pelvis</body><point>-0.07 0 0</point>'
+        "<direction>0 0 -1</direction><force_is_global>true</force_is_global>"
+        "<optimal_force>1</optimal_force></PointActuator>" + mx +
+        '<TorqueActuator name="MY"><bodyA>pelvis</bodyA><bodyB>ground</bodyB>'
+        "<axis>0 -1 0</axis><optimal_force>1</optimal_force></TorqueActuator>"
+        '<CoordinateActuator name="hip_adduction_r_reserve"><coordinate>hip_adduction_r'
+        "</coordinate><optimal_force>1</optimal_force></CoordinateActuator>")
+    tree = ET.parse(act)
+    objects = tree.getroot().find("ForceSet/objects")
+    for el in ET.fromstring(f"<x>{extra}</x>"):
+        objects.append(el)
+    full = tmp_path / "reserves_3d.xml"
+    tree.write(full)
+    fm = build_fccf_model(read_osim(GAIT2392, planar="project"))
+    kw = dict(time_range=(0.5, 0.7))
+    with_3d = build_static_optimization(fm, data / "subject01_walk_IK.mot", xml, full, **kw)
+    planar = build_static_optimization(fm, data / "subject01_walk_IK.mot", xml, act, **kw)
+    assert dict(with_3d.dropped_actuators) == {
+        "FZ": "a force along (0.0, 0.0, -1.0), out of the plane",
+        "MX": "a torque about (-1.0, 0.0, 0.0), out of the plane",
+        "MY": "a torque about (0.0, -1.0, 0.0), out of the plane",
+        "hip_adduction_r_reserve": "on hip_adduction_r, held by the projection"}
+    assert not planar.dropped_actuators and with_3d.names == planar.names
+    for key in ("chi", "b", "f_ce", "f_pe", "a_min", "a_max"):
+        np.testing.assert_array_equal(getattr(with_3d.problem, key),
+                                      getattr(planar.problem, key))
+    strict = tmp_path / "reserves_mx.xml"
+    strict.write_text(data.joinpath("gait10dof_Reserve_Actuators.xml").read_text().replace(
+        "<objects>", "<objects>" + mx, 1))
+    with pytest.raises(MuscleError, match=r"TorqueActuator 'MX': axis \(-1.0, 0.0, 0.0\) is "
+                                          r"not along z: out of the sagittal plane"):
+        build_static_optimization(data / "subject01_scaled.osim",
+                                  data / "subject01_walk_IK.mot", data / "subject01_walk_grf.xml",
+                                  strict, **kw)
+
+
 def test_a_3d_model_is_read_projected_on_the_sagittal_plane(tmp_path):
     """The package's trimmed gait2392 (OpenSim's 3-D model: pelvis and right leg, 12 ankle
     muscles) with subject01's IK, right plate and reserves: ``planar = "strict"`` (the
@@ -258,6 +314,8 @@ def test_a_3d_model_is_read_projected_on_the_sagittal_plane(tmp_path):
     assert fold["coordinate"] == "ankle_angle_r"
     assert fold["tilt_deg"] == pytest.approx(np.degrees(np.arccos(fold["axis"][2])), abs=1e-9)
     assert fold["tilt_deg"] == pytest.approx(11.727, abs=1e-3)
+    assert s["projection"]["held_at_zero_not_default"] == {}  # (gait2392's defaults are 0)
+    assert s["projection"]["dropped_rotations_deg"] == {}  # (no constant tilt in its joints)
     assert any("read on the sagittal plane" in n for n in s["notes"])
     for key in ("quadratic", "cubic", "minmax"):
         assert s["allocations"][f"{key}__NATIVE"]["frames"] == 151

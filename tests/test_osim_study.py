@@ -28,6 +28,7 @@ from musclealloc.muscles.millard import (
 from musclealloc.studies.osim_so import (
     actuator_generalized_forces,
     build_static_optimization,
+    planar_actuators,
     read_actuators,
     solve_static_optimization,
     write_static_optimization,
@@ -145,8 +146,8 @@ def test_bad_force_set(tmp_path):
     bad.write_text("<OpenSimDocument><ForceSet><objects><TorqueActuator name='t'>"
                    "<bodyA>pelvis</bodyA><axis>1 0 0</axis></TorqueActuator></objects>"
                    "</ForceSet></OpenSimDocument>")
-    with pytest.raises(MuscleError, match=r"TorqueActuator 't': axis .* not along z"):
-        read_actuators(bad)
+    with pytest.raises(MuscleError, match=r"bad.xml: TorqueActuator 't': axis .* not along z"):
+        planar_actuators(fm, read_actuators(bad), str(bad))  # (a planar model: refused)
 
 
 # ------------------------------------------------------------------------------- vs OpenSim

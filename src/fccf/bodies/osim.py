@@ -86,7 +86,7 @@ import re
 import time as _time
 import warnings
 import xml.etree.ElementTree as ET
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, field
 from itertools import pairwise
 from pathlib import Path
@@ -123,6 +123,9 @@ __all__ = [
     "OsimModel",
     "OsimProjection",
     "PROJECT_MAX_AXIS_TILT_DEG",
+    "PROJECT_MAX_DROPPED_ROTATION_DEG",
+    "ComposedFunction",
+    "compose",
     "read_osim",
     "parse_osim",
     "parse_function",
@@ -216,6 +219,46 @@ class MultiplierFunction(OsimFunction):
     def is_constant(self) -> bool:
         """Whether the inner function is constant."""
         return self.function.is_constant
+
+
+@dataclass(frozen=True)
+class ComposedFunction(OsimFunction):
+    """``outer(inner(x))``: a joint's function of a coordinate that a CoordinateCouplerConstraint
+    makes a function of another (``inner``: the constraint's, times its ``scale_factor``);
+    derivatives by the chain rule."""
+
+    outer: OsimFunction
+    inner: OsimFunction
+
+    def evaluate(self, x: np.ndarray, order: int = 0) -> np.ndarray:
+        """Value or derivative (chain rule)."""
+        x = np.asarray(x, float)
+        y = self.inner.evaluate(x, 0)
+        if order == 0:
+            return self.outer.evaluate(y, 0)
+        d1 = self.inner.evaluate(x, 1)
+        if order == 1:
+            return self.outer.evaluate(y, 1) * d1
+        return (self.outer.evaluate(y, 2) * d1 * d1
+                + self.outer.evaluate(y, 1) * self.inner.evaluate(x, 2))
+
+    @property
+    def is_constant(self) -> bool:
+        """Whether either function is constant."""
+        return self.outer.is_constant or self.inner.is_constant
+
+
+def compose(outer: OsimFunction, inner: OsimFunction) -> OsimFunction:
+    """``outer ∘ inner``, a :class:`LinearFunction` when both are (the knee's rotation stays
+    linear for :class:`~fccf.engine.constraints.CoupledJoint`), else :class:`ComposedFunction`."""
+    if type(outer) is LinearFunction and type(inner) is LinearFunction:
+        return LinearFunction(outer.slope * inner.slope,
+                              outer.slope * inner.intercept + outer.intercept)
+    if type(outer) is LinearFunction and outer.slope == 1.0 and outer.intercept == 0.0:
+        return inner
+    if type(inner) is LinearFunction and inner.slope == 1.0 and inner.intercept == 0.0:
+        return outer
+    return ComposedFunction(outer, inner)
 
 
 class _CubicKnots(OsimFunction):
@@ -450,6 +493,10 @@ class OsimModel:
     coordinates: dict[str, OsimCoordinate]
     _root: ET.Element | None = field(default=None, repr=False)
     projection: OsimProjection | None = None
+    #: dependent coordinate -> ``(independent coordinate, constraint name)`` of the model's
+    #: CoordinateCouplerConstraints: the dependent is removed, its joint's functions made
+    #: functions of the independent (:func:`compose`)
+    coupled: dict[str, tuple[str, str]] = field(default_factory=dict)
     #: the sets read lazily (see :func:`parse_osim`): ``(text, {placeholder tag: fragment})``
     _deferred: tuple[str, dict[str, str]] | None = field(default=None, repr=False,
                                                           compare=False)
@@ -805,16 +852,67 @@ def parse_osim(
     # nothing in OpenSim either: it is no reason to refuse the model)
     enforced = [c for c in (constraints if constraints is not None else [])
                 if isinstance(c.tag, str) and _enforced(c)]
-    if enforced:
-        first = enforced[0]
+    other = [c for c in enforced if c.tag != "CoordinateCouplerConstraint"]
+    if other:
+        first = other[0]
         raise ModelFileError(
             f"{source}: constraint {first.get('name')!r} ({first.tag}): model constraints are "
-            "not supported"
+            "not supported (but CoordinateCouplerConstraint)"
         )
+    coupled: dict[str, tuple[str, str]] = {}
+    for c in enforced:
+        joints = _apply_coupler(source, c, joints, coords, coupled, proj)
     if proj is not None:
         _check_projection(source, proj, coords)
     return OsimModel(name, source, g, bodies, joints, coords, root,  # type: ignore[arg-type]
-                     projection=proj, _deferred=deferred)
+                     projection=proj, coupled=coupled, _deferred=deferred)
+
+
+def _apply_coupler(source: str, el: ET.Element, joints: list[OsimJoint],
+                   coords: dict[str, OsimCoordinate], coupled: dict[str, tuple[str, str]],
+                   proj: OsimProjection | None) -> list[OsimJoint]:
+    """A CoordinateCouplerConstraint ``q_dep = scale_factor · f(q_indep)`` applied: the joint
+    axes driven by the dependent coordinate become functions of the independent one
+    (``g(q_dep)`` → ``g(scale · f(q_indep))``, :func:`compose`) and the dependent coordinate is
+    removed (``coupled`` records it). One independent coordinate only, neither held by the
+    projection nor itself coupled."""
+    cname = el.get("name", "")
+    where = f"{source}: constraint {cname!r} (CoordinateCouplerConstraint)"
+    indep = (el.findtext("independent_coordinate_names") or "").split()
+    dep = (el.findtext("dependent_coordinate_name") or "").strip()
+    if len(indep) != 1:
+        raise ModelFileError(f"{where}: {len(indep)} independent coordinates {indep}: one is "
+                             "supported")
+    ind = indep[0]
+    held = proj.held if proj is not None else {}
+    for role, c in (("independent", ind), ("dependent", dep)):
+        if c in held:
+            raise ModelFileError(f"{where}: its {role} coordinate {c!r} is held by the "
+                                 "projection: hold both or neither")
+        if c in coupled:
+            raise ModelFileError(f"{where}: its {role} coordinate {c!r} is already coupled by "
+                                 f"constraint {coupled[c][1]!r}")
+        if c not in coords:
+            raise ModelFileError(f"{where}: {role} coordinate {c!r} is not a coordinate of the "
+                                 "model")
+    holder = el.find("coupled_coordinates_function")
+    if holder is None:
+        raise ModelFileError(f"{where}: no coupled_coordinates_function")
+    f = _function_of(holder, where + " coupled_coordinates_function")
+    scale = _floats(el.findtext("scale_factor") or "1", 1, where + " scale_factor")[0]
+    inner = f if scale == 1.0 else MultiplierFunction(f, scale)
+    out = []
+    for j in joints:
+        if dep not in j.coordinates:
+            out.append(j)
+            continue
+        axes = tuple(TransformAxis(a.name, a.kind, ind, a.axis, compose(a.function, inner))
+                     if a.coordinate == dep else a for a in j.axes)
+        out.append(OsimJoint(j.name, j.type, j.parent, j.child,
+                             tuple(c for c in j.coordinates if c != dep), axes))
+    del coords[dep]
+    coupled[dep] = (ind, cname)
+    return out
 
 
 # ============================================================================ projection
@@ -822,6 +920,14 @@ PROJECT_MAX_AXIS_TILT_DEG = 20.0
 """Default largest tilt from z (deg) of a coordinate-driven rotation axis that
 ``planar="project"`` folds onto z (gait2392: the ankle's 11.8° is folded; the mtp's 35.5° and the
 subtalar's 97° are held)."""
+
+PROJECT_MAX_DROPPED_ROTATION_DEG = 1.0
+"""Largest rotation (deg) about an axis not along z that a held coordinate may make and
+``planar="project"`` still drop (set to 0): a default that is nearly 0 (DynamicJumperModel's
+pelvis list, −0.03°). A held value that rotates more was chosen: not projectable (hold it at 0).
+A constant rotation written in the joint itself is dropped up to ``max_axis_tilt_deg``, the bound
+of a folded axis: it tilts the axes below it by as much (leg6dof9musc's pelvis −0.80° about y, its
+hip −0.89° about x and −4.27° about y)."""
 
 
 @dataclass
@@ -843,6 +949,14 @@ class OsimProjection:
     requested: dict[str, float | None] = field(default_factory=dict)
     #: held coordinate -> ``"rotational"`` (it drives a rotation) or ``"translational"``
     held_motion: dict[str, str] = field(default_factory=dict)
+    #: held coordinate -> its default value, for those held at 0 instead: their default rotates
+    #: the child out of the plane by more than :data:`PROJECT_MAX_DROPPED_ROTATION_DEG`
+    #: (DynamicJumperModel's hip adduction, −6°), and 0 leaves it in the plane
+    zeroed: dict[str, float] = field(default_factory=dict)
+    #: ``"joint.axis"`` -> the constant rotation (deg) about an axis not along z that was dropped
+    #: (one written in the joint, at most ``max_axis_tilt_deg``; a held coordinate's, at most
+    #: :data:`PROJECT_MAX_DROPPED_ROTATION_DEG`)
+    dropped: dict[str, float] = field(default_factory=dict)
 
 
 def _projection_options(
@@ -921,17 +1035,37 @@ def _project_joint(
                     "moves in the plane too: not projectable"
                 )
             held[c] = coords[c].default_value
+    for c in held:  # a default that tilts the child out of the plane: held at 0 instead
+        if c in proj.requested and proj.requested[c] is not None:
+            continue  # (a value given: kept, and refused below if it tilts)
+        off_axes = [a for a in axes if a.coordinate == c and a.kind == "rotation"
+                    and _is_z(a.axis) == 0.0]
+        tilt = max((abs(float(a.function.evaluate(np.array([held[c]]))[0])) for a in off_axes),
+                   default=0.0)
+        if math.degrees(tilt) > PROJECT_MAX_DROPPED_ROTATION_DEG and all(
+                abs(float(a.function.evaluate(np.zeros(1))[0])) <= _Z_TOL for a in off_axes):
+            proj.zeroed[c] = held[c]
+            held[c] = 0.0
     out: list[TransformAxis] = []
     for a in axes:
         if a.coordinate in held:
             v = float(a.function.evaluate(np.array([held[a.coordinate]]))[0])
-            if a.kind == "rotation" and _is_z(a.axis) == 0.0 and abs(v) > _Z_TOL:
-                raise ModelFileError(
-                    f"{where}, axis {a.name!r}: coordinate {a.coordinate!r} held at "
-                    f"{held[a.coordinate]:g} rotates {v:g} rad about an axis not along z: not "
-                    "projectable (hold it at a value without rotation)"
-                )
+            if a.kind == "rotation" and _is_z(a.axis) == 0.0:
+                v = _dropped_rotation(
+                    proj, jname, a, v, PROJECT_MAX_DROPPED_ROTATION_DEG, lambda a=a, v=v: (
+                        f"{where}, axis {a.name!r}: coordinate {a.coordinate!r} held at "
+                        f"{held[a.coordinate]:g} rotates {v:g} rad ({math.degrees(v):.3g}°) "
+                        "about an axis not along z: not projectable (hold it at a value "
+                        "without rotation)"))
             out.append(TransformAxis(a.name, a.kind, None, a.axis, ConstantFunction(v)))
+        elif (a.coordinate is None and a.kind == "rotation" and _is_z(a.axis) == 0.0
+              and abs(_at_zero(a.function)) > _Z_TOL):
+            const = _at_zero(a.function)
+            _dropped_rotation(proj, jname, a, const, proj.max_axis_tilt_deg,
+                              lambda a=a, const=const: (
+                f"{where}, axis {a.name!r}: constant rotation {const:g} rad "
+                f"({math.degrees(const):.3g}°) about an axis not along z: not projectable"))
+            out.append(TransformAxis(a.name, a.kind, None, a.axis, ConstantFunction(0.0)))
         elif a.coordinate in fold and a.kind == "rotation":
             sign = 1.0 if a.axis[2] > 0 else -1.0
             proj.folded[jname] = (a.coordinate, tuple(a.axis), _tilt_deg(a.axis))
@@ -944,6 +1078,19 @@ def _project_joint(
                                                    for a in axes) else "translational")
     proj.held.update(held)
     return out, [c for c in cnames if c not in held]
+
+
+def _dropped_rotation(proj: OsimProjection, jname: str, a: TransformAxis, v: float,
+                      bound_deg: float, message: Callable[[], str]) -> float:
+    """0.0 for a constant rotation ``v`` (rad) about ``a``'s axis (not along z) that the
+    projection drops (at most ``bound_deg``, recorded in ``proj.dropped``; a rounding-size one
+    silently); else the :class:`ModelFileError` of ``message()``, with the bound."""
+    if abs(v) <= _Z_TOL:
+        return 0.0
+    if abs(math.degrees(v)) > bound_deg:
+        raise ModelFileError(f"{message()} (rotations up to {bound_deg:g}° are dropped)")
+    proj.dropped[f"{jname}.{a.name}"] = math.degrees(v)
+    return 0.0
 
 
 _SUPPORTED_JOINTS = ("PinJoint", "WeldJoint", "CustomJoint", "PlanarJoint")
@@ -1073,9 +1220,11 @@ def _parse_joint(
                         "not along z: out of the sagittal plane"
                     )
                 if abs(const) > _Z_TOL:
+                    small = abs(math.degrees(const)) <= PROJECT_MAX_AXIS_TILT_DEG
                     raise ModelFileError(
-                        f"{aw()}: constant rotation {const:g} rad about an axis not along z: out "
-                        "of the sagittal plane"
+                        f"{aw()}: constant rotation {const:g} rad ({math.degrees(const):.3g}°) "
+                        "about an axis not along z: out of the sagittal plane"
+                        + ("; planar = \"project\" drops it" if small else "")
                     )
         else:
             if driven and abs(ax.axis[2]) > _Z_TOL:
@@ -1748,6 +1897,9 @@ def _add_joint(out: OsimFccfModel, j: OsimJoint) -> None:
     if not isinstance(ra.function, LinearFunction) or len(rot_driven) != 1:
         raise ModelFileError(
             f"{where}: coupled translations need a linear rotation function of {rot_coord!r}"
+            + (" (a body turning and sliding on splines of another joint's coordinate, as a "
+               "patella on the knee angle, is not representable)"
+               if rot_coord not in j.coordinates else "")
         )
     sign = _is_z(ra.axis)
     scale = sign * ra.function.slope
@@ -1922,7 +2074,8 @@ def check_ik_columns(table: object, osim: OsimModel, needed: Sequence[str]) -> N
             where one is close) and every one missing.
     """
     labels = list(table.labels)
-    known = [*osim.coordinates, *(osim.projection.held if osim.projection is not None else {})]
+    known = [*osim.coordinates, *(osim.projection.held if osim.projection is not None else {}),
+             *osim.coupled]  # (a coupled coordinate's column: its value follows from another)
     unknown = [c for c in labels if c not in known and c not in IK_NON_COORDINATE_COLUMNS]
     missing = [c for c in needed if c not in labels]
     if missing:
@@ -2387,7 +2540,8 @@ def inverse_dynamics_from_ik(
         lowpass_hz: cut-off, Hz, or None (above).
         filter: ``"opensim"`` or ``"fccf"`` (above).
         time_range: ``(start, end)`` s of the frames, or None for the whole ``.mot``; within
-            the ``.mot``'s times (to half a sample), else a :class:`DataError`.
+            the ``.mot``'s times (to one sample, beyond half a sample with a warning), else a
+            :class:`DataError`.
         accelerations: ``"spline"`` or ``"speeds_spline"`` (above).
         jacobians: also keep the bodies' forward-kinematics derivatives (above).
         locked: ``"ik"`` or ``"default"`` (above).
@@ -2555,18 +2709,30 @@ def check_lowpass(times: np.ndarray, lowpass_hz: float | None, filter: str,
 def check_time_range(times: np.ndarray, time_range: tuple[float, float],
                      path: str | os.PathLike[str]) -> None:
     """``time_range = (start, end)`` s within the times of the IK file ``path`` (``times``: its
-    time column), to half a sample: frames only where there are data (beyond them the
+    time column), to one sample: frames only where there are data (beyond them the
     coordinates would be the filter's padding, OpenSim's, extrapolated: moments of 1e9 N·m that
-    no check had caught).
+    no check had caught). An end (or start) more than half a sample and at most one sample
+    beyond the data is a warning, the frames ending (starting) at the data's: OpenSim's own
+    setups give such ranges (gait2392's static optimisation, 0.5–2 s on RRA kinematics of
+    0.5–1.999 s), and its tools take the data's span.
 
     Raises:
         DataError: naming the file, the range and the data's times.
     """
     lo, hi = float(time_range[0]), float(time_range[1])
-    half = 0.5 * float(np.median(np.diff(times))) if times.shape[0] > 1 else 0.0
-    if not (times[0] - half <= lo and hi <= times[-1] + half):
+    dt = float(np.median(np.diff(times))) if times.shape[0] > 1 else 0.0
+    one = dt * (1.0 + 1e-9)
+    if not (times[0] - one <= lo and hi <= times[-1] + one):
         raise DataError(f"{path}: time_range ({lo:g}, {hi:g}) s reaches outside the IK data's "
                         f"times ({times[0]:g} to {times[-1]:g} s); give a range within them")
+    past = [f"{what} {v:g} s is {abs(v - edge) / dt:.2g} sample(s) {side} the data's "
+            f"{edge:g} s" for what, v, edge, side in (
+                ("start", lo, float(times[0]), "before"), ("end", hi, float(times[-1]), "after"))
+            if abs(v - edge) > 0.5 * dt and (v < edge if what == "start" else v > edge)]
+    if past:
+        warnings.warn(f"{path}: time_range ({lo:g}, {hi:g}) s: {'; '.join(past)}: the frames "
+                      "keep to the data's span, as OpenSim's tools do", UserWarning,
+                      stacklevel=3)
 
 
 def _second_derivative(spline: BSpline, d1: BSpline, ts: np.ndarray, accelerations: str

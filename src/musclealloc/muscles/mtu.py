@@ -212,6 +212,8 @@ def _warn_overstretched(names: tuple[str, ...], lm_norm: np.ndarray, l_mt: np.nd
     lengths, with the largest stretch, its MTU length and the muscle's l_o + l_ts (``lm_norm``,
     ``l_mt``: ``(n_frames,)`` for one muscle, ``(n_frames, n_muscles)`` for several)."""
     n_m = len(names)
+    if n_m == 0:  # (a model without muscles: reserves only)
+        return
     stretch = np.atleast_1d(lm_norm).reshape(-1, n_m)
     over = stretch > MAX_FIBER_STRETCH
     if not over.any():

@@ -180,7 +180,7 @@ def _read_muscles(fccf: OsimFccfModel, names: Sequence[str] | None) -> list[Osim
                 loc = _vec3(p.findtext("location"), pw + " location")
                 coord = _coord_of(p.findtext("socket_coordinate") or "")
                 if coord not in osim.coordinates:
-                    raise MuscleError(f"{pw}: unknown coordinate {coord!r}")
+                    raise MuscleError(f"{pw}: {_not_a_coordinate(osim, coord)}")
                 rng = p.findtext("range") or ""
                 try:
                     lo, hi = (float(v) for v in rng.split())
@@ -195,7 +195,7 @@ def _read_muscles(fccf: OsimFccfModel, names: Sequence[str] | None) -> list[Osim
                     if holder is None or not len(holder):
                         raise MuscleError(f"{pw}: no {ax}_location function")
                     if coord not in osim.coordinates:
-                        raise MuscleError(f"{pw}: unknown {ax} coordinate {coord!r}")
+                        raise MuscleError(f"{pw}: {ax}: {_not_a_coordinate(osim, coord)}")
                     try:
                         fns.append(parse_function(holder[0], pw + f" {ax}_location"))
                     except ModelFileError as exc:
@@ -215,6 +215,17 @@ def _read_muscles(fccf: OsimFccfModel, names: Sequence[str] | None) -> list[Osim
             pars.append(v)
         out.append(OsimMuscle(name, el.tag, *pars, tuple(points)))
     return out
+
+
+def _not_a_coordinate(osim: object, coord: str) -> str:
+    """Why ``coord`` is no coordinate of the model, for a path point's error: coupled to
+    another by a CoordinateCouplerConstraint (its value then follows from that one: a point
+    moving with it is not read), or unknown."""
+    if coord in getattr(osim, "coupled", {}):
+        ind, con = osim.coupled[coord]
+        return (f"coordinate {coord!r} is coupled to {ind!r} by constraint {con!r}: a path "
+                "point moving with a coupled coordinate is not supported")
+    return f"unknown coordinate {coord!r}"
 
 
 def _body_z(fccf: OsimFccfModel) -> dict[str, float]:

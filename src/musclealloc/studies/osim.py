@@ -118,7 +118,9 @@ class OsimStudy(CheckedSpec):
                 ("osim.time_range_s", lambda: None if self.time_range_s is None else
                  check_time_range(times, tuple(self.time_range_s), self.ik_file))):
             try:
-                check()
+                with warnings.catch_warnings():  # (a range one sample past: the run says it)
+                    warnings.simplefilter("ignore")
+                    check()
             except FccfError as exc:
                 errors.append(StudyError(key, str(exc)))
         StudyErrors.of(errors)
@@ -403,7 +405,8 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
             "non_optimal_frames": {"count": int(bad.size), "frames": frame_ranges(bad),
                                    "by_status": {k2: v for k2, v in by.items()
                                                  if k2 != "optimal"}},
-            "max_force_over_f0": nanmax(ratio), "max_force_muscle": study.muscle_names[jmax],
+            "max_force_over_f0": nanmax(ratio),
+            "max_force_muscle": study.muscle_names[jmax] if study.muscle_names else None,
             **study.actuator_use(a),
         }
     if any(crit == "minmax" for crit, _ in result.allocations):
@@ -418,17 +421,37 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
         offsets = _heel_strike_offsets(idr, spec.external_loads_file)
     if offsets:  # per foot, the GRF's heel strikes against the IK's ([checks])
         result.summary["legs"] = {side: heel_strike_entry(off) for side, off in offsets.items()}
+    coupled = getattr(getattr(idr.fccf, "osim", None), "coupled", {})
+    if coupled:  # (OpenSim's ID reports these coordinates apart: say where their forces are)
+        result.summary["coupled_coordinates"] = {d: {"independent": i, "constraint": c}
+                                                 for d, (i, c) in coupled.items()}
+        result.summary["notes"].append(
+            "coordinates coupled by CoordinateCouplerConstraints, made functions of their "
+            "independent coordinates (their generalized forces are in those; OpenSim's "
+            "InverseDynamicsTool reports them apart, the constraints not applied): "
+            + ", ".join(f"{d} = f({i}) ({c})" for d, (i, c) in coupled.items()))
     proj = getattr(getattr(idr.fccf, "osim", None), "projection", None)
     if proj is not None:  # what the projection of the 3-D model did (docs/osim.md)
         result.summary["projection"] = {
             "held": {k: float(v) for k, v in proj.held.items()},
             "folded": {j: {"coordinate": c, "axis": [float(x) for x in ax],
-                           "tilt_deg": float(tilt)} for j, (c, ax, tilt) in proj.folded.items()}}
+                           "tilt_deg": float(tilt)} for j, (c, ax, tilt) in proj.folded.items()},
+            "held_at_zero_not_default": {k: float(v) for k, v in proj.zeroed.items()},
+            "dropped_rotations_deg": {k: float(v) for k, v in proj.dropped.items()}}
         folded = ", ".join(f"{c} ({tilt:.3g}° from z)" for c, _, tilt in proj.folded.values())
+        zeroed = "".join(f" ({k}: its default {v:g} tilts out of the plane)"
+                         for k, v in proj.zeroed.items())
+        dropped = ", ".join(f"{k} ({v:.3g}°)" for k, v in proj.dropped.items())
         result.summary["notes"].append(
             f"{spec.model_file}: read on the sagittal plane (osim.planar = \"project\"): held "
-            f"{', '.join(f'{k} = {v:g}' for k, v in proj.held.items()) or 'none'}; rotations "
-            f"folded onto z: {folded or 'none'} (docs/osim.md, Projection)")
+            f"{', '.join(f'{k} = {v:g}' for k, v in proj.held.items()) or 'none'}{zeroed}; "
+            f"rotations folded onto z: {folded or 'none'}; constant rotations out of the plane "
+            f"dropped: {dropped or 'none'} (docs/osim.md, Projection)")
+    if study.dropped_actuators:  # (what acts only out of the projected plane)
+        result.summary["projection"]["dropped_actuators"] = dict(study.dropped_actuators)
+        result.summary["notes"].append(
+            "actuators left out by the projection (they act only out of the plane): "
+            + ", ".join(f"{n} ({why})" for n, why in study.dropped_actuators))
     for c in study.locked:
         result.summary["notes"].append(
             f"{c}: locked, held at its default with no equation (its lock takes the joint's "

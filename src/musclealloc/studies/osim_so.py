@@ -104,6 +104,7 @@ __all__ = [
     "StaticOptimizationStudy",
     "build_static_optimization",
     "check_static_optimization",
+    "planar_actuators",
     "solve_static_optimization",
     "StaticOptimizationResult",
     "StaticOptimizationOutput",
@@ -263,13 +264,55 @@ def _actuators_of(objects: ET.Element, source: str, *,
             if not body_a:
                 raise MuscleError(f"{where}: no <bodyA>")
             axis = _vec(el, "axis", where, (0.0, 0.0, 1.0))
-            if abs(axis[0]) > 1e-12 or abs(axis[1]) > 1e-12:
-                raise MuscleError(f"{where}: axis {axis} is not along z: out of the sagittal plane")
             out.append(OsimActuator(
                 **common, body=body_a.split("/")[-1],
                 body_b=None if not body_b else body_b.split("/")[-1], axis=axis,
                 torque_is_global=_bool(el, "torque_is_global", True)))
     return out
+
+
+def planar_actuators(fm: OsimFccfModel, actuators: list[OsimActuator], source: str
+                     ) -> tuple[list[OsimActuator], list[tuple[str, str]]]:
+    """The actuators that act in the sagittal plane of the model, and ``(name, reason)`` of
+    those left out. A model read planar (``planar="strict"``) takes only planar actuators: a
+    TorqueActuator about an axis not along z is an error. A model projected on the plane
+    (``planar="project"``) leaves out, as it leaves out the coordinates it holds, what acts
+    only out of the plane: a CoordinateActuator of a held coordinate, a TorqueActuator whose axis
+    has no z component (a residual MX, MY), a PointActuator along z (FZ); a TorqueActuator about
+    an axis with a z component acts by that component (the projection's part of it).
+
+    Args:
+        fm: the model (its ``osim.projection``: None when read planar).
+        actuators: the actuators (:func:`read_actuators`, :func:`model_actuators`).
+        source: name of the force set in error messages.
+
+    Returns:
+        The actuators kept, in order, and ``(name, reason)`` of each left out.
+
+    Raises:
+        MuscleError: naming the actuator (strict reading: its axis).
+    """
+    proj = fm.osim.projection
+    kept: list[OsimActuator] = []
+    dropped: list[tuple[str, str]] = []
+    for a in actuators:
+        where = f"{source}: {a.kind} {a.name!r}"
+        if a.kind == "TorqueActuator" and (abs(a.axis[0]) > 1e-12 or abs(a.axis[1]) > 1e-12):
+            if proj is None:
+                raise MuscleError(f"{where}: axis {a.axis} is not along z: out of the sagittal "
+                                  "plane")
+            if abs(a.axis[2]) <= 1e-12:
+                dropped.append((a.name, f"a torque about {a.axis}, out of the plane"))
+                continue
+        if proj is not None and a.kind == "CoordinateActuator" and a.coordinate in proj.held:
+            dropped.append((a.name, f"on {a.coordinate}, held by the projection"))
+            continue
+        if (proj is not None and a.kind == "PointActuator"
+                and abs(a.direction[0]) <= 1e-12 and abs(a.direction[1]) <= 1e-12):
+            dropped.append((a.name, f"a force along {a.direction}, out of the plane"))
+            continue
+        kept.append(a)
+    return kept, dropped
 
 
 def _pose_derivatives(fm: OsimFccfModel, val: dict[str, np.ndarray], coords: list[str],
@@ -430,7 +473,9 @@ millard_settings = muscle_settings
 def _millard_settings(fm: OsimFccfModel) -> list[MillardMuscleSettings]:
     osim = fm.osim
     muscles = read_osim_muscles(fm)
-    by_name = {el.get("name"): el for el in osim.model_set("ForceSet").find("objects")
+    fs = osim.model_set("ForceSet")  # (a model may have none: no muscles, reserves only)
+    objects = fs.find("objects") if fs is not None else None
+    by_name = {el.get("name"): el for el in (objects if objects is not None else ())
                if isinstance(el.tag, str)}
     out = []
     cache = _CURVES  # one curve object per distinct set of properties, shared by models
@@ -529,6 +574,8 @@ class StaticOptimizationStudy:
     inverse_dynamics: OsimInverseDynamics
     bound: float
     bounds_replaced: list[str] = field(default_factory=list)
+    #: ``(name, reason)`` of the actuators a projected model leaves out (:func:`planar_actuators`)
+    dropped_actuators: list[tuple[str, str]] = field(default_factory=list)
 
     @property
     def n_muscles(self) -> int:
@@ -883,6 +930,7 @@ def build_static_optimization(
         seen[a.name] = f"an earlier actuator of {src}"
     if own:
         src = f"{fm.osim.source} ForceSet and {src}" if given else f"{fm.osim.source} ForceSet"
+    acts, dropped = planar_actuators(fm, acts, src)
     g_act = actuator_generalized_forces(fm, acts, val, coords, src, kinematics=kin)
 
     chi = np.concatenate([arms * f_act[:, :, None], g_act], axis=1)
@@ -929,6 +977,7 @@ def build_static_optimization(
         coordinates=coords, time=t, mode=mode, f_active=f_act, f_passive=f_pas,
         fiber_length=lm, fiber_velocity=vm, cos_alpha=cos_a, lengths=L, moment_arms=arms,
         tau=tau, inverse_dynamics=idr, bound=bound, bounds_replaced=replaced,
+        dropped_actuators=dropped,
     )
 
 

@@ -1,0 +1,244 @@
+"""OpenSim CoordinateCouplerConstraints (``fccf.bodies.osim``): a dependent coordinate
+``q_d = s · f(q_i)`` made a function of its independent one in its joint's functions.
+
+Independent references: the same mechanism written without the constraint, its knee
+translations splines of the knee angle in the joint itself (as gait2392's knee: a different
+formulation, equal to rounding); and OpenSim 4.6's InverseDynamicsTool on the model with the
+constraint, which does not apply constraints in its inverse dynamics and reports the dependent
+coordinates' generalized forces apart: by virtual work the knee moment of the coupled mechanism is
+``τ_knee + f_x'(q) τ_tx + s f_y'(q) τ_ty`` of its columns.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import osim_synth as syn
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+import opensim_reference as opensim_ref  # noqa: E402
+
+from fccf.bodies.osim import (  # noqa: E402
+    ComposedFunction,
+    LinearFunction,
+    SimmSpline,
+    build_fccf_model,
+    compose,
+    inverse_dynamics_from_ik,
+    parse_osim,
+)
+from fccf.exceptions import ModelFileError  # noqa: E402
+from fccf.motion.io import write_sto  # noqa: E402
+
+KX = [-2.0, -1.0, -0.5, 0.0, 1.0]  # knots of the spline of the composition test
+FX = [0.012, -0.004, -0.006, 0.0, 0.005]
+# the couplers: tx = f_x(knee), ty = S f_y(knee) (m), polynomials (highest power first), smooth,
+# so that OpenSim's splines of the sampled tx, ty columns are exact to rounding
+PX = [0.003, -0.002, 0.004, 0.001]
+PY = [-0.001, 0.002, -0.001, 0.0005]
+S = 2.0  # the ty constraint's scale_factor
+
+
+def _spline(xs, ys, tag="SimmSpline") -> str:
+    return (f'<{tag} name="function"><x>{" ".join(map(str, xs))}</x>'
+            f'<y>{" ".join(map(str, ys))}</y></{tag}>')
+
+
+def _poly(coefficients) -> str:
+    return (f'<PolynomialFunction name="function"><coefficients>'
+            f'{" ".join(map(str, coefficients))}</coefficients></PolynomialFunction>')
+
+
+def _leg(coupled: bool) -> str:
+    """Thigh on a pin at (0, 1) m (hip), shank on a CustomJoint 0.4 m below (knee: rotation
+    about z by ``knee``); the shank's origin slides on the thigh by (tx, ty)::
+
+        ground --o hip
+                 | thigh (7 kg)
+                 o knee (+ tx, ty)
+                 | shank (3 kg)
+
+    ``coupled``: tx and ty are coordinates of the knee coupled to the knee angle by
+    CoordinateCouplerConstraints (tx = f_x, ty = 2 f_y, cubic polynomials); else the knee's
+    translations are f_x and 2 f_y of the knee angle itself."""
+    if coupled:
+        tr = [syn.transform_axis("translation1", "tx", "1 0 0", syn.linear()),
+              syn.transform_axis("translation2", "ty", "0 1 0", syn.linear())]
+        coords = ["knee", "tx", "ty"]
+    else:
+        tr = [syn.transform_axis("translation1", "knee", "1 0 0", _poly(PX)),
+              syn.transform_axis("translation2", "knee", "0 1 0", _poly([S * v for v in PY]))]
+        coords = ["knee"]
+    axes = [syn.transform_axis("rotation1", "knee", "0 0 1", syn.linear()),
+            syn.transform_axis("rotation2", "", "1 0 0", syn.constant()),
+            syn.transform_axis("rotation3", "", "0 1 0", syn.constant()),
+            *tr, syn.transform_axis("translation3", "", "0 0 1", syn.constant())]
+    doc = syn.document(
+        [syn.body("thigh", 7.0, "0.01 -0.2 0", 0.1), syn.body("shank", 3.0, "0 -0.2 0", 0.05)],
+        [syn.pin("hip", "ground", "thigh", "hip", p_tr="0 1 0"),
+         syn.custom("knee", "thigh", "shank", coords, axes, p_tr="0 -0.4 0")])
+    if not coupled:
+        return doc
+
+    def coupler(name: str, dep: str, coefficients, scale: float) -> str:
+        return (f'<CoordinateCouplerConstraint name="{name}"><isEnforced>true</isEnforced>'
+                f"<coupled_coordinates_function>{_poly(coefficients)}"
+                "</coupled_coordinates_function>"
+                "<independent_coordinate_names>knee</independent_coordinate_names>"
+                f"<dependent_coordinate_name>{dep}</dependent_coordinate_name>"
+                f"<scale_factor>{scale}</scale_factor></CoordinateCouplerConstraint>")
+
+    return doc.replace("</JointSet>", '</JointSet><ConstraintSet name="constraintset"><objects>'
+                       + coupler("c_tx", "tx", PX, 1.0) + coupler("c_ty", "ty", PY, S)
+                       + "</objects></ConstraintSet>")
+
+
+def _motion(tmp_path: Path) -> Path:
+    """hip = 0.5 sin(2π 0.8 t), knee = −0.6 − 0.5 sin(2π 1.1 t) rad at 400 Hz for 1 s, and the
+    dependent columns as OpenSim's IK writes them (tx = f_x(knee), ty = 2 f_y(knee))."""
+    t = np.arange(0.0, 1.0 + 1e-9, 1 / 400)
+    knee = -0.6 - 0.5 * np.sin(2 * np.pi * 1.1 * t)
+    mot = tmp_path / "leg_ik.mot"
+    write_sto(mot, {"time": t, "hip": 0.5 * np.sin(2 * np.pi * 0.8 * t), "knee": knee,
+                    "tx": np.polyval(PX, knee), "ty": S * np.polyval(PY, knee)},
+              name="Coordinates")
+    return mot
+
+
+def test_a_coupled_coordinate_becomes_a_function_of_its_independent_one(tmp_path):
+    """The coupled knee (tx, ty by constraints) is read as the knee with splines in its joint:
+    tx and ty are no coordinates (``coupled`` names them and their constraints), the knee is a
+    coupled joint, every body's pose equals the reference formulation's (the muscle paths' input)
+    and so does its inverse dynamics on both coordinates, to 1e-9 N·m (the IK file's tx, ty
+    columns are known, not warned about)."""
+    import warnings
+
+    om = parse_osim(_leg(True), source="coupled.osim")
+    assert list(om.coordinates) == ["hip", "knee"]
+    assert om.coupled == {"tx": ("knee", "c_tx"), "ty": ("knee", "c_ty")}
+    fm = build_fccf_model(om)
+    ref = build_fccf_model(parse_osim(_leg(False), source="ref.osim"))
+    assert fm.joint_kind["knee"] == ref.joint_kind["knee"] == "coupled"
+    vals = {"hip": np.linspace(-0.5, 0.5, 5), "knee": np.linspace(-1.2, -0.1, 5)}
+    for (o, a), (o2, a2) in zip(fm.body_transforms(vals).values(),
+                                ref.body_transforms(vals).values(), strict=True):
+        np.testing.assert_allclose(o, o2, rtol=0, atol=1e-15)  # (what muscle paths read)
+        np.testing.assert_allclose(a, a2, rtol=0, atol=1e-15)
+    mot = _motion(tmp_path)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        got = inverse_dynamics_from_ik(fm, mot, None, lowpass_hz=None).generalized_forces
+    with warnings.catch_warnings():  # (the reference has no tx, ty: "not used")
+        warnings.simplefilter("ignore")
+        want = inverse_dynamics_from_ik(ref, mot, None, lowpass_hz=None).generalized_forces
+    assert list(got.columns) == list(want.columns) == ["time", "hip_moment", "knee_moment"]
+    assert np.abs(want.to_numpy()[:, 1:]).max() > 5.0  # (a real load: ~10 N·m)
+    np.testing.assert_allclose(got.to_numpy(), want.to_numpy(), rtol=0, atol=1e-9)
+
+
+def test_composition_is_the_chain_rule_and_stays_linear_when_both_are():
+    """``compose(g, f)`` = g(f(x)); derivatives by the chain rule (checked against central
+    differences of the value, h = 1e-5: to 1e-8); two linear functions give a linear one (the
+    knee rotation stays linear for the coupled joint), and the identity drops out."""
+    f = SimmSpline(np.array(KX), np.array(FX))
+    g = SimmSpline(np.array([-0.02, 0.0, 0.02]), np.array([0.1, 0.0, 0.3]))
+    h = compose(g, f)
+    assert isinstance(h, ComposedFunction)
+    x = np.linspace(-1.8, 0.8, 9)
+    np.testing.assert_allclose(h.evaluate(x), g.evaluate(f.evaluate(x)), rtol=0, atol=0)
+    e = 1e-5
+    np.testing.assert_allclose(h.evaluate(x, 1), (h.evaluate(x + e) - h.evaluate(x - e)) / (2 * e),
+                               rtol=0, atol=1e-8)
+    np.testing.assert_allclose(h.evaluate(x, 2), (h.evaluate(x + e, 1) - h.evaluate(x - e, 1))
+                               / (2 * e), rtol=0, atol=1e-6)
+    assert compose(LinearFunction(2.0, 1.0), LinearFunction(3.0, -1.0)) == LinearFunction(6.0, -1.0)
+    assert compose(LinearFunction(1.0, 0.0), f) is f and compose(f, LinearFunction(1.0, 0.0)) is f
+
+
+@pytest.mark.parametrize(("edit", "match"), [
+    (lambda d: d.replace("<independent_coordinate_names>knee<",
+                         "<independent_coordinate_names>knee hip<", 1),
+     r"constraint 'c_tx' \(CoordinateCouplerConstraint\): 2 independent coordinates "
+     r"\['knee', 'hip'\]: one is supported"),
+    (lambda d: d.replace("<dependent_coordinate_name>tx<", "<dependent_coordinate_name>tz<", 1),
+     r"constraint 'c_tx' \(CoordinateCouplerConstraint\): dependent coordinate 'tz' is not a "
+     r"coordinate of the model"),
+    (lambda d: d.replace("<dependent_coordinate_name>ty<", "<dependent_coordinate_name>tx<", 1),
+     r"constraint 'c_ty' .*: its dependent coordinate 'tx' is already coupled by constraint "
+     r"'c_tx'"),
+    (lambda d: d.replace("</objects></ConstraintSet>", '<PointConstraint name="pc"><isEnforced>'
+                         "true</isEnforced></PointConstraint></objects></ConstraintSet>"),
+     r"constraint 'pc' \(PointConstraint\): model constraints are not supported \(but "
+     r"CoordinateCouplerConstraint\)"),
+], ids=["two-independent", "unknown-dependent", "coupled-twice", "other-constraint"])
+def test_couplers_that_cannot_be_applied_are_named(edit, match):
+    with pytest.raises(ModelFileError, match=match):
+        parse_osim(edit(_leg(True)), source="coupled.osim")
+
+
+@pytest.mark.opensim
+def test_the_coupled_knee_moment_is_opensims_by_virtual_work(tmp_path):
+    """OpenSim's InverseDynamicsTool on the model with the constraints (no filtering, 0.1–0.9 s)
+    reports hip, knee, tx and ty columns, the constraints not applied; the package's hip moment
+    equals OpenSim's hip column and its knee moment ``knee + f_x'(q) tx + 2 f_y'(q) ty`` of
+    OpenSim's columns (tx_force reaches 13 N). Tolerance 1e-6 N·m (measured 6e-9 N·m on a knee
+    moment of 5.9 N·m: OpenSim re-splines the sampled tx, ty columns where the package takes
+    f(q(t)) exactly; the couplers are polynomials, so both are smooth)."""
+    osim = pytest.importorskip("opensim")
+    model = tmp_path / "coupled.osim"
+    model.write_text(_leg(True))
+    mot = _motion(tmp_path)
+    span = (0.1, 0.9)
+    os_id, _ = opensim_ref.inverse_dynamics_tool(osim, model, mot, tmp_path, "id",
+                                                 time_range=span)
+    ours = inverse_dynamics_from_ik(model, mot, None, lowpass_hz=None,
+                                    time_range=span).generalized_forces
+    assert len(ours) == len(os_id)
+    np.testing.assert_allclose(ours["time"].to_numpy(), os_id["time"].to_numpy(), atol=1e-12)
+    q = np.interp(os_id["time"].to_numpy(), *_knee_of(mot))  # (at the file's samples)
+    fx1 = np.polyval(np.polyder(PX), q)
+    fy1 = np.polyval(np.polyder(PY), q)
+    want_knee = (os_id["knee_moment"].to_numpy() + fx1 * os_id["tx_force"].to_numpy()
+                 + S * fy1 * os_id["ty_force"].to_numpy())
+    np.testing.assert_allclose(ours["hip_moment"].to_numpy(), os_id["hip_moment"].to_numpy(),
+                               rtol=0, atol=1e-6)
+    np.testing.assert_allclose(ours["knee_moment"].to_numpy(), want_knee, rtol=0, atol=1e-6)
+
+
+def _knee_of(mot: Path) -> tuple[np.ndarray, np.ndarray]:
+    from fccf.motion.io import read_mot
+
+    d = read_mot(mot)
+    return d["time"].to_numpy(), d["knee"].to_numpy()
+
+
+def test_an_osim_study_says_which_coordinates_are_coupled(tmp_path):
+    """The osim kind on the coupled leg (two coordinate reserves, no muscles): every frame
+    solved, and ``summary.json`` names the coupled coordinates, their independent coordinate
+    and constraint, with a note saying where their generalized forces are."""
+    import musclealloc
+    from musclealloc import AllocationSpec, OsimStudy
+
+    model = tmp_path / "coupled.osim"
+    model.write_text(_leg(True))
+    acts = tmp_path / "reserves.xml"
+    acts.write_text(
+        '<OpenSimDocument Version="40000"><ForceSet name="r"><objects>'
+        + "".join(f'<CoordinateActuator name="{c}_reserve"><coordinate>{c}</coordinate>'
+                  "<optimal_force>100</optimal_force></CoordinateActuator>"
+                  for c in ("hip", "knee"))
+        + "</objects></ForceSet></OpenSimDocument>")
+    res = musclealloc.run(OsimStudy(model_file=model, ik_file=_motion(tmp_path),
+                                    actuators_file=acts, lowpass_hz=None,
+                                    allocation=AllocationSpec(criteria=("quadratic",))))
+    s = res.summary
+    assert s["coupled_coordinates"] == {
+        "tx": {"independent": "knee", "constraint": "c_tx"},
+        "ty": {"independent": "knee", "constraint": "c_ty"}}
+    assert any(n.startswith("coordinates coupled by CoordinateCouplerConstraints") and
+               "tx = f(knee) (c_tx), ty = f(knee) (c_ty)" in n for n in s["notes"])
+    (entry,) = s["allocations"].values()
+    assert entry["frames_by_status"] == {"optimal": 401}
