@@ -242,3 +242,116 @@ def test_an_osim_study_says_which_coordinates_are_coupled(tmp_path):
                "tx = f(knee) (c_tx), ty = f(knee) (c_ty)" in n for n in s["notes"])
     (entry,) = s["allocations"].values()
     assert entry["frames_by_status"] == {"optimal": 401}
+
+
+# ----------------------------------------------------------------- a patella moved by the knee
+PAT_X = [-2.0, -1.5, -1.0, -0.5, 0.0, 0.3]
+PAT_ANGLE = [0.30, 0.305, 0.29, 0.22, 0.05, -0.1]  # not monotonic: flat, then falling (rad)
+PAT_TX = [0.02, 0.03, 0.04, 0.05, 0.055, 0.056]  # (m, tibia frame)
+PAT_TY = [-0.025, -0.023, -0.022, -0.023, -0.025, -0.026]
+
+
+def _patella_leg(polynomial: bool = False) -> str:
+    """Thigh on a hip pin, shank on a knee pin 0.4 m below, and a 0.3 kg patella on the shank
+    turned and slid on splines of its coordinate ``pat`` (angle flat over −2…−1 rad, as
+    leg6dof9musc's), coupled to the knee angle by ``pat = knee``; ``polynomial``: the splines
+    replaced by cubics through the same ends (smooth, for OpenSim's re-splined columns)::
+
+        hip o
+            | thigh
+       knee o-- patella (turning and sliding with the knee)
+            | shank
+    """
+    def fn(ys):
+        if not polynomial:
+            return _spline(PAT_X, ys)
+        return _poly(np.polyfit(PAT_X, ys, 3).tolist())
+
+    axes = [syn.transform_axis("rotation1", "pat", "0 0 1", fn(PAT_ANGLE)),
+            syn.transform_axis("rotation2", "", "1 0 0", syn.constant()),
+            syn.transform_axis("rotation3", "", "0 1 0", syn.constant()),
+            syn.transform_axis("translation1", "pat", "1 0 0", fn(PAT_TX)),
+            syn.transform_axis("translation2", "pat", "0 1 0", fn(PAT_TY)),
+            syn.transform_axis("translation3", "", "0 0 1", syn.constant())]
+    doc = syn.document(
+        [syn.body("thigh", 7.0, "0.01 -0.2 0", 0.1), syn.body("shank", 3.0, "0 -0.2 0", 0.05),
+         syn.body("patella", 0.3, "0.005 0.01 0", 0.002)],
+        [syn.pin("hip", "ground", "thigh", "hip", p_tr="0 1 0"),
+         syn.pin("knee", "thigh", "shank", "knee", p_tr="0 -0.4 0"),
+         syn.custom("pat_joint", "shank", "patella", ["pat"], axes)])
+    return doc.replace("</JointSet>", '</JointSet><ConstraintSet name="constraintset"><objects>'
+                       '<CoordinateCouplerConstraint name="c_pat"><isEnforced>true</isEnforced>'
+                       f"<coupled_coordinates_function>{syn.linear()}"
+                       "</coupled_coordinates_function>"
+                       "<independent_coordinate_names>knee</independent_coordinate_names>"
+                       "<dependent_coordinate_name>pat</dependent_coordinate_name>"
+                       "</CoordinateCouplerConstraint></objects></ConstraintSet>")
+
+
+def _patella_motion(tmp_path: Path) -> Path:
+    t = np.arange(0.0, 1.0 + 1e-9, 1 / 400)
+    knee = -1.0 - 0.6 * np.sin(2 * np.pi * 0.7 * t)
+    mot = tmp_path / "pat_ik.mot"
+    write_sto(mot, {"time": t, "hip": 0.4 * np.sin(2 * np.pi * 0.5 * t), "knee": knee,
+                    "pat": knee}, name="Coordinates")
+    return mot
+
+
+def test_a_patella_moved_by_the_knee_is_a_moving_joint(tmp_path):
+    """The patella's angle is not monotonic in the knee angle, so it cannot parametrise its
+    translation (the coupled knee's way): its joint is a moving revolute (the point on the shank
+    moves with w(q(t))) and its angle a relative angle driver. Its pose equals the OpenSim
+    joint's forward kinematics at every frame (the constraints hold to 1e-12), and the knee
+    moment carries the patella by virtual work: with the patella's mass (0.3 kg) removed, the
+    moments are the two-link leg's (the model without the patella, 1e-9 N·m)."""
+    om = parse_osim(_patella_leg(), source="pat.osim")
+    fm = build_fccf_model(om)
+    assert fm.joint_kind["pat_joint"] == "moving" and om.coupled == {"pat": ("knee", "c_pat")}
+    mot = _patella_motion(tmp_path)
+    res = inverse_dynamics_from_ik(fm, mot, None, lowpass_hz=None)
+    tf = fm.body_transforms({"hip": res.coordinates["hip"].to_numpy(),
+                             "knee": res.coordinates["knee"].to_numpy()})
+    q = fm.q_from_coordinates({c: res.coordinates[c].to_numpy() for c in ("hip", "knee")})
+    assert np.abs(fm.model.phi(q, res.coordinates["time"].to_numpy())).max() < 1e-12
+    assert tf["patella"][0].shape == (401, 2)
+    light = _patella_leg().replace('<Body name="patella"><mass>0.3</mass>',
+                                   '<Body name="patella"><mass>0.0</mass>').replace(
+        "<inertia>0.1 0.1 0.002 0 0 0</inertia>", "<inertia>0 0 0 0 0 0</inertia>")
+    two = syn.document(
+        [syn.body("thigh", 7.0, "0.01 -0.2 0", 0.1), syn.body("shank", 3.0, "0 -0.2 0", 0.05)],
+        [syn.pin("hip", "ground", "thigh", "hip", p_tr="0 1 0"),
+         syn.pin("knee", "thigh", "shank", "knee", p_tr="0 -0.4 0")])
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # (the two-link leg has no pat column)
+        a = inverse_dynamics_from_ik(build_fccf_model(parse_osim(light, source="light.osim")),
+                                     mot, None, lowpass_hz=None).generalized_forces
+        b = inverse_dynamics_from_ik(build_fccf_model(parse_osim(two, source="two.osim")),
+                                     mot, None, lowpass_hz=None).generalized_forces
+    np.testing.assert_allclose(a.to_numpy(), b.to_numpy(), rtol=0, atol=1e-9)
+    full = res.generalized_forces
+    assert np.abs(full["knee_moment"] - a["knee_moment"]).max() > 0.05  # (the patella's load)
+
+
+@pytest.mark.opensim
+def test_the_patella_knee_moment_is_opensims_by_virtual_work(tmp_path):
+    """OpenSim's InverseDynamicsTool on the patella leg (cubic patella paths, no filtering,
+    0.1–0.9 s) reports hip, knee and pat columns (``pat_force``: OpenSim calls a coordinate
+    driving splines "coupled"), the coupler not applied: the package's hip moment is OpenSim's
+    hip column and its knee moment knee + pat (the coupler's slope is 1), to 1e-6 N·m
+    (measured 5e-9 and 1e-8 N·m on peaks of 3.9 and 5.2 N·m; the pat column reaches 0.06)."""
+    osim = pytest.importorskip("opensim")
+    model = tmp_path / "pat.osim"
+    model.write_text(_patella_leg(polynomial=True))
+    mot = _patella_motion(tmp_path)
+    span = (0.1, 0.9)
+    os_id, _ = opensim_ref.inverse_dynamics_tool(osim, model, mot, tmp_path, "id",
+                                                 time_range=span)
+    ours = inverse_dynamics_from_ik(model, mot, None, lowpass_hz=None,
+                                    time_range=span).generalized_forces
+    np.testing.assert_allclose(ours["hip_moment"].to_numpy(), os_id["hip_moment"].to_numpy(),
+                               rtol=0, atol=1e-6)
+    np.testing.assert_allclose(ours["knee_moment"].to_numpy(),
+                               (os_id["knee_moment"] + os_id["pat_force"]).to_numpy(),
+                               rtol=0, atol=1e-6)

@@ -142,6 +142,14 @@ __all__ = [
 _Z_TOL = 1e-12
 #: an XML comment (the unrolled form of ``<!--.*?-->``: 4x faster on an .osim)
 _COMMENT = re.compile(r"<!--[^-]*(?:-(?!->)[^-]*)*-->")
+#: a tag scoped by ``::`` (OpenSim 3's ``<HuntCrossleyForce::ContactParametersSet>``), which
+#: OpenSim reads and XML does not: written ``__`` before parsing
+_SCOPED_TAG = re.compile(r"<(/?)([A-Za-z_][\w.-]*)::([A-Za-z_][\w.-]*)")
+
+
+def _xml(text: str) -> str:
+    """``text`` as XML parses it: ``::`` in tag names written ``__`` (:data:`_SCOPED_TAG`)."""
+    return _SCOPED_TAG.sub(r"<\1\2__\3", text) if "::" in text else text
 
 
 # ============================================================================ functions
@@ -759,12 +767,12 @@ def _complete_root(root: ET.Element, text: str, frags: dict[str, str],
     try:
         for k, child in enumerate(list(model_el)):  # type: ignore[arg-type]
             if isinstance(child.tag, str) and child.tag in frags:
-                el = ET.fromstring(_COMMENT.sub("", frags[child.tag]))
+                el = ET.fromstring(_xml(_COMMENT.sub("", frags[child.tag])))
                 el.tail = child.tail
                 model_el[k] = el  # type: ignore[index]
     except ET.ParseError:
         try:
-            return ET.fromstring(text)
+            return ET.fromstring(_xml(text))
         except ET.ParseError as exc:
             raise ModelFileError(f"{source}: not valid XML ({exc})") from None
     return root
@@ -798,7 +806,7 @@ def parse_osim(
         root = None
         if split is not None:
             try:
-                root = ET.fromstring(_COMMENT.sub("", split[0]))
+                root = ET.fromstring(_xml(_COMMENT.sub("", split[0])))
             except ET.ParseError:
                 root = None
             if root is not None:
@@ -811,10 +819,11 @@ def parse_osim(
             deferred = (text, split[1]) if root is not None else None
         if root is None:
             deferred = None
-            root = ET.fromstring(_COMMENT.sub("", text) if "<![CDATA[" not in text else text)
+            root = ET.fromstring(_xml(_COMMENT.sub("", text) if "<![CDATA[" not in text
+                                      else text))
     except ET.ParseError:
         try:
-            root = ET.fromstring(text)
+            root = ET.fromstring(_xml(text))
         except ET.ParseError as exc:
             raise ModelFileError(f"{source}: not valid XML ({exc})") from None
     model_el = root.find("Model") if root.tag == "OpenSimDocument" else root
@@ -1093,7 +1102,7 @@ def _dropped_rotation(proj: OsimProjection, jname: str, a: TransformAxis, v: flo
     return 0.0
 
 
-_SUPPORTED_JOINTS = ("PinJoint", "WeldJoint", "CustomJoint", "PlanarJoint")
+_SUPPORTED_JOINTS = ("PinJoint", "SliderJoint", "WeldJoint", "CustomJoint", "PlanarJoint")
 
 
 def _parse_joint(
@@ -1164,6 +1173,11 @@ def _parse_joint(
         if len(cnames) != 1:
             raise ModelFileError(f"{where}: a PinJoint needs 1 coordinate, got {len(cnames)}")
         axes.append(TransformAxis("rotation", "rotation", cnames[0], (0.0, 0.0, 1.0),
+                                  LinearFunction(1.0, 0.0)))
+    elif j.tag == "SliderJoint":  # (OpenSim: along the joint frames' x axis)
+        if len(cnames) != 1:
+            raise ModelFileError(f"{where}: a SliderJoint needs 1 coordinate, got {len(cnames)}")
+        axes.append(TransformAxis("translation", "translation", cnames[0], (1.0, 0.0, 0.0),
                                   LinearFunction(1.0, 0.0)))
     elif j.tag == "PlanarJoint":
         if len(cnames) != 3:
@@ -1241,7 +1255,7 @@ def _parse_joint(
     for i, cname in enumerate(cnames):
         if j.tag == "PinJoint" or (j.tag == "PlanarJoint" and i == 0):
             motion = "rotational"
-        elif j.tag == "PlanarJoint":
+        elif j.tag in ("PlanarJoint", "SliderJoint"):
             motion = "translational"
         else:
             motion = "coupled"
@@ -1495,6 +1509,9 @@ class OsimFccfModel:
                 df = term.function.evaluate(x, 1)
                 if d.kind == "angle":
                     out[term.coordinate] += df * float(term.direction) * res.driver_moments[d.name]
+                elif d.kind == "moving":  # (power λ·Φ_t of the joint point's motion w(q(t)))
+                    local = res.reactions[d.name].force_on_i_local  # = −λ in the parent's axes
+                    out[term.coordinate] -= df * (local @ np.asarray(term.direction, float))
                 else:
                     force = res.driver_forces[d.name]
                     out[term.coordinate] += df * (force @ np.asarray(term.direction, float))
@@ -1515,7 +1532,8 @@ def _driver_function(
 
     def evaluate(t: np.ndarray, order: int) -> np.ndarray:
         t = np.atleast_1d(np.asarray(t, float))
-        acc = np.zeros((t.shape[0],) + ((2,) if d.kind == "point" else ()))
+        point = d.kind != "angle"  # (a point driver's, or a moving joint's point, (n, 2))
+        acc = np.zeros((t.shape[0],) + ((2,) if point else ()))
         if order == 0:
             acc = acc + d.constant
         for term in d.terms:
@@ -1529,7 +1547,7 @@ def _driver_function(
                 v = term.function.evaluate(x, 2) * xd**2 + term.function.evaluate(
                     x, 1
                 ) * coordinate(term, t, 2)
-            if d.kind == "point":
+            if point:
                 acc = acc + v[:, None] * np.asarray(term.direction, float)[None, :]
             else:
                 acc = acc + float(term.direction) * v
@@ -1729,11 +1747,7 @@ def build_fccf_model(osim: OsimModel) -> OsimFccfModel:
         rot_axes = [a for a in j.axes if a.kind == "rotation" and a.coordinate]
         tr_axes = [a for a in j.axes if a.kind == "translation" and a.coordinate]
         is_weld = j.type == "WeldJoint" or (not rot_axes and not tr_axes)
-        if is_weld:
-            if j.parent.body == "ground":
-                raise ModelFileError(
-                    f"{src}: joint {j.name!r}: a body welded to the ground is not supported"
-                )
+        if is_weld:  # (welded to the ground, directly or through welded bodies: part of it)
             rot_c = sum(
                 _is_z(a.axis) * _at_zero(a.function)
                 for a in j.axes if a.kind == "rotation"
@@ -1778,6 +1792,7 @@ def build_fccf_model(osim: OsimModel) -> OsimFccfModel:
         inertia = sum(ob.izz + ob.mass * float(np.sum((c - mc) ** 2)) for ob, c in pts)
         com[g] = mc
         model.add_body(g, mass=mass, inertia=inertia)
+    com["ground"] = np.zeros(2)  # (the bodies welded to it: their points in ground)
     out = OsimFccfModel(osim, model, body_of, frame_of, com, [], kind, [])
     out._tree = [(j, kind.get(j.name, "")) for j in order]
     # joints and drivers
@@ -1814,12 +1829,14 @@ def _add_joint(out: OsimFccfModel, j: OsimJoint) -> None:
     src = out.osim.source
     model = out.model
     where = f"{src}: joint {j.name!r}"
-    parent_ground = j.parent.body == "ground"
+    # (a parent welded to the ground is part of it: its frame placed in ground)
+    parent_ground = j.parent.body == "ground" or out.body_of.get(j.parent.body) == "ground"
     child = out.body_of[j.child.body]
     if parent_ground:
         gp = None
-        a_frame = j.parent.orientation[2]
-        p_local = np.asarray(j.parent.translation[:2], float)  # in ground
+        phi_p, off_p = out.frame_of.get(j.parent.body, (0.0, np.zeros(2)))
+        a_frame = phi_p + j.parent.orientation[2]
+        p_local = off_p + _apply(phi_p, np.asarray(j.parent.translation[:2], float))  # ground
     else:
         gp = out.body_of[j.parent.body]
         phi_p = out.frame_of[j.parent.body][0]
@@ -1894,13 +1911,29 @@ def _add_joint(out: OsimFccfModel, j: OsimJoint) -> None:
         out.joint_kind[j.name] = "revolute"
         return
     ra = rot_driven[0]
-    if not isinstance(ra.function, LinearFunction) or len(rot_driven) != 1:
+    if len(rot_driven) != 1:
         raise ModelFileError(
-            f"{where}: coupled translations need a linear rotation function of {rot_coord!r}"
-            + (" (a body turning and sliding on splines of another joint's coordinate, as a "
-               "patella on the knee angle, is not representable)"
-               if rot_coord not in j.coordinates else "")
-        )
+            f"{where}: coupled translations need one rotation function of {rot_coord!r}")
+    if not isinstance(ra.function, LinearFunction):
+        # the rotation is no parameter of the translations (a patella's angle, flat over part
+        # of the knee's range): the child's joint point moves on the parent with time, w(q(t))
+        # (MovingRevolute), its angle by the relative angle driver above
+        from fccf.engine.constraints import MovingRevolute
+
+        terms = [_Term(a.coordinate, a.function,
+                       tuple(_apply(a_frame, np.asarray(a.axis[:2], float)).tolist()))
+                 for a in own]
+        spec = _DriverSpec(j.name, "moving", j.name, np.zeros(2), terms)
+        model._check_name(j.name)
+        model._joints.append(MovingRevolute(
+            j.name, body_i=model.index(gp), local_i=(float(const_local[0]),
+                                                    float(const_local[1])),
+            body_j=model.index(child), local_j=c_local,
+            translation=_driver_function(spec, out._motion, out.osim)))
+        model._pattern = None
+        out.drivers.append(spec)
+        out.joint_kind[j.name] = "moving"
+        return
     sign = _is_z(ra.axis)
     scale = sign * ra.function.slope
     offset = sign * ra.function.intercept + rot_const + angle_offset
@@ -2200,6 +2233,9 @@ def _external_loads(
                                                            and b == "ground"):
                 raise DataError(f"{where}: {label} {b!r} is not a body of model "
                                 f"{fccf.osim.source}")
+        if fccf.body_of[s.body] == "ground":
+            raise DataError(f"{where}: applied_to_body {s.body!r} is welded to the ground in "
+                            f"model {fccf.osim.source}: a force on it moves nothing")
         for prefix, axes in ((s.force_identifier, "xyz"), (s.point_identifier, "xy"),
                              (s.torque_identifier, "z")):
             for axis in axes if prefix else ():

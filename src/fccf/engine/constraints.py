@@ -19,6 +19,8 @@ constraint's generalized force is −Φ_qᵀ λ):
 - point driver / fixed point, Φ = r_P − r(t): the force on the body is −λ;
 - coupled joint i–j (a joint centre that moves on body i with the joint angle, e.g. OpenSim's
   knee), Φ = r_Pi + w(c) − r_Pj: like a revolute, the force on body i from body j is −λ;
+- moving revolute i–j (a joint point that moves on body i with time, e.g. OpenSim's patella on
+  the knee angle), Φ = r_Pi + A_i w(t) − r_Pj: the same;
 - angle drivers, Φ = sin(θ_ij − θ(t)) with ∂Φ/∂θ_ij = 1 when satisfied: the driver applies the
   moment −λ (N·m, CCW positive) to body j and +λ to body i (to the ground for an absolute driver).
 """
@@ -40,6 +42,7 @@ __all__ = [
     "AngleDriver",
     "PointDriver",
     "CoupledJoint",
+    "MovingRevolute",
 ]
 
 GROUND = -1
@@ -523,3 +526,75 @@ class CoupledJoint(Constraint):
             _u(q, self.body_i), _u(q, self.body_j), _u(qd, self.body_i), _u(qd, self.body_j),
             self.translations(c, 1), self.translations(c, 2), self.angle_scale,
         )
+
+
+def _c_times(w: np.ndarray, u: np.ndarray) -> np.ndarray:
+    """``w_ξ u + w_η u⊥`` for ``w, u: (n, 2)``: a body-local vector in global axes."""
+    return w[:, 0:1] * u + w[:, 1:2] * perp(u)
+
+
+@dataclass
+class MovingRevolute(Constraint):
+    """A revolute joint whose point on body ``body_i`` moves with time: point
+    ``local_i + w(t)`` of body i (its local axes) coincides with point ``local_j`` of body
+    ``body_j``. Rheonomic and linear in q, 2 equations::
+
+        Φ = r_i + (ξ_i + w_ξ(t)) u_i + (η_i + w_η(t)) u_i⊥ − r_j − ξ_j u_j − η_j u_j⊥
+
+    Φ_q: ``[I, C(s_i + w)]`` on body i and ``−C_Pj`` on body j (``C(a)`` the matrix of
+    ``a_ξ u + a_η u⊥``); Φ_t = ẇ_ξ u_i + ẇ_η u_i⊥; γ = −2 (ẇ_ξ u̇_i + ẇ_η u̇_i⊥) −
+    (ẅ_ξ u_i + ẅ_η u_i⊥). A body carried along a prescribed path on its parent (an OpenSim
+    patella turning and sliding on splines of the knee angle, its angle an angle driver):
+    ``translation`` is w(t) (m, ``(n_frames, 2)``; None: 0). The multiplier is the joint force:
+    the force on body i from body j is −λ (N, global axes), as for :class:`Revolute`.
+    """
+
+    body_i: int = 0
+    local_i: tuple[float, float] = (0.0, 0.0)
+    body_j: int = 1
+    local_j: tuple[float, float] = (0.0, 0.0)
+    translation: TimeFunction | None = None
+
+    def __post_init__(self) -> None:
+        self.kind = "moving_revolute"
+        self.n_eq = 2
+        self.rheonomic = True
+
+    @property
+    def bodies(self) -> tuple[int, ...]:
+        """Bodies involved."""
+        return (self.body_i, self.body_j)
+
+    def _w(self, t: np.ndarray, order: int) -> np.ndarray:
+        if self.translation is None:
+            return np.zeros((t.shape[0], 2))
+        f = (self.translation.value, self.translation.first, self.translation.second)[order]
+        return np.asarray(f(t), float).reshape(t.shape[0], 2)
+
+    def phi(self, q: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """r_i + A_i (s_i + w(t)) − r_Pj."""
+        t = np.broadcast_to(np.asarray(t, float), (q.shape[0],))
+        return (_point(q, self.body_i, self.local_i) + _c_times(self._w(t, 0), _u(q, self.body_i))
+                - _point(q, self.body_j, self.local_j))
+
+    def jacobian_blocks(self, q: np.ndarray, t: np.ndarray) -> list[tuple[int, np.ndarray]]:
+        """``[I, C(s_i + w(t))]`` on body i, ``−C_Pj`` on body j."""
+        n = q.shape[0]
+        t = np.broadcast_to(np.asarray(t, float), (n,))
+        a = self._w(t, 0) + np.asarray(self.local_i, float)
+        bi = np.zeros((n, 2, 4))
+        bi[:, 0, 0] = bi[:, 1, 1] = 1.0
+        bi[:, 0, 2], bi[:, 0, 3] = a[:, 0], -a[:, 1]
+        bi[:, 1, 2], bi[:, 1, 3] = a[:, 1], a[:, 0]
+        return [(self.body_i, bi), (self.body_j, _cp_block(n, self.local_j, -1.0))]
+
+    def phi_t(self, q: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """ẇ_ξ u_i + ẇ_η u_i⊥."""
+        t = np.broadcast_to(np.asarray(t, float), (q.shape[0],))
+        return _c_times(self._w(t, 1), _u(q, self.body_i))
+
+    def gamma(self, q: np.ndarray, qd: np.ndarray, t: np.ndarray) -> np.ndarray:
+        """−2 C(ẇ) u̇_i − C(ẅ) u_i."""
+        t = np.broadcast_to(np.asarray(t, float), (q.shape[0],))
+        return (-2.0 * _c_times(self._w(t, 1), _u(qd, self.body_i))
+                - _c_times(self._w(t, 2), _u(q, self.body_i)))

@@ -55,6 +55,7 @@ from fccf.engine.constraints import (
     GROUND,
     AngleDriver,
     CoupledJoint,
+    MovingRevolute,
     PointDriver,
     PointOnLine,
     Revolute,
@@ -94,6 +95,7 @@ _DIMENSIONLESS = ("unit_vector", "absolute_angle", "relative_angle")
 
 #: what a constraint kind is called in the messages
 _KIND_WORDS = {"revolute": "revolute joint", "coupled_joint": "coupled joint",
+               "moving_revolute": "moving joint",
                "point_on_line": "point-on-line guide", "point_driver": "point driver",
                "absolute_angle": "absolute angle driver",
                "relative_angle": "relative angle driver"}
@@ -304,7 +306,7 @@ def inverse_dynamics(
     )
     sl = model.multiplier_slices()
     constraints = model.constraints
-    joints = [c for c in constraints if isinstance(c, (Revolute, CoupledJoint))]
+    joints = [c for c in constraints if isinstance(c, (Revolute, CoupledJoint, MovingRevolute))]
     forces = {c.name: (-lam[:, sl[c.name]]) for c in joints}
     # every joint's force in its bodies' frames at once: (force on i, body i), then (force on
     # j, body j) of the two-body joints
@@ -324,7 +326,7 @@ def inverse_dynamics(
             m += 1
     for c in constraints:
         lc = lam[:, sl[c.name]]
-        if isinstance(c, (Revolute, CoupledJoint)):
+        if isinstance(c, (Revolute, CoupledJoint, MovingRevolute)):
             continue
         elif isinstance(c, AngleDriver):
             res.driver_moments[c.name] = -lc[:, 0]
