@@ -89,3 +89,25 @@ def planar_pendulum_axes(extra_translations: list[str] | None = None) -> list[st
         transform_axis("translation2", "", "0 1 0", constant()),
         transform_axis("translation3", "", "0 0 1", constant()),
     ])
+
+
+def both_inverse_dynamics(osim, text: str, mot, tmp_path, name: str,
+                          span: tuple[float, float] = (0.1, 0.9)):
+    """The model ``text`` written to ``tmp_path/<name>.osim``, and its inverse dynamics of the
+    coordinates ``mot`` over ``span`` by OpenSim's InverseDynamicsTool and by the package, both
+    unfiltered: ``(OpenSim's, the package's)`` generalized-force tables."""
+    import sys
+    from pathlib import Path
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import opensim_reference
+
+    from fccf.bodies.osim import inverse_dynamics_from_ik
+
+    model = Path(tmp_path) / f"{name}.osim"
+    model.write_text(text)
+    os_id, _ = opensim_reference.inverse_dynamics_tool(osim, model, mot, Path(tmp_path), name,
+                                                       time_range=span)
+    ours = inverse_dynamics_from_ik(model, mot, None, lowpass_hz=None,
+                                    time_range=span).generalized_forces
+    return os_id, ours

@@ -11,17 +11,13 @@ coordinates' generalized forces apart: by virtual work the knee moment of the co
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import numpy as np
 import osim_synth as syn
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-import opensim_reference as opensim_ref  # noqa: E402
-
-from fccf.bodies.osim import (  # noqa: E402
+from fccf.bodies.osim import (
     ComposedFunction,
     LinearFunction,
     SimmSpline,
@@ -30,8 +26,8 @@ from fccf.bodies.osim import (  # noqa: E402
     inverse_dynamics_from_ik,
     parse_osim,
 )
-from fccf.exceptions import ModelFileError  # noqa: E402
-from fccf.motion.io import write_sto  # noqa: E402
+from fccf.exceptions import ModelFileError
+from fccf.motion.io import write_sto
 
 KX = [-2.0, -1.0, -0.5, 0.0, 1.0]  # knots of the spline of the composition test
 FX = [0.012, -0.004, -0.006, 0.0, 0.005]
@@ -188,14 +184,8 @@ def test_the_coupled_knee_moment_is_opensims_by_virtual_work(tmp_path):
     moment of 5.9 N·m: OpenSim re-splines the sampled tx, ty columns where the package takes
     f(q(t)) exactly; the couplers are polynomials, so both are smooth)."""
     osim = pytest.importorskip("opensim")
-    model = tmp_path / "coupled.osim"
-    model.write_text(_leg(True))
     mot = _motion(tmp_path)
-    span = (0.1, 0.9)
-    os_id, _ = opensim_ref.inverse_dynamics_tool(osim, model, mot, tmp_path, "id",
-                                                 time_range=span)
-    ours = inverse_dynamics_from_ik(model, mot, None, lowpass_hz=None,
-                                    time_range=span).generalized_forces
+    os_id, ours = syn.both_inverse_dynamics(osim, _leg(True), mot, tmp_path, "coupled")
     assert len(ours) == len(os_id)
     np.testing.assert_allclose(ours["time"].to_numpy(), os_id["time"].to_numpy(), atol=1e-12)
     q = np.interp(os_id["time"].to_numpy(), *_knee_of(mot))  # (at the file's samples)
@@ -342,14 +332,8 @@ def test_the_patella_knee_moment_is_opensims_by_virtual_work(tmp_path):
     hip column and its knee moment knee + pat (the coupler's slope is 1), to 1e-6 N·m
     (measured 5e-9 and 1e-8 N·m on peaks of 3.9 and 5.2 N·m; the pat column reaches 0.06)."""
     osim = pytest.importorskip("opensim")
-    model = tmp_path / "pat.osim"
-    model.write_text(_patella_leg(polynomial=True))
-    mot = _patella_motion(tmp_path)
-    span = (0.1, 0.9)
-    os_id, _ = opensim_ref.inverse_dynamics_tool(osim, model, mot, tmp_path, "id",
-                                                 time_range=span)
-    ours = inverse_dynamics_from_ik(model, mot, None, lowpass_hz=None,
-                                    time_range=span).generalized_forces
+    os_id, ours = syn.both_inverse_dynamics(osim, _patella_leg(polynomial=True),
+                                            _patella_motion(tmp_path), tmp_path, "pat")
     np.testing.assert_allclose(ours["hip_moment"].to_numpy(), os_id["hip_moment"].to_numpy(),
                                rtol=0, atol=1e-6)
     np.testing.assert_allclose(ours["knee_moment"].to_numpy(),

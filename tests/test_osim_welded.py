@@ -10,24 +10,20 @@ InverseDynamicsTool on the welded model.
 from __future__ import annotations
 
 import math
-import sys
 from pathlib import Path
 
 import numpy as np
 import osim_synth as syn
 import pytest
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
-import opensim_reference as opensim_ref  # noqa: E402
-
-from fccf.bodies.osim import (  # noqa: E402
+from fccf.bodies.osim import (
     build_fccf_model,
     inverse_dynamics_from_ik,
     parse_osim,
     read_external_loads,
 )
-from fccf.exceptions import DataError  # noqa: E402
-from fccf.motion.io import write_sto  # noqa: E402
+from fccf.exceptions import DataError
+from fccf.motion.io import write_sto
 
 A = 0.3  # the base's rotation about z (rad)
 P = (0.1, 1.2)  # where the base is welded on the ground (m)
@@ -132,13 +128,8 @@ def test_the_welded_arm_matches_opensim(tmp_path):
     moment to 1e-7 N·m (as the other synthetic models, ``tests/test_osim_id.py``; measured 5e-9
     on a peak of 3.1 N·m)."""
     osim = pytest.importorskip("opensim")
-    model = tmp_path / "welded.osim"
-    model.write_text(_arm(True))
-    mot = _motion(tmp_path)
-    os_id, _ = opensim_ref.inverse_dynamics_tool(osim, model, mot, tmp_path, "id",
-                                                 time_range=(0.1, 0.9))
-    ours = inverse_dynamics_from_ik(model, mot, None, lowpass_hz=None,
-                                    time_range=(0.1, 0.9)).generalized_forces
+    os_id, ours = syn.both_inverse_dynamics(osim, _arm(True), _motion(tmp_path), tmp_path,
+                                            "welded")
     np.testing.assert_allclose(ours["q_moment"].to_numpy(), os_id["q_moment"].to_numpy(),
                                rtol=0, atol=1e-7)
 
@@ -155,16 +146,22 @@ def _slider() -> str:
          f"{syn.frame('block_offset', '/bodyset/block')}</frames></SliderJoint>"])
 
 
+def _rail_motion(tmp_path: Path) -> Path:
+    """x(t) = 0.3 sin(2π 0.7 t) m at 400 Hz for 1 s."""
+    t = np.arange(0.0, 1.0 + 1e-9, 1 / 400)
+    mot = tmp_path / "rail_ik.mot"
+    write_sto(mot, {"time": t, "x": 0.3 * np.sin(2 * np.pi * 0.7 * t)}, name="Coordinates")
+    return mot
+
+
 def test_a_slider_joint_is_a_translation_along_its_frames_x(tmp_path):
     """The block on the rail, x(t) = 0.3 sin(2π 0.7 t): its generalized force is the closed
     form m ẍ + m g sin 0.4 (N) at every frame, to 1e-8 N; its coordinate is translational."""
     om = parse_osim(_slider(), source="rail.osim")
     assert om.coordinates["x"].motion == "translational"
-    t = np.arange(0.0, 1.0 + 1e-9, 1 / 400)
     w = 2 * np.pi * 0.7
-    mot = tmp_path / "rail_ik.mot"
-    write_sto(mot, {"time": t, "x": 0.3 * np.sin(w * t)}, name="Coordinates")
-    f = inverse_dynamics_from_ik(build_fccf_model(om), mot, None, lowpass_hz=None,
+    f = inverse_dynamics_from_ik(build_fccf_model(om), _rail_motion(tmp_path), None,
+                                 lowpass_hz=None,
                                  time_range=(0.1, 0.9)).generalized_forces
     tt = f["time"].to_numpy()
     want = 1.5 * (-0.3 * w * w * np.sin(w * tt)) + 1.5 * 9.81 * math.sin(0.4)
@@ -175,14 +172,7 @@ def test_a_slider_joint_is_a_translation_along_its_frames_x(tmp_path):
 def test_the_slider_matches_opensim(tmp_path):
     """OpenSim's InverseDynamicsTool on the rail: the same force to 1e-7 N."""
     osim = pytest.importorskip("opensim")
-    model = tmp_path / "rail.osim"
-    model.write_text(_slider())
-    t = np.arange(0.0, 1.0 + 1e-9, 1 / 400)
-    mot = tmp_path / "rail_ik.mot"
-    write_sto(mot, {"time": t, "x": 0.3 * np.sin(2 * np.pi * 0.7 * t)}, name="Coordinates")
-    os_id, _ = opensim_ref.inverse_dynamics_tool(osim, model, mot, tmp_path, "id",
-                                                 time_range=(0.1, 0.9))
-    ours = inverse_dynamics_from_ik(model, mot, None, lowpass_hz=None,
-                                    time_range=(0.1, 0.9)).generalized_forces
+    os_id, ours = syn.both_inverse_dynamics(osim, _slider(), _rail_motion(tmp_path), tmp_path,
+                                            "rail")
     np.testing.assert_allclose(ours["x_force"].to_numpy(), os_id["x_force"].to_numpy(),
                                rtol=0, atol=1e-7)
