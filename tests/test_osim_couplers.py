@@ -339,3 +339,28 @@ def test_the_patella_knee_moment_is_opensims_by_virtual_work(tmp_path):
     np.testing.assert_allclose(ours["knee_moment"].to_numpy(),
                                (os_id["knee_moment"] + os_id["pat_force"]).to_numpy(),
                                rtol=0, atol=1e-6)
+
+
+def test_a_coupled_column_off_its_coupler_is_said(tmp_path):
+    """The IK file's tx column 5 mm off tx = f_x(knee) from row 101 on (as an IK of another
+    model would write it): a warning naming the column, the constraint, the largest offset and
+    the first row off; the inverse dynamics uses the coupler's value (equal to the consistent
+    file's)."""
+    import warnings
+
+    from fccf.motion.io import read_mot
+
+    fm = build_fccf_model(parse_osim(_leg(True), source="coupled.osim"))
+    good = _motion(tmp_path)
+    d = read_mot(good)
+    d.loc[100:, "tx"] += 0.005
+    bad = tmp_path / "off_ik.mot"
+    write_sto(bad, d, name="Coordinates")
+    with pytest.warns(UserWarning, match=r"off_ik.mot: column 'tx' is up to 0.005 m off the "
+                      r"value its CoordinateCouplerConstraint 'c_tx' gives from 'knee' \(from data "
+                      r"row 101\): the package uses the constraint's value"):
+        got = inverse_dynamics_from_ik(fm, bad, None, lowpass_hz=None).generalized_forces
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        want = inverse_dynamics_from_ik(fm, good, None, lowpass_hz=None).generalized_forces
+    np.testing.assert_array_equal(got.to_numpy(), want.to_numpy())

@@ -56,6 +56,9 @@ def test_grf_data_must_cover_the_frames(files: Path):
     msg = str(err.value)
     assert msg.startswith(f"{files / XML}: its data file {grf} covers 0.6 to 1.8 s, the inverse "
                           "dynamics' frames -5e-07 to 2.5 s")
+    # (frames before the data: OpenSim's first frame is the IK sample at or before the start)
+    assert msg.endswith("(OpenSim's filtering starts at the IK sample at or before the range's "
+                        "start: start it at an IK sample)")
     ok = inverse_dynamics_from_ik(files / MODEL, files / IK, files / XML, time_range=(0.7, 1.7))
     assert np.isfinite(ok.generalized_forces.to_numpy()).all()
 

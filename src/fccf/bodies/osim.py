@@ -505,6 +505,10 @@ class OsimModel:
     #: CoordinateCouplerConstraints: the dependent is removed, its joint's functions made
     #: functions of the independent (:func:`compose`)
     coupled: dict[str, tuple[str, str]] = field(default_factory=dict)
+    #: dependent coordinate -> ``(s f, its motion type)``: its value as a function of the
+    #: independent one, and how an IK file writes it (rotational: in the file's angle unit)
+    coupler_functions: dict[str, tuple[OsimFunction, str]] = field(default_factory=dict,
+                                                                   repr=False)
     #: the sets read lazily (see :func:`parse_osim`): ``(text, {placeholder tag: fragment})``
     _deferred: tuple[str, dict[str, str]] | None = field(default=None, repr=False,
                                                           compare=False)
@@ -869,17 +873,20 @@ def parse_osim(
             "not supported (but CoordinateCouplerConstraint)"
         )
     coupled: dict[str, tuple[str, str]] = {}
+    functions: dict[str, tuple[OsimFunction, str]] = {}
     for c in enforced:
-        joints = _apply_coupler(source, c, joints, coords, coupled, proj)
+        joints = _apply_coupler(source, c, joints, coords, coupled, proj, functions)
     if proj is not None:
         _check_projection(source, proj, coords)
     return OsimModel(name, source, g, bodies, joints, coords, root,  # type: ignore[arg-type]
-                     projection=proj, coupled=coupled, _deferred=deferred)
+                     projection=proj, coupled=coupled, coupler_functions=functions,
+                     _deferred=deferred)
 
 
 def _apply_coupler(source: str, el: ET.Element, joints: list[OsimJoint],
                    coords: dict[str, OsimCoordinate], coupled: dict[str, tuple[str, str]],
-                   proj: OsimProjection | None) -> list[OsimJoint]:
+                   proj: OsimProjection | None,
+                   functions: dict[str, tuple[OsimFunction, str]]) -> list[OsimJoint]:
     """A CoordinateCouplerConstraint ``q_dep = scale_factor · f(q_indep)`` applied: the joint
     axes driven by the dependent coordinate become functions of the independent one
     (``g(q_dep)`` → ``g(scale · f(q_indep))``, :func:`compose`) and the dependent coordinate is
@@ -919,6 +926,7 @@ def _apply_coupler(source: str, el: ET.Element, joints: list[OsimJoint],
                      if a.coordinate == dep else a for a in j.axes)
         out.append(OsimJoint(j.name, j.type, j.parent, j.child,
                              tuple(c for c in j.coordinates if c != dep), axes))
+    functions[dep] = (inner, coords[dep].motion)
     del coords[dep]
     coupled[dep] = (ind, cname)
     return out
@@ -2132,6 +2140,39 @@ def check_ik_columns(table: object, osim: OsimModel, needed: Sequence[str]) -> N
         "not used", UserWarning, stacklevel=3)
 
 
+#: a coupled coordinate's IK column this far from its coupler's value (rad or m) is warned about
+COUPLED_COLUMN_TOL = 1e-3
+
+
+def _check_coupled_columns(table: object, osim: OsimModel, ik_path: Path) -> None:
+    """Warn where an IK file's column of a coupled (dependent) coordinate is off the value its
+    CoordinateCouplerConstraint gives from the independent column by more than
+    :data:`COUPLED_COLUMN_TOL` (an IK of another model, or of the model without its coupler):
+    the package uses the coupler's value, OpenSim's tools the column. Angles as OpenSim writes
+    them: in the file's unit for rotational coordinates, radians for the others (a coordinate
+    driving splines is "coupled")."""
+    cols = table.index()
+    deg = table.in_degrees
+    for dep, (ind, cname) in osim.coupled.items():
+        if dep not in cols or ind not in cols or ind not in osim.coordinates:
+            continue
+        f, motion = osim.coupler_functions[dep]
+        x = table.data[:, cols[ind]]
+        x = np.deg2rad(x) if deg and osim.coordinates[ind].motion == "rotational" else x
+        col = table.data[:, cols[dep]]
+        col = np.deg2rad(col) if deg and motion == "rotational" else col
+        off = np.abs(col - f.evaluate(x, 0))
+        if not (np.isfinite(off).all() and off.max() > COUPLED_COLUMN_TOL):
+            continue
+        k = int(np.argmax(off > COUPLED_COLUMN_TOL))
+        unit = "rad" if motion != "translational" else "m"
+        warnings.warn(
+            f"{ik_path}: column {dep!r} is up to {off.max():.3g} {unit} off the value its "
+            f"CoordinateCouplerConstraint {cname!r} gives from {ind!r} (from data row "
+            f"{k + 1}): the package uses the constraint's value, OpenSim's tools the column (an "
+            "IK of another model?)", UserWarning, stacklevel=3)
+
+
 def check_ik_coordinates(table: object, names: Sequence[str], vals: np.ndarray,
                          rotational: np.ndarray, time: np.ndarray) -> None:
     """The checks of an IK file's coordinate columns ``names`` (``vals (n_rows, len(names))``
@@ -2221,7 +2262,9 @@ def _external_loads(
         # (beyond its samples the splines extrapolate: moments of 1e9 N·m at t = 0)
         raise DataError(f"{xml_path}: its data file {data_path} covers {tt[0]:g} to {tt[-1]:g} s, "
                         f"the inverse dynamics' frames {t[0]:g} to {t[-1]:g} s: give a "
-                        "time_range within both, or loads over every frame")
+                        "time_range within both, or loads over every frame"
+                        + (" (OpenSim's filtering starts at the IK sample at or before the "
+                           "range's start: start it at an IK sample)" if t[0] < tt[0] else ""))
     # every column the forces use, splined at once (natural cubic, as OpenSim's GCVSpline(3))
     used: list[str] = []
     for s in specs:
@@ -2637,6 +2680,7 @@ def inverse_dynamics_from_ik(
     deg = table.in_degrees
     rot = np.array([osim.coordinates[c].motion == "rotational" for c in needed] or [False])
     check_ik_coordinates(table, needed, vals, rot, raw_t)
+    _check_coupled_columns(table, osim, ik_path)
     lo, hi = (raw_t[0], raw_t[-1]) if time_range is None else map(float, time_range)
     if lo > hi:
         raise DataError(f"time_range {time_range} is empty")
