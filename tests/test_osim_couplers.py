@@ -364,3 +364,27 @@ def test_a_coupled_column_off_its_coupler_is_said(tmp_path):
         warnings.simplefilter("error")
         want = inverse_dynamics_from_ik(fm, good, None, lowpass_hz=None).generalized_forces
     np.testing.assert_array_equal(got.to_numpy(), want.to_numpy())
+
+
+def test_an_actuator_on_a_coupled_coordinate_is_refused(tmp_path):
+    """A CoordinateActuator on tx (coupled to the knee): refused where the study is built and
+    at validation, naming the constraint and the coordinate to put it on."""
+    from musclealloc import OsimStudy
+    from musclealloc.exceptions import MuscleError
+    from musclealloc.studies.base import StudyError
+    from musclealloc.studies.osim_so import build_static_optimization
+
+    model = tmp_path / "coupled.osim"
+    model.write_text(_leg(True))
+    acts = tmp_path / "reserves.xml"
+    acts.write_text('<OpenSimDocument Version="40000"><ForceSet name="r"><objects>'
+                    '<CoordinateActuator name="tx_reserve"><coordinate>tx</coordinate>'
+                    "</CoordinateActuator></objects></ForceSet></OpenSimDocument>")
+    msg = (r"CoordinateActuator 'tx_reserve': coordinate 'tx' is coupled to 'knee' by "
+           r"constraint 'c_tx': an actuator on it is not taken \(put it on 'knee'\)")
+    with pytest.raises(MuscleError, match=msg):
+        build_static_optimization(model, _motion(tmp_path), None, acts, lowpass_hz=None)
+    spec = OsimStudy(model_file=model, ik_file=_motion(tmp_path), actuators_file=acts,
+                     lowpass_hz=None)
+    with pytest.raises(StudyError, match=r"\[osim\] actuators: .*" + msg):
+        spec.check_names()

@@ -385,3 +385,21 @@ def test_a_grf_out_of_sync_with_the_ik_is_a_failed_check(run_dir, tmp_path):
     assert [c["name"] for c in failed] == ["right leg: plate vs kinematic heel strikes",
                                            "left leg: plate vs kinematic heel strikes"]
     assert "a GRF out of sync with the markers or the IK" in failed[0]["message"]
+
+
+def test_an_actuator_on_no_coordinate_of_the_model_is_refused_at_validation(tmp_path):
+    """The shipped scenario with its actuators file's hip_flexion_r reserve on ``hip_flex_r``:
+    refused when the scenario is loaded (as by ``validate``) at ``[osim] actuators``, naming the
+    file, the actuator, the coordinate and the model; it had passed validation and failed the run
+    after the inverse dynamics."""
+    text = SCN.read_text().replace("../src", str(ROOT / "src"))
+    data = ROOT / "src" / "fccf" / "data" / "opensim_gait10dof18musc"
+    acts = tmp_path / "reserves.xml"
+    acts.write_text((data / "gait10dof_Reserve_Actuators.xml").read_text().replace(
+        "<coordinate>hip_flexion_r</coordinate>", "<coordinate>hip_flex_r</coordinate>", 1))
+    scn = tmp_path / "s.toml"
+    scn.write_text(text.replace(str(data / "gait10dof_Reserve_Actuators.xml"), str(acts)))
+    with pytest.raises(ScenarioError, match=r"\[osim\] actuators: .*reserves.xml: "
+                       r"CoordinateActuator 'hip_flexion_r_reserve': coordinate 'hip_flex_r' "
+                       r"is not in the model .*subject01_scaled.osim"):
+        load_scenario(scn)

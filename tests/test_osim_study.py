@@ -397,3 +397,78 @@ def test_a_damped_millard_fibres_active_floor_is_zero_as_opensim_makes_it(tmp_pa
         sol = muscle_settings(fm)[names.index("soleus_r")]
         assert float(sol.curves.active_force_length(np.array([0.3]))[0]) == pytest.approx(
             floor, abs=1e-12)
+
+
+_OLD_SET = """<?xml version="1.0" encoding="UTF-8"?>
+<ActuatorSet name="old">
+  <defaults>
+    <Force name="default"><optimal_force> 1000.0 </optimal_force></Force>
+    <GeneralizedForce name="default"><optimal_force> 300.0 </optimal_force></GeneralizedForce>
+  </defaults>
+  <objects>
+    <Force name="FX"><optimal_force> 5.0 </optimal_force><body_A> ground </body_A>
+      <point_A> 0 0 0 </point_A><direction_A> -1.0 0.0 0.0 </direction_A>
+      <body_B> pelvis </body_B><point_B> -0.07 0.01 0.0 </point_B></Force>
+    <Torque name="MZ"><optimal_force> 2.0 </optimal_force><body_A> ground </body_A>
+      <direction_A> 0.0 0.0 -1.0 </direction_A><body_B> pelvis </body_B></Torque>
+    <GeneralizedForce name="hip_flexion_r"><coordinate> hip_flexion_r </coordinate>
+    </GeneralizedForce>
+  </objects>
+</ActuatorSet>
+"""
+
+
+def test_an_opensim_1_actuator_set_is_read_as_opensim_4_converts_it(tmp_path):
+    """Hamner's ``Actuators_RRA.xml`` format (OpenSim 1.x ``<ActuatorSet>``): a Force from the
+    ground on the pelvis is a PointActuator on the pelvis at point_B along −direction_A in
+    ground axes, a Torque a TorqueActuator on the pelvis against the ground about −direction_A,
+    a GeneralizedForce a CoordinateActuator (its optimal force left out: 1, as OpenSim 4 reads
+    it, not the ``<defaults>`` entry's 300, with a warning saying so); controls unbounded (what
+    OpenSim 4.6 reads from it: the next test). A Force from another body than the ground is
+    refused. It had been "no <ForceSet><objects>"."""
+    path = tmp_path / "old.xml"
+    path.write_text(_OLD_SET)
+    with pytest.warns(UserWarning, match=r"old.xml: an OpenSim 1.x ActuatorSet: hip_flexion_r "
+                      r"\(GeneralizedForce default 300\) without an optimal_force take 1 N or "
+                      r"N·m, as OpenSim 4 reads them, not the <defaults> entry's"):
+        fx, mz, hip = read_actuators(path)
+    assert (fx.kind, fx.body, fx.point, fx.direction, fx.force_is_global, fx.point_is_global,
+            fx.optimal_force) == ("PointActuator", "pelvis", (-0.07, 0.01, 0.0),
+                                  (1.0, -0.0, -0.0), True, False, 5.0)
+    assert (mz.kind, mz.body, mz.body_b, mz.axis, mz.torque_is_global, mz.optimal_force) == (
+        "TorqueActuator", "pelvis", "ground", (-0.0, -0.0, 1.0), True, 2.0)
+    assert (hip.kind, hip.coordinate, hip.optimal_force) == ("CoordinateActuator",
+                                                            "hip_flexion_r", 1.0)
+    assert all(a.min_control == -np.inf and a.max_control == np.inf for a in (fx, mz, hip))
+    path.write_text(_OLD_SET.replace("<body_A> ground </body_A>\n      <point_A>",
+                                     "<body_A> torso </body_A>\n      <point_A>"))
+    with pytest.raises(MuscleError, match=r"old.xml: Force 'FX': body_A 'torso' and body_B "
+                                          r"'pelvis': only a force or torque from the ground"):
+        read_actuators(path)
+
+
+@pytest.mark.opensim
+def test_the_opensim_1_actuator_set_equals_opensims_reading(tmp_path):
+    """OpenSim 4.6's ``ForceSet(file)`` on the same file: the same actuators, bodies, points,
+    directions, frames, optimal forces and control bounds."""
+    osim = pytest.importorskip("opensim")
+    path = tmp_path / "old.xml"
+    path.write_text(_OLD_SET)
+    fs = osim.ForceSet(str(path))
+    with pytest.warns(UserWarning, match="not the <defaults> entry's"):
+        ours = read_actuators(path)
+    assert [fs.get(i).getName() for i in range(fs.getSize())] == [a.name for a in ours]
+    fx, mz, hip = ours
+    pa = osim.PointActuator.safeDownCast(fs.get("FX"))
+    assert (pa.get_body(), tuple(pa.get_point().to_numpy()), tuple(pa.get_direction().to_numpy()),
+            pa.get_force_is_global(), pa.get_point_is_global(), pa.get_optimal_force()) == (
+        fx.body, fx.point, fx.direction, fx.force_is_global, fx.point_is_global,
+        fx.optimal_force)
+    ta = osim.TorqueActuator.safeDownCast(fs.get("MZ"))
+    assert (ta.get_bodyA(), ta.get_bodyB(), tuple(ta.get_axis().to_numpy()),
+            ta.get_torque_is_global(), ta.get_optimal_force()) == (
+        mz.body, mz.body_b, mz.axis, mz.torque_is_global, mz.optimal_force)
+    ca = osim.CoordinateActuator.safeDownCast(fs.get("hip_flexion_r"))
+    assert (ca.get_coordinate(), ca.get_optimal_force()) == (hip.coordinate, hip.optimal_force)
+    for a, f in zip(ours, (pa, ta, ca), strict=True):
+        assert (f.get_min_control(), f.get_max_control()) == (a.min_control, a.max_control)

@@ -98,6 +98,8 @@ class OsimStudy(CheckedSpec):
         """
         if self.planar == "project" and self.model_file is not None:
             self._check_projection()
+        if self.model_file is not None and self.actuators_file is not None:
+            self._check_actuators()
         if self.ik_file is None or (self.time_range_s is None and self.lowpass_hz is None):
             return
         from fccf.bodies.osim import check_lowpass, check_time_range
@@ -124,6 +126,42 @@ class OsimStudy(CheckedSpec):
             except FccfError as exc:
                 errors.append(StudyError(key, str(exc)))
         StudyErrors.of(errors)
+
+    def _check_actuators(self) -> None:
+        """The actuators file's CoordinateActuators against the model's coordinates (both read,
+        a few ms): one naming no coordinate of the model, or a coordinate coupled to another by
+        a CoordinateCouplerConstraint, is refused at validation (the run had failed after the
+        inverse dynamics). Files that cannot be read are left to the run.
+
+        Raises:
+            StudyError: at ``osim.actuators``, naming the actuator and its coordinate.
+        """
+        from fccf.bodies.osim import _closest, read_osim
+        from fccf.exceptions import FccfError
+        from musclealloc.studies.osim_so import coupled_actuator_error, read_actuators
+
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                acts = read_actuators(self.actuators_file)
+                kw = (dict(planar="project", hold=list(self.hold) or None,
+                           max_axis_tilt_deg=float(self.max_axis_tilt_deg))
+                      if self.planar == "project" else {})
+                om = read_osim(self.model_file, **kw)
+        except FccfError:
+            return
+        held = om.projection.held if om.projection is not None else {}
+        for a in acts:
+            if a.kind != "CoordinateActuator":
+                continue
+            where = f"{self.actuators_file}: CoordinateActuator {a.name!r}"
+            if a.coordinate in om.coupled:
+                raise StudyError("osim.actuators", coupled_actuator_error(where, a, om))
+            if a.coordinate not in om.coordinates and a.coordinate not in held:
+                near = _closest(a.coordinate, list(om.coordinates))
+                raise StudyError("osim.actuators", (
+                    f"{where}: coordinate {a.coordinate!r} is not in the model {om.source}"
+                    + (f" (closest: {near!r})" if near else "")))
 
     def _check_projection(self) -> None:
         """The projection of ``planar = "project"`` on the model (read once, a few ms): a

@@ -105,6 +105,7 @@ __all__ = [
     "build_static_optimization",
     "check_static_optimization",
     "planar_actuators",
+    "coupled_actuator_error",
     "solve_static_optimization",
     "StaticOptimizationResult",
     "StaticOptimizationOutput",
@@ -182,9 +183,10 @@ _ACTUATOR_TAGS = ("CoordinateActuator", "PointActuator", "TorqueActuator")
 
 
 def read_actuators(path: str | os.PathLike[str]) -> list[OsimActuator]:
-    """The enabled actuators of an OpenSim force-set file (``<ForceSet><objects>``), in file
-    order. Other force types (muscles, springs, ...) raise :class:`MuscleError` naming the file
-    and the element; so does a missing coordinate or body.
+    """The enabled actuators of an OpenSim force-set file (``<ForceSet><objects>``, or an
+    OpenSim 1.x ``<ActuatorSet>`` as OpenSim 4 converts it), in file order. Other force types
+    (muscles, springs, ...) raise :class:`MuscleError` naming the file and the element; so does
+    a missing coordinate or body.
 
     Args:
         path: the force-set XML file (e.g. a reserve-actuators file).
@@ -194,10 +196,66 @@ def read_actuators(path: str | os.PathLike[str]) -> list[OsimActuator]:
         root = ET.parse(path).getroot()
     except (OSError, ET.ParseError) as exc:
         raise MuscleError(f"{path}: cannot read the force-set file: {exc}") from None
+    old = root if root.tag == "ActuatorSet" else root.find("ActuatorSet")
+    if old is not None and root.find("ForceSet") is None:
+        return _old_actuators(old, str(path))
     objects = root.find("ForceSet/objects") if root.tag != "ForceSet" else root.find("objects")
     if objects is None:
         raise MuscleError(f"{path}: no <ForceSet><objects>")
     return _actuators_of(objects, str(path))
+
+
+def _old_actuators(el: ET.Element, source: str) -> list[OsimActuator]:
+    """The actuators of an OpenSim 1.x ``<ActuatorSet>`` (Hamner's ``Actuators_RRA.xml``), as
+    OpenSim 4 converts them when it reads the file: a ``GeneralizedForce`` is a
+    CoordinateActuator; a ``Force`` from ``body_A`` (the ground) on ``body_B`` a PointActuator
+    on ``body_B`` at ``point_B`` (its frame) along ``−direction_A`` (ground axes); a ``Torque``
+    a TorqueActuator on ``body_B`` (bodyA) against ``body_A`` (bodyB) about ``−direction_A``
+    (ground axes). Controls unbounded; an ``optimal_force`` left out is 1, as OpenSim 4 takes it
+    (not the ``<defaults>`` entry's: a warning says so where they differ). A Force or Torque
+    whose ``body_A`` is not the ground is refused."""
+    defaults = {d.tag: _float(d, "optimal_force", f"{source}: defaults {d.tag}", 1.0)
+                for d in (el.find("defaults") if el.find("defaults") is not None else ())
+                if isinstance(d.tag, str)}
+    objects = el.find("objects")
+    out: list[OsimActuator] = []
+    unset: list[str] = []
+    for a in objects if objects is not None else ():
+        if not isinstance(a.tag, str):
+            continue
+        name = a.get("name", "")
+        where = f"{source}: {a.tag} {name!r}"
+        if _text(a, "optimal_force") is None and defaults.get(a.tag, 1.0) != 1.0:
+            unset.append(f"{name} ({a.tag} default {defaults[a.tag]:g})")
+        common = dict(name=name, optimal_force=_float(a, "optimal_force", where, 1.0),
+                      min_control=-np.inf, max_control=np.inf)
+        if a.tag == "GeneralizedForce":
+            coord = _text(a, "coordinate")
+            if not coord:
+                raise MuscleError(f"{where}: no <coordinate>")
+            out.append(OsimActuator(kind="CoordinateActuator", coordinate=coord, **common))
+            continue
+        if a.tag not in ("Force", "Torque"):
+            raise MuscleError(f"{where}: unsupported actuator type of an OpenSim 1.x ActuatorSet "
+                              "(supported: GeneralizedForce, Force, Torque)")
+        body_a, body_b = _text(a, "body_A") or "", _text(a, "body_B") or ""
+        if body_a != "ground" or not body_b:
+            raise MuscleError(f"{where}: body_A {body_a!r} and body_B {body_b!r}: only a force "
+                              "or torque from the ground on a body is read")
+        d = tuple(-v for v in _vec(a, "direction_A", where, (1.0, 0.0, 0.0)))
+        if a.tag == "Force":
+            out.append(OsimActuator(kind="PointActuator", body=body_b,
+                                    point=_vec(a, "point_B", where, (0.0, 0.0, 0.0)),
+                                    point_is_global=False, direction=d, force_is_global=True,
+                                    **common))
+        else:
+            out.append(OsimActuator(kind="TorqueActuator", body=body_b, body_b="ground", axis=d,
+                                    torque_is_global=True, **common))
+    if unset:
+        warnings.warn(f"{source}: an OpenSim 1.x ActuatorSet: {', '.join(unset)} without an "
+                      "optimal_force take 1 N or N·m, as OpenSim 4 reads them, not the "
+                      "<defaults> entry's", UserWarning, stacklevel=3)
+    return out
 
 
 def model_actuators(fm: OsimFccfModel) -> list[OsimActuator]:
@@ -271,6 +329,21 @@ def _actuators_of(objects: ET.Element, source: str, *,
     return out
 
 
+def coupled_actuator_error(where: str, a: OsimActuator, osim: object) -> str:
+    """The message refusing a CoordinateActuator on a coordinate coupled to another by a
+    CoordinateCouplerConstraint (removed from the model: its force would need the coupler's
+    slope at every frame; an actuator on the independent coordinate acts instead).
+
+    Args:
+        where: the message's prefix (file and actuator).
+        a: the actuator.
+        osim: the model (its ``coupled``).
+    """
+    ind, con = osim.coupled[a.coordinate]
+    return (f"{where}: coordinate {a.coordinate!r} is coupled to {ind!r} by constraint "
+            f"{con!r}: an actuator on it is not taken (put it on {ind!r})")
+
+
 def planar_actuators(fm: OsimFccfModel, actuators: list[OsimActuator], source: str
                      ) -> tuple[list[OsimActuator], list[tuple[str, str]]]:
     """The actuators that act in the sagittal plane of the model, and ``(name, reason)`` of
@@ -304,6 +377,8 @@ def planar_actuators(fm: OsimFccfModel, actuators: list[OsimActuator], source: s
             if abs(a.axis[2]) <= 1e-12:
                 dropped.append((a.name, f"a torque about {a.axis}, out of the plane"))
                 continue
+        if a.kind == "CoordinateActuator" and a.coordinate in fm.osim.coupled:
+            raise MuscleError(coupled_actuator_error(where, a, fm.osim))
         if proj is not None and a.kind == "CoordinateActuator" and a.coordinate in proj.held:
             dropped.append((a.name, f"on {a.coordinate}, held by the projection"))
             continue
