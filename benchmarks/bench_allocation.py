@@ -5,7 +5,9 @@ Every row is timed ``--repeat`` times (min / median / max of the wall time of th
 rows (section 1) are timed in interleaved rounds, every row once per round, and their ratios are
 the median of the rounds' ratios: on this shared machine the speed changes up to 2x within
 seconds, and rows timed one after the other had each met another phase. Section 1 ends with the
-issue's goals for it (met or missed, on the medians) and the machine's speed in the rounds.
+issue's goals for it (met or missed, on the medians), the machine's speed in the rounds, and the
+cold Σa³ figure at the machine's normal speed (each round's sample scaled by the speed read just
+before it, to 0.8 µs per numpy call: the part of the figure the code controls).
 
 Every call is timed cold (the multipliers eliminated anew) unless a row says "warm" (the
 elimination kept on the problem reused, as for a second criterion or solver on it).
@@ -118,6 +120,9 @@ def _ok(res: object) -> str:
 #: each Winter row's sample in a round: the median of as many consecutive calls as take about
 #: this long (one call for the slow rows; ~10 for NATIVE's ~1 ms)
 _ROUND_S = 0.010
+#: the machine's normal speed: µs per numpy call on a 70 × 12 array (0.75–0.85 in its normal
+#: phase, 1.4–2.0 in its slow one)
+_NORMAL_US = 0.8
 #: the goals of issue #10 on Winter's problem (ms/frame, median over the rounds)
 _WINTER_GOALS = (("cubic/NATIVE", 0.02), ("minmax/NATIVE", 0.05), ("minmax/HIGHS", 0.15))
 
@@ -211,6 +216,13 @@ def winter(repeat: int, report: dict) -> None:
     print(f"  the machine in the rounds: one numpy call on a 70 x 12 array {min(units):.2f}-"
           f"{max(units):.2f} µs")
     report["winter"]["numpy_call_us_rounds"] = units
+    # each round's Σa³ NATIVE sample (timed right after the round's speed reading) at the
+    # machine's normal speed, _NORMAL_US per call: the part of the goal the code controls
+    scaled = [w * _NORMAL_US / u for w, u in zip(wall["cubic/NATIVE"], units, strict=True)]
+    print(f"  cubic/NATIVE cold at {_NORMAL_US:g} µs per numpy call (each round scaled by its "
+          f"reading): median {float(np.median(scaled)):.4f} ({min(scaled):.4f}-"
+          f"{max(scaled):.4f})")
+    report["winter"]["cubic/NATIVE at normal speed"] = scaled
     floor(prob, repeat, report)
 
 
