@@ -59,11 +59,18 @@ def _arm(welded: bool) -> str:
                                         p_ori=f"0 0 {A}")])
 
 
-def _motion(tmp_path: Path) -> Path:
+def _sine(tmp_path: Path, name: str, coordinate: str, amplitude: float, hz: float) -> Path:
+    """``tmp_path/<name>_ik.mot``: ``coordinate(t) = amplitude sin(2π hz t)`` at 400 Hz for 1 s."""
     t = np.arange(0.0, 1.0 + 1e-9, 1 / 400)
-    mot = tmp_path / "arm_ik.mot"
-    write_sto(mot, {"time": t, "q": 0.8 * np.sin(2 * np.pi * 0.5 * t)}, name="Coordinates")
+    mot = tmp_path / f"{name}_ik.mot"
+    write_sto(mot, {"time": t, coordinate: amplitude * np.sin(2 * np.pi * hz * t)},
+              name="Coordinates")
     return mot
+
+
+def _motion(tmp_path: Path) -> Path:
+    """The arm's q(t) = 0.8 sin(2π 0.5 t) rad."""
+    return _sine(tmp_path, "arm", "q", 0.8, 0.5)
 
 
 def test_a_body_welded_to_the_ground_is_part_of_it(tmp_path):
@@ -147,11 +154,8 @@ def _slider() -> str:
 
 
 def _rail_motion(tmp_path: Path) -> Path:
-    """x(t) = 0.3 sin(2π 0.7 t) m at 400 Hz for 1 s."""
-    t = np.arange(0.0, 1.0 + 1e-9, 1 / 400)
-    mot = tmp_path / "rail_ik.mot"
-    write_sto(mot, {"time": t, "x": 0.3 * np.sin(2 * np.pi * 0.7 * t)}, name="Coordinates")
-    return mot
+    """The block's x(t) = 0.3 sin(2π 0.7 t) m."""
+    return _sine(tmp_path, "rail", "x", 0.3, 0.7)
 
 
 def test_a_slider_joint_is_a_translation_along_its_frames_x(tmp_path):

@@ -147,9 +147,10 @@ _COMMENT = re.compile(r"<!--[^-]*(?:-(?!->)[^-]*)*-->")
 _SCOPED_TAG = re.compile(r"<(/?)([A-Za-z_][\w.-]*)::([A-Za-z_][\w.-]*)")
 
 
-def _xml(text: str) -> str:
-    """``text`` as XML parses it: ``::`` in tag names written ``__`` (:data:`_SCOPED_TAG`)."""
-    return _SCOPED_TAG.sub(r"<\1\2__\3", text) if "::" in text else text
+def _fromstring(text: str) -> ET.Element:
+    """``ET.fromstring`` of an OpenSim document, ``::`` in tag names written ``__``
+    (:data:`_SCOPED_TAG`)."""
+    return ET.fromstring(_SCOPED_TAG.sub(r"<\1\2__\3", text) if "::" in text else text)
 
 
 # ============================================================================ functions
@@ -547,6 +548,16 @@ class OsimModel:
         """Coordinates in file order."""
         return list(self.coordinates)
 
+    def coupling(self, coordinate: str) -> str:
+        """What couples a dependent coordinate, for messages: ``coordinate 'tx' is coupled to
+        'knee' by constraint 'c_tx'``.
+
+        Args:
+            coordinate: a key of :attr:`coupled`.
+        """
+        ind, con = self.coupled[coordinate]
+        return f"coordinate {coordinate!r} is coupled to {ind!r} by constraint {con!r}"
+
 
 def _floats(text: str | None, n: int | None, where: str) -> tuple[float, ...]:
     try:
@@ -771,12 +782,12 @@ def _complete_root(root: ET.Element, text: str, frags: dict[str, str],
     try:
         for k, child in enumerate(list(model_el)):  # type: ignore[arg-type]
             if isinstance(child.tag, str) and child.tag in frags:
-                el = ET.fromstring(_xml(_COMMENT.sub("", frags[child.tag])))
+                el = _fromstring(_COMMENT.sub("", frags[child.tag]))
                 el.tail = child.tail
                 model_el[k] = el  # type: ignore[index]
     except ET.ParseError:
         try:
-            return ET.fromstring(_xml(text))
+            return _fromstring(text)
         except ET.ParseError as exc:
             raise ModelFileError(f"{source}: not valid XML ({exc})") from None
     return root
@@ -810,7 +821,7 @@ def parse_osim(
         root = None
         if split is not None:
             try:
-                root = ET.fromstring(_xml(_COMMENT.sub("", split[0])))
+                root = _fromstring(_COMMENT.sub("", split[0]))
             except ET.ParseError:
                 root = None
             if root is not None:
@@ -823,11 +834,10 @@ def parse_osim(
             deferred = (text, split[1]) if root is not None else None
         if root is None:
             deferred = None
-            root = ET.fromstring(_xml(_COMMENT.sub("", text) if "<![CDATA[" not in text
-                                      else text))
+            root = _fromstring(_COMMENT.sub("", text) if "<![CDATA[" not in text else text)
     except ET.ParseError:
         try:
-            root = ET.fromstring(_xml(text))
+            root = _fromstring(text)
         except ET.ParseError as exc:
             raise ModelFileError(f"{source}: not valid XML ({exc})") from None
     model_el = root.find("Model") if root.tag == "OpenSimDocument" else root

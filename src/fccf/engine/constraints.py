@@ -69,6 +69,12 @@ def _point(q: np.ndarray, b: int, local: tuple[float, float]) -> np.ndarray:
     return _r(q, b) + local[0] * u + local[1] * perp(u)
 
 
+def _points(f: TimeFunction, t: np.ndarray, order: int) -> np.ndarray:
+    """A point function of time (or its ``order``-th derivative) at ``t``, ``(n_frames, 2)``."""
+    g = (f.value, f.first, f.second)[order]
+    return np.asarray(g(t), float).reshape(len(t), 2)
+
+
 def _cp_block(n: int, local: tuple[float, float], sign: float = 1.0) -> np.ndarray:
     xi, eta = local
     c = sign * np.array([[1.0, 0.0, xi, -eta], [0.0, 1.0, eta, xi]])
@@ -363,8 +369,7 @@ class PointDriver(Constraint):
         return (self.body,)
 
     def _traj(self, t: np.ndarray, order: int) -> np.ndarray:
-        f = (self.trajectory.value, self.trajectory.first, self.trajectory.second)[order]
-        return np.asarray(f(t), float).reshape(len(t), 2)
+        return _points(self.trajectory, t, order)
 
     def phi(self, q: np.ndarray, t: np.ndarray) -> np.ndarray:
         """r_P − r(t)."""
@@ -568,8 +573,7 @@ class MovingRevolute(Constraint):
     def _w(self, t: np.ndarray, order: int) -> np.ndarray:
         if self.translation is None:
             return np.zeros((t.shape[0], 2))
-        f = (self.translation.value, self.translation.first, self.translation.second)[order]
-        return np.asarray(f(t), float).reshape(t.shape[0], 2)
+        return _points(self.translation, t, order)
 
     def phi(self, q: np.ndarray, t: np.ndarray) -> np.ndarray:
         """r_i + A_i (s_i + w(t)) − r_Pj."""

@@ -93,6 +93,9 @@ CONSTRAINT_TOL = 1e-4
 #: the constraint kinds whose equations are dimensionless (the others are in m)
 _DIMENSIONLESS = ("unit_vector", "absolute_angle", "relative_angle")
 
+#: the two-body joints (and joints to ground) whose multipliers are joint reactions
+_JOINTS = (Revolute, CoupledJoint, MovingRevolute)
+
 #: what a constraint kind is called in the messages
 _KIND_WORDS = {"revolute": "revolute joint", "coupled_joint": "coupled joint",
                "moving_revolute": "moving joint",
@@ -306,7 +309,7 @@ def inverse_dynamics(
     )
     sl = model.multiplier_slices()
     constraints = model.constraints
-    joints = [c for c in constraints if isinstance(c, (Revolute, CoupledJoint, MovingRevolute))]
+    joints = [c for c in constraints if isinstance(c, _JOINTS)]
     forces = {c.name: (-lam[:, sl[c.name]]) for c in joints}
     # every joint's force in its bodies' frames at once: (force on i, body i), then (force on
     # j, body j) of the two-body joints
@@ -326,7 +329,7 @@ def inverse_dynamics(
             m += 1
     for c in constraints:
         lc = lam[:, sl[c.name]]
-        if isinstance(c, (Revolute, CoupledJoint, MovingRevolute)):
+        if isinstance(c, _JOINTS):
             continue
         elif isinstance(c, AngleDriver):
             res.driver_moments[c.name] = -lc[:, 0]

@@ -221,10 +221,9 @@ def _not_a_coordinate(osim: object, coord: str) -> str:
     """Why ``coord`` is no coordinate of the model, for a path point's error: coupled to
     another by a CoordinateCouplerConstraint (its value then follows from that one: a point
     moving with it is not read), or unknown."""
-    if coord in getattr(osim, "coupled", {}):
-        ind, con = osim.coupled[coord]
-        return (f"coordinate {coord!r} is coupled to {ind!r} by constraint {con!r}: a path "
-                "point moving with a coupled coordinate is not supported")
+    if coord in osim.coupled:
+        return (f"{osim.coupling(coord)}: a path point moving with a coupled coordinate is not "
+                "supported")
     return f"unknown coordinate {coord!r}"
 
 

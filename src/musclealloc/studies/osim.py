@@ -96,10 +96,11 @@ class OsimStudy(CheckedSpec):
             StudyError: at ``osim.lowpass_hz`` naming the cut-off and the Nyquist frequency, or
                 at ``osim.time_range_s`` naming the data's times.
         """
-        if self.planar == "project" and self.model_file is not None:
-            self._check_projection()
-        if self.model_file is not None and self.actuators_file is not None:
-            self._check_actuators()
+        if self.model_file is not None and (self.planar == "project"
+                                            or self.actuators_file is not None):
+            om = self._checked_model()
+            if om is not None and self.actuators_file is not None:
+                self._check_actuators(om)
         if self.ik_file is None or (self.time_range_s is None and self.lowpass_hz is None):
             return
         from fccf.bodies.osim import check_lowpass, check_time_range
@@ -127,16 +128,47 @@ class OsimStudy(CheckedSpec):
                 errors.append(StudyError(key, str(exc)))
         StudyErrors.of(errors)
 
-    def _check_actuators(self) -> None:
-        """The actuators file's CoordinateActuators against the model's coordinates (both read,
-        a few ms): one naming no coordinate of the model, or a coordinate coupled to another by
-        a CoordinateCouplerConstraint, is refused at validation (the run had failed after the
-        inverse dynamics). Files that cannot be read are left to the run.
+    def _read_options(self) -> dict[str, Any]:
+        """The keywords of :func:`fccf.bodies.osim.read_osim` this spec reads its model with
+        (``planar`` and, projected, ``hold`` and ``max_axis_tilt_deg``)."""
+        if self.planar != "project":
+            return {"planar": self.planar}
+        return {"planar": "project", "hold": list(self.hold) or None,
+                "max_axis_tilt_deg": float(self.max_axis_tilt_deg)}
+
+    def _checked_model(self) -> Any:
+        """The model read as the run reads it (once, a few ms), or None where the run is left
+        to report it (a file that cannot be read; a planar reading that fails: the run says how
+        to project it). A projected model that cannot be projected, or a ``hold`` naming no
+        coordinate, is said here (the run had said it after loading).
+
+        Raises:
+            StudyError: at ``osim.hold`` or ``osim.model``.
+        """
+        from fccf.bodies.osim import read_osim
+        from fccf.exceptions import ModelFileError
+
+        try:
+            with warnings.catch_warnings():  # (the run reads the model again and says them)
+                warnings.simplefilter("ignore")
+                return read_osim(self.model_file, **self._read_options())
+        except ModelFileError as exc:
+            text = str(exc)
+            if self.planar != "project" or not Path(self.model_file).is_file():
+                return None
+            raise StudyError("osim.hold" if "hold names" in text else "osim.model",
+                             text) from None
+
+    def _check_actuators(self, om: Any) -> None:
+        """The actuators file's CoordinateActuators against the model ``om``'s coordinates (the
+        file read, a few ms): one naming no coordinate of the model, or a coordinate coupled to
+        another by a CoordinateCouplerConstraint, is refused at validation (the run had failed
+        after the inverse dynamics). A file that cannot be read is left to the run.
 
         Raises:
             StudyError: at ``osim.actuators``, naming the actuator and its coordinate.
         """
-        from fccf.bodies.osim import _closest, read_osim
+        from fccf.bodies.osim import _closest
         from fccf.exceptions import FccfError
         from musclealloc.studies.osim_so import coupled_actuator_error, read_actuators
 
@@ -144,10 +176,6 @@ class OsimStudy(CheckedSpec):
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 acts = read_actuators(self.actuators_file)
-                kw = (dict(planar="project", hold=list(self.hold) or None,
-                           max_axis_tilt_deg=float(self.max_axis_tilt_deg))
-                      if self.planar == "project" else {})
-                om = read_osim(self.model_file, **kw)
         except FccfError:
             return
         held = om.projection.held if om.projection is not None else {}
@@ -162,27 +190,6 @@ class OsimStudy(CheckedSpec):
                 raise StudyError("osim.actuators", (
                     f"{where}: coordinate {a.coordinate!r} is not in the model {om.source}"
                     + (f" (closest: {near!r})" if near else "")))
-
-    def _check_projection(self) -> None:
-        """The projection of ``planar = "project"`` on the model (read once, a few ms): a
-        ``hold`` naming no coordinate, or a model it cannot project, is said at validation (the
-        run had said it after loading). A model file that cannot be read is left to the run.
-
-        Raises:
-            StudyError: at ``osim.hold`` or ``osim.model``.
-        """
-        from fccf.bodies.osim import read_osim
-        from fccf.exceptions import ModelFileError
-
-        try:
-            read_osim(self.model_file, planar="project", hold=list(self.hold) or None,
-                      max_axis_tilt_deg=float(self.max_axis_tilt_deg))
-        except ModelFileError as exc:
-            text = str(exc)
-            if not Path(self.model_file).is_file():
-                return
-            raise StudyError("osim.hold" if "hold names" in text else "osim.model",
-                             text) from None
 
     @classmethod
     def check_file(cls, f: FileSettings) -> None:
@@ -363,9 +370,7 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
         from fccf.bodies.osim import build_fccf_model, read_osim
 
         with stage("osim.model", f"cannot read {spec.model_file}"):
-            model = build_fccf_model(read_osim(
-                spec.model_file, planar="project", hold=list(spec.hold) or None,
-                max_axis_tilt_deg=float(spec.max_axis_tilt_deg)))
+            model = build_fccf_model(read_osim(spec.model_file, **spec._read_options()))
     with stage("osim", "cannot build the static optimisation"), _three_d_hint(spec):
         study = build_static_optimization(
             model, spec.ik_file, spec.external_loads_file, spec.actuators_file,
@@ -459,7 +464,8 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
         offsets = _heel_strike_offsets(idr, spec.external_loads_file)
     if offsets:  # per foot, the GRF's heel strikes against the IK's ([checks])
         result.summary["legs"] = {side: heel_strike_entry(off) for side, off in offsets.items()}
-    coupled = getattr(getattr(idr.fccf, "osim", None), "coupled", {})
+    om = getattr(idr.fccf, "osim", None)
+    coupled = getattr(om, "coupled", {})
     if coupled:  # (OpenSim's ID reports these coordinates apart: say where their forces are)
         result.summary["coupled_coordinates"] = {d: {"independent": i, "constraint": c}
                                                  for d, (i, c) in coupled.items()}
@@ -468,7 +474,7 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
             "independent coordinates (their generalized forces are in those; OpenSim's "
             "InverseDynamicsTool reports them apart, the constraints not applied): "
             + ", ".join(f"{d} = f({i}) ({c})" for d, (i, c) in coupled.items()))
-    proj = getattr(getattr(idr.fccf, "osim", None), "projection", None)
+    proj = getattr(om, "projection", None)
     if proj is not None:  # what the projection of the 3-D model did (docs/osim.md)
         result.summary["projection"] = {
             "held": {k: float(v) for k, v in proj.held.items()},

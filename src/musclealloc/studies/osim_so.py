@@ -339,9 +339,8 @@ def coupled_actuator_error(where: str, a: OsimActuator, osim: object) -> str:
         a: the actuator.
         osim: the model (its ``coupled``).
     """
-    ind, con = osim.coupled[a.coordinate]
-    return (f"{where}: coordinate {a.coordinate!r} is coupled to {ind!r} by constraint "
-            f"{con!r}: an actuator on it is not taken (put it on {ind!r})")
+    return (f"{where}: {osim.coupling(a.coordinate)}: an actuator on it is not taken (put it "
+            f"on {osim.coupled[a.coordinate][0]!r})")
 
 
 def planar_actuators(fm: OsimFccfModel, actuators: list[OsimActuator], source: str
