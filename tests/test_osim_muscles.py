@@ -100,10 +100,12 @@ def _points(extra: str = "") -> str:
     return f"<PathPointSet><objects>{pp}{extra}</objects></PathPointSet>"
 
 
-def test_wrap_objects_are_rejected():
+def test_a_wrap_over_no_object_is_rejected():
+    """(Wrapping itself: tests/test_wrapping.py.)"""
     wrap = '<PathWrapSet><objects><PathWrap name="w"/></objects></PathWrapSet>'
     fm = build_fccf_model(parse_osim(_muscle_doc(_points() + wrap), source="w.osim"))
-    with pytest.raises(MuscleError, match="w.osim: muscle 'm1': wrap objects are not supported"):
+    with pytest.raises(MuscleError, match="w.osim: muscle 'm1', wrap 'w': wrap object '' is on "
+                                          "no body of the model"):
         read_osim_muscles(fm)
 
 

@@ -14,7 +14,10 @@ rad, max contraction velocity in optimal lengths per s) and its ``GeometryPath``
   arms is the function's at the unclamped value, which is what OpenSim's ``computeMomentArm``
   returns there (checked at knee -2.1 rad).
 
-A path with wrap objects raises :class:`~musclealloc.exceptions.MuscleError` naming the muscle.
+A path may wrap over one ``WrapCylinder`` (:mod:`musclealloc.muscles.wrapping`: the geodesic
+over the cylinder, OpenSim's rules for when and which way it wraps, its ``range`` of path points);
+other wrap objects (ellipsoids, spheres, tori) and several on one path raise
+:class:`~musclealloc.exceptions.MuscleError` naming the muscle and the object.
 
 :class:`OsimMusclePaths` evaluates, vectorised over frames, the **3-D** path lengths (the
 out-of-plane z offsets of the frames and points are kept, so they equal OpenSim's lengths under
@@ -43,8 +46,9 @@ import numpy as np
 from fccf.bodies.osim import OsimFccfModel, OsimFunction, enabled, parse_function
 from fccf.exceptions import ModelFileError
 from musclealloc.exceptions import MuscleError
+from musclealloc.muscles.wrapping import WrapCylinder, body_fixed_xyz, quadrant, wrap_cylinder
 
-__all__ = ["OsimPathPoint", "OsimMuscle", "read_osim_muscles", "OsimMusclePaths"]
+__all__ = ["OsimPathPoint", "OsimPathWrap", "OsimMuscle", "read_osim_muscles", "OsimMusclePaths"]
 
 _MUSCLE_TAGS = (
     "Millard2012EquilibriumMuscle",
@@ -83,8 +87,18 @@ class OsimPathPoint:
 
 
 @dataclass(frozen=True)
+class OsimPathWrap:
+    """A path's wrap over a cylinder: OpenSim's ``range`` of path points (1-based, inclusive;
+    ``-1``: the path's first / last point)."""
+
+    cylinder: WrapCylinder
+    start: int = -1
+    end: int = -1
+
+
+@dataclass(frozen=True)
 class OsimMuscle:
-    """A muscle of the ForceSet: type (XML tag), parameters (SI) and path points."""
+    """A muscle of the ForceSet: type (XML tag), parameters (SI), path points and wraps."""
 
     name: str
     type: str
@@ -94,6 +108,7 @@ class OsimMuscle:
     pennation_angle_at_optimal: float
     max_contraction_velocity: float
     points: tuple[OsimPathPoint, ...]
+    wraps: tuple[OsimPathWrap, ...] = ()
 
 
 def _coord_of(path: str) -> str:
@@ -156,9 +171,7 @@ def _read_muscles(fccf: OsimFccfModel, names: Sequence[str] | None) -> list[Osim
         gp = el.find("GeometryPath")
         if gp is None:
             raise MuscleError(f"{where}: no GeometryPath")
-        wraps = gp.find("PathWrapSet/objects")
-        if wraps is not None and len([w for w in wraps if isinstance(w.tag, str)]):
-            raise MuscleError(f"{where}: wrap objects are not supported")
+        wraps = _path_wraps(fccf, gp, where)
         points: list[OsimPathPoint] = []
         pps = gp.find("PathPointSet/objects")
         for p in pps if pps is not None else []:
@@ -213,8 +226,91 @@ def _read_muscles(fccf: OsimFccfModel, names: Sequence[str] | None) -> list[Osim
             if not ok(v):  # (NaN too)
                 raise MuscleError(f"{where}: <{tag}> {v!r} is out of range ({rule})")
             pars.append(v)
-        out.append(OsimMuscle(name, el.tag, *pars, tuple(points)))
+        out.append(OsimMuscle(name, el.tag, *pars, tuple(points), wraps))
     return out
+
+
+def _wrap_objects(fccf: OsimFccfModel) -> dict[str, WrapCylinder | tuple[str, str]]:
+    """The model's wrap objects by name (read once): a :class:`WrapCylinder`, or ``(tag,
+    body)`` for the kinds not supported and for inactive ones (tag ``"inactive"``)."""
+    hit = fccf.cache.get("osim_wrap_objects")
+    if hit is not None:
+        return hit
+    osim = fccf.osim
+    out: dict[str, WrapCylinder | tuple[str, str]] = {}
+    holders = []
+    body_set = osim.model_set("BodySet")
+    for b in body_set.find("objects") if body_set is not None else []:
+        if isinstance(b.tag, str):
+            holders.append((b.get("name", ""), b))
+    ground = osim.model_set("Ground")
+    if ground is not None:
+        holders.append(("ground", ground))
+    for body, el in holders:
+        objs = el.find("WrapObjectSet/objects")
+        for w in objs if objs is not None else []:
+            if not isinstance(w.tag, str):
+                continue
+            name = w.get("name", "")
+            where = f"{osim.source}: wrap object {name!r} on body {body!r}"
+            active = (w.findtext("active") or "true").strip().lower() != "false"
+            if not active:
+                out[name] = ("inactive", body)
+            elif w.tag != "WrapCylinder":
+                out[name] = (w.tag, body)
+            else:
+                try:
+                    axis, sign = quadrant(w.findtext("quadrant"))
+                except ValueError as exc:
+                    raise MuscleError(f"{where}: {exc}") from None
+                rot = body_fixed_xyz(_vec3(w.findtext("xyz_body_rotation") or "0 0 0",
+                                           where + " xyz_body_rotation"))
+                radius = _num(w, "radius", where, 1.0)  # (OpenSim's defaults)
+                length = _num(w, "length", where, 1.0)
+                if not (radius > 0 and length >= 0):
+                    raise MuscleError(f"{where}: radius {radius!r} m must be > 0 and length "
+                                      f"{length!r} m >= 0")
+                out[name] = WrapCylinder(
+                    name, body, _vec3(w.findtext("translation") or "0 0 0",
+                                      where + " translation"),
+                    tuple(tuple(float(x) for x in row) for row in rot), radius, length,
+                    axis, sign)
+    fccf.cache["osim_wrap_objects"] = out
+    return out
+
+
+def _path_wraps(fccf: OsimFccfModel, gp: ET.Element, where: str) -> tuple[OsimPathWrap, ...]:
+    """The wraps of a GeometryPath: its active cylinders with their ranges (one at most)."""
+    items = gp.find("PathWrapSet/objects")
+    items = [w for w in (items if items is not None else []) if isinstance(w.tag, str)]
+    if not items:
+        return ()
+    objects = _wrap_objects(fccf)
+    out = []
+    for w in items:
+        obj = (w.findtext("wrap_object") or "").strip()
+        ww = f"{where}, wrap {w.get('name', '')!r}"
+        if obj not in objects:
+            raise MuscleError(f"{ww}: wrap object {obj!r} is on no body of the model")
+        cyl = objects[obj]
+        if isinstance(cyl, tuple):
+            if cyl[0] == "inactive":  # (OpenSim skips it)
+                continue
+            raise MuscleError(f"{ww}: wrap object {obj!r} on {cyl[1]!r} is a {cyl[0]}: only "
+                              "WrapCylinder is supported")
+        if cyl.body != "ground" and cyl.body not in fccf.body_of:
+            raise MuscleError(f"{ww}: wrap object {obj!r} is on {cyl.body!r}, which is not a "
+                              "body of the model")
+        rng = (w.findtext("range") or "-1 -1").split()
+        try:
+            start, end = (int(float(v)) for v in rng)
+        except ValueError:
+            raise MuscleError(f"{ww}: range {' '.join(rng)!r} is not 2 numbers") from None
+        out.append(OsimPathWrap(cyl, start, end))
+    if len(out) > 1:
+        raise MuscleError(f"{where}: {len(out)} wrap objects on one path "
+                          f"({', '.join(o.cylinder.name for o in out)}): one is supported")
+    return tuple(out)
 
 
 def _not_a_coordinate(osim: object, coord: str) -> str:
@@ -238,6 +334,25 @@ def _body_z(fccf: OsimFccfModel) -> dict[str, float]:
         )
         z[j.child.body] = z[j.parent.body] + j.parent.translation[2] + tz - j.child.translation[2]
     return z
+
+
+@dataclass(frozen=True)
+class _WrapHit:
+    """A wrapped segment of ``muscle`` at the frames ``frames (k,)``: from point ``start (k,)``
+    to point ``end`` (global indices), its length less the straight one ``change (k,)`` m, the
+    unit directions ``e1``, ``e2 (k, 3)`` in ground and the tangent points relative to the
+    cylinder body's origin ``r1``, ``r2 (k, 2)`` in ground."""
+
+    muscle: int
+    frames: np.ndarray
+    start: np.ndarray
+    end: int
+    change: np.ndarray
+    e1: np.ndarray
+    e2: np.ndarray
+    r1: np.ndarray
+    r2: np.ndarray
+    body: str
 
 
 class OsimMusclePaths:
@@ -275,7 +390,8 @@ class OsimMusclePaths:
     def _build(self) -> None:
         """The path points of all muscles as flat arrays (built once): body of each point,
         fixed locations, conditional ranges, moving points' functions, muscle boundaries."""
-        bodies = sorted({p.body for m in self.muscles for p in m.points})
+        bodies = sorted({p.body for m in self.muscles for p in m.points}
+                        | {w.cylinder.body for m in self.muscles for w in m.wraps})
         self._bodies = bodies
         pts = [p for m in self.muscles for p in m.points]
         self._pts = pts
@@ -298,6 +414,15 @@ class OsimMusclePaths:
         self._pair_order = np.argsort(pair, kind="stable")
         pairs, first = np.unique(pair[self._pair_order], return_index=True)
         self._pairs, self._pair_first = pairs, first
+        # the wraps: (muscle, first and last point of its range (global indices), cylinder)
+        self._wraps = []
+        for k, m in enumerate(self.muscles):
+            for pw in m.wraps:
+                last = len(m.points) - 1
+                lo = 0 if pw.start < 1 else min(pw.start - 1, last)
+                hi = last if pw.end < 1 else min(pw.end - 1, last)
+                self._wraps.append((k, int(self._starts[k]) + lo, int(self._starts[k]) + hi,
+                                    pw.cylinder))
 
     def _evaluate(self, values: Mapping[str, np.ndarray], derivative: bool,
                   kinematics: tuple | None = None):
@@ -351,6 +476,9 @@ class OsimMusclePaths:
         seg = pos - pos[rows, np.maximum(prev, 0)]
         dist = np.sqrt(np.einsum("npi,npi->np", seg, seg))
         lengths = np.add.reduceat(np.where(use, dist, 0.0), self._starts, axis=1)
+        hits = self._wrap_hits(tf, pos, use, prev, dist) if self._wraps else []
+        for h in hits:  # a wrapped segment: its wrapped length instead of the straight one
+            lengths[h.frames, h.muscle] += h.change
         if not derivative:
             return lengths, None
         # unit vectors of the segments arriving at each point, and leaving it (the next active
@@ -362,6 +490,10 @@ class OsimMusclePaths:
         has_next = active & (nxt < self._end_of[None, :])
         e_out = np.where(has_next[..., None], e_in[rows, np.minimum(nxt, n_p - 1)], 0.0)
         w = e_in - e_out  # (n, P, 3)
+        for h in hits:  # the wrapped segment leaves P along e1 and arrives at S along e2
+            e_old = e_in[h.frames, h.end]
+            w[h.frames, h.start] += e_old - h.e1
+            w[h.frames, h.end] += h.e2 - e_old
         coef = np.stack([w[..., 0], w[..., 1], rl[..., 0] * w[..., 1] - rl[..., 1] * w[..., 0]],
                         -1)  # against (∂o_x, ∂o_y, ∂θ) of the point's body
         nm, nb = len(self.muscles), len(bodies)
@@ -375,6 +507,11 @@ class OsimMusclePaths:
             jb[:, k, :2] = dtf[b][0]
             jb[:, k, 2] = dtf[b][1]
         arms = -np.matmul(wb, jb.reshape(n, nb * 3, nc))
+        for h in hits:  # the tangent points, held on the cylinder's body: e1 at T1, −e2 at T2
+            jw = jb[h.frames, bodies.index(h.body)]  # (k, 3, nc)
+            for wt, rt in ((h.e1, h.r1), (-h.e2, h.r2)):
+                cf = np.stack([wt[:, 0], wt[:, 1], rt[:, 0] * wt[:, 1] - rt[:, 1] * wt[:, 0]], -1)
+                arms[h.frames, h.muscle] -= np.einsum("kj,kjc->kc", cf, jw)
         for i, p in self._moving:
             m = self._muscle_of[i]
             for ax, (f, cn) in enumerate(zip(p.functions, p.coordinates, strict=True)):
@@ -390,6 +527,57 @@ class OsimMusclePaths:
                 elif self.keep_out_of_plane:
                     arms[:, m, k] -= w[:, i, 2] * dl
         return lengths, arms
+
+    def _wrap_hits(self, tf: dict, pos: np.ndarray, use: np.ndarray, prev: np.ndarray,
+                   dist: np.ndarray) -> list[_WrapHit]:
+        """The wrapped segments of every wrapped muscle, per frame (OpenSim's choice among the
+        segments of a wrap's range: the first the cylinder cuts, else the one the wrap lengthens
+        least)."""
+        n = pos.shape[0]
+        rows = np.arange(n)
+        out: list[_WrapHit] = []
+        for m, lo, hi, cyl in self._wraps:
+            o, th = tf[cyl.body]
+            zb = self._z.get(cyl.body, 0.0) if self.keep_out_of_plane else 0.0
+            c, s = np.cos(th), np.sin(th)
+            rw = np.asarray(cyl.rotation)
+            tw = np.asarray(cyl.translation)
+
+            def to_cyl(p: np.ndarray, c=c, s=s, o=o, zb=zb, rw=rw, tw=tw) -> np.ndarray:
+                dx, dy = p[:, 0] - o[:, 0], p[:, 1] - o[:, 1]
+                loc = np.stack([c * dx + s * dy, -s * dx + c * dy, p[:, 2] - zb], -1)
+                return (loc - tw) @ rw  # Rwᵀ (loc − t) per row
+
+            best = np.full(n, -1)
+            best_change = np.full(n, np.inf)
+            locked = np.zeros(n, dtype=bool)
+            segs = []
+            for j, i in enumerate(range(lo + 1, hi + 1)):
+                a = np.maximum(prev[:, i], 0)
+                res = wrap_cylinder(to_cyl(pos[rows, a]), to_cyl(pos[:, i]), cyl)
+                ok = use[:, i] & (prev[:, i] >= lo) & res.wraps
+                change = res.length - dist[:, i]
+                take = ok & ~locked & (res.mandatory | (change < best_change))
+                best[take] = j
+                best_change[take] = change[take]
+                locked |= take & res.mandatory
+                segs.append((i, a, res, change))
+            for j, (i, a, res, change) in enumerate(segs):
+                f = np.flatnonzero(best == j)
+                if not f.size:
+                    continue
+                cf, sf = c[f, None], s[f, None]
+
+                def to_ground(v: np.ndarray, cf=cf, sf=sf) -> np.ndarray:
+                    return np.concatenate([cf * v[:, :1] - sf * v[:, 1:2],
+                                           sf * v[:, :1] + cf * v[:, 1:2], v[:, 2:]], axis=1)
+
+                # (a body's point relative to its origin, in ground: rotated, planar part)
+                r1 = to_ground(tw + res.t1[f] @ rw.T)[:, :2]
+                r2 = to_ground(tw + res.t2[f] @ rw.T)[:, :2]
+                out.append(_WrapHit(m, f, a[f], i, change[f], to_ground(res.e1[f] @ rw.T),
+                                    to_ground(res.e2[f] @ rw.T), r1, r2, cyl.body))
+        return out
 
     def evaluate(self, values: Mapping[str, np.ndarray], *, kinematics: tuple | None = None
                  ) -> tuple[np.ndarray, np.ndarray]:

@@ -1,0 +1,330 @@
+"""Muscle paths over wrap cylinders (:mod:`musclealloc.muscles.wrapping`, read from ``.osim``).
+
+References: closed forms (a pendulum whose muscle wraps over a cylinder at its hinge, a path
+round the far side of a one-sided cylinder), a direct numerical minimisation of the path over
+the tangent points (the geodesic), central differences of the package's own lengths (the
+moment arms), and OpenSim 4.6 on its arm26 model with planar axes (fixture
+``tests/data/opensim/arm26_wrap_paths.csv`` by ``benchmarks/opensim_wrap_reference.py``).
+
+Measured against OpenSim: with one wrap on a path OpenSim does not correct its tangent points'
+heights and its lengths exceed the geodesic's by up to 2.3e-5 m (BRA), never fall short of it;
+with its correction switched on (an inactive second wrap) they agree within 3.5e-7 m, moment
+arms within 6.6e-6 m (its 0.1° tangency threshold). At equal heights (a cylinder along z, the
+points at one z) both are the same circle problem: 1e-12.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import osim_synth as syn
+import pandas as pd
+import pytest
+
+from fccf.bodies.osim import build_fccf_model, parse_osim, read_osim
+from musclealloc.exceptions import MuscleError
+from musclealloc.muscles.osim import OsimMusclePaths, read_osim_muscles
+from musclealloc.muscles.wrapping import WrapCylinder, body_fixed_xyz, quadrant, wrap_cylinder
+
+FIX = Path(__file__).parent / "data" / "opensim"
+ARM = FIX / "arm26_planar.osim"
+WRAPPED = ("TRIlat", "TRImed", "BRA")
+
+
+def _cylinder(name: str = "cyl", *, rot: str = "0 0 0", tr: str = "0 0 0", quad: str = "all",
+              radius: float = 0.05, length: float = 1.0, kind: str = "WrapCylinder",
+              active: str = "true") -> str:
+    size = (f"<radius>{radius}</radius><length>{length}</length>" if kind == "WrapCylinder"
+            else "<dimensions>0.05 0.05 0.05</dimensions>")
+    return (f'<{kind} name="{name}"><active>{active}</active>'
+            f"<xyz_body_rotation>{rot}</xyz_body_rotation><translation>{tr}</translation>"
+            f"<quadrant>{quad}</quadrant>{size}</{kind}>")
+
+
+def _pendulum(p: str = "0 0.3 0", s: str = "0 -0.3 0", *, objects: str | None = None,
+              wraps: tuple[tuple[str, str], ...] = (("cyl", "-1 -1"),), extra_points: str = ""
+              ) -> str:
+    """A rod on a hinge at the ground's origin (about z), a muscle from the ground point ``p``
+    to the rod point ``s`` (then ``extra_points``), wrapping over the ground's cylinders
+    ``objects`` (default: radius 0.05 m along z at the hinge)."""
+    doc = syn.document([syn.body("rod")], [syn.pin("p", "ground", "rod", "q")])
+    ground = (f'<Ground name="ground"><WrapObjectSet name="wrapobjectset"><objects>'
+              f"{_cylinder() if objects is None else objects}</objects></WrapObjectSet></Ground>")
+    pts = (f'<PathPoint name="m1-P1"><socket_parent_frame>/ground</socket_parent_frame>'
+           f"<location>{p}</location></PathPoint>"
+           f'<PathPoint name="m1-P2"><socket_parent_frame>/bodyset/rod</socket_parent_frame>'
+           f"<location>{s}</location></PathPoint>{extra_points}")
+    pw = "".join(f'<PathWrap name="pw{k}"><wrap_object>{o}</wrap_object><range>{r}</range>'
+                 "</PathWrap>" for k, (o, r) in enumerate(wraps))
+    force = ('<ForceSet name="forceset"><objects><Thelen2003Muscle name="m1"><GeometryPath>'
+             f"<PathPointSet><objects>{pts}</objects></PathPointSet>"
+             f"<PathWrapSet><objects>{pw}</objects></PathWrapSet></GeometryPath>"
+             "<max_isometric_force>100</max_isometric_force>"
+             "<optimal_fiber_length>0.1</optimal_fiber_length>"
+             "<tendon_slack_length>0.2</tendon_slack_length></Thelen2003Muscle></objects>"
+             "</ForceSet>")
+    return doc.replace("<BodySet", ground + "<BodySet").replace("</Model>", force + "</Model>")
+
+
+def _paths(text: str) -> OsimMusclePaths:
+    return OsimMusclePaths(build_fccf_model(parse_osim(text, source="w.osim")))
+
+
+Q = np.linspace(-1.2, 1.2, 12) + 0.013  # (not q = 0: P, S and the axis in one line)
+
+
+def test_pendulum_over_its_hinge_closed_form():
+    """The muscle from (0, d) on the ground to (0, −d) on the rod (d = 0.3 m), a cylinder of
+    radius R = 0.05 m at the hinge::
+
+              P (0, d)
+              |\\
+              | \\  ℓ = sqrt(d² − R²)
+              (O)  T1 ... arc R θ ... T2
+                  \\
+                   S = d (sin q, −cos q)
+
+    The straight line passes within R of O while π − |q| > 2 acos(R/d); then L = 2ℓ + R(π − |q|
+    − 2 acos(R/d)) and the moment arm −dL/dq = R sign(q); else the straight L = 2 d cos(q/2)
+    and its arm d sin(q/2)."""
+    d, r = 0.3, 0.05
+    lengths, arms = _paths(_pendulum()).evaluate({"q": Q})
+    wraps = np.pi - np.abs(Q) > 2 * np.arccos(r / d)
+    assert wraps.any() and (~wraps).any()
+    closed = np.where(wraps, 2 * np.sqrt(d * d - r * r)
+                      + r * (np.pi - np.abs(Q) - 2 * np.arccos(r / d)), 2 * d * np.cos(Q / 2))
+    np.testing.assert_allclose(lengths[:, 0], closed, rtol=0, atol=1e-14)
+    np.testing.assert_allclose(arms[:, 0, 0], np.where(wraps, r * np.sign(Q), d * np.sin(Q / 2)),
+                               rtol=0, atol=1e-14)
+
+
+def test_heights_unroll():
+    """The same pendulum with the ends at heights z = 0.02 and −0.01 m along the axis: unrolled,
+    the wrapped path is the hypotenuse sqrt(D² + Δz²) of its planar length D."""
+    d, r, dz = 0.3, 0.05, -0.03
+    lengths = _paths(_pendulum("0 0.3 0.02", "0 -0.3 -0.01")).lengths({"q": Q})[:, 0]
+    wraps = np.pi - np.abs(Q) > 2 * np.arccos(r / d)
+    flat = 2 * np.sqrt(d * d - r * r) + r * (np.pi - np.abs(Q) - 2 * np.arccos(r / d))
+    straight = np.sqrt((2 * d * np.cos(Q / 2)) ** 2 + dz * dz)
+    np.testing.assert_allclose(lengths, np.where(wraps, np.hypot(flat, dz), straight), rtol=0,
+                               atol=1e-14)
+
+
+def test_far_side_of_a_one_sided_cylinder():
+    """P = (−0.2, 0.1), S = (0.2, 0.1) above a cylinder of radius 0.05 at the origin: the
+    straight line (y = 0.1) misses it. Active on +y (both ends on that side): no wrap. Active on
+    −y (neither end there): the path goes round the bottom, counter-clockwise from P's tangent
+    point at φ_P + β to S's at φ_S − β (φ the ends' angles, cos β = R/|P|)::
+
+          P ----------- S        (straight, quadrant +y)
+           \\    ( O )   /
+            `-- arc  --'         (quadrant −y: L = 2ℓ + R θ)
+    """
+    r = 0.05
+    p = np.array([[-0.2, 0.1, 0.0]])
+    s = np.array([[0.2, 0.1, 0.0]])
+    rot = tuple(map(tuple, np.eye(3)))
+    up = wrap_cylinder(p, s, WrapCylinder("c", "ground", (0, 0, 0), rot, r, 1.0, 1, 1))
+    assert not up.wraps[0]
+    down = wrap_cylinder(p, s, WrapCylinder("c", "ground", (0, 0, 0), rot, r, 1.0, 1, -1))
+    rp = np.hypot(0.2, 0.1)
+    beta = np.arccos(r / rp)
+    theta = (np.arctan2(0.1, 0.2) - beta) - (np.arctan2(0.1, -0.2) + beta) + 2 * np.pi
+    assert down.wraps[0] and not down.mandatory[0]
+    assert down.length[0] == pytest.approx(2 * np.sqrt(rp * rp - r * r) + r * theta, abs=1e-15)
+    assert down.t1[0, 1] < 0 and down.t2[0, 1] < 0  # both tangent points below
+
+
+def test_short_cylinder_and_inside_points_do_not_wrap():
+    p, s = np.array([[-0.2, 0.01, 0.3]]), np.array([[0.2, 0.01, 0.3]])  # at z = 0.3
+    rot = tuple(map(tuple, np.eye(3)))
+    assert wrap_cylinder(p, s, WrapCylinder("c", "g", (0, 0, 0), rot, 0.05, 1.0)).wraps[0]
+    assert not wrap_cylinder(p, s, WrapCylinder("c", "g", (0, 0, 0), rot, 0.05, 0.5)).wraps[0]
+    inside = np.array([[0.01, 0.0, 0.0]])
+    assert not wrap_cylinder(inside, s, WrapCylinder("c", "g", (0, 0, 0), rot, 0.05, 1.0)).wraps[0]
+
+
+def _random_wraps(seed: int, n: int = 4000):
+    rng = np.random.default_rng(seed)
+    p = rng.uniform(-0.3, 0.3, (n, 3)) * [1, 1, 0.3]
+    s = rng.uniform(-0.3, 0.3, (n, 3)) * [1, 1, 0.3]
+    return p, s
+
+
+@pytest.mark.parametrize("quad", ["all", "+x", "-y"])
+def test_the_path_is_the_geodesic(quad):
+    """What makes the path the shortest over the cylinder, checked on 400 random segments:
+    both straight parts are tangent to the cross-section's circle at their tangent points (their
+    planar direction ⟂ the radius) and the whole path is one straight line when unrolled (the
+    same slope dz/ds on the three parts). And no feasible pair of surface points does better:
+    a bounded minimisation over the tangent points' angles (only where the straight parts stay
+    outside the cylinder: before P's tangent point, after S's) and heights, started 0.05 rad and
+    5 mm off, ends no shorter than the closed form (and within 1e-8 m of it)."""
+    from scipy.optimize import minimize
+
+    p, s = _random_wraps(1, 400)
+    axis, sign = quadrant(quad)
+    r = 0.05
+    cyl = WrapCylinder("c", "g", (0, 0, 0), tuple(map(tuple, np.eye(3))), r, 10.0, axis, sign)
+    res = wrap_cylinder(p, s, cyl)
+    w = np.flatnonzero(res.wraps)
+    assert w.size >= 30
+    for t, e in ((res.t1[w], res.e1[w]), (res.t2[w], res.e2[w])):
+        np.testing.assert_allclose((t[:, 0] * e[:, 0] + t[:, 1] * e[:, 1]) / r, 0.0, atol=1e-12)
+    ccw = res.t1[w, 0] * res.e1[w, 1] - res.t1[w, 1] * res.e1[w, 0] > 0
+    a1 = np.arctan2(res.t1[w, 1], res.t1[w, 0])
+    a2 = np.arctan2(res.t2[w, 1], res.t2[w, 0])
+    arc = np.mod(np.where(ccw, a2 - a1, a1 - a2), 2 * np.pi)
+    slope = (res.t2[w, 2] - res.t1[w, 2]) / (r * arc)
+    for e in (res.e1[w], res.e2[w]):
+        np.testing.assert_allclose(e[:, 2] / np.hypot(e[:, 0], e[:, 1]), slope, atol=1e-9)
+    for n, k in enumerate(w[:12]):
+        sg = 1.0 if ccw[n] else -1.0
+
+        def length(x, k=k, n=n, sg=sg):
+            b1, b2 = a1[n] + sg * x[0], a1[n] + sg * (arc[n] + x[2])
+            t1 = np.array([r * np.cos(b1), r * np.sin(b1), x[1]])
+            t2 = np.array([r * np.cos(b2), r * np.sin(b2), x[3]])
+            return (np.linalg.norm(t1 - p[k]) + np.hypot(r * (arc[n] + x[2] - x[0]), x[3] - x[1])
+                    + np.linalg.norm(s[k] - t2))
+
+        x0 = [-0.05, res.t1[k, 2] + 0.005, 0.05, res.t2[k, 2] - 0.005]
+        best = minimize(length, x0, method="L-BFGS-B",
+                        bounds=[(-0.5, 0.0), (None, None), (0.0, 0.5), (None, None)],
+                        options={"ftol": 1e-15, "gtol": 1e-12})
+        assert best.fun >= res.length[k] - 1e-12
+        assert best.fun == pytest.approx(res.length[k], abs=1e-8)
+
+
+def test_moment_arms_are_the_length_derivative():
+    """−dL/dq by central differences (h = 1e-6 rad) on tilted, offset, one-sided cylinders:
+    within 1e-7 m of the analytic arms (the tangent points held on the cylinder's body)."""
+    rng = np.random.default_rng(3)
+    q = np.linspace(-2.4, 2.4, 40) + 0.0071
+    worst = 0.0
+    for quad in ("all", "+x", "-x", "+y", "-y"):
+        for _ in range(3):
+            rot = " ".join(f"{v:.3f}" for v in rng.normal(0, 0.2, 3) * [1, 1, 5])
+            tr = " ".join(f"{v:.3f}" for v in rng.normal(0, 0.01, 3))
+            pt = " ".join(f"{v:.4f}" for v in rng.uniform(-0.3, 0.3, 3) * [1, 1, 0.1])
+            st = " ".join(f"{v:.4f}" for v in rng.uniform(-0.3, 0.3, 3) * [1, 1, 0.1])
+            paths = _paths(_pendulum(pt, st, objects=_cylinder(rot=rot, tr=tr, quad=quad)))
+            arm = paths.moment_arms({"q": q})[:, 0, 0]
+            h = 1e-6
+            fd = -(paths.lengths({"q": q + h}) - paths.lengths({"q": q - h}))[:, 0] / (2 * h)
+            # (away from the switches between wrapping and not: the length's kinks)
+            smooth = np.abs(fd - arm) < 1e-3
+            assert smooth.mean() > 0.8
+            worst = max(worst, float(np.abs(fd - arm)[smooth].max()))
+    assert worst < 1e-7
+
+
+def test_a_wrap_acts_only_on_the_segments_of_its_range():
+    """A third point on the rod beyond the second: the cylinder at the hinge deflects segment
+    P1–P2, so with range 2 3 (segment P2–P3 only) the path is straight."""
+    extra = ('<PathPoint name="m1-P3"><socket_parent_frame>/bodyset/rod</socket_parent_frame>'
+             "<location>0 -0.4 0</location></PathPoint>")
+    q = np.array([0.2, 0.5])
+    all_ = _paths(_pendulum(extra_points=extra)).lengths({"q": q})[:, 0]
+    later = _paths(_pendulum(extra_points=extra, wraps=(("cyl", "2 3"),))).lengths({"q": q})[:, 0]
+    np.testing.assert_allclose(later, 2 * 0.3 * np.cos(q / 2) + 0.1, atol=1e-14)
+    assert all_[0] > later[0] + 1e-3  # (q = 0.2 wraps)
+
+
+def test_unsupported_wraps_are_refused_by_name():
+    ell = _cylinder("ell", kind="WrapEllipsoid")
+    fm = build_fccf_model(parse_osim(_pendulum(objects=ell, wraps=(("ell", "-1 -1"),)),
+                                     source="w.osim"))
+    with pytest.raises(MuscleError, match="w.osim: muscle 'm1', wrap 'pw0': wrap object 'ell' on "
+                                          "'ground' is a WrapEllipsoid: only WrapCylinder"):
+        read_osim_muscles(fm)
+    two = _cylinder("a") + _cylinder("b", tr="0.2 0 0")
+    fm = build_fccf_model(parse_osim(_pendulum(objects=two, wraps=(("a", "-1 -1"),
+                                                                   ("b", "-1 -1"))),
+                                     source="w.osim"))
+    with pytest.raises(MuscleError, match=r"muscle 'm1': 2 wrap objects on one path \(a, b\)"):
+        read_osim_muscles(fm)
+    fm = build_fccf_model(parse_osim(_pendulum(wraps=(("nope", "-1 -1"),)), source="w.osim"))
+    with pytest.raises(MuscleError, match="wrap object 'nope' is on no body of the model"):
+        read_osim_muscles(fm)
+    fm = build_fccf_model(parse_osim(_pendulum(objects=_cylinder(quad="up")), source="w.osim"))
+    with pytest.raises(MuscleError, match="wrap object 'cyl' on body 'ground': quadrant 'up'"):
+        read_osim_muscles(fm)
+
+
+def test_an_inactive_wrap_object_is_skipped():
+    """OpenSim skips an inactive wrap object: the path is straight (2 d cos(q/2))."""
+    text = _pendulum(objects=_cylinder(active="false"))
+    lengths = _paths(text).lengths({"q": Q})[:, 0]
+    np.testing.assert_allclose(lengths, 2 * 0.3 * np.cos(Q / 2), atol=1e-14)
+
+
+def test_body_fixed_xyz_is_rx_ry_rz():
+    r = body_fixed_xyz((0.3, 0.0, 0.0))
+    np.testing.assert_allclose(r @ [0, 0, 1], [0, -np.sin(0.3), np.cos(0.3)], atol=1e-15)
+    r = body_fixed_xyz((0.0, 0.0, 0.4))
+    np.testing.assert_allclose(r @ [1, 0, 0], [np.cos(0.4), np.sin(0.4), 0], atol=1e-15)
+
+
+def _arm26():
+    fm = build_fccf_model(read_osim(ARM))
+    paths = OsimMusclePaths(fm, read_osim_muscles(fm, names=[*WRAPPED, "BICshort"]))
+    ref = pd.read_csv(FIX / "arm26_wrap_paths.csv")
+    poses = ref[(ref["variant"] == "single") & (ref["muscle"] == "BRA")]
+    vals = {c: poses[c].to_numpy() for c in fm.coordinate_names}
+    lengths, arms = paths.evaluate(vals)
+    return fm, paths, ref, poses, lengths, arms
+
+
+def test_arm26_equals_opensim():
+    """OpenSim 4.6 on arm26 (planar axes; TRIlat, TRImed, BRA over the humerus's cylinder TRI,
+    8° off z; BICshort without wrap) at 24 poses. With its tangency correction (variant
+    ``corrected``): lengths within 1e-6 m, moment arms 2e-5 m (measured 3.5e-7 and 6.6e-6).
+    As the file is (``single``): OpenSim's lengths are the geodesic's or longer, by at most
+    5e-5 m (measured 2.3e-5), arms within 5e-4 m (1.6e-4). BICshort: 1e-12."""
+    fm, paths, ref, poses, lengths, arms = _arm26()
+    for j, name in enumerate(paths.names):
+        for variant, tol_l, tol_r in (("corrected", 1e-6, 2e-5), ("single", 5e-5, 5e-4)):
+            r = ref[(ref["variant"] == variant) & (ref["muscle"] == name)].set_index("pose")
+            r = r.loc[poses["pose"]]
+            if name == "BICshort":
+                tol_l = tol_r = 1e-12
+            excess = r["length"].to_numpy() - lengths[:, j]
+            assert excess.min() >= -1e-12, (name, variant)  # never shorter than the geodesic
+            assert excess.max() <= tol_l, (name, variant)
+            for k, c in enumerate(fm.coordinate_names):
+                np.testing.assert_allclose(arms[:, j, k], r[f"r_{c}"], rtol=0, atol=tol_r,
+                                           err_msg=f"{name} {variant} about {c}")
+    # the poses exercise wrapping: BRA's excess over the straight line varies
+    assert np.ptp(ref[(ref["variant"] == "single") & (ref["muscle"] == "BRA")]["length"]) > 0.03
+
+
+def test_arm26_unsupported_muscles_are_named():
+    fm = build_fccf_model(read_osim(ARM))
+    with pytest.raises(MuscleError, match="muscle 'TRIlong', wrap 'TRIlong-wrap-ellipsoid': wrap "
+                                          "object 'TRIlonghh' on 'r_humerus' is a WrapEllipsoid"):
+        read_osim_muscles(fm)
+
+
+@pytest.mark.opensim
+def test_live_opensim_arm26_paths(tmp_path):
+    """OpenSim itself, both variants, at 6 of the fixture's poses."""
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import opensim_wrap_reference as ref_script
+
+    osim = pytest.importorskip("opensim")
+    fm, paths, _, poses, lengths, arms = _arm26()
+    table = poses[["pose", *fm.coordinate_names]].iloc[::4]
+    twin = tmp_path / "arm26_corrected.osim"
+    twin.write_text(ref_script.corrected_model(ARM.read_text()))
+    live = ref_script.opensim_paths(osim, twin, table)
+    at = {p: i for i, p in enumerate(poses["pose"])}
+    for _, row in live.iterrows():
+        j = paths.names.index(row["muscle"])
+        i = at[row["pose"]]
+        assert lengths[i, j] == pytest.approx(row["length"], abs=1e-6)
+        for k, c in enumerate(fm.coordinate_names):
+            assert arms[i, j, k] == pytest.approx(row[f"r_{c}"], abs=2e-5)
