@@ -328,3 +328,117 @@ def test_live_opensim_arm26_paths(tmp_path):
         assert lengths[i, j] == pytest.approx(row["length"], abs=1e-6)
         for k, c in enumerate(fm.coordinate_names):
             assert arms[i, j, k] == pytest.approx(row[f"r_{c}"], abs=2e-5)
+
+
+_ARM_RESERVES = """<?xml version="1.0" encoding="UTF-8" ?>
+<OpenSimDocument Version="40000"><ForceSet name="arm_reserves"><objects>
+<CoordinateActuator name="shoulder_reserve"><coordinate>r_shoulder_elev</coordinate>
+<optimal_force>10</optimal_force><min_control>-100</min_control><max_control>100</max_control>
+</CoordinateActuator>
+<CoordinateActuator name="elbow_reserve"><coordinate>r_elbow_flex</coordinate>
+<optimal_force>1</optimal_force><min_control>-100</min_control><max_control>100</max_control>
+</CoordinateActuator></objects><groups /></ForceSet></OpenSimDocument>
+"""
+
+
+def _arm4_files(tmp_path: Path) -> tuple[Path, Path, Path]:
+    """arm26 (planar) without TRIlong and BIClong (their wraps are ellipsoids), its motion (the
+    elbow flexing 0.2 → 1.8 rad over 1 s, the shoulder 0.3–0.5 rad; 100 Hz, degrees) and two
+    reserves (shoulder 10 N·m, elbow 1 N·m per unit control)."""
+    text = ARM.read_text()
+    for name in ("TRIlong", "BIClong"):
+        i = text.index(f'<Thelen2003Muscle name="{name}"')
+        j = text.index("</Thelen2003Muscle>", i) + len("</Thelen2003Muscle>")
+        text = text[:i] + text[j:]
+    model = tmp_path / "arm4.osim"
+    model.write_text(text)
+    t = np.round(np.arange(0.0, 1.0001, 0.01), 4)
+    elbow = 0.2 + 0.8 * (1 - np.cos(np.pi * t))
+    shoulder = 0.3 + 0.2 * np.sin(np.pi * t)
+    rows = [f"{a:.4f}\t{np.degrees(b):.10f}\t{np.degrees(c):.10f}"
+            for a, b, c in zip(t, shoulder, elbow, strict=True)]
+    ik = tmp_path / "arm_ik.mot"
+    ik.write_text("arm\nversion=1\nnRows=101\nnColumns=3\ninDegrees=yes\nendheader\n"
+                  "time\tr_shoulder_elev\tr_elbow_flex\n" + "\n".join(rows) + "\n")
+    act = tmp_path / "arm_reserves.xml"
+    act.write_text(_ARM_RESERVES)
+    return model, ik, act
+
+
+@pytest.mark.opensim
+def test_live_opensim_static_optimization_over_a_cylinder(tmp_path):
+    """OpenSim's StaticOptimization (p = 2, muscle physiology on, convergence 1e-10) and the
+    package's osim scenario (``mode = "opensim"``) on the same 4-muscle arm, motion and reserves,
+    0.1–0.9 s (81 frames). OpenSim's model is the corrected-wrap twin (its tangent points
+    iterated, `benchmarks/opensim_wrap_reference.py`); the package reads the file itself.
+    Measured: BRA (over the cylinder; peak 0.253) within 2.1e-4, the triceps and BICshort at their
+    lower bound 0.01 both, the reserves' controls within 4e-5. Tolerances 1e-3 and 2e-4."""
+    osim = pytest.importorskip("opensim")
+    import sys
+
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import opensim_wrap_reference as ref_script
+
+    from fccf.motion.io import read_sto
+    from musclealloc.app.runner import run_scenario
+    from musclealloc.app.scenario import load_scenario
+
+    model, ik, act = _arm4_files(tmp_path)
+    twin = tmp_path / "arm4_corrected.osim"
+    twin.write_text(ref_script.corrected_model(model.read_text()))
+    osim.Logger.setLevelString("warn")
+    osim.Logger.removeFileSink()
+    tool = osim.AnalyzeTool()
+    tool.setName("arm")
+    tool.setModelFilename(str(twin))
+    tool.setCoordinatesFileName(str(ik))
+    tool.setLowpassCutoffFrequency(-1)
+    sets = osim.ArrayStr()
+    sets.append(str(act))
+    tool.setForceSetFiles(sets)
+    tool.setReplaceForceSet(False)
+    tool.setInitialTime(0.1)
+    tool.setFinalTime(0.9)
+    tool.setResultsDir(str(tmp_path / "opensim"))
+    so = osim.StaticOptimization()
+    so.setName("StaticOptimization")
+    so.setStartTime(0.1)
+    so.setEndTime(0.9)
+    so.setUseModelForceSet(True)
+    so.setActivationExponent(2.0)
+    so.setUseMusclePhysiology(True)
+    so.setConvergenceCriterion(1e-10)
+    so.setMaxIterations(200)
+    tool.getAnalysisSet().cloneAndAppend(so)
+    setup = tmp_path / "setup.xml"
+    tool.printToXML(str(setup))
+    osim.AnalyzeTool(str(setup)).run()
+    theirs = read_sto(tmp_path / "opensim" / "arm_StaticOptimization_activation.sto")
+
+    scn = tmp_path / "arm.toml"
+    scn.write_text(f"""[scenario]
+name = "arm"
+kind = "osim"
+[osim]
+model = "{model.name}"
+ik = "{ik.name}"
+actuators = "{act.name}"
+lowpass_hz = false
+mode = "opensim"
+time_range_s = [0.1, 0.9]
+sto_name = "arm"
+[allocation]
+criteria = ["quadratic"]
+solver = "NATIVE"
+[output]
+report = false
+""")
+    run_scenario(load_scenario(scn), tmp_path / "out")
+    ours = read_sto(next((tmp_path / "out").rglob("arm_StaticOptimization_activation.sto")))
+    assert len(ours) == len(theirs) == 81
+    np.testing.assert_allclose(ours["time"], theirs["time"], atol=1e-9)
+    for col in ("TRIlat", "TRImed", "BICshort", "BRA"):
+        np.testing.assert_allclose(ours[col], theirs[col], rtol=0, atol=1e-3, err_msg=col)
+    for col in ("shoulder_reserve", "elbow_reserve"):
+        np.testing.assert_allclose(ours[col], theirs[col], rtol=0, atol=2e-4, err_msg=col)
+    assert theirs["BRA"].max() > 0.2  # the wrapped muscle carries the elbow

@@ -336,6 +336,12 @@ def _body_z(fccf: OsimFccfModel) -> dict[str, float]:
     return z
 
 
+def _rotate_z(v: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
+    """Vectors ``v: (n, 3)`` turned about z by the angles of cosines ``c`` and sines ``s``
+    ``(n,)`` (``−s``: the inverse turn)."""
+    return np.stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1], v[:, 2]], -1)
+
+
 @dataclass(frozen=True)
 class _WrapHit:
     """A wrapped segment of ``muscle`` at the frames ``frames (k,)``: from point ``start (k,)``
@@ -542,19 +548,16 @@ class OsimMusclePaths:
             c, s = np.cos(th), np.sin(th)
             rw = np.asarray(cyl.rotation)
             tw = np.asarray(cyl.translation)
-
-            def to_cyl(p: np.ndarray, c=c, s=s, o=o, zb=zb, rw=rw, tw=tw) -> np.ndarray:
-                dx, dy = p[:, 0] - o[:, 0], p[:, 1] - o[:, 1]
-                loc = np.stack([c * dx + s * dy, -s * dx + c * dy, p[:, 2] - zb], -1)
-                return (loc - tw) @ rw  # Rwᵀ (loc − t) per row
-
+            org = np.concatenate([o, np.full((n, 1), zb)], axis=1)  # the body's origin
             best = np.full(n, -1)
             best_change = np.full(n, np.inf)
             locked = np.zeros(n, dtype=bool)
             segs = []
             for j, i in enumerate(range(lo + 1, hi + 1)):
                 a = np.maximum(prev[:, i], 0)
-                res = wrap_cylinder(to_cyl(pos[rows, a]), to_cyl(pos[:, i]), cyl)
+                # the ends in the cylinder's frame: Rwᵀ (R(θ)ᵀ (p − o) − t), per row
+                ends = [(_rotate_z(pt - org, c, -s) - tw) @ rw for pt in (pos[rows, a], pos[:, i])]
+                res = wrap_cylinder(*ends, cyl)
                 ok = use[:, i] & (prev[:, i] >= lo) & res.wraps
                 change = res.length - dist[:, i]
                 take = ok & ~locked & (res.mandatory | (change < best_change))
@@ -566,17 +569,12 @@ class OsimMusclePaths:
                 f = np.flatnonzero(best == j)
                 if not f.size:
                     continue
-                cf, sf = c[f, None], s[f, None]
-
-                def to_ground(v: np.ndarray, cf=cf, sf=sf) -> np.ndarray:
-                    return np.concatenate([cf * v[:, :1] - sf * v[:, 1:2],
-                                           sf * v[:, :1] + cf * v[:, 1:2], v[:, 2:]], axis=1)
-
-                # (a body's point relative to its origin, in ground: rotated, planar part)
-                r1 = to_ground(tw + res.t1[f] @ rw.T)[:, :2]
-                r2 = to_ground(tw + res.t2[f] @ rw.T)[:, :2]
-                out.append(_WrapHit(m, f, a[f], i, change[f], to_ground(res.e1[f] @ rw.T),
-                                    to_ground(res.e2[f] @ rw.T), r1, r2, cyl.body))
+                cf, sf = c[f], s[f]
+                # (a point of the body relative to its origin, in ground: rotated, planar part)
+                r1 = _rotate_z(tw + res.t1[f] @ rw.T, cf, sf)[:, :2]
+                r2 = _rotate_z(tw + res.t2[f] @ rw.T, cf, sf)[:, :2]
+                out.append(_WrapHit(m, f, a[f], i, change[f], _rotate_z(res.e1[f] @ rw.T, cf, sf),
+                                    _rotate_z(res.e2[f] @ rw.T, cf, sf), r1, r2, cyl.body))
         return out
 
     def evaluate(self, values: Mapping[str, np.ndarray], *, kinematics: tuple | None = None

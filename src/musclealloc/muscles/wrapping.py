@@ -190,10 +190,9 @@ def wrap_cylinder(p: np.ndarray, s: np.ndarray, cyl: WrapCylinder) -> CylinderWr
         either = (ps == sg) | (ss == sg)
         wraps = np.where(either, cuts | ((ps != ss) & (ns != sg)), True)
         mandatory = either & cuts  # (with neither end on the active side: a wrap, not mandatory)
-        circ = r * np.stack([np.cos(a) for a in (a1_ccw, a1_cw, a2_cw, a2_ccw)]), np.stack(
-            [np.sin(a) for a in (a1_ccw, a1_cw, a2_cw, a2_ccw)])
+        ang = np.stack([a1_ccw, a1_cw, a2_cw, a2_ccw])  # (4, n)
         cand = np.zeros((4, n, 3))
-        cand[..., 0], cand[..., 1] = circ
+        cand[..., 0], cand[..., 1] = r * np.cos(ang), r * np.sin(ang)
         # the heights of the candidates: OpenSim looks at their side only (z for a z quadrant:
         # the end points' own heights, which the tangent points of a near-axial path share)
         cand[:2, :, 2] = p[:, 2]
