@@ -403,3 +403,55 @@ def test_an_actuator_on_no_coordinate_of_the_model_is_refused_at_validation(tmp_
                        r"CoordinateActuator 'hip_flexion_r_reserve': coordinate 'hip_flex_r' "
                        r"is not in the model .*subject01_scaled.osim"):
         load_scenario(scn)
+
+
+def _foot_heights_from_opensim(model_file: str) -> dict[str, float]:
+    """The 10th percentile of each calcaneus origin's height above its plate's centre of
+    pressure over the loaded frames (|F| > 50 N) among the 24 frames of OpenSim's body poses
+    (``osim_body_poses.csv``, OpenSim's own kinematics of the model on subject01's IK)."""
+    from fccf.motion.io import read_sto
+
+    data = ROOT / "src" / "fccf" / "data" / "opensim_gait10dof18musc"
+    poses = pd.read_csv(FIX / "osim_body_poses.csv")
+    poses = poses[poses["model"] == model_file]
+    grf = read_sto(data / "subject01_walk_grf.mot")
+    t = read_sto(data / "subject01_walk_IK.mot")["time"].to_numpy()[poses["frame"].to_numpy()]
+    out = {}
+    for side, pre, body in (("right", "", "calcn_r"), ("left", "1_", "calcn_l")):
+        f = np.hypot(*(np.interp(t, grf["time"], grf[f"{pre}ground_force_v{a}"]) for a in "xy"))
+        cop_y = np.interp(t, grf["time"], grf[f"{pre}ground_force_py"])
+        on = f > 50.0
+        out[side] = float(np.percentile(poses[f"{body}_y"].to_numpy()[on] - cop_y[on], 10))
+    return out
+
+
+def test_foot_height_above_the_floor_equals_opensims_kinematics(run_dir):
+    """summary.json legs.<side>.foot_height_m: the calcaneus origin 0.051 / 0.053 m above the
+    floor while loaded, as OpenSim's own body kinematics give it (within 3 mm: 24 frames against
+    151, and the run's 6 Hz filter); the check passes."""
+    summary = json.loads((run_dir / "summary.json").read_text())
+    ref = _foot_heights_from_opensim("subject01_scaled.osim")
+    for side in ("right", "left"):
+        assert summary["legs"][side]["foot_height_m"] == pytest.approx(ref[side], abs=3e-3)
+    check = [c for c in summary["checks"] if "foot height" in c["name"]]
+    assert len(check) == 2 and all(c["pass"] for c in check)
+
+
+def test_an_unscaled_model_on_the_subjects_ik_is_flagged(tmp_path):
+    """The generic gait10dof18musc (legs shorter than subject01's) with subject01's IK: its feet
+    stay 0.109 / 0.111 m above the floor (OpenSim's kinematics of that model: within 3 mm), over
+    the 0.08 m threshold; the run had been complete (its knee moment 15 % off)."""
+    generic = ROOT / "src" / "fccf" / "data" / "opensim_gait10dof18musc" / "gait10dof18musc.osim"
+    scn = load_scenario(SCN, overrides={"osim.model": str(generic), "output.report": False,
+                                        "allocation.criteria": ["quadratic"]})
+    res = run_scenario(scn, tmp_path)
+    assert res.status == "flagged"
+    summary = json.loads((tmp_path / scn.name / "summary.json").read_text())
+    ref = _foot_heights_from_opensim("gait10dof18musc.osim")
+    failed = [c for c in summary["checks"] if not c["pass"]]
+    assert {c["name"] for c in failed} == {"right leg: foot height above the floor",
+                                           "left leg: foot height above the floor"}
+    for side in ("right", "left"):
+        h = summary["legs"][side]["foot_height_m"]
+        assert h == pytest.approx(ref[side], abs=3e-3) and h > 0.1
+    assert "unscaled model" in failed[0]["message"]

@@ -96,6 +96,10 @@ class Checks:
         "max_heel_strike_offset_s", "largest |median plate heel strike - kinematic heel strike| "
         "per foot (s): the GRF's clock against the markers' or the IK's", positive=True,
         needs=("heel_strike_offset_s",)))
+    max_foot_height_m: float = field(default=0.08, metadata=toml_key(
+        "max_foot_height_m", "largest height of a loaded foot's body origin above its force's "
+        "point (the floor), 10th percentile over the frames it carries (m): a model too small "
+        "for the kinematics", positive=True, needs=("foot_height_m",)))
     min_strides: int = field(default=1, metadata=toml_key(
         "min_strides", "clean strides required per analysed leg", minimum=1,
         needs=("strides",)))
@@ -349,6 +353,16 @@ def checks(th: Checks, result: Mapping[str, Any]) -> list[dict[str, Any]]:
             "subject01 and Winter's trial): a GRF out of sync with the markers or the IK (an "
             "analog delay, a trigger offset, a time column shifted), or heel strikes the "
             "kinematics misplace (a shuffling gait)"))
+    fh_limit = float(th.max_foot_height_m)
+    for side, leg in _per_leg(result, "foot_height_m"):
+        h = leg["foot_height_m"]
+        out.append(_check(
+            f"{side} leg: foot height above the floor", h, fh_limit, h <= fh_limit,
+            f"{side} foot: its body's origin stays {h:.3g} m or more above the point of its "
+            f"ground reaction (the floor) while it carries the body (10th percentile; threshold "
+            f"{fh_limit:g} m; subject01_scaled 0.051 m): the model's legs too short for these "
+            "kinematics (an unscaled model, or the IK of another model?); a foot body whose "
+            "origin lies higher above the sole: raise [checks] max_foot_height_m"))
     for side, leg in _per_leg(result, "peak_vertical_grf_bw"):
         grf = leg["peak_vertical_grf_bw"]
         out.append(_check(

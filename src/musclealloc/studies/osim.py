@@ -238,7 +238,8 @@ class OsimResult(StudyResult):
     per allocation key the activations and forces tables."""
     #: summary quantities (:attr:`StudyResult.provides`): per allocation, of its actuators
     #: (:meth:`musclealloc.studies.osim_so.StaticOptimizationStudy.actuator_use`)
-    provides: ClassVar[tuple[str, ...]] = ("reserve_use", "residual_use", "heel_strike_offset_s")
+    provides: ClassVar[tuple[str, ...]] = ("reserve_use", "residual_use", "heel_strike_offset_s",
+                                           "foot_height_m")
     #: the sections of its report.html after the run table and the checks, in order
     #: (names of :data:`musclealloc.app.report.SECTIONS`)
     report_sections: ClassVar[tuple[str, ...]] = (
@@ -283,22 +284,34 @@ class OsimResult(StudyResult):
         return names
 
 
-def _heel_strike_offsets(idr: Any, external_loads: Any) -> dict[str, np.ndarray]:
-    """Per foot, each heel strike of its ground reaction (the force of an ExternalForce applied
+#: the percentile of a foot's height above its force's point over its loaded frames that
+#: :func:`_contact_measures` reports (a low one: the foot flat on the floor, not its heel rising)
+FOOT_HEIGHT_PERCENTILE = 10.0
+
+
+def _contact_measures(idr: Any, external_loads: Any
+                      ) -> tuple[dict[str, np.ndarray], dict[str, float]]:
+    """Per foot: each heel strike of its ground reaction (the force of an ExternalForce applied
     to a sided body, ``calcn_r``, rising above 20 N inside the frames) minus the nearest
     kinematic one (that body's origin farthest forward of the root body's, Zeni et al. 2008:
-    :func:`fccf.motion.strides.heel_strike_offsets`), s; {} without loads or poses. The IK's
-    clock against the GRF's: subject01 +17 to +27 ms; its GRF delayed 80 ms, +97 to +107 ms."""
+    :func:`fccf.motion.strides.heel_strike_offsets`), s; and the height of that body's origin
+    above the force's point (the plate's centre of pressure: the floor) over the frames it
+    carries more than ``LOADED_FORCE_N``, its :data:`FOOT_HEIGHT_PERCENTILE` th percentile, m,
+    along the model's gravity. ``({}, {})`` without loads or poses. The IK's clock against the
+    GRF's: subject01 +17 to +27 ms; its GRF delayed 80 ms, +97 to +107 ms. The foot's height:
+    subject01_scaled 0.051 m (right) and 0.053 (left); the unscaled gait10dof18musc on
+    subject01's IK 0.109 and 0.111 m (its legs too short for the subject: the feet above the
+    floor)."""
     import dataclasses as _dc
 
     from fccf.bodies.osim import read_external_loads
-    from fccf.motion.io import ForcePlateData, read_storage
+    from fccf.motion.io import LOADED_FORCE_N, ForcePlateData, read_storage
     from fccf.motion.strides import heel_strike_offsets, heel_strikes_from_markers, plate_contacts
 
     poses = (idr.body_kinematics or (None,))[0]
     root = next((j.child.body for j in idr.fccf.osim.joints if j.parent.body == "ground"), None)
     if external_loads is None or not poses or root not in poses:
-        return {}
+        return {}, {}
     specs, data_path = read_external_loads(external_loads)
     table = read_storage(data_path)
     ix = table.index()
@@ -306,7 +319,9 @@ def _heel_strike_offsets(idr: Any, external_loads: Any) -> dict[str, np.ndarray]
     pelvis = np.column_stack([poses[root][0], np.zeros(t.size)])
     moved = pelvis[-1, 0] - pelvis[0, 0]
     forward = "-X" if moved < -0.5 else "X"  # (walking along −X: the heel's maxima lie there)
-    contacts, kin = [], {}
+    g = np.asarray(idr.fccf.osim.gravity[:2], float)
+    up = -g / np.linalg.norm(g) if np.linalg.norm(g) > 0 else None
+    contacts, kin, heights = [], {}, {}
     for sp in specs:
         side = {"_r": "right", "_l": "left"}.get(sp.body[-2:])
         cols = [f"{sp.force_identifier}{a}" for a in "xyz"] if sp.force_identifier else []
@@ -323,7 +338,16 @@ def _heel_strike_offsets(idr: Any, external_loads: Any) -> dict[str, np.ndarray]
         kin[side] = heel_strikes_from_markers(np.column_stack([poses[sp.body][0],
                                                                np.zeros(t.size)]),
                                               pelvis, t, forward=forward)
-    return heel_strike_offsets(contacts, kin)
+        pcols = [f"{sp.point_identifier}{a}" for a in "xy"] if sp.point_identifier else []
+        if up is not None and pcols and all(c in ix for c in pcols) and (
+                sp.point_expressed_in == "ground"):
+            time = table.data[:, ix["time"]]
+            at = [np.interp(t, time, table.data[:, ix[c]]) for c in (*cols[:2], *pcols)]
+            loaded = np.hypot(at[0], at[1]) > LOADED_FORCE_N
+            if loaded.any():
+                rel = poses[sp.body][0][loaded] - np.column_stack(at[2:])[loaded]
+                heights[side] = float(np.percentile(rel @ up, FOOT_HEIGHT_PERCENTILE))
+    return heel_strike_offsets(contacts, kin), heights
 
 
 @contextlib.contextmanager
@@ -461,9 +485,12 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
             f"allocation's L1-penalised reserves (weight {DEFAULT_RESERVE_WEIGHT:g} per N·m), "
             "mapped to their columns (docs/osim.md)")
     with stage("osim.external_loads", "cannot time its heel strikes"):
-        offsets = _heel_strike_offsets(idr, spec.external_loads_file)
-    if offsets:  # per foot, the GRF's heel strikes against the IK's ([checks])
+        offsets, heights = _contact_measures(idr, spec.external_loads_file)
+    if offsets or heights:  # per foot, the GRF's heel strikes against the IK's and the foot's
+        # height above the floor ([checks])
         result.summary["legs"] = {side: heel_strike_entry(off) for side, off in offsets.items()}
+        for side, h in heights.items():
+            result.summary["legs"].setdefault(side, {})["foot_height_m"] = h
     om = getattr(idr.fccf, "osim", None)
     coupled = getattr(om, "coupled", {})
     if coupled:  # (OpenSim's ID reports these coordinates apart: say where their forces are)
