@@ -96,8 +96,9 @@ def _hinge(axes: list[str], *, coords=("q",), ori: str = "0 0 0") -> str:
          r"joint 'j1', frame 'ground_offset'.*rotates about x or y.*not projectable"),
         (_hinge([syn.transform_axis("rotation1", "q", "0 0 1", syn.linear()),
                  syn.transform_axis("rotation2", "q", "1 0 1", syn.linear())]),
-         r"joint 'j1': coordinate 'q' rotates about z and about an axis 45.0° from z.*"
-         r"not projectable"),
+         r"joint 'j1', axis 'rotation2': coordinate 'q' rotates up to -3 rad \(-172°\) over its "
+         r"range about an axis 45.0° from z: not projectable \(rotations up to 20° are "
+         r"dropped\)"),
         (_hinge([syn.transform_axis("rotation1", "q", "0 0 1", syn.linear()),
                  syn.transform_axis("rotation2", "p", "1 0 0", syn.linear(1.0, 0.1))],
                 coords=("q", "p")).replace('<Coordinate name="p"><default_value>0.0<',

@@ -984,6 +984,21 @@ class OsimProjection:
     #: (one written in the joint, at most ``max_axis_tilt_deg``; a held coordinate's, at most
     #: :data:`PROJECT_MAX_DROPPED_ROTATION_DEG`)
     dropped: dict[str, float] = field(default_factory=dict)
+    #: the ``"joint.axis"`` of :attr:`dropped` that were functions of a coordinate (their entry:
+    #: the largest rotation over its range, deg): rotations out of the plane coupled to a
+    #: rotation about z (a walker knee's ab/adduction and tibial rotation with its flexion)
+    coupled_dropped: set[str] = field(default_factory=set)
+    #: ``"joint.axis"`` -> the tilt (deg) out of the plane of a translation axis of a rotating
+    #: coordinate whose in-plane part was kept (at most ``max_axis_tilt_deg``)
+    flattened: dict[str, float] = field(default_factory=dict)
+
+
+def _largest_over_range(fn: OsimFunction, rng: tuple[float, float], n: int = 401) -> float:
+    """The value of largest magnitude of ``fn`` over ``rng`` (sampled at ``n`` points; the
+    range clipped to ±2π for an unbounded coordinate), signed."""
+    lo, hi = (max(rng[0], -2 * math.pi), min(rng[1], 2 * math.pi))
+    v = fn.evaluate(np.linspace(lo, hi, n) if hi > lo else np.array([lo]))
+    return float(v[int(np.argmax(np.abs(v)))])
 
 
 def _projection_options(
@@ -1013,6 +1028,18 @@ def _check_projection(source: str, proj: OsimProjection,
         raise ModelFileError(f"{source}: hold names unknown coordinates {unknown}")
 
 
+def _body_fixed_xyz(angles: Sequence[float]) -> np.ndarray:
+    """The rotation matrix ``(3, 3)`` of body-fixed X-Y-Z Euler angles (rad): ``Rx Ry Rz``
+    (an OpenSim frame's ``orientation``)."""
+    a, b, c = (float(v) for v in angles)
+    ca, sa, cb, sb, cc, sc = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(c), \
+        math.sin(c)
+    rx = np.array([[1.0, 0.0, 0.0], [0.0, ca, -sa], [0.0, sa, ca]])
+    ry = np.array([[cb, 0.0, sb], [0.0, 1.0, 0.0], [-sb, 0.0, cb]])
+    rz = np.array([[cc, -sc, 0.0], [sc, cc, 0.0], [0.0, 0.0, 1.0]])
+    return rx @ ry @ rz
+
+
 def _tilt_deg(axis: Sequence[float]) -> float:
     a = np.asarray(axis, float)
     return float(np.degrees(np.arccos(min(1.0, abs(a[2]) / np.linalg.norm(a)))))
@@ -1031,6 +1058,7 @@ def _project_joint(
     when that is all it does, else an error."""
     held: dict[str, float] = {}
     fold: set[str] = set()
+    flatten: set[int] = set()
     for c in cnames:
         its = [a for a in axes if a.coordinate == c]
         if c in proj.requested:
@@ -1040,6 +1068,24 @@ def _project_joint(
         rot = [a for a in its if a.kind == "rotation"]
         tr = [a for a in its if a.kind == "translation"]
         off = [a for a in rot if _is_z(a.axis) == 0.0]
+        near = [a for a in rot if _tilt_deg(a.axis) <= proj.max_axis_tilt_deg]
+        if off and len(rot) > 1 and len(near) == 1:
+            # one rotation about (nearly) z, the others functions of the same coordinate about
+            # axes out of the plane (a walker knee's ab/adduction and tibial rotation coupled to
+            # its flexion): those dropped up to the tilt bound over the coordinate's range
+            for a in rot:
+                if a is near[0]:
+                    continue
+                top = _largest_over_range(a.function, coords[c].range)
+                _dropped_rotation(proj, jname, a, top, proj.max_axis_tilt_deg,
+                                  lambda a=a, t=top, c=c: (
+                    f"{where}, axis {a.name!r}: coordinate {c!r} rotates up to {t:g} rad "
+                    f"({math.degrees(t):.3g}°) over its range about an axis "
+                    f"{_tilt_deg(a.axis):.1f}° from z: not projectable"))
+                proj.coupled_dropped.add(f"{jname}.{a.name}")
+            if _is_z(near[0].axis) == 0.0:
+                fold.add(c)
+            off = []
         if off:
             tilts = [_tilt_deg(a.axis) for a in off]
             if all(t <= proj.max_axis_tilt_deg for t in tilts) and len(rot) == 1:
@@ -1053,6 +1099,13 @@ def _project_joint(
                     "explicitly or raise max_axis_tilt_deg)"
                 )
         zt = [a for a in tr if abs(a.axis[2]) > _Z_TOL]
+        if zt and c not in held and c in (fold | {c for c in cnames if any(
+                a.coordinate == c and a.kind == "rotation" for a in axes)}) and all(
+                90.0 - _tilt_deg(a.axis) <= proj.max_axis_tilt_deg for a in zt):
+            # a rotating coordinate's translations along axes tilted out of the plane by at most
+            # the bound (a walker knee's, in its turned frames): their in-plane part kept
+            flatten.update(id(a) for a in zt)
+            zt = []
         if zt and c not in held:
             if c in fold or len(zt) != len(its) or any(
                 abs(a.axis[0]) > _Z_TOL or abs(a.axis[1]) > _Z_TOL for a in zt
@@ -1093,10 +1146,16 @@ def _project_joint(
                 f"{where}, axis {a.name!r}: constant rotation {const:g} rad "
                 f"({math.degrees(const):.3g}°) about an axis not along z: not projectable"))
             out.append(TransformAxis(a.name, a.kind, None, a.axis, ConstantFunction(0.0)))
+        elif f"{jname}.{a.name}" in proj.coupled_dropped:
+            out.append(TransformAxis(a.name, a.kind, None, a.axis, ConstantFunction(0.0)))
         elif a.coordinate in fold and a.kind == "rotation":
             sign = 1.0 if a.axis[2] > 0 else -1.0
             proj.folded[jname] = (a.coordinate, tuple(a.axis), _tilt_deg(a.axis))
             out.append(TransformAxis(a.name, a.kind, a.coordinate, (0.0, 0.0, sign), a.function))
+        elif id(a) in flatten:  # (the in-plane part: the axis's x and y, not renormalised)
+            proj.flattened[f"{jname}.{a.name}"] = 90.0 - _tilt_deg(a.axis)
+            out.append(TransformAxis(a.name, a.kind, a.coordinate, (a.axis[0], a.axis[1], 0.0),
+                                     a.function))
         else:
             out.append(a)
     for c in held:
@@ -1120,7 +1179,8 @@ def _dropped_rotation(proj: OsimProjection, jname: str, a: TransformAxis, v: flo
     return 0.0
 
 
-_SUPPORTED_JOINTS = ("PinJoint", "SliderJoint", "WeldJoint", "CustomJoint", "PlanarJoint")
+_SUPPORTED_JOINTS = ("PinJoint", "SliderJoint", "WeldJoint", "CustomJoint", "PlanarJoint",
+                     "UniversalJoint")
 
 
 def _parse_joint(
@@ -1141,11 +1201,6 @@ def _parse_joint(
         body = _body_of_path(_child_text(f, "socket_parent", fw))
         tr = _floats(_child_text(f, "translation", fw, "0 0 0"), 3, fw + " translation")
         ori = _floats(_child_text(f, "orientation", fw, "0 0 0"), 3, fw + " orientation")
-        if abs(ori[0]) > _Z_TOL or abs(ori[1]) > _Z_TOL:
-            raise ModelFileError(
-                f"{fw}: orientation {ori} rotates about x or y: out of the sagittal plane"
-                + ("; not projectable (a fixed frame rotation)" if proj is not None else "")
-            )
         frames[fname] = OsimFrame(fname, body, tr, ori)  # type: ignore[arg-type]
 
     def frame(tag: str) -> OsimFrame:
@@ -1160,6 +1215,20 @@ def _parse_joint(
         return OsimFrame(body, body, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
     parent, child = frame("socket_parent_frame"), frame("socket_child_frame")
+    turned = None  # the joint frames' common rotation out of the plane, re-expressed below
+    for fr in (parent, child):
+        if abs(fr.orientation[0]) > _Z_TOL or abs(fr.orientation[1]) > _Z_TOL:
+            if fr is child and turned is not None and tuple(child.orientation) == tuple(
+                    parent.orientation):
+                continue
+            if fr is parent and tuple(child.orientation) == tuple(parent.orientation):
+                turned = tuple(parent.orientation)
+                continue
+            fw = f"{where}, frame {fr.name!r}"
+            raise ModelFileError(
+                f"{fw}: orientation {fr.orientation} rotates about x or y: out of the sagittal "
+                "plane" + ("; not projectable (a fixed frame rotation)" if proj is not None else
+                           ""))
     for fr in (parent, child):
         if fr.body != "ground" and fr.body not in bodies:
             raise ModelFileError(f"{where}: frame {fr.name!r} is attached to {fr.body!r}, which "
@@ -1197,6 +1266,13 @@ def _parse_joint(
             raise ModelFileError(f"{where}: a SliderJoint needs 1 coordinate, got {len(cnames)}")
         axes.append(TransformAxis("translation", "translation", cnames[0], (1.0, 0.0, 0.0),
                                   LinearFunction(1.0, 0.0)))
+    elif j.tag == "UniversalJoint":  # (OpenSim: about the frames' x, then the turned y)
+        if len(cnames) != 2:
+            raise ModelFileError(f"{where}: a UniversalJoint needs 2 coordinates, got "
+                                 f"{len(cnames)}")
+        for k, (nm, ax) in enumerate((("rotation1", (1.0, 0.0, 0.0)),
+                                      ("rotation2", (0.0, 1.0, 0.0)))):
+            axes.append(TransformAxis(nm, "rotation", cnames[k], ax, LinearFunction(1.0, 0.0)))
     elif j.tag == "PlanarJoint":
         if len(cnames) != 3:
             raise ModelFileError(f"{where}: a PlanarJoint needs 3 coordinates, got {len(cnames)}")
@@ -1235,6 +1311,12 @@ def _parse_joint(
                         raise ModelFileError(
                             f"{where}: {kind} axes {a.name!r} and {b.name!r} are collinear "
                             "(OpenSim refuses such a CustomJoint)")
+    if turned is not None:  # both frames turned alike: the joint's axes in the bodies' frames
+        rot = _body_fixed_xyz(turned)
+        axes = [TransformAxis(a.name, a.kind, a.coordinate, tuple(float(v) for v in rot @ a.axis),
+                              a.function) for a in axes]
+        parent = OsimFrame(parent.name, parent.body, parent.translation, (0.0, 0.0, 0.0))
+        child = OsimFrame(child.name, child.body, child.translation, (0.0, 0.0, 0.0))
     if proj is not None:
         axes, cnames = _project_joint(where, jname, axes, cnames, coords, proj)
     for ax in axes:

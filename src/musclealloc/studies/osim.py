@@ -508,16 +508,27 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
             "folded": {j: {"coordinate": c, "axis": [float(x) for x in ax],
                            "tilt_deg": float(tilt)} for j, (c, ax, tilt) in proj.folded.items()},
             "held_at_zero_not_default": {k: float(v) for k, v in proj.zeroed.items()},
-            "dropped_rotations_deg": {k: float(v) for k, v in proj.dropped.items()}}
+            "dropped_rotations_deg": {k: float(v) for k, v in proj.dropped.items()},
+            "coupled_rotations_dropped": sorted(proj.coupled_dropped),
+            "flattened_translations_tilt_deg": {k: float(v) for k, v in proj.flattened.items()}}
         folded = ", ".join(f"{c} ({tilt:.3g}° from z)" for c, _, tilt in proj.folded.values())
         zeroed = "".join(f" ({k}: its default {v:g} tilts out of the plane)"
                          for k, v in proj.zeroed.items())
-        dropped = ", ".join(f"{k} ({v:.3g}°)" for k, v in proj.dropped.items())
+        dropped = ", ".join(f"{k} ({v:.3g}°)" for k, v in proj.dropped.items()
+                            if k not in proj.coupled_dropped)
+        coupled_dropped = ", ".join(f"{k} (up to {proj.dropped[k]:.3g}°)"
+                                    for k in sorted(proj.coupled_dropped))
+        flattened = ", ".join(f"{k} ({v:.3g}° out of the plane)"
+                              for k, v in proj.flattened.items())
         result.summary["notes"].append(
             f"{spec.model_file}: read on the sagittal plane (osim.planar = \"project\"): held "
             f"{', '.join(f'{k} = {v:g}' for k, v in proj.held.items()) or 'none'}{zeroed}; "
             f"rotations folded onto z: {folded or 'none'}; constant rotations out of the plane "
-            f"dropped: {dropped or 'none'} (docs/osim.md, Projection)")
+            f"dropped: {dropped or 'none'}"
+            + (f"; rotations out of the plane coupled to a coordinate dropped: {coupled_dropped}"
+               if coupled_dropped else "")
+            + (f"; translations kept in the plane: {flattened}" if flattened else "")
+            + " (docs/osim.md, Projection)")
     if study.dropped_actuators:  # (what acts only out of the projected plane)
         result.summary["projection"]["dropped_actuators"] = dict(study.dropped_actuators)
         result.summary["notes"].append(
