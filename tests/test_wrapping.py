@@ -15,6 +15,8 @@ points at one z) both are the same circle problem: 1e-12.
 
 from __future__ import annotations
 
+import contextlib
+import warnings
 from pathlib import Path
 
 import numpy as np
@@ -239,18 +241,168 @@ def test_unsupported_wraps_are_refused_by_name():
     with pytest.raises(MuscleError, match="w.osim: muscle 'm1', wrap 'pw0': wrap object 'ell' on "
                                           "'ground' is a WrapEllipsoid: only WrapCylinder"):
         read_osim_muscles(fm)
-    two = _cylinder("a") + _cylinder("b", tr="0.2 0 0")
-    fm = build_fccf_model(parse_osim(_pendulum(objects=two, wraps=(("a", "-1 -1"),
-                                                                   ("b", "-1 -1"))),
-                                     source="w.osim"))
-    with pytest.raises(MuscleError, match=r"muscle 'm1': 2 wrap objects on one path \(a, b\)"):
-        read_osim_muscles(fm)
     fm = build_fccf_model(parse_osim(_pendulum(wraps=(("nope", "-1 -1"),)), source="w.osim"))
     with pytest.raises(MuscleError, match="wrap object 'nope' is on no body of the model"):
         read_osim_muscles(fm)
     fm = build_fccf_model(parse_osim(_pendulum(objects=_cylinder(quad="up")), source="w.osim"))
     with pytest.raises(MuscleError, match="wrap object 'cyl' on body 'ground': quadrant 'up'"):
         read_osim_muscles(fm)
+
+
+def _two_cylinders(quads: tuple[str, str] = ("all", "all")) -> str:
+    """The pendulum's muscle from (−0.05, 0.3) on the ground to (0.04, −0.45) on the rod over
+    two cylinders: ``a`` (radius 0.05 m) on the ground at the hinge and ``b`` (0.03 m) on the
+    rod 0.25 m below it::
+
+          P
+          |
+         (a)   hinge
+          |
+         (b)   on the rod
+            \
+             S
+    """
+    text = _pendulum("-0.05 0.3 0", "0.04 -0.45 0",
+                     objects=_cylinder("a", radius=0.05, quad=quads[0]),
+                     wraps=(("a", "-1 -1"), ("b", "-1 -1")))
+    on_rod = ('<WrapObjectSet name="wrapobjectset"><objects>'
+              f'{_cylinder("b", tr="0 -0.25 0", radius=0.03, quad=quads[1])}</objects>'
+              "</WrapObjectSet>")
+    return text.replace('<Body name="rod">', '<Body name="rod">' + on_rod)
+
+
+Q2 = np.linspace(-1.5, 1.5, 31) + 0.011
+
+
+def _segments_clear_of(nodes: np.ndarray, centre: np.ndarray, r: float) -> float:
+    """The least distance (m) from ``centre`` to the straight segments between ``nodes``
+    ``(k, 2)`` that do not lie on the circle, less ``r``."""
+    worst = np.inf
+    for a, b in zip(nodes[:-1], nodes[1:], strict=True):
+        on = [abs(np.linalg.norm(v - centre) - r) < 1e-9 for v in (a, b)]
+        if all(on):
+            continue  # (the arc itself)
+        d = b - a
+        t = np.clip(np.dot(centre - a, d) / np.dot(d, d), 0.0, 1.0)
+        worst = min(worst, np.linalg.norm(a + t * d - centre) - r)
+    return worst
+
+
+@pytest.mark.parametrize("quads", [("all", "all"), ("+x", "-x")])
+def test_two_cylinders_on_one_path(quads, monkeypatch):
+    """Two wraps on one path, applied in turn until the path settles (Rajagopal2016's
+    gastrocnemii wrap the femur's condyles and the shank). Where both touch, the path is the
+    geodesic over both: every straight part tangent to the cylinder at its tangent points, none
+    entering either cylinder; everywhere the moment arms are the lengths' central differences
+    (1e-7 m). The frames where the wraps take turns without settling (the path at the edge of a
+    cylinder: here q = −0.19 and −0.09 with both cylinders unconstrained) are named in a warning."""
+    paths = _paths(_two_cylinders(quads))
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        lengths, arms = paths.evaluate({"q": Q2})
+    said = [str(w.message) for w in caught if "do not settle" in str(w.message)]
+    unsettled = paths.unsettled.get("m1", np.zeros(0, int))
+    if quads[0] == "all":
+        np.testing.assert_array_equal(unsettled, [13, 14])
+        assert said == ["muscle 'm1': its wraps do not settle at 2 of 31 frames (frames 13, 14): "
+                        "its path lies at the edge of one of its cylinders there; the last "
+                        "pass's path is used (its length and moment arms may jump there)"]
+    else:
+        assert not unsettled.size and not said
+    h = 1e-6
+    with _quiet():
+        fd = -(paths.lengths({"q": Q2 + h}) - paths.lengths({"q": Q2 - h}))[:, 0] / (2 * h)
+    np.testing.assert_allclose(arms[:, 0, 0], fd, rtol=0, atol=1e-7)
+    # the geodesic over both, at the frames where both touch (the path's nodes, taken from the
+    # package as it builds the weights)
+    from musclealloc.muscles import osim as mo
+
+    seen = []
+    keep = mo.OsimMusclePaths._node_weights
+
+    def spy(self, m, n_pts, nodes, orig, wrap, count, length, ws, frames):
+        seen.append((nodes.copy(), wrap.copy(), count.copy()))
+        return keep(self, m, n_pts, nodes, orig, wrap, count, length, ws, frames)
+
+    monkeypatch.setattr(mo.OsimMusclePaths, "_node_weights", spy)
+    with _quiet():
+        paths.lengths({"q": Q2})
+    nodes, wrap, count = seen[0]
+    both = 0
+    for f, q in enumerate(Q2):
+        if f in unsettled:
+            continue
+        pts = nodes[f, :count[f], :2]
+        centres = {0: np.zeros(2), 1: 0.25 * np.array([np.sin(q), -np.cos(q)])}
+        radii = {0: 0.05, 1: 0.03}
+        kinds = set(wrap[f, :count[f]].tolist()) - {-1}
+        both += kinds == {0, 1}
+        for i in (0, 1):
+            assert _segments_clear_of(pts, centres[i], radii[i]) > -1e-9, (f, i)
+        for j in range(count[f]):
+            i = wrap[f, j]
+            if i < 0:
+                continue
+            nb = pts[j - 1] if j and wrap[f, j - 1] != i else pts[j + 1]
+            radial = pts[j] - centres[i]
+            assert abs(np.dot(radial / radii[i], (nb - pts[j]) / np.linalg.norm(nb - pts[j]))
+                       ) < 1e-9, (f, j)
+    assert both >= 1
+
+
+@contextlib.contextmanager
+def _quiet():
+    """(The unsettled-wraps warning, tested once above, silenced.)"""
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)
+        yield
+
+
+@pytest.mark.opensim
+def test_live_opensim_two_cylinders(tmp_path):
+    """OpenSim on the two-cylinder path: where at most one cylinder touches it (its current
+    path holds at most one wrap), its lengths and moment arms equal the package's to 1e-9.
+    Where both touch, OpenSim's reported length is not that of its own current path (up to
+    6 mm less: q = 0.011 reports 0.7574 m for a path of 0.7635 m) and is not compared; the
+    package's is its path's, the geodesic, within 5e-5 m of OpenSim's path there."""
+    osim = pytest.importorskip("opensim")
+    text = _two_cylinders()
+    model_file = tmp_path / "two.osim"
+    model_file.write_text(text)
+    model = osim.Model(str(model_file))
+    state = model.initSystem()
+    mus = model.getMuscles().get(0)
+    coord = model.getCoordinateSet().get("q")
+    paths = _paths(text)
+    with _quiet():
+        lengths, arms = paths.evaluate({"q": Q2})
+    single = 0
+    for f, q in enumerate(Q2):
+        if f in paths.unsettled.get("m1", ()):
+            continue  # (at a cylinder's edge: OpenSim's passes stop unsettled too)
+        coord.setValue(state, float(q))
+        model.realizePosition(state)
+        cp = mus.getGeometryPath().getCurrentPath(state)
+        names = [cp.get(i).getName() for i in range(cp.getSize())]
+        if names.count("pwpt1") <= 1:
+            single += 1
+            assert lengths[f, 0] == pytest.approx(mus.getLength(state), abs=1e-9)
+            assert arms[f, 0, 0] == pytest.approx(mus.computeMomentArm(state, coord), abs=1e-9)
+        else:
+            pts = [cp.get(i).getLocationInGround(state) for i in range(cp.getSize())]
+            pts = np.array([[p.get(0), p.get(1)] for p in pts])
+            centres = [np.zeros(2), 0.25 * np.array([np.sin(q), -np.cos(q)])]
+            total = 0.0
+            for i in range(len(pts) - 1):
+                if names[i] == "pwpt1" and names[i + 1] == "pwpt2":
+                    c = min(centres, key=lambda c, i=i: abs(np.linalg.norm(pts[i] - c)))
+                    r = np.linalg.norm(pts[i] - c)
+                    u, v = pts[i] - c, pts[i + 1] - c
+                    total += r * np.arccos(np.clip(u @ v / (r * np.linalg.norm(v)), -1, 1))
+                else:
+                    total += np.linalg.norm(pts[i + 1] - pts[i])
+            assert lengths[f, 0] == pytest.approx(total, abs=5e-5)
+    assert single >= 25 and 31 - 2 - single >= 1
 
 
 def test_an_inactive_wrap_object_is_skipped():

@@ -14,10 +14,11 @@ rad, max contraction velocity in optimal lengths per s) and its ``GeometryPath``
   arms is the function's at the unclamped value, which is what OpenSim's ``computeMomentArm``
   returns there (checked at knee -2.1 rad).
 
-A path may wrap over one ``WrapCylinder`` (:mod:`musclealloc.muscles.wrapping`: the geodesic
-over the cylinder, OpenSim's rules for when and which way it wraps, its ``range`` of path points);
-other wrap objects (ellipsoids, spheres, tori) and several on one path raise
-:class:`~musclealloc.exceptions.MuscleError` naming the muscle and the object.
+A path may wrap over cylinders (``WrapCylinder``; :mod:`musclealloc.muscles.wrapping`: the
+geodesic over each, OpenSim's rules for when and which way it wraps, the ``range`` of path points
+of each wrap; several on one path in turn, until the path settles); other wrap objects
+(ellipsoids, spheres, tori) raise :class:`~musclealloc.exceptions.MuscleError` naming the muscle
+and the object.
 
 :class:`OsimMusclePaths` evaluates, vectorised over frames, the **3-D** path lengths (the
 out-of-plane z offsets of the frames and points are kept, so they equal OpenSim's lengths under
@@ -37,6 +38,7 @@ moment arms ``(n_frames, n_muscles, n_coordinates)`` m, coordinates in the model
 
 from __future__ import annotations
 
+import warnings
 import xml.etree.ElementTree as ET
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
@@ -307,9 +309,6 @@ def _path_wraps(fccf: OsimFccfModel, gp: ET.Element, where: str) -> tuple[OsimPa
         except ValueError:
             raise MuscleError(f"{ww}: range {' '.join(rng)!r} is not 2 numbers") from None
         out.append(OsimPathWrap(cyl, start, end))
-    if len(out) > 1:
-        raise MuscleError(f"{where}: {len(out)} wrap objects on one path "
-                          f"({', '.join(o.cylinder.name for o in out)}): one is supported")
     return tuple(out)
 
 
@@ -342,23 +341,48 @@ def _rotate_z(v: np.ndarray, c: np.ndarray, s: np.ndarray) -> np.ndarray:
     return np.stack([c * v[:, 0] - s * v[:, 1], s * v[:, 0] + c * v[:, 1], v[:, 2]], -1)
 
 
+#: passes over a path's wraps, at most (one wrap is applied once; OpenSim's
+#: ``GeometryPath::applyWrapObjects`` makes up to 8)
+WRAP_PASSES = 50
+#: a path with several wraps stops its passes when its length changes by less than this (m):
+#: converged, so that the path is the shortest over all its tangent points and the moment arms
+#: (the tangent points held on their bodies) are its length's derivatives (OpenSim stops at a
+#: change of 0.0005 m)
+WRAP_PASS_TOL = 1e-12
+
+
+def _frames_text(f: np.ndarray, most: int = 8) -> str:
+    """Frame indices as text: the first ``most``, then how many more."""
+    head = ", ".join(str(int(v)) for v in f[:most])
+    return head + (f" and {f.size - most} more" if f.size > most else "")
+
+
+def _node_length(nodes: np.ndarray, wrap: np.ndarray, arc: np.ndarray, count: np.ndarray
+                 ) -> np.ndarray:
+    """The length ``(n,)`` of paths of nodes ``(n, size, 3)``: straight between nodes, the
+    helix ``arc`` from a wrap's first tangent point to its second."""
+    n, size = wrap.shape
+    total = np.zeros(n)
+    for j in range(size - 1):
+        on = j + 1 < count
+        helix = (wrap[:, j] >= 0) & (wrap[:, j] == wrap[:, j + 1])
+        seg = np.linalg.norm(nodes[:, j + 1] - nodes[:, j], axis=1)
+        total += np.where(on, np.where(helix, arc[:, j + 1], seg), 0.0)
+    return total
+
+
 @dataclass(frozen=True)
-class _WrapHit:
-    """A wrapped segment of ``muscle`` at the frames ``frames (k,)``: from point ``start (k,)``
-    to point ``end`` (global indices), its length less the straight one ``change (k,)`` m, the
-    unit directions ``e1``, ``e2 (k, 3)`` in ground and the tangent points relative to the
-    cylinder body's origin ``r1``, ``r2 (k, 2)`` in ground."""
+class _WrappedPath:
+    """A wrapped muscle's path per frame (arrays frames first): its ``length (n,)`` m, the
+    weights ``w (n, n_points, 3)`` of its own points (the sum of the unit vectors of the
+    straight segments arriving at each, less those leaving it: ``∂L = Σ w · ∂p``) and, per
+    tangent point, ``(body, r (n, 2), w (n, 3))``: its cylinder's body, its place relative to the
+    body's origin in ground and its weight (zeros where the path does not touch it)."""
 
     muscle: int
-    frames: np.ndarray
-    start: np.ndarray
-    end: int
-    change: np.ndarray
-    e1: np.ndarray
-    e2: np.ndarray
-    r1: np.ndarray
-    r2: np.ndarray
-    body: str
+    length: np.ndarray
+    w: np.ndarray
+    tangents: tuple[tuple[str, np.ndarray, np.ndarray], ...]
 
 
 class OsimMusclePaths:
@@ -420,15 +444,15 @@ class OsimMusclePaths:
         self._pair_order = np.argsort(pair, kind="stable")
         pairs, first = np.unique(pair[self._pair_order], return_index=True)
         self._pairs, self._pair_first = pairs, first
-        # the wraps: (muscle, first and last point of its range (global indices), cylinder)
+        # the wrapped muscles: (muscle, its wraps as (first and last point of the range, in
+        # the muscle's own numbering, cylinder))
         self._wraps = []
         for k, m in enumerate(self.muscles):
-            for pw in m.wraps:
-                last = len(m.points) - 1
-                lo = 0 if pw.start < 1 else min(pw.start - 1, last)
-                hi = last if pw.end < 1 else min(pw.end - 1, last)
-                self._wraps.append((k, int(self._starts[k]) + lo, int(self._starts[k]) + hi,
-                                    pw.cylinder))
+            last = len(m.points) - 1
+            ws = [(0 if pw.start < 1 else min(pw.start - 1, last),
+                   last if pw.end < 1 else min(pw.end - 1, last), pw.cylinder) for pw in m.wraps]
+            if ws:
+                self._wraps.append((k, ws))
 
     def _evaluate(self, values: Mapping[str, np.ndarray], derivative: bool,
                   kinematics: tuple | None = None):
@@ -482,9 +506,15 @@ class OsimMusclePaths:
         seg = pos - pos[rows, np.maximum(prev, 0)]
         dist = np.sqrt(np.einsum("npi,npi->np", seg, seg))
         lengths = np.add.reduceat(np.where(use, dist, 0.0), self._starts, axis=1)
-        hits = self._wrap_hits(tf, pos, use, prev, dist) if self._wraps else []
-        for h in hits:  # a wrapped segment: its wrapped length instead of the straight one
-            lengths[h.frames, h.muscle] += h.change
+        wrapped = self._wrapped_paths(tf, pos, active) if self._wraps else []
+        for name, f in getattr(self, "unsettled", {}).items():
+            warnings.warn(
+                f"muscle {name!r}: its wraps do not settle at {f.size} of {n} frames (frames "
+                f"{_frames_text(f)}): its path lies at the edge of one of its cylinders there; "
+                "the last pass's path is used (its length and moment arms may jump there)",
+                UserWarning, stacklevel=3)
+        for wp in wrapped:  # (its wrapped length instead of the straight one)
+            lengths[:, wp.muscle] = wp.length
         if not derivative:
             return lengths, None
         # unit vectors of the segments arriving at each point, and leaving it (the next active
@@ -496,10 +526,9 @@ class OsimMusclePaths:
         has_next = active & (nxt < self._end_of[None, :])
         e_out = np.where(has_next[..., None], e_in[rows, np.minimum(nxt, n_p - 1)], 0.0)
         w = e_in - e_out  # (n, P, 3)
-        for h in hits:  # the wrapped segment leaves P along e1 and arrives at S along e2
-            e_old = e_in[h.frames, h.end]
-            w[h.frames, h.start] += e_old - h.e1
-            w[h.frames, h.end] += h.e2 - e_old
+        for wp in wrapped:  # (its points' weights along the wrapped path)
+            s0 = int(self._starts[wp.muscle])
+            w[:, s0:s0 + wp.w.shape[1]] = wp.w
         coef = np.stack([w[..., 0], w[..., 1], rl[..., 0] * w[..., 1] - rl[..., 1] * w[..., 0]],
                         -1)  # against (∂o_x, ∂o_y, ∂θ) of the point's body
         nm, nb = len(self.muscles), len(bodies)
@@ -513,11 +542,10 @@ class OsimMusclePaths:
             jb[:, k, :2] = dtf[b][0]
             jb[:, k, 2] = dtf[b][1]
         arms = -np.matmul(wb, jb.reshape(n, nb * 3, nc))
-        for h in hits:  # the tangent points, held on the cylinder's body: e1 at T1, −e2 at T2
-            jw = jb[h.frames, bodies.index(h.body)]  # (k, 3, nc)
-            for wt, rt in ((h.e1, h.r1), (-h.e2, h.r2)):
+        for wp in wrapped:  # the tangent points, held on their cylinders' bodies
+            for body, rt, wt in wp.tangents:
                 cf = np.stack([wt[:, 0], wt[:, 1], rt[:, 0] * wt[:, 1] - rt[:, 1] * wt[:, 0]], -1)
-                arms[h.frames, h.muscle] -= np.einsum("kj,kjc->kc", cf, jw)
+                arms[:, wp.muscle] -= np.einsum("kj,kjc->kc", cf, jb[:, bodies.index(body)])
         for i, p in self._moving:
             m = self._muscle_of[i]
             for ax, (f, cn) in enumerate(zip(p.functions, p.coordinates, strict=True)):
@@ -534,48 +562,185 @@ class OsimMusclePaths:
                     arms[:, m, k] -= w[:, i, 2] * dl
         return lengths, arms
 
-    def _wrap_hits(self, tf: dict, pos: np.ndarray, use: np.ndarray, prev: np.ndarray,
-                   dist: np.ndarray) -> list[_WrapHit]:
-        """The wrapped segments of every wrapped muscle, per frame (OpenSim's choice among the
-        segments of a wrap's range: the first the cylinder cuts, else the one the wrap lengthens
-        least)."""
+    def _wrapped_paths(self, tf: dict, pos: np.ndarray, active: np.ndarray
+                       ) -> list[_WrappedPath]:
+        """Every wrapped muscle's path over its cylinders, per frame, as OpenSim builds it
+        (``GeometryPath::applyWrapObjects``): each wrap in turn takes out its tangent points and
+        wraps one segment of its range of the path as it stands (the first the cylinder cuts,
+        else the one lengthened least; never the arc of another wrap), inserting its tangent
+        points there; with several wraps this repeats (at most :data:`WRAP_PASSES` times) until
+        the length changes by less than :data:`WRAP_PASS_TOL` m. The path is kept as nodes per
+        frame: the muscle's active points and the tangent points, in order. The frames of a
+        muscle whose wraps do not settle within the passes (its path at the edge of a cylinder,
+        touching it in one pass and not the next) are kept in :attr:`unsettled` (muscle ->
+        frames), with the last pass's path, and named in a warning."""
         n = pos.shape[0]
         rows = np.arange(n)
-        out: list[_WrapHit] = []
-        for m, lo, hi, cyl in self._wraps:
-            o, th = tf[cyl.body]
-            zb = self._z.get(cyl.body, 0.0) if self.keep_out_of_plane else 0.0
-            c, s = np.cos(th), np.sin(th)
-            rw = np.asarray(cyl.rotation)
-            tw = np.asarray(cyl.translation)
-            org = np.concatenate([o, np.full((n, 1), zb)], axis=1)  # the body's origin
-            best = np.full(n, -1)
-            best_change = np.full(n, np.inf)
-            locked = np.zeros(n, dtype=bool)
-            segs = []
-            for j, i in enumerate(range(lo + 1, hi + 1)):
-                a = np.maximum(prev[:, i], 0)
-                # the ends in the cylinder's frame: Rwᵀ (R(θ)ᵀ (p − o) − t), per row
-                ends = [(_rotate_z(pt - org, c, -s) - tw) @ rw for pt in (pos[rows, a], pos[:, i])]
-                res = wrap_cylinder(*ends, cyl)
-                ok = use[:, i] & (prev[:, i] >= lo) & res.wraps
-                change = res.length - dist[:, i]
-                take = ok & ~locked & (res.mandatory | (change < best_change))
-                best[take] = j
-                best_change[take] = change[take]
-                locked |= take & res.mandatory
-                segs.append((i, a, res, change))
-            for j, (i, a, res, change) in enumerate(segs):
-                f = np.flatnonzero(best == j)
-                if not f.size:
-                    continue
-                cf, sf = c[f], s[f]
-                # (a point of the body relative to its origin, in ground: rotated, planar part)
-                r1 = _rotate_z(tw + res.t1[f] @ rw.T, cf, sf)[:, :2]
-                r2 = _rotate_z(tw + res.t2[f] @ rw.T, cf, sf)[:, :2]
-                out.append(_WrapHit(m, f, a[f], i, change[f], _rotate_z(res.e1[f] @ rw.T, cf, sf),
-                                    _rotate_z(res.e2[f] @ rw.T, cf, sf), r1, r2, cyl.body))
+        self.unsettled = {}
+        frames = {}
+        for body in {cyl.body for _, ws in self._wraps for *_, cyl in ws}:
+            o, th = tf[body]
+            zb = self._z.get(body, 0.0) if self.keep_out_of_plane else 0.0
+            frames[body] = (np.concatenate([o, np.full((n, 1), zb)], axis=1), np.cos(th),
+                            np.sin(th))
+        out = []
+        for m, ws in self._wraps:
+            s0 = int(self._starts[m])
+            n_pts = len(self.muscles[m].points)
+            k = len(ws)
+            size = n_pts + 2 * k
+            act = active[:, s0:s0 + n_pts]
+            order = np.argsort(~act, axis=1, kind="stable")  # the active points first, in order
+            count = act.sum(axis=1)
+            nodes = np.zeros((n, size, 3))
+            nodes[:, :n_pts] = pos[rows[:, None], s0 + order]
+            orig = np.full((n, size), -1)
+            orig[:, :n_pts] = np.where(np.arange(n_pts) < count[:, None], order, -1)
+            wrap = np.full((n, size), -1)  # a tangent point's wrap (its index in ws)
+            arc = np.zeros((n, size))  # at a wrap's second tangent point: the helix's length
+            done = np.zeros(n, dtype=bool)
+            last = np.full(n, np.inf)
+            for _ in range(1 if k == 1 else WRAP_PASSES):
+                for i, (lo, hi, cyl) in enumerate(ws):
+                    # take out this wrap's tangent points (where still iterating)
+                    keep = (np.arange(size) < count[:, None]) & ~((wrap == i) & ~done[:, None])
+                    idx = np.argsort(~keep, axis=1, kind="stable")
+                    nodes, orig, wrap, arc = (a[rows[:, None], idx] for a in (nodes, orig, wrap,
+                                                                               arc))
+                    count = keep.sum(axis=1)
+                    best, res_j = self._best_segment(nodes, orig, wrap, count, done, lo, hi, cyl,
+                                                     frames[cyl.body], ws)
+                    ins = best >= 0
+                    if not ins.any():
+                        continue
+                    # insert the tangent points after the chosen segment's first node
+                    b = np.where(ins, best, size)[:, None]
+                    slot = np.arange(size)[None, :]
+                    src = np.where(slot <= b, slot, np.maximum(slot - 2, 0))
+                    nodes, orig, wrap, arc = (a[rows[:, None], src] for a in (nodes, orig, wrap,
+                                                                               arc))
+                    f = np.flatnonzero(ins)
+                    t1, t2, helix = self._pick(res_j, best, f)
+                    bf = best[f]
+                    for off, tp in ((1, t1), (2, t2)):
+                        nodes[f, bf + off] = tp
+                        orig[f, bf + off] = -1
+                        wrap[f, bf + off] = i
+                        arc[f, bf + off] = helix if off == 2 else 0.0
+                    count = count + 2 * ins
+                length = _node_length(nodes, wrap, arc, count)
+                if k > 1:
+                    done |= np.abs(length - last) < WRAP_PASS_TOL
+                    last = length
+                    if done.all():
+                        break
+            if not done.all() and k > 1:  # (the wraps take turns without settling: a path
+                # at the edge of a cylinder, touching it in one pass and not in the next)
+                self.unsettled[self.muscles[m].name] = np.flatnonzero(~done)
+            out.append(self._node_weights(m, n_pts, nodes, orig, wrap, count, length, ws,
+                                          frames))
         return out
+
+    @staticmethod
+    def _pick(res_j: list, best: np.ndarray, f: np.ndarray
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The chosen segments' tangent points (ground, ``(k, 3)``) and helix lengths at the
+        frames ``f``: from the candidate results ``res_j`` (per segment ``(t1, t2, helix)`` in
+        ground, or None)."""
+        t1 = np.zeros((f.size, 3))
+        t2 = np.zeros((f.size, 3))
+        helix = np.zeros(f.size)
+        for j, r in enumerate(res_j):
+            if r is None:
+                continue
+            sel = best[f] == j
+            if sel.any():
+                t1[sel], t2[sel], helix[sel] = r[0][f[sel]], r[1][f[sel]], r[2][f[sel]]
+        return t1, t2, helix
+
+    @staticmethod
+    def _best_segment(nodes: np.ndarray, orig: np.ndarray, wrap: np.ndarray, count: np.ndarray,
+                      done: np.ndarray, lo: int, hi: int, cyl: WrapCylinder, frame: tuple,
+                      ws: list) -> tuple[np.ndarray, list]:
+        """The segment of the path (its first node's slot; −1: none) that ``cyl`` wraps per
+        frame, among those between the active points of the range ``lo``–``hi`` (the first
+        the cylinder cuts, else the one lengthened least; not an arc of another wrap, and not
+        where ``done``), and per candidate slot its tangent points and helix length in ground
+        (None where no frame wraps it)."""
+        n, size = orig.shape
+        org, c, s = frame
+        rw = np.asarray(cyl.rotation)
+        tw = np.asarray(cyl.translation)
+        slot = np.arange(size)[None, :]
+        valid = slot < count[:, None]
+        in_range = valid & (orig >= lo) & (orig <= hi)
+        has = in_range.any(axis=1)
+        start = np.argmax(in_range, axis=1)
+        end = size - 1 - np.argmax(in_range[:, ::-1], axis=1)
+        names = np.array([w[2].name for w in ws] + [""])  # (−1: an active point, no object)
+        obj = names[wrap]
+        best = np.full(n, -1)
+        best_change = np.full(n, np.inf)
+        locked = np.zeros(n, dtype=bool)
+        res_j: list = []
+        for j in range(size - 1):
+            ok = has & (j >= start) & (j < end) & (j + 1 < count) & ~done
+            ok &= ~((wrap[:, j] >= 0) & (wrap[:, j + 1] >= 0) & (obj[:, j] == obj[:, j + 1]))
+            if not ok.any():
+                res_j.append(None)
+                continue
+            p, q = nodes[:, j], nodes[:, j + 1]
+            # the ends in the cylinder's frame: Rwᵀ (R(θ)ᵀ (p − o) − t), per row
+            res = wrap_cylinder(*((_rotate_z(v - org, c, -s) - tw) @ rw for v in (p, q)), cyl)
+            ok &= res.wraps
+            change = res.length - np.linalg.norm(q - p, axis=1)
+            take = ok & ~locked & (res.mandatory | (change < best_change))
+            best[take] = j
+            best_change[take] = change[take]
+            locked |= take & res.mandatory
+            t1 = org + _rotate_z(tw + res.t1 @ rw.T, c, s)
+            t2 = org + _rotate_z(tw + res.t2 @ rw.T, c, s)
+            helix = res.length - np.linalg.norm(t1 - p, axis=1) - np.linalg.norm(q - t2, axis=1)
+            res_j.append((t1, t2, helix))
+        return best, res_j
+
+    def _node_weights(self, m: int, n_pts: int, nodes: np.ndarray, orig: np.ndarray,
+                      wrap: np.ndarray, count: np.ndarray, length: np.ndarray, ws: list,
+                      frames: dict) -> _WrappedPath:
+        """The :class:`_WrappedPath` of a muscle's final nodes: each straight segment's unit
+        vector subtracted at its start and added at its end (an arc between a wrap's tangent
+        points, held on its body, adds nothing)."""
+        n, size = orig.shape
+        rows = np.arange(n)
+        w_node = np.zeros((n, size, 3))
+        for j in range(size - 1):
+            straight = (j + 1 < count) & ~((wrap[:, j] >= 0) & (wrap[:, j] == wrap[:, j + 1]))
+            d = nodes[:, j + 1] - nodes[:, j]
+            nd = np.linalg.norm(d, axis=1)
+            e = np.where((straight & (nd > 0))[:, None], d / np.where(nd > 0, nd, 1.0)[:, None],
+                         0.0)
+            w_node[:, j] -= e
+            w_node[:, j + 1] += e
+        w = np.zeros((n, n_pts, 3))
+        tangents = []
+        for j in range(size):
+            on = (orig[:, j] >= 0) & (j < count)  # (slots past the count hold stale nodes)
+            w[rows[on], orig[on, j]] += w_node[on, j]
+        for i, (*_, cyl) in enumerate(ws):
+            org = frames[cyl.body][0]
+            for first in (True, False):
+                r = np.zeros((n, 2))
+                wt = np.zeros((n, 3))
+                for j in range(size):
+                    # (a wrap's first tangent point is followed by its second)
+                    nxt = wrap[:, j + 1] if j + 1 < size else np.full(n, -1)
+                    prv = wrap[:, j - 1] if j > 0 else np.full(n, -1)
+                    sel = ((wrap[:, j] == i) & ((nxt == i) if first else (prv == i))
+                           & (j < count))
+                    r[sel] = nodes[sel, j, :2] - org[sel, :2]
+                    wt[sel] = w_node[sel, j]
+                tangents.append((cyl.body, r, wt))
+        return _WrappedPath(m, length, w, tuple(tangents))
 
     def evaluate(self, values: Mapping[str, np.ndarray], *, kinematics: tuple | None = None
                  ) -> tuple[np.ndarray, np.ndarray]:
