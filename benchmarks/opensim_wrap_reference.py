@@ -9,7 +9,8 @@ flexion, rad), each muscle's length (m) and moment arms about both coordinates (
 twice: ``variant = single`` is the file as it is (one wrap on the path: OpenSim takes the
 tangent points' heights from a plane, without correcting them), ``variant = corrected`` the same
 model with an inactive second wrap object on each wrapped path (:func:`corrected_model`), which
-makes OpenSim iterate its tangent points to within 0.1° of tangency. The package's path is the
+makes OpenSim iterate its tangent points to within 0.1° of tangency (and the same for the
+other wrapped paths, not compared). The package's path is the
 exact geodesic; the test checks it against both.
 
 Run (needs ``pip install -e ".[opensim]"``)::
@@ -42,19 +43,21 @@ def poses() -> pd.DataFrame:
     return pd.DataFrame({"pose": np.arange(24), COORDS[0]: sh, COORDS[1]: el})
 
 
-def corrected_model(text: str) -> str:
-    """The model with an inactive cylinder ``inactive_twin`` on the humerus and a second
-    PathWrap over it on every path that wraps over ``TRI`` (OpenSim then runs its tangency
-    correction: it skips it only when a path has one wrap; the package skips inactive wrap
+def corrected_model(text: str, body: str = "r_humerus") -> str:
+    """The model with an inactive cylinder ``inactive_twin`` on ``body`` and a PathWrap over it
+    added to every PathWrapSet (OpenSim then runs its tangency correction on every wrapped
+    path: it skips it only when a path has one wrap; the package skips inactive wrap
     objects)."""
     twin = ('<WrapCylinder name="inactive_twin"><active>false</active><xyz_body_rotation>0 0 0'
             "</xyz_body_rotation><translation>0 0 0</translation><quadrant>all</quadrant>"
             "<radius>0.001</radius><length>0.001</length></WrapCylinder>")
-    text = text.replace('<WrapCylinder name="TRI">', twin + '<WrapCylinder name="TRI">', 1)
+    at = text.index("<WrapObjectSet", text.index(f'<Body name="{body}"'))
+    at = text.index("<objects>", at) + len("<objects>")
+    text = text[:at] + twin + text[at:]
     extra = ('<PathWrap name="twin"><wrap_object>inactive_twin</wrap_object>'
              "<method>hybrid</method><range>-1 -1</range></PathWrap>")
-    return re.sub(r"(<wrap_object>TRI</wrap_object>.*?</PathWrap>)", lambda m: m.group(1) + extra,
-                  text, flags=re.S)
+    return re.sub(r"(</PathWrap>)(\s*</objects>)", lambda m: m.group(1) + extra + m.group(2),
+                  text)
 
 
 def opensim_paths(osim, model_file: Path, table: pd.DataFrame) -> pd.DataFrame:
