@@ -197,3 +197,28 @@ def test_a_universal_joint_with_its_second_axis_held():
     b = build_fccf_model(parse_osim(pin, source="pin.osim")).body_transforms(vals)
     np.testing.assert_allclose(a["shank"][0], b["shank"][0], atol=1e-12)
     np.testing.assert_allclose(a["shank"][1], b["shank"][1], atol=1e-12)
+
+
+def test_a_small_translation_out_of_the_plane_is_dropped():
+    """A knee translation along the frames' x, which the turn makes the bodies' z (a tibia's
+    mediolateral shift with flexion, RajagopalLaiUhlrich2023's walker knee): within
+    PROJECT_MAX_DROPPED_TRANSLATION_M over the coordinate's range it is dropped (its in-plane
+    part, none, kept) and recorded with its largest shift (0.002 m/rad over ±3 rad: 6 mm); a
+    shift of 0.005 m/rad (15 mm) is refused."""
+    from fccf.bodies.osim import PROJECT_MAX_DROPPED_TRANSLATION_M
+
+    def leg(slope: float) -> str:
+        axes = _axes("1 0 0", "0 1 0", "0 0 1")
+        axes[-1] = syn.transform_axis("translation3", "q", "1 0 0", syn.linear(slope))
+        return _leg(TURN, axes)
+
+    assert PROJECT_MAX_DROPPED_TRANSLATION_M == 0.01
+    om = parse_osim(leg(0.002), source="shift.osim", planar="project")
+    assert om.projection.dropped_z_m["knee.translation3"] == pytest.approx(0.006, abs=1e-12)
+    a = build_fccf_model(om).body_transforms({"q": np.linspace(0.1, 1.9, 5)})
+    b = build_fccf_model(parse_osim(TURNED, source="t.osim")).body_transforms(
+        {"q": np.linspace(0.1, 1.9, 5)})
+    np.testing.assert_allclose(a["shank"][0], b["shank"][0], atol=1e-12)
+    with pytest.raises(ModelFileError, match="coordinate 'q' translates along an axis with a z "
+                                             "component and moves in the plane too"):
+        parse_osim(leg(0.005), source="shift.osim", planar="project")

@@ -949,6 +949,10 @@ PROJECT_MAX_AXIS_TILT_DEG = 20.0
 subtalar's 97° are held)."""
 
 PROJECT_MAX_DROPPED_ROTATION_DEG = 1.0
+#: a rotating coordinate's translation along an axis further out of the plane than the tilt
+#: bound keeps its in-plane part if it moves its body out of the plane by at most this (m) over
+#: the coordinate's range (RajagopalLaiUhlrich2023's walker knee: its tibia's mediolateral shift)
+PROJECT_MAX_DROPPED_TRANSLATION_M = 0.01
 """Largest rotation (deg) about an axis not along z that a held coordinate may make and
 ``planar="project"`` still drop (set to 0): a default that is nearly 0 (DynamicJumperModel's
 pelvis list, −0.03°). A held value that rotates more was chosen: not projectable (hold it at 0).
@@ -991,6 +995,9 @@ class OsimProjection:
     #: ``"joint.axis"`` -> the tilt (deg) out of the plane of a translation axis of a rotating
     #: coordinate whose in-plane part was kept (at most ``max_axis_tilt_deg``)
     flattened: dict[str, float] = field(default_factory=dict)
+    #: ``"joint.axis"`` of :attr:`flattened` -> the largest displacement out of the plane (m)
+    #: that keeping the in-plane part drops, over the coordinate's range
+    dropped_z_m: dict[str, float] = field(default_factory=dict)
 
 
 def _largest_over_range(fn: OsimFunction, rng: tuple[float, float], n: int = 401) -> float:
@@ -1101,10 +1108,16 @@ def _project_joint(
         zt = [a for a in tr if abs(a.axis[2]) > _Z_TOL]
         if zt and c not in held and c in (fold | {c for c in cnames if any(
                 a.coordinate == c and a.kind == "rotation" for a in axes)}) and all(
-                90.0 - _tilt_deg(a.axis) <= proj.max_axis_tilt_deg for a in zt):
+                90.0 - _tilt_deg(a.axis) <= proj.max_axis_tilt_deg
+                or abs(a.axis[2] * _largest_over_range(a.function, coords[c].range))
+                <= PROJECT_MAX_DROPPED_TRANSLATION_M for a in zt):
             # a rotating coordinate's translations along axes tilted out of the plane by at most
-            # the bound (a walker knee's, in its turned frames): their in-plane part kept
+            # the bound, or moving it out of the plane by at most PROJECT_MAX_DROPPED_
+            # TRANSLATION_M (a walker knee's, in its turned frames): their in-plane part kept
             flatten.update(id(a) for a in zt)
+            for a in zt:
+                proj.dropped_z_m[f"{jname}.{a.name}"] = abs(
+                    a.axis[2] * _largest_over_range(a.function, coords[c].range))
             zt = []
         if zt and c not in held:
             if c in fold or len(zt) != len(its) or any(

@@ -510,7 +510,9 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
             "held_at_zero_not_default": {k: float(v) for k, v in proj.zeroed.items()},
             "dropped_rotations_deg": {k: float(v) for k, v in proj.dropped.items()},
             "coupled_rotations_dropped": sorted(proj.coupled_dropped),
-            "flattened_translations_tilt_deg": {k: float(v) for k, v in proj.flattened.items()}}
+            "flattened_translations_tilt_deg": {k: float(v) for k, v in proj.flattened.items()},
+            "flattened_translations_dropped_z_m": {k: float(v)
+                                                   for k, v in proj.dropped_z_m.items()}}
         folded = ", ".join(f"{c} ({tilt:.3g}° from z)" for c, _, tilt in proj.folded.values())
         zeroed = "".join(f" ({k}: its default {v:g} tilts out of the plane)"
                          for k, v in proj.zeroed.items())
@@ -518,7 +520,8 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
                             if k not in proj.coupled_dropped)
         coupled_dropped = ", ".join(f"{k} (up to {proj.dropped[k]:.3g}°)"
                                     for k in sorted(proj.coupled_dropped))
-        flattened = ", ".join(f"{k} ({v:.3g}° out of the plane)"
+        flattened = ", ".join(f"{k} ({v:.3g}° out of the plane, up to "
+                              f"{1e3 * proj.dropped_z_m.get(k, 0.0):.3g} mm along z dropped)"
                               for k, v in proj.flattened.items())
         result.summary["notes"].append(
             f"{spec.model_file}: read on the sagittal plane (osim.planar = \"project\"): held "
