@@ -104,6 +104,7 @@ from fccf.engine.model import Model
 from fccf.exceptions import DataError, ModelFileError
 
 __all__ = [
+    "body_fixed_xyz",
     "check_ik_columns",
     "check_ik_coordinates",
     "check_lowpass",
@@ -1035,9 +1036,13 @@ def _check_projection(source: str, proj: OsimProjection,
         raise ModelFileError(f"{source}: hold names unknown coordinates {unknown}")
 
 
-def _body_fixed_xyz(angles: Sequence[float]) -> np.ndarray:
-    """The rotation matrix ``(3, 3)`` of body-fixed X-Y-Z Euler angles (rad): ``Rx Ry Rz``
-    (an OpenSim frame's ``orientation``)."""
+def body_fixed_xyz(angles: Sequence[float]) -> np.ndarray:
+    """The rotation matrix ``(3, 3)`` of body-fixed X-Y-Z Euler angles: ``Rx Ry Rz``.
+
+    Args:
+        angles: (rad) an OpenSim frame's ``orientation``, a wrap object's
+            ``xyz_body_rotation``.
+    """
     a, b, c = (float(v) for v in angles)
     ca, sa, cb, sb, cc, sc = math.cos(a), math.sin(a), math.cos(b), math.sin(b), math.cos(c), \
         math.sin(c)
@@ -1325,7 +1330,7 @@ def _parse_joint(
                             f"{where}: {kind} axes {a.name!r} and {b.name!r} are collinear "
                             "(OpenSim refuses such a CustomJoint)")
     if turned is not None:  # both frames turned alike: the joint's axes in the bodies' frames
-        rot = _body_fixed_xyz(turned)
+        rot = body_fixed_xyz(turned)
         axes = [TransformAxis(a.name, a.kind, a.coordinate, tuple(float(v) for v in rot @ a.axis),
                               a.function) for a in axes]
         parent = OsimFrame(parent.name, parent.body, parent.translation, (0.0, 0.0, 0.0))

@@ -402,6 +402,8 @@ class OsimMusclePaths:
         self.muscles = read_osim_muscles(fccf) if muscles is None else list(muscles)
         self.coordinates = fccf.coordinate_names
         self._z = _body_z(fccf)
+        #: muscle -> the frames of the last evaluation where its wraps did not settle
+        self.unsettled: dict[str, np.ndarray] = {}
 
     @property
     def names(self) -> list[str]:
@@ -506,8 +508,9 @@ class OsimMusclePaths:
         seg = pos - pos[rows, np.maximum(prev, 0)]
         dist = np.sqrt(np.einsum("npi,npi->np", seg, seg))
         lengths = np.add.reduceat(np.where(use, dist, 0.0), self._starts, axis=1)
+        self.unsettled = {}
         wrapped = self._wrapped_paths(tf, pos, active) if self._wraps else []
-        for name, f in getattr(self, "unsettled", {}).items():
+        for name, f in self.unsettled.items():
             warnings.warn(
                 f"muscle {name!r}: its wraps do not settle at {f.size} of {n} frames (frames "
                 f"{_frames_text(f)}): its path lies at the edge of one of its cylinders there; "
@@ -576,7 +579,6 @@ class OsimMusclePaths:
         frames), with the last pass's path, and named in a warning."""
         n = pos.shape[0]
         rows = np.arange(n)
-        self.unsettled = {}
         frames = {}
         for body in {cyl.body for _, ws in self._wraps for *_, cyl in ws}:
             o, th = tf[body]

@@ -51,6 +51,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from fccf.bodies.osim import body_fixed_xyz
+
 __all__ = ["WrapCylinder", "CylinderWrap", "quadrant", "wrap_cylinder", "body_fixed_xyz"]
 
 _TWO_PI = 2.0 * np.pi
@@ -74,20 +76,6 @@ def quadrant(text: str | None) -> tuple[int, int]:
     if name not in ("x", "y", "z") or len(t) - len(name) > 1:
         raise ValueError(f"quadrant {text!r} is none of all, x, +x, -x, y, +y, -y, z, +z, -z")
     return "xyz".index(name), sign
-
-
-def body_fixed_xyz(angles: tuple[float, float, float]) -> np.ndarray:
-    """The rotation matrix ``(3, 3)`` of body-fixed X-Y-Z Euler angles: ``Rx Ry Rz``.
-
-    Args:
-        angles: OpenSim's ``xyz_body_rotation`` (rad).
-    """
-    a, b, c = (float(v) for v in angles)
-    ca, sa, cb, sb, cc, sc = np.cos(a), np.sin(a), np.cos(b), np.sin(b), np.cos(c), np.sin(c)
-    rx = np.array([[1, 0, 0], [0, ca, -sa], [0, sa, ca]])
-    ry = np.array([[cb, 0, sb], [0, 1, 0], [-sb, 0, cb]])
-    rz = np.array([[cc, -sc, 0], [sc, cc, 0], [0, 0, 1]])
-    return rx @ ry @ rz
 
 
 @dataclass(frozen=True)
