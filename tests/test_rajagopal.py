@@ -108,3 +108,46 @@ def test_live_opensim_rajagopal_paths(model, tmp_path):
                 assert -1e-12 <= excess <= tol_l, (name, i, excess)
                 assert arms[i, j, k] == pytest.approx(
                     mus.computeMomentArm(state, cs.get("hip_flexion_r")), abs=tol_r), (name, i)
+
+
+@pytest.mark.opensim
+def test_live_opensim_rajagopal_inverse_dynamics(tmp_path):
+    """OpenSim's InverseDynamicsTool on the whole Rajagopal2016 (no loads, no muscles) over a
+    motion the projection leaves exact: pelvis tilt, translations, hips and lumbar extension
+    moving, every other coordinate at 0 (the folded knees and ankles unmoved, their turned frames
+    and dropped rotations at their neutral values). The package reads the model projected; the
+    moving coordinates' generalized forces equal OpenSim's within 1e-6 N·m or N (measured 5e-9 to
+    1e-8 on peaks of 26–1000: the whole body's masses and inertias through its turned-frame
+    joints)."""
+    osim = pytest.importorskip("opensim")
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benchmarks"))
+    import xml.etree.ElementTree as ET
+
+    import opensim_reference
+
+    from fccf.bodies.osim import inverse_dynamics_from_ik
+    from fccf.motion.io import write_sto
+
+    t = np.round(np.arange(0.0, 1.0 + 1e-9, 0.005), 6)
+    w = 2 * np.pi
+    # every coordinate of the file at 0 (the patellas' coupled ones left to their couplers)
+    names = [c.get("name") for c in ET.parse(MODEL).getroot().iter("Coordinate")]
+    motion = {"time": t, **{c: np.zeros(t.size) for c in names if not c.endswith("_beta")}}
+    motion |= {"pelvis_tilt": np.degrees(0.1 * np.sin(w * t)),
+              "pelvis_tx": 1.2 * t, "pelvis_ty": 0.95 + 0.02 * np.sin(2 * w * t),
+              "hip_flexion_r": np.degrees(0.5 * np.sin(w * t)),
+              "hip_flexion_l": np.degrees(-0.5 * np.sin(w * t)),
+              "lumbar_extension": np.degrees(0.1 * np.cos(w * t))}
+    mot = tmp_path / "raj_ik.mot"
+    write_sto(mot, motion, name="Coordinates", in_degrees=True)
+    os_id, _ = opensim_reference.inverse_dynamics_tool(
+        osim, MODEL, mot, tmp_path, "raj_id", time_range=(0.2, 0.8), exclude_muscles=True)
+    fm = build_fccf_model(read_osim(MODEL, planar="project"))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", UserWarning)  # (the held coordinates' columns)
+        ours = inverse_dynamics_from_ik(fm, mot, None, lowpass_hz=None,
+                                        time_range=(0.2, 0.8)).generalized_forces
+    np.testing.assert_allclose(ours["time"], os_id["time"], atol=1e-9)
+    for c in ("pelvis_tilt_moment", "pelvis_tx_force", "pelvis_ty_force", "hip_flexion_r_moment",
+              "hip_flexion_l_moment", "lumbar_extension_moment"):
+        np.testing.assert_allclose(ours[c], os_id[c], rtol=0, atol=1e-6, err_msg=c)
