@@ -594,3 +594,60 @@ report = false
     for col in ("shoulder_reserve", "elbow_reserve"):
         np.testing.assert_allclose(ours[col], theirs[col], rtol=0, atol=2e-4, err_msg=col)
     assert theirs["BRA"].max() > 0.2  # the wrapped muscle carries the elbow
+
+
+def _arm_scenario(tmp_path: Path, name: str, model: Path, ik: Path, act: Path,
+                  extra: str = "") -> Path:
+    scn = tmp_path / f"{name}.toml"
+    scn.write_text(f"""[scenario]
+name = "{name}"
+kind = "osim"
+[osim]
+model = "{model}"
+{extra}
+ik = "{ik}"
+actuators = "{act}"
+lowpass_hz = false
+mode = "opensim"
+time_range_s = [0.1, 0.9]
+sto_name = "arm"
+[allocation]
+criteria = ["quadratic"]
+solver = "NATIVE"
+[output]
+report = false
+""")
+    return scn
+
+
+def test_muscles_left_out_by_the_scenario(tmp_path):
+    """arm26 with ``osim.exclude_muscles = ["TRIlong", "BIClong"]`` (their ellipsoid wraps are
+    not read) runs as the same file with those muscles cut out (activations equal to 1e-12), the
+    summary naming them; a name that is no muscle of the model is refused at validation, with
+    the closest name."""
+    from fccf.motion.io import read_sto
+    from musclealloc.app.runner import run_scenario
+    from musclealloc.app.scenario import load_scenario
+    from musclealloc.exceptions import ScenarioError
+
+    model, ik, act = _arm4_files(tmp_path)
+    runs = {}
+    for name, path, extra in (("cut", model, ""),
+                              ("left_out", ARM, 'exclude_muscles = ["TRIlong", "BIClong"]')):
+        with _quiet():
+            run_scenario(load_scenario(_arm_scenario(tmp_path, name, path, ik, act, extra)),
+                         tmp_path / "out")
+        runs[name] = read_sto(next((tmp_path / "out" / name).rglob(
+            "arm_StaticOptimization_activation.sto")))
+    assert list(runs["cut"].columns) == list(runs["left_out"].columns)
+    for c in runs["cut"].columns:
+        np.testing.assert_allclose(runs["left_out"][c], runs["cut"][c], rtol=0, atol=1e-12)
+    import json
+
+    summary = json.loads((tmp_path / "out" / "left_out" / "summary.json").read_text())
+    assert summary["excluded_muscles"] == ["TRIlong", "BIClong"]
+    bad = _arm_scenario(tmp_path, "bad", ARM, ik, act, 'exclude_muscles = ["BIClng"]')
+    with pytest.raises(ScenarioError, match=r"\[osim\] exclude_muscles: 'BIClng': no muscle of "
+                                            r".*arm26_planar.osim so named \('BIClng': did you "
+                                            r"mean 'BIClong'\?\)"):
+        load_scenario(bad)

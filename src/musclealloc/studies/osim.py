@@ -13,7 +13,8 @@ from __future__ import annotations
 import contextlib
 import time
 import warnings
-from collections.abc import Iterator
+import xml.etree.ElementTree as ET
+from collections.abc import Iterator, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, ClassVar
@@ -63,6 +64,9 @@ class OsimStudy(CheckedSpec):
     max_axis_tilt_deg: float = field(default=20.0, metadata=toml_key(
         "osim.max_axis_tilt_deg", "the projection folds a rotation axis within this of z, "
         "holds one farther (degrees; planar = \"project\")", positive=True))
+    exclude_muscles: tuple[str, ...] = field(default=(), metadata=toml_key(
+        "osim.exclude_muscles", "muscles of the model left out, as if each were "
+        "<appliesForce>false</appliesForce> in the file (named in the summary)"))
     ik_file: FilePath | None = field(default=None, metadata=toml_key(
         "osim.ik", "IK coordinates .mot"))
     external_loads_file: FilePath | None = field(default=None, metadata=toml_key(
@@ -96,11 +100,13 @@ class OsimStudy(CheckedSpec):
             StudyError: at ``osim.lowpass_hz`` naming the cut-off and the Nyquist frequency, or
                 at ``osim.time_range_s`` naming the data's times.
         """
-        if self.model_file is not None and (self.planar == "project"
+        if self.model_file is not None and (self.planar == "project" or self.exclude_muscles
                                             or self.actuators_file is not None):
             om = self._checked_model()
             if om is not None and self.actuators_file is not None:
                 self._check_actuators(om)
+            if om is not None and self.exclude_muscles:
+                exclude_muscles(om, self.exclude_muscles)
         if self.ik_file is None or (self.time_range_s is None and self.lowpass_hz is None):
             return
         from fccf.bodies.osim import check_lowpass, check_time_range
@@ -289,6 +295,44 @@ class OsimResult(StudyResult):
 FOOT_HEIGHT_PERCENTILE = 10.0
 
 
+def exclude_muscles(om: Any, names: Sequence[str]) -> list[str]:
+    """Turn off the muscles ``names`` of the OpenSim model ``om`` (an ``OsimModel``, before its
+    muscles are read): each as if it were ``<appliesForce>false</appliesForce>`` in the file,
+    which OpenSim honours too (a muscle with a wrap object the package does not read, left out
+    of the analysis). Returns the names turned off.
+
+    Args:
+        om: the model (its ForceSet's elements are changed in place).
+        names: muscle names of its ForceSet.
+
+    Raises:
+        StudyError: at ``osim.exclude_muscles``, naming a name that is no muscle of the model
+            (and the closest muscle's name).
+    """
+    from fccf.bodies.osim import _closest
+
+    fs = om.model_set("ForceSet")
+    objects = fs.find("objects") if fs is not None else None
+    muscles = {el.get("name", ""): el for el in (objects if objects is not None else ())
+               if isinstance(el.tag, str) and el.tag.endswith("Muscle")}
+    unknown = [n for n in names if n not in muscles]
+    if unknown:
+        hints = "".join(f" ({n!r}: did you mean {c!r}?)" for n in unknown
+                        if (c := _closest(n, list(muscles))) is not None)
+        raise StudyError("osim.exclude_muscles",
+                         f"{', '.join(map(repr, unknown))}: no muscle of {om.source} so named"
+                         f"{hints}")
+    for n in names:
+        el = muscles[n]
+        for tag in ("appliesForce", "isDisabled"):  # (OpenSim 4 and 3 spell it)
+            old = el.find(tag)
+            if old is not None:
+                el.remove(old)
+        flag = ET.SubElement(el, "appliesForce")
+        flag.text = "false"
+    return list(names)
+
+
 def _contact_measures(idr: Any, external_loads: Any
                       ) -> tuple[dict[str, np.ndarray], dict[str, float]]:
     """Per foot: each heel strike of its ground reaction (the force of an ExternalForce applied
@@ -390,11 +434,16 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
     lp = spec.lowpass_hz
     tr = None if spec.time_range_s is None else tuple(spec.time_range_s)
     model: Any = spec.model_file
-    if spec.planar == "project":  # (read here: the projection's options are the scenario's)
+    if spec.planar == "project" or spec.exclude_muscles:  # (read here: the projection's
+        # options and the muscles left out are the scenario's)
         from fccf.bodies.osim import build_fccf_model, read_osim
 
         with stage("osim.model", f"cannot read {spec.model_file}"):
-            model = build_fccf_model(read_osim(spec.model_file, **spec._read_options()))
+            om = read_osim(spec.model_file, **spec._read_options())
+        if spec.exclude_muscles:
+            exclude_muscles(om, spec.exclude_muscles)
+        with stage("osim.model", f"cannot read {spec.model_file}"):
+            model = build_fccf_model(om)
     with stage("osim", "cannot build the static optimisation"), _three_d_hint(spec):
         study = build_static_optimization(
             model, spec.ik_file, spec.external_loads_file, spec.actuators_file,
@@ -492,6 +541,11 @@ def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
         for side, h in heights.items():
             result.summary["legs"].setdefault(side, {})["foot_height_m"] = h
     om = getattr(idr.fccf, "osim", None)
+    if spec.exclude_muscles:
+        result.summary["excluded_muscles"] = list(spec.exclude_muscles)
+        result.summary["notes"].append(
+            f"muscles left out (osim.exclude_muscles, as if <appliesForce>false</appliesForce> "
+            f"in {spec.model_file}): {', '.join(spec.exclude_muscles)}")
     coupled = getattr(om, "coupled", {})
     if coupled:  # (OpenSim's ID reports these coordinates apart: say where their forces are)
         result.summary["coupled_coordinates"] = {d: {"independent": i, "constraint": c}
