@@ -567,24 +567,7 @@ def test_live_opensim_static_optimization_over_a_cylinder(tmp_path):
     osim.AnalyzeTool(str(setup)).run()
     theirs = read_sto(tmp_path / "opensim" / "arm_StaticOptimization_activation.sto")
 
-    scn = tmp_path / "arm.toml"
-    scn.write_text(f"""[scenario]
-name = "arm"
-kind = "osim"
-[osim]
-model = "{model.name}"
-ik = "{ik.name}"
-actuators = "{act.name}"
-lowpass_hz = false
-mode = "opensim"
-time_range_s = [0.1, 0.9]
-sto_name = "arm"
-[allocation]
-criteria = ["quadratic"]
-solver = "NATIVE"
-[output]
-report = false
-""")
+    scn = _arm_scenario(tmp_path, "arm", model, ik, act)
     run_scenario(load_scenario(scn), tmp_path / "out")
     ours = read_sto(next((tmp_path / "out").rglob("arm_StaticOptimization_activation.sto")))
     assert len(ours) == len(theirs) == 81
