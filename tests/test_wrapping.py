@@ -289,13 +289,14 @@ def _segments_clear_of(nodes: np.ndarray, centre: np.ndarray, r: float) -> float
 
 
 @pytest.mark.parametrize("quads", [("all", "all"), ("+x", "-x")])
-def test_two_cylinders_on_one_path(quads, monkeypatch):
+def test_two_cylinders_on_one_path(quads):
     """Two wraps on one path, applied in turn until the path settles (Rajagopal2016's
     gastrocnemii wrap the femur's condyles and the shank). Where both touch, the path is the
     geodesic over both: every straight part tangent to the cylinder at its tangent points, none
     entering either cylinder; everywhere the moment arms are the lengths' central differences
     (1e-7 m). The frames where the wraps take turns without settling (the path at the edge of a
-    cylinder: here q = −0.19 and −0.09 with both cylinders unconstrained) are named in a warning."""
+    cylinder: here q = −0.19 and −0.09 with both cylinders unconstrained) are named in a warning.
+    The path is read back as ``OsimMusclePaths.path_points`` gives it."""
     paths = _paths(_two_cylinders(quads))
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
@@ -313,37 +314,24 @@ def test_two_cylinders_on_one_path(quads, monkeypatch):
     with _quiet():
         fd = -(paths.lengths({"q": Q2 + h}) - paths.lengths({"q": Q2 - h}))[:, 0] / (2 * h)
     np.testing.assert_allclose(arms[:, 0, 0], fd, rtol=0, atol=1e-7)
-    # the geodesic over both, at the frames where both touch (the path's nodes, taken from the
-    # package as it builds the weights)
-    from musclealloc.muscles import osim as mo
-
-    seen = []
-    keep = mo.OsimMusclePaths._node_weights
-
-    def spy(self, m, n_pts, nodes, orig, wrap, count, length, ws, frames):
-        seen.append((nodes.copy(), wrap.copy(), count.copy()))
-        return keep(self, m, n_pts, nodes, orig, wrap, count, length, ws, frames)
-
-    monkeypatch.setattr(mo.OsimMusclePaths, "_node_weights", spy)
+    # the geodesic over both, at the frames where both touch (the path as the package gives it)
     with _quiet():
-        paths.lengths({"q": Q2})
-    nodes, wrap, count = seen[0]
+        pts_all, labels = paths.path_points({"q": Q2})["m1"]
     both = 0
     for f, q in enumerate(Q2):
         if f in unsettled:
             continue
-        pts = nodes[f, :count[f], :2]
-        centres = {0: np.zeros(2), 1: 0.25 * np.array([np.sin(q), -np.cos(q)])}
-        radii = {0: 0.05, 1: 0.03}
-        kinds = set(wrap[f, :count[f]].tolist()) - {-1}
-        both += kinds == {0, 1}
-        for i in (0, 1):
+        pts = pts_all[f, :len(labels[f]), :2]
+        centres = {"a": np.zeros(2), "b": 0.25 * np.array([np.sin(q), -np.cos(q)])}
+        radii = {"a": 0.05, "b": 0.03}
+        on = [lab.split(".")[0] if "." in lab else None for lab in labels[f]]
+        both += {"a", "b"} <= set(on)
+        for i in ("a", "b"):
             assert _segments_clear_of(pts, centres[i], radii[i]) > -1e-9, (f, i)
-        for j in range(count[f]):
-            i = wrap[f, j]
-            if i < 0:
+        for j, i in enumerate(on):
+            if i is None:
                 continue
-            nb = pts[j - 1] if j and wrap[f, j - 1] != i else pts[j + 1]
+            nb = pts[j - 1] if labels[f][j].endswith("T1") else pts[j + 1]
             radial = pts[j] - centres[i]
             assert abs(np.dot(radial / radii[i], (nb - pts[j]) / np.linalg.norm(nb - pts[j]))
                        ) < 1e-9, (f, j)
@@ -634,3 +622,20 @@ def test_muscles_left_out_by_the_scenario(tmp_path):
                                             r".*arm26_planar.osim so named \('BIClng': did you "
                                             r"mean 'BIClong'\?\)"):
         load_scenario(bad)
+
+
+def test_path_points_describe_the_path():
+    """``path_points``: the active points and the tangent points in order, labelled; their
+    straight segments and the helix between a wrap's tangent points add up to the length
+    (the pendulum over its hinge: at q = 0.213 it wraps, at 1.0 it does not)."""
+    paths = _paths(_pendulum())
+    q = np.array([0.213, 1.0])
+    pts, labels = paths.path_points({"q": q})["m1"]
+    assert labels == [["m1-P1", "cyl.T1", "cyl.T2", "m1-P2"], ["m1-P1", "m1-P2"]]
+    assert np.isnan(pts[1, 2:]).all()
+    d, r = 0.3, 0.05
+    arc = r * (np.pi - 0.213 - 2 * np.arccos(r / d))
+    seg = np.linalg.norm(np.diff(pts[0], axis=0), axis=1)
+    np.testing.assert_allclose(seg[0] + arc + seg[2], paths.lengths({"q": q})[0, 0], atol=1e-14)
+    np.testing.assert_allclose(np.linalg.norm(pts[1, 1] - pts[1, 0]),
+                               paths.lengths({"q": q})[1, 0], atol=1e-14)

@@ -383,6 +383,10 @@ class _WrappedPath:
     length: np.ndarray
     w: np.ndarray
     tangents: tuple[tuple[str, np.ndarray, np.ndarray], ...]
+    #: the final path's nodes: positions ``(n, size, 3)`` in ground, each node's path point
+    #: (the muscle's own numbering; −1 for a tangent point), wrap (index; −1 for a path point),
+    #: and the count of nodes per frame ``(n,)``
+    nodes: tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None = None
 
 
 class OsimMusclePaths:
@@ -510,6 +514,7 @@ class OsimMusclePaths:
         lengths = np.add.reduceat(np.where(use, dist, 0.0), self._starts, axis=1)
         self.unsettled = {}
         wrapped = self._wrapped_paths(tf, pos, active) if self._wraps else []
+        self._last = (pos, active, wrapped)  # (for path_points)
         for name, f in self.unsettled.items():
             warnings.warn(
                 f"muscle {name!r}: its wraps do not settle at {f.size} of {n} frames (frames "
@@ -742,7 +747,7 @@ class OsimMusclePaths:
                     r[sel] = nodes[sel, j, :2] - org[sel, :2]
                     wt[sel] = w_node[sel, j]
                 tangents.append((cyl.body, r, wt))
-        return _WrappedPath(m, length, w, tuple(tangents))
+        return _WrappedPath(m, length, w, tuple(tangents), (nodes, orig, wrap, count))
 
     def evaluate(self, values: Mapping[str, np.ndarray], *, kinematics: tuple | None = None
                  ) -> tuple[np.ndarray, np.ndarray]:
@@ -750,6 +755,53 @@ class OsimMusclePaths:
         ``(n_frames, n_muscles, n_coordinates)`` m, in one pass; ``kinematics``: the model's
         ``body_jacobians(values)`` when already computed."""
         return self._evaluate(values, True, kinematics)
+
+    def path_points(self, values: Mapping[str, np.ndarray]
+                    ) -> dict[str, tuple[np.ndarray, list[list[str]]]]:
+        """Every muscle's path as it is at the coordinate values, to look at or draw: per muscle
+        ``(points, labels)``, ``points (n_frames, k, 3)`` m in ground (the active path points
+        and, over a wrap, its two tangent points, in order; NaN past a frame's last), and per
+        frame the labels (the path point's name, or ``"<wrap object>.T1"`` / ``".T2"``).
+
+        Args:
+            values: coordinate values ``{name: (n_frames,)}`` (rad, m; missing ones take their
+                defaults).
+        """
+        self._evaluate(values, False)
+        if not self.muscles:
+            return {}
+        pos, active, wrapped = self._last
+        n = pos.shape[0]
+        by_muscle = {wp.muscle: wp for wp in wrapped}
+        out = {}
+        for m, mus in enumerate(self.muscles):
+            s0, n_pts = int(self._starts[m]), len(mus.points)
+            wp = by_muscle.get(m)
+            if wp is None:  # the active points in order
+                act = active[:, s0:s0 + n_pts]
+                order = np.argsort(~act, axis=1, kind="stable")
+                count = act.sum(axis=1)
+                nodes = pos[np.arange(n)[:, None], s0 + order]
+                orig, wrap = order, np.full(order.shape, -1)
+            else:
+                nodes, orig, wrap, count = wp.nodes
+            names = [mus.points[i].name for i in range(n_pts)]
+            objects = [w.cylinder.name for w in mus.wraps]
+            pts = np.full(nodes.shape, np.nan)
+            labels = []
+            for f in range(n):
+                k = int(count[f])
+                pts[f, :k] = nodes[f, :k]
+                lab = []
+                for j in range(k):
+                    if wrap[f, j] < 0:
+                        lab.append(names[orig[f, j]])
+                    else:
+                        first = j + 1 < k and wrap[f, j + 1] == wrap[f, j]
+                        lab.append(f"{objects[wrap[f, j]]}.{'T1' if first else 'T2'}")
+                labels.append(lab)
+            out[mus.name] = (pts, labels)
+        return out
 
     def lengths(self, values: Mapping[str, np.ndarray]) -> np.ndarray:
         """Path lengths ``(n_frames, n_muscles)`` m at the coordinate values."""
