@@ -44,3 +44,15 @@ def test_each_model_gets_one_line_saying_how_it_is_read(tmp_path, capsys):
     assert lines[3] == "1 planar, 1 projected, 1 refused of 3 models"
     assert _tool().main([str(tmp_path / "none")]) == 2
     assert capsys.readouterr().err == f"{tmp_path / 'none'}: no such file or folder\n"
+
+
+def test_a_model_some_of_whose_muscles_do_not_read(capsys):
+    """arm26 (planar axes): its muscles read one by one, the two over ellipsoids named, with how
+    to leave them out."""
+    arm = Path(__file__).parent / "data" / "opensim" / "arm26_planar.osim"
+    assert _tool().main([str(arm)]) == 0
+    line = capsys.readouterr().out.splitlines()[0]
+    assert line.startswith(f"partial     {arm}: read planar: 2 bodies, 2 coordinates; 4 of 6 "
+                           "muscles read, not TRIlong, BIClong (leave them out: [osim] "
+                           "exclude_muscles): muscle 'TRIlong', wrap 'TRIlong-wrap-ellipsoid': "
+                           "wrap object 'TRIlonghh' on 'r_humerus' is a WrapEllipsoid")

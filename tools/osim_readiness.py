@@ -23,8 +23,9 @@ import numpy as np
 
 
 def readiness(path: Path) -> tuple[str, str]:
-    """``(status, text)`` of one model: status ``planar``, ``projected``, ``no muscles``
-    (kinematics and dynamics read, its muscles not) or ``refused``."""
+    """``(status, text)`` of one model: status ``planar``, ``projected``, ``partial`` (read,
+    some of its muscles not: each muscle then read alone, those that fail named), ``no muscles``
+    (kinematics and dynamics read, none of its muscles) or ``refused``."""
     from fccf.bodies.osim import build_fccf_model, read_osim
     from fccf.exceptions import FccfError
     from musclealloc.muscles.osim import OsimMusclePaths
@@ -52,10 +53,41 @@ def readiness(path: Path) -> tuple[str, str]:
                         for c in fm.coordinate_names}
                 paths.lengths(vals)
         except FccfError as exc:  # (MuscleError too)
-            return "no muscles", (f"read {how}: {size}; its muscles not: "
-                                  f"{str(exc).removeprefix(f'{path}: ')}")
+            first = str(exc).removeprefix(f"{path}: ")
+            read, failed = _muscles_one_by_one(fm, path)
+            if not read:
+                return "no muscles", f"read {how}: {size}; its muscles not: {first}"
+            return "partial", (
+                f"read {how}: {size}; {len(read)} of {len(read) + len(failed)} muscles read, "
+                f"not {', '.join(failed)} (leave them out: [osim] exclude_muscles): {first}")
         return how, f"read {how}: {size}, {len(paths.muscles)} muscles"
     return "refused", f"projected: {last}"
+
+
+def _muscles_one_by_one(fm: object, path: Path) -> tuple[list[str], list[str]]:
+    """The model's muscles that read alone and those that do not (names)."""
+    from fccf.exceptions import FccfError
+    from musclealloc.muscles.osim import OsimMusclePaths, read_osim_muscles
+
+    fs = fm.osim.model_set("ForceSet")
+    objects = fs.find("objects") if fs is not None else None
+    names = [el.get("name", "") for el in (objects if objects is not None else ())
+             if isinstance(el.tag, str) and el.tag.endswith("Muscle")]
+    read, failed = [], []
+    for name in names:
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                muscles = read_osim_muscles(fm, names=[name])
+                vals = {c: np.array([fm.osim.coordinates[c].default_value])
+                        for c in fm.coordinate_names}
+                OsimMusclePaths(fm, muscles).lengths(vals)
+        except FccfError:
+            failed.append(name)
+            continue
+        if muscles:  # (a muscle turned off is neither)
+            read.append(name)
+    return read, failed
 
 
 def main(argv: list[str] | None = None) -> int:
