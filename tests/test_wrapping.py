@@ -639,3 +639,17 @@ def test_path_points_describe_the_path():
     np.testing.assert_allclose(seg[0] + arc + seg[2], paths.lengths({"q": q})[0, 0], atol=1e-14)
     np.testing.assert_allclose(np.linalg.norm(pts[1, 1] - pts[1, 0]),
                                paths.lengths({"q": q})[1, 0], atol=1e-14)
+
+
+def test_a_frame_without_coordinates_is_nan_and_quiet():
+    """A NaN coordinate gives that frame NaN lengths and moment arms (no warning: neither the
+    unsettled-wraps one nor numpy's), the other frames as without it."""
+    for text in (_pendulum(), _two_cylinders()):
+        paths = _paths(text)
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            lengths, arms = paths.evaluate({"q": np.array([0.011, np.nan, 0.3])})
+        assert np.isnan(lengths[1]).all() and np.isnan(arms[1]).all()
+        ref, ref_arms = paths.evaluate({"q": np.array([0.011, 0.3])})
+        np.testing.assert_array_equal(lengths[[0, 2]], ref)
+        np.testing.assert_array_equal(arms[[0, 2]], ref_arms)

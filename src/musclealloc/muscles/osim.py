@@ -636,8 +636,8 @@ class OsimMusclePaths:
                         arc[f, bf + off] = helix if off == 2 else 0.0
                     count = count + 2 * ins
                 length = _node_length(nodes, wrap, arc, count)
-                if k > 1:
-                    done |= np.abs(length - last) < WRAP_PASS_TOL
+                if k > 1:  # (a frame without a finite length, NaN coordinates: as it is)
+                    done |= (np.abs(length - last) < WRAP_PASS_TOL) | ~np.isfinite(length)
                     last = length
                     if done.all():
                         break
