@@ -149,3 +149,43 @@ def test_live_opensim_paths():
             for k, c in enumerate(fm.coordinate_names):
                 assert arms[i, j, k] == pytest.approx(
                     mus.computeMomentArm(state, cs.get(c)), abs=1e-9), (name, c)
+
+
+_DEFAULTS = ('<defaults><Thelen2003Muscle name="default"><max_contraction_velocity>15'
+             "</max_contraction_velocity><pennation_angle_at_optimal>0.1"
+             "</pennation_angle_at_optimal><max_isometric_force>999</max_isometric_force>"
+             "</Thelen2003Muscle></defaults>")
+
+
+def test_the_files_defaults_fill_what_a_muscle_leaves_out():
+    """A model's ``<defaults>`` entry of a muscle type gives the properties its muscles leave
+    out (max_contraction_velocity 15, pennation 0.1), not those they give (its max isometric
+    force 100 kept), as OpenSim reads the file."""
+    text = _muscle_doc(_points()).replace('<Model name="synth">', '<Model name="synth">'
+                                          + _DEFAULTS)
+    fm = build_fccf_model(parse_osim(text, source="d.osim"))
+    m = read_osim_muscles(fm)[0]
+    assert (m.max_contraction_velocity, m.pennation_angle_at_optimal, m.max_isometric_force) == (
+        15.0, 0.1, 100.0)
+
+
+@pytest.mark.opensim
+def test_live_opensim_takes_the_files_defaults(tmp_path):
+    """OpenSim 4.6 reads the same: in a process of its own (OpenSim keeps a file's default
+    objects for the rest of the process: every later Thelen muscle without the property would
+    take them)."""
+    import subprocess
+    import sys
+
+    pytest.importorskip("opensim")
+    text = _muscle_doc(_points()).replace('<Model name="synth">', '<Model name="synth">'
+                                          + _DEFAULTS)
+    path = tmp_path / "d.osim"
+    path.write_text(text)
+    code = ("import opensim as o; o.Logger.setLevelString('error'); o.Logger.removeFileSink(); "
+            f"m = o.Model({str(path)!r}); u = m.getMuscles().get('m1'); "
+            "print(u.getMaxContractionVelocity(), u.getPennationAngleAtOptimalFiberLength(), "
+            "u.getMaxIsometricForce())")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=tmp_path).stdout.split()[-3:]
+    assert tuple(float(v) for v in out) == (15.0, 0.1, 100.0)

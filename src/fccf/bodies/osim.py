@@ -80,6 +80,7 @@ Examples:
 
 from __future__ import annotations
 
+import copy
 import math
 import os
 import re
@@ -512,6 +513,8 @@ class OsimModel:
     coupler_functions: dict[str, tuple[OsimFunction, str]] = field(default_factory=dict,
                                                                    repr=False)
     #: the sets read lazily (see :func:`parse_osim`): ``(text, {placeholder tag: fragment})``
+    #: the ForceSet element whose objects took the file's ``<defaults>`` (once)
+    _defaults_merged: ET.Element | None = field(default=None, repr=False, compare=False)
     _deferred: tuple[str, dict[str, str]] | None = field(default=None, repr=False,
                                                           compare=False)
 
@@ -543,7 +546,11 @@ class OsimModel:
         if root is None:
             return None
         model_el = root.find("Model") if root.tag == "OpenSimDocument" else root
-        return None if model_el is None else model_el.find(tag)
+        found = None if model_el is None else model_el.find(tag)
+        if tag == "ForceSet" and found is not None and found is not self._defaults_merged:
+            _merge_defaults(found, model_el.find("defaults"))
+            self._defaults_merged = found
+        return found
 
     def coordinate_names(self) -> list[str]:
         """Coordinates in file order."""
@@ -734,6 +741,25 @@ def read_osim(
 
 
 #: top-level sets of <Model> parsed only when the document is asked for (OsimModel.root)
+def _merge_defaults(force_set: ET.Element, defaults: ET.Element | None) -> None:
+    """Each object of ``force_set`` takes the properties it leaves out from the file's
+    ``<defaults>`` entry of its type, as OpenSim reads a file (its default objects: Rajagopal2016's
+    Millard muscles take ``min_control`` and ``max_contraction_velocity`` there). Properties the
+    object gives are kept; a default's property is copied whole."""
+    if defaults is None:
+        return
+    by_tag = {d.tag: d for d in defaults if isinstance(d.tag, str)}
+    objects = force_set.find("objects")
+    for el in objects if objects is not None else ():
+        d = by_tag.get(el.tag) if isinstance(el.tag, str) else None
+        if d is None:
+            continue
+        have = {c.tag for c in el if isinstance(c.tag, str)}
+        for c in d:
+            if isinstance(c.tag, str) and c.tag not in have:
+                el.append(copy.deepcopy(c))
+
+
 _DEFERRED_SETS = ("ForceSet", "MarkerSet")
 _DEFERRED_TAG = "_fccf_deferred_"
 
