@@ -472,3 +472,44 @@ def test_the_opensim_1_actuator_set_equals_opensims_reading(tmp_path):
     assert (ca.get_coordinate(), ca.get_optimal_force()) == (hip.coordinate, hip.optimal_force)
     for a, f in zip(ours, (pa, ta, ca), strict=True):
         assert (f.get_min_control(), f.get_max_control()) == (a.min_control, a.max_control)
+
+
+_DEFAULTED_SET = """<?xml version="1.0" encoding="UTF-8" ?>
+<OpenSimDocument Version="40000"><ForceSet name="reserves"><defaults>
+<CoordinateActuator name="default"><optimal_force>300</optimal_force><min_control>-5</min_control>
+</CoordinateActuator></defaults><objects>
+<CoordinateActuator name="hip_reserve"><coordinate>hip_flexion_r</coordinate></CoordinateActuator>
+<CoordinateActuator name="knee_reserve"><coordinate>knee_angle_r</coordinate>
+<optimal_force>50</optimal_force></CoordinateActuator>
+</objects></ForceSet></OpenSimDocument>
+"""
+
+
+def test_an_actuator_files_defaults_fill_what_an_actuator_leaves_out(tmp_path):
+    """An OpenSim 4 force-set file's ``<defaults>``: an actuator that leaves its optimal force
+    and min_control out takes 300 and −5 there; one that gives its optimal force keeps it (50)
+    and takes the min_control."""
+    path = tmp_path / "reserves.xml"
+    path.write_text(_DEFAULTED_SET)
+    hip, knee = read_actuators(path)
+    assert (hip.optimal_force, hip.min_control, knee.optimal_force, knee.min_control) == (
+        300.0, -5.0, 50.0, -5.0)
+
+
+@pytest.mark.opensim
+def test_live_opensim_reads_an_actuator_files_defaults_alike(tmp_path):
+    """OpenSim 4.6's ``ForceSet(file)`` on it, in a process of its own (OpenSim keeps a file's
+    default objects for the rest of its process)."""
+    import subprocess
+    import sys
+
+    pytest.importorskip("opensim")
+    path = tmp_path / "reserves.xml"
+    path.write_text(_DEFAULTED_SET)
+    code = ("import opensim as o; o.Logger.setLevelString('error'); o.Logger.removeFileSink(); "
+            f"fs = o.ForceSet({str(path)!r}); "
+            "a = [o.CoordinateActuator.safeDownCast(fs.get(i)) for i in range(fs.getSize())]; "
+            "print(*[v for x in a for v in (x.get_optimal_force(), x.get_min_control())])")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=tmp_path).stdout.split()[-4:]
+    assert tuple(float(v) for v in out) == (300.0, -5.0, 50.0, -5.0)

@@ -106,6 +106,7 @@ from fccf.exceptions import DataError, ModelFileError
 
 __all__ = [
     "body_fixed_xyz",
+    "merge_defaults",
     "check_ik_columns",
     "check_ik_coordinates",
     "check_lowpass",
@@ -548,7 +549,7 @@ class OsimModel:
         model_el = root.find("Model") if root.tag == "OpenSimDocument" else root
         found = None if model_el is None else model_el.find(tag)
         if tag == "ForceSet" and found is not None and found is not self._defaults_merged:
-            _merge_defaults(found, model_el.find("defaults"))
+            merge_defaults(found, model_el.find("defaults"))
             self._defaults_merged = found
         return found
 
@@ -741,11 +742,16 @@ def read_osim(
 
 
 #: top-level sets of <Model> parsed only when the document is asked for (OsimModel.root)
-def _merge_defaults(force_set: ET.Element, defaults: ET.Element | None) -> None:
+def merge_defaults(force_set: ET.Element, defaults: ET.Element | None) -> None:
     """Each object of ``force_set`` takes the properties it leaves out from the file's
     ``<defaults>`` entry of its type, as OpenSim reads a file (its default objects: Rajagopal2016's
     Millard muscles take ``min_control`` and ``max_contraction_velocity`` there). Properties the
-    object gives are kept; a default's property is copied whole."""
+    object gives are kept; a default's property is copied whole.
+
+    Args:
+        force_set: a ``<ForceSet>`` element (its ``objects`` changed in place).
+        defaults: the file's ``<defaults>`` element, or None (nothing to do).
+    """
     if defaults is None:
         return
     by_tag = {d.tag: d for d in defaults if isinstance(d.tag, str)}

@@ -77,6 +77,7 @@ from fccf.bodies.osim import (
     enabled,
     force_set_components,
     inverse_dynamics_from_ik,
+    merge_defaults,
     read_osim,
 )
 from musclealloc.allocation.core import allocate
@@ -199,9 +200,11 @@ def read_actuators(path: str | os.PathLike[str]) -> list[OsimActuator]:
     old = root if root.tag == "ActuatorSet" else root.find("ActuatorSet")
     if old is not None and root.find("ForceSet") is None:
         return _old_actuators(old, str(path))
-    objects = root.find("ForceSet/objects") if root.tag != "ForceSet" else root.find("objects")
+    fs = root.find("ForceSet") if root.tag != "ForceSet" else root
+    objects = fs.find("objects") if fs is not None else None
     if objects is None:
         raise MuscleError(f"{path}: no <ForceSet><objects>")
+    merge_defaults(fs, fs.find("defaults"))  # (OpenSim 4's reading of the file's <defaults>)
     return _actuators_of(objects, str(path))
 
 
