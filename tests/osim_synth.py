@@ -111,3 +111,16 @@ def both_inverse_dynamics(osim, text: str, mot, tmp_path, name: str,
     ours = inverse_dynamics_from_ik(model, mot, None, lowpass_hz=None,
                                     time_range=span).generalized_forces
     return os_id, ours
+
+
+def opensim_numbers(code: str, cwd, count: int) -> tuple[float, ...]:
+    """The last ``count`` numbers ``code`` prints, run with OpenSim in a Python process of its
+    own (``o`` is the ``opensim`` module there, its log quiet): OpenSim keeps a file's
+    ``<defaults>`` objects for the rest of its process, which would change later tests."""
+    import subprocess
+    import sys
+
+    head = "import opensim as o; o.Logger.setLevelString('error'); o.Logger.removeFileSink(); "
+    out = subprocess.run([sys.executable, "-c", head + code], capture_output=True, text=True,
+                         check=True, cwd=cwd).stdout.split()[-count:]
+    return tuple(float(v) for v in out)

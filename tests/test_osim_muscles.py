@@ -174,18 +174,12 @@ def test_live_opensim_takes_the_files_defaults(tmp_path):
     """OpenSim 4.6 reads the same: in a process of its own (OpenSim keeps a file's default
     objects for the rest of the process: every later Thelen muscle without the property would
     take them)."""
-    import subprocess
-    import sys
-
     pytest.importorskip("opensim")
     text = _muscle_doc(_points()).replace('<Model name="synth">', '<Model name="synth">'
                                           + _DEFAULTS)
     path = tmp_path / "d.osim"
     path.write_text(text)
-    code = ("import opensim as o; o.Logger.setLevelString('error'); o.Logger.removeFileSink(); "
-            f"m = o.Model({str(path)!r}); u = m.getMuscles().get('m1'); "
+    code = (f"m = o.Model({str(path)!r}); u = m.getMuscles().get('m1'); "
             "print(u.getMaxContractionVelocity(), u.getPennationAngleAtOptimalFiberLength(), "
             "u.getMaxIsometricForce())")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True, cwd=tmp_path).stdout.split()[-3:]
-    assert tuple(float(v) for v in out) == (15.0, 0.1, 100.0)
+    assert syn.opensim_numbers(code, tmp_path, 3) == (15.0, 0.1, 100.0)

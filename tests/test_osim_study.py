@@ -500,16 +500,12 @@ def test_an_actuator_files_defaults_fill_what_an_actuator_leaves_out(tmp_path):
 def test_live_opensim_reads_an_actuator_files_defaults_alike(tmp_path):
     """OpenSim 4.6's ``ForceSet(file)`` on it, in a process of its own (OpenSim keeps a file's
     default objects for the rest of its process)."""
-    import subprocess
-    import sys
+    import osim_synth as syn
 
     pytest.importorskip("opensim")
     path = tmp_path / "reserves.xml"
     path.write_text(_DEFAULTED_SET)
-    code = ("import opensim as o; o.Logger.setLevelString('error'); o.Logger.removeFileSink(); "
-            f"fs = o.ForceSet({str(path)!r}); "
+    code = (f"fs = o.ForceSet({str(path)!r}); "
             "a = [o.CoordinateActuator.safeDownCast(fs.get(i)) for i in range(fs.getSize())]; "
             "print(*[v for x in a for v in (x.get_optimal_force(), x.get_min_control())])")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         check=True, cwd=tmp_path).stdout.split()[-4:]
-    assert tuple(float(v) for v in out) == (300.0, -5.0, 50.0, -5.0)
+    assert syn.opensim_numbers(code, tmp_path, 4) == (300.0, -5.0, 50.0, -5.0)
