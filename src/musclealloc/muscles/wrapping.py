@@ -142,6 +142,21 @@ def wrap_cylinder(p: np.ndarray, s: np.ndarray, cyl: WrapCylinder) -> CylinderWr
         p: ``(n, 3)`` the segments' first ends, m, in the cylinder's frame.
         s: ``(n, 3)`` their other ends.
         cyl: the cylinder.
+
+    A segment from (−0.2, 0.05) to (0.2, 0.05) cuts a cylinder of radius 0.1 at the origin
+    above its axis, so it wraps over the top: two tangent lines ``ℓ = sqrt(|P|² − R²)`` and the
+    arc between the tangent points, ``R (π − 2 atan(0.05/0.2) − 2 acos(R/|P|))``:
+
+    >>> import numpy as np
+    >>> eye = ((1, 0, 0), (0, 1, 0), (0, 0, 1))
+    >>> w = wrap_cylinder(np.array([[-0.2, 0.05, 0.0]]), np.array([[0.2, 0.05, 0.0]]),
+    ...                   WrapCylinder("c", "ground", (0, 0, 0), eye, 0.1, 1.0))
+    >>> bool(w.mandatory[0]), round(float(w.length[0]), 9)
+    (True, 0.412848324)
+    >>> ell = np.sqrt(0.2**2 + 0.05**2 - 0.1**2)
+    >>> arc = 0.1 * (np.pi - 2 * np.arctan2(0.05, 0.2) - 2 * np.arccos(0.1 / np.hypot(0.2, 0.05)))
+    >>> round(float(2 * ell + arc), 9)
+    0.412848324
     """
     p = np.asarray(p, float)
     s = np.asarray(s, float)
