@@ -1143,18 +1143,18 @@ def _project_joint(
                     "explicitly or raise max_axis_tilt_deg)"
                 )
         zt = [a for a in tr if abs(a.axis[2]) > _Z_TOL]
-        if zt and c not in held and c in (fold | {c for c in cnames if any(
-                a.coordinate == c and a.kind == "rotation" for a in axes)}) and all(
-                90.0 - _tilt_deg(a.axis) <= proj.max_axis_tilt_deg
-                or abs(a.axis[2] * _largest_over_range(a.function, coords[c].range))
-                <= PROJECT_MAX_DROPPED_TRANSLATION_M for a in zt):
+        # the largest displacement out of the plane of each (over the coordinate's range)
+        out_z = {id(a): abs(a.axis[2] * _largest_over_range(a.function, coords[c].range))
+                 for a in zt} if rot and c not in held else {}
+        if zt and out_z and all(90.0 - _tilt_deg(a.axis) <= proj.max_axis_tilt_deg
+                                or out_z[id(a)] <= PROJECT_MAX_DROPPED_TRANSLATION_M
+                                for a in zt):
             # a rotating coordinate's translations along axes tilted out of the plane by at most
             # the bound, or moving it out of the plane by at most PROJECT_MAX_DROPPED_
             # TRANSLATION_M (a walker knee's, in its turned frames): their in-plane part kept
-            flatten.update(id(a) for a in zt)
+            flatten.update(out_z)
             for a in zt:
-                proj.dropped_z_m[f"{jname}.{a.name}"] = abs(
-                    a.axis[2] * _largest_over_range(a.function, coords[c].range))
+                proj.dropped_z_m[f"{jname}.{a.name}"] = out_z[id(a)]
             zt = []
         if zt and c not in held:
             if c in fold or len(zt) != len(its) or any(
@@ -1265,20 +1265,17 @@ def _parse_joint(
         return OsimFrame(body, body, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
 
     parent, child = frame("socket_parent_frame"), frame("socket_child_frame")
-    turned = None  # the joint frames' common rotation out of the plane, re-expressed below
-    for fr in (parent, child):
-        if abs(fr.orientation[0]) > _Z_TOL or abs(fr.orientation[1]) > _Z_TOL:
-            if fr is child and turned is not None and tuple(child.orientation) == tuple(
-                    parent.orientation):
-                continue
-            if fr is parent and tuple(child.orientation) == tuple(parent.orientation):
-                turned = tuple(parent.orientation)
-                continue
-            fw = f"{where}, frame {fr.name!r}"
-            raise ModelFileError(
-                f"{fw}: orientation {fr.orientation} rotates about x or y: out of the sagittal "
-                "plane" + ("; not projectable (a fixed frame rotation)" if proj is not None else
-                           ""))
+    # frames turned out of the plane: both alike is the joint re-expressed below, else refused
+    tilted = [fr for fr in (parent, child)
+              if abs(fr.orientation[0]) > _Z_TOL or abs(fr.orientation[1]) > _Z_TOL]
+    alike = tuple(parent.orientation) == tuple(child.orientation)
+    turned = tuple(parent.orientation) if tilted and alike else None
+    if tilted and not alike:
+        fr = tilted[0]
+        raise ModelFileError(
+            f"{where}, frame {fr.name!r}: orientation {fr.orientation} rotates about x or y: out "
+            "of the sagittal plane" + ("; not projectable (a fixed frame rotation)"
+                                       if proj is not None else ""))
     for fr in (parent, child):
         if fr.body != "ground" and fr.body not in bodies:
             raise ModelFileError(f"{where}: frame {fr.name!r} is attached to {fr.body!r}, which "

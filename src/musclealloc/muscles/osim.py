@@ -282,7 +282,7 @@ def _wrap_objects(fccf: OsimFccfModel) -> dict[str, WrapCylinder | tuple[str, st
 
 
 def _path_wraps(fccf: OsimFccfModel, gp: ET.Element, where: str) -> tuple[OsimPathWrap, ...]:
-    """The wraps of a GeometryPath: its active cylinders with their ranges (one at most)."""
+    """The wraps of a GeometryPath: its active cylinders with their ranges, in file order."""
     items = gp.find("PathWrapSet/objects")
     items = [w for w in (items if items is not None else []) if isinstance(w.tag, str)]
     if not items:
@@ -355,6 +355,18 @@ def _frames_text(f: np.ndarray, most: int = 8) -> str:
     """Frame indices as text: the first ``most``, then how many more."""
     head = ", ".join(str(int(v)) for v in f[:most])
     return head + (f" and {f.size - most} more" if f.size > most else "")
+
+
+def _active_nodes(pos: np.ndarray, active: np.ndarray, s0: int, n_pts: int
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """A muscle's active points as the first nodes of its path per frame, in order: their
+    positions ``(n, n_pts, 3)`` (slots past a frame's count hold inactive points), their index
+    in the muscle ``(n, n_pts)`` (−1 past the count) and the count ``(n,)``."""
+    act = active[:, s0:s0 + n_pts]
+    order = np.argsort(~act, axis=1, kind="stable")  # the active points first, in order
+    count = act.sum(axis=1)
+    nodes = pos[np.arange(pos.shape[0])[:, None], s0 + order]
+    return nodes, np.where(np.arange(n_pts) < count[:, None], order, -1), count
 
 
 def _node_length(nodes: np.ndarray, wrap: np.ndarray, arc: np.ndarray, count: np.ndarray
@@ -596,13 +608,11 @@ class OsimMusclePaths:
             n_pts = len(self.muscles[m].points)
             k = len(ws)
             size = n_pts + 2 * k
-            act = active[:, s0:s0 + n_pts]
-            order = np.argsort(~act, axis=1, kind="stable")  # the active points first, in order
-            count = act.sum(axis=1)
+            first, first_orig, count = _active_nodes(pos, active, s0, n_pts)
             nodes = np.zeros((n, size, 3))
-            nodes[:, :n_pts] = pos[rows[:, None], s0 + order]
+            nodes[:, :n_pts] = first
             orig = np.full((n, size), -1)
-            orig[:, :n_pts] = np.where(np.arange(n_pts) < count[:, None], order, -1)
+            orig[:, :n_pts] = first_orig
             wrap = np.full((n, size), -1)  # a tangent point's wrap (its index in ws)
             arc = np.zeros((n, size))  # at a wrap's second tangent point: the helix's length
             done = np.zeros(n, dtype=bool)
@@ -778,11 +788,8 @@ class OsimMusclePaths:
             s0, n_pts = int(self._starts[m]), len(mus.points)
             wp = by_muscle.get(m)
             if wp is None:  # the active points in order
-                act = active[:, s0:s0 + n_pts]
-                order = np.argsort(~act, axis=1, kind="stable")
-                count = act.sum(axis=1)
-                nodes = pos[np.arange(n)[:, None], s0 + order]
-                orig, wrap = order, np.full(order.shape, -1)
+                nodes, orig, count = _active_nodes(pos, active, s0, n_pts)
+                wrap = np.full(orig.shape, -1)
             else:
                 nodes, orig, wrap, count = wp.nodes
             names = [mus.points[i].name for i in range(n_pts)]

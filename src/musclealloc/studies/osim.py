@@ -295,11 +295,11 @@ class OsimResult(StudyResult):
 FOOT_HEIGHT_PERCENTILE = 10.0
 
 
-def exclude_muscles(om: Any, names: Sequence[str]) -> list[str]:
+def exclude_muscles(om: Any, names: Sequence[str]) -> None:
     """Turn off the muscles ``names`` of the OpenSim model ``om`` (an ``OsimModel``, before its
     muscles are read): each as if it were ``<appliesForce>false</appliesForce>`` in the file,
     which OpenSim honours too (a muscle with a wrap object the package does not read, left out
-    of the analysis). Returns the names turned off.
+    of the analysis).
 
     Args:
         om: the model (its ForceSet's elements are changed in place).
@@ -330,7 +330,6 @@ def exclude_muscles(om: Any, names: Sequence[str]) -> list[str]:
                 el.remove(old)
         flag = ET.SubElement(el, "appliesForce")
         flag.text = "false"
-    return list(names)
 
 
 def _contact_measures(idr: Any, external_loads: Any
@@ -366,6 +365,7 @@ def _contact_measures(idr: Any, external_loads: Any
     g = np.asarray(idr.fccf.osim.gravity[:2], float)
     up = -g / np.linalg.norm(g) if np.linalg.norm(g) > 0 else None
     contacts, kin, heights = [], {}, {}
+    time = table.data[:, ix["time"]]
     for sp in specs:
         side = {"_r": "right", "_l": "left"}.get(sp.body[-2:])
         cols = [f"{sp.force_identifier}{a}" for a in "xyz"] if sp.force_identifier else []
@@ -373,7 +373,7 @@ def _contact_measures(idr: Any, external_loads: Any
                 or sp.force_expressed_in != "ground"):  # (its y the ground's vertical)
             continue
         force = np.column_stack([table.data[:, ix[c]] for c in cols])
-        plate = ForcePlateData(time=table.data[:, ix["time"]], force=force,
+        plate = ForcePlateData(time=time, force=force,
                                cop=np.zeros_like(force), torque=np.zeros_like(force),
                                plate=sp.name)
         for c in plate_contacts(plate, threshold_n=20.0, up="Y"):
@@ -385,8 +385,8 @@ def _contact_measures(idr: Any, external_loads: Any
         pcols = [f"{sp.point_identifier}{a}" for a in "xy"] if sp.point_identifier else []
         if up is not None and pcols and all(c in ix for c in pcols) and (
                 sp.point_expressed_in == "ground"):
-            time = table.data[:, ix["time"]]
-            at = [np.interp(t, time, table.data[:, ix[c]]) for c in (*cols[:2], *pcols)]
+            at = [np.interp(t, time, v) for v in (force[:, 0], force[:, 1],
+                                                   *(table.data[:, ix[c]] for c in pcols))]
             loaded = np.hypot(at[0], at[1]) > LOADED_FORCE_N
             if loaded.any():
                 rel = poses[sp.body][0][loaded] - np.column_stack(at[2:])[loaded]
