@@ -63,7 +63,7 @@ EXIT_CODES: dict[int, str] = {
     130: "interrupted",
 }
 
-_COMMANDS = ("run", "report", "solvers", "validate")
+_COMMANDS = ("run", "report", "solvers", "validate", "scale")
 _DASK_ENV = "MUSCLEALLOC_DASK_ADDRESS"
 
 
@@ -82,7 +82,8 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"musclealloc {__version__}")
     parser.add_argument("--debug", action="store_true",
                         help="show the Python traceback of an error (any command)")
-    sub = parser.add_subparsers(dest="command", metavar="{run,report,solvers,validate}")
+    sub = parser.add_subparsers(dest="command",
+                                metavar="{run,report,solvers,validate,scale}")
 
     run = sub.add_parser("run", help="run scenarios and suites",
                          description="Run scenario files, suite files or folders of them.",
@@ -126,7 +127,61 @@ def build_parser() -> argparse.ArgumentParser:
     val.add_argument("--set", action="append", default=[], metavar="SECTION.KEY=VALUE",
                      dest="overrides", help="override a scenario key (TOML value), as run takes "
                                             "it, repeatable")
+    sc = sub.add_parser(
+        "scale", help="scale a generic OpenSim model to a subject (OpenSim's ScaleTool setup)",
+        description="Scale a generic OpenSim model as OpenSim's ScaleTool does (its scale step: "
+                    "measurements on a static trial, manual scales, the subject's mass; no "
+                    "marker placement), from its Setup_Scale.xml; writes the scaled .osim.",
+        epilog="Exit codes: 0 scaled; 2 bad setup, model or trial (nothing written); 3 written "
+               "but incomplete (a measurement not used, a path's lengths not scaled: named).")
+    sc.add_argument("setup", metavar="SETUP.xml", help="OpenSim ScaleTool setup file")
+    sc.add_argument("--model", default=None, metavar="MODEL.osim",
+                    help="generic model (default: the setup's model_file)")
+    sc.add_argument("--static", default=None, metavar="STATIC.trc",
+                    help="static trial (default: the setup's marker_file)")
+    sc.add_argument("--mass", type=float, default=None, metavar="KG",
+                    help="subject mass (default: the setup's mass)")
+    sc.add_argument("--out", "-o", default=None, metavar="FILE.osim",
+                    help="scaled model (default: the setup's output_model_file)")
+    sc.add_argument("--scale-set", default=None, metavar="FILE.xml",
+                    help="also write the factors as an OpenSim ScaleSet (default: the setup's "
+                         "output_scale_file, if any)")
     return parser
+
+
+def _cmd_scale(args: argparse.Namespace) -> int:
+    """``musclealloc scale``: the scaled model written, its summary printed, warnings on
+    stderr; 3 when incomplete."""
+    import dataclasses
+    import warnings
+    from pathlib import Path
+
+    from musclealloc.scaling import ScaleError, ScaleWarning, read_scale_setup, scale_model
+
+    setup = read_scale_setup(args.setup)
+    if args.mass is not None:
+        setup = dataclasses.replace(setup, mass_kg=args.mass)
+    out = Path(args.out) if args.out else setup.output_model_file
+    if out is None:
+        raise ScaleError(f"{args.setup}: no output_model_file: name the scaled model (--out)")
+    model = Path(args.model) if args.model else setup.model_file
+    if model is not None and out.resolve() == model.resolve():
+        raise ScaleError(f"{out}: is the generic model: name another output (--out)")
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", ScaleWarning)
+        scaled = scale_model(model, setup, static=args.static)
+    for w in caught:
+        if issubclass(w.category, ScaleWarning):
+            sys.stderr.write(f"musclealloc: warning: {w.message}\n")
+    scaled.write(out)
+    sets = Path(args.scale_set) if args.scale_set else setup.output_scale_file
+    if sets is not None:
+        sets.write_text(scaled.scale_set_text(), encoding="utf-8")
+    for line in scaled.summary():
+        print(line)
+    print(f"wrote {out}" + (f" and {sets}" if sets is not None else "")
+          + ("" if scaled.complete else " (INCOMPLETE: see above)"))
+    return 0 if scaled.complete else 3
 
 
 def _err(stream: TextIO, text: str) -> None:
@@ -204,6 +259,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             return _cmd_report(args)
         if args.command == "validate":
             return _cmd_validate(args)
+        if args.command == "scale":
+            return _cmd_scale(args)
         with _sigterm_as_interrupt():
             return _cmd_run(args)
     except KeyboardInterrupt:

@@ -1,0 +1,1086 @@
+"""Scaling a generic OpenSim model to a subject, as OpenSim's ScaleTool does (its scale step).
+
+:func:`scale_model` takes a generic ``.osim`` and a :class:`ScaleSetup` (built here, or read
+from an OpenSim ``Setup_Scale.xml`` by :func:`read_scale_setup`) and returns the scaled model
+(:class:`ScaledModel`: the ``.osim`` text, the scale factors per body, each measurement's marker
+distances). The rules are OpenSim's ``ModelScaler`` and ``Model::scale`` (read in opensim-core
+4.6, written anew):
+
+**Scale factors.** Every body (and the ground) starts at ``(1, 1, 1)``; the steps of
+``scaling_order`` then set them in turn:
+
+* ``measurements``: a measurement's factor is the mean over its marker pairs of
+  ``d_exp / d_model`` — ``d_exp`` the pair's distance averaged over the static trial's frames in
+  ``time_range`` (from the last frame at or before its start to the first at or after its end),
+  ``d_model`` the distance of the model's markers in its default pose; it sets the named axes
+  (``X``, ``Y``, ``Z``) of each of its bodies. A measurement with a marker missing (from the
+  model or the trial) or a missing value in a frame is not used (``MeasurementResult.used``).
+* ``manualScale``: the setup's factors replace a body's three.
+
+**What a body's factors ``s = (sx, sy, sz)`` scale** (elementwise, in the body's frame): its
+mass centre; the translation of every offset frame attached to it (joint frames included) and of
+its wrap objects; every marker and path point on it; the functions of a moving path point (as a
+``MultiplierFunction``); a CustomJoint's translation functions by ``|axis|·s`` of the joint's
+parent body (not a degree of freedom's ``LinearFunction(1, 0)``); a CoordinateCouplerConstraint
+whose dependent coordinate translates (uniform factors only); a wrap cylinder's radius by the mean
+of ``|R e_x ∘ s|`` and ``|R e_y ∘ s|`` and its length by ``|R e_z ∘ s|`` (R its orientation; a
+sphere's radius by the mean of ``s``, an ellipsoid's dimensions, a torus's radii alike); attached
+geometry's ``scale_factors``.
+
+**Mass and inertia.** ``preserve_mass_distribution`` (default, OpenSim's): a body's mass is not
+scaled by its volume; else it is by ``|sx sy sz|``. A body's inertia: times ``s²`` (and the mass
+factor) when the three factors are equal; else the body is taken as a cylinder about its
+smallest principal moment (``I_axis = m r²/2``, ``I_⊥ = m (L²/12 + r²/4)``) whose length and
+radius are scaled (OpenSim's rule), products of inertia by ``s_i s_j``. Then, with a subject
+mass, every body's mass and inertia are multiplied by ``mass / Σ m`` so the model weighs the
+subject.
+
+**Muscles.** The optimal fibre and tendon slack lengths of each muscle (Thelen2003, Millard2012,
+DeGrooteFregly2016 and the other fibre-length muscles), and the resting length of a PathSpring
+or Ligament, are multiplied by its path's length ratio, scaled / generic, both in the default
+pose (:class:`~musclealloc.muscles.osim.OsimMusclePaths`, over wrap cylinders too). OpenSim leaves
+a ``RigidTendonMuscle``'s lengths as they are; so does this. A path this package cannot read (a
+wrap ellipsoid) keeps its lengths and is named in :attr:`ScaledModel.not_scaled` and a warning.
+
+Not done here: OpenSim's marker placement step (the ``MarkerPlacer``: an IK of the static pose
+that moves the model's markers onto the measured ones). A setup that applies it gets the
+scaled model without it and a warning saying so.
+
+Units: SI (m, kg, kg·m²); the static trial is converted from its file's unit to m. The model
+must be an OpenSim 4 file in metres; the default pose is read by
+:mod:`fccf.bodies.osim` (planar, or projected on the sagittal plane).
+
+Examples:
+    A one-body model: a 1 m pendulum of 2 kg, markers at its pivot and tip; the static trial
+    puts them 1.1 m apart, so the body is scaled by 1.1 along its three axes and its tip marker
+    moves from y = -1 to -1.1:
+
+    >>> from musclealloc.scaling import Measurement, ScaleSetup, scale_model, pendulum_text
+    >>> setup = ScaleSetup(measurements=(
+    ...     Measurement("rod", pairs=(("pivot", "tip"),), bodies=(("rod", "XYZ"),)),),
+    ...     experimental={("pivot", "tip"): 1.1})
+    >>> scaled = scale_model(pendulum_text(), setup)
+    >>> [round(v, 12) for v in scaled.factors["rod"]]
+    [1.1, 1.1, 1.1]
+    >>> scaled.measurements[0].factor
+    1.1
+    >>> round(scaled.marker_location("tip")[1], 12)
+    -1.1
+"""
+
+from __future__ import annotations
+
+import copy
+import math
+import os
+import warnings
+import xml.etree.ElementTree as ET
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+
+from fccf.bodies.osim import body_fixed_xyz, merge_defaults, parse_osim
+from fccf.exceptions import FccfError, ModelFileError
+from musclealloc.exceptions import MuscleallocError
+
+if TYPE_CHECKING:
+    from fccf.motion.io import MarkerData
+
+__all__ = [
+    "Measurement",
+    "ScaleSetup",
+    "MeasurementResult",
+    "ScaledModel",
+    "ScaleError",
+    "ScaleWarning",
+    "read_scale_setup",
+    "scale_model",
+]
+
+
+class ScaleError(MuscleallocError, ValueError):
+    """A scale setup, model or static trial that cannot be scaled (the message names the file,
+    measurement, marker, body or component)."""
+
+
+class ScaleWarning(UserWarning):
+    """Part of a scaling not done (a measurement not used, a path not read, marker placement)."""
+
+
+_AXES = {"X": 0, "Y": 1, "Z": 2}
+#: the forces whose lengths OpenSim scales by their path's length ratio, and which lengths
+_POST_SCALED = {
+    **{tag: ("optimal_fiber_length", "tendon_slack_length") for tag in (
+        "Thelen2003Muscle", "Millard2012EquilibriumMuscle", "Millard2012AccelerationMuscle",
+        "DeGrooteFregly2016Muscle", "MeyerFregly2016Muscle", "Schutte1993Muscle_Deprecated",
+        "Delp1990Muscle_Deprecated", "Thelen2003Muscle_Deprecated")},
+    "PathSpring": ("resting_length",),
+    "Ligament": ("resting_length",),
+    "ExpressionBasedPathForce": ("resting_length",),
+    "Blankevoort1991Ligament": ("slack_length",),
+}
+#: SimTK's "numerically equal" for the inertia rule's test of equal factors (SignificantReal)
+_EQUAL_RTOL = 2.0 ** (-52 * 7 / 8)
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """A measurement: its marker ``pairs`` and the ``bodies`` it scales, as ``(body, axes)``
+    with ``axes`` any of ``"XYZ"``; ``apply=False`` leaves it out."""
+
+    name: str
+    pairs: tuple[tuple[str, str], ...]
+    bodies: tuple[tuple[str, str], ...]
+    apply: bool = True
+
+    def __post_init__(self) -> None:
+        for pair in self.pairs:
+            if len(pair) != 2 or not all(isinstance(m, str) and m for m in pair):
+                raise ScaleError(f"measurement {self.name!r}: marker pair {pair!r} is not two "
+                                 "marker names")
+        for body, axes in self.bodies:
+            bad = set(axes.upper()) - set(_AXES)
+            if bad or not axes:
+                raise ScaleError(f"measurement {self.name!r}: body {body!r}: axes {axes!r} "
+                                 "are not a choice of X, Y, Z")
+
+
+@dataclass(frozen=True)
+class ScaleSetup:
+    """What to scale and how (OpenSim's ScaleTool settings; see the module docstring).
+
+    Attributes:
+        name: the scaled model's name (OpenSim names it after the setup).
+        mass_kg: the subject's mass; None keeps the model's total mass.
+        model_file, marker_set_file, marker_file: the generic model, a MarkerSet file that
+            replaces or adds model markers, the static trial (``.trc``); relative paths are
+            taken from the setup file's folder.
+        scaling_order: ``"measurements"`` and ``"manualScale"``, in the order applied.
+        measurements: the measurements.
+        manual: body -> ``(sx, sy, sz)`` (``manualScale``).
+        time_range: s, the static trial's frames averaged (None: all of them).
+        preserve_mass_distribution: True: masses are not scaled by volume before the subject
+            mass is applied.
+        experimental: marker pair -> distance (m), used instead of a static trial (tests, or
+            distances measured by hand).
+        marker_placement: the setup applies OpenSim's marker placement (not done here: a warning).
+        output_model_file, output_scale_file: where OpenSim's tool writes (the CLI's defaults).
+        source: the setup file (messages).
+    """
+
+    name: str = "scaled"
+    mass_kg: float | None = None
+    model_file: Path | None = None
+    marker_set_file: Path | None = None
+    marker_file: Path | None = None
+    scaling_order: tuple[str, ...] = ("measurements",)
+    measurements: tuple[Measurement, ...] = ()
+    manual: Mapping[str, tuple[float, float, float]] = field(default_factory=dict)
+    time_range: tuple[float, float] | None = None
+    preserve_mass_distribution: bool = True
+    experimental: Mapping[tuple[str, str], float] | None = None
+    marker_placement: bool = False
+    output_model_file: Path | None = None
+    output_scale_file: Path | None = None
+    source: str = "<setup>"
+
+    def __post_init__(self) -> None:
+        where = self.source
+        for step in self.scaling_order:
+            if step not in ("measurements", "manualScale"):
+                raise ScaleError(f"{where}: scaling_order {step!r} is not 'measurements' or "
+                                 "'manualScale'")
+        if self.mass_kg is not None and not (0.0 < self.mass_kg < math.inf):
+            raise ScaleError(f"{where}: mass {self.mass_kg!r} kg is not a positive number")
+        for body, s in self.manual.items():
+            if len(s) != 3 or not all(math.isfinite(v) and v != 0.0 for v in s):
+                raise ScaleError(f"{where}: manual scale of {body!r} {tuple(s)!r} is not 3 "
+                                 "finite non-zero factors")
+        if self.time_range is not None:
+            t0, t1 = self.time_range
+            if not (t0 <= t1):
+                raise ScaleError(f"{where}: time_range {self.time_range!r} starts after it ends")
+
+
+@dataclass(frozen=True)
+class MeasurementResult:
+    """A measurement taken: per pair ``(marker 1, marker 2, model m, experimental m)``, its
+    factor (NaN when not used) and why it was not used (``""`` when it was)."""
+
+    name: str
+    pairs: tuple[tuple[str, str, float, float], ...]
+    factor: float
+    why_not: str = ""
+
+    @property
+    def used(self) -> bool:
+        return not self.why_not
+
+
+@dataclass
+class ScaledModel:
+    """The scaled model (:func:`scale_model`).
+
+    Attributes:
+        text: the scaled ``.osim`` (UTF-8 XML).
+        factors: body (and ``ground``) -> ``(sx, sy, sz)`` applied.
+        measurements: each measurement of the setup applied, in order.
+        length_ratios: force -> its path's length ratio (scaled / generic, default pose).
+        not_scaled: what keeps its unscaled numbers and why (one text each).
+        mass_kg: the scaled model's total mass.
+    """
+
+    text: str
+    factors: dict[str, tuple[float, float, float]]
+    measurements: list[MeasurementResult]
+    length_ratios: dict[str, float]
+    not_scaled: list[str]
+    mass_kg: float
+    _root: ET.Element = field(repr=False, default=None)  # type: ignore[assignment]
+
+    @property
+    def complete(self) -> bool:
+        """Every measurement used and every path's lengths scaled."""
+        return all(m.used for m in self.measurements) and not self.not_scaled
+
+    def marker_location(self, name: str) -> tuple[float, float, float]:
+        """A marker's location (m) in its body's frame, in the scaled model."""
+        for el in self._root.iter("Marker"):
+            if el.get("name") == name:
+                return _vec(el, "location", f"marker {name!r}")
+        raise ScaleError(f"no marker {name!r} in the scaled model")
+
+    def write(self, path: str | os.PathLike[str]) -> Path:
+        """Write the scaled ``.osim``; returns the path."""
+        path = Path(path)
+        path.write_text(self.text, encoding="utf-8")
+        return path
+
+    def summary(self) -> list[str]:
+        """What was scaled, as lines of text: each measurement (its pairs' distances, factor or
+        why not used), the factors that are not 1, the mass, the paths scaled and not."""
+        out = []
+        for m in self.measurements:
+            pairs = "; ".join(f"{a}-{b} model {dm:.4f} m, trial {de:.4f} m"
+                              for a, b, dm, de in m.pairs)
+            out.append(f"measurement {m.name}: " + (f"factor {m.factor:.6f} ({pairs})" if m.used
+                                                    else f"NOT USED: {m.why_not}"))
+        for b, f in self.factors.items():
+            if f != (1.0, 1.0, 1.0):
+                out.append(f"body {b}: scale {f[0]:.6f} {f[1]:.6f} {f[2]:.6f}")
+        out.append(f"mass {self.mass_kg:.4f} kg; {len(self.length_ratios)} paths' lengths "
+                   f"scaled, {len(self.not_scaled)} not")
+        out += [f"not scaled: {t}" for t in self.not_scaled]
+        return out
+
+    def scale_set_text(self) -> str:
+        """The factors as OpenSim's ScaleSet file (``output_scale_file``)."""
+        rows = "".join(
+            f"\t\t\t<Scale>\n\t\t\t\t<scales> {_fmt(s)}</scales>\n\t\t\t\t<segment>{b}</segment>"
+            "\n\t\t\t\t<apply>true</apply>\n\t\t\t</Scale>\n" for b, s in self.factors.items())
+        return ('<?xml version="1.0" encoding="UTF-8" ?>\n<OpenSimDocument Version="40000">\n'
+                '\t<ScaleSet>\n\t\t<objects>\n' + rows + "\t\t</objects>\n\t</ScaleSet>\n"
+                "</OpenSimDocument>\n")
+
+
+# ------------------------------------------------------------------------------ the setup file
+def _text(el: ET.Element | None, tag: str) -> str | None:
+    t = None if el is None else el.findtext(tag)
+    return None if t is None else t.strip()
+
+
+def _flag(text: str | None, default: bool) -> bool:
+    return default if text is None or not text else text.strip().lower() == "true"
+
+
+def _file(text: str | None, folder: Path) -> Path | None:
+    if text is None or not text or text == "Unassigned":
+        return None
+    p = Path(text)
+    return p if p.is_absolute() else folder / p
+
+
+def read_scale_setup(path: str | os.PathLike[str]) -> ScaleSetup:
+    """Read an OpenSim ScaleTool setup (``Setup_Scale.xml``, OpenSim 3 or 4): the subject's mass,
+    the GenericModelMaker's model and marker set files, the ModelScaler's order, measurements,
+    manual scales, static trial, time range and mass rule, whether marker placement is applied.
+
+    Args:
+        path: the setup file; its relative file names are taken from its folder.
+
+    Raises:
+        ScaleError: unreadable file, no ScaleTool, a number that is not one (named).
+    """
+    path = Path(path)
+    where = str(path)
+    try:
+        root = ET.parse(path).getroot()
+    except OSError as exc:
+        raise ScaleError(f"{where}: cannot read ({exc.strerror})") from None
+    except ET.ParseError as exc:
+        raise ScaleError(f"{where}: not XML ({exc})") from None
+    tool = root if root.tag == "ScaleTool" else root.find("ScaleTool")
+    if tool is None:
+        raise ScaleError(f"{where}: no <ScaleTool> (an OpenSim scale setup has one)")
+    folder = path.parent
+
+    def number(el: ET.Element | None, tag: str, n: int) -> tuple[float, ...] | None:
+        t = _text(el, tag)
+        if t is None or not t:
+            return None
+        try:
+            vals = tuple(float(v) for v in t.split())
+        except ValueError:
+            vals = ()
+        if len(vals) != n:
+            raise ScaleError(f"{where}: <{tag}> {t!r} is not {n} number(s)")
+        return vals
+
+    mass = number(tool, "mass", 1)
+    gmm = tool.find("GenericModelMaker")
+    ms = tool.find("ModelScaler")
+    mp = tool.find("MarkerPlacer")
+    measurements: list[Measurement] = []
+    manual: dict[str, tuple[float, float, float]] = {}
+    order: tuple[str, ...] = ()
+    time_range = None
+    preserve = True
+    marker_file = out_model = out_scale = None
+    if ms is not None and _flag(_text(ms, "apply"), True):
+        order = tuple((_text(ms, "scaling_order") or "").split())
+        mset = ms.find("MeasurementSet")
+        if mset is not None and mset.get("file"):
+            mset = _included(folder / mset.get("file", ""), "MeasurementSet", where)
+        for m in mset.iter("Measurement") if mset is not None else ():
+            name = m.get("name", "")
+            pairs = tuple(tuple(p.text.split()) for p in m.iter("markers") if p.text)
+            for p in pairs:
+                if len(p) != 2:
+                    raise ScaleError(f"{where}: measurement {name!r}: marker pair {' '.join(p)!r}"
+                                     " is not two marker names")
+            bodies = tuple((b.get("name", ""), "".join((b.findtext("axes") or "").split()))
+                           for b in m.iter("BodyScale"))
+            measurements.append(Measurement(name, pairs, bodies,  # type: ignore[arg-type]
+                                            apply=_flag(_text(m, "apply"), True)))
+        sset = ms.find("ScaleSet")
+        if sset is not None and sset.get("file"):
+            sset = _included(folder / sset.get("file", ""), "ScaleSet", where)
+        for s in sset.iter("Scale") if sset is not None else ():
+            if _flag(_text(s, "apply"), True):
+                seg = _text(s, "segment") or ""
+                manual[seg] = number(s, "scales", 3)  # type: ignore[assignment]
+        marker_file = _file(_text(ms, "marker_file"), folder)
+        tr = number(ms, "time_range", 2)
+        time_range = None if tr is None else (tr[0], tr[1])
+        preserve = _flag(_text(ms, "preserve_mass_distribution"), False)
+        out_model = _file(_text(ms, "output_model_file"), folder)
+        out_scale = _file(_text(ms, "output_scale_file"), folder)
+    return ScaleSetup(
+        name=tool.get("name") or "scaled",
+        mass_kg=None if mass is None or mass[0] <= 0.0 else mass[0],
+        model_file=_file(_text(gmm, "model_file"), folder),
+        marker_set_file=_file(_text(gmm, "marker_set_file"), folder),
+        marker_file=marker_file, scaling_order=order, measurements=tuple(measurements),
+        manual=manual, time_range=time_range, preserve_mass_distribution=preserve,
+        marker_placement=mp is not None and _flag(_text(mp, "apply"), True),
+        output_model_file=out_model, output_scale_file=out_scale, source=where)
+
+
+def _included(path: Path, tag: str, where: str) -> ET.Element:
+    try:
+        root = ET.parse(path).getroot()
+    except (OSError, ET.ParseError) as exc:
+        raise ScaleError(f"{where}: the {tag} file {str(path)!r} cannot be read ({exc})") from None
+    el = root if root.tag == tag else root.find(f".//{tag}")
+    if el is None:
+        raise ScaleError(f"{path}: no <{tag}>")
+    return el
+
+
+# ----------------------------------------------------------------------------- the model's XML
+def _fmt(v: Sequence[float]) -> str:
+    return " ".join(repr(float(x)) for x in v)
+
+
+def _vec(el: ET.Element, tag: str, where: str, n: int = 3) -> tuple[float, ...]:
+    t = el.findtext(tag)
+    try:
+        vals = tuple(float(x) for x in (t or "").split())
+    except ValueError:
+        vals = ()
+    if len(vals) != n:
+        raise ScaleError(f"{where}: <{tag}> {t!r} is not {n} numbers")
+    return vals
+
+
+def _set(el: ET.Element, tag: str, values: Sequence[float]) -> None:
+    child = el.find(tag)
+    if child is None:
+        child = ET.SubElement(el, tag)
+    child.text = _fmt(values)
+
+
+class _Frames:
+    """The model's frames by path (bodies, the ground, offset frames) and their base bodies."""
+
+    def __init__(self, model: ET.Element, source: str) -> None:
+        self.source = source
+        self.path_of: dict[int, str] = {}
+        self.frames: dict[str, ET.Element] = {}
+        self._walk(model, "")
+        self.by_name: dict[str, list[str]] = {}
+        for p in self.frames:
+            self.by_name.setdefault(p.rsplit("/", 1)[-1], []).append(p)
+
+    def _walk(self, el: ET.Element, path: str) -> None:
+        for c in el:
+            if not isinstance(c.tag, str):
+                continue
+            name = c.get("name")
+            p = path
+            if name is not None and c.tag not in ("objects", "groups"):
+                p = f"{path}/{name or c.tag.lower()}"
+                self.path_of[id(c)] = p
+                if c.tag in ("Body", "Ground", "PhysicalOffsetFrame"):
+                    self.frames[p] = c
+            self._walk(c, p)
+
+    def resolve(self, ref: str, owner: ET.Element, where: str) -> str:
+        """The frame path a socket ``ref`` of ``owner`` names (absolute, or relative to the
+        owner's path; else the only frame of that name)."""
+        ref = ref.strip()
+        if ref.startswith("/"):
+            full = ref
+        else:
+            full = self.path_of.get(id(owner), "") + "/" + ref
+        parts: list[str] = []
+        for s in full.split("/"):
+            if s in ("", "."):
+                continue
+            if s == "..":
+                if parts:
+                    parts.pop()
+            else:
+                parts.append(s)
+        full = "/" + "/".join(parts)
+        if full in self.frames:
+            return full
+        hits = self.by_name.get(ref.rstrip("/").rsplit("/", 1)[-1], [])
+        if len(hits) == 1:
+            return hits[0]
+        raise ScaleError(f"{self.source}: {where}: frame {ref!r} is not a frame of the model")
+
+    def base(self, path: str, where: str) -> str:
+        """The name of the body (or ``ground``) a frame is fixed to."""
+        seen = set()
+        el = self.frames[path]
+        while el.tag == "PhysicalOffsetFrame":
+            if path in seen:
+                raise ScaleError(f"{self.source}: {where}: offset frames {sorted(seen)} form a "
+                                 "loop")
+            seen.add(path)
+            parent = el.findtext("socket_parent")
+            if parent is None:
+                raise ScaleError(f"{self.source}: offset frame {path!r} has no socket_parent")
+            path = self.resolve(parent, el, f"offset frame {path!r}")
+            el = self.frames[path]
+        return el.get("name") or el.tag.lower()
+
+    def base_of_socket(self, el: ET.Element, tag: str, where: str) -> str:
+        ref = el.findtext(tag)
+        if ref is None:
+            ref = el.findtext("body")  # (an OpenSim 3 marker)
+        if ref is None or not ref.strip():
+            raise ScaleError(f"{self.source}: {where}: no <{tag}>")
+        return self.base(self.resolve(ref, el, where), where)
+
+
+def _parse(text: str, source: str) -> ET.Element:
+    parser = ET.XMLParser(target=ET.TreeBuilder(insert_comments=True))
+    try:
+        return ET.fromstring(text, parser=parser)
+    except ET.ParseError as exc:
+        raise ScaleError(f"{source}: not XML ({exc})") from None
+
+
+def _model_of(root: ET.Element, source: str) -> ET.Element:
+    model = root.find("Model") if root.tag == "OpenSimDocument" else root
+    if model is None or model.tag != "Model":
+        raise ScaleError(f"{source}: no <Model>")
+    if model.find("JointSet") is None and any(True for _ in model.iter("Joint")):
+        raise ScaleError(f"{source}: an OpenSim 3 model (joints inside bodies): open and save it "
+                         "in OpenSim 4 first")
+    units = (model.findtext("length_units") or "meters").strip()
+    if units not in ("meters", "m"):
+        raise ScaleError(f"{source}: length_units {units!r}: only models in meters are scaled")
+    return model
+
+
+def _update_markers(model: ET.Element, marker_set: Path, source: str) -> None:
+    """OpenSim's ``updateMarkerSet``: each marker of the file replaces the model's of its name
+    (or is added), at the end of the model's MarkerSet; an OpenSim 3 ``<body>`` becomes the
+    socket ``/bodyset/<body>`` (``/ground``)."""
+    try:
+        root = ET.parse(marker_set).getroot()
+    except (OSError, ET.ParseError) as exc:
+        raise ScaleError(f"{source}: marker set {str(marker_set)!r} cannot be read ({exc})"
+                         ) from None
+    new = list(root.iter("Marker"))
+    if not new:
+        raise ScaleError(f"{marker_set}: no <Marker> in the marker set")
+    mset = model.find("MarkerSet")
+    if mset is None:
+        mset = ET.SubElement(model, "MarkerSet", name="markerset")
+    objects = mset.find("objects")
+    if objects is None:
+        objects = ET.SubElement(mset, "objects")
+    by_name = {m.get("name"): m for m in objects.findall("Marker")}
+    for m in new:
+        m = copy.deepcopy(m)
+        body = m.find("body")
+        if body is not None and m.find("socket_parent_frame") is None:
+            b = (body.text or "").strip()
+            m.remove(body)
+            sock = ET.Element("socket_parent_frame")
+            sock.text = "/ground" if b == "ground" else f"/bodyset/{b}"
+            m.insert(0, sock)
+        old = by_name.get(m.get("name"))
+        if old is not None:
+            objects.remove(old)
+        objects.append(m)
+
+
+# ------------------------------------------------------------------------------- measurements
+def _experimental(setup: ScaleSetup, static: str | os.PathLike[str] | MarkerData | None
+                  ) -> tuple[dict[str, np.ndarray], str]:
+    """The static trial's marker positions ``{name: (k, 3)}`` m over its frames in the time
+    range, and its name."""
+    from fccf.motion.io import MarkerData, read_trc
+
+    if static is None:
+        static = setup.marker_file
+    if static is None:
+        raise ScaleError(f"{setup.source}: measurements need a static trial (marker_file)")
+    if not isinstance(static, MarkerData):
+        try:
+            static = read_trc(static)
+        except (OSError, FccfError) as exc:
+            raise ScaleError(str(exc)) from None
+    data = static.to_metres()
+    t = np.asarray(data.time, float)
+    lo, hi = 0, len(t) - 1
+    if setup.time_range is not None and len(t):
+        t0, t1 = setup.time_range
+        before = np.flatnonzero(t <= t0)
+        lo = int(before[-1]) if before.size else 0
+        after = np.flatnonzero(t[lo:] >= t1)
+        hi = lo + int(after[0]) if after.size else len(t) - 1
+    return ({k: np.asarray(v, float)[lo:hi + 1] for k, v in data.positions.items()},
+            data.source or "the static trial")
+
+
+def _measure(setup: ScaleSetup, model_pos: Mapping[str, np.ndarray], source: str,
+             static: str | os.PathLike[str] | MarkerData | None) -> list[MeasurementResult]:
+    used = [m for m in setup.measurements if m.apply]
+    exp: dict[str, np.ndarray] = {}
+    trial = "the setup's distances"
+    if used and setup.experimental is None:
+        exp, trial = _experimental(setup, static)
+    out = []
+    for m in used:
+        pairs = []
+        why = "" if m.pairs else "it has no marker pairs"
+        total = 0.0
+        for a, b in m.pairs:
+            miss = [x for x in (a, b) if x not in model_pos]
+            if miss:
+                why = f"marker {miss[0]!r} is not in the model {source}"
+                break
+            d_model = float(np.linalg.norm(model_pos[a] - model_pos[b]))
+            if setup.experimental is not None:
+                d = setup.experimental.get((a, b), setup.experimental.get((b, a)))
+                if d is None:
+                    why = f"no distance for the pair ({a}, {b}) in the setup"
+                    break
+                d_exp = float(d)
+            else:
+                miss = [x for x in (a, b) if x not in exp]
+                if miss:
+                    why = f"marker {miss[0]!r} is not in {trial}"
+                    break
+                dist = np.linalg.norm(exp[b] - exp[a], axis=1)
+                bad = np.flatnonzero(~np.isfinite(dist))
+                if bad.size or not dist.size:
+                    why = (f"markers {a!r}, {b!r} have missing values in {trial} ({bad.size} of "
+                           f"the {dist.size} frames of the time range)")
+                    break
+                d_exp = float(dist.mean())
+            if not d_model > 0.0:
+                why = f"markers {a!r} and {b!r} coincide in the model"
+                break
+            pairs.append((a, b, d_model, d_exp))
+            total += d_exp / d_model
+        factor = math.nan if why else total / len(pairs)
+        out.append(MeasurementResult(m.name, tuple(pairs), factor, why))
+    return out
+
+
+# --------------------------------------------------------------------------------- scaling
+def _mul(v: Sequence[float], s: Sequence[float]) -> tuple[float, ...]:
+    return tuple(float(a) * float(b) for a, b in zip(v, s, strict=True))
+
+
+def _wrap_function(holder: ET.Element, f: ET.Element, factor: float) -> None:
+    """The function element ``f`` (a child of ``holder``) times ``factor``: a
+    MultiplierFunction's scale multiplied, any other function wrapped in one (as OpenSim
+    does)."""
+    if f.tag == "MultiplierFunction":
+        sc = f.find("scale")
+        old = 1.0 if sc is None or not (sc.text or "").strip() else float(sc.text)
+        _set(f, "scale", [old * factor])
+        return
+    i = list(holder).index(f)
+    holder.remove(f)
+    mf = ET.Element("MultiplierFunction", {} if f.get("name") is None else {"name": f.get("name")})
+    inner = ET.SubElement(mf, "function")
+    inner.append(f)
+    sc = ET.SubElement(mf, "scale")
+    sc.text = repr(float(factor))
+    mf.tail = f.tail
+    holder.insert(i, mf)
+
+
+def _is_dof(f: ET.Element) -> bool:
+    """A translation function that is a degree of freedom: ``LinearFunction`` with coefficients
+    exactly ``1 0`` (OpenSim leaves it unscaled)."""
+    if f.tag != "LinearFunction":
+        return False
+    try:
+        c = [float(v) for v in (f.findtext("coefficients") or "").split()]
+    except ValueError:
+        return False
+    return len(c) == 2 and c[0] == 1.0 and c[1] == 0.0
+
+
+def _rot(el: ET.Element, where: str) -> np.ndarray:
+    t = el.findtext("xyz_body_rotation")
+    return body_fixed_xyz(_vec(el, "xyz_body_rotation", where) if t is not None else (0, 0, 0))
+
+
+def _scale_wrap(w: ET.Element, s: Sequence[float], where: str) -> None:
+    if w.find("translation") is not None:
+        _set(w, "translation", _mul(_vec(w, "translation", where), s))
+    if w.tag == "WrapSphere":
+        _set(w, "radius", [_vec(w, "radius", where, 1)[0] * sum(s) / 3.0])
+        return
+    if w.tag not in ("WrapCylinder", "WrapEllipsoid", "WrapTorus"):
+        return
+    r = _rot(w, where)
+    n = [float(np.linalg.norm(r[:, k] * np.asarray(s, float))) for k in range(3)]
+    if w.tag == "WrapCylinder":
+        _set(w, "radius", [_vec(w, "radius", where, 1)[0] * (n[0] + n[1]) * 0.5])
+        _set(w, "length", [_vec(w, "length", where, 1)[0] * n[2]])
+    elif w.tag == "WrapEllipsoid":
+        _set(w, "dimensions", _mul(_vec(w, "dimensions", where), n))
+    else:
+        xy = (n[0] + n[1]) * 0.5
+        for tag in ("inner_radius", "outer_radius"):
+            _set(w, tag, [_vec(w, tag, where, 1)[0] * xy])
+
+
+def _scale_geometry(frame: ET.Element, s: Sequence[float], where: str) -> None:
+    ag = frame.find("attached_geometry")
+    for g in ag if ag is not None else ():
+        if isinstance(g.tag, str):
+            old = _vec(g, "scale_factors", where) if g.find("scale_factors") is not None \
+                else (1.0, 1.0, 1.0)
+            _set(g, "scale_factors", _mul(old, s))
+
+
+def _coordinate_motion(model: ET.Element, name: str) -> tuple[str, ET.Element] | None:
+    """``(motion, joint)`` of a coordinate: ``rotational``, ``translational`` or ``coupled``."""
+    for joint in model.iter():
+        if not isinstance(joint.tag, str) or not joint.tag.endswith("Joint"):
+            continue
+        coords = joint.find("coordinates")
+        if coords is None or not any(c.get("name") == name for c in coords):
+            continue
+        if joint.tag == "SliderJoint":
+            return "translational", joint
+        if joint.tag != "CustomJoint":
+            names = [c.get("name") for c in coords]
+            if joint.tag == "PlanarJoint":
+                return ("rotational" if names.index(name) == 0 else "translational"), joint
+            return "rotational", joint
+        kinds = set()
+        for ax in joint.iter("TransformAxis"):
+            if name in (ax.findtext("coordinates") or "").split():
+                kinds.add("rotational" if ax.get("name", "").startswith("rotation")
+                          else "translational")
+        return (kinds.pop() if len(kinds) == 1 else "coupled"), joint
+    return None
+
+
+def _inertia(el: ET.Element, s: Sequence[float], scale_mass: bool, where: str) -> None:
+    """OpenSim's ``Body::scaleInertialProperties`` on a body element (module docstring)."""
+    m0 = _vec(el, "mass", where, 1)[0]
+    i6 = _vec(el, "inertia", where, 6)
+    f = abs(s[0] * s[1] * s[2])
+    m = m0 * f if scale_mass else m0
+    if scale_mass:
+        _set(el, "mass", [m])
+    I = np.array([[i6[0], i6[3], i6[4]], [i6[3], i6[1], i6[5]], [i6[4], i6[5], i6[2]]])
+    if m <= np.finfo(float).eps:
+        I = I * 0.0
+    elif _equal(s[0], s[1]) and _equal(s[1], s[2]):
+        if scale_mass:
+            I = I * f
+        I = I * (s[0] * s[0])
+    else:
+        d = np.diag(I)
+        axis = (0 if d[0] <= d[2] else 2) if d[0] <= d[1] else (1 if d[1] <= d[2] else 2)
+        term = 2.0 * d[axis] / m0
+        radius = math.sqrt(term) if term >= 0.0 else 0.0
+        oa = 1 if axis == 0 else 0
+        term = 12.0 * (d[oa] - 0.25 * m0 * radius * radius) / m0
+        length = (math.sqrt(term) if term >= 0.0 else 0.0) * s[axis]
+        others = [k for k in range(3) if k != axis]
+        rad_sqr = radius * s[others[0]] * radius * s[others[1]]
+        new = np.empty(3)
+        new[others] = m * (length * length / 12.0 + 0.25 * rad_sqr)
+        new[axis] = 0.5 * m * rad_sqr
+        off = I.copy()
+        for i in range(3):
+            for j in range(3):
+                if i != j:
+                    off[i, j] *= s[i] * s[j] * (f if scale_mass else 1.0)
+        I = off
+        I[np.diag_indices(3)] = new
+    _set(el, "inertia", [I[0, 0], I[1, 1], I[2, 2], I[0, 1], I[0, 2], I[1, 2]])
+
+
+def _equal(a: float, b: float) -> bool:
+    scale = max(abs(a), abs(b), 1.0)
+    return abs(a - b) <= _EQUAL_RTOL * scale
+
+
+def _read_model(text: str, source: str) -> object:
+    """The model as the reader takes it (planar, else projected)."""
+    try:
+        return parse_osim(text, source=source)
+    except ModelFileError:
+        try:
+            return parse_osim(text, source=source, planar="project")
+        except FccfError as exc:
+            raise ScaleError(str(exc)) from None
+
+
+def _default_markers(text: str, source: str) -> dict[str, np.ndarray]:
+    from fccf.bodies.modelik import ModelKinematics
+
+    try:
+        kin = ModelKinematics.from_osim(_read_model(text, source))
+        return {k: v[0] for k, v in kin.marker_positions({}).items()}
+    except FccfError as exc:
+        raise ScaleError(str(exc)) from None
+
+
+def _path_texts(model_root: ET.Element) -> tuple[str, list[str]]:
+    """A copy of the model whose ForceSet holds one on ``RigidTendonMuscle`` per post-scaled
+    force (its GeometryPath, unit numbers): the document the muscle path reader takes to measure
+    every path's length; and those forces' names."""
+    root = copy.deepcopy(model_root)
+    model = root.find("Model") if root.tag == "OpenSimDocument" else root
+    fs = model.find("ForceSet") if model is not None else None
+    objects = fs.find("objects") if fs is not None else None
+    names = []
+    for el in list(objects) if objects is not None else ():
+        if not isinstance(el.tag, str):
+            continue
+        gp = el.find("GeometryPath")
+        objects.remove(el)
+        if el.tag not in _POST_SCALED or gp is None:
+            continue
+        mus = ET.SubElement(objects, "RigidTendonMuscle", name=el.get("name", ""))
+        for tag, v in (("max_isometric_force", "1"), ("optimal_fiber_length", "1"),
+                       ("tendon_slack_length", "0")):
+            ET.SubElement(mus, tag).text = v
+        mus.append(gp)
+        names.append(el.get("name", ""))
+    return ET.tostring(root, encoding="unicode"), names
+
+
+def _path_lengths(root: ET.Element, source: str) -> tuple[dict[str, float], dict[str, str]]:
+    """Every post-scaled force's path length (m) in the default pose, and why a path was not
+    read (force -> message)."""
+    from fccf.bodies.osim import build_fccf_model
+    from musclealloc.muscles.osim import OsimMusclePaths, read_osim_muscles
+
+    text, names = _path_texts(root)
+    if not names:
+        return {}, {}
+    try:
+        fm = build_fccf_model(_read_model(text, source))
+    except FccfError as exc:
+        raise ScaleError(str(exc)) from None
+    failed: dict[str, str] = {}
+    try:
+        muscles = read_osim_muscles(fm)
+    except FccfError:
+        muscles = []
+        for n in names:
+            try:
+                muscles += read_osim_muscles(fm, [n])
+            except FccfError as exc:
+                failed[n] = str(exc)
+    if not muscles:
+        return {}, failed
+    paths = OsimMusclePaths(fm, muscles)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        lengths = paths.lengths({c: np.array([fm.osim.coordinates[c].default_value])
+                                 for c in paths.coordinates})[0]
+    return {m.name: float(v) for m, v in zip(muscles, lengths, strict=True)}, failed
+
+
+def scale_model(
+    model: str | os.PathLike[str] | None,
+    setup: ScaleSetup,
+    *,
+    static: str | os.PathLike[str] | MarkerData | None = None,
+) -> ScaledModel:
+    """Scale a generic OpenSim model to a subject (see the module docstring for the rules).
+
+    Args:
+        model: the generic ``.osim`` (a path, or the XML text itself); None takes the setup's
+            ``model_file``.
+        setup: what to scale and how.
+        static: the static trial (a ``.trc`` path or :class:`fccf.motion.io.MarkerData`); None
+            takes the setup's ``marker_file``.
+
+    Returns:
+        The scaled model; :attr:`ScaledModel.complete` says whether every measurement was used
+        and every path scaled (warnings name what was not).
+
+    Raises:
+        ScaleError: a model or marker set that cannot be read, a body the setup names that the
+            model does not have, a static trial that cannot be read, nothing left to measure.
+    """
+    if model is None:
+        model = setup.model_file
+    if model is None:
+        raise ScaleError(f"{setup.source}: no model (model_file) to scale")
+    if isinstance(model, str) and model.lstrip().startswith("<"):
+        text, source = model, "<model text>"
+    else:
+        source = str(model)
+        try:
+            text = Path(model).read_text(encoding="utf-8")
+        except OSError as exc:
+            raise ScaleError(f"{source}: cannot read ({exc.strerror})") from None
+    root = _parse(text, source)
+    mdl = _model_of(root, source)
+    if setup.marker_set_file is not None:
+        _update_markers(mdl, setup.marker_set_file, source)
+    fs = mdl.find("ForceSet")
+    if fs is not None:  # the file's default objects, as OpenSim reads them
+        merge_defaults(fs, mdl.find("defaults"))
+    frames = _Frames(mdl, source)
+    bodies = [b for b in mdl.iter("Body")]
+    names = [b.get("name", "") for b in bodies]
+    factors: dict[str, tuple[float, float, float]] = {"ground": (1.0, 1.0, 1.0)}
+    factors.update({n: (1.0, 1.0, 1.0) for n in names})
+
+    # (OpenSim skips a body the model does not have; so does this, and says so)
+    unknown = sorted({f"{b!r} (measurement {m.name!r})" for m in setup.measurements
+                      for b, _ in m.bodies if b not in factors}
+                     | {f"{b!r} (manual scale)" for b in setup.manual if b not in factors})
+    if unknown:
+        warnings.warn(f"{setup.source}: bodies not in {source}, skipped: {', '.join(unknown)}",
+                      ScaleWarning, stacklevel=2)
+    results: list[MeasurementResult] = []
+    for step in setup.scaling_order:
+        if step == "manualScale":
+            for b, s in setup.manual.items():
+                if b in factors:
+                    factors[b] = tuple(float(v) for v in s)  # type: ignore[assignment]
+            continue
+        pos = _default_markers(ET.tostring(root, encoding="unicode"), source)
+        taken = _measure(setup, pos, source, static)
+        results += taken
+        by_name = {m.name: m for m in setup.measurements}
+        for r in taken:
+            if not r.used:
+                warnings.warn(f"{setup.source}: measurement {r.name!r} not used: {r.why_not}",
+                              ScaleWarning, stacklevel=2)
+                continue
+            for b, axes in by_name[r.name].bodies:
+                if b not in factors:
+                    continue
+                f = list(factors[b])
+                for a in axes.upper():
+                    f[_AXES[a]] = r.factor
+                factors[b] = tuple(f)  # type: ignore[assignment]
+    if setup.marker_placement:
+        warnings.warn(f"{setup.source}: marker placement (MarkerPlacer) is not done here: the "
+                      "model is scaled, its markers where the generic model has them (scaled)",
+                      ScaleWarning, stacklevel=2)
+
+    before, failed = _path_lengths(root, source)
+
+    def s_of(el: ET.Element, tag: str, where: str) -> tuple[float, float, float]:
+        return factors[frames.base_of_socket(el, tag, where)]
+
+    # every frame's attached geometry, the bodies' mass centres, the offset frames
+    for path, fr in frames.frames.items():
+        base = frames.base(path, f"frame {path!r}")
+        _scale_geometry(fr, factors[base], f"frame {path!r}")
+        if fr.tag == "Body":
+            _set(fr, "mass_center", _mul(_vec(fr, "mass_center", f"body {base!r}"),
+                                          factors[base]))
+        if fr.tag == "PhysicalOffsetFrame":
+            s = s_of(fr, "socket_parent", f"offset frame {path!r}")
+            _set(fr, "translation", _mul(_vec(fr, "translation", f"offset frame {path!r}"), s))
+        for wset in fr.findall("WrapObjectSet"):
+            for w in wset.iter():
+                if isinstance(w.tag, str) and w.tag.startswith("Wrap") and w.tag != "WrapObjectSet":
+                    _scale_wrap(w, factors[base], f"wrap object {w.get('name', '')!r}")
+    for mk in mdl.iter("Marker"):
+        where = f"marker {mk.get('name', '')!r}"
+        _set(mk, "location", _mul(_vec(mk, "location", where),
+                                  s_of(mk, "socket_parent_frame", where)))
+    for pp in mdl.iter():
+        if pp.tag in ("PathPoint", "ConditionalPathPoint"):
+            where = f"path point {pp.get('name', '')!r}"
+            _set(pp, "location", _mul(_vec(pp, "location", where),
+                                      s_of(pp, "socket_parent_frame", where)))
+        elif pp.tag == "MovingPathPoint":
+            where = f"path point {pp.get('name', '')!r}"
+            s = s_of(pp, "socket_parent_frame", where)
+            for k, ax in enumerate("xyz"):
+                if (pp.findtext(f"socket_{ax}_coordinate") or "").strip():
+                    holder = pp.find(f"{ax}_location")
+                    funcs = [] if holder is None else [c for c in holder
+                                                       if isinstance(c.tag, str)]
+                    if funcs:
+                        _wrap_function(holder, funcs[0], s[k])
+    for joint in mdl.iter("CustomJoint"):
+        where = f"joint {joint.get('name', '')!r}"
+        s = np.asarray(s_of(joint, "socket_parent_frame", where))
+        for ax in joint.iter("TransformAxis"):
+            if not ax.get("name", "").startswith("translation"):
+                continue
+            funcs = [c for c in ax if isinstance(c.tag, str) and c.tag not in ("coordinates",
+                                                                                "axis")]
+            if not funcs or _is_dof(funcs[0]):
+                continue
+            axis = np.abs(np.asarray(_vec(ax, "axis", where), float))
+            _wrap_function(ax, funcs[0], float(axis @ s))
+    for cc in mdl.iter("CoordinateCouplerConstraint"):
+        where = f"constraint {cc.get('name', '')!r}"
+        dep = (cc.findtext("dependent_coordinate_name") or "").strip()
+        found = _coordinate_motion(mdl, dep)
+        if found is None or found[0] != "translational":
+            continue
+        s = s_of(found[1], "socket_parent_frame", where)
+        if s[0] != s[1] or s[0] != s[2]:
+            raise ScaleError(f"{source}: {where}: its dependent coordinate {dep!r} translates "
+                             "and its joint's parent is scaled non-uniformly (OpenSim refuses "
+                             "it too)")
+        old = cc.findtext("scale_factor")
+        _set(cc, "scale_factor", [(1.0 if old is None else float(old)) * s[0]])
+    # mass and inertia
+    for b in bodies:
+        _inertia(b, factors[b.get("name", "")], not setup.preserve_mass_distribution,
+                 f"body {b.get('name', '')!r}")
+    total = sum(_vec(b, "mass", f"body {b.get('name', '')!r}", 1)[0] for b in bodies)
+    if setup.mass_kg is not None and total > 0.0:
+        k = setup.mass_kg / total
+        for b in bodies:
+            where = f"body {b.get('name', '')!r}"
+            _set(b, "mass", [_vec(b, "mass", where, 1)[0] * k])
+            _set(b, "inertia", [v * k for v in _vec(b, "inertia", where, 6)])
+        total = sum(_vec(b, "mass", "", 1)[0] for b in bodies)
+    # the path lengths' ratios
+    after, failed_after = _path_lengths(root, source)
+    failed.update(failed_after)
+    ratios: dict[str, float] = {}
+    not_scaled = [f"{n}: {why}" for n, why in failed.items()]
+    for el in fs.find("objects") if fs is not None and fs.find("objects") is not None else ():
+        name = el.get("name", "") if isinstance(el.tag, str) else ""
+        tags = _POST_SCALED.get(el.tag) if isinstance(el.tag, str) else None
+        if tags is None or name in failed or name not in before:
+            continue
+        if not before[name] > 0.0:
+            continue
+        r = after[name] / before[name]
+        ratios[name] = r
+        for tag in tags:
+            if el.find(tag) is None:
+                not_scaled.append(f"{name}: no <{tag}> to scale (its default kept)")
+                continue
+            _set(el, tag, [_vec(el, tag, f"force {name!r}", 1)[0] * r])
+    for msg in not_scaled:
+        warnings.warn(f"{source}: lengths not scaled: {msg}", ScaleWarning, stacklevel=2)
+    mdl.set("name", setup.name)
+    out = '<?xml version="1.0" encoding="UTF-8" ?>\n' + ET.tostring(root, encoding="unicode")
+    return ScaledModel(text=out, factors=factors, measurements=results, length_ratios=ratios,
+                       not_scaled=not_scaled, mass_kg=float(total), _root=root)
+
+
+def pendulum_text(length_m: float = 1.0, mass_kg: float = 2.0) -> str:
+    """A one-body OpenSim model for examples and tests: a rod of ``length_m`` hanging from a pin
+    at the ground's origin (its mass centre at mid-length, a thin-rod inertia), markers
+    ``pivot`` at the pin and ``tip`` at its end, and a Thelen muscle from the ground 0.2 m
+    beside the pin to the rod's tip.
+
+    Args:
+        length_m: the rod's length (m).
+        mass_kg: its mass (kg).
+    """
+    L, m = float(length_m), float(mass_kg)
+    i = m * L * L / 12.0
+    return f"""<?xml version="1.0" encoding="UTF-8" ?>
+<OpenSimDocument Version="40000">
+<Model name="pendulum">
+<gravity>0 -9.8066 0</gravity>
+<Ground name="ground"/>
+<BodySet name="bodyset"><objects>
+<Body name="rod"><mass>{m!r}</mass><mass_center>0 {-L / 2!r} 0</mass_center>
+<inertia>{i!r} {1e-6 * m!r} {i!r} 0 0 0</inertia></Body>
+</objects></BodySet>
+<JointSet name="jointset"><objects>
+<PinJoint name="pin"><socket_parent_frame>ground_offset</socket_parent_frame>
+<socket_child_frame>rod_offset</socket_child_frame>
+<coordinates><Coordinate name="angle"><default_value>0</default_value>
+<range>-3.14 3.14</range></Coordinate></coordinates>
+<frames>
+<PhysicalOffsetFrame name="ground_offset"><socket_parent>/ground</socket_parent>
+<translation>0 0 0</translation><orientation>0 0 0</orientation></PhysicalOffsetFrame>
+<PhysicalOffsetFrame name="rod_offset"><socket_parent>/bodyset/rod</socket_parent>
+<translation>0 0 0</translation><orientation>0 0 0</orientation></PhysicalOffsetFrame>
+</frames></PinJoint>
+</objects></JointSet>
+<ForceSet name="forceset"><objects>
+<Thelen2003Muscle name="flexor"><max_isometric_force>1000</max_isometric_force>
+<optimal_fiber_length>0.3</optimal_fiber_length><tendon_slack_length>0.5</tendon_slack_length>
+<GeometryPath name="path"><PathPointSet><objects>
+<PathPoint name="origin"><socket_parent_frame>/ground</socket_parent_frame>
+<location>0.2 0 0</location></PathPoint>
+<PathPoint name="insertion"><socket_parent_frame>/bodyset/rod</socket_parent_frame>
+<location>0 {-L!r} 0</location></PathPoint>
+</objects></PathPointSet></GeometryPath></Thelen2003Muscle>
+</objects></ForceSet>
+<MarkerSet name="markerset"><objects>
+<Marker name="pivot"><socket_parent_frame>/bodyset/rod</socket_parent_frame>
+<location>0 0 0</location></Marker>
+<Marker name="tip"><socket_parent_frame>/bodyset/rod</socket_parent_frame>
+<location>0 {-L!r} 0</location></Marker>
+</objects></MarkerSet>
+</Model>
+</OpenSimDocument>
+"""
+

@@ -1,0 +1,105 @@
+"""Support for the scaling tests: every number of an ``.osim`` keyed by where it is, and
+OpenSim's ScaleTool run in a process of its own.
+
+:func:`numeric_leaves` keys each numeric leaf element by its path of tags and component names
+(the names of sets and of a ``GeometryPath`` left out: OpenSim renames them when it writes a
+file), so OpenSim's scaled model and the package's can be compared number by number.
+"""
+
+from __future__ import annotations
+
+import subprocess
+import sys
+import xml.etree.ElementTree as ET
+from pathlib import Path
+
+import numpy as np
+
+
+def numeric_leaves(text: str) -> dict[str, np.ndarray]:
+    """Every element without child elements whose text is numbers, by its path (a repeated
+    path gets ``#1``, ``#2``, ...)."""
+    root = ET.fromstring(text.encode("utf-8") if text.lstrip().startswith("<?") else text)
+    out: dict[str, np.ndarray] = {}
+
+    def walk(el: ET.Element, path: str) -> None:
+        name = el.get("name")
+        named = name and el.tag not in ("Model", "GeometryPath") and not el.tag.endswith("Set")
+        key = f"{path}/{el.tag}" + (f"[{name}]" if named else "")
+        kids = [c for c in el if isinstance(c.tag, str)]
+        if not kids:
+            words = (el.text or "").split()
+            try:
+                vals = np.array([float(w) for w in words])
+            except ValueError:
+                vals = None
+            if vals is not None and vals.size:
+                k, i = key, 1
+                while k in out:
+                    k, i = f"{key}#{i}", i + 1
+                out[k] = vals
+        for c in kids:
+            walk(c, key)
+
+    walk(root, "")
+    return out
+
+
+def opensim_scale(setup: Path, cwd: Path) -> str:
+    """The model OpenSim 4.6's ScaleTool writes for ``setup`` (run in ``cwd``, in a Python
+    process of its own: OpenSim keeps a file's ``<defaults>`` for the rest of its process)."""
+    code = ("import opensim as o; o.Logger.setLevelString('error'); o.Logger.removeFileSink(); "
+            f"t = o.ScaleTool({str(setup)!r}); t.run(); "
+            "print(t.getModelScaler().getOutputModelFileName())")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
+                         check=True, cwd=cwd).stdout.split()[-1]
+    return (Path(cwd) / out).read_text(encoding="utf-8")
+
+
+ROOT = Path(__file__).resolve().parents[1]
+G10 = ROOT / "src" / "fccf" / "data" / "opensim_gait10dof18musc"
+DATA = ROOT / "tests" / "data" / "opensim"
+#: the cases: name -> (model file, the setup's text from :func:`setup_text`)
+CASES = ("gait10dof18musc", "gait2354", "arm26")
+
+
+def setup_text(case: str) -> str:
+    """The scale setup of a case: the shipped ``subject01_Setup_Scale.xml`` (measurements and
+    manual scales, the subject's mass) on gait10dof18musc and on gait2354; on arm26 (its wrap
+    cylinders) manual non-uniform scales only, masses scaled by volume, no subject mass."""
+    if case == "arm26":
+        return """<?xml version="1.0" encoding="UTF-8" ?>
+<OpenSimDocument Version="40000"><ScaleTool name="arm26_scaled"><mass>-1</mass>
+<GenericModelMaker><model_file>arm26_planar.osim</model_file></GenericModelMaker>
+<ModelScaler><apply>true</apply><scaling_order> manualScale</scaling_order>
+<ScaleSet><objects>
+<Scale><scales> 1.1 0.9 1.2</scales><segment>r_humerus</segment><apply>true</apply></Scale>
+<Scale><scales> 0.95 1.05 1.0</scales><segment>r_ulna_radius_hand</segment><apply>true</apply>
+</Scale></objects></ScaleSet>
+<preserve_mass_distribution>false</preserve_mass_distribution>
+<output_model_file>scaled.osim</output_model_file></ModelScaler>
+<MarkerPlacer><apply>false</apply></MarkerPlacer></ScaleTool></OpenSimDocument>
+"""
+    text = (G10 / "subject01_Setup_Scale.xml").read_text(encoding="utf-8")
+    model = "gait10dof18musc.osim" if case == "gait10dof18musc" else "gait2354_simbody.osim"
+    return text.replace("gait10dof18musc.osim", model).replace("subject01_scaled_here.osim",
+                                                                "scaled.osim")
+
+
+def case_folder(case: str, folder: Path) -> Path:
+    """Copy a case's files into ``folder``; returns its setup file."""
+    import shutil
+
+    model = {"gait10dof18musc": G10 / "gait10dof18musc.osim",
+             "gait2354": DATA / "gait2354_simbody.osim", "arm26": DATA / "arm26_planar.osim"}[case]
+    shutil.copy(model, folder / model.name)
+    if case != "arm26":
+        for f in ("gait2354_Scale_MarkerSet.xml", "subject01_static.trc"):
+            shutil.copy(G10 / f, folder / f)
+    setup = folder / "setup.xml"
+    setup.write_text(setup_text(case), encoding="utf-8")
+    return setup
+
+
+def reference_csv(case: str) -> Path:
+    return DATA / f"scale_{case}_opensim.csv"
