@@ -49,8 +49,9 @@ def opensim_scale(setup: Path, cwd: Path) -> str:
     """The model OpenSim 4.6's ScaleTool writes for ``setup`` (run in ``cwd``, in a Python
     process of its own: OpenSim keeps a file's ``<defaults>`` for the rest of its process)."""
     code = ("import opensim as o; o.Logger.setLevelString('error'); o.Logger.removeFileSink(); "
-            f"t = o.ScaleTool({str(setup)!r}); t.run(); "
-            "print(t.getModelScaler().getOutputModelFileName())")
+            f"t = o.ScaleTool({str(setup)!r}); t.run(); p = t.getMarkerPlacer(); "
+            "print(p.getOutputModelFileName() if p.getApply() else "
+            "t.getModelScaler().getOutputModelFileName())")
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
                          check=True, cwd=cwd).stdout.split()[-1]
     return (Path(cwd) / out).read_text(encoding="utf-8")
@@ -60,7 +61,7 @@ ROOT = Path(__file__).resolve().parents[1]
 G10 = ROOT / "src" / "fccf" / "data" / "opensim_gait10dof18musc"
 DATA = ROOT / "tests" / "data" / "opensim"
 #: the cases: name -> (model file, the setup's text from :func:`setup_text`)
-CASES = ("gait10dof18musc", "gait2354", "arm26")
+CASES = ("gait10dof18musc", "gait2354", "arm26", "gait10dof18musc_placed")
 
 
 def setup_text(case: str) -> str:
@@ -81,9 +82,21 @@ def setup_text(case: str) -> str:
 <MarkerPlacer><apply>false</apply></MarkerPlacer></ScaleTool></OpenSimDocument>
 """
     text = (G10 / "subject01_Setup_Scale.xml").read_text(encoding="utf-8")
-    model = "gait10dof18musc.osim" if case == "gait10dof18musc" else "gait2354_simbody.osim"
-    return text.replace("gait10dof18musc.osim", model).replace("subject01_scaled_here.osim",
-                                                                "scaled.osim")
+    model = "gait2354_simbody.osim" if case == "gait2354" else "gait10dof18musc.osim"
+    text = text.replace("gait10dof18musc.osim", model)
+    if case != "gait10dof18musc_placed":
+        return text.replace("subject01_scaled_here.osim", "scaled.osim")
+    # the marker placement on (its coordinate tasks on the subtalar and mtp joints off:
+    # gait10dof18musc welds them, and OpenSim stops at a task on no coordinate)
+    i = text.index("<MarkerPlacer")
+    head, tail = text[:i], text[i:]
+    tail = tail.replace("<apply> false </apply>", "<apply> true </apply>", 1)
+    for c in ("subtalar_angle_r", "mtp_angle_r", "subtalar_angle_l", "mtp_angle_l"):
+        j = tail.index(f'<IKCoordinateTask name="{c}">')
+        tail = tail[:j] + tail[j:].replace("<apply> true </apply>", "<apply> false </apply>", 1)
+    tail = tail.replace("subject01_simbody.osim", "scaled.osim").replace(
+        "subject01_static_output.mot", "static_pose.mot")
+    return head + tail
 
 
 def case_folder(case: str, folder: Path) -> Path:
@@ -91,9 +104,10 @@ def case_folder(case: str, folder: Path) -> Path:
     import shutil
 
     model = {"gait10dof18musc": G10 / "gait10dof18musc.osim",
+             "gait10dof18musc_placed": G10 / "gait10dof18musc.osim",
              "gait2354": DATA / "gait2354_simbody.osim", "arm26": DATA / "arm26_planar.osim"}[case]
     shutil.copy(model, folder / model.name)
-    if case != "arm26":
+    if case != "arm26":  # (the gait cases: the shipped setup's marker set and trial)
         for f in ("gait2354_Scale_MarkerSet.xml", "subject01_static.trc"):
             shutil.copy(G10 / f, folder / f)
     setup = folder / "setup.xml"

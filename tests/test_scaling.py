@@ -233,7 +233,7 @@ def _compare(ours: dict, ref: dict, case: str) -> float:
     return worst
 
 
-@pytest.mark.parametrize("case", CASES)
+@pytest.mark.parametrize("case", [c for c in CASES if not c.endswith("_placed")])
 def test_every_number_of_the_scaled_model_is_opensims(case, tmp_path):
     """OpenSim 4.6's ScaleTool and this on the same setup (``tests/osim_scale.py``): every number
     of the written model — body masses, mass centres and inertias, joint frames, markers, path
@@ -328,3 +328,124 @@ def test_the_shipped_setup_reads_as_opensims_pipeline_wrote_it():
     assert s.manual["femur_r"] == (1.14724, 1.14724, 1.14724) and s.mass_kg == 72.6
     assert s.time_range == (1.0, 2.0) and s.preserve_mass_distribution
     assert s.model_file == G10 / "gait10dof18musc.osim" and not s.marker_placement
+
+
+# ------------------------------------------------------------------------- marker placement
+def _pendulum_with_markers() -> str:
+    """The pendulum with three more markers: ``side`` (moves), ``kept`` (``fixed``) and
+    ``ghost`` (not in the trial: deleted)."""
+    extra = "".join(
+        f'<Marker name="{n}"><socket_parent_frame>/bodyset/rod</socket_parent_frame>'
+        f"<location>{loc}</location>{fixed}</Marker>"
+        for n, loc, fixed in (("side", "0.1 -0.5 0.05", ""),
+                              ("kept", "0.05 -0.2 0", "<fixed>true</fixed>"),
+                              ("ghost", "0 -0.7 0", "")))
+    return pendulum_text().replace("</objects></MarkerSet>", extra + "</objects></MarkerSet>")
+
+
+def _posed_trial(theta: float, side: tuple[float, float, float]) -> MarkerData:
+    """Three frames of the rod turned by ``theta`` (rad) about the pin: pivot at the origin, tip
+    at (sin θ, −cos θ, 0), side and kept wherever given (m, written in mm)."""
+    pts = {"pivot": (0.0, 0.0, 0.0), "tip": (math.sin(theta), -math.cos(theta), 0.0),
+           "side": side, "kept": (0.5, 0.5, 0.5)}
+    return MarkerData(time=np.array([0.0, 0.01, 0.02]),
+                      positions={k: np.tile(np.asarray(v) * 1000.0, (3, 1)) for k, v in
+                                 pts.items()},
+                      units="mm", rate_hz=100.0, frame_numbers=np.arange(1, 4),
+                      source="static.trc")
+
+
+def test_marker_placement_moves_each_free_marker_onto_the_trial():
+    """The rod posed at θ = 0.3 rad (pivot and tip weighted, the IK's only markers): the IK finds
+    θ; ``side``, measured at p = (0.3, −0.4, 0.12), moves to R(−θ) p in the rod's frame,
+    (0.3 cos θ − 0.4 sin θ, −0.3 sin θ − 0.4 cos θ, 0.12); ``kept`` (fixed) stays; ``ghost``
+    (not in the trial) is deleted, as OpenSim deletes it."""
+    from musclealloc.scaling import MarkerPlacement
+
+    th = 0.3
+    setup = ScaleSetup(scaling_order=(), marker_placement=MarkerPlacement(
+        marker_weights={"pivot": 1.0, "tip": 1.0}))
+    sm = _quiet(_pendulum_with_markers(), setup, static=_posed_trial(th, (0.3, -0.4, 0.12)))
+    p = sm.placement
+    assert p.coordinates["angle"] == pytest.approx(th, abs=1e-9)
+    assert p.rms_error_m < 1e-9 and p.deleted == ("ghost",)
+    assert sm.marker_location("side") == pytest.approx(
+        (0.3 * math.cos(th) - 0.4 * math.sin(th), -0.3 * math.sin(th) - 0.4 * math.cos(th), 0.12),
+        abs=1e-9)
+    assert sm.marker_location("kept") == (0.05, -0.2, 0.0)
+    assert sm.marker_location("tip") == pytest.approx((0.0, -1.0, 0.0), abs=1e-9)
+    with pytest.raises(ScaleError, match="no marker 'ghost'"):
+        sm.marker_location("ghost")
+    assert "markers placed: 3 moved, 1 deleted" in "\n".join(sm.summary())
+
+
+def test_a_coordinate_task_pulls_the_static_pose_as_its_weight_says():
+    """Weight w on ``angle`` (target 0) against the tip marker (weight 1) measured at θ = 0.3:
+    the objective |tip(q) − m|² + w q² = 2 − 2 cos(q − θ) + w q² is least where
+    sin(q − θ) + w q = 0 (solved here by bracketing)."""
+    from scipy.optimize import brentq
+
+    from musclealloc.scaling import MarkerPlacement
+
+    th, w = 0.3, 0.7
+    q = brentq(lambda x: math.sin(x - th) + w * x, 0.0, th, xtol=1e-15)
+    setup = ScaleSetup(scaling_order=(), marker_placement=MarkerPlacement(
+        marker_weights={"pivot": 1.0, "tip": 1.0}, coordinate_tasks={"angle": (0.0, w)}))
+    sm = _quiet(_pendulum_with_markers(), setup, static=_posed_trial(th, (0.3, -0.4, 0.12)))
+    assert sm.placement.coordinates["angle"] == pytest.approx(q, abs=1e-8)
+    bad = ScaleSetup(scaling_order=(), marker_placement=MarkerPlacement(
+        coordinate_tasks={"subtalar_angle_r": (None, 1000.0)}))
+    with pytest.raises(ScaleError, match="coordinate task 'subtalar_angle_r' is no coordinate"):
+        _quiet(_pendulum_with_markers(), bad, static=_posed_trial(th, (0.3, -0.4, 0.12)))
+
+
+def test_marker_placement_on_gait10dof18musc_against_opensims(tmp_path):
+    """The shipped setup with its MarkerPlacer on (its subtalar and mtp tasks off): every number
+    but the markers' equals OpenSim's to 1e-12; the static pose minimises the IK's weighted
+    objective at least as well as OpenSim's (whose IK stops within its accuracy: its pose is
+    up to 5e-4 rad from the optimum, where the objective is 8e-7 higher, relative), so the
+    placed markers are within 0.5 mm of OpenSim's (measured 0.32 mm)."""
+    from fccf.bodies.modelik import ModelKinematics
+    from fccf.motion.io import read_trc
+
+    sm, _ = _ours("gait10dof18musc_placed", tmp_path)
+    ref = _reference("gait10dof18musc_placed")
+    ours = numeric_leaves(sm.text)
+    markers = {k for k in ref if "/Marker[" in k}
+    assert len(markers) == 39  # (their locations)
+    _compare({k: v for k, v in ours.items() if k not in markers},
+             {k: v for k, v in ref.items() if k not in markers
+              and not k.startswith("static_pose/")}, "gait10dof18musc")
+    loc = [k for k in markers if k.endswith("/location")]
+    assert max(float(np.max(np.abs(ours[k] - ref[k]))) for k in loc) < 5e-4
+    # the IK objective at both poses, on the scaled model before its markers moved
+    setup = read_scale_setup(tmp_path / "setup.xml")
+    (tmp_path / "only").mkdir()
+    kin = ModelKinematics.from_osim(parse_osim(_ours("gait10dof18musc", tmp_path / "only")[0]
+                                               .text))
+    data = read_trc(tmp_path / "subject01_static.trc").to_metres()
+    rows = (data.time >= 1.0) & (data.time <= 1.01)
+    target = {m: np.asarray(v)[rows].mean(axis=0) for m, v in data.positions.items()}
+    w = setup.marker_placement.marker_weights
+
+    def cost(q: dict[str, float]) -> float:
+        pos = kin.marker_positions({c: np.array([v]) for c, v in q.items()}, list(w))
+        return sum(w[m] * float(np.sum((pos[m][0] - target[m]) ** 2)) for m in w) \
+            + 1000.0 * q["lumbar_extension"] ** 2
+
+    theirs = {k.split("/")[1]: float(v[0]) for k, v in ref.items() if k.startswith("static_pose/")}
+    mine = sm.placement.coordinates
+    assert cost(mine) <= cost(theirs)
+    assert max(abs(mine[c] - theirs[c]) for c in theirs) < 1e-3
+
+
+def test_the_command_line_places_the_markers_when_the_setup_says(tmp_path, capsys):
+    setup = case_folder("gait10dof18musc_placed", tmp_path)
+    assert main(["scale", str(setup)]) == 0
+    out = capsys.readouterr().out
+    assert "markers placed: 39 moved, 0 deleted" in out and "wrote" in out
+    # the MarkerPlacer's output (the placed model), as OpenSim names it
+    placed = numeric_leaves((tmp_path / "scaled.osim").read_text())
+    ref = _reference("gait10dof18musc_placed")
+    key = "/OpenSimDocument/Model/MarkerSet/objects/Marker[R.ASIS]/location"
+    assert placed[key] == pytest.approx(ref[key], abs=5e-4)

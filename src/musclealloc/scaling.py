@@ -42,9 +42,12 @@ pose (:class:`~musclealloc.muscles.osim.OsimMusclePaths`, over wrap cylinders to
 a ``RigidTendonMuscle``'s lengths as they are; so does this. A path this package cannot read (a
 wrap ellipsoid) keeps its lengths and is named in :attr:`ScaledModel.not_scaled` and a warning.
 
-Not done here: OpenSim's marker placement step (the ``MarkerPlacer``: an IK of the static pose
-that moves the model's markers onto the measured ones). A setup that applies it gets the
-scaled model without it and a warning saying so.
+**Marker placement** (OpenSim's MarkerPlacer, when the setup applies it; planar models): the
+model markers the static trial lacks are deleted; the static pose — the trial's frames within
+the placement's time range, averaged — is solved by the package's inverse kinematics
+(:func:`fccf.bodies.modelik.inverse_kinematics`: OpenSim's marker objective with the setup's
+marker weights and coordinate tasks); each marker not ``fixed`` is then moved onto its measured
+place (OpenSim's frames of the range, averaged), expressed in its body's frame.
 
 Units: SI (m, kg, kg·m²); the static trial is converted from its file's unit to m. The model
 must be an OpenSim 4 file in metres; the default pose is read by
@@ -93,6 +96,8 @@ __all__ = [
     "Measurement",
     "ScaleSetup",
     "MeasurementResult",
+    "MarkerPlacement",
+    "PlacementResult",
     "ScaledModel",
     "ScaleError",
     "ScaleWarning",
@@ -149,6 +154,30 @@ class Measurement:
 
 
 @dataclass(frozen=True)
+class MarkerPlacement:
+    """OpenSim's marker placement step (its MarkerPlacer): an inverse kinematics of the static
+    pose, then every model marker not ``fixed`` moved onto its measured place.
+
+    Attributes:
+        marker_file: the static trial (None: the scale step's).
+        time_range: s, the frames averaged into the static pose (None: every frame).
+        marker_weights: marker -> weight of the IK (OpenSim's applied IKMarkerTasks: only these
+            markers are tracked); empty: every marker of the trial, weight 1.
+        coordinate_tasks: coordinate -> ``(value, weight)`` of the IK (IKCoordinateTask; value
+            None: the coordinate's default value).
+        output_model_file, output_motion_file: where OpenSim's tool writes the placed model and
+            the static pose's coordinates.
+    """
+
+    marker_file: Path | None = None
+    time_range: tuple[float, float] | None = None
+    marker_weights: Mapping[str, float] = field(default_factory=dict)
+    coordinate_tasks: Mapping[str, tuple[float | None, float]] = field(default_factory=dict)
+    output_model_file: Path | None = None
+    output_motion_file: Path | None = None
+
+
+@dataclass(frozen=True)
 class ScaleSetup:
     """What to scale and how (OpenSim's ScaleTool settings; see the module docstring).
 
@@ -166,7 +195,7 @@ class ScaleSetup:
             mass is applied.
         experimental: marker pair -> distance (m), used instead of a static trial (tests, or
             distances measured by hand).
-        marker_placement: the setup applies OpenSim's marker placement (not done here: a warning).
+        marker_placement: OpenSim's marker placement after the scaling (None: not done).
         output_model_file, output_scale_file: where OpenSim's tool writes (the CLI's defaults).
         source: the setup file (messages).
     """
@@ -182,7 +211,7 @@ class ScaleSetup:
     time_range: tuple[float, float] | None = None
     preserve_mass_distribution: bool = True
     experimental: Mapping[tuple[str, str], float] | None = None
-    marker_placement: bool = False
+    marker_placement: MarkerPlacement | None = None
     output_model_file: Path | None = None
     output_scale_file: Path | None = None
     source: str = "<setup>"
@@ -220,6 +249,21 @@ class MeasurementResult:
         return not self.why_not
 
 
+@dataclass(frozen=True)
+class PlacementResult:
+    """The marker placement: the static pose's coordinates (rad, m), the IK's marker errors
+    (m, 3-D: model − measured before the markers moved), the markers moved and those deleted
+    (not in the trial, as OpenSim deletes them); ``why_not`` when it was not done."""
+
+    coordinates: dict[str, float]
+    rms_error_m: float
+    max_error_m: float
+    worst_marker: str
+    moved: tuple[str, ...]
+    deleted: tuple[str, ...]
+    why_not: str = ""
+
+
 @dataclass
 class ScaledModel:
     """The scaled model (:func:`scale_model`).
@@ -231,6 +275,7 @@ class ScaledModel:
         length_ratios: force -> its path's length ratio (scaled / generic, default pose).
         not_scaled: what keeps its unscaled numbers and why (one text each).
         mass_kg: the scaled model's total mass.
+        placement: what the marker placement did (None when the setup does not apply it).
     """
 
     text: str
@@ -239,6 +284,7 @@ class ScaledModel:
     length_ratios: dict[str, float]
     not_scaled: list[str]
     mass_kg: float
+    placement: PlacementResult | None = None
     _root: ET.Element = field(repr=False, default=None)  # type: ignore[assignment]
 
     @property
@@ -273,6 +319,11 @@ class ScaledModel:
                 out.append(f"body {b}: scale {f[0]:.6f} {f[1]:.6f} {f[2]:.6f}")
         out.append(f"mass {self.mass_kg:.4f} kg; {len(self.length_ratios)} paths' lengths "
                    f"scaled, {len(self.not_scaled)} not")
+        p = self.placement
+        if p is not None and not p.why_not:
+            out.append(f"markers placed: {len(p.moved)} moved, {len(p.deleted)} deleted; the "
+                       f"static pose's marker errors RMS {p.rms_error_m * 1000:.1f} mm, max "
+                       f"{p.max_error_m * 1000:.1f} mm ({p.worst_marker})")
         out += [f"not scaled: {t}" for t in self.not_scaled]
         return out
 
@@ -385,8 +436,38 @@ def read_scale_setup(path: str | os.PathLike[str]) -> ScaleSetup:
         marker_set_file=_file(_text(gmm, "marker_set_file"), folder),
         marker_file=marker_file, scaling_order=order, measurements=tuple(measurements),
         manual=manual, time_range=time_range, preserve_mass_distribution=preserve,
-        marker_placement=mp is not None and _flag(_text(mp, "apply"), True),
+        marker_placement=_placement(mp, folder, where, number),
         output_model_file=out_model, output_scale_file=out_scale, source=where)
+
+
+def _placement(mp: ET.Element | None, folder: Path, where: str, number) -> MarkerPlacement | None:
+    """The MarkerPlacer of a setup (None when it is absent or not applied)."""
+    if mp is None or not _flag(_text(mp, "apply"), True):
+        return None
+    weights: dict[str, float] = {}
+    tasks: dict[str, tuple[float | None, float]] = {}
+    for t in mp.iter():
+        if t.tag not in ("IKMarkerTask", "IKCoordinateTask") or not _flag(_text(t, "apply"),
+                                                                         True):
+            continue
+        name = t.get("name", "")
+        w = number(t, "weight", 1)
+        weight = 1.0 if w is None else w[0]
+        if t.tag == "IKMarkerTask":
+            weights[name] = weight
+            continue
+        kind = _text(t, "value_type") or "default_value"
+        if kind == "from_file":
+            raise ScaleError(f"{where}: coordinate task {name!r} takes its value from a file "
+                             "(from_file), which is not supported: give a manual_value")
+        v = number(t, "value", 1)
+        tasks[name] = (None if kind == "default_value" else (0.0 if v is None else v[0]), weight)
+    tr = number(mp, "time_range", 2)
+    return MarkerPlacement(
+        marker_file=_file(_text(mp, "marker_file"), folder),
+        time_range=None if tr is None else (tr[0], tr[1]), marker_weights=weights,
+        coordinate_tasks=tasks, output_model_file=_file(_text(mp, "output_model_file"), folder),
+        output_motion_file=_file(_text(mp, "output_motion_file"), folder))
 
 
 def _included(path: Path, tag: str, where: str) -> ET.Element:
@@ -554,30 +635,44 @@ def _update_markers(model: ET.Element, marker_set: Path, source: str) -> None:
 
 
 # ------------------------------------------------------------------------------- measurements
-def _experimental(setup: ScaleSetup, static: str | os.PathLike[str] | MarkerData | None
-                  ) -> tuple[dict[str, np.ndarray], str]:
-    """The static trial's marker positions ``{name: (k, 3)}`` m over its frames in the time
-    range, and its name."""
+def _frame_range(t: np.ndarray, time_range: tuple[float, float] | None) -> tuple[int, int]:
+    """OpenSim's frames of a time range (``MarkerData::findFrameRange``): from the last frame at
+    or before its start to the first at or after its end (inclusive; every frame without a
+    range)."""
+    lo, hi = 0, len(t) - 1
+    if time_range is not None and len(t):
+        t0, t1 = time_range
+        before = np.flatnonzero(t <= t0)
+        lo = int(before[-1]) if before.size else 0
+        after = np.flatnonzero(t[lo:] >= t1)
+        hi = lo + int(after[0]) if after.size else len(t) - 1
+    return lo, hi
+
+
+def _static_trial(static: str | os.PathLike[str] | MarkerData | None, fallback: Path | None,
+                  where: str) -> MarkerData:
+    """The static trial in m (``static``, else the setup's file)."""
     from fccf.motion.io import MarkerData, read_trc
 
     if static is None:
-        static = setup.marker_file
+        static = fallback
     if static is None:
-        raise ScaleError(f"{setup.source}: measurements need a static trial (marker_file)")
+        raise ScaleError(f"{where}: measurements and marker placement need a static trial "
+                         "(marker_file)")
     if not isinstance(static, MarkerData):
         try:
             static = read_trc(static)
         except (OSError, FccfError) as exc:
             raise ScaleError(str(exc)) from None
-    data = static.to_metres()
-    t = np.asarray(data.time, float)
-    lo, hi = 0, len(t) - 1
-    if setup.time_range is not None and len(t):
-        t0, t1 = setup.time_range
-        before = np.flatnonzero(t <= t0)
-        lo = int(before[-1]) if before.size else 0
-        after = np.flatnonzero(t[lo:] >= t1)
-        hi = lo + int(after[0]) if after.size else len(t) - 1
+    return static.to_metres()
+
+
+def _experimental(setup: ScaleSetup, static: str | os.PathLike[str] | MarkerData | None
+                  ) -> tuple[dict[str, np.ndarray], str]:
+    """The static trial's marker positions ``{name: (k, 3)}`` m over its frames in the time
+    range, and its name."""
+    data = _static_trial(static, setup.marker_file, setup.source)
+    lo, hi = _frame_range(np.asarray(data.time, float), setup.time_range)
     return ({k: np.asarray(v, float)[lo:hi + 1] for k, v in data.positions.items()},
             data.source or "the static trial")
 
@@ -846,6 +941,95 @@ def _path_lengths(root: ET.Element, source: str) -> tuple[dict[str, float], dict
     return {m.name: float(v) for m, v in zip(muscles, lengths, strict=True)}, failed
 
 
+def _place_markers(root: ET.Element, mdl: ET.Element, setup: ScaleSetup,
+                   static: str | os.PathLike[str] | MarkerData | None, source: str
+                   ) -> PlacementResult:
+    """OpenSim's MarkerPlacer on the scaled model (in place): the markers the trial lacks
+    deleted; the static pose (the trial's rows within the time range, averaged) solved by the
+    package's IK (:func:`fccf.bodies.modelik.inverse_kinematics`, with the setup's marker
+    weights and coordinate tasks); each marker not ``fixed`` moved onto its measured place
+    (OpenSim's frames of the range, averaged without missing values), in its body's frame."""
+    from fccf.bodies.modelik import ModelKinematics, inverse_kinematics
+
+    mp = setup.marker_placement
+    assert mp is not None
+    data = _static_trial(static, mp.marker_file or setup.marker_file, setup.source)
+    trial = data.source or "the static trial"
+    t = np.asarray(data.time, float)
+    rng = mp.time_range
+    if rng is not None and len(t):  # (OpenSim clamps the range to the trial's times)
+        rng = (max(rng[0], float(t[0])), min(rng[1], float(t[-1])))
+    lo, hi = _frame_range(t, rng)
+    rows = np.ones(len(t), bool) if rng is None else (t >= rng[0]) & (t <= rng[1])
+    if not rows.any():
+        raise ScaleError(f"{setup.source}: the marker placement's time range {mp.time_range} "
+                         f"holds no frame of {trial}")
+    target, place = {}, {}
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # (a marker missing in every frame)
+        for k, v in data.positions.items():
+            v = np.asarray(v, float)
+            target[k] = v[rows].mean(axis=0)
+            place[k] = np.nanmean(v[lo:hi + 1], axis=0)
+    mset = mdl.find("MarkerSet/objects")
+    deleted = []
+    for mk in list(mset) if mset is not None else ():
+        if isinstance(mk.tag, str) and mk.get("name") not in data.positions:
+            mset.remove(mk)
+            deleted.append(mk.get("name", ""))
+    text = ET.tostring(root, encoding="unicode")
+    try:
+        om = parse_osim(text, source=source)
+    except ModelFileError as exc:
+        return PlacementResult({}, math.nan, math.nan, "", (), tuple(deleted),
+                               why_not=f"it needs a planar model (the package's IK is planar; "
+                                       f"{exc})")
+    try:
+        kin = ModelKinematics.from_osim(om)
+    except FccfError as exc:
+        raise ScaleError(str(exc)) from None
+    coords = om.coordinates
+    tasks = {}
+    for c, (v, w) in mp.coordinate_tasks.items():
+        if c not in coords:
+            raise ScaleError(f"{setup.source}: the marker placement's coordinate task {c!r} is "
+                             f"no coordinate of {source} (OpenSim stops there too): set its "
+                             "apply to false")
+        tasks[c] = (coords[c].default_value if v is None else float(v), w)
+    try:
+        ik = inverse_kinematics(kin, {k: v[None] for k, v in target.items()},
+                                dict(mp.marker_weights) or None, coordinate_tasks=tasks,
+                                source=trial)
+    except FccfError as exc:
+        raise ScaleError(str(exc)) from None
+    values = {c: v[:1] for c, v in ik.coordinates.items()}
+    tf = kin.fccf.body_transforms(values)
+    moved = []
+    for mk in list(mset) if mset is not None else ():
+        name = mk.get("name", "")
+        if not isinstance(mk.tag, str) or _flag(_text(mk, "fixed"), False):
+            continue
+        x = place.get(name)
+        if x is None or not np.all(np.isfinite(x)):
+            continue
+        body = kin.markers[name].body
+        if body == "ground":
+            loc = x
+        else:
+            o, a = tf[body]
+            d = x[:2] - o[0]
+            c, sn = math.cos(a[0]), math.sin(a[0])
+            loc = np.array([c * d[0] + sn * d[1], -sn * d[0] + c * d[1],
+                            x[2] - kin.z_origin[body]])
+        _set(mk, "location", loc)
+        moved.append(name)
+    err = ik.marker_error_m.iloc[0]
+    worst = str(err.idxmax()) if err.notna().any() else ""
+    return PlacementResult({c: float(v[0]) for c, v in ik.coordinates.items()},
+                           float(np.sqrt(np.nanmean(err.to_numpy() ** 2))),
+                           float(np.nanmax(err.to_numpy())), worst, tuple(moved), tuple(deleted))
+
+
 def scale_model(
     model: str | os.PathLike[str] | None,
     setup: ScaleSetup,
@@ -924,11 +1108,6 @@ def scale_model(
                 for a in axes.upper():
                     f[_AXES[a]] = r.factor
                 factors[b] = tuple(f)  # type: ignore[assignment]
-    if setup.marker_placement:
-        warnings.warn(f"{setup.source}: marker placement (MarkerPlacer) is not done here: the "
-                      "model is scaled, its markers where the generic model has them (scaled)",
-                      ScaleWarning, stacklevel=2)
-
     before, failed = _path_lengths(root, source)
 
     def s_of(el: ET.Element, tag: str, where: str) -> tuple[float, float, float]:
@@ -1026,9 +1205,17 @@ def scale_model(
     for msg in not_scaled:
         warnings.warn(f"{source}: lengths not scaled: {msg}", ScaleWarning, stacklevel=2)
     mdl.set("name", setup.name)
+    placed = None
+    if setup.marker_placement is not None:
+        placed = _place_markers(root, mdl, setup, static, source)
+        if placed.why_not:
+            not_scaled.append(f"marker placement: {placed.why_not}")
+            warnings.warn(f"{source}: marker placement not done: {placed.why_not}",
+                          ScaleWarning, stacklevel=2)
     out = '<?xml version="1.0" encoding="UTF-8" ?>\n' + ET.tostring(root, encoding="unicode")
     return ScaledModel(text=out, factors=factors, measurements=results, length_ratios=ratios,
-                       not_scaled=not_scaled, mass_kg=float(total), _root=root)
+                       not_scaled=not_scaled, mass_kg=float(total), placement=placed,
+                       _root=root)
 
 
 def pendulum_text(length_m: float = 1.0, mass_kg: float = 2.0) -> str:

@@ -302,6 +302,7 @@ def inverse_kinematics(
     weights: Mapping[str, float] | None = None,
     *,
     initial: Mapping[str, np.ndarray] | None = None,
+    coordinate_tasks: Mapping[str, tuple[float, float]] | None = None,
     max_iterations: int = 100,
     tolerance: float = 1e-8,
     source: str = "marker trial",
@@ -322,6 +323,9 @@ def inverse_kinematics(
             listed get 0 when ``weights`` is given). E.g. :func:`read_ik_task_weights`.
         initial: start values ``{coordinate: (n,)}``; default: the coordinates' defaults, with the
             ground joint's translations moved so that the root body's markers' centroid matches.
+        coordinate_tasks: ``{coordinate: (value, weight)}``: the term ``weight (q − value)²``
+            added to the objective (OpenSim's IKCoordinateTask; rad or m); a locked coordinate's
+            task is left out (it does not move).
         max_iterations, tolerance: stop when every frame's step is below ``tolerance`` (rad / m).
         source: trial name for messages.
 
@@ -369,11 +373,23 @@ def inverse_kinematics(
     hi = np.array([coords[c].range[1] if coords[c].clamped else np.inf for c in free])
     q = np.clip(q, lo, hi)
 
+    tasks = {c: t for c, t in (coordinate_tasks or {}).items() if c in free}
+    unknown = sorted(set(coordinate_tasks or {}) - set(coords))
+    if unknown:
+        raise DataError(f"{source}: coordinate task(s) on {unknown}, not coordinates of "
+                        f"{kinematics.source}")
+    t_col = np.array([free.index(c) for c in tasks], dtype=int)
+    t_val = np.array([float(v) for v, _ in tasks.values()])
+    t_sw = np.sqrt(np.array([float(w) for _, w in tasks.values()]))
+
     def residual(qq: np.ndarray, rows: np.ndarray) -> np.ndarray:
         vals = {c: qq[:, i] for i, c in enumerate(free)}
         pos = kinematics.marker_positions(vals, names)
         p = np.stack([pos[m] for m in names], axis=1)
-        return ((p - meas0[rows]) * sw[rows, :, None]).reshape(len(rows), -1)
+        out = ((p - meas0[rows]) * sw[rows, :, None]).reshape(len(rows), -1)
+        if not t_col.size:
+            return out
+        return np.concatenate([out, (qq[:, t_col] - t_val) * t_sw], axis=1)
 
     every = np.arange(n)
     r = residual(q, every)
@@ -420,7 +436,8 @@ def inverse_kinematics(
     sag = {m: np.where(vis[:, j], np.hypot(gap[:, j, 0], gap[:, j, 1]), np.nan)
            for j, m in enumerate(names)}
     wsum = (sw**2).sum(axis=1)
-    rms = np.sqrt(cost / np.where(wsum > 0, wsum, 1.0))
+    cost_markers = ((gap * sw[:, :, None]) ** 2).sum(axis=(1, 2))  # (without the tasks)
+    rms = np.sqrt(cost_markers / np.where(wsum > 0, wsum, 1.0))
     lateral = float(np.sum(-gap[:, :, 2] * sw**2) / np.sum(sw**2))
     out = {c: np.full(n, coords[c].default_value) for c in coords}
     out.update(vals)

@@ -130,8 +130,9 @@ def build_parser() -> argparse.ArgumentParser:
     sc = sub.add_parser(
         "scale", help="scale a generic OpenSim model to a subject (OpenSim's ScaleTool setup)",
         description="Scale a generic OpenSim model as OpenSim's ScaleTool does (its scale step: "
-                    "measurements on a static trial, manual scales, the subject's mass; no "
-                    "marker placement), from its Setup_Scale.xml; writes the scaled .osim.",
+                    "measurements on a static trial, manual scales, the subject's mass) and its "
+                    "marker placement (planar models), from its Setup_Scale.xml; writes the "
+                    "scaled .osim.",
         epilog="Exit codes: 0 scaled; 2 bad setup, model or trial (nothing written); 3 written "
                "but incomplete (a measurement not used, a path's lengths not scaled: named).")
     sc.add_argument("setup", metavar="SETUP.xml", help="OpenSim ScaleTool setup file")
@@ -142,7 +143,8 @@ def build_parser() -> argparse.ArgumentParser:
     sc.add_argument("--mass", type=float, default=None, metavar="KG",
                     help="subject mass (default: the setup's mass)")
     sc.add_argument("--out", "-o", default=None, metavar="FILE.osim",
-                    help="scaled model (default: the setup's output_model_file)")
+                    help="scaled model (default: the setup's output_model_file, the "
+                         "MarkerPlacer's when it applies)")
     sc.add_argument("--scale-set", default=None, metavar="FILE.xml",
                     help="also write the factors as an OpenSim ScaleSet (default: the setup's "
                          "output_scale_file, if any)")
@@ -161,7 +163,10 @@ def _cmd_scale(args: argparse.Namespace) -> int:
     setup = read_scale_setup(args.setup)
     if args.mass is not None:
         setup = dataclasses.replace(setup, mass_kg=args.mass)
-    out = Path(args.out) if args.out else setup.output_model_file
+    placer = setup.marker_placement
+    own = placer.output_model_file if placer is not None and placer.output_model_file else \
+        setup.output_model_file
+    out = Path(args.out) if args.out else own
     if out is None:
         raise ScaleError(f"{args.setup}: no output_model_file: name the scaled model (--out)")
     model = Path(args.model) if args.model else setup.model_file
