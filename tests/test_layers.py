@@ -17,7 +17,7 @@ LAYERS: dict[str, tuple[str, ...]] = {
     "engine": ("fccf.exceptions", "fccf.atomic", "fccf.engine"),
     "body models and motion data": ("fccf.bodies", "fccf.motion"),
     "gait": ("fccf.gait", "fccf"),
-    "muscles": ("musclealloc.exceptions", "musclealloc.muscles"),
+    "muscles": ("musclealloc.exceptions", "musclealloc.muscles", "musclealloc.scaling"),
     "allocation": ("musclealloc.allocation",),
     "studies": ("musclealloc.studies",),
     "app": ("musclealloc.app", "musclealloc"),

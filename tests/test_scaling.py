@@ -449,3 +449,18 @@ def test_the_command_line_places_the_markers_when_the_setup_says(tmp_path, capsy
     ref = _reference("gait10dof18musc_placed")
     key = "/OpenSimDocument/Model/MarkerSet/objects/Marker[R.ASIS]/location"
     assert placed[key] == pytest.approx(ref[key], abs=5e-4)
+
+
+def test_a_defaults_block_is_no_part_of_the_model():
+    """A ``<defaults>`` block holding a default Body and Marker (as OpenSim writes default
+    objects): not scaled, not weighed (the pendulum's 2 kg alone is scaled to 4 kg)."""
+    text = pendulum_text().replace(
+        '<Ground name="ground"/>',
+        '<Ground name="ground"/><defaults><Body name="default"><mass>7</mass>'
+        "<mass_center>0 0 0</mass_center><inertia>1 1 1 0 0 0</inertia></Body>"
+        '<Marker name="default"><location>1 1 1</location></Marker></defaults>')
+    sm = _quiet(text, ScaleSetup(measurements=ROD, experimental={("pivot", "tip"): 1.1},
+                                 mass_kg=4.0))
+    assert _el(sm.text, ".//Body[@name='rod']/mass")[0] == pytest.approx(4.0, rel=1e-15)
+    assert _el(sm.text, ".//defaults/Body/mass") == [7.0]
+    assert _el(sm.text, ".//defaults/Marker/location") == [1.0, 1.0, 1.0]

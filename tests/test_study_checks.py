@@ -183,7 +183,8 @@ def test_lab_gait_missing_inputs_name_their_keys(tmp_path: Path, capsys):
     exc = _python_error(dataclasses.replace(spec, kinematics="model_calibration", model_file=None,
                                             knee_moment="centre"))
     assert str(exc) == ('[motion] model: is missing: kinematics_from = "model_calibration" needs '
-                        "the subject's scaled OpenSim model (.osim)")
+                        "the subject's scaled OpenSim model (.osim), or a generic one and "
+                        "motion.scale_setup")
 
 
 def test_lab_gait_ik_mot_scenario_runs_without_a_static_trial(tmp_path: Path, capsys):

@@ -518,7 +518,7 @@ class _Frames:
 
     def _walk(self, el: ET.Element, path: str) -> None:
         for c in el:
-            if not isinstance(c.tag, str):
+            if not isinstance(c.tag, str) or (not path and c.tag == "defaults"):
                 continue
             name = c.get("name")
             p = path
@@ -577,6 +577,16 @@ class _Frames:
         if ref is None or not ref.strip():
             raise ScaleError(f"{self.source}: {where}: no <{tag}>")
         return self.base(self.resolve(ref, el, where), where)
+
+
+def _parts(model: ET.Element, *tags: str) -> list[ET.Element]:
+    """The model's elements of ``tags`` (any, without tags), outside its ``<defaults>`` block
+    (default objects, not parts of the model)."""
+    out = []
+    for c in model:
+        if isinstance(c.tag, str) and c.tag != "defaults":
+            out += [e for e in c.iter() if isinstance(e.tag, str) and (not tags or e.tag in tags)]
+    return out
 
 
 def _parse(text: str, source: str) -> ET.Element:
@@ -797,8 +807,8 @@ def _scale_geometry(frame: ET.Element, s: Sequence[float], where: str) -> None:
 
 def _coordinate_motion(model: ET.Element, name: str) -> tuple[str, ET.Element] | None:
     """``(motion, joint)`` of a coordinate: ``rotational``, ``translational`` or ``coupled``."""
-    for joint in model.iter():
-        if not isinstance(joint.tag, str) or not joint.tag.endswith("Joint"):
+    for joint in _parts(model):
+        if not joint.tag.endswith("Joint"):
             continue
         coords = joint.find("coordinates")
         if coords is None or not any(c.get("name") == name for c in coords):
@@ -1073,7 +1083,7 @@ def scale_model(
     if fs is not None:  # the file's default objects, as OpenSim reads them
         merge_defaults(fs, mdl.find("defaults"))
     frames = _Frames(mdl, source)
-    bodies = [b for b in mdl.iter("Body")]
+    bodies = _parts(mdl, "Body")
     names = [b.get("name", "") for b in bodies]
     factors: dict[str, tuple[float, float, float]] = {"ground": (1.0, 1.0, 1.0)}
     factors.update({n: (1.0, 1.0, 1.0) for n in names})
@@ -1127,11 +1137,11 @@ def scale_model(
             for w in wset.iter():
                 if isinstance(w.tag, str) and w.tag.startswith("Wrap") and w.tag != "WrapObjectSet":
                     _scale_wrap(w, factors[base], f"wrap object {w.get('name', '')!r}")
-    for mk in mdl.iter("Marker"):
+    for mk in _parts(mdl, "Marker"):
         where = f"marker {mk.get('name', '')!r}"
         _set(mk, "location", _mul(_vec(mk, "location", where),
                                   s_of(mk, "socket_parent_frame", where)))
-    for pp in mdl.iter():
+    for pp in _parts(mdl, "PathPoint", "ConditionalPathPoint", "MovingPathPoint"):
         if pp.tag in ("PathPoint", "ConditionalPathPoint"):
             where = f"path point {pp.get('name', '')!r}"
             _set(pp, "location", _mul(_vec(pp, "location", where),
@@ -1146,7 +1156,7 @@ def scale_model(
                                                        if isinstance(c.tag, str)]
                     if funcs:
                         _wrap_function(holder, funcs[0], s[k])
-    for joint in mdl.iter("CustomJoint"):
+    for joint in _parts(mdl, "CustomJoint"):
         where = f"joint {joint.get('name', '')!r}"
         s = np.asarray(s_of(joint, "socket_parent_frame", where))
         for ax in joint.iter("TransformAxis"):
@@ -1158,7 +1168,7 @@ def scale_model(
                 continue
             axis = np.abs(np.asarray(_vec(ax, "axis", where), float))
             _wrap_function(ax, funcs[0], float(axis @ s))
-    for cc in mdl.iter("CoordinateCouplerConstraint"):
+    for cc in _parts(mdl, "CoordinateCouplerConstraint"):
         where = f"constraint {cc.get('name', '')!r}"
         dep = (cc.findtext("dependent_coordinate_name") or "").strip()
         found = _coordinate_motion(mdl, dep)

@@ -111,7 +111,10 @@ class ModelKinematics:
         bodies = set(om.bodies) | {"ground"}
         markers: dict[str, ModelMarker] = {}
         root = om.root if om.root is not None else ET.Element("none")
-        for el in root.iter("Marker"):
+        model_el = root.find("Model") if root.tag == "OpenSimDocument" else root
+        mset = None if model_el is None else model_el.find("MarkerSet/objects")
+        # (the model's MarkerSet only: a <defaults> block's default Marker is no marker)
+        for el in mset.findall("Marker") if mset is not None else ():
             name = el.get("name", "")
             frame = (el.findtext("socket_parent_frame") or el.findtext("body") or "").strip()
             body = frame.split("/")[-1]

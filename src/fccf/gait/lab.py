@@ -1347,6 +1347,19 @@ def _flipped(axis: str) -> str:
     return key.lstrip("+-") if key.startswith("-") else "-" + key.lstrip("+")
 
 
+def model_axes(forward: str, up: str) -> np.ndarray:
+    """``(3, 3)``: a lab file's xyz -> OpenSim's model frame (x forward, y up, z = x × y), its
+    rows the file's ``forward``, ``up`` and their cross product (``p_model = R @ p_file``).
+
+    Args:
+        forward, up: the file's axes of progression and vertical (``"X"``, ``"-Y"``, ...).
+
+    Raises:
+        DataError: the two name the same axis.
+    """
+    return _basis3(forward, up)
+
+
 def _basis3(forward: str, up: str) -> np.ndarray:
     """``(3, 3)``: file xyz -> the model frame (x forward, y up, z = x × y), its rows the file's
     forward, up and their cross product."""

@@ -100,6 +100,10 @@ class Checks:
         "max_foot_height_m", "largest height of a loaded foot's body origin above its force's "
         "point (the floor), 10th percentile over the frames it carries (m): a model too small "
         "for the kinematics", positive=True, needs=("foot_height_m",)))
+    max_scaling_issues: int = field(default=0, metadata=toml_key(
+        "max_scaling_issues", "parts of the model's scaling not done (motion.scale_setup: a "
+        "measurement not used, a path's lengths or the marker placement not done)", minimum=0,
+        needs=("scaling_issues",)))
     min_strides: int = field(default=1, metadata=toml_key(
         "min_strides", "clean strides required per analysed leg", minimum=1,
         needs=("strides",)))
@@ -289,6 +293,13 @@ def checks(th: Checks, result: Mapping[str, Any]) -> list[dict[str, Any]]:
             "peak vertical GRF / body weight", grf, [lo, hi], lo <= grf <= hi,
             f"peak vertical GRF is {grf:.3g} body weights (expected {lo:g}-{hi:g}; check "
             "[subject] mass_kg, the plate and the force units)"))
+    issues = _whole(result, "scaling_issues")
+    if issues is not None:
+        limit_s = int(th.max_scaling_issues)
+        out.append(_check(
+            "model scaling", len(issues), limit_s, len(issues) <= limit_s,
+            "the model's scaling: " + ("; ".join(issues) if issues else "complete")
+            + (f" (threshold {limit_s})" if issues else "")))
     need = int(th.min_strides)
     for side, leg in _per_leg(result, "strides"):
         n = len(leg["strides"])

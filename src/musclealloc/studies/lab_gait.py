@@ -114,6 +114,11 @@ class LabGaitStudy(CheckedSpec):
     model_file: FilePath | None = field(default=None, metadata=toml_key(
         "motion.model", "the subject's scaled OpenSim model (.osim) for kinematics "
         "model_calibration, model_ik, ik_mot"))
+    scale_setup_file: FilePath | None = field(default=None, metadata=toml_key(
+        "motion.scale_setup", "OpenSim ScaleTool setup (.xml): the generic model (motion.model, "
+        "else the setup's model_file) scaled to the static trial and its markers placed, as "
+        "musclealloc scale does; kinematics model_calibration and model_ik then use the scaled "
+        "model (written as scaled_model.osim)"))
     ik_mot_file: FilePath | None = field(default=None, metadata=toml_key(
         "motion.ik_mot", "OpenSim IK result (.mot) for kinematics = \"ik_mot\""))
     ik_setup_file: FilePath | None = field(default=None, metadata=toml_key(
@@ -145,7 +150,7 @@ class LabGaitStudy(CheckedSpec):
         """
         mo, an, sub = f["motion"], f["analysis"], f["subject"]
         check_inputs({**{k: mo.get(k) for k in ("static_markers", "markers", "grf", "model",
-                                                "ik_mot")},
+                                                "ik_mot", "scale_setup")},
                       **{k: an.get(k) for k in ("kinematics_from", "knee_moment",
                                                 "foot_markers")},
                       "mass_kg": sub.get("mass_kg")})
@@ -244,7 +249,7 @@ class LabGaitResult(StudyResult):
                                            "ik_marker_error_max_m",
                                            "ik_marker_error_sagittal_max_m",
                                            "peak_joint_moment_Nm_per_kg",
-                                           "heel_strike_offset_s")
+                                           "heel_strike_offset_s", "scaling_issues")
     #: the sections of its report.html after the run table and the checks, in order
     #: (names of :data:`musclealloc.app.report.SECTIONS`)
     report_sections: ClassVar[tuple[str, ...]] = (
@@ -252,6 +257,8 @@ class LabGaitResult(StudyResult):
         "solvers", "frames", "settings")
 
     lab: Any = None
+    #: the model the run scaled (``motion.scale_setup``): :class:`musclealloc.scaling.ScaledModel`
+    scaled: Any = None
 
     def _stems(self) -> dict[str, str]:
         single = len(self.lab.legs) == 1
@@ -271,11 +278,16 @@ class LabGaitResult(StudyResult):
         return out
 
     def write_files(self, folder: Path) -> list[str]:
-        """Per leg the figure ``<stem>.png``."""
+        """Per leg the figure ``<stem>.png``; the scaled model ``scaled_model.osim`` when the run
+        scaled one."""
         names = []
         for side, stem in self._stems().items():
             self.lab.legs[side].plot(Path(folder) / f"{stem}.png")
             names.append(f"{stem}.png")
+        if self.scaled is not None:
+            with stage("output", "cannot write scaled_model.osim"):
+                self.scaled.write(Path(folder) / "scaled_model.osim")
+            names.append("scaled_model.osim")
         return names
 
 
@@ -290,8 +302,9 @@ def check_inputs(v: dict[str, Any]) -> None:
     posed in every frame (``knee_moment = "generalized"``, ``foot_markers = "model"``).
 
     Args:
-        v: ``static_markers``, ``markers``, ``grf``, ``model``, ``ik_mot`` (paths or None),
-            ``kinematics_from``, ``knee_moment``, ``foot_markers``, ``mass_kg``.
+        v: ``static_markers``, ``markers``, ``grf``, ``model``, ``ik_mot``, ``scale_setup``
+            (paths or None), ``kinematics_from``, ``knee_moment``, ``foot_markers``,
+            ``mass_kg``.
 
     Raises:
         StudyError: naming the key at fault.
@@ -306,9 +319,14 @@ def check_inputs(v: dict[str, Any]) -> None:
     if v["mass_kg"] is None:
         raise StudyError("subject.mass_kg", "is missing: a lab_gait study needs the body mass "
                                             "(kg)")
-    if kin != "markers" and v["model"] is None:
+    if v.get("scale_setup") is not None and kin not in ("model_calibration", "model_ik"):
+        raise StudyError("motion.scale_setup", f'does not apply with kinematics_from = "{kin}": '
+                                               "the scaled model is for model_calibration and "
+                                               "model_ik (an IK .mot is its own model's)")
+    if kin != "markers" and v["model"] is None and v.get("scale_setup") is None:
         raise StudyError("motion.model", f'is missing: kinematics_from = "{kin}" needs the '
-                                         "subject's scaled OpenSim model (.osim)")
+                                         "subject's scaled OpenSim model (.osim), or a generic "
+                                         "one and motion.scale_setup")
     if kin == "ik_mot" and v["ik_mot"] is None:
         raise StudyError("motion.ik_mot", 'is missing: kinematics_from = "ik_mot" needs the IK '
                                           ".mot")
@@ -352,6 +370,53 @@ def _read_markers(spec: LabGaitStudy, key: str, path: str) -> Any:
         return read_trc(path, vertical_axis=up)
 
 
+def _scaled_model(spec: LabGaitStudy, static: Any) -> tuple[Any, Any]:
+    """``motion.scale_setup``: the generic model scaled to the static trial (turned into the
+    model's axes: x forward, y up) and its markers placed
+    (:func:`musclealloc.scaling.scale_model`), and its kinematics for the run."""
+    import dataclasses
+
+    from fccf.bodies.modelik import ModelKinematics
+    from fccf.bodies.osim import parse_osim
+    from fccf.gait.lab import model_axes
+    from musclealloc.scaling import read_scale_setup, scale_model
+
+    with stage("motion.scale_setup", f"cannot scale with {spec.scale_setup_file}"):
+        setup = read_scale_setup(spec.scale_setup_file)
+        r = model_axes(spec.forward_axis, spec.up_axis)
+        trial = static.to_metres()
+        trial = dataclasses.replace(trial, positions={
+            k: np.asarray(v, float) @ r.T for k, v in trial.positions.items()})
+        scaled = scale_model(spec.model_file, setup, static=trial)
+        kinematics = ModelKinematics.from_osim(parse_osim(scaled.text,
+                                                          source="scaled_model.osim"))
+    return scaled, kinematics
+
+
+def _scaling_entry(spec: LabGaitStudy, scaled: Any) -> dict[str, Any]:
+    """``summary.json`` ``lab_gait.scaling``: the factors that are not 1, the measurements,
+    the mass, the marker placement, and ``issues`` (a measurement not used, a path or the
+    placement not done: what the run-health check counts)."""
+    p = scaled.placement
+    issues = [f"measurement {m.name} not used: {m.why_not}" for m in scaled.measurements
+              if not m.used] + [f"not scaled: {t}" for t in scaled.not_scaled]
+    return {
+        "setup": str(spec.scale_setup_file),
+        "factors": {b: list(f) for b, f in scaled.factors.items() if f != (1.0, 1.0, 1.0)},
+        "measurements": [{"name": m.name, "factor": m.factor if m.used else None,
+                          "pairs": [{"markers": [a, b], "model_m": dm, "trial_m": de}
+                                    for a, b, dm, de in m.pairs], "why_not": m.why_not}
+                         for m in scaled.measurements],
+        "mass_kg": scaled.mass_kg,
+        "paths_scaled": len(scaled.length_ratios),
+        "placement": None if p is None or p.why_not else {
+            "rms_error_m": p.rms_error_m, "max_error_m": p.max_error_m,
+            "worst_marker": p.worst_marker, "moved": len(p.moved), "deleted": list(p.deleted)},
+        "model_file": "scaled_model.osim",
+        "issues": issues,
+    }
+
+
 def _read_plates(spec: LabGaitStudy) -> Any:
     """The GRF ``.mot`` path, or the plates of a C3D file (its analog channels)."""
     path = spec.grf_file
@@ -381,8 +446,9 @@ def run_lab_gait(spec: LabGaitStudy, *, progress: Step | None = None) -> LabGait
     step = progress or (lambda text: None)
     check_inputs({"static_markers": spec.static_markers_file, "markers": spec.markers_file,
                   "grf": spec.grf_file, "model": spec.model_file, "ik_mot": spec.ik_mot_file,
-                  "kinematics_from": spec.kinematics, "knee_moment": spec.knee_moment,
-                  "foot_markers": spec.foot_markers, "mass_kg": spec.subject.mass_kg})
+                  "scale_setup": spec.scale_setup_file, "kinematics_from": spec.kinematics,
+                  "knee_moment": spec.knee_moment, "foot_markers": spec.foot_markers,
+                  "mass_kg": spec.subject.mass_kg})
     sub = spec.subject
     timings: dict[str, float] = {}
     t0 = time.perf_counter()
@@ -392,6 +458,13 @@ def run_lab_gait(spec: LabGaitStudy, *, progress: Step | None = None) -> LabGait
     walk = _read_markers(spec, "markers", spec.markers_file)
     plates = _read_plates(spec)
     timings["load"] = time.perf_counter() - t0
+    model: Any = spec.model_file
+    scaled = None
+    if spec.scale_setup_file is not None:
+        t0 = time.perf_counter()
+        step("scaling the model")
+        scaled, model = _scaled_model(spec, static)
+        timings["scaling"] = time.perf_counter() - t0
     t0 = time.perf_counter()
     step("joint centres and inverse dynamics")
     try:
@@ -408,7 +481,7 @@ def run_lab_gait(spec: LabGaitStudy, *, progress: Step | None = None) -> LabGait
             max_plate_distance_m=spec.max_plate_distance_m,
             max_length_change_m=spec.max_length_change_m,
             max_centre_gap_m=spec.max_centre_gap_m,
-            kinematics=spec.kinematics, model=spec.model_file, ik_mot=spec.ik_mot_file,
+            kinematics=spec.kinematics, model=model, ik_mot=spec.ik_mot_file,
             ik_weights=spec.ik_setup_file, foot_markers=spec.foot_markers,
             knee_moment=spec.knee_moment,
         )
@@ -478,6 +551,9 @@ def run_lab_gait(spec: LabGaitStudy, *, progress: Step | None = None) -> LabGait
                 "offset is in every 3-D IK marker error (ik_marker_error_max_m, as OpenSim "
                 "reports them) but not in the IK's coordinates or the moments; the IK check "
                 "reads the sagittal errors (ik_marker_error_sagittal_max_m)")})
+    if scaled is not None:
+        summary["scaling"] = _scaling_entry(spec, scaled)
+        summary["scaling_issues"] = summary["scaling"]["issues"]
     if spec.static_markers_file is None:
         notices.append({"kind": "no_static_trial", "message": (
             'no static trial (kinematics_from = "ik_mot"): the joint centres are the posed '
@@ -487,4 +563,4 @@ def run_lab_gait(spec: LabGaitStudy, *, progress: Step | None = None) -> LabGait
     return LabGaitResult(kind="lab_gait", n_frames=int(len(res.joint_centres.time)),
                          summary={"muscles": [], "allocations": {}, "lab_gait": summary,
                                   **({"notices": notices} if notices else {})},
-                         timings_s=timings, lab=res)
+                         timings_s=timings, lab=res, scaled=scaled)
