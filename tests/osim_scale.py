@@ -117,3 +117,22 @@ def case_folder(case: str, folder: Path) -> Path:
 
 def reference_csv(case: str) -> Path:
     return DATA / f"scale_{case}_opensim.csv"
+
+
+def opensims_placement(ours: Path, dst: Path) -> Path:
+    """The scaled model ``ours`` (a file) with each marker where OpenSim 4.6 placed it (the
+    ``gait10dof18musc_placed`` fixture), written to ``dst``: OpenSim's scaled and placed model
+    in every number (the rest of the file equals OpenSim's to 8e-16: ``test_scaling.py``)."""
+    import csv
+
+    with reference_csv("gait10dof18musc_placed").open(encoding="utf-8") as fh:
+        ref = {r["key"]: r["values"] for r in csv.DictReader(fh)}
+    root = ET.parse(ours).getroot()
+    n = 0
+    for mk in root.iter("Marker"):
+        key = f"/OpenSimDocument/Model/MarkerSet/objects/Marker[{mk.get('name')}]/location"
+        mk.find("location").text = ref[key]
+        n += 1
+    assert n == 39
+    ET.ElementTree(root).write(dst, encoding="unicode")
+    return dst

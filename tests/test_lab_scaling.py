@@ -12,13 +12,12 @@ file with every marker moved to OpenSim 4.6's placement (the fixture of
 from __future__ import annotations
 
 import json
-import xml.etree.ElementTree as ET
 from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
-from osim_scale import G10, case_folder, reference_csv
+from osim_scale import G10, case_folder, opensims_placement
 
 from musclealloc.app.cli import main
 
@@ -38,23 +37,6 @@ def _scenario(tmp_path: Path, name: str, model: Path, setup: Path | None) -> Pat
     return path
 
 
-def _opensims_placement(ours: Path, dst: Path) -> Path:
-    """The scaled model ``ours`` with each marker where OpenSim placed it."""
-    import csv
-
-    with reference_csv("gait10dof18musc_placed").open() as fh:
-        ref = {r["key"]: r["values"] for r in csv.DictReader(fh)}
-    root = ET.parse(ours).getroot()
-    n = 0
-    for mk in root.iter("Marker"):
-        key = f"/OpenSimDocument/Model/MarkerSet/objects/Marker[{mk.get('name')}]/location"
-        mk.find("location").text = ref[key]
-        n += 1
-    assert n == 39
-    ET.ElementTree(root).write(dst, encoding="unicode")
-    return dst
-
-
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory):
     tmp = tmp_path_factory.mktemp("labscale")
@@ -64,7 +46,7 @@ def runs(tmp_path_factory):
     assert main(["run", str(_scenario(tmp, "scaled_here", generic, setup)), "--out", str(out),
                  "--quiet"]) == 0
     here = out / "scaled_here"
-    theirs = _opensims_placement(here / "scaled_model.osim", tmp / "opensim_placed.osim")
+    theirs = opensims_placement(here / "scaled_model.osim", tmp / "opensim_placed.osim")
     assert main(["run", str(_scenario(tmp, "opensim_model", theirs, None)), "--out", str(out),
                  "--quiet"]) == 0
     return here, out / "opensim_model"

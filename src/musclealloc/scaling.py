@@ -327,6 +327,35 @@ class ScaledModel:
         out += [f"not scaled: {t}" for t in self.not_scaled]
         return out
 
+    def summary_entry(self, setup: object) -> dict:
+        """A run's ``summary.json`` ``scaling`` entry (JSON types): the setup, the factors that
+        are not 1, the measurements (each pair's distances), the mass, the paths scaled, the
+        marker placement, and ``issues`` (a measurement not used, a path or the placement not
+        done: what the run-health check ``max_scaling_issues`` counts).
+
+        Args:
+            setup: the setup file (named in the entry).
+        """
+        p = self.placement
+        issues = [f"measurement {m.name} not used: {m.why_not}" for m in self.measurements
+                  if not m.used] + [f"not scaled: {t}" for t in self.not_scaled]
+        return {
+            "setup": str(setup),
+            "factors": {b: list(f) for b, f in self.factors.items() if f != (1.0, 1.0, 1.0)},
+            "measurements": [{"name": m.name, "factor": m.factor if m.used else None,
+                              "pairs": [{"markers": [a, b], "model_m": dm, "trial_m": de}
+                                        for a, b, dm, de in m.pairs], "why_not": m.why_not}
+                             for m in self.measurements],
+            "mass_kg": self.mass_kg,
+            "paths_scaled": len(self.length_ratios),
+            "placement": None if p is None or p.why_not else {
+                "rms_error_m": p.rms_error_m, "max_error_m": p.max_error_m,
+                "worst_marker": p.worst_marker, "moved": len(p.moved),
+                "deleted": list(p.deleted)},
+            "model_file": "scaled_model.osim",
+            "issues": issues,
+        }
+
     def scale_set_text(self) -> str:
         """The factors as OpenSim's ScaleSet file (``output_scale_file``)."""
         rows = "".join(

@@ -627,9 +627,14 @@ def _unprefixed(data: MarkerData, wanted: set[str]) -> MarkerData:
                                                         strict=True)))
 
 
-def _uniform_time(t: np.ndarray, rate: float) -> np.ndarray:
-    """``t0 + i / rate`` when the file's times are that to within half a sample (rounded
-    times), else the file's times."""
+def uniform_time(t: np.ndarray, rate: float) -> np.ndarray:
+    """A marker file's times: ``t0 + i / rate`` when the file's times are that to within half a
+    sample (times rounded in the file: subject01's 0.017 s for 1/60), else the file's times.
+
+    Args:
+        t: ``(n,)`` s, the file's time column.
+        rate: its sampling rate (Hz).
+    """
     u = t[0] + np.arange(t.size) / rate
     return u if np.max(np.abs(u - t)) < 0.5 / rate else t
 
@@ -791,7 +796,7 @@ def lab_gait_inverse_dynamics(
         grf_mot
     )
     rate = float(walk.rate_hz)
-    t_m = _uniform_time(np.asarray(walk.time, float), rate)
+    t_m = uniform_time(np.asarray(walk.time, float), rate)
     for pl in plates[:1]:  # (the times first: plates out of the markers' time had been blamed
         _check_plate_times(np.asarray(pl.time, float), t_m, pl.source or "the GRF",
                            walk.source)  # on the feet's distance from the CoP)

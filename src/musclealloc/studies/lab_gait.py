@@ -393,30 +393,6 @@ def _scaled_model(spec: LabGaitStudy, static: Any) -> tuple[Any, Any]:
     return scaled, kinematics
 
 
-def _scaling_entry(spec: LabGaitStudy, scaled: Any) -> dict[str, Any]:
-    """``summary.json`` ``lab_gait.scaling``: the factors that are not 1, the measurements,
-    the mass, the marker placement, and ``issues`` (a measurement not used, a path or the
-    placement not done: what the run-health check counts)."""
-    p = scaled.placement
-    issues = [f"measurement {m.name} not used: {m.why_not}" for m in scaled.measurements
-              if not m.used] + [f"not scaled: {t}" for t in scaled.not_scaled]
-    return {
-        "setup": str(spec.scale_setup_file),
-        "factors": {b: list(f) for b, f in scaled.factors.items() if f != (1.0, 1.0, 1.0)},
-        "measurements": [{"name": m.name, "factor": m.factor if m.used else None,
-                          "pairs": [{"markers": [a, b], "model_m": dm, "trial_m": de}
-                                    for a, b, dm, de in m.pairs], "why_not": m.why_not}
-                         for m in scaled.measurements],
-        "mass_kg": scaled.mass_kg,
-        "paths_scaled": len(scaled.length_ratios),
-        "placement": None if p is None or p.why_not else {
-            "rms_error_m": p.rms_error_m, "max_error_m": p.max_error_m,
-            "worst_marker": p.worst_marker, "moved": len(p.moved), "deleted": list(p.deleted)},
-        "model_file": "scaled_model.osim",
-        "issues": issues,
-    }
-
-
 def _read_plates(spec: LabGaitStudy) -> Any:
     """The GRF ``.mot`` path, or the plates of a C3D file (its analog channels)."""
     path = spec.grf_file
@@ -552,7 +528,7 @@ def run_lab_gait(spec: LabGaitStudy, *, progress: Step | None = None) -> LabGait
                 "reports them) but not in the IK's coordinates or the moments; the IK check "
                 "reads the sagittal errors (ik_marker_error_sagittal_max_m)")})
     if scaled is not None:
-        summary["scaling"] = _scaling_entry(spec, scaled)
+        summary["scaling"] = scaled.summary_entry(spec.scale_setup_file)
         summary["scaling_issues"] = summary["scaling"]["issues"]
     if spec.static_markers_file is None:
         notices.append({"kind": "no_static_trial", "message": (

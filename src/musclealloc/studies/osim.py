@@ -68,7 +68,17 @@ class OsimStudy(CheckedSpec):
         "osim.exclude_muscles", "muscles of the model left out, as if each were "
         "<appliesForce>false</appliesForce> in the file (named in the summary)"))
     ik_file: FilePath | None = field(default=None, metadata=toml_key(
-        "osim.ik", "IK coordinates .mot"))
+        "osim.ik", "IK coordinates .mot (or osim.markers)"))
+    markers_file: FilePath | None = field(default=None, metadata=toml_key(
+        "osim.markers", "walking markers (.trc, OpenSim's axes) posed by the package's IK "
+        "(fccf.bodies.modelik.inverse_kinematics) instead of an IK .mot (written as ik.mot)"))
+    ik_setup_file: FilePath | None = field(default=None, metadata=toml_key(
+        "osim.ik_setup", "OpenSim IK setup (.xml) whose IKMarkerTask weights osim.markers' IK "
+        "uses (default: 1 for every model marker)"))
+    scale_setup_file: FilePath | None = field(default=None, metadata=toml_key(
+        "osim.scale_setup", "OpenSim ScaleTool setup (.xml): osim.model (else the setup's "
+        "model_file) scaled to the setup's static trial, its markers placed, as musclealloc "
+        "scale does; the run uses the scaled model (written as scaled_model.osim)"))
     external_loads_file: FilePath | None = field(default=None, metadata=toml_key(
         "osim.external_loads", "ExternalLoads .xml"))
     actuators_file: FilePath | None = field(default=None, metadata=toml_key(
@@ -209,9 +219,16 @@ class OsimStudy(CheckedSpec):
             StudyError: naming the key at fault.
         """
         o = f["osim"]
-        for key in ("model", "ik"):
-            if o[key] is None:
-                raise StudyError(f"osim.{key}", "is missing")
+        if o["model"] is None and o.get("scale_setup") is None:
+            raise StudyError("osim.model", "is missing (or give osim.scale_setup, whose "
+                                           "model_file is scaled)")
+        if (o["ik"] is None) == (o.get("markers") is None):
+            raise StudyError("osim.ik", "is missing: give osim.ik (an IK .mot) or osim.markers "
+                                        "(a .trc the package's IK poses)" if o["ik"] is None
+                             else "and osim.markers are both given: one or the other")
+        if o.get("ik_setup") is not None and o.get("markers") is None:
+            raise StudyError("osim.ik_setup", "applies with osim.markers only (the weights of "
+                                              "the package's IK)")
         tr = o["time_range_s"]
         if tr is not None and (len(tr) != 2 or tr[0] > tr[1]):
             raise StudyError("osim.time_range_s",
@@ -245,7 +262,8 @@ class OsimResult(StudyResult):
     #: summary quantities (:attr:`StudyResult.provides`): per allocation, of its actuators
     #: (:meth:`musclealloc.studies.osim_so.StaticOptimizationStudy.actuator_use`)
     provides: ClassVar[tuple[str, ...]] = ("reserve_use", "residual_use", "heel_strike_offset_s",
-                                           "foot_height_m")
+                                           "foot_height_m", "scaling_issues",
+                                           "ik_marker_error_sagittal_max_m")
     #: the sections of its report.html after the run table and the checks, in order
     #: (names of :data:`musclealloc.app.report.SECTIONS`)
     report_sections: ClassVar[tuple[str, ...]] = (
@@ -258,6 +276,10 @@ class OsimResult(StudyResult):
     activations: dict[str, pd.DataFrame] = field(default_factory=dict)
     forces: dict[str, pd.DataFrame] = field(default_factory=dict)
     frames: dict[str, pd.DataFrame] = field(default_factory=dict)
+    #: the scaled model (``osim.scale_setup``): :class:`musclealloc.scaling.ScaledModel`
+    scaled: Any = None
+    #: the package's IK of ``osim.markers``: time and coordinates (rad, m)
+    ik_table: pd.DataFrame | None = None
 
     def tables(self, *, lambdas: bool = False) -> dict[str, pd.DataFrame]:
         """inverse_dynamics.csv and per allocation activations.csv, forces.csv, frames.csv."""
@@ -277,6 +299,14 @@ class OsimResult(StudyResult):
         with stage("output", "cannot write inverse_dynamics.sto"):
             self.inverse_dynamics.to_sto(folder / "inverse_dynamics.sto")
         names = ["inverse_dynamics.sto"]
+        if self.scaled is not None:
+            with stage("output", "cannot write scaled_model.osim"):
+                self.scaled.write(folder / "scaled_model.osim")
+            names.append("scaled_model.osim")
+        if self.ik_table is not None:
+            with stage("output", "cannot write ik.mot"):
+                write_sto(folder / "ik.mot", self.ik_table, in_degrees=False, name="Coordinates")
+            names.append("ik.mot")
         for key in self.activations:
             sub = folder / "allocation" / key
             sub.mkdir(parents=True, exist_ok=True)
@@ -411,12 +441,86 @@ def _three_d_hint(spec: OsimStudy) -> Iterator[None]:
 
 @register_study("osim", OsimStudy)
 def run_osim(spec: OsimStudy, *, progress: Step | None = None) -> OsimResult:
-    """Run an OpenSim-model study (see the module docstring).
+    """Run an OpenSim-model study (see the module docstring): the model scaled first
+    (``osim.scale_setup``), the coordinates by the package's IK (``osim.markers``) when asked.
 
     Args:
         spec: the study.
         progress: ``progress(text)`` called at each stage, or None.
     """
+    if spec.scale_setup_file is None and spec.markers_file is None:
+        return _run_osim(spec, progress)
+    import dataclasses
+    import tempfile
+
+    step = progress or (lambda text: None)
+    with tempfile.TemporaryDirectory() as tmp:
+        work, scaled, ik_table, ik = spec, None, None, None
+        if spec.scale_setup_file is not None:
+            from musclealloc.scaling import read_scale_setup, scale_model
+
+            step("scaling the model")
+            with stage("osim.scale_setup", f"cannot scale with {spec.scale_setup_file}"):
+                setup = read_scale_setup(spec.scale_setup_file)
+                scaled = scale_model(spec.model_file, setup)
+            path = scaled.write(Path(tmp) / "scaled_model.osim")
+            generic = spec.model_file or setup.model_file
+            work = dataclasses.replace(work, model_file=path, sto_name=spec.sto_name or (
+                Path(generic).stem if generic is not None else None))
+        if spec.markers_file is not None:
+            step("inverse kinematics of the markers")
+            ik, ik_table = _marker_ik(work)
+            from fccf.motion.io import write_sto
+
+            work = dataclasses.replace(work, ik_file=write_sto(
+                Path(tmp) / "ik.mot", ik_table, in_degrees=False, name="Coordinates"))
+        result = _run_osim(work, progress)
+        here = str(Path(tmp)) + "/"
+        result.summary["notes"] = [n.replace(here, "") for n in result.summary["notes"]]
+    result.scaled, result.ik_table = scaled, ik_table
+    if scaled is not None:
+        result.summary["scaling"] = scaled.summary_entry(spec.scale_setup_file)
+        result.summary["scaling_issues"] = result.summary["scaling"]["issues"]
+    if ik is not None:
+        err = ik.marker_error_sagittal_m
+        result.summary["ik"] = {
+            "markers_file": str(spec.markers_file), "file": "ik.mot",
+            "frames": int(len(ik_table)), "iterations": int(ik.iterations),
+            "rms_error_m_median": float(np.nanmedian(ik.rms_error_m)),
+            "lateral_offset_m": float(ik.lateral_offset_m)}
+        result.summary["ik_marker_error_sagittal_max_m"] = {
+            str(c): nanmax(err[c].to_numpy()) for c in err.columns}
+    return result
+
+
+def _marker_ik(spec: OsimStudy) -> tuple[Any, pd.DataFrame]:
+    """``osim.markers`` posed by the package's IK on the (scaled) model: the IK result and the
+    coordinates table (``time`` and every coordinate, rad or m) the run reads as its IK
+    file."""
+    from fccf.bodies.modelik import ModelKinematics, inverse_kinematics, read_ik_task_weights
+    from fccf.bodies.osim import read_osim
+    from fccf.gait.lab import uniform_time
+    from fccf.motion.io import read_trc
+
+    with stage("osim.markers", f"cannot read {spec.markers_file}"):
+        trial = read_trc(spec.markers_file).to_metres()
+    with stage("osim.model", f"cannot read {spec.model_file}"):
+        om = read_osim(spec.model_file, **spec._read_options())
+        kin = ModelKinematics.from_osim(om)
+    weights = None
+    if spec.ik_setup_file is not None:
+        with stage("osim.ik_setup", f"cannot read {spec.ik_setup_file}"):
+            weights = read_ik_task_weights(spec.ik_setup_file)
+    with stage("osim.markers", f"the IK of {spec.markers_file}"):
+        ik = inverse_kinematics(kin, trial.positions, weights, source=str(spec.markers_file))
+    # (the file's times rounded to 1 ms at 60 Hz: OpenSim's IK writes t0 + i / rate)
+    table = pd.DataFrame({"time": uniform_time(np.asarray(trial.time, float), trial.rate_hz),
+                          **{c: np.asarray(v, float) for c, v in ik.coordinates.items()}})
+    return ik, table
+
+
+def _run_osim(spec: OsimStudy, progress: Step | None) -> OsimResult:
+    """:func:`run_osim` on a model and an IK file."""
     from musclealloc.studies.osim_so import (
         build_static_optimization,
         check_static_optimization,
