@@ -3,8 +3,9 @@
 Cases (``tests/osim_scale.py``): gait10dof18musc and gait2354 scaled with the shipped
 ``subject01_Setup_Scale.xml`` (measurements on subject01's static trial, manual femur and tibia
 scales, 72.6 kg, the gait2354 marker set added), arm26 (its wrap cylinders) with manual
-non-uniform scales and masses scaled by volume, and gait10dof18musc with the setup's marker
-placement on (``gait10dof18musc_placed``). Writes, per case,
+non-uniform scales and masses scaled by volume, gait10dof18musc with the setup's marker
+placement on (``gait10dof18musc_placed``), and Rajagopal2016 (walker knees, coupled patellae,
+wrap cylinders) with manual scales (``rajagopal``). Writes, per case,
 ``tests/data/opensim/scale_<case>_opensim.csv``: every number of the model OpenSim writes,
 keyed by where it is in the file (``numeric_leaves``), values space-separated (17 digits); for
 the placed case also the static pose's coordinates (``static_pose/<coordinate>``, rad or m,

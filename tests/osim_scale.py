@@ -61,13 +61,30 @@ ROOT = Path(__file__).resolve().parents[1]
 G10 = ROOT / "src" / "fccf" / "data" / "opensim_gait10dof18musc"
 DATA = ROOT / "tests" / "data" / "opensim"
 #: the cases: name -> (model file, the setup's text from :func:`setup_text`)
-CASES = ("gait10dof18musc", "gait2354", "arm26", "gait10dof18musc_placed")
+CASES = ("gait10dof18musc", "gait2354", "arm26", "gait10dof18musc_placed", "rajagopal")
 
 
 def setup_text(case: str) -> str:
     """The scale setup of a case: the shipped ``subject01_Setup_Scale.xml`` (measurements and
-    manual scales, the subject's mass) on gait10dof18musc and on gait2354; on arm26 (its wrap
-    cylinders) manual non-uniform scales only, masses scaled by volume, no subject mass."""
+    manual scales, the subject's mass) on gait10dof18musc and on gait2354 (and with its marker
+    placement on: ``gait10dof18musc_placed``); on arm26 (its wrap cylinders) manual non-uniform
+    scales only, masses scaled by volume, no subject mass; on Rajagopal2016 (walker knees,
+    coupled patellae, 40 wrap cylinders) manual scales and 80 kg."""
+    if case == "rajagopal":  # (uniform where a coupler constraint needs it: the patellae)
+        return """<?xml version="1.0" encoding="UTF-8" ?>
+<OpenSimDocument Version="40000"><ScaleTool name="rajagopal_scaled"><mass>80</mass>
+<GenericModelMaker><model_file>Rajagopal2016_trimmed.osim</model_file></GenericModelMaker>
+<ModelScaler><apply>true</apply><scaling_order> manualScale</scaling_order>
+<ScaleSet><objects>
+<Scale><scales> 1.05 1.05 1.05</scales><segment>femur_r</segment><apply>true</apply></Scale>
+<Scale><scales> 0.95 0.95 0.95</scales><segment>tibia_r</segment><apply>true</apply></Scale>
+<Scale><scales> 1.1 1.1 1.1</scales><segment>pelvis</segment><apply>true</apply></Scale>
+<Scale><scales> 1.02 0.98 1.0</scales><segment>calcn_r</segment><apply>true</apply></Scale>
+</objects></ScaleSet>
+<preserve_mass_distribution>true</preserve_mass_distribution>
+<output_model_file>scaled.osim</output_model_file></ModelScaler>
+<MarkerPlacer><apply>false</apply></MarkerPlacer></ScaleTool></OpenSimDocument>
+"""
     if case == "arm26":
         return """<?xml version="1.0" encoding="UTF-8" ?>
 <OpenSimDocument Version="40000"><ScaleTool name="arm26_scaled"><mass>-1</mass>
@@ -105,9 +122,10 @@ def case_folder(case: str, folder: Path) -> Path:
 
     model = {"gait10dof18musc": G10 / "gait10dof18musc.osim",
              "gait10dof18musc_placed": G10 / "gait10dof18musc.osim",
-             "gait2354": DATA / "gait2354_simbody.osim", "arm26": DATA / "arm26_planar.osim"}[case]
+             "gait2354": DATA / "gait2354_simbody.osim", "arm26": DATA / "arm26_planar.osim",
+             "rajagopal": DATA / "Rajagopal2016_trimmed.osim"}[case]
     shutil.copy(model, folder / model.name)
-    if case != "arm26":  # (the gait cases: the shipped setup's marker set and trial)
+    if case not in ("arm26", "rajagopal"):  # (the shipped setup's marker set and trial)
         for f in ("gait2354_Scale_MarkerSet.xml", "subject01_static.trc"):
             shutil.copy(G10 / f, folder / f)
     setup = folder / "setup.xml"

@@ -21,7 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from osim_scale import CASES, G10, case_folder, numeric_leaves, opensim_scale, reference_csv
+from osim_scale import CASES, DATA, G10, case_folder, numeric_leaves, opensim_scale, reference_csv
 
 from fccf.bodies.osim import parse_osim
 from fccf.motion.io import MarkerData
@@ -213,23 +213,50 @@ _WRAPPED = ("BRA", "TRIlat", "TRImed")
 _ELLIPSOID = ("TRIlong", "BIClong")
 
 
+def _wraps_per_muscle(case: str) -> dict[str, int]:
+    """Rajagopal2016's muscles -> their wrap objects (0, 1 or 2: the gastrocnemii)."""
+    if case != "rajagopal":
+        return {}
+    from fccf.bodies.osim import build_fccf_model, read_osim
+    from musclealloc.muscles.osim import read_osim_muscles
+
+    fm = build_fccf_model(read_osim(DATA / "Rajagopal2016_trimmed.osim", planar="project"))
+    return {m.name: len(m.wraps) for m in read_osim_muscles(fm)}
+
+
+#: Rajagopal2016's muscle lengths by their wraps: OpenSim's wrapped lengths are not the geodesic
+#: (its single-wrap tangent points uncorrected, its double wraps not its own path:
+#: tests/test_wrapping.py), so their ratios differ: measured 6.5e-5 over one cylinder,
+#: 1.6e-3 over two (the right gastrocnemii)
+_RAJAGOPAL_RTOL = {0: 1e-12, 1: 2e-4, 2: 3e-3}
+
+
 def _compare(ours: dict, ref: dict, case: str) -> float:
     # OpenSim writes every frame's FrameGeometry (defaults) that arm26's file leaves out
     only_ref = [k for k in ref if k not in ours]
     assert all("FrameGeometry" in k for k in only_ref), only_ref[:5]
+    wraps = _wraps_per_muscle(case)
     worst = 0.0
     for k, v in ref.items():
         if k not in ours:
             continue
         assert ours[k].shape == v.shape, k
-        err = np.abs(ours[k] - v)
+        with np.errstate(invalid="ignore"):
+            err = np.abs(ours[k] - v)
+        # (equal infinities, both NaN: an actuator's unlimited control)
+        same = (ours[k] == v) | (np.isnan(v) & np.isnan(ours[k]))
+        tol = 1e-12
         if case == "arm26" and any(f"[{m}]" in k for m in _WRAPPED + _ELLIPSOID):
             if any(f"[{m}]" in k for m in _ELLIPSOID) and "_length" in k:
                 continue  # (compared below)
-            assert np.all(err <= 1e-5 * np.abs(v) + 1e-15), (k, v, ours[k])
-            continue
-        assert np.all(err <= 1e-12 * np.abs(v) + 1e-15), (k, v, ours[k])
-        worst = max(worst, float(np.max(err / np.maximum(np.abs(v), 1e-300), initial=0.0)))
+            tol = 1e-5
+        elif wraps and k.endswith(("optimal_fiber_length", "tendon_slack_length")):
+            tol = _RAJAGOPAL_RTOL[wraps[k.split("Muscle[")[1].split("]")[0]]]
+        assert np.all((err <= tol * np.abs(v) + 1e-15) | same), (k, v, ours[k])
+        if tol == 1e-12:
+            with np.errstate(invalid="ignore"):
+                worst = max(worst, float(np.nanmax(err / np.maximum(np.abs(v), 1e-300),
+                                                   initial=0.0)))
     return worst
 
 
@@ -240,11 +267,14 @@ def test_every_number_of_the_scaled_model_is_opensims(case, tmp_path):
     points, the MultiplierFunction scales of the knee's and the moving points' functions, wrap
     cylinders' radii and lengths, the muscles' optimal fibre and tendon slack lengths — within
     1e-12 relative (arithmetic only; measured 8e-16), arm26's muscles over its cylinder within
-    1e-5 (their path lengths: the geodesic against OpenSim's wrap)."""
+    1e-5 (their path lengths: the geodesic against OpenSim's wrap); Rajagopal2016 (its walker
+    knees' translation functions, its coupled patellae, 40 wrap cylinders) alike, its wrapped
+    muscles' lengths as :data:`_RAJAGOPAL_RTOL`."""
     sm, said = _ours(case, tmp_path)
     ref = _reference(case)
     ours = numeric_leaves(sm.text)
-    assert len(ref) >= {"gait10dof18musc": 700, "gait2354": 1400, "arm26": 200}[case]
+    assert len(ref) >= {"gait10dof18musc": 700, "gait2354": 1400, "arm26": 200,
+                        "rajagopal": 2600}[case]
     _compare(ours, ref, case)
     if case == "arm26":
         # the two ellipsoid-wrapped muscles keep the generic lengths, and the result says so
@@ -255,6 +285,8 @@ def test_every_number_of_the_scaled_model_is_opensims(case, tmp_path):
             key = f"/OpenSimDocument/Model/ForceSet/objects/Thelen2003Muscle[{m}]/" \
                   "optimal_fiber_length"
             assert ours[key] == pytest.approx(generic[key], rel=0)
+    elif case == "rajagopal":
+        assert sm.complete and sm.mass_kg == pytest.approx(80.0, rel=1e-14)
     else:
         assert sm.complete and sm.mass_kg == pytest.approx(72.6, rel=1e-14)
         assert any("patella_r" in s for s in said)  # (the setup names the gait2392 patellae)
