@@ -1069,6 +1069,129 @@ def _place_markers(root: ET.Element, mdl: ET.Element, setup: ScaleSetup,
                            float(np.nanmax(err.to_numpy())), worst, tuple(moved), tuple(deleted))
 
 
+def _scale_factors(setup: ScaleSetup, root: ET.Element, names: list[str], source: str,
+                   static: str | os.PathLike[str] | MarkerData | None
+                   ) -> tuple[dict[str, tuple[float, float, float]], list[MeasurementResult]]:
+    """Every body's (and the ground's) factors after the setup's ``scaling_order`` steps, and
+    the measurements taken (the module docstring)."""
+    factors: dict[str, tuple[float, float, float]] = {"ground": (1.0, 1.0, 1.0)}
+    factors.update({n: (1.0, 1.0, 1.0) for n in names})
+
+    # (OpenSim skips a body the model does not have; so does this, and says so)
+    unknown = sorted({f"{b!r} (measurement {m.name!r})" for m in setup.measurements
+                      for b, _ in m.bodies if b not in factors}
+                     | {f"{b!r} (manual scale)" for b in setup.manual if b not in factors})
+    if unknown:
+        warnings.warn(f"{setup.source}: bodies not in {source}, skipped: {', '.join(unknown)}",
+                      ScaleWarning, stacklevel=3)
+    results: list[MeasurementResult] = []
+    for step in setup.scaling_order:
+        if step == "manualScale":
+            for b, s in setup.manual.items():
+                if b in factors:
+                    factors[b] = tuple(float(v) for v in s)  # type: ignore[assignment]
+            continue
+        pos = _default_markers(ET.tostring(root, encoding="unicode"), source)
+        taken = _measure(setup, pos, source, static)
+        results += taken
+        by_name = {m.name: m for m in setup.measurements}
+        for r in taken:
+            if not r.used:
+                warnings.warn(f"{setup.source}: measurement {r.name!r} not used: {r.why_not}",
+                              ScaleWarning, stacklevel=3)
+                continue
+            for b, axes in by_name[r.name].bodies:
+                if b not in factors:
+                    continue
+                f = list(factors[b])
+                for a in axes.upper():
+                    f[_AXES[a]] = r.factor
+                factors[b] = tuple(f)  # type: ignore[assignment]
+    return factors, results
+
+
+def _scale_lengths(mdl: ET.Element, frames: _Frames,
+                   factors: Mapping[str, tuple[float, float, float]], source: str) -> None:
+    """Every length on each body times its factors (the module docstring's list), in place."""
+
+    def s_of(el: ET.Element, tag: str, where: str) -> tuple[float, float, float]:
+        return factors[frames.base_of_socket(el, tag, where)]
+
+    # every frame's attached geometry, the bodies' mass centres, the offset frames, the wraps
+    for path, fr in frames.frames.items():
+        base = frames.base(path, f"frame {path!r}")
+        _scale_geometry(fr, factors[base], f"frame {path!r}")
+        if fr.tag == "Body":
+            _set(fr, "mass_center", _mul(_vec(fr, "mass_center", f"body {base!r}"),
+                                          factors[base]))
+        if fr.tag == "PhysicalOffsetFrame":
+            s = s_of(fr, "socket_parent", f"offset frame {path!r}")
+            _set(fr, "translation", _mul(_vec(fr, "translation", f"offset frame {path!r}"), s))
+        for wset in fr.findall("WrapObjectSet"):
+            for w in wset.iter():
+                if isinstance(w.tag, str) and w.tag.startswith("Wrap") and w.tag != "WrapObjectSet":
+                    _scale_wrap(w, factors[base], f"wrap object {w.get('name', '')!r}")
+    for mk in _parts(mdl, "Marker"):
+        where = f"marker {mk.get('name', '')!r}"
+        _set(mk, "location", _mul(_vec(mk, "location", where),
+                                  s_of(mk, "socket_parent_frame", where)))
+    for pp in _parts(mdl, "PathPoint", "ConditionalPathPoint", "MovingPathPoint"):
+        where = f"path point {pp.get('name', '')!r}"
+        s = s_of(pp, "socket_parent_frame", where)
+        if pp.tag != "MovingPathPoint":
+            _set(pp, "location", _mul(_vec(pp, "location", where), s))
+            continue
+        for k, ax in enumerate("xyz"):
+            holder = pp.find(f"{ax}_location")
+            funcs = [] if holder is None else [c for c in holder if isinstance(c.tag, str)]
+            if (pp.findtext(f"socket_{ax}_coordinate") or "").strip() and funcs:
+                _wrap_function(holder, funcs[0], s[k])
+    for joint in _parts(mdl, "CustomJoint"):
+        where = f"joint {joint.get('name', '')!r}"
+        s = np.asarray(s_of(joint, "socket_parent_frame", where))
+        for ax in joint.iter("TransformAxis"):
+            funcs = [c for c in ax if isinstance(c.tag, str) and c.tag not in ("coordinates",
+                                                                                "axis")]
+            if (ax.get("name", "").startswith("translation") and funcs
+                    and not _is_dof(funcs[0])):
+                axis = np.abs(np.asarray(_vec(ax, "axis", where), float))
+                _wrap_function(ax, funcs[0], float(axis @ s))
+    for cc in _parts(mdl, "CoordinateCouplerConstraint"):
+        where = f"constraint {cc.get('name', '')!r}"
+        dep = (cc.findtext("dependent_coordinate_name") or "").strip()
+        found = _coordinate_motion(mdl, dep)
+        if found is None or found[0] != "translational":
+            continue
+        s = s_of(found[1], "socket_parent_frame", where)
+        if s[0] != s[1] or s[0] != s[2]:
+            raise ScaleError(f"{source}: {where}: its dependent coordinate {dep!r} translates "
+                             "and its joint's parent is scaled non-uniformly (OpenSim refuses "
+                             "it too)")
+        old = cc.findtext("scale_factor")
+        _set(cc, "scale_factor", [(1.0 if old is None else float(old)) * s[0]])
+
+
+def _scale_masses(bodies: list[ET.Element], factors: Mapping[str, tuple[float, float, float]],
+                  setup: ScaleSetup) -> float:
+    """Each body's inertia (and its mass by volume, without ``preserve_mass_distribution``),
+    then every mass and inertia to the subject's mass; the model's total mass (kg)."""
+    def mass(b: ET.Element) -> float:
+        return _vec(b, "mass", f"body {b.get('name', '')!r}", 1)[0]
+
+    for b in bodies:
+        _inertia(b, factors[b.get("name", "")], not setup.preserve_mass_distribution,
+                 f"body {b.get('name', '')!r}")
+    total = sum(mass(b) for b in bodies)
+    if setup.mass_kg is not None and total > 0.0:
+        k = setup.mass_kg / total
+        for b in bodies:
+            _set(b, "mass", [mass(b) * k])
+            _set(b, "inertia", [v * k for v in _vec(b, "inertia", f"body {b.get('name', '')!r}",
+                                                    6)])
+        total = sum(mass(b) for b in bodies)
+    return float(total)
+
+
 def scale_model(
     model: str | os.PathLike[str] | None,
     setup: ScaleSetup,
@@ -1111,117 +1234,12 @@ def scale_model(
     fs = mdl.find("ForceSet")
     if fs is not None:  # the file's default objects, as OpenSim reads them
         merge_defaults(fs, mdl.find("defaults"))
-    frames = _Frames(mdl, source)
     bodies = _parts(mdl, "Body")
-    names = [b.get("name", "") for b in bodies]
-    factors: dict[str, tuple[float, float, float]] = {"ground": (1.0, 1.0, 1.0)}
-    factors.update({n: (1.0, 1.0, 1.0) for n in names})
-
-    # (OpenSim skips a body the model does not have; so does this, and says so)
-    unknown = sorted({f"{b!r} (measurement {m.name!r})" for m in setup.measurements
-                      for b, _ in m.bodies if b not in factors}
-                     | {f"{b!r} (manual scale)" for b in setup.manual if b not in factors})
-    if unknown:
-        warnings.warn(f"{setup.source}: bodies not in {source}, skipped: {', '.join(unknown)}",
-                      ScaleWarning, stacklevel=2)
-    results: list[MeasurementResult] = []
-    for step in setup.scaling_order:
-        if step == "manualScale":
-            for b, s in setup.manual.items():
-                if b in factors:
-                    factors[b] = tuple(float(v) for v in s)  # type: ignore[assignment]
-            continue
-        pos = _default_markers(ET.tostring(root, encoding="unicode"), source)
-        taken = _measure(setup, pos, source, static)
-        results += taken
-        by_name = {m.name: m for m in setup.measurements}
-        for r in taken:
-            if not r.used:
-                warnings.warn(f"{setup.source}: measurement {r.name!r} not used: {r.why_not}",
-                              ScaleWarning, stacklevel=2)
-                continue
-            for b, axes in by_name[r.name].bodies:
-                if b not in factors:
-                    continue
-                f = list(factors[b])
-                for a in axes.upper():
-                    f[_AXES[a]] = r.factor
-                factors[b] = tuple(f)  # type: ignore[assignment]
+    factors, results = _scale_factors(setup, root, [b.get("name", "") for b in bodies], source,
+                                      static)
     before, failed = _path_lengths(root, source)
-
-    def s_of(el: ET.Element, tag: str, where: str) -> tuple[float, float, float]:
-        return factors[frames.base_of_socket(el, tag, where)]
-
-    # every frame's attached geometry, the bodies' mass centres, the offset frames
-    for path, fr in frames.frames.items():
-        base = frames.base(path, f"frame {path!r}")
-        _scale_geometry(fr, factors[base], f"frame {path!r}")
-        if fr.tag == "Body":
-            _set(fr, "mass_center", _mul(_vec(fr, "mass_center", f"body {base!r}"),
-                                          factors[base]))
-        if fr.tag == "PhysicalOffsetFrame":
-            s = s_of(fr, "socket_parent", f"offset frame {path!r}")
-            _set(fr, "translation", _mul(_vec(fr, "translation", f"offset frame {path!r}"), s))
-        for wset in fr.findall("WrapObjectSet"):
-            for w in wset.iter():
-                if isinstance(w.tag, str) and w.tag.startswith("Wrap") and w.tag != "WrapObjectSet":
-                    _scale_wrap(w, factors[base], f"wrap object {w.get('name', '')!r}")
-    for mk in _parts(mdl, "Marker"):
-        where = f"marker {mk.get('name', '')!r}"
-        _set(mk, "location", _mul(_vec(mk, "location", where),
-                                  s_of(mk, "socket_parent_frame", where)))
-    for pp in _parts(mdl, "PathPoint", "ConditionalPathPoint", "MovingPathPoint"):
-        if pp.tag in ("PathPoint", "ConditionalPathPoint"):
-            where = f"path point {pp.get('name', '')!r}"
-            _set(pp, "location", _mul(_vec(pp, "location", where),
-                                      s_of(pp, "socket_parent_frame", where)))
-        elif pp.tag == "MovingPathPoint":
-            where = f"path point {pp.get('name', '')!r}"
-            s = s_of(pp, "socket_parent_frame", where)
-            for k, ax in enumerate("xyz"):
-                if (pp.findtext(f"socket_{ax}_coordinate") or "").strip():
-                    holder = pp.find(f"{ax}_location")
-                    funcs = [] if holder is None else [c for c in holder
-                                                       if isinstance(c.tag, str)]
-                    if funcs:
-                        _wrap_function(holder, funcs[0], s[k])
-    for joint in _parts(mdl, "CustomJoint"):
-        where = f"joint {joint.get('name', '')!r}"
-        s = np.asarray(s_of(joint, "socket_parent_frame", where))
-        for ax in joint.iter("TransformAxis"):
-            if not ax.get("name", "").startswith("translation"):
-                continue
-            funcs = [c for c in ax if isinstance(c.tag, str) and c.tag not in ("coordinates",
-                                                                                "axis")]
-            if not funcs or _is_dof(funcs[0]):
-                continue
-            axis = np.abs(np.asarray(_vec(ax, "axis", where), float))
-            _wrap_function(ax, funcs[0], float(axis @ s))
-    for cc in _parts(mdl, "CoordinateCouplerConstraint"):
-        where = f"constraint {cc.get('name', '')!r}"
-        dep = (cc.findtext("dependent_coordinate_name") or "").strip()
-        found = _coordinate_motion(mdl, dep)
-        if found is None or found[0] != "translational":
-            continue
-        s = s_of(found[1], "socket_parent_frame", where)
-        if s[0] != s[1] or s[0] != s[2]:
-            raise ScaleError(f"{source}: {where}: its dependent coordinate {dep!r} translates "
-                             "and its joint's parent is scaled non-uniformly (OpenSim refuses "
-                             "it too)")
-        old = cc.findtext("scale_factor")
-        _set(cc, "scale_factor", [(1.0 if old is None else float(old)) * s[0]])
-    # mass and inertia
-    for b in bodies:
-        _inertia(b, factors[b.get("name", "")], not setup.preserve_mass_distribution,
-                 f"body {b.get('name', '')!r}")
-    total = sum(_vec(b, "mass", f"body {b.get('name', '')!r}", 1)[0] for b in bodies)
-    if setup.mass_kg is not None and total > 0.0:
-        k = setup.mass_kg / total
-        for b in bodies:
-            where = f"body {b.get('name', '')!r}"
-            _set(b, "mass", [_vec(b, "mass", where, 1)[0] * k])
-            _set(b, "inertia", [v * k for v in _vec(b, "inertia", where, 6)])
-        total = sum(_vec(b, "mass", "", 1)[0] for b in bodies)
+    _scale_lengths(mdl, _Frames(mdl, source), factors, source)
+    total = _scale_masses(bodies, factors, setup)
     # the path lengths' ratios
     after, failed_after = _path_lengths(root, source)
     failed.update(failed_after)
@@ -1253,7 +1271,7 @@ def scale_model(
                           ScaleWarning, stacklevel=2)
     out = '<?xml version="1.0" encoding="UTF-8" ?>\n' + ET.tostring(root, encoding="unicode")
     return ScaledModel(text=out, factors=factors, measurements=results, length_ratios=ratios,
-                       not_scaled=not_scaled, mass_kg=float(total), placement=placed,
+                       not_scaled=not_scaled, mass_kg=total, placement=placed,
                        _root=root)
 
 
