@@ -19,6 +19,9 @@ import numpy as np
 def numeric_leaves(text: str) -> dict[str, np.ndarray]:
     """Every element without child elements whose text is numbers, by its path (a repeated
     path gets ``#1``, ``#2``, ...)."""
+    from fccf.bodies.osim import xml_safe  # (OpenSim 3's "::" tags)
+
+    text = xml_safe(text)
     root = ET.fromstring(text.encode("utf-8") if text.lstrip().startswith("<?") else text)
     out: dict[str, np.ndarray] = {}
 
@@ -100,20 +103,13 @@ def setup_text(case: str) -> str:
 """
     text = (G10 / "subject01_Setup_Scale.xml").read_text(encoding="utf-8")
     model = "gait2354_simbody.osim" if case == "gait2354" else "gait10dof18musc.osim"
-    text = text.replace("gait10dof18musc.osim", model)
-    if case != "gait10dof18musc_placed":
-        return text.replace("subject01_scaled_here.osim", "scaled.osim")
-    # the marker placement on (its coordinate tasks on the subtalar and mtp joints off:
-    # gait10dof18musc welds them, and OpenSim stops at a task on no coordinate)
-    i = text.index("<MarkerPlacer")
-    head, tail = text[:i], text[i:]
-    tail = tail.replace("<apply> false </apply>", "<apply> true </apply>", 1)
-    for c in ("subtalar_angle_r", "mtp_angle_r", "subtalar_angle_l", "mtp_angle_l"):
-        j = tail.index(f'<IKCoordinateTask name="{c}">')
-        tail = tail[:j] + tail[j:].replace("<apply> true </apply>", "<apply> false </apply>", 1)
-    tail = tail.replace("subject01_simbody.osim", "scaled.osim").replace(
-        "subject01_static_output.mot", "static_pose.mot")
-    return head + tail
+    text = text.replace("gait10dof18musc.osim", model).replace("subject01_scaled_here.osim",
+                                                                "scaled.osim")
+    text = text.replace("subject01_static_pose_here.mot", "static_pose.mot")
+    if case == "gait10dof18musc_placed":  # (the shipped setup places the markers: its
+        return text  # subtalar and mtp tasks off, gait10dof18musc welds those joints)
+    i = text.index("<MarkerPlacer")  # the scale step alone
+    return text[:i] + text[i:].replace("<apply> true </apply>", "<apply> false </apply>", 1)
 
 
 def case_folder(case: str, folder: Path) -> Path:

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pandas as pd
 import pytest
-from osim_scale import G10, case_folder, opensims_placement
+from osim_scale import G10, opensims_placement
 
 from fccf.bodies.modelik import ModelKinematics, read_ik_task_weights
 from fccf.bodies.osim import read_osim
@@ -104,27 +104,31 @@ def test_the_inverse_dynamics_and_activations_are_opensims_pipelines(runs):
     assert all(c["pass"] for c in s["checks"])
 
 
-def test_a_generic_model_scaled_in_the_run_gives_opensims_models_moments(tmp_path):
-    """generic gait10dof18musc + the scale setup with its marker placement + the walking
-    markers: the moments of the same run on OpenSim's scaled and placed model, within 0.5 N or
-    N·m; every allocation frame optimal; the scaled model and the IK written."""
-    setup = case_folder("gait10dof18musc_placed", tmp_path)
+def test_the_shipped_scenario_from_markers_gives_opensims_models_moments(tmp_path):
+    """``scenarios/gait10dof18musc_from_markers.toml`` (the generic gait10dof18musc, the shipped
+    scale setup with its marker placement, the walking markers): complete, every allocation
+    frame optimal, the scaled model and the IK written; its moments those of the same run on
+    OpenSim's scaled and placed model within 0.5 N or N·m."""
+    shipped = ROOT / "scenarios" / "gait10dof18musc_from_markers.toml"
     out = tmp_path / "out"
-    assert main(["run", str(_scenario(tmp_path, "generic", model=tmp_path /
-                                      "gait10dof18musc.osim", scale=setup)),
-                 "--out", str(out), "--quiet"]) == 0
-    here = out / "generic"
+    assert main(["run", str(shipped), "--out", str(out), "--quiet"]) == 0
+    here = out / "gait10dof18musc_from_markers"
     assert (here / "scaled_model.osim").exists() and (here / "ik.mot").exists()
+    s = json.loads((here / "summary.json").read_text())
+    assert s["status"] == "complete" and s["warnings"] == []
+    assert s["scaling"]["issues"] == [] and s["scaling"]["placement"]["moved"] == 39
+    assert all(a["non_optimal_frames"]["count"] == 0 for a in s["allocations"].values())
     theirs = opensims_placement(here / "scaled_model.osim", tmp_path / "opensim_placed.osim")
-    assert main(["run", str(_scenario(tmp_path, "opensims", model=theirs)), "--out", str(out),
-                 "--quiet"]) == 0
+    text = shipped.read_text().replace("../src", str(ROOT / "src"))
+    text = text.replace(str(G10 / "gait10dof18musc.osim"), str(theirs)).replace(
+        'name = "gait10dof18musc_from_markers"', 'name = "opensims"')
+    text = "\n".join(ln for ln in text.splitlines() if not ln.startswith("scale_setup"))
+    (tmp_path / "opensims.toml").write_text(text)
+    assert main(["run", str(tmp_path / "opensims.toml"), "--out", str(out), "--quiet"]) == 0
     a = pd.read_csv(here / "inverse_dynamics.csv")
     b = pd.read_csv(out / "opensims" / "inverse_dynamics.csv")
     worst = max(float(np.max(np.abs(a[c] - b[c]))) for c in a.columns[1:])
     assert worst < 0.5, worst
-    s = json.loads((here / "summary.json").read_text())
-    assert s["scaling"]["issues"] == [] and s["scaling"]["placement"]["moved"] == 39
-    assert all(a["non_optimal_frames"]["count"] == 0 for a in s["allocations"].values())
 
 
 @pytest.mark.parametrize("edit, message", [

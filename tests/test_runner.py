@@ -34,6 +34,8 @@ NO_REPORT = {"output.report": False}
 EXPECTATIONS = {
     "winter_gait.toml": "tests/test_cli.py::test_default_run_*",
     "gait10dof18musc_walk.toml": "tests/test_osim_scenario.py::test_*",
+    "gait10dof18musc_from_markers.toml":
+        "tests/test_osim_markers.py::test_the_shipped_scenario_from_markers_*",
     "muscle_model/suite.toml": "tests/test_muscle_model_suite.py::test_every_scenario_*",
     "muscle_model/isometric_force_length.toml":
         "tests/test_muscle_model_suite.py::test_isometric_force_length",

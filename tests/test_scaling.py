@@ -288,8 +288,7 @@ def test_every_number_of_the_scaled_model_is_opensims(case, tmp_path):
     elif case == "rajagopal":
         assert sm.complete and sm.mass_kg == pytest.approx(80.0, rel=1e-14)
     else:
-        assert sm.complete and sm.mass_kg == pytest.approx(72.6, rel=1e-14)
-        assert any("patella_r" in s for s in said)  # (the setup names the gait2392 patellae)
+        assert sm.complete and sm.mass_kg == pytest.approx(72.6, rel=1e-14) and not said
 
 
 def test_a_uniformly_scaled_body_takes_the_measured_distance(tmp_path):
@@ -313,7 +312,7 @@ def test_the_command_line_writes_the_scaled_model(tmp_path, capsys):
     out, err = capsys.readouterr()
     assert code == 0, err
     assert "measurement pelvis: factor 1.024577" in out and "body femur_r: scale 1.147240" in out
-    assert "patella_r" in err  # (the warning)
+    assert err == ""  # (no warning)
     _compare(numeric_leaves((tmp_path / "me.osim").read_text()), _reference("gait10dof18musc"),
              "gait10dof18musc")
     assert "<segment>femur_r</segment>" in (tmp_path / "set.xml").read_text()
@@ -359,7 +358,11 @@ def test_the_shipped_setup_reads_as_opensims_pipeline_wrote_it():
     assert [m.name for m in s.measurements] == ["torso", "pelvis", "thigh", "shank", "foot"]
     assert s.manual["femur_r"] == (1.14724, 1.14724, 1.14724) and s.mass_kg == 72.6
     assert s.time_range == (1.0, 2.0) and s.preserve_mass_distribution
-    assert s.model_file == G10 / "gait10dof18musc.osim" and not s.marker_placement
+    assert s.model_file == G10 / "gait10dof18musc.osim"
+    mp = s.marker_placement  # (on: its subtalar and mtp tasks off, gait10dof18musc welds them)
+    assert mp is not None and mp.time_range == (1.0, 1.01) and len(mp.marker_weights) == 39
+    assert mp.coordinate_tasks == {"lumbar_extension": (0.0, 1000.0)}
+    assert mp.marker_weights["R.ASIS"] == 1000.0
 
 
 # ------------------------------------------------------------------------- marker placement
@@ -496,3 +499,38 @@ def test_a_defaults_block_is_no_part_of_the_model():
     assert _el(sm.text, ".//Body[@name='rod']/mass")[0] == pytest.approx(4.0, rel=1e-15)
     assert _el(sm.text, ".//defaults/Body/mass") == [7.0]
     assert _el(sm.text, ".//defaults/Marker/location") == [1.0, 1.0, 1.0]
+
+
+def test_a_model_the_reader_refuses_is_scaled_but_its_paths_are_not():
+    """A ball joint (not read here): the geometry is scaled all the same (the tip marker to
+    -1.1), the muscle's lengths are not and the result says so (incomplete); an OpenSim 3 tag
+    scoped by ``::`` is written back as it was."""
+    text = pendulum_text().replace("PinJoint", "BallJoint").replace(
+        '<ForceSet name="forceset"><objects>',
+        '<ForceSet name="forceset"><objects><HuntCrossleyForce name="c">'
+        "<HuntCrossleyForce::ContactParametersSet><objects/>"
+        "</HuntCrossleyForce::ContactParametersSet></HuntCrossleyForce>")
+    assert "HuntCrossleyForce::" in text and "BallJoint" in text
+    with pytest.warns(ScaleWarning, match="lengths not scaled .1.: flexor: its path is not read"):
+        sm = scale_model(text, ScaleSetup(scaling_order=("manualScale",),
+                                          manual={"rod": (1.1, 1.1, 1.1)}))
+    assert sm.marker_location("tip") == pytest.approx((0.0, -1.1, 0.0), rel=1e-15)
+    assert not sm.complete and "BallJoint" in sm.not_scaled[0]
+    assert _el(sm.text.replace("::", "__"), ".//Thelen2003Muscle/optimal_fiber_length") == [0.3]
+    assert "<HuntCrossleyForce::ContactParametersSet>" in sm.text
+
+
+def test_a_projected_default_pose_unlike_opensims_is_said():
+    """gait2354 with its left hip adducted 10° by default: the projection holds the adduction at
+    0 (out of the plane), so the default pose of the marker distances and path lengths is not
+    OpenSim's; the scaling is complete and its notes (and a warning) say so."""
+    import re
+
+    text = (DATA / "gait2354_simbody.osim").read_text()
+    text, n = re.subn(r'(<Coordinate name="hip_adduction_l">.*?<default_value>)[^<]*(<)',
+                      r"\g<1>0.174533\g<2>", text, count=1, flags=re.S)
+    assert n == 1
+    with pytest.warns(ScaleWarning, match="holds hip_adduction_l .default 0.174533. at 0"):
+        sm = scale_model(text, ScaleSetup(scaling_order=("manualScale",),
+                                          manual={"pelvis": (1.1, 1.1, 1.1)}))
+    assert sm.complete and len(sm.notes) == 1 and "not in OpenSim's default pose" in sm.notes[0]

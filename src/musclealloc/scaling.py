@@ -85,7 +85,7 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from fccf.bodies.osim import body_fixed_xyz, merge_defaults, parse_osim
+from fccf.bodies.osim import body_fixed_xyz, merge_defaults, parse_osim, xml_restored, xml_safe
 from fccf.exceptions import FccfError, ModelFileError
 from musclealloc.exceptions import MuscleallocError
 
@@ -276,6 +276,8 @@ class ScaledModel:
         not_scaled: what keeps its unscaled numbers and why (one text each).
         mass_kg: the scaled model's total mass.
         placement: what the marker placement did (None when the setup does not apply it).
+        notes: where the result is not OpenSim's though complete (a projected model's default
+            pose).
     """
 
     text: str
@@ -285,6 +287,7 @@ class ScaledModel:
     not_scaled: list[str]
     mass_kg: float
     placement: PlacementResult | None = None
+    notes: list[str] = field(default_factory=list)
     _root: ET.Element = field(repr=False, default=None)  # type: ignore[assignment]
 
     @property
@@ -325,6 +328,7 @@ class ScaledModel:
                        f"static pose's marker errors RMS {p.rms_error_m * 1000:.1f} mm, max "
                        f"{p.max_error_m * 1000:.1f} mm ({p.worst_marker})")
         out += [f"not scaled: {t}" for t in self.not_scaled]
+        out += [f"note: {t}" for t in self.notes]
         return out
 
     def summary_entry(self, setup: object) -> dict:
@@ -353,6 +357,7 @@ class ScaledModel:
                 "worst_marker": p.worst_marker, "moved": len(p.moved),
                 "deleted": list(p.deleted)},
             "model_file": "scaled_model.osim",
+            "notes": list(self.notes),
             "issues": issues,
         }
 
@@ -621,7 +626,7 @@ def _parts(model: ET.Element, *tags: str) -> list[ET.Element]:
 def _parse(text: str, source: str) -> ET.Element:
     parser = ET.XMLParser(target=ET.TreeBuilder(insert_comments=True))
     try:
-        return ET.fromstring(text, parser=parser)
+        return ET.fromstring(xml_safe(text), parser=parser)
     except ET.ParseError as exc:
         raise ScaleError(f"{source}: not XML ({exc})") from None
 
@@ -947,19 +952,34 @@ def _path_texts(model_root: ET.Element) -> tuple[str, list[str]]:
     return ET.tostring(root, encoding="unicode"), names
 
 
-def _path_lengths(root: ET.Element, source: str) -> tuple[dict[str, float], dict[str, str]]:
-    """Every post-scaled force's path length (m) in the default pose, and why a path was not
-    read (force -> message)."""
+def _pose_note(om: object) -> str:
+    """What makes the default pose read here not OpenSim's: a projected model's coordinates
+    held at 0 instead of their defaults (``""`` when none)."""
+    proj = getattr(om, "projection", None)
+    zeroed = getattr(proj, "zeroed", None)
+    if not zeroed:
+        return ""
+    held = ", ".join(f"{c} (default {v:g})" for c, v in zeroed.items())
+    return (f"the projection holds {held} at 0: the default pose's marker distances and path "
+            "lengths are taken in that pose, not in OpenSim's default pose (their factors and "
+            "ratios differ from OpenSim's)")
+
+
+def _path_lengths(root: ET.Element, source: str
+                  ) -> tuple[dict[str, float], dict[str, str], object | None]:
+    """Every post-scaled force's path length (m) in the default pose, why a path was not
+    read (force -> message), and the model as read (None when it does not read)."""
     from fccf.bodies.osim import build_fccf_model
     from musclealloc.muscles.osim import OsimMusclePaths, read_osim_muscles
 
     text, names = _path_texts(root)
     if not names:
-        return {}, {}
+        return {}, {}, None
     try:
         fm = build_fccf_model(_read_model(text, source))
-    except FccfError as exc:
-        raise ScaleError(str(exc)) from None
+    except FccfError as exc:  # (the geometry is scaled all the same: these lengths are not)
+        why = f"its path is not read here: the model does not read ({str(exc).splitlines()[0]})"
+        return {}, {n: why for n in names}, None
     failed: dict[str, str] = {}
     try:
         muscles = read_osim_muscles(fm)
@@ -971,13 +991,14 @@ def _path_lengths(root: ET.Element, source: str) -> tuple[dict[str, float], dict
             except FccfError as exc:
                 failed[n] = str(exc)
     if not muscles:
-        return {}, failed
+        return {}, failed, fm.osim
     paths = OsimMusclePaths(fm, muscles)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
         lengths = paths.lengths({c: np.array([fm.osim.coordinates[c].default_value])
                                  for c in paths.coordinates})[0]
-    return {m.name: float(v) for m, v in zip(muscles, lengths, strict=True)}, failed
+    return ({m.name: float(v) for m, v in zip(muscles, lengths, strict=True)}, failed,
+            fm.osim)
 
 
 def _place_markers(root: ET.Element, mdl: ET.Element, setup: ScaleSetup,
@@ -1237,11 +1258,11 @@ def scale_model(
     bodies = _parts(mdl, "Body")
     factors, results = _scale_factors(setup, root, [b.get("name", "") for b in bodies], source,
                                       static)
-    before, failed = _path_lengths(root, source)
+    before, failed, om = _path_lengths(root, source)
     _scale_lengths(mdl, _Frames(mdl, source), factors, source)
     total = _scale_masses(bodies, factors, setup)
     # the path lengths' ratios
-    after, failed_after = _path_lengths(root, source)
+    after, failed_after, _ = _path_lengths(root, source)
     failed.update(failed_after)
     ratios: dict[str, float] = {}
     not_scaled = [f"{n}: {why}" for n, why in failed.items()]
@@ -1259,9 +1280,14 @@ def scale_model(
                 not_scaled.append(f"{name}: no <{tag}> to scale (its default kept)")
                 continue
             _set(el, tag, [_vec(el, tag, f"force {name!r}", 1)[0] * r])
-    for msg in not_scaled:
-        warnings.warn(f"{source}: lengths not scaled: {msg}", ScaleWarning, stacklevel=2)
+    if not_scaled:  # (one warning: a model whose paths do not read has one line per force)
+        more = f" (and {len(not_scaled) - 5} more)" if len(not_scaled) > 5 else ""
+        warnings.warn(f"{source}: lengths not scaled ({len(not_scaled)}): "
+                      + "; ".join(not_scaled[:5]) + more, ScaleWarning, stacklevel=2)
     mdl.set("name", setup.name)
+    notes = [n for n in (_pose_note(om),) if n]
+    for n in notes:
+        warnings.warn(f"{source}: {n}", ScaleWarning, stacklevel=2)
     placed = None
     if setup.marker_placement is not None:
         placed = _place_markers(root, mdl, setup, static, source)
@@ -1269,9 +1295,10 @@ def scale_model(
             not_scaled.append(f"marker placement: {placed.why_not}")
             warnings.warn(f"{source}: marker placement not done: {placed.why_not}",
                           ScaleWarning, stacklevel=2)
-    out = '<?xml version="1.0" encoding="UTF-8" ?>\n' + ET.tostring(root, encoding="unicode")
+    out = xml_restored('<?xml version="1.0" encoding="UTF-8" ?>\n'
+                       + ET.tostring(root, encoding="unicode"), text)
     return ScaledModel(text=out, factors=factors, measurements=results, length_ratios=ratios,
-                       not_scaled=not_scaled, mass_kg=total, placement=placed,
+                       not_scaled=not_scaled, mass_kg=total, placement=placed, notes=notes,
                        _root=root)
 
 

@@ -105,6 +105,8 @@ from fccf.engine.model import Model
 from fccf.exceptions import DataError, ModelFileError
 
 __all__ = [
+    "xml_safe",
+    "xml_restored",
     "body_fixed_xyz",
     "merge_defaults",
     "check_ik_columns",
@@ -150,10 +152,33 @@ _COMMENT = re.compile(r"<!--[^-]*(?:-(?!->)[^-]*)*-->")
 _SCOPED_TAG = re.compile(r"<(/?)([A-Za-z_][\w.-]*)::([A-Za-z_][\w.-]*)")
 
 
+def xml_safe(text: str) -> str:
+    """An OpenSim document as XML: ``::`` in tag names (OpenSim 3's
+    ``<HuntCrossleyForce::ContactParametersSet>``) written ``__``; :func:`xml_restored` undoes
+    it.
+
+    Args:
+        text: the document.
+    """
+    return _SCOPED_TAG.sub(r"<\1\2__\3", text) if "::" in text else text
+
+
+def xml_restored(text: str, original: str) -> str:
+    """``text`` (an :func:`xml_safe` document, edited and written) with the ``::`` of
+    ``original``'s scoped tags back.
+
+    Args:
+        text: the document to restore.
+        original: the document :func:`xml_safe` was given.
+    """
+    for a, b in {(m.group(2), m.group(3)) for m in _SCOPED_TAG.finditer(original)}:
+        text = re.sub(rf"<(/?){re.escape(a)}__{re.escape(b)}\b", rf"<\1{a}::{b}", text)
+    return text
+
+
 def _fromstring(text: str) -> ET.Element:
-    """``ET.fromstring`` of an OpenSim document, ``::`` in tag names written ``__``
-    (:data:`_SCOPED_TAG`)."""
-    return ET.fromstring(_SCOPED_TAG.sub(r"<\1\2__\3", text) if "::" in text else text)
+    """``ET.fromstring`` of an OpenSim document (:func:`xml_safe`)."""
+    return ET.fromstring(xml_safe(text))
 
 
 # ============================================================================ functions

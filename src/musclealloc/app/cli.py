@@ -147,7 +147,7 @@ def build_parser() -> argparse.ArgumentParser:
                          "MarkerPlacer's when it applies)")
     sc.add_argument("--scale-set", default=None, metavar="FILE.xml",
                     help="also write the factors as an OpenSim ScaleSet (default: the setup's "
-                         "output_scale_file, if any)")
+                         "output_scale_file, if any; with --out, beside it)")
     return parser
 
 
@@ -178,13 +178,26 @@ def _cmd_scale(args: argparse.Namespace) -> int:
     for w in caught:
         if issubclass(w.category, ScaleWarning):
             sys.stderr.write(f"musclealloc: warning: {w.message}\n")
+    out.parent.mkdir(parents=True, exist_ok=True)
     scaled.write(out)
-    sets = Path(args.scale_set) if args.scale_set else setup.output_scale_file
+    def beside(p: Path | None) -> Path | None:  # (the setup's other outputs go beside --out)
+        return None if p is None else (out.parent / p.name if args.out else p)
+
+    sets = Path(args.scale_set) if args.scale_set else beside(setup.output_scale_file)
     if sets is not None:
         sets.write_text(scaled.scale_set_text(), encoding="utf-8")
+    pose = beside(placer.output_motion_file) if placer is not None else None
+    if pose is not None and scaled.placement is not None and not scaled.placement.why_not:
+        from fccf.motion.io import write_sto  # the static pose's coordinates, as OpenSim's
+
+        t0 = placer.time_range[0] if placer.time_range else 0.0
+        write_sto(pose, {"time": [t0], **{c: [v] for c, v in
+                                          scaled.placement.coordinates.items()}},
+                  name="static pose")
     for line in scaled.summary():
         print(line)
-    print(f"wrote {out}" + (f" and {sets}" if sets is not None else "")
+    written = [p for p in (sets, pose) if p is not None and p.exists()]
+    print(f"wrote {out}" + "".join(f" and {p}" for p in written)
           + ("" if scaled.complete else " (INCOMPLETE: see above)"))
     return 0 if scaled.complete else 3
 

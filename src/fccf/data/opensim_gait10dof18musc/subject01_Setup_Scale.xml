@@ -115,16 +115,6 @@
 									    along all three axes, and 'Y' scales just along the Y axis.-->
 									<axes> X Y Z </axes>
 								</BodyScale>
-								<BodyScale name="patella_r">
-									<!--Axes (X Y Z) along which to scale a body. For example, 'X Y Z' scales
-									    along all three axes, and 'Y' scales just along the Y axis.-->
-									<axes> X Y Z </axes>
-								</BodyScale>
-								<BodyScale name="patella_l">
-									<!--Axes (X Y Z) along which to scale a body. For example, 'X Y Z' scales
-									    along all three axes, and 'Y' scales just along the Y axis.-->
-									<axes> X Y Z </axes>
-								</BodyScale>
 							</objects>
 							<groups/>
 						</BodyScaleSet>
@@ -271,7 +261,7 @@
 	    scaled.-->
 	<MarkerPlacer name="">
 			<!--Whether or not to use the marker placer during scale-->
-			<apply> false </apply>
+			<apply> true </apply>
 			<!--Task set used to specify weights used in the IK computation of the
 			    static pose.-->
 			<IKTaskSet name="gait2354_Scale">
@@ -551,7 +541,7 @@
 					</IKMarkerTask>
 					<IKCoordinateTask name="subtalar_angle_r">
 						<!--Whether or not this task will be used during inverse kinematics solve.-->
-						<apply> true </apply>
+						<apply> false </apply>
 						<!--Weight given to a marker or coordinate for solving inverse kinematics
 						    problems.-->
 						<weight>    1000.00000000 </weight>
@@ -568,7 +558,7 @@
 					</IKCoordinateTask>
 					<IKCoordinateTask name="mtp_angle_r">
 						<!--Whether or not this task will be used during inverse kinematics solve.-->
-						<apply> true </apply>
+						<apply> false </apply>
 						<!--Weight given to a marker or coordinate for solving inverse kinematics
 						    problems.-->
 						<weight>    1000.00000000 </weight>
@@ -585,7 +575,7 @@
 					</IKCoordinateTask>
 					<IKCoordinateTask name="subtalar_angle_l">
 						<!--Whether or not this task will be used during inverse kinematics solve.-->
-						<apply> true </apply>
+						<apply> false </apply>
 						<!--Weight given to a marker or coordinate for solving inverse kinematics
 						    problems.-->
 						<weight>    1000.00000000 </weight>
@@ -602,7 +592,7 @@
 					</IKCoordinateTask>
 					<IKCoordinateTask name="mtp_angle_l">
 						<!--Whether or not this task will be used during inverse kinematics solve.-->
-						<apply> true </apply>
+						<apply> false </apply>
 						<!--Weight given to a marker or coordinate for solving inverse kinematics
 						    problems.-->
 						<weight>    1000.00000000 </weight>
@@ -662,9 +652,9 @@
 			<time_range>       1.00000000       1.01000000 </time_range>
 		<!--Name of the motion file (.mot) written after marker relocation
 		    (optional).-->
-		<output_motion_file> subject01_static_output.mot </output_motion_file>
+		<output_motion_file> subject01_static_pose_here.mot </output_motion_file>
 			<!--Output OpenSim model file (.osim) after scaling and maker placement.-->
-			<output_model_file> subject01_simbody.osim </output_model_file>
+			<output_model_file> subject01_scaled_here.osim </output_model_file>
 			<!--Output marker set containing the new marker locations after markers
 			    have been placed.-->
 			<output_marker_file> Unassigned </output_marker_file>
