@@ -954,13 +954,23 @@ def _path_texts(model_root: ET.Element) -> tuple[str, list[str]]:
 
 def _pose_note(om: object) -> str:
     """What makes the default pose read here not OpenSim's: a projected model's coordinates
-    held at 0 instead of their defaults (``""`` when none)."""
+    held at 0 instead of their defaults, its rotations out of the plane dropped (constant, or
+    coupled to a coordinate), its translations kept in the plane (``""`` when none)."""
     proj = getattr(om, "projection", None)
-    zeroed = getattr(proj, "zeroed", None)
-    if not zeroed:
+    if proj is None:
         return ""
-    held = ", ".join(f"{c} (default {v:g})" for c, v in zeroed.items())
-    return (f"the projection holds {held} at 0: the default pose's marker distances and path "
+    parts = []
+    if proj.zeroed:
+        parts.append("holds " + ", ".join(f"{c} (default {v:g})" for c, v in proj.zeroed.items())
+                     + " at 0")
+    if proj.dropped:
+        parts.append("drops the rotations out of the plane "
+                     + ", ".join(f"{c} ({v:.3g}°)" for c, v in proj.dropped.items()))
+    if proj.flattened:
+        parts.append("keeps in the plane the translations " + ", ".join(proj.flattened))
+    if not parts:
+        return ""
+    return (f"the projection {'; '.join(parts)}: the default pose's marker distances and path "
             "lengths are taken in that pose, not in OpenSim's default pose (their factors and "
             "ratios differ from OpenSim's)")
 
