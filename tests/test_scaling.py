@@ -534,3 +534,44 @@ def test_a_projected_default_pose_unlike_opensims_is_said():
         sm = scale_model(text, ScaleSetup(scaling_order=("manualScale",),
                                           manual={"pelvis": (1.1, 1.1, 1.1)}))
     assert sm.complete and len(sm.notes) == 1 and "not in OpenSim's default pose" in sm.notes[0]
+
+
+def test_a_setup_without_a_time_range_takes_the_first_frame_as_opensim_does(tmp_path):
+    """OpenSim's ModelScaler time_range defaults to ``-1 -1``: the frames from the last at or
+    before -1 s (none: the first) to the first at or after -1 s (the first): frame 0 alone."""
+    text = (G10 / "subject01_Setup_Scale.xml").read_text()
+    head, tail = text.split("<time_range>", 1)
+    setup = tmp_path / "s.xml"
+    setup.write_text(head + tail.split("</time_range>", 1)[1])
+    s = read_scale_setup(setup)
+    assert s.time_range == (-1.0, -1.0)
+    trial = _trial([1.3, 1.0, 1.0, 1.0])
+    sm = _quiet(pendulum_text(), dataclasses_replace(s, model_file=None, measurements=ROD,
+                                                     marker_set_file=None, mass_kg=None,
+                                                     marker_placement=None,
+                                                     scaling_order=("measurements",)),
+                static=trial)
+    assert sm.measurements[0].factor == pytest.approx(1.3, rel=1e-14)
+
+
+def dataclasses_replace(obj, **kw):
+    import dataclasses
+
+    return dataclasses.replace(obj, **kw)
+
+
+@pytest.mark.opensim
+def test_opensim_also_takes_the_first_frame_without_a_time_range(tmp_path):
+    """OpenSim 4.6's ScaleTool on the shipped setup with its time_range removed (and the
+    placement off): every number of its model equals the package's (its pelvis factor 1.02197,
+    not the 1.02458 of 1-2 s)."""
+    pytest.importorskip("opensim")
+    setup = case_folder("gait10dof18musc", tmp_path)
+    head, tail = setup.read_text().split("<time_range>", 1)
+    setup.write_text(head + tail.split("</time_range>", 1)[1])
+    ref = numeric_leaves(opensim_scale(setup, tmp_path))
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", ScaleWarning)
+        sm = scale_model(None, read_scale_setup(setup))
+    assert sm.measurements[1].factor == pytest.approx(1.021967592, abs=1e-9)
+    _compare(numeric_leaves(sm.text), ref, "gait10dof18musc")

@@ -27,8 +27,9 @@ of ``|R e_x ∘ s|`` and ``|R e_y ∘ s|`` and its length by ``|R e_z ∘ s|`` (
 sphere's radius by the mean of ``s``, an ellipsoid's dimensions, a torus's radii alike); attached
 geometry's ``scale_factors``.
 
-**Mass and inertia.** ``preserve_mass_distribution`` (default, OpenSim's): a body's mass is not
-scaled by its volume; else it is by ``|sx sy sz|``. A body's inertia: times ``s²`` (and the mass
+**Mass and inertia.** ``preserve_mass_distribution`` (:class:`ScaleSetup`'s default; a setup
+file without it: false, as OpenSim reads it): a body's mass is not scaled by its volume; else it
+is by ``|sx sy sz|``. A body's inertia: times ``s²`` (and the mass
 factor) when the three factors are equal; else the body is taken as a cylinder about its
 smallest principal moment (``I_axis = m r²/2``, ``I_⊥ = m (L²/12 + r²/4)``) whose length and
 radius are scaled (OpenSim's rule), products of inertia by ``s_i s_j``. Then, with a subject
@@ -40,7 +41,10 @@ DeGrooteFregly2016 and the other fibre-length muscles), and the resting length o
 or Ligament, are multiplied by its path's length ratio, scaled / generic, both in the default
 pose (:class:`~musclealloc.muscles.osim.OsimMusclePaths`, over wrap cylinders too). OpenSim leaves
 a ``RigidTendonMuscle``'s lengths as they are; so does this. A path this package cannot read (a
-wrap ellipsoid) keeps its lengths and is named in :attr:`ScaledModel.not_scaled` and a warning.
+wrap ellipsoid, a model whose joints the reader refuses) keeps its lengths and is named in
+:attr:`ScaledModel.not_scaled` and a warning; a projected model whose default pose the
+projection changes (a coordinate held at 0, a rotation out of the plane dropped) is scaled in
+that pose, said in :attr:`ScaledModel.notes`.
 
 **Marker placement** (OpenSim's MarkerPlacer, when the setup applies it; planar models): the
 model markers the static trial lacks are deleted; the static pose — the trial's frames within
@@ -190,7 +194,8 @@ class ScaleSetup:
         scaling_order: ``"measurements"`` and ``"manualScale"``, in the order applied.
         measurements: the measurements.
         manual: body -> ``(sx, sy, sz)`` (``manualScale``).
-        time_range: s, the static trial's frames averaged (None: all of them).
+        time_range: s, the static trial's frames averaged (None: all of them; a setup file
+            without it: ``(-1, -1)``, OpenSim's default, which takes the first frame alone).
         preserve_mass_distribution: True: masses are not scaled by volume before the subject
             mass is applied.
         experimental: marker pair -> distance (m), used instead of a static trial (tests, or
@@ -458,8 +463,8 @@ def read_scale_setup(path: str | os.PathLike[str]) -> ScaleSetup:
                 seg = _text(s, "segment") or ""
                 manual[seg] = number(s, "scales", 3)  # type: ignore[assignment]
         marker_file = _file(_text(ms, "marker_file"), folder)
-        tr = number(ms, "time_range", 2)
-        time_range = None if tr is None else (tr[0], tr[1])
+        tr = number(ms, "time_range", 2)  # (OpenSim's default -1 -1: the first frame alone)
+        time_range = (-1.0, -1.0) if tr is None else (tr[0], tr[1])
         preserve = _flag(_text(ms, "preserve_mass_distribution"), False)
         out_model = _file(_text(ms, "output_model_file"), folder)
         out_scale = _file(_text(ms, "output_scale_file"), folder)
