@@ -87,3 +87,36 @@ def test_a_scale_setup_needs_the_model_kinematics(tmp_path, capsys):
         'knee_moment = "generalized"', 'knee_moment = "centre"'))
     assert main(["validate", str(scn)]) == 2
     assert "[motion] scale_setup: does not apply" in capsys.readouterr().err
+
+
+def test_the_segments_can_be_the_scaled_models(tmp_path):
+    """``analysis.segments_from_model`` with ``motion.scale_setup``: the thigh, leg and foot
+    masses of both legs are OpenSim's scaled model's (the fixture of its ScaleTool: femur,
+    tibia, talus + calcn + toes), to 1e-12."""
+    import csv
+
+    from osim_scale import reference_csv
+
+    setup = case_folder("gait10dof18musc_placed", tmp_path)
+    scn = _scenario(tmp_path, "segments", tmp_path / "gait10dof18musc.osim", setup)
+    text = scn.read_text()
+    seg = next(ln for ln in text.splitlines() if ln.startswith("segment_parameters"))
+    scn.write_text(text.replace(seg, "segments_from_model = true"))
+    out = tmp_path / "out"
+    assert main(["run", str(scn), "--out", str(out), "--quiet"]) == 0
+    s = json.loads((out / "segments" / "summary.json").read_text())
+    with reference_csv("gait10dof18musc_placed").open() as fh:
+        ref = {r["key"]: float(r["values"]) for r in csv.DictReader(fh)
+               if r["key"].endswith("]/mass")}
+
+    def mass(body: str) -> float:
+        return ref[f"/OpenSimDocument/Model/BodySet/objects/Body[{body}]/mass"]
+
+    for side in ("right", "left"):
+        rows = {r["segment"]: r for r in s["lab_gait"]["legs"][side]["segment_table"]}
+        x = side[0]
+        assert rows["thigh"]["mass_kg"] == pytest.approx(mass(f"femur_{x}"), rel=1e-12)
+        assert rows["leg"]["mass_kg"] == pytest.approx(mass(f"tibia_{x}"), rel=1e-12)
+        assert rows["foot"]["mass_kg"] == pytest.approx(
+            mass(f"talus_{x}") + mass(f"calcn_{x}") + mass(f"toes_{x}"), rel=1e-12)
+    assert s["lab_gait"]["segment_parameters_source"] == "scaled_model.osim"

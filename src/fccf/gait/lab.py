@@ -45,6 +45,7 @@ import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import numpy as np
 import pandas as pd
@@ -64,6 +65,9 @@ from fccf.bodies.modelik import (
 )
 from fccf.exceptions import DataError
 from fccf.gait.pipeline import GaitResult, gait_inverse_dynamics
+
+if TYPE_CHECKING:
+    from fccf.bodies.osim import OsimModel
 from fccf.motion.io import (
     ForcePlateData,
     MarkerData,
@@ -653,7 +657,7 @@ def lab_gait_inverse_dynamics(
     height_m: float,
     mass_kg: float,
     anthropometry: str = "default",
-    segment_parameters: str | os.PathLike[str] | dict[str, pd.DataFrame] | None = None,
+    segment_parameters: str | os.PathLike[str] | OsimModel | dict[str, pd.DataFrame] | None = None,
     hip_method: str | None = None,
     joint_centres: dict[str, np.ndarray] | None = None,
     cutoff_hz: float | None = 6.0,
@@ -693,7 +697,8 @@ def lab_gait_inverse_dynamics(
         child_age, elderly_source: the child (6, 12, 15 years) and elderly (``pavol2002``,
             ``jensen1994``) mass tables of ``segment_table``.
         anthropometry: ``segment_table`` source, ``"default"`` or ``"deleva"``.
-        segment_parameters: instead, an OpenSim model path (:func:`segment_parameters_from_osim`
+        segment_parameters: instead, an OpenSim model path or model as read
+            (:func:`segment_parameters_from_osim`
             per leg) or side -> table.
         hip_method: hip regression override (``harrington``, ``bell``, ``davis``).
         joint_centres: centre name (``"hip_r"``, ``"knee_l"``, ...) -> ``(n, 3)`` m in the
@@ -927,10 +932,11 @@ def lab_gait_inverse_dynamics(
     for s in sides:
         _check_braking(loads[s], s, plates[0].source if plates else "the GRF", forward)
 
-    if isinstance(segment_parameters, (str, os.PathLike)):
-        from fccf.bodies.osim import read_osim
+    from fccf.bodies.osim import OsimModel, read_osim
 
-        om = read_osim(segment_parameters)
+    if isinstance(segment_parameters, (str, os.PathLike, OsimModel)):
+        om = (segment_parameters if isinstance(segment_parameters, OsimModel)
+              else read_osim(segment_parameters))
         _check_model_mass(om, mass_kg)
         in_model = ([m.get("name", "") for m in om.root.iter("Marker")]
                     if om.root is not None else [])
@@ -1035,7 +1041,9 @@ def lab_gait_inverse_dynamics(
         "mass_table": (mass_table_text(age_group, child_age, elderly_source)
                        if not params else None),
         "anthropometry": anthropometry if not params else "segment_parameters",
-        "segment_parameters_source": (str(segment_parameters) if params else None),
+        "segment_parameters_source": (None if not params else segment_parameters.source
+                                      if isinstance(segment_parameters, OsimModel)
+                                      else str(segment_parameters)),
         "height_m": float(height_m),
         "mass_kg": float(mass_kg),
         "cutoff_hz": cutoff_hz,

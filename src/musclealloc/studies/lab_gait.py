@@ -81,6 +81,10 @@ class LabGaitStudy(CheckedSpec):
     segment_parameters_file: FilePath | None = field(default=None, metadata=toml_key(
         "analysis.segment_parameters",
         "OpenSim .osim model whose thigh, leg, foot are used"))
+    segments_from_model: bool = field(default=False, metadata=toml_key(
+        "analysis.segments_from_model", "thigh, leg and foot masses, centres and inertias from "
+        "motion.model (the scaled model with motion.scale_setup) instead of the anthropometric "
+        "tables"))
     hip_method: str | None = field(default=None, metadata=toml_key(
         "analysis.hip_method", "hip regression (default: the marker set's)",
         allowed=("harrington", "bell", "davis")))
@@ -163,15 +167,23 @@ class LabGaitStudy(CheckedSpec):
                               "marker-set preset (or give a .toml file)")
             mo["marker_set"] = file_path("motion.marker_set", name, f.base_dir)
             f.files["motion.marker_set"] = Path(mo["marker_set"])
-        if an.get("segment_parameters") is not None:
-            if Path(an["segment_parameters"]).suffix.lower() != ".osim":
+        if an.get("segments_from_model"):
+            if an.get("segment_parameters") is not None:
+                raise StudyError("analysis.segments_from_model", "and analysis.segment_parameters "
+                                                                 "are both given: one or the other")
+            if mo.get("model") is None and mo.get("scale_setup") is None:
+                raise StudyError("analysis.segments_from_model", "needs motion.model (or "
+                                                                 "motion.scale_setup)")
+        if an.get("segment_parameters") is not None or an.get("segments_from_model"):
+            if an.get("segment_parameters") is not None and Path(
+                    an["segment_parameters"]).suffix.lower() != ".osim":
                 raise StudyError("analysis.segment_parameters",
                                  f"must be an OpenSim .osim model: {an['segment_parameters']}")
             if "anthropometry" in f.given_in("analysis") or "age_group" in f.given_in("subject"):
                 key = ("analysis.anthropometry" if "anthropometry" in f.given_in("analysis")
                        else "subject.age_group")
-                raise StudyError(key, "does not apply with analysis.segment_parameters (the "
-                                      "segments are the model's)")
+                raise StudyError(key, "does not apply with analysis.segment_parameters or "
+                                      "segments_from_model (the segments are the model's)")
         f.off("analysis.cutoff_hz", "must be a frequency (Hz) or false")
         check_marker_cutoff(mo, an["cutoff_hz"], c3d=True)
         for key, word in (("grf_cutoff_hz", "markers"), ("antialias_hz", "auto")):
@@ -441,6 +453,9 @@ def run_lab_gait(spec: LabGaitStudy, *, progress: Step | None = None) -> LabGait
         step("scaling the model")
         scaled, model = _scaled_model(spec, static)
         timings["scaling"] = time.perf_counter() - t0
+    segments: Any = spec.segment_parameters_file
+    if spec.segments_from_model:  # (the scaled model as read, or the model's file)
+        segments = model.fccf.osim if scaled is not None else spec.model_file
     t0 = time.perf_counter()
     step("joint centres and inverse dynamics")
     try:
@@ -449,7 +464,7 @@ def run_lab_gait(spec: LabGaitStudy, *, progress: Step | None = None) -> LabGait
             sex=sub.sex, age_group=sub.age_group, child_age=sub.child_age,
             elderly_source=sub.elderly_source, height_m=sub.height_m,
             mass_kg=sub.mass_kg, anthropometry=spec.anthropometry,
-            segment_parameters=spec.segment_parameters_file, hip_method=spec.hip_method,
+            segment_parameters=segments, hip_method=spec.hip_method,
             cutoff_hz=spec.cutoff_hz, filter_order=spec.filter_order,
             grf_cutoff_hz=spec.grf_cutoff_hz, antialias_hz=spec.antialias_hz,
             forward=spec.forward_axis, up=spec.up_axis,
