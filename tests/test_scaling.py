@@ -575,3 +575,31 @@ def test_opensim_also_takes_the_first_frame_without_a_time_range(tmp_path):
         sm = scale_model(None, read_scale_setup(setup))
     assert sm.measurements[1].factor == pytest.approx(1.021967592, abs=1e-9)
     _compare(numeric_leaves(sm.text), ref, "gait10dof18musc")
+
+
+def test_the_command_line_writes_opensims_outputs_and_flags_a_moving_marker(tmp_path, capsys):
+    """The placed case with distinct output names: the placed model, the scale step's model
+    (without the placement: its R.ASIS where the scaled generic marker is), the ScaleSet and the
+    static pose's ``.mot``; a ``max_marker_movement`` of 0.1 mm flags the markers that move more
+    over the averaged frames (a note and a warning, the scaling still complete)."""
+    setup = case_folder("gait10dof18musc_placed", tmp_path)
+    text = setup.read_text()
+    head, tail = text.split("<MarkerPlacer", 1)
+    tail = tail.replace("<output_model_file> scaled.osim </output_model_file>",
+                        "<output_model_file> placed.osim </output_model_file>")
+    tail = tail.replace("<max_marker_movement>      -1.00000000 </max_marker_movement>",
+                        "<max_marker_movement> 0.1 </max_marker_movement>")
+    assert "placed.osim" in tail and "<max_marker_movement> 0.1" in tail
+    setup.write_text(head + "<MarkerPlacer" + tail)
+    assert main(["scale", str(setup)]) == 0
+    out, err = capsys.readouterr()
+    assert "markers moving more than max_marker_movement 0.1 mm" in err
+    placed = numeric_leaves((tmp_path / "placed.osim").read_text())
+    only = numeric_leaves((tmp_path / "scaled.osim").read_text())
+    key = "/OpenSimDocument/Model/MarkerSet/objects/Marker[R.ASIS]/location"
+    ref_placed = _reference("gait10dof18musc_placed")[key]
+    ref_only = _reference("gait10dof18musc")[key]
+    assert placed[key] == pytest.approx(ref_placed, abs=5e-4)
+    assert only[key] == pytest.approx(ref_only, rel=1e-12)
+    assert (tmp_path / "static_pose.mot").exists()
+    assert "note: markers moving more than" in out

@@ -171,6 +171,9 @@ class MarkerPlacement:
             None: the coordinate's default value).
         output_model_file, output_motion_file: where OpenSim's tool writes the placed model and
             the static pose's coordinates.
+        max_marker_movement: a marker moving more than this over the averaged frames (the
+            trial's unit, OpenSim's ``max_marker_movement``) is named in a warning and the
+            result's notes (None or <= 0: not checked).
     """
 
     marker_file: Path | None = None
@@ -179,6 +182,9 @@ class MarkerPlacement:
     coordinate_tasks: Mapping[str, tuple[float | None, float]] = field(default_factory=dict)
     output_model_file: Path | None = None
     output_motion_file: Path | None = None
+    #: a marker moving more than this over the averaged frames (the trial file's length unit,
+    #: as OpenSim's ``max_marker_movement``; None or <= 0: not checked) is named in a warning
+    max_marker_movement: float | None = None
 
 
 @dataclass(frozen=True)
@@ -267,6 +273,8 @@ class PlacementResult:
     moved: tuple[str, ...]
     deleted: tuple[str, ...]
     why_not: str = ""
+    #: the markers that moved more than ``max_marker_movement`` (``""``: none, or not checked)
+    moving: str = ""
 
 
 @dataclass
@@ -293,6 +301,9 @@ class ScaledModel:
     mass_kg: float
     placement: PlacementResult | None = None
     notes: list[str] = field(default_factory=list)
+    #: the model after the scale step, before the marker placement (None without placement):
+    #: what OpenSim writes as the ModelScaler's ``output_model_file``
+    scaled_only_text: str | None = None
     _root: ET.Element = field(repr=False, default=None)  # type: ignore[assignment]
 
     @property
@@ -506,7 +517,9 @@ def _placement(mp: ET.Element | None, folder: Path, where: str, number) -> Marke
         marker_file=_file(_text(mp, "marker_file"), folder),
         time_range=None if tr is None else (tr[0], tr[1]), marker_weights=weights,
         coordinate_tasks=tasks, output_model_file=_file(_text(mp, "output_model_file"), folder),
-        output_motion_file=_file(_text(mp, "output_motion_file"), folder))
+        output_motion_file=_file(_text(mp, "output_motion_file"), folder),
+        max_marker_movement=None if (mm := number(mp, "max_marker_movement", 1)) is None
+        or mm[0] <= 0 else mm[0])
 
 
 def _included(path: Path, tag: str, where: str) -> ET.Element:
@@ -700,7 +713,7 @@ def _frame_range(t: np.ndarray, time_range: tuple[float, float] | None) -> tuple
 
 def _static_trial(static: str | os.PathLike[str] | MarkerData | None, fallback: Path | None,
                   where: str) -> MarkerData:
-    """The static trial in m (``static``, else the setup's file)."""
+    """The static trial as read, in its file's unit (``static``, else the setup's file)."""
     from fccf.motion.io import MarkerData, read_trc
 
     if static is None:
@@ -713,14 +726,14 @@ def _static_trial(static: str | os.PathLike[str] | MarkerData | None, fallback: 
             static = read_trc(static)
         except (OSError, FccfError) as exc:
             raise ScaleError(str(exc)) from None
-    return static.to_metres()
+    return static
 
 
 def _experimental(setup: ScaleSetup, static: str | os.PathLike[str] | MarkerData | None
                   ) -> tuple[dict[str, np.ndarray], str]:
     """The static trial's marker positions ``{name: (k, 3)}`` m over its frames in the time
     range, and its name."""
-    data = _static_trial(static, setup.marker_file, setup.source)
+    data = _static_trial(static, setup.marker_file, setup.source).to_metres()
     lo, hi = _frame_range(np.asarray(data.time, float), setup.time_range)
     return ({k: np.asarray(v, float)[lo:hi + 1] for k, v in data.positions.items()},
             data.source or "the static trial")
@@ -1016,6 +1029,27 @@ def _path_lengths(root: ET.Element, source: str
             fm.osim)
 
 
+def _moving_markers(raw: MarkerData, lo: int, hi: int, threshold: float | None,
+                    trial: str) -> str:
+    """OpenSim's check of the averaged frames ``lo..hi`` of the trial as read (its file's
+    unit): the markers whose extent along an axis exceeds ``threshold``, as a note (``""``)."""
+    if threshold is None or threshold <= 0:
+        return ""
+    out = []
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", RuntimeWarning)  # (a marker missing in every frame)
+        for k, v in raw.positions.items():
+            part = np.asarray(v, float)[lo:hi + 1]
+            span = np.nanmax(part, axis=0) - np.nanmin(part, axis=0)
+            worst = float(np.nanmax(span)) if np.isfinite(span).any() else 0.0
+            if worst > threshold:
+                out.append(f"{k} {worst:.4g}")
+    if not out:
+        return ""
+    return (f"markers moving more than max_marker_movement {threshold:g} {raw.units} over the "
+            f"static pose's frames of {trial}: " + ", ".join(out))
+
+
 def _place_markers(root: ET.Element, mdl: ET.Element, setup: ScaleSetup,
                    static: str | os.PathLike[str] | MarkerData | None, source: str
                    ) -> PlacementResult:
@@ -1028,7 +1062,8 @@ def _place_markers(root: ET.Element, mdl: ET.Element, setup: ScaleSetup,
 
     mp = setup.marker_placement
     assert mp is not None
-    data = _static_trial(static, mp.marker_file or setup.marker_file, setup.source)
+    raw = _static_trial(static, mp.marker_file or setup.marker_file, setup.source)
+    data = raw.to_metres()
     trial = data.source or "the static trial"
     t = np.asarray(data.time, float)
     rng = mp.time_range
@@ -1039,6 +1074,7 @@ def _place_markers(root: ET.Element, mdl: ET.Element, setup: ScaleSetup,
     if not rows.any():
         raise ScaleError(f"{setup.source}: the marker placement's time range {mp.time_range} "
                          f"holds no frame of {trial}")
+    moving = _moving_markers(raw, lo, hi, mp.max_marker_movement, trial)
     target, place = {}, {}
     with warnings.catch_warnings():
         warnings.simplefilter("ignore", RuntimeWarning)  # (a marker missing in every frame)
@@ -1102,7 +1138,8 @@ def _place_markers(root: ET.Element, mdl: ET.Element, setup: ScaleSetup,
     worst = str(err.idxmax()) if err.notna().any() else ""
     return PlacementResult({c: float(v[0]) for c, v in ik.coordinates.items()},
                            float(np.sqrt(np.nanmean(err.to_numpy() ** 2))),
-                           float(np.nanmax(err.to_numpy())), worst, tuple(moved), tuple(deleted))
+                           float(np.nanmax(err.to_numpy())), worst, tuple(moved), tuple(deleted),
+                           moving=moving)
 
 
 def _scale_factors(setup: ScaleSetup, root: ET.Element, names: list[str], source: str,
@@ -1304,8 +1341,14 @@ def scale_model(
     for n in notes:
         warnings.warn(f"{source}: {n}", ScaleWarning, stacklevel=2)
     placed = None
+    scaled_only = None
     if setup.marker_placement is not None:
+        scaled_only = xml_restored('<?xml version="1.0" encoding="UTF-8" ?>\n'
+                                   + ET.tostring(root, encoding="unicode"), text)
         placed = _place_markers(root, mdl, setup, static, source)
+        if placed.moving:
+            notes.append(placed.moving)
+            warnings.warn(f"{source}: {placed.moving}", ScaleWarning, stacklevel=2)
         if placed.why_not:
             not_scaled.append(f"marker placement: {placed.why_not}")
             warnings.warn(f"{source}: marker placement not done: {placed.why_not}",
@@ -1314,6 +1357,7 @@ def scale_model(
                        + ET.tostring(root, encoding="unicode"), text)
     return ScaledModel(text=out, factors=factors, measurements=results, length_ratios=ratios,
                        not_scaled=not_scaled, mass_kg=total, placement=placed, notes=notes,
+                       scaled_only_text=scaled_only,
                        _root=root)
 
 

@@ -172,6 +172,10 @@ def _cmd_scale(args: argparse.Namespace) -> int:
     model = Path(args.model) if args.model else setup.model_file
     if model is not None and out.resolve() == model.resolve():
         raise ScaleError(f"{out}: is the generic model: name another output (--out)")
+
+    def beside(p: Path | None) -> Path | None:  # (the setup's other outputs go beside --out)
+        return None if p is None else (out.parent / p.name if args.out else p)
+
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", ScaleWarning)
         scaled = scale_model(model, setup, static=args.static)
@@ -180,12 +184,16 @@ def _cmd_scale(args: argparse.Namespace) -> int:
             sys.stderr.write(f"musclealloc: warning: {w.message}\n")
     out.parent.mkdir(parents=True, exist_ok=True)
     scaled.write(out)
-    def beside(p: Path | None) -> Path | None:  # (the setup's other outputs go beside --out)
-        return None if p is None else (out.parent / p.name if args.out else p)
-
+    written = []
+    # with the placement, OpenSim writes the scale step's model too (the ModelScaler's file)
+    only = beside(setup.output_model_file) if scaled.scaled_only_text is not None else None
+    if only is not None and only.resolve() != out.resolve():
+        only.write_text(scaled.scaled_only_text, encoding="utf-8")
+        written.append(only)
     sets = Path(args.scale_set) if args.scale_set else beside(setup.output_scale_file)
     if sets is not None:
         sets.write_text(scaled.scale_set_text(), encoding="utf-8")
+        written.append(sets)
     pose = beside(placer.output_motion_file) if placer is not None else None
     if pose is not None and scaled.placement is not None and not scaled.placement.why_not:
         from fccf.motion.io import write_sto  # the static pose's coordinates, as OpenSim's
@@ -194,9 +202,9 @@ def _cmd_scale(args: argparse.Namespace) -> int:
         write_sto(pose, {"time": [t0], **{c: [v] for c, v in
                                           scaled.placement.coordinates.items()}},
                   name="static pose")
+        written.append(pose)
     for line in scaled.summary():
         print(line)
-    written = [p for p in (sets, pose) if p is not None and p.exists()]
     print(f"wrote {out}" + "".join(f" and {p}" for p in written)
           + ("" if scaled.complete else " (INCOMPLETE: see above)"))
     return 0 if scaled.complete else 3
