@@ -1255,7 +1255,7 @@ def _dropped_rotation(proj: OsimProjection, jname: str, a: TransformAxis, v: flo
 
 
 _SUPPORTED_JOINTS = ("PinJoint", "SliderJoint", "WeldJoint", "CustomJoint", "PlanarJoint",
-                     "UniversalJoint")
+                     "UniversalJoint", "FreeJoint")
 
 
 def _parse_joint(
@@ -1345,6 +1345,19 @@ def _parse_joint(
         for k, (nm, ax) in enumerate((("rotation1", (1.0, 0.0, 0.0)),
                                       ("rotation2", (0.0, 1.0, 0.0)))):
             axes.append(TransformAxis(nm, "rotation", cnames[k], ax, LinearFunction(1.0, 0.0)))
+    elif j.tag == "FreeJoint":  # (OpenSim: body-fixed X-Y-Z rotations, then translations
+        # along the parent frame's axes; its speeds are the angular velocity, which about z
+        # alone, the only rotation left in the plane, is the z angle's rate)
+        if len(cnames) != 6:
+            raise ModelFileError(f"{where}: a FreeJoint needs 6 coordinates, got {len(cnames)}")
+        for k, (nm, kind, ax) in enumerate((
+                ("rotation1", "rotation", (1.0, 0.0, 0.0)),
+                ("rotation2", "rotation", (0.0, 1.0, 0.0)),
+                ("rotation3", "rotation", (0.0, 0.0, 1.0)),
+                ("translation1", "translation", (1.0, 0.0, 0.0)),
+                ("translation2", "translation", (0.0, 1.0, 0.0)),
+                ("translation3", "translation", (0.0, 0.0, 1.0)))):
+            axes.append(TransformAxis(nm, kind, cnames[k], ax, LinearFunction(1.0, 0.0)))
     elif j.tag == "PlanarJoint":
         if len(cnames) != 3:
             raise ModelFileError(f"{where}: a PlanarJoint needs 3 coordinates, got {len(cnames)}")
@@ -1420,7 +1433,8 @@ def _parse_joint(
                 )
     # motion types as OpenSim sets them (they name the ID columns and decide which .mot columns
     # are converted from degrees): PinJoint rotational, PlanarJoint rotational + translational;
-    # CustomJoint: the kind of the first axis whose LinearFunction of the coordinate has slope
+    # CustomJoint (and FreeJoint, read as one): the kind of the first axis whose LinearFunction
+    # of the coordinate has slope
     # ±1 (OpenSim 4.6 calls slope -1 Rotational too: a knee written about -z with slope -1, the
     # same joint, had been "coupled", its degrees left unconverted), else "coupled"
     # (opensim-core CustomJoint::constructCoordinates)
