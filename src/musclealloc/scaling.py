@@ -78,6 +78,7 @@ Examples:
 from __future__ import annotations
 
 import copy
+import functools
 import math
 import os
 import warnings
@@ -714,7 +715,7 @@ def _frame_range(t: np.ndarray, time_range: tuple[float, float] | None) -> tuple
 def _static_trial(static: str | os.PathLike[str] | MarkerData | None, fallback: Path | None,
                   where: str) -> MarkerData:
     """The static trial as read, in its file's unit (``static``, else the setup's file)."""
-    from fccf.motion.io import MarkerData, read_trc
+    from fccf.motion.io import MarkerData
 
     if static is None:
         static = fallback
@@ -723,10 +724,21 @@ def _static_trial(static: str | os.PathLike[str] | MarkerData | None, fallback: 
                          "(marker_file)")
     if not isinstance(static, MarkerData):
         try:
-            static = read_trc(static)
+            st = os.stat(static)
+            static = _read_trial(str(static), (st.st_mtime_ns, st.st_size))
         except (OSError, FccfError) as exc:
-            raise ScaleError(str(exc)) from None
+            raise ScaleError(str(exc) if isinstance(exc, FccfError)
+                             else f"{static}: cannot read ({exc.strerror})") from None
     return static
+
+
+@functools.lru_cache(maxsize=4)
+def _read_trial(path: str, stamp: tuple[int, int]) -> MarkerData:
+    """A ``.trc`` read once per file version (``stamp``: its mtime and size): the scale step
+    and the marker placement read the same static trial."""
+    from fccf.motion.io import read_trc
+
+    return read_trc(path)
 
 
 def _experimental(setup: ScaleSetup, static: str | os.PathLike[str] | MarkerData | None
@@ -946,28 +958,36 @@ def _default_markers(text: str, source: str) -> dict[str, np.ndarray]:
 
 
 def _path_texts(model_root: ET.Element) -> tuple[str, list[str]]:
-    """A copy of the model whose ForceSet holds one on ``RigidTendonMuscle`` per post-scaled
-    force (its GeometryPath, unit numbers): the document the muscle path reader takes to measure
-    every path's length; and those forces' names."""
-    root = copy.deepcopy(model_root)
-    model = root.find("Model") if root.tag == "OpenSimDocument" else root
+    """The model's document with its ForceSet swapped for one ``RigidTendonMuscle`` per
+    post-scaled force (its GeometryPath, unit numbers): the document the muscle path reader
+    takes to measure every path's length; and those forces' names. (The paths are the model's
+    own elements, not copies: the swap is undone before returning.)"""
+    model = model_root.find("Model") if model_root.tag == "OpenSimDocument" else model_root
     fs = model.find("ForceSet") if model is not None else None
     objects = fs.find("objects") if fs is not None else None
+    if objects is None:
+        return ET.tostring(model_root, encoding="unicode"), []
+    swap = ET.Element("ForceSet", dict(fs.attrib))
+    holder = ET.SubElement(swap, "objects")
     names = []
-    for el in list(objects) if objects is not None else ():
-        if not isinstance(el.tag, str):
+    for el in objects:
+        gp = el.find("GeometryPath") if isinstance(el.tag, str) else None
+        if gp is None or el.tag not in _POST_SCALED:
             continue
-        gp = el.find("GeometryPath")
-        objects.remove(el)
-        if el.tag not in _POST_SCALED or gp is None:
-            continue
-        mus = ET.SubElement(objects, "RigidTendonMuscle", name=el.get("name", ""))
+        mus = ET.SubElement(holder, "RigidTendonMuscle", name=el.get("name", ""))
         for tag, v in (("max_isometric_force", "1"), ("optimal_fiber_length", "1"),
                        ("tendon_slack_length", "0")):
             ET.SubElement(mus, tag).text = v
         mus.append(gp)
         names.append(el.get("name", ""))
-    return ET.tostring(root, encoding="unicode"), names
+    i = list(model).index(fs)
+    model.remove(fs)
+    model.insert(i, swap)
+    try:
+        return ET.tostring(model_root, encoding="unicode"), names
+    finally:
+        model.remove(swap)
+        model.insert(i, fs)
 
 
 def _pose_note(om: object) -> str:
