@@ -67,6 +67,53 @@ def test_read_trc_values_from_file_text():
     assert data.marker("R.ASIS")[0, 2] > data.marker("L.ASIS")[0, 2]
 
 
+def _cell_by_cell(path: Path) -> MarkerData:
+    """``read_trc`` with its vectorised path off: the cell-by-cell parser alone."""
+    import fccf.motion.io as mio
+
+    fast = mio._trc_rows_fast
+    mio._trc_rows_fast = lambda *a: None
+    try:
+        return read_trc(path)
+    finally:
+        mio._trc_rows_fast = fast
+
+
+def test_the_vectorised_trc_rows_are_the_cell_parsers(tmp_path):
+    """The shipped trials, and one with empty cells (a missing marker), a row ending early
+    (its last marker's cells not written), trailing tabs and a 'nan' text: every value, NaN and
+    time equal to the cell-by-cell parser's to the bit; a cell that is not a number still names
+    its line and column (the cell parser takes over)."""
+    lines = _trc_lines()
+    body = [ln for ln in lines[5:] if ln.strip()][:6]
+    cells = [ln.split("\t") for ln in body]
+    cells[1][2:5] = ["", "", ""]                # R.ASIS missing in frame 2
+    while not cells[2][-1].strip():             # (a line's own trailing empty cells)
+        cells[2].pop()
+    cells[2] = cells[2][:-3]                     # frame 3 ends before its last marker
+    cells[3] = cells[3] + ["", ""]              # trailing tabs
+    cells[4][5] = "nan"
+    edited = lines[:5] + ["\t".join(c) for c in cells]
+    edited[2] = edited[2].replace("\t30\t", "\t6\t", 1)
+    path = _write(tmp_path, "edited.trc", edited)
+    ship = Path(__file__).resolve().parents[1] / "src" / "fccf" / "data" / "opensim_gait10dof18musc"
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        for f in (TRC, path, ship / "subject01_static.trc", ship / "subject01_walk.trc"):
+            a, b = read_trc(f), _cell_by_cell(f)
+            assert a.names == b.names and np.array_equal(a.time, b.time), f
+            assert np.array_equal(a.frame_numbers, b.frame_numbers)
+            for k in a.names:
+                assert np.array_equal(a.positions[k], b.positions[k], equal_nan=True), (f, k)
+        a = read_trc(path)
+    assert np.isnan(a.marker("R.ASIS")[1]).all() and np.isnan(a.marker("Top.Head")[2]).all()
+    bad = [c[:] for c in cells]
+    bad[0][7] = "1,5"
+    path = _write(tmp_path, "bad.trc", lines[:5] + ["\t".join(c) for c in bad])
+    with pytest.raises(DataError, match=r"bad.trc, line 6, column 'L.ASIS.Z': not a number"):
+        read_trc(path)
+
+
 def test_a_marker_at_exactly_the_origin_is_taken_as_missing(tmp_path):
     """Some systems write a marker they did not see as 0, 0, 0. Read as a position, a thigh
     marker at the origin in five frames had moved subject01's hip moment by 2 N·m/kg in a

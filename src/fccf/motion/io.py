@@ -405,6 +405,30 @@ def _trc_layout(
     )
 
 
+def _trc_rows_fast(data_lines: list[tuple[int, str]], n_cols: int, cols: list[int]
+                   ) -> np.ndarray | None:
+    """A ``.trc``'s data rows at once: ``(n_rows, len(cols))``, its columns ``cols`` (Frame#,
+    Time, the markers' axes), by pandas' C parser (correctly rounded: the test compares it with
+    Python's ``float`` to the bit on the shipped trials), when
+    every cell is a number or empty (NaN) and no row has a non-empty cell beyond ``n_cols``;
+    None otherwise, and the cell-by-cell parser, which names the line and column at fault,
+    takes over (the same values where both apply)."""
+    text = "\n".join(ln for _, ln in data_lines)
+    try:
+        full = pd.read_csv(io.StringIO(text), sep="\t", header=None, dtype=np.float64,
+                           keep_default_na=False, na_values=[""], skip_blank_lines=False,
+                           low_memory=False).to_numpy()
+    except (ValueError, pd.errors.ParserError):
+        return None
+    if full.ndim != 2 or full.shape[0] != len(data_lines):
+        return None
+    if full.shape[1] > n_cols and not np.isnan(full[:, n_cols:]).all():
+        return None
+    if full.shape[1] < n_cols:  # (rows that end early: their missing cells empty)
+        full = np.hstack([full, np.full((full.shape[0], n_cols - full.shape[1]), np.nan)])
+    return np.ascontiguousarray(full[:, cols])
+
+
 def _check_last_line(path: Path, data_lines: list[tuple[int, str]], n_cols: int) -> None:
     """A last data row with fewer cells than the rows before it is a truncated file.
 
@@ -610,7 +634,12 @@ def read_trc(
     line_numbers: list[int] = []
     data_lines = [(k, ln) for k, ln in enumerate(lines[5:], start=6) if ln.strip()]
     _check_last_line(path, data_lines, n_cols)
-    for line_no, line in data_lines:
+    cols = [0, 1] + [c for name in names for c in layout[name]]
+    fast = _trc_rows_fast(data_lines, n_cols, cols)
+    if fast is not None:  # (every cell a number or empty: the values of the loop below)
+        rows = list(fast)
+        line_numbers = [k for k, _ in data_lines]
+    for line_no, line in data_lines if fast is None else ():
         cells = line.split("\t")
         if len(cells) < n_cols:
             cells = cells + [""] * (n_cols - len(cells))
@@ -631,7 +660,7 @@ def read_trc(
         line_numbers.append(line_no)
     if not rows:
         raise DataError(f"{path}: no data rows")
-    data = np.asarray(rows, dtype=float)
+    data = fast if fast is not None else np.asarray(rows, dtype=float)
     time = data[:, 1]
     if np.isnan(time).any():
         bad = int(np.flatnonzero(np.isnan(time))[0])
