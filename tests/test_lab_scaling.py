@@ -63,6 +63,8 @@ def test_the_run_scales_the_generic_model_and_says_how(runs):
     check = next(c for c in s["checks"] if c["name"] == "model scaling")
     assert check["pass"] and check["value"] == 0
     assert (here / "scaled_model.osim").exists()
+    report = (here / "report.html").read_text()
+    assert "Model: scaling and inverse kinematics" in report and "Markers placed" in report
 
 
 def test_the_moments_are_those_of_opensims_scaled_and_placed_model(runs):

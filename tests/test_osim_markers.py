@@ -118,6 +118,10 @@ def test_the_shipped_scenario_from_markers_gives_opensims_models_moments(tmp_pat
     assert s["status"] == "complete" and s["warnings"] == []
     assert s["scaling"]["issues"] == [] and s["scaling"]["placement"]["moved"] == 39
     assert all(a["non_optimal_frames"]["count"] == 0 for a in s["allocations"].values())
+    # the report says how the model was made: its factors (the setup's manual femur scale)
+    report = (here / "report.html").read_text()
+    assert "Model: scaling and inverse kinematics" in report
+    assert "<td>femur_r</td><td>1.14724</td>" in report and "written as ik.mot" in report
     theirs = opensims_placement(here / "scaled_model.osim", tmp_path / "opensim_placed.osim")
     text = shipped.read_text().replace("../src", str(ROOT / "src"))
     text = text.replace(str(G10 / "gait10dof18musc.osim"), str(theirs)).replace(

@@ -1054,6 +1054,52 @@ def _allocation_sections(run: RunData) -> list[Section]:
     return out + _activations_section(run) + _solvers_section(run) + _frames_section(run)
 
 
+def _model_section(run: RunData) -> list[Section]:
+    """How the run's model was made (``summary.json`` ``scaling``: a generic model scaled in the
+    run, its markers placed; ``ik``: the package's IK of the markers): the factors that are not 1,
+    each measurement, the placement's and the IK's marker errors; none when the run did neither."""
+    own = _own_entry(run)
+    scaling = run.summary.get("scaling") or own.get("scaling")
+    ik = run.summary.get("ik")
+    if not scaling and not ik:
+        return []
+    parts = []
+    if scaling:
+        parts.append(_note(f"Scaled in the run with {scaling.get('setup')} (musclealloc.scaling, "
+                           f"as OpenSim's ScaleTool): {scaling.get('mass_kg', float('nan')):.4g} "
+                           f"kg, {scaling.get('paths_scaled')} paths' lengths scaled; written as "
+                           f"{scaling.get('model_file')}."))
+        parts.append(_html_table([{"body": b, "sx": _fmt(f[0], ".6g"), "sy": _fmt(f[1], ".6g"),
+                                   "sz": _fmt(f[2], ".6g")}
+                                  for b, f in (scaling.get("factors") or {}).items()]))
+        parts.append(_html_table([
+            {"measurement": m["name"],
+             "factor": _fmt(m["factor"]) if m.get("factor") is not None else "not used",
+             "marker pairs (model m / trial m)": "; ".join(
+                 f"{p['markers'][0]}-{p['markers'][1]} {p['model_m']:.4f} / {p['trial_m']:.4f}"
+                 for p in m.get("pairs", [])) or m.get("why_not", "")}
+            for m in scaling.get("measurements") or []]))
+        pl = scaling.get("placement")
+        if pl:
+            rms, top = 1e3 * pl["rms_error_m"], 1e3 * pl["max_error_m"]
+            parts.append(_note(f"Markers placed on the static pose: {pl['moved']} moved, "
+                               f"{len(pl['deleted'])} deleted; its marker errors RMS {rms:.1f} "
+                               f"mm, max {top:.1f} mm ({pl['worst_marker']})."))
+        for text in list(scaling.get("notes") or []) + list(scaling.get("issues") or []):
+            parts.append(_note(text))
+    if ik:
+        worst = run.summary.get("ik_marker_error_sagittal_max_m") or {}
+        mk = max(worst, key=lambda k: worst[k]) if worst else None
+        parts.append(_note(
+            f"Coordinates by the package's IK of {ik.get('markers_file')} ({ik.get('frames')} "
+            f"frames, written as {ik.get('file')}): marker RMS median "
+            f"{1e3 * ik.get('rms_error_m_median', float('nan')):.1f} mm (3-D; lateral offset "
+            f"{1e3 * ik.get('lateral_offset_m', float('nan')):.1f} mm)"
+            + (f", worst sagittal {1e3 * worst[mk]:.1f} mm ({mk})" if mk else "") + "."))
+    return [("model_scaling", "Model: scaling and inverse kinematics",
+             "\n".join(p for p in parts if p))]
+
+
 def _study_section(run: RunData) -> list[Section]:
     """The study's own ``summary.json`` entries (those the runner does not write for every
     kind), flattened to ``entry.key`` rows; none when there are none."""
@@ -1415,6 +1461,7 @@ SECTIONS: dict[str, Callable[[RunData], list[Section]]] = {
     "solvers": _solvers_section,
     "frames": _frames_section,
     "allocations": _allocation_sections,
+    "model_scaling": _model_section,
     "study": _study_section,
     "tables": _tables_section,
     "settings": _settings_section,

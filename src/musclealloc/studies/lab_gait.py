@@ -265,7 +265,7 @@ class LabGaitResult(StudyResult):
     #: the sections of its report.html after the run table and the checks, in order
     #: (names of :data:`musclealloc.app.report.SECTIONS`)
     report_sections: ClassVar[tuple[str, ...]] = (
-        "legs", "curves", "muscle_forces", "group_forces", "activations",
+        "model_scaling", "legs", "curves", "muscle_forces", "group_forces", "activations",
         "solvers", "frames", "settings")
 
     lab: Any = None

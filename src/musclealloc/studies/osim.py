@@ -267,7 +267,7 @@ class OsimResult(StudyResult):
     #: the sections of its report.html after the run table and the checks, in order
     #: (names of :data:`musclealloc.app.report.SECTIONS`)
     report_sections: ClassVar[tuple[str, ...]] = (
-        "generalized_forces", "activation_panels", "actuator_controls", "solvers",
+        "model_scaling", "generalized_forces", "activation_panels", "actuator_controls", "solvers",
         "frames", "settings")
 
     study: Any = None
