@@ -183,3 +183,16 @@ def test_live_opensim_takes_the_files_defaults(tmp_path):
             "print(u.getMaxContractionVelocity(), u.getPennationAngleAtOptimalFiberLength(), "
             "u.getMaxIsometricForce())")
     assert syn.opensim_numbers(code, tmp_path, 3) == (15.0, 0.1, 100.0)
+
+
+def test_no_coordinate_values_is_one_frame_at_the_defaults():
+    """``lengths({})`` is the default pose (every coordinate at its ``default_value``), one frame:
+    the same numbers as those defaults given one by one, and as a coordinate left out."""
+    fm = build_fccf_model(read_osim(DATA / "subject01_scaled.osim"))
+    paths = OsimMusclePaths(fm)
+    defaults = {c: np.array([fm.osim.coordinates[c].default_value]) for c in fm.coordinate_names}
+    want = paths.lengths(defaults)
+    assert want.shape == (1, 18)
+    np.testing.assert_array_equal(paths.lengths({}), want)
+    first = fm.coordinate_names[0]
+    np.testing.assert_array_equal(paths.lengths({first: defaults[first]}), want)

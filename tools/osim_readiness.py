@@ -19,8 +19,6 @@ import sys
 import warnings
 from pathlib import Path
 
-import numpy as np
-
 
 def readiness(path: Path) -> tuple[str, str]:
     """``(status, text)`` of one model: status ``planar``, ``projected``, ``partial`` (read,
@@ -49,9 +47,7 @@ def readiness(path: Path) -> tuple[str, str]:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 paths = OsimMusclePaths(fm)
-                vals = {c: np.array([fm.osim.coordinates[c].default_value])
-                        for c in fm.coordinate_names}
-                paths.lengths(vals)
+                paths.lengths({})  # (one frame at the defaults)
         except FccfError as exc:  # (MuscleError too)
             first = str(exc).removeprefix(f"{path}: ")
             read, failed = _muscles_one_by_one(fm, path)
@@ -79,9 +75,7 @@ def _muscles_one_by_one(fm: object, path: Path) -> tuple[list[str], list[str]]:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 muscles = read_osim_muscles(fm, names=[name])
-                vals = {c: np.array([fm.osim.coordinates[c].default_value])
-                        for c in fm.coordinate_names}
-                OsimMusclePaths(fm, muscles).lengths(vals)
+                OsimMusclePaths(fm, muscles).lengths({})
         except FccfError:
             failed.append(name)
             continue

@@ -32,7 +32,8 @@ derivatives (analytic). All muscles' points are evaluated at once (one array of 
 point over frames); each point's predecessor on its path at a frame is the last earlier point of
 its muscle that is active there.
 
-Shapes: coordinate values ``{name: (n_frames,)}`` (rad, m); lengths ``(n_frames, n_muscles)`` m;
+Shapes: coordinate values ``{name: (n_frames,)}`` (rad, m; a coordinate left out takes its
+default value, and ``{}`` is one frame at the defaults); lengths ``(n_frames, n_muscles)`` m;
 moment arms ``(n_frames, n_muscles, n_coordinates)`` m, coordinates in the model's file order.
 """
 
@@ -427,7 +428,9 @@ class OsimMusclePaths:
         return [m.name for m in self.muscles]
 
     def _values(self, values: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
-        n = len(np.atleast_1d(next(iter(values.values()))))
+        """Every coordinate's values ``(n,)``: those given, the others at their defaults; no
+        values at all is one frame at the defaults (as ``OsimFccfModel.body_transforms``)."""
+        n = len(np.atleast_1d(next(iter(values.values())))) if values else 1
         osim = self.fccf.osim
         return {
             c: np.atleast_1d(np.asarray(values[c], float)) if c in values
