@@ -102,6 +102,8 @@ __all__ = [
     "segment_parameters_from_osim",
     "foot_loads",
     "lab_gait_inverse_dynamics",
+    "model_axes",
+    "uniform_time",
 ]
 
 SIDES: tuple[str, ...] = ("right", "left")
@@ -844,7 +846,7 @@ def lab_gait_inverse_dynamics(
     # the model's own frame is OpenSim's (x forward, y up, z = x × y): a lab's files in other
     # axes are turned into it for the model and the model's points turned back (the IK had
     # failed to converge in every frame of a Z-up or Y-forward trial)
-    to_model = _basis3(forward, up)
+    to_model = model_axes(forward, up)
     turned = not np.allclose(to_model, np.eye(3))
     if posed:
         if kinematics == "model_ik":
@@ -1191,7 +1193,7 @@ def _check_heading(asis_r: np.ndarray | None, asis_l: np.ndarray | None, forward
     v = v[np.isfinite(v).all(axis=1)]
     if not len(v):
         return False
-    b = _basis3(forward, up)
+    b = model_axes(forward, up)
     ahead, side = np.median(v @ b[0]), np.median(v @ b[2])
     if not math.hypot(ahead, side) > abs(np.median(v @ b[1])):
         return False  # (the ASIS line along up: up is wrong, which _check_up_axis names)
@@ -1370,12 +1372,6 @@ def model_axes(forward: str, up: str) -> np.ndarray:
     Raises:
         DataError: the two name the same axis.
     """
-    return _basis3(forward, up)
-
-
-def _basis3(forward: str, up: str) -> np.ndarray:
-    """``(3, 3)``: file xyz -> the model frame (x forward, y up, z = x × y), its rows the file's
-    forward, up and their cross product."""
     b = _basis(forward, up)
     f, u = b[:, 0], b[:, 1]
     if abs(float(f @ u)) > 0.5:
