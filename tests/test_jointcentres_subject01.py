@@ -135,12 +135,9 @@ def test_the_differences_come_from_the_planar_model_and_its_ik(ik):
 def test_fixtures_are_what_opensim_computes_now():
     """Live: rerun the fixture tool's computation with the installed opensim package."""
     pytest.importorskip("opensim")
-    import importlib.util
+    from tool_scripts import load_script
 
-    tool = Path(__file__).resolve().parents[1] / "tools" / "make_jointcentre_fixtures.py"
-    spec = importlib.util.spec_from_file_location("make_jointcentre_fixtures", tool)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_script("tools/make_jointcentre_fixtures.py")
     centres, errors, _ = module.compute()
     for table, name in ((centres, "subject01_ik_joint_centres.csv"),
                         (errors, "subject01_ik_marker_errors.csv")):

@@ -160,12 +160,9 @@ def test_issue_targets_with_marker_based_centres(opensim_id):
 def test_fixture_is_what_opensim_computes_now(opensim_id):
     """Live: rerun the fixture tool's InverseDynamicsTool with the installed opensim."""
     pytest.importorskip("opensim")
-    import importlib.util
+    from tool_scripts import load_script
 
-    tool = Path(__file__).resolve().parents[1] / "tools" / "make_labgait_fixtures.py"
-    spec = importlib.util.spec_from_file_location("make_labgait_fixtures", tool)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
+    module = load_script("tools/make_labgait_fixtures.py")
     now = module.compute()
     cols = module.COLUMNS
     np.testing.assert_allclose(now[cols].to_numpy(), opensim_id[cols].to_numpy(), atol=1.01e-4)

@@ -566,14 +566,9 @@ def test_native_minmax_equals_highs_on_random_problems(seed, m, extra, signed, p
 
 def _bench_synthetic():
     """The synthetic problem generator of ``benchmarks/bench_allocation.py`` (section 4)."""
-    import importlib.util
-    from pathlib import Path
+    from tool_scripts import load_script
 
-    path = Path(__file__).resolve().parents[1] / "benchmarks" / "bench_allocation.py"
-    spec = importlib.util.spec_from_file_location("bench_allocation", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod.synthetic
+    return load_script("benchmarks/bench_allocation.py").synthetic
 
 
 @pytest.mark.parametrize(("n_m", "m", "frames"), [(18, 10, [7]), (50, 10, [33]),

@@ -7,21 +7,17 @@ PointConstraint, refused naming it."""
 
 from __future__ import annotations
 
-import importlib.util
 import re
 from pathlib import Path
 
 import osim_synth as syn
+from tool_scripts import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
-TOOL = ROOT / "tools" / "osim_readiness.py"
 
 
 def _tool():
-    spec = importlib.util.spec_from_file_location("osim_readiness", TOOL)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("tools/osim_readiness.py")
 
 
 def test_each_model_gets_one_line_saying_how_it_is_read(tmp_path, capsys):

@@ -6,21 +6,17 @@ wraps' lengths)."""
 
 from __future__ import annotations
 
-import importlib.util
 import re
 from pathlib import Path
 
 import pytest
+from tool_scripts import load_script
 
 ROOT = Path(__file__).resolve().parents[1]
-TOOL = ROOT / "tools" / "osim_scale_sweep.py"
 
 
 def _tool():
-    spec = importlib.util.spec_from_file_location("osim_scale_sweep", TOOL)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("tools/osim_scale_sweep.py")
 
 
 @pytest.mark.opensim
