@@ -603,3 +603,30 @@ def test_the_command_line_writes_opensims_outputs_and_flags_a_moving_marker(tmp_
     assert only[key] == pytest.approx(ref_only, rel=1e-12)
     assert (tmp_path / "static_pose.mot").exists()
     assert "note: markers moving more than" in out
+
+
+def test_a_coupler_of_a_translation_scales_by_its_joints_parent_body():
+    """The coupled knee of ``tests/test_osim_couplers.py`` (its translations tx, ty coordinates of
+    the knee CustomJoint on the thigh, coupled to the knee angle with scale factors 1 and S):
+    OpenSim scales a coupler whose dependent coordinate translates by the factor of the joint's
+    parent body — the thigh's 1.2 gives 1.2 and 1.2 S; the shank's factor leaves them; a thigh
+    scaled unevenly is refused, as OpenSim refuses it."""
+    from test_osim_couplers import S, _leg
+
+    def factors(manual):
+        sm = _quiet(_leg(True), ScaleSetup(scaling_order=("manualScale",), manual=manual))
+        return {c: _el(sm.text, f".//CoordinateCouplerConstraint[@name='{c}']/scale_factor")[0]
+                for c in ("c_tx", "c_ty")}
+
+    assert factors({"thigh": (1.2, 1.2, 1.2)}) == pytest.approx({"c_tx": 1.2, "c_ty": 1.2 * S},
+                                                                rel=1e-15)
+    assert factors({"shank": (1.3, 1.3, 1.3)}) == pytest.approx({"c_tx": 1.0, "c_ty": S},
+                                                                rel=1e-15)
+    with pytest.raises(ScaleError, match="constraint 'c_tx'.*scaled non-uniformly"):
+        factors({"thigh": (1.2, 1.1, 1.2)})
+    # a model that does not read here: the coupler's motion is not known, its factor kept, said
+    broken = _leg(True).replace("PinJoint", "BallJoint")
+    sm = _quiet(broken, ScaleSetup(scaling_order=("manualScale",),
+                                   manual={"thigh": (1.2, 1.2, 1.2)}))
+    assert any(n.startswith("c_tx: its dependent coordinate's motion is not known")
+               for n in sm.not_scaled) and not sm.complete

@@ -565,6 +565,9 @@ class _Frames:
         self.path_of: dict[int, str] = {}
         self.frames: dict[str, ET.Element] = {}
         self._walk(model, "")
+        # (a model file may leave its <Ground> out, as OpenSim's reader and this one allow:
+        # the ground is a frame all the same, of no attached geometry)
+        self.frames.setdefault("/ground", ET.Element("Ground", name="ground"))
         self.by_name: dict[str, list[str]] = {}
         for p in self.frames:
             self.by_name.setdefault(p.rsplit("/", 1)[-1], []).append(p)
@@ -869,28 +872,26 @@ def _scale_geometry(frame: ET.Element, s: Sequence[float], where: str) -> None:
             _set(g, "scale_factors", _mul(old, s))
 
 
-def _coordinate_motion(model: ET.Element, name: str) -> tuple[str, ET.Element] | None:
-    """``(motion, joint)`` of a coordinate: ``rotational``, ``translational`` or ``coupled``."""
+def _coordinate_joint(model: ET.Element, name: str) -> ET.Element | None:
+    """The joint element whose coordinates include ``name`` (None when none does)."""
     for joint in _parts(model):
-        if not joint.tag.endswith("Joint"):
-            continue
-        coords = joint.find("coordinates")
-        if coords is None or not any(c.get("name") == name for c in coords):
-            continue
-        if joint.tag == "SliderJoint":
-            return "translational", joint
-        if joint.tag != "CustomJoint":
-            names = [c.get("name") for c in coords]
-            if joint.tag == "PlanarJoint":
-                return ("rotational" if names.index(name) == 0 else "translational"), joint
-            return "rotational", joint
-        kinds = set()
-        for ax in joint.iter("TransformAxis"):
-            if name in (ax.findtext("coordinates") or "").split():
-                kinds.add("rotational" if ax.get("name", "").startswith("rotation")
-                          else "translational")
-        return (kinds.pop() if len(kinds) == 1 else "coupled"), joint
+        coords = joint.find("coordinates") if joint.tag.endswith("Joint") else None
+        if coords is not None and any(c.get("name") == name for c in coords):
+            return joint
     return None
+
+
+def _motion(om: object, coordinate: str) -> str | None:
+    """A coordinate's motion type as the reader set it (OpenSim's rule,
+    :func:`fccf.bodies.osim.parse_osim`; a coupler's dependent coordinate kept in
+    ``coupler_functions``), None when the model did not read or has no such coordinate."""
+    if om is None:
+        return None
+    coupled = getattr(om, "coupler_functions", {})
+    if coordinate in coupled:
+        return coupled[coordinate][1]
+    c = om.coordinates.get(coordinate)
+    return None if c is None else c.motion
 
 
 def _inertia(el: ET.Element, s: Sequence[float], scale_mass: bool, where: str) -> None:
@@ -1021,13 +1022,13 @@ def _path_lengths(root: ET.Element, source: str
     from musclealloc.muscles.osim import OsimMusclePaths, read_osim_muscles
 
     text, names = _path_texts(root)
-    if not names:
-        return {}, {}, None
-    try:
+    try:  # (read without muscles too: the model as read says its default pose and motions)
         fm = build_fccf_model(_read_model(text, source))
     except FccfError as exc:  # (the geometry is scaled all the same: these lengths are not)
         why = f"its path is not read here: the model does not read ({str(exc).splitlines()[0]})"
         return {}, {n: why for n in names}, None
+    if not names:
+        return {}, {}, fm.osim
     failed: dict[str, str] = {}
     try:
         muscles = read_osim_muscles(fm)
@@ -1043,8 +1044,7 @@ def _path_lengths(root: ET.Element, source: str
     paths = OsimMusclePaths(fm, muscles)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        lengths = paths.lengths({c: np.array([fm.osim.coordinates[c].default_value])
-                                 for c in paths.coordinates})[0]
+        lengths = paths.lengths({})[0]  # (one frame at the defaults)
     return ({m.name: float(v) for m, v in zip(muscles, lengths, strict=True)}, failed,
             fm.osim)
 
@@ -1204,8 +1204,12 @@ def _scale_factors(setup: ScaleSetup, root: ET.Element, names: list[str], source
 
 
 def _scale_lengths(mdl: ET.Element, frames: _Frames,
-                   factors: Mapping[str, tuple[float, float, float]], source: str) -> None:
-    """Every length on each body times its factors (the module docstring's list), in place."""
+                   factors: Mapping[str, tuple[float, float, float]], source: str,
+                   om: object) -> list[str]:
+    """Every length on each body times its factors (the module docstring's list), in place;
+    ``om`` the model as read (the coupler constraints' motion types). Returns what was not
+    scaled (a coupler constraint of a model that does not read here)."""
+    kept = []
 
     def s_of(el: ET.Element, tag: str, where: str) -> tuple[float, float, float]:
         return factors[frames.base_of_socket(el, tag, where)]
@@ -1252,16 +1256,21 @@ def _scale_lengths(mdl: ET.Element, frames: _Frames,
     for cc in _parts(mdl, "CoordinateCouplerConstraint"):
         where = f"constraint {cc.get('name', '')!r}"
         dep = (cc.findtext("dependent_coordinate_name") or "").strip()
-        found = _coordinate_motion(mdl, dep)
-        if found is None or found[0] != "translational":
+        joint = _coordinate_joint(mdl, dep)
+        motion = _motion(om, dep)
+        if joint is not None and motion is None:
+            kept.append(f"{cc.get('name', '')}: its dependent coordinate's motion is not known "
+                        "here (the model does not read): its scale_factor kept")
+        if joint is None or motion != "translational":
             continue
-        s = s_of(found[1], "socket_parent_frame", where)
+        s = s_of(joint, "socket_parent_frame", where)
         if s[0] != s[1] or s[0] != s[2]:
             raise ScaleError(f"{source}: {where}: its dependent coordinate {dep!r} translates "
                              "and its joint's parent is scaled non-uniformly (OpenSim refuses "
                              "it too)")
         old = cc.findtext("scale_factor")
         _set(cc, "scale_factor", [(1.0 if old is None else float(old)) * s[0]])
+    return kept
 
 
 def _scale_masses(bodies: list[ET.Element], factors: Mapping[str, tuple[float, float, float]],
@@ -1331,13 +1340,13 @@ def scale_model(
     factors, results = _scale_factors(setup, root, [b.get("name", "") for b in bodies], source,
                                       static)
     before, failed, om = _path_lengths(root, source)
-    _scale_lengths(mdl, _Frames(mdl, source), factors, source)
+    kept = _scale_lengths(mdl, _Frames(mdl, source), factors, source, om)
     total = _scale_masses(bodies, factors, setup)
     # the path lengths' ratios
     after, failed_after, _ = _path_lengths(root, source)
     failed.update(failed_after)
     ratios: dict[str, float] = {}
-    not_scaled = [f"{n}: {why}" for n, why in failed.items()]
+    not_scaled = [f"{n}: {why}" for n, why in failed.items()] + kept
     for el in fs.find("objects") if fs is not None and fs.find("objects") is not None else ():
         name = el.get("name", "") if isinstance(el.tag, str) else ""
         tags = _POST_SCALED.get(el.tag) if isinstance(el.tag, str) else None
